@@ -1,0 +1,23 @@
+"""hkbproof: prove, falsify and measure synchronization in heterogeneous HKB networks.
+
+Implements Alderisio, Bardy & di Bernardo, "Entrainment and synchronization in heterogeneous
+networks of Haken-Kelso-Bunz (HKB) oscillators", and checks every bound it states.
+"""
+
+from .errors import InputError as InputError
+from .errors import SimulationDiverged as SimulationDiverged
+from .io import load_network as load_network
+from .metrics import SyncMetrics as SyncMetrics
+from .metrics import sync_metrics as sync_metrics
+from .model import Entrainment as Entrainment
+from .model import FullState as FullState
+from .model import HKBCoupling as HKBCoupling
+from .model import Network as Network
+from .model import NoCoupling as NoCoupling
+from .model import PartialState as PartialState
+from .simulate import Trajectory as Trajectory
+from .simulate import eta as eta
+from .simulate import simulate as simulate
+from .simulate import trajectory_bounds as trajectory_bounds
+
+__version__ = "0.1.0"

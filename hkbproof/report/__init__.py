@@ -1,0 +1,75 @@
+"""Renderers over one document model: Markdown, LaTeX, JSON, plus atomic report writing.
+
+Every command builds a `Document` (see `document.py`) and a JSON-ready dict from its result;
+`render` turns them into the requested format and `write_report` puts all three formats in a
+folder without ever leaving a half-written file behind.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+from . import latex, markdown
+from .document import Bullets, Code, Document, Equation, Figure, Heading, Paragraph, Table, fmt
+
+FORMATS = ("md", "json", "tex")
+
+__all__ = [
+    "FORMATS", "Bullets", "Code", "Document", "Equation", "Figure", "Heading", "Paragraph",
+    "Table", "fmt", "render", "to_json", "write_atomic", "write_report",
+]
+
+
+def _json_safe(obj: Any) -> Any:
+    """Replace NaN/inf by None so the output is strict JSON."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_json_safe(v) for v in obj]
+    return obj
+
+
+def to_json(data: dict[str, Any]) -> str:
+    return json.dumps(_json_safe(data), indent=2, allow_nan=False) + "\n"
+
+
+def render(doc: Document, data: dict[str, Any], fmt_name: str) -> str:
+    """The report in one format: 'md', 'tex' or 'json' (the JSON comes from `data`)."""
+    if fmt_name == "md":
+        return markdown.render(doc)
+    if fmt_name == "tex":
+        return latex.render(doc)
+    if fmt_name == "json":
+        return to_json(data)
+    raise ValueError(f"unknown format {fmt_name!r}")
+
+
+def write_atomic(path: Path, content: str | bytes) -> None:
+    """Write via a temporary file in the same folder and os.replace: readers see the old
+    file or the new one, never a partial one."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(content.encode() if isinstance(content, str) else content)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def write_report(doc: Document, data: dict[str, Any], out_dir: Path, stem: str) -> list[Path]:
+    """Write stem.md, stem.tex and stem.json into out_dir atomically; return the paths."""
+    paths = []
+    for ext in FORMATS:
+        p = out_dir / f"{stem}.{ext}"
+        write_atomic(p, render(doc, data, ext))
+        paths.append(p)
+    return paths

@@ -1,0 +1,76 @@
+"""A small document model that every command fills and every renderer reads.
+
+Text fields may hold inline maths between single dollars ($\\lambda_2$) and **bold**;
+`Equation` holds display maths (LaTeX source, e.g. from `sympy.latex`).  Markdown (GitHub
+renders $...$) and LaTeX are produced from the same blocks, so the two reports never
+disagree.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+
+@dataclasses.dataclass(frozen=True)
+class Heading:
+    text: str
+    level: int = 2
+
+
+@dataclasses.dataclass(frozen=True)
+class Paragraph:
+    text: str
+
+
+@dataclasses.dataclass(frozen=True)
+class Bullets:
+    items: tuple[str, ...]
+
+
+@dataclasses.dataclass(frozen=True)
+class Equation:
+    latex: str
+
+
+@dataclasses.dataclass(frozen=True)
+class Table:
+    header: tuple[str, ...]
+    rows: tuple[tuple[str, ...], ...]
+    caption: str = ""
+
+    def __post_init__(self) -> None:
+        for row in self.rows:
+            if len(row) != len(self.header):
+                raise ValueError(f"table row {row!r} has {len(row)} cells, header has {len(self.header)}")
+
+
+@dataclasses.dataclass(frozen=True)
+class Figure:
+    """`path` is relative to the report's folder; the LaTeX report uses the PDF twin
+    when one exists beside the PNG."""
+
+    path: str
+    caption: str
+
+
+@dataclasses.dataclass(frozen=True)
+class Code:
+    text: str
+
+
+Block = Heading | Paragraph | Bullets | Equation | Table | Figure | Code
+
+
+@dataclasses.dataclass(frozen=True)
+class Document:
+    title: str
+    blocks: tuple[Block, ...]
+
+
+def fmt(x: float | None, digits: int = 4) -> str:
+    """A number for a report cell: `digits` significant figures, '-' for None."""
+    if x is None:
+        return "–"
+    if x != x:  # NaN
+        return "NaN"
+    return f"{x:.{digits}g}"

@@ -1,0 +1,77 @@
+"""Matplotlib figures (Agg backend), each written as PNG (for Markdown) and PDF (for LaTeX).
+
+Every drawing function takes the data and a path stem and writes stem.png and stem.pdf
+atomically; figures share one size and style so they read well on GitHub."""
+
+from __future__ import annotations
+
+import io
+from collections.abc import Sequence
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from . import write_atomic  # noqa: E402
+
+plt.rcParams.update({"font.size": 11, "axes.grid": True, "grid.alpha": 0.3, "figure.dpi": 100,
+                     "axes.spines.top": False, "axes.spines.right": False})
+
+NODE_COLOURS = plt.get_cmap("tab10").colors
+
+
+def new_figure(width: float = 7.5, height: float = 3.8) -> tuple[plt.Figure, plt.Axes]:
+    fig, ax = plt.subplots(figsize=(width, height), layout="constrained")
+    return fig, ax
+
+
+def save(fig: plt.Figure, stem: Path) -> None:
+    """Write stem.png (150 dpi) and stem.pdf atomically, then close the figure."""
+    for ext, kw in (("png", {"dpi": 150}), ("pdf", {})):
+        buf = io.BytesIO()
+        fig.savefig(buf, format=ext, **kw)
+        write_atomic(stem.with_suffix(f".{ext}"), buf.getvalue())
+    plt.close(fig)
+
+
+def plot_positions(t: np.ndarray, positions: np.ndarray, stem: Path, *, title: str = "",
+                   labels: Sequence[str] | None = None) -> None:
+    """x_i1(t) for every node."""
+    fig, ax = new_figure()
+    n = positions.shape[1]
+    for k in range(n):
+        ax.plot(t, positions[:, k], lw=1.0, color=NODE_COLOURS[k % 10],
+                label=labels[k] if labels else f"node {k + 1}")
+    ax.set_xlabel("time t (s)")
+    ax.set_ylabel("position $x_{i,1}$")
+    if title:
+        ax.set_title(title)
+    if n <= 10:
+        ax.legend(ncol=min(n, 6), fontsize=9, loc="upper right")
+    save(fig, stem)
+
+
+def plot_series(t: np.ndarray, series: dict[str, np.ndarray], stem: Path, *, ylabel: str,
+                title: str = "", logy: bool = False, hlines: dict[str, float] | None = None,
+                ylim: tuple[float, float] | None = None) -> None:
+    """One or more time series (rho_g(t), eta(t), ...) on shared axes, with optional
+    labelled horizontal reference lines."""
+    fig, ax = new_figure()
+    styles = ["-", "--", "-.", ":"]
+    for k, (label, y) in enumerate(series.items()):
+        ax.plot(t, y, styles[k % 4], lw=1.2, label=label)
+    for k, (label, y) in enumerate((hlines or {}).items()):
+        ax.axhline(y, color=f"C{len(series) + k}", ls=":", lw=1.5, label=label)
+    ax.set_xlabel("time t (s)")
+    ax.set_ylabel(ylabel)
+    if logy:
+        ax.set_yscale("log")
+    if ylim:
+        ax.set_ylim(*ylim)
+    if title:
+        ax.set_title(title)
+    ax.legend(fontsize=9)
+    save(fig, stem)

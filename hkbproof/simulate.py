@@ -1,0 +1,97 @@
+"""Accurate integration of a network (scipy solve_ivp, DOP853) and what is read off a run:
+the error norm eta(t) of eq. gbseqdef, the average trajectory and the trajectory bounds
+p_M, v_M used by the QUAD corollary (eq. boundM)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from .errors import InputError, SimulationDiverged
+from .model import Network, vector_field
+
+DIVERGENCE_BOUND = 1e6
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True, eq=False)
+class Trajectory:
+    """t of shape (M,) on a uniform grid; x of shape (M, N, 2) (position, velocity)."""
+
+    t: np.ndarray
+    x: np.ndarray
+
+    def __post_init__(self) -> None:
+        if self.t.ndim != 1 or self.x.ndim != 3 or self.x.shape[0] != self.t.size or self.x.shape[2] != 2:
+            raise ValueError(f"Trajectory: t {self.t.shape} and x {self.x.shape} do not match (M,), (M, N, 2)")
+        for arr in (self.t, self.x):
+            arr.setflags(write=False)
+
+    @property
+    def dt(self) -> float:
+        return float(self.t[1] - self.t[0])
+
+    @property
+    def positions(self) -> np.ndarray:
+        """x_i1(t), shape (M, N): the signals the phase metrics are computed from."""
+        return self.x[:, :, 0]
+
+
+def simulate(
+    network: Network,
+    *,
+    T: float = 200.0,
+    dt: float = 0.01,
+    rtol: float = 1e-10,
+    atol: float = 1e-12,
+    method: str = "DOP853",
+) -> Trajectory:
+    """Integrate eq. networkeq from network.x0 over [0, T], output every dt.
+
+    Raises SimulationDiverged if a state becomes non-finite or exceeds 1e6 in modulus."""
+    if not (np.isfinite(T) and T > 0):
+        raise InputError(f"T: must be a positive finite duration, got {T}")
+    if not (np.isfinite(dt) and 0 < dt <= T / 10):
+        raise InputError(f"dt: must be positive and at most T/10, got {dt}")
+    if not (0 < rtol < 1 and 0 < atol < 1):
+        raise InputError(f"rtol, atol: must lie in (0, 1), got {rtol}, {atol}")
+    n_steps = int(round(T / dt))
+    t_eval = np.arange(n_steps + 1) * dt
+
+    def blowup(t: float, y: np.ndarray) -> float:
+        return DIVERGENCE_BOUND - float(np.max(np.abs(y))) if np.all(np.isfinite(y)) else -1.0
+
+    blowup.terminal = True  # type: ignore[attr-defined]
+    with np.errstate(over="ignore", invalid="ignore"):
+        sol = solve_ivp(vector_field(network), (0.0, t_eval[-1]), network.x0.reshape(-1),
+                        method=method, t_eval=t_eval, rtol=rtol, atol=atol, events=blowup)
+    if sol.status == 1 or (sol.status == -1 and sol.t.size < t_eval.size):
+        t_bad = float(sol.t_events[0][0]) if sol.t_events and sol.t_events[0].size else float(sol.t[-1])
+        raise SimulationDiverged(t_bad, DIVERGENCE_BOUND)
+    if sol.status != 0:
+        raise SimulationDiverged(float(sol.t[-1]), DIVERGENCE_BOUND)
+    x = sol.y.T.reshape(t_eval.size, network.N, 2)
+    return Trajectory(t=t_eval, x=np.ascontiguousarray(x))
+
+
+def average_trajectory(traj: Trajectory) -> np.ndarray:
+    """x_bar(t) = (1/N) sum_j x_j(t), shape (M, 2)."""
+    return traj.x.mean(axis=1)
+
+
+def eta(traj: Trajectory) -> np.ndarray:
+    """eta(t) = ||e(t)||_2 with e_i = x_i - x_bar (eq. gbseqdef), shape (M,)."""
+    e = traj.x - traj.x.mean(axis=1, keepdims=True)
+    return np.sqrt((e**2).sum(axis=(1, 2)))
+
+
+def eta_tail_max(traj: Trajectory) -> float:
+    """max of eta over the last half of the record: the measured 'lim eta'."""
+    e = eta(traj)
+    return float(e[e.size // 2:].max())
+
+
+def trajectory_bounds(traj: Trajectory) -> tuple[float, float]:
+    """(p_M, v_M) = (max_i sup_t |x_i1|, max_i sup_t |x_i2|) over the record."""
+    return float(np.abs(traj.x[:, :, 0]).max()), float(np.abs(traj.x[:, :, 1]).max())
