@@ -15,6 +15,7 @@ Conventions (the paper leaves them unstated; reports repeat them):
 from __future__ import annotations
 
 import dataclasses
+import functools
 from typing import Any
 
 import numpy as np
@@ -80,6 +81,16 @@ def rho_g_chance(theta: np.ndarray, n_surrogates: int, seed: int) -> tuple[float
     return float(values.mean()), float(np.quantile(values, 0.95))
 
 
+@functools.lru_cache(maxsize=64)
+def rho_g_independent(n: int, samples: int = 200_000, seed: int = 0) -> float:
+    """Expected rho_g(t) when the N phases are independent and uniform: then
+    rho_g(t) = |(1/N) sum_k e^{j u_k}| with u_k iid uniform (Monte Carlo, seeded; about
+    sqrt(pi / (4N)) for large N, 0.36 for N = 6).  The floor an uncoupled group sits on."""
+    rng = np.random.default_rng(seed)
+    u = rng.uniform(-np.pi, np.pi, size=(samples, n))
+    return float(np.abs(np.exp(1j * u).mean(axis=1)).mean())
+
+
 @dataclasses.dataclass(frozen=True, kw_only=True, eq=False)
 class SyncMetrics:
     """All phase metrics of one record; arrays are (N,), (M,) or (N, N)."""
@@ -90,6 +101,7 @@ class SyncMetrics:
     rho_E_k: np.ndarray | None = None
     rho_g_chance: float | None = None
     rho_g_chance_p95: float | None = None
+    rho_g_independent: float | None = None
 
     @property
     def rho_g_mean(self) -> float:
@@ -110,6 +122,7 @@ class SyncMetrics:
             "rho_g_std": self.rho_g_std,
             "rho_g_chance": self.rho_g_chance,
             "rho_g_chance_p95": self.rho_g_chance_p95,
+            "rho_g_independent": self.rho_g_independent,
             "rho_dyadic": self.rho_dyadic.tolist(),
             "rho_E": self.rho_E,
             "rho_E_k": None if self.rho_E_k is None else self.rho_E_k.tolist(),
@@ -132,4 +145,5 @@ def sync_metrics(
         chance = rho_g_chance(theta, n_surrogates, seed)
     rho_e = None if theta_zeta is None else rho_entrainment(theta, np.asarray(theta_zeta)[discard:])
     return SyncMetrics(rho_k=rho_k(theta), rho_g_t=rho_g(theta), rho_dyadic=rho_dyadic(theta),
-                       rho_E_k=rho_e, rho_g_chance=chance[0], rho_g_chance_p95=chance[1])
+                       rho_E_k=rho_e, rho_g_chance=chance[0], rho_g_chance_p95=chance[1],
+                       rho_g_independent=rho_g_independent(theta.shape[1]))

@@ -50,7 +50,7 @@ def plot_positions(t: np.ndarray, positions: np.ndarray, stem: Path, *, title: s
     if title:
         ax.set_title(title)
     if n <= 10:
-        ax.legend(ncol=min(n, 6), fontsize=9, loc="upper right")
+        ax.legend(fontsize=9, loc="center left", bbox_to_anchor=(1.0, 0.5), frameon=False)
     save(fig, stem)
 
 
@@ -73,5 +73,5 @@ def plot_series(t: np.ndarray, series: dict[str, np.ndarray], stem: Path, *, yla
         ax.set_ylim(*ylim)
     if title:
         ax.set_title(title)
-    ax.legend(fontsize=9)
+    ax.legend(fontsize=9, loc="center left", bbox_to_anchor=(1.0, 0.5), frameon=False)
     save(fig, stem)

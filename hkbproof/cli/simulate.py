@@ -1,0 +1,86 @@
+"""`hkbproof simulate NETWORK`: integrate a network accurately and report its synchronization."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+from ..errors import InputError
+from ..experiment import MetricSettings, run_simulation
+from ..io import graph_defaults, load_network, read_network_data
+from ..model import COUPLING_KINDS, Coupling, Entrainment, coupling_from_dict
+from ..report.simulation import simulation_document, simulation_figures
+from .common import CommandOutput, add_output_options, emit, finite_float, nonneg_float, positive_float
+
+# the paper's strengths (Table rhoKcomp) where the user names a kind but no strength
+PAPER_STRENGTHS: dict[str, dict[str, float]] = {
+    "nc": {}, "fsc": {"c": 0.15}, "psc": {"c1": 0.15, "c2": 0.15}, "hkb": {"a": -1.0, "b": -1.0, "c": 0.15},
+}
+
+
+def add_network_options(p: argparse.ArgumentParser) -> None:
+    """Coupling, entrainment and integration options shared by commands that simulate."""
+    p.add_argument("network", metavar="NETWORK", help="graph.json path or preset (paper-6, paper-5)")
+    p.add_argument("--coupling", choices=COUPLING_KINDS, help="coupling kind (default: the network's own)")
+    for name in ("c", "c1", "c2"):
+        p.add_argument(f"--{name}", type=nonneg_float, help=f"coupling strength {name}")
+    p.add_argument("--a", type=finite_float, help="HKB coupling a")
+    p.add_argument("--b", type=finite_float, help="HKB coupling b")
+    p.add_argument("--entrain-amplitude", type=nonneg_float, metavar="A", help="entrainment amplitude A_zeta")
+    p.add_argument("--entrain-frequency", type=positive_float, metavar="W", help="entrainment frequency omega_zeta")
+    p.add_argument("--T", type=positive_float, help="duration in s (default: the network's, else 200)")
+    p.add_argument("--dt", type=positive_float, default=0.01, help="output step in s (default 0.01)")
+    p.add_argument("--rtol", type=positive_float, default=1e-10, help="DOP853 relative tolerance")
+    p.add_argument("--atol", type=positive_float, default=1e-12, help="DOP853 absolute tolerance")
+
+
+def resolve_coupling(args: argparse.Namespace, current: Coupling) -> Coupling:
+    """The coupling the options ask for: --coupling picks the kind (paper strengths by
+    default), --c/--c1/--c2/--a/--b override strengths of that kind."""
+    kind = args.coupling or current.kind
+    base: dict[str, Any] = dict(PAPER_STRENGTHS[kind]) if kind != current.kind else dict(current.strengths())
+    given = {k: getattr(args, k) for k in ("c", "c1", "c2", "a", "b") if getattr(args, k) is not None}
+    unused = set(given) - set(PAPER_STRENGTHS[kind])
+    if unused:
+        raise InputError(f"--{sorted(unused)[0]}: not a parameter of coupling {kind!r}")
+    return coupling_from_dict({"kind": kind, **base, **given})
+
+
+def resolve_network(args: argparse.Namespace):  # type: ignore[no-untyped-def]
+    """(network with the requested coupling and entrainment, duration T)."""
+    data, _ = read_network_data(args.network)
+    net = load_network(args.network)
+    net = net.replace(coupling=resolve_coupling(args, net.coupling))
+    amp, freq = args.entrain_amplitude, args.entrain_frequency
+    if (amp is None) != (freq is None):
+        raise InputError("--entrain-amplitude and --entrain-frequency go together")
+    if amp is not None:
+        net = net.replace(entrainment=Entrainment(amplitude=amp, frequency=freq))
+    T = args.T if args.T is not None else float(graph_defaults(data).get("T", 200.0))
+    return net, T
+
+
+def run(args: argparse.Namespace) -> int:
+    net, T = resolve_network(args)
+    settings = MetricSettings(discard=args.discard, n_surrogates=args.surrogates, seed=args.seed)
+    res = run_simulation(net, T=T, dt=args.dt, rtol=args.rtol, atol=args.atol, settings=settings)
+    return emit(CommandOutput(stem="simulation", data=res.to_dict(),
+                              build=lambda figs: simulation_document(res, figs),
+                              figures=simulation_figures(res)), args)
+
+
+def add_metric_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--discard", type=nonneg_float, default=0.0, metavar="T0",
+                   help="drop the first T0 seconds after the Hilbert transform (default 0)")
+    p.add_argument("--surrogates", type=int, default=0, metavar="K",
+                   help="K circular-shift surrogates for the chance level of rho_g (default 0: none)")
+    p.add_argument("--seed", type=int, default=0, help="seed for the surrogates")
+
+
+def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    p = sub.add_parser("simulate", help="simulate a network and measure its synchronization",
+                       description=__doc__)
+    add_network_options(p)
+    add_metric_options(p)
+    add_output_options(p)
+    p.set_defaults(run=run)

@@ -1,0 +1,134 @@
+"""Reports of one record: a simulated network (`simulate`) or measured data (`metrics`)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from pathlib import Path
+
+import numpy as np
+
+from ..experiment import RecordResult, SimulationResult
+from ..metrics import SyncMetrics
+from ..model import Network
+from . import figures
+from .document import Block, Bullets, Document, Figure, Heading, Paragraph, Table, fmt
+
+CONVENTIONS = (
+    "Phases are the angle of the analytic signal (Hilbert transform) of each mean-removed "
+    "position over the whole record; $\\rho_k$, $\\rho_g(t)$ and $\\rho_{d}$ follow eqs. (r1), (r2), (r4) "
+    "of the paper; the mean and standard deviation of $\\rho_g(t)$ are taken over all samples"
+)
+
+
+def coupling_text(network: Network) -> str:
+    cp = network.coupling
+    s = ", ".join(f"{k} = {v}" for k, v in cp.strengths().items())
+    names = {"nc": "no coupling", "fsc": "full state coupling", "psc": "partial state coupling",
+             "hkb": "HKB coupling"}
+    return f"{names[cp.kind]} ({cp.kind.upper()}{', ' + s if s else ''})"
+
+
+def metrics_blocks(m: SyncMetrics, names: tuple[str, ...], discard: float) -> list[Block]:
+    """The tables every record report shares: rho_g, rho_k, dyadic, entrainment."""
+    conv = CONVENTIONS + (f"; the first {discard:g} s are discarded." if discard else ".")
+    blocks: list[Block] = [Heading("Group synchronization"), Paragraph(conv)]
+    items = [f"mean $\\rho_g$ = **{m.rho_g_mean:.3f}**, standard deviation $\\sigma_{{\\rho_g}}$ = {m.rho_g_std:.3f}"]
+    if m.rho_g_independent is not None:
+        items.append(f"level for {m.rho_k.size} independent uniform phases: {m.rho_g_independent:.3f} "
+                     "(what an uncoupled group scores by chance alone)")
+    if m.rho_g_chance is not None:
+        items.append(
+            f"surrogate level (each node's phase circularly shifted by a random lag): mean {m.rho_g_chance:.3f}, "
+            f"95th percentile {fmt(m.rho_g_chance_p95, 3)}. Shifts keep every node's own rhythm; for nodes locked "
+            "to a common frequency they only add constant phase offsets, which $\\rho_g$ removes, so a high "
+            "surrogate level means the score reflects frequency locking rather than moment-to-moment alignment"
+        )
+    if m.rho_E is not None:
+        items.append(f"entrainment index $\\rho_E$ = {m.rho_E:.3f}")
+    blocks.append(Bullets(tuple(items)))
+    header = ("node", "$\\rho_k$") + (("$\\rho_{E_k}$",) if m.rho_E_k is not None else ())
+    rows = tuple(
+        (names[k], f"{m.rho_k[k]:.3f}") + ((f"{m.rho_E_k[k]:.3f}",) if m.rho_E_k is not None else ())
+        for k in range(m.rho_k.size)
+    )
+    low = int(np.argmin(m.rho_k))
+    blocks += [Table(header, rows, caption="Degree of synchronization of each node, eq. (r1)"),
+               Paragraph(f"Lowest $\\rho_k$: {names[low]} ({m.rho_k[low]:.3f}).")]
+    n = m.rho_k.size
+    dy_rows = tuple((names[i], *("–" if j <= i else f"{m.rho_dyadic[i, j]:.2f}" for j in range(1, n)))
+                    for i in range(n - 1))
+    blocks.append(Table(("", *names[1:]), dy_rows, caption="Dyadic synchronization $\\rho_{d_{k,k'}}$, eq. (r4)"))
+    return blocks
+
+
+def simulation_document(res: SimulationResult, figs: Mapping[str, str]) -> Document:
+    net = res.network
+    p_m, v_m = res.bounds
+    names = tuple(f"node {k + 1}" for k in range(net.N))
+    ent = net.entrainment
+    setting_rows = [
+        ("network", net.name or "(unnamed)"),
+        ("nodes N", str(net.N)),
+        ("coupling", coupling_text(net)),
+        ("entrainment", "none" if ent is None else f"$\\zeta(t) = {ent.amplitude:g}\\sin({ent.frequency:g} t)$"),
+        ("duration T, output step dt", f"{res.trajectory.t[-1]:g} s, {res.trajectory.dt:g} s"),
+        ("integrator", f"DOP853, rtol = {res.rtol:g}, atol = {res.atol:g}"),
+    ]
+    blocks: list[Block] = [
+        Table(("setting", "value"), tuple(setting_rows), caption="Simulation settings"),
+        *metrics_blocks(res.metrics, names, res.settings.discard),
+        Heading("Bounded synchronization"),
+        Bullets((
+            f"error norm: $\\max \\eta(t)$ over the last half of the record = {res.eta_tail_max:.4g} (eq. gbseqdef)",
+            f"trajectory bounds: $p_M$ = {p_m:.4g}, $v_M$ = {v_m:.4g}",
+        )),
+    ]
+    captions = {
+        "simulation_positions": "Positions $x_{i,1}(t)$ of all nodes",
+        "simulation_rho_g": "Group synchronization $\\rho_g(t)$",
+        "simulation_eta": "Error norm $\\eta(t)$ (log scale)",
+    }
+    blocks += [Figure(figs[k], v) for k, v in captions.items() if k in figs]
+    return Document(title=f"hkbproof simulate: {net.name or 'network'}", blocks=tuple(blocks))
+
+
+def simulation_figures(res: SimulationResult) -> dict[str, Callable[[Path], None]]:
+    t = res.trajectory.t
+    m = res.metrics
+    skip = t.size - m.rho_g_t.size
+    lines = {"chance level": m.rho_g_chance} if m.rho_g_chance is not None else None
+
+    def positions(stem: Path) -> None:
+        figures.plot_positions(t, res.trajectory.positions, stem, title=coupling_text(res.network))
+
+    def rho_g(stem: Path) -> None:
+        figures.plot_series(t[skip:], {"$\\rho_g(t)$": m.rho_g_t}, stem, ylabel="$\\rho_g(t)$",
+                            hlines=lines, ylim=(0, 1.02))
+
+    def eta_plot(stem: Path) -> None:
+        figures.plot_series(t, {"$\\eta(t)$": np.maximum(res.eta, 1e-16)}, stem, ylabel="$\\eta(t)$", logy=True)
+
+    return {"simulation_positions": positions, "simulation_rho_g": rho_g, "simulation_eta": eta_plot}
+
+
+def record_document(res: RecordResult, source: str, figs: Mapping[str, str]) -> Document:
+    rows = (("source", source), ("people N", str(len(res.names))),
+            ("duration, sampling step", f"{res.t[-1] - res.t[0]:g} s, {res.dt:g} s"))
+    blocks: list[Block] = [Table(("setting", "value"), rows, caption="Record"),
+                           *metrics_blocks(res.metrics, res.names, res.settings.discard)]
+    captions = {"metrics_positions": "Positions of all people", "metrics_rho_g": "Group synchronization $\\rho_g(t)$"}
+    blocks += [Figure(figs[k], v) for k, v in captions.items() if k in figs]
+    return Document(title=f"hkbproof metrics: {source}", blocks=tuple(blocks))
+
+
+def record_figures(res: RecordResult) -> dict[str, Callable[[Path], None]]:
+    skip = res.t.size - res.metrics.rho_g_t.size
+
+    def positions(stem: Path) -> None:
+        figures.plot_positions(res.t, res.positions, stem, labels=list(res.names))
+
+    def rho_g(stem: Path) -> None:
+        figures.plot_series(res.t[skip:], {"$\\rho_g(t)$": res.metrics.rho_g_t}, stem, ylabel="$\\rho_g(t)$",
+                            ylim=(0, 1.02))
+
+    return {"metrics_positions": positions, "metrics_rho_g": rho_g}

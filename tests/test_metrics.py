@@ -1,0 +1,93 @@
+"""Laws the phase metrics obey (Hypothesis) and a few exact values."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+from hkbproof.metrics import (
+    cluster_phase, phases, rho_dyadic, rho_entrainment, rho_g, rho_g_chance, rho_g_independent, rho_k,
+    sync_metrics,
+)
+
+phase_arrays = st.integers(2, 7).flatmap(
+    lambda n: arrays(np.float64, (50, n), elements=st.floats(-np.pi, np.pi, allow_nan=False)))
+
+
+@settings(max_examples=80, deadline=None)
+@given(phase_arrays)
+def test_values_lie_in_unit_interval(theta):
+    for v in (rho_k(theta), rho_g(theta), rho_dyadic(theta)):
+        assert np.all(v >= -1e-12) and np.all(v <= 1 + 1e-12)
+
+
+@settings(max_examples=80, deadline=None)
+@given(phase_arrays, st.floats(-10, 10))
+def test_common_phase_shift_changes_nothing(theta, shift):
+    for f in (rho_k, rho_g, rho_dyadic):
+        np.testing.assert_allclose(f(theta + shift), f(theta), atol=1e-9)
+
+
+@settings(max_examples=80, deadline=None)
+@given(phase_arrays)
+def test_dyadic_is_symmetric_with_unit_diagonal(theta):
+    d = rho_dyadic(theta)
+    np.testing.assert_allclose(d, d.T, atol=1e-12)
+    np.testing.assert_allclose(np.diag(d), 1.0)
+
+
+@settings(max_examples=40, deadline=None)
+@given(phase_arrays)
+def test_constant_offsets_are_removed_by_rho_g(theta):
+    # rho_g subtracts each node's mean relative phase: fixed offsets leave it at 1
+    base = np.repeat(theta[:, :1], theta.shape[1], axis=1)
+    offsets = np.linspace(0, 2, theta.shape[1])
+    np.testing.assert_allclose(rho_g(base + offsets), 1.0, atol=1e-9)
+
+
+def test_identical_signals_give_one():
+    t = np.arange(0, 100, 0.01)
+    x = np.repeat(np.sin(0.7 * t)[:, None], 4, axis=1)
+    m = sync_metrics(x)
+    np.testing.assert_allclose(m.rho_k, 1.0, atol=1e-9)
+    np.testing.assert_allclose(m.rho_g_t, 1.0, atol=1e-9)
+    np.testing.assert_allclose(m.rho_dyadic, 1.0, atol=1e-9)
+
+
+def test_hilbert_phase_of_a_sine():
+    t = np.arange(0, 200, 0.01)
+    th = phases(np.sin(0.5 * t)[:, None])[:, 0]
+    mid = slice(2000, -2000)  # away from the record's edges
+    err = np.angle(np.exp(1j * (th[mid] - (0.5 * t[mid] - np.pi / 2))))
+    assert np.max(np.abs(err)) < 1e-2
+
+
+def test_cluster_phase_is_the_circular_mean():
+    theta = np.array([[0.1, 0.3, -0.1]])
+    assert cluster_phase(theta)[0] == pytest.approx(np.angle(np.exp(1j * theta).mean()))
+
+
+def test_entrainment_index_of_a_locked_and_a_detuned_signal():
+    t = np.arange(0, 200, 0.01)
+    theta_zeta = 0.5 * t - np.pi / 2
+    x = np.stack([np.sin(0.5 * t + 0.4), np.sin(0.9 * t)], axis=1)
+    r = rho_entrainment(phases(x), theta_zeta)
+    assert r[0] > 0.99 and r[1] < 0.1
+
+
+def test_independent_phase_level():
+    assert rho_g_independent(2) == pytest.approx(2 / np.pi, abs=3e-3)  # E|cos(u/2)| for two phases
+    assert rho_g_independent(6) == pytest.approx(0.36, abs=0.01)      # the issue's 'about 0.36'
+
+
+def test_surrogates_are_seeded_and_near_the_independent_level_for_detuned_nodes():
+    t = np.arange(0, 400, 0.05)
+    rng = np.random.default_rng(0)
+    x = np.sin(np.outer(t, rng.uniform(0.3, 1.2, 6)) + rng.uniform(0, 6, 6))
+    theta = phases(x)
+    a = rho_g_chance(theta, 30, seed=4)
+    assert a == rho_g_chance(theta, 30, seed=4)
+    assert a[0] == pytest.approx(rho_g_independent(6), abs=0.05)

@@ -1,0 +1,52 @@
+"""The accurate integrator and what is read off a run."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from hkbproof import FullState, HKBCoupling, InputError, SimulationDiverged, eta, load_network, simulate
+from hkbproof.model import vector_field
+from hkbproof.simulate import average_trajectory, trajectory_bounds
+
+
+@pytest.mark.parametrize("coupling", [FullState(c=0.15), HKBCoupling(a=-1.0, b=-1.0, c=0.15)])
+def test_default_tolerances_agree_with_a_tighter_run(coupling):
+    net = load_network("paper-6").replace(coupling=coupling)
+    traj = simulate(net, T=50.0)
+    ref = solve_ivp(vector_field(net), (0, 50), net.x0.reshape(-1), method="DOP853", rtol=1e-13, atol=1e-14,
+                    t_eval=traj.t)
+    err = np.abs(traj.x.reshape(traj.t.size, -1) - ref.y.T).max()
+    assert err < 1e-7
+
+
+def test_eta_is_the_euclidean_norm_of_the_stacked_error():
+    traj = simulate(load_network("paper-5"), T=5.0)
+    k = 123
+    e = traj.x[k] - traj.x[k].mean(axis=0)
+    assert eta(traj)[k] == pytest.approx(np.linalg.norm(e.reshape(-1)))
+    np.testing.assert_allclose(average_trajectory(traj)[k], traj.x[k].mean(axis=0))
+    p_m, v_m = trajectory_bounds(traj)
+    assert p_m == pytest.approx(np.abs(traj.x[:, :, 0]).max())
+    assert v_m == pytest.approx(np.abs(traj.x[:, :, 1]).max())
+
+
+def test_uniform_output_grid():
+    traj = simulate(load_network("paper-6"), T=2.0, dt=0.05)
+    np.testing.assert_allclose(np.diff(traj.t), 0.05)
+    assert traj.t[-1] == pytest.approx(2.0) and traj.x.shape == (41, 6, 2)
+
+
+def test_divergence_is_reported_not_returned():
+    net = load_network("paper-6")
+    bad = net.replace(beta=-np.ones(6), alpha=-np.ones(6))  # negative damping: finite-time blow-up
+    with pytest.raises(SimulationDiverged, match="diverged at t"):
+        simulate(bad, T=50.0)
+
+
+@pytest.mark.parametrize(("kw", "fragment"), [({"T": -1.0}, "T: must be a positive"), ({"dt": 0.0}, "dt:"),
+                                             ({"rtol": 2.0}, "rtol")])
+def test_bad_settings(kw, fragment):
+    with pytest.raises(InputError, match=fragment):
+        simulate(load_network("paper-6"), **kw)
