@@ -1,0 +1,69 @@
+"""The numbers Alderisio, Bardy & di Bernardo publish, transcribed once, with their labels.
+
+Used as test oracles (tests/test_paper.py) and printed beside ours in the reports.  Node and
+participant indices are 1-based as in the paper; dyadic tables hold the upper triangle."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .model import Coupling, FullState, HKBCoupling, NoCoupling, PartialState
+
+# Table rhoKcomp: rho_k on paper-6 (complete graph, T = 200 s), per coupling.
+RHO_K = {
+    "NC": (0.42, 0.38, 0.45, 0.41, 0.33, 0.36),
+    "FSC": (0.95, 0.92, 0.98, 0.98, 0.33, 0.98),
+    "PSC": (0.93, 0.94, 0.95, 0.96, 0.33, 0.97),
+    "HKB": (0.97, 0.96, 0.97, 0.98, 0.49, 0.98),
+}
+
+# The couplings of Table rhoKcomp and Fig. syncLev6.
+COUPLINGS: dict[str, Coupling] = {
+    "NC": NoCoupling(),
+    "FSC": FullState(c=0.15),
+    "PSC": PartialState(c1=0.15, c2=0.15),
+    "HKB": HKBCoupling(a=-1.0, b=-1.0, c=0.15),
+}
+
+# Fig. syncLev6a, in the text: "approximately 0.4" uncoupled, "approximately 0.9" coupled.
+RHO_G_MEAN_STATED = {"NC": 0.4, "FSC": 0.9, "PSC": 0.9, "HKB": 0.9}
+
+
+def _upper(rows: list[list[float]]) -> np.ndarray:
+    """A 6x6 symmetric matrix with unit diagonal from the paper's upper-triangle rows."""
+    n = len(rows) + 1
+    m = np.eye(n)
+    for i, row in enumerate(rows):
+        m[i, i + 1:] = row
+    return np.triu(m) + np.triu(m, 1).T
+
+
+# Table dyadSynch: rho_d on paper-6 with FSC c = 0.15.
+RHO_DYADIC_FSC = _upper([
+    [0.91, 0.98, 0.94, 0.38, 0.98],
+    [0.92, 0.96, 0.43, 0.93],
+    [0.97, 0.39, 0.99],
+    [0.40, 0.98],
+    [0.41],
+])
+
+# Tables rhoKcompRC and dyadSynchRC: rocking-chair experiments of Richardson et al. (2012),
+# experimental data the paper shows beside its simulations (participant 6 struggles).
+RHO_K_ROCKING = {"EC": (0.36, 0.34, 0.30, 0.35, 0.34, 0.40), "EO": (0.95, 0.92, 0.95, 0.88, 0.67, 0.37)}
+RHO_G_ROCKING = {"EC": 0.36, "EO": 0.80}
+RHO_DYADIC_ROCKING_EO = _upper([
+    [0.87, 0.86, 0.81, 0.63, 0.19],
+    [0.85, 0.78, 0.59, 0.21],
+    [0.82, 0.61, 0.21],
+    [0.50, 0.18],
+    [0.14],
+])
+
+# Sec. Numerical validation (paper-5).
+QUAD_EXAMPLE = {
+    "lambda2": 0.4112, "p_M": 2.6, "v_M": 0.96, "M_bar": 7.6, "P11": 0.077, "P22": 0.077,
+    "W11": 0.001, "W22": 0.045, "c_bar": 1.4211, "c_sync": 1.45, "c_small": 0.07, "eps_small": 2.0,
+}
+
+# Fig. rhoGzetaComp: the three entrainment signals (omega_zeta, A_zeta).
+ENTRAINMENT_SIGNALS = ((0.1, 0.1), (0.3, 0.2), (0.5, 0.3))

@@ -1,0 +1,116 @@
+"""The installed `hkbproof simulate` and `hkbproof metrics`, run as a user runs them."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+
+from conftest import assert_one_line_error
+
+SHORT = ("--T", "40")
+
+
+def test_simulate_json_contract(run_cli):
+    res = run_cli("simulate", "paper-6", "--coupling", "fsc", "--c", "0.15", "--surrogates", "5", *SHORT,
+                  "--format", "json")
+    assert res.returncode == 0, res.stderr
+    d = res.json()
+    for key in ("rho_k", "rho_g_mean", "rho_g_std", "rho_g_chance", "rho_dyadic", "rho_E", "rho_E_k",
+                "eta_tail_max", "p_M", "v_M", "coupling", "T", "dt"):
+        assert key in d, key
+    assert len(d["rho_k"]) == 6 and np.allclose(np.diag(d["rho_dyadic"]), 1.0)
+    assert d["coupling"] == {"kind": "fsc", "c": 0.15, "Gamma": [1.0, 1.0]}
+    assert d["rho_E"] is None and d["rho_g_chance"] is not None and d["T"] == 40.0
+
+
+def test_simulate_with_entrainment(run_cli):
+    res = run_cli("simulate", "paper-6", "--entrain-amplitude", "0.3", "--entrain-frequency", "0.5", *SHORT,
+                  "--format", "json")
+    d = res.json()
+    assert 0 <= d["rho_E"] <= 1 and len(d["rho_E_k"]) == 6 and d["rho_g_chance"] is None
+
+
+def test_simulate_markdown_and_out(run_cli, tmp_path):
+    res = run_cli("simulate", "paper-5", "--coupling", "hkb", *SHORT, "--out", str(tmp_path))
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.startswith("# hkbproof simulate: paper-5")
+    for name in ("simulation.md", "simulation.tex", "simulation.json", "simulation_positions.png",
+                 "simulation_rho_g.pdf", "simulation_eta.png"):
+        assert (tmp_path / name).stat().st_size > 0, name
+    assert "![Positions" in (tmp_path / "simulation.md").read_text()
+    assert not list(tmp_path.glob(".*.tmp"))
+
+
+@pytest.mark.skipif(shutil.which("pdflatex") is None, reason="pdflatex not installed")
+def test_simulate_latex_compiles(run_cli, tmp_path):
+    res = run_cli("simulate", "paper-6", "--coupling", "psc", *SHORT, "--out", str(tmp_path), "--format", "tex")
+    assert res.stdout.lstrip().startswith(r"\documentclass")
+    proc = subprocess.run(["pdflatex", "-halt-on-error", "-interaction=nonstopmode", "simulation.tex"],
+                          cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stdout[-2000:]
+    assert (tmp_path / "simulation.pdf").stat().st_size > 10_000
+
+
+def test_metrics_on_movement_data(run_cli, tmp_path):
+    t = np.arange(0, 60, 0.02)
+    cols = [np.sin(0.9 * t + k * 0.1) for k in range(3)] + [np.sin(1.7 * t)]
+    path = tmp_path / "chairs.csv"
+    path.write_text("t,anna,ben,cleo,dan\n" + "\n".join(",".join(f"{v:.6f}" for v in (ti, *row))
+                                                       for ti, row in zip(t, np.array(cols).T, strict=True)))
+    d = run_cli("metrics", str(path), "--format", "json").json()
+    assert d["names"] == ["anna", "ben", "cleo", "dan"]
+    assert min(d["rho_k"][:3]) > max(d["rho_k"][3:])
+    md = run_cli("metrics", str(path)).stdout
+    assert "Lowest $\\rho_k$: dan" in md
+
+
+@pytest.mark.parametrize(("content", "fragment"), [
+    ("{not json", "malformed JSON"),
+    (json.dumps({"adjacency": [[0, 1], [1, 0]], "nodes": [{"alpha": 1, "beta": 1, "gamma": 1, "omega": 1,
+                                                          "x0": [0, 0]}, {"alpha": 1}]}), "missing parameter 'beta'"),
+    (json.dumps({"adjacency": [[0, 1], [1, 0]], "nodes": [{"alpha": 1, "beta": 1, "gamma": 1, "omega": 1,
+                                                          "x0": [0, 0]}] * 2, "graph": {"coupling": {"kind": "x"}}}),
+     "unknown coupling 'x'"),
+    (json.dumps({"directed": True, "nodes": [], "edges": []}), "directed"),
+    (json.dumps({"adjacency": [[1, 1], [1, 0]], "nodes": [{"alpha": 1, "beta": 1, "gamma": 1, "omega": 1,
+                                                          "x0": [0, 0]}] * 2}), "self-loop"),
+    (json.dumps({"adjacency": [[0, -1], [-1, 0]], "nodes": [{"alpha": 1, "beta": 1, "gamma": 1, "omega": 1,
+                                                            "x0": [0, 0]}] * 2}), "non-negative"),
+    (json.dumps({"adjacency": [[0, 1, 0], [1, 0, 0], [0, 0, 0]], "nodes": [{"alpha": 1, "beta": 1, "gamma": 1,
+                                                                         "omega": 1, "x0": [0, 0]}] * 3}),
+     "node 2: isolated"),
+    (json.dumps({"adjacency": [[0, 1], [2, 0]], "nodes": [{"alpha": 1, "beta": 1, "gamma": 1, "omega": 1,
+                                                          "x0": [0, 0]}] * 2}), "undirected"),
+    ('{"adjacency": [[0, 1], [1, 0]], "nodes": [{"alpha": NaN, "beta": 1, "gamma": 1, "omega": 1, "x0": [0, 0]},'
+     '{"alpha": 1, "beta": 1, "gamma": 1, "omega": 1, "x0": [0, 0]}]}', "alpha: expected a finite number"),
+])
+def test_invalid_graph_files_exit_2_with_one_line(run_cli, tmp_path, content, fragment):
+    path = tmp_path / "graph.json"
+    path.write_text(content)
+    assert_one_line_error(run_cli("simulate", str(path), "--T", "5"), fragment)
+
+
+@pytest.mark.parametrize(("args", "fragment"), [
+    (("simulate", "nowhere.json"), "no such file or preset"),
+    (("simulate", "paper-6", "--coupling", "spring"), "invalid choice"),
+    (("simulate", "paper-6", "--T", "-3"), "expected a positive number"),
+    (("simulate", "paper-6", "--coupling", "psc", "--c", "0.2"), "--c: not a parameter of coupling 'psc'"),
+    (("simulate", "paper-6", "--entrain-amplitude", "0.2"), "go together"),
+    (("simulate", "paper-6", "--format", "pdf"), "invalid choice"),
+    (("metrics", "missing.csv"), "no such file"),
+    (("frobnicate",), "invalid choice"),
+])
+def test_bad_arguments_exit_2_with_one_line(run_cli, args, fragment):
+    assert_one_line_error(run_cli(*args), fragment)
+
+
+def test_diverging_simulation_is_reported(run_cli, tmp_path):
+    node = {"alpha": -1, "beta": -1, "gamma": 1, "omega": 1, "x0": [1, 1]}
+    path = tmp_path / "blowup.json"
+    path.write_text(json.dumps({"adjacency": [[0, 1], [1, 0]], "nodes": [node, node]}))
+    res = run_cli("simulate", str(path), "--T", "50")
+    assert res.returncode == 1 and "diverged at t" in res.stderr and "Traceback" not in res.stderr
