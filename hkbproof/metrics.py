@@ -2,7 +2,7 @@
 
 Conventions (the paper leaves them unstated; reports repeat them):
 
-* the phase theta_k(t) of node k is the angle of the analytic signal (scipy.signal.hilbert)
+* the phase theta_k(t) of node k is the angle of the analytic signal (the Hilbert transform, as scipy.signal.hilbert)
   of its mean-removed position, over the whole record [0, T];
 * q(t) = arg((1/N) sum_k e^{j theta_k}) (cluster phase), phi_k = theta_k - q;
 * rho_k = |<e^{j phi_k}>_t| (eq. r1); rho_g(t) = |(1/N) sum_k e^{j (phi_k - phibar_k)}| (eq. r2),
@@ -19,7 +19,20 @@ import functools
 from typing import Any
 
 import numpy as np
-from scipy.signal import hilbert
+
+
+def analytic_signal(x: np.ndarray) -> np.ndarray:
+    """x + j H[x] along axis 0 by the FFT (the algorithm of scipy.signal.hilbert: keep DC and
+    Nyquist, double positive frequencies, drop negative ones), without importing scipy.signal."""
+    m = x.shape[0]
+    h = np.zeros(m)
+    h[0] = 1.0
+    if m % 2 == 0:
+        h[m // 2] = 1.0
+        h[1:m // 2] = 2.0
+    else:
+        h[1:(m + 1) // 2] = 2.0
+    return np.fft.ifft(np.fft.fft(x, axis=0) * h[:, None], axis=0)
 
 
 def phases(positions: np.ndarray, discard: int = 0) -> np.ndarray:
@@ -30,7 +43,7 @@ def phases(positions: np.ndarray, discard: int = 0) -> np.ndarray:
     x = np.asarray(positions, dtype=float)
     if x.ndim != 2 or x.shape[0] < 4:
         raise ValueError(f"positions: expected shape (M, N) with M >= 4, got {x.shape}")
-    theta = np.angle(hilbert(x - x.mean(axis=0), axis=0))
+    theta = np.angle(analytic_signal(x - x.mean(axis=0)))
     return theta[discard:]
 
 

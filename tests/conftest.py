@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import json
-import shutil
 import subprocess
 import sys
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import pytest
@@ -23,8 +23,12 @@ class CliResult:
 
 
 def _command() -> list[str]:
-    exe = shutil.which("hkbproof")
-    return [exe] if exe else [sys.executable, "-m", "hkbproof.cli"]
+    """The `hkbproof` installed beside this interpreter (the venv under test), never one that
+    happens to be first on PATH; else the module itself."""
+    beside = Path(sys.executable).parent / "hkbproof"
+    if beside.exists():
+        return [str(beside)]
+    return [sys.executable, "-m", "hkbproof.cli"]
 
 
 @pytest.fixture

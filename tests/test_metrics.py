@@ -91,3 +91,13 @@ def test_surrogates_are_seeded_and_near_the_independent_level_for_detuned_nodes(
     a = rho_g_chance(theta, 30, seed=4)
     assert a == rho_g_chance(theta, 30, seed=4)
     assert a[0] == pytest.approx(rho_g_independent(6), abs=0.05)
+
+
+def test_analytic_signal_matches_scipy():
+    from scipy.signal import hilbert
+
+    from hkbproof.metrics import analytic_signal
+
+    x = np.random.default_rng(0).normal(size=(101, 3))
+    for m in (101, 100):
+        np.testing.assert_allclose(analytic_signal(x[:m]), hilbert(x[:m], axis=0), atol=1e-12)

@@ -75,3 +75,63 @@ def plot_series(t: np.ndarray, series: dict[str, np.ndarray], stem: Path, *, yla
         ax.set_title(title)
     ax.legend(fontsize=9, loc="center left", bbox_to_anchor=(1.0, 0.5), frameon=False)
     save(fig, stem)
+
+
+def plot_errorbars(labels: Sequence[str], means: Sequence[float], stds: Sequence[float], stem: Path, *,
+                   ylabel: str, reference: dict[str, Sequence[float]] | None = None, title: str = "") -> None:
+    """Mean (circle) and standard deviation (bar) per category, as in the paper's Fig. syncLev6a;
+    `reference` adds other values per category (e.g. the paper's) as crosses."""
+    fig, ax = new_figure(6.0, 3.8)
+    x = np.arange(len(labels))
+    ax.errorbar(x, means, yerr=stds, fmt="o", capsize=6, ms=7, color="C0", label="ours: mean ± std")
+    for k, (label, vals) in enumerate((reference or {}).items()):
+        ax.plot(x, vals, "x", ms=9, mew=2, color=f"C{k + 1}", label=label)
+    ax.set_xticks(x, labels)
+    ax.set_ylabel(ylabel)
+    ax.set_ylim(0, 1.05)
+    if title:
+        ax.set_title(title)
+    ax.legend(fontsize=9, loc="lower right")
+    save(fig, stem)
+
+
+def plot_lines(x: np.ndarray, series: dict[str, np.ndarray], stem: Path, *, xlabel: str, ylabel: str,
+               title: str = "", logy: bool = False, bands: dict[str, tuple[np.ndarray, np.ndarray]] | None = None,
+               vlines: dict[str, float] | None = None, points: dict[str, tuple[float, float]] | None = None,
+               ylim: tuple[float, float] | None = None) -> None:
+    """Curves against a swept parameter, with optional shaded bands (e.g. mean ± std),
+    labelled vertical lines (thresholds) and single marked points (the paper's values)."""
+    fig, ax = new_figure()
+    for k, (label, y) in enumerate(series.items()):
+        ax.plot(x, y, "-", lw=1.6, color=f"C{k}", label=label)
+        if bands and label in bands:
+            lo, hi = bands[label]
+            ax.fill_between(x, lo, hi, color=f"C{k}", alpha=0.2, lw=0)
+    for k, (label, xv) in enumerate((vlines or {}).items()):
+        ax.axvline(xv, color="0.3", ls=["--", ":", "-."][k % 3], lw=1.3, label=label)
+    for k, (label, (px, py)) in enumerate((points or {}).items()):
+        ax.plot(px, py, "X", ms=10, color=f"C{len(series) + k}", label=label)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    if logy:
+        ax.set_yscale("log")
+    if ylim:
+        ax.set_ylim(*ylim)
+    if title:
+        ax.set_title(title)
+    ax.legend(fontsize=9, loc="center left", bbox_to_anchor=(1.0, 0.5), frameon=False)
+    save(fig, stem)
+
+
+def plot_heatmap(x: np.ndarray, y: np.ndarray, z: np.ndarray, stem: Path, *, xlabel: str, ylabel: str,
+                 cbar_label: str, title: str = "", vmin: float = 0.0, vmax: float = 1.0) -> None:
+    """z[i, j] over the grid x[j], y[i] (darker = lower, as in the paper's heatmaps)."""
+    fig, ax = new_figure(6.4, 4.6)
+    mesh = ax.pcolormesh(x, y, z, shading="nearest", cmap="gray", vmin=vmin, vmax=vmax)
+    fig.colorbar(mesh, ax=ax, label=cbar_label)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.grid(False)
+    if title:
+        ax.set_title(title)
+    save(fig, stem)

@@ -10,7 +10,6 @@ import numpy as np
 from ..experiment import RecordResult, SimulationResult
 from ..metrics import SyncMetrics
 from ..model import Network
-from . import figures
 from .document import Block, Bullets, Document, Figure, Heading, Paragraph, Table, fmt
 
 CONVENTIONS = (
@@ -93,6 +92,8 @@ def simulation_document(res: SimulationResult, figs: Mapping[str, str]) -> Docum
 
 
 def simulation_figures(res: SimulationResult) -> dict[str, Callable[[Path], None]]:
+    from . import figures  # matplotlib only when a figure is drawn
+
     t = res.trajectory.t
     m = res.metrics
     skip = t.size - m.rho_g_t.size
@@ -122,6 +123,8 @@ def record_document(res: RecordResult, source: str, figs: Mapping[str, str]) -> 
 
 
 def record_figures(res: RecordResult) -> dict[str, Callable[[Path], None]]:
+    from . import figures
+
     skip = res.t.size - res.metrics.rho_g_t.size
 
     def positions(stem: Path) -> None:

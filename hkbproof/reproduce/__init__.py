@@ -1,0 +1,135 @@
+"""The paper's tables, figures and stated numbers as named recipes (`hkbproof reproduce`).
+
+A recipe takes a `Context` (output folder, quick or full settings, a cache of simulations
+shared between recipes) and returns a `Section`: report blocks, the figures it wrote, its
+data, and one `Verdict` per statement of the paper it checks.  `run` executes recipes in
+order and `reproduction_document` assembles them with a summary table of every verdict.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable, Iterable
+from pathlib import Path
+from typing import Any, Literal
+
+from ..errors import InputError
+from ..experiment import SimulationResult, run_simulation
+from ..io import load_network
+from ..model import Coupling, Entrainment
+from ..report.document import Block, Document, Heading, Paragraph, Table
+
+VerdictKind = Literal["reproduced", "reproduced qualitatively", "not reproduced", "paper is wrong", "beyond the paper"]
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Verdict:
+    """One stated result of the paper against ours."""
+
+    item: str
+    paper: str
+    ours: str
+    verdict: VerdictKind
+    reason: str = ""
+
+    def to_dict(self) -> dict[str, str]:
+        return dataclasses.asdict(self)
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Section:
+    name: str
+    title: str
+    blocks: tuple[Block, ...]
+    verdicts: tuple[Verdict, ...] = ()
+    figures: tuple[str, ...] = ()  # file names written into the output folder (PNG; PDF beside)
+    data: dict[str, Any] = dataclasses.field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"name": self.name, "title": self.title, "figures": list(self.figures),
+                "verdicts": [v.to_dict() for v in self.verdicts], "data": self.data}
+
+
+@dataclasses.dataclass(kw_only=True)
+class Context:
+    """What recipes share: where to write, how thorough to be, and simulations already run."""
+
+    out_dir: Path
+    quick: bool = False
+    _cache: dict[tuple[Any, ...], SimulationResult] = dataclasses.field(default_factory=dict)
+
+    @property
+    def T(self) -> float:
+        return 200.0  # the paper's duration everywhere; --quick coarsens grids, not records
+
+    def simulate(self, preset: str, coupling: Coupling, entrainment: Entrainment | None = None) -> SimulationResult:
+        key = (preset, coupling, entrainment)
+        if key not in self._cache:
+            net = load_network(preset).replace(coupling=coupling, entrainment=entrainment)
+            self._cache[key] = run_simulation(net, T=self.T)
+        return self._cache[key]
+
+    def figure(self, name: str) -> Path:
+        """Path stem for a figure; the drawing function adds .png and .pdf."""
+        return self.out_dir / "figures" / name
+
+
+Recipe = Callable[[Context], Section]
+RECIPES: dict[str, Recipe] = {}
+
+
+def recipe(name: str) -> Callable[[Recipe], Recipe]:
+    def register(fn: Recipe) -> Recipe:
+        RECIPES[name] = fn
+        return fn
+
+    return register
+
+
+def _load_recipes() -> None:
+    # importing the modules registers their recipes, in the paper's order
+    from . import simulations, validation  # noqa: F401
+
+
+def recipe_names() -> list[str]:
+    _load_recipes()
+    return list(RECIPES)
+
+
+def run(ctx: Context, only: Iterable[str] | None = None,
+        progress: Callable[[int, int, str], None] | None = None) -> list[Section]:
+    """Run the chosen recipes (all by default) in registry order."""
+    names = recipe_names()
+    chosen = list(only) if only else names
+    unknown = [n for n in chosen if n not in RECIPES]
+    if unknown:
+        raise InputError(f"--only {unknown[0]}: unknown recipe (known: {', '.join(names)})")
+    sections = []
+    for k, name in enumerate(n for n in names if n in chosen):
+        if progress:
+            progress(k, len(chosen), name)
+        sections.append(RECIPES[name](ctx))
+    if progress:
+        progress(len(chosen), len(chosen), "done")
+    return sections
+
+
+def verdict_table(verdicts: Iterable[Verdict]) -> Table:
+    rows = tuple((v.item, v.paper, v.ours, v.verdict + (f": {v.reason}" if v.reason else "")) for v in verdicts)
+    return Table(("item", "paper", "ours", "verdict"), rows)
+
+
+def reproduction_document(title: str, intro: str, sections: list[Section]) -> Document:
+    """Summary of every verdict, then each section in full."""
+    all_verdicts = [v for s in sections for v in s.verdicts]
+    counts: dict[str, int] = {}
+    for v in all_verdicts:
+        counts[v.verdict] = counts.get(v.verdict, 0) + 1
+    blocks: list[Block] = [Paragraph(intro)]
+    if all_verdicts:
+        blocks += [Heading("Summary"),
+                   Paragraph("; ".join(f"{n} {k}" for k, n in counts.items()) + "."),
+                   verdict_table(all_verdicts)]
+    for s in sections:
+        blocks += [Heading(s.title), *s.blocks]
+    return Document(title=title, blocks=tuple(blocks))
