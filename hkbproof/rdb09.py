@@ -70,9 +70,13 @@ class SignAssumptions:
 
 def _decide(expr: sp.Expr, subs: dict[sp.Symbol, sp.Expr], want: str) -> bool | None:
     """True/False/None for 'negative', 'nonnegative', 'nonpositive', 'positive'."""
-    e = sp.simplify(sp.sympify(expr).subs(subs))
-    val = getattr(e, f"is_{want}")
-    return None if val is None else bool(val)
+    e = sp.sympify(expr).subs(subs)
+    # cheap normal forms first; sympy's sign inference works on their structure
+    for form in (sp.factor_terms(sp.together(e)), sp.factor(e)):
+        val = getattr(form, f"is_{want}")
+        if val is not None:
+            return bool(val)
+    return None
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -170,7 +174,7 @@ class RdB09Result:
 
 
 def _is_zero(e: sp.Expr) -> bool:
-    return sp.simplify(e) == 0
+    return sp.cancel(e) == 0
 
 
 def statements(vs: VirtualSystem, assumptions: SignAssumptions) -> tuple[Statement, ...]:
@@ -282,7 +286,7 @@ def _worst_case(cd: Condition, jac: sp.Matrix, subs: dict[sp.Symbol, sp.Expr],
 def _drop_dominated(bounds: list[sp.Expr], subs: dict[sp.Symbol, sp.Expr], keep_larger: bool) -> list[sp.Expr]:
     out: list[sp.Expr] = []
     for bd in bounds:
-        if any(sp.simplify(bd - o) == 0 for o in out):
+        if any(sp.cancel(bd - o) == 0 for o in out):
             continue
         test = "nonpositive" if keep_larger else "nonnegative"
         if any(_decide(bd - o, subs, test) for o in out):
@@ -311,7 +315,8 @@ def solve_for_c(worst: list[tuple[sp.Expr, sp.Expr]], subs: dict[sp.Symbol, sp.E
         if non_affine:
             unsolved.append(sp.StrictGreaterThan(big, small, evaluate=False))
             continue
-        root = sp.simplify(-(f - k * strength) / k)
+        root = sp.cancel(-(f - k * strength) / k)
+        root = sp.factor_terms(root) if root.has(sp.Max, sp.Min, sp.Abs) else sp.factor(root)
         if _decide(k, subs, "positive"):
             lowers.append(root)
         elif _decide(k, subs, "negative"):
