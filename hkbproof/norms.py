@@ -154,7 +154,7 @@ class _LMI:
         return t, np.array([[p11, p12], [p12, p22]])
 
 
-def lmi_rate(lmi: _LMI, mats: np.ndarray, c: float, tol: float = 1e-6) -> tuple[float, np.ndarray | None]:
+def lmi_rate(lmi: _LMI, mats: np.ndarray, c: float, tol: float = 1e-5) -> tuple[float, np.ndarray | None]:
     """Largest k (bisection, quasi-convex) with a feasible P; k <= -max spectral abscissa."""
     k_hi = -float(np.max(np.linalg.eigvals(mats).real))
     t0, p0 = lmi.margin(c, 0.0)
@@ -202,7 +202,7 @@ class Problem:
         return t is not None and t > LMI_TOL
 
 
-def bisect_threshold(pred: Any, c_hi: float = 1.0, c_max: float = 1e6, rtol: float = 1e-6) -> float | None:
+def bisect_threshold(pred: Any, c_hi: float = 1.0, c_max: float = 1e6, rtol: float = 1e-5) -> float | None:
     """Smallest c >= 0 with pred(c) (pred monotone: true above a threshold), or None if even
     c_max fails.  Returns the upper end of the final bracket (where pred holds)."""
     if pred(0.0):

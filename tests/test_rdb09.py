@@ -7,7 +7,18 @@ import sympy as sp
 
 from hkbproof.rdb09 import SignAssumptions, box_range, run_rdb09, statements
 from hkbproof.virtual import (
-    N_sym, VirtualSystem, alpha_avg, beta_avg, c, derive_virtual_system, gamma_avg, omega_avg, z1, z1_max, z2, z2_max,
+    N_sym,
+    VirtualSystem,
+    alpha_avg,
+    beta_avg,
+    c,
+    derive_virtual_system,
+    gamma_avg,
+    omega_avg,
+    z1,
+    z1_max,
+    z2,
+    z2_max,
 )
 
 

@@ -11,11 +11,26 @@ import sympy as sp
 from hkbproof.graphs import complete_graph
 from hkbproof.model import FullState, HKBCoupling, Network, PartialState, vector_field
 from hkbproof.virtual import (
-    N_sym, alpha_avg, beta_avg, c, c1, c2, derive_virtual_system, gamma_avg, latex, omega_avg, z1, z2,
+    N_sym,
+    alpha_avg,
+    beta_avg,
+    c,
+    c1,
+    c2,
+    derive_virtual_system,
+    gamma_avg,
+    latex,
+    omega_avg,
+    sum_x1,
+    sum_x1x1,
+    sum_x1x1x2,
+    sum_x1x2,
+    sum_x2,
+    z1,
+    z2,
 )
 from hkbproof.virtual import a as a_sym
 from hkbproof.virtual import b as b_sym
-from hkbproof.virtual import sum_x1, sum_x1x1, sum_x1x1x2, sum_x1x2, sum_x2
 
 
 def jac_vs(N):
@@ -53,7 +68,7 @@ def _network(kind, N=4, seed=1):
 
 @pytest.mark.parametrize("kind", ["fsc", "psc", "hkb"])
 def test_virtual_rhs_at_a_node_is_the_node_dynamics(kind):
-    net, cp = _network(kind)
+    net, _ = _network(kind)
     x = np.random.default_rng(7).normal(size=(net.N, 2))
     f = vector_field(net)(0.0, x.reshape(-1)).reshape(net.N, 2)
     vs = derive_virtual_system(net.N, kind)
