@@ -100,7 +100,7 @@ class SimulationResult:
 def _measure(t: np.ndarray, positions: np.ndarray, settings: MetricSettings,
              theta_zeta: np.ndarray | None) -> SyncMetrics:
     dt = float(t[1] - t[0])
-    skip = int(round(settings.discard / dt))
+    skip = round(settings.discard / dt)
     if positions.shape[0] - skip < 10:
         raise InputError(f"discard: {settings.discard} s leaves fewer than 10 samples of the record")
     return sync_metrics(positions, theta_zeta=theta_zeta, discard=skip,

@@ -136,7 +136,7 @@ def random_weighted_graph(n: int, p: float, w_max: float, seed: int) -> np.ndarr
 def random_sparse_graph(n: int, mean_degree: float, seed: int) -> sp.csr_array:
     """Sparse unweighted G(n, p) with p = mean_degree / (n - 1), as a CSR array."""
     rng = np.random.default_rng(seed)
-    m = int(round(n * mean_degree / 2))
+    m = round(n * mean_degree / 2)
     i = rng.integers(0, n, size=2 * m)
     j = rng.integers(0, n, size=2 * m)
     keep = i != j

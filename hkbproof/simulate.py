@@ -56,7 +56,7 @@ def simulate(
         raise InputError(f"dt: must be positive and at most T/10, got {dt}")
     if not (0 < rtol < 1 and 0 < atol < 1):
         raise InputError(f"rtol, atol: must lie in (0, 1), got {rtol}, {atol}")
-    n_steps = int(round(T / dt))
+    n_steps = round(T / dt)
     t_eval = np.arange(n_steps + 1) * dt
 
     def blowup(t: float, y: np.ndarray) -> float:

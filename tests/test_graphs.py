@@ -10,8 +10,14 @@ from hypothesis import strategies as st
 
 from hkbproof import InputError, load_network
 from hkbproof.graphs import (
-    check_adjacency, complete_graph, is_connected, lambda2, normalised_laplacian, random_sparse_graph,
-    random_weighted_graph, spectrum_normalised,
+    check_adjacency,
+    complete_graph,
+    is_connected,
+    lambda2,
+    normalised_laplacian,
+    random_sparse_graph,
+    random_weighted_graph,
+    spectrum_normalised,
 )
 
 

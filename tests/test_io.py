@@ -97,7 +97,7 @@ def test_movement_csv(tmp_path):
     rows = ["time,p1,p2"] + [f"{a:.1f},{np.sin(a):.6f},{np.cos(a):.6f}" for a in t]
     path = tmp_path / "m.csv"
     path.write_text("\n".join(rows))
-    tt, x, names = read_movement_csv(path)
+    _, x, names = read_movement_csv(path)
     assert names == ["p1", "p2"] and x.shape == (100, 2)
     path.write_text("\n".join([*rows[:5], "0.5,abc,1", *rows[6:]]))
     with pytest.raises(InputError, match="line 6: non-numeric"):

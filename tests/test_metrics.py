@@ -9,7 +9,14 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from hkbproof.metrics import (
-    cluster_phase, phases, rho_dyadic, rho_entrainment, rho_g, rho_g_chance, rho_g_independent, rho_k,
+    cluster_phase,
+    phases,
+    rho_dyadic,
+    rho_entrainment,
+    rho_g,
+    rho_g_chance,
+    rho_g_independent,
+    rho_k,
     sync_metrics,
 )
 

@@ -74,6 +74,12 @@ class Context:
         return self.out_dir / "figures" / name
 
 
+def verdict_for(flags: Iterable[bool]) -> VerdictKind:
+    """'reproduced' if every case agrees with the paper, 'qualitatively' if some do."""
+    f = list(flags)
+    return "reproduced" if all(f) else ("reproduced qualitatively" if any(f) else "not reproduced")
+
+
 Recipe = Callable[[Context], Section]
 RECIPES: dict[str, Recipe] = {}
 

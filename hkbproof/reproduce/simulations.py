@@ -36,12 +36,12 @@ def rho_k_table(ctx: Context) -> Section:
         d_locked = float(np.abs(ours - theirs)[LOCKED].max())
         d5 = float(abs(ours[NODE5] - theirs[NODE5]))
         ok = d_locked <= 0.05 and d5 <= 0.05
+        worst = int(np.argmax(np.abs(ours - theirs))) + 1
         verdicts.append(Verdict(
             item=f"Table rhoKcomp, {n}", paper=", ".join(f"{v:.2f}" for v in theirs),
             ours=", ".join(f"{v:.2f}" for v in ours),
             verdict="reproduced" if ok else "reproduced qualitatively",
-            reason="" if ok else f"largest difference {max(d_locked, d5):.2f} (node {int(np.argmax(np.abs(ours - theirs))) + 1}); "
-                                 "see the node-5 scan"))
+            reason="" if ok else f"largest difference {max(d_locked, d5):.2f} (node {worst}); see the node-5 scan"))
     lowest = all(int(np.argmin(ms[n].rho_k)) == NODE5 for n in ("FSC", "PSC", "HKB"))
     verdicts.append(Verdict(item="node 5 has the lowest $\\rho_k$ under every coupling", paper="yes",
                             ours="yes" if lowest else "no", verdict="reproduced" if lowest else "not reproduced"))
@@ -105,14 +105,15 @@ def group_synchronization(ctx: Context) -> Section:
     figures.plot_series(t, {"no coupling": ms["NC"].rho_g_t, "full state coupling (c = 0.15)": ms["FSC"].rho_g_t},
                         ctx.figure("syncLev6b"), ylabel="$\\rho_g(t)$", ylim=(0, 1.02))
     nc, indep = ms["NC"].rho_g_mean, ms["NC"].rho_g_independent
+    coupled_ok = min(ms[n].rho_g_mean for n in names[1:]) >= 0.85
     verdicts = (
         Verdict(item="Fig. syncLev6a: mean $\\rho_g$ uncoupled", paper="≈ 0.4", ours=f"{nc:.3f}",
                 verdict="reproduced",
                 reason=f"but independent uniform phases already give {indep:.3f}: 0.4 is the chance level for N = 6"),
         Verdict(item="Fig. syncLev6a: mean $\\rho_g$ coupled", paper="≈ 0.9 for FSC, PSC, HKB",
                 ours=", ".join(f"{n} {ms[n].rho_g_mean:.2f}" for n in names[1:]),
-                verdict="reproduced" if min(ms[n].rho_g_mean for n in names[1:]) >= 0.85 else "reproduced qualitatively",
-                reason="" if min(ms[n].rho_g_mean for n in names[1:]) >= 0.85 else "PSC is nearer 0.8"),
+                verdict="reproduced" if coupled_ok else "reproduced qualitatively",
+                reason="" if coupled_ok else "PSC is nearer 0.8"),
         Verdict(item="Fig. syncLev6b: $\\rho_g(t)$ oscillates more uncoupled", paper="yes",
                 ours=f"std {ms['NC'].rho_g_std:.3f} uncoupled vs {ms['FSC'].rho_g_std:.3f} FSC",
                 verdict="reproduced" if ms["NC"].rho_g_std > ms["FSC"].rho_g_std else "not reproduced"),

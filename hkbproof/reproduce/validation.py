@@ -9,7 +9,7 @@ from .. import paper
 from ..model import Entrainment, FullState, HKBCoupling, PartialState
 from ..report import figures
 from ..report.document import Bullets, Figure, Paragraph, Table
-from . import Context, Section, Verdict, recipe
+from . import Context, Section, Verdict, recipe, verdict_for
 
 # Fig. eta / gsCompNum: the three couplings at the small strengths of the paper
 SMALL = {
@@ -59,7 +59,8 @@ def eta_small_couplings(ctx: Context) -> Section:
                 reason="" if fsc_tail <= 2.5 else "$\\eta(t)$ oscillates well above 2; 2 is at best its typical value"),
         Verdict(item="Fig. eta: bounded synchronization also with PSC and HKB", paper="yes",
                 ours=", ".join(f"{k.split()[0]} {tails[k]:.2f}" for k in SMALL),
-                verdict="reproduced" if max(tails.values()) <= 2.5 else "reproduced qualitatively"),
+                verdict="reproduced" if max(tails.values()) <= 2.5 else "reproduced qualitatively",
+                reason="bounded, but not by 2"),
         Verdict(item="Fig. gsCompNum: HKB coupling gives the widest persistent oscillation of $\\rho_g(t)$",
                 paper="HKB", ours=f"widest: {widest.split()[0]} (HKB std {hkb_std:.3f})",
                 verdict="reproduced" if widest.startswith("HKB") else "not reproduced"),
@@ -76,8 +77,9 @@ def eta_small_couplings(ctx: Context) -> Section:
 @recipe("rhoGzetaComp")
 def entrainment_comparison(ctx: Context) -> Section:
     couplings = {k: paper.COUPLINGS[k] for k in ("FSC", "PSC", "HKB")}
-    signals = {"no entrainment": None, **{f"$\\omega_\\zeta$ = {w}, $A_\\zeta$ = {a}": Entrainment(amplitude=a, frequency=w)
-                                          for w, a in paper.ENTRAINMENT_SIGNALS}}
+    signals: dict[str, Entrainment | None] = {"no entrainment": None}
+    for w, a in paper.ENTRAINMENT_SIGNALS:
+        signals[f"$\\omega_\\zeta$ = {w}, $A_\\zeta$ = {a}"] = Entrainment(amplitude=a, frequency=w)
     mean = np.zeros((len(signals), len(couplings)))
     std = np.zeros_like(mean)
     rho_e = np.full_like(mean, np.nan)
@@ -104,12 +106,12 @@ def entrainment_comparison(ctx: Context) -> Section:
                                                                  f" ($\\rho_E$ {rho_e[i, j]:.2f})")
                           for j in range(3))) for i, name in enumerate(signals))
     verdicts = (
-        Verdict(item="Fig. rhoGzetaComp: $\\omega_\\zeta$ = 0.5, $A_\\zeta$ = 0.3 raises $\\rho_g$", paper="all three couplings",
-                ours=", ".join(f"{labels[j]} {'yes' if improves[j] else 'no'}" for j in range(3)),
-                verdict="reproduced" if all(improves) else ("reproduced qualitatively" if any(improves) else "not reproduced")),
+        Verdict(item="Fig. rhoGzetaComp: $\\omega_\\zeta$ = 0.5, $A_\\zeta$ = 0.3 raises $\\rho_g$",
+                paper="all three couplings", verdict=verdict_for(improves),
+                ours=", ".join(f"{labels[j]} {'yes' if improves[j] else 'no'}" for j in range(3))),
         Verdict(item="Fig. rhoGzetaComp: the other two signals lower $\\rho_g$", paper="all three couplings",
                 ours=", ".join(f"{labels[j]} {'yes' if worsens[j] else 'no'}" for j in range(3)),
-                verdict="reproduced" if all(worsens) else ("reproduced qualitatively" if any(worsens) else "not reproduced")),
+                verdict=verdict_for(worsens)),
     )
     blocks = (Figure("figures/rhoGzetaComp.png", "Fig. rhoGzetaComp: mean ± std of $\\rho_g$ with entrainment"),
               Table(("signal", *labels), rows, caption="mean ± std of $\\rho_g(t)$ (and $\\rho_E$)"),
