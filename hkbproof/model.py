@@ -214,6 +214,14 @@ class Network:
         return graphs.neighbour_counts(self.adjacency)
 
     @cached_property
+    def weighted_degrees(self) -> np.ndarray:
+        return np.asarray(self.adjacency.sum(axis=1)).ravel()
+
+    @cached_property
+    def omega_squared(self) -> np.ndarray:
+        return self.omega**2
+
+    @cached_property
     def coupling_matrix(self) -> np.ndarray | sp.csr_array:
         """L_N = diag(1/N_i) L, so that the linear couplings read u = -c L_N x."""
         if sp.issparse(self.adjacency):
@@ -245,40 +253,49 @@ class Network:
 
 def coupling_term(network: Network, x: np.ndarray) -> np.ndarray:
     """u(x), shape (N, 2), for the network's coupling (see module docstring)."""
-    cp = network.coupling
     u = np.zeros_like(x)
+    add_coupling(network, x, u)
+    return u
+
+
+def add_coupling(network: Network, x: np.ndarray, out: np.ndarray) -> None:
+    """out += u(x) in place (the hot path of the integrator)."""
+    cp = network.coupling
     if isinstance(cp, NoCoupling):
-        return u
+        return
     ln = network.coupling_matrix
     if isinstance(cp, FullState):
-        return -cp.c * (ln @ x) * np.asarray(cp.Gamma)[None, :]
+        lx = ln @ x
+        out[:, 0] -= cp.c * cp.Gamma[0] * lx[:, 0]
+        out[:, 1] -= cp.c * cp.Gamma[1] * lx[:, 1]
+        return
     if isinstance(cp, PartialState):
-        u[:, 1] = -(cp.c1 * (ln @ x[:, 0]) + cp.c2 * (ln @ x[:, 1]))
-        return u
+        out[:, 1] -= cp.c1 * (ln @ x[:, 0]) + cp.c2 * (ln @ x[:, 1])
+        return
     # HKB: sum_j a_ij (a + b d1_ij^2) d2_ij with d_ij = x_i - x_j, expanded so that it is a
     # few matrix-vector products (works for sparse A too):
     #   a (deg_i x_i2 - (A x2)_i) + b sum_j a_ij (x_i1 - x_j1)^2 (x_i2 - x_j2)
     a_mat = network.adjacency
     p, v = x[:, 0], x[:, 1]
-    deg = np.asarray(a_mat.sum(axis=1)).ravel()
-    lin = deg * v - a_mat @ v
+    lin = network.weighted_degrees * v - a_mat @ v
     # sum_j a_ij (p_i^2 - 2 p_i p_j + p_j^2)(v_i - v_j)
     quad = (
         p**2 * lin
         - 2 * p * (v * (a_mat @ p) - a_mat @ (p * v))
         + v * (a_mat @ p**2) - a_mat @ (p**2 * v)
     )
-    u[:, 1] = cp.c / network.neighbour_counts * (cp.a * lin + cp.b * quad)
-    return u
+    out[:, 1] += cp.c / network.neighbour_counts * (cp.a * lin + cp.b * quad)
 
 
 def node_field(network: Network, t: float, x: np.ndarray) -> np.ndarray:
     """f_i(t, x_i) for all nodes, eq. hkbInternalDynamics (+ zeta of eq. hkbExtSig)."""
     p, v = x[:, 0], x[:, 1]
-    dv = -(network.alpha * p**2 + network.beta * v**2 - network.gamma) * v - network.omega**2 * p
+    out = np.empty_like(x)
+    out[:, 0] = v
+    out[:, 1] = -(network.alpha * p * p + network.beta * v * v - network.gamma) * v - network.omega_squared * p
     if network.entrainment is not None:
-        dv = dv + network.entrainment.signal(t)
-    return np.stack([v, dv], axis=1)
+        out[:, 1] += network.entrainment.signal(t)
+    return out
 
 
 def vector_field(network: Network) -> Callable[[float, np.ndarray], np.ndarray]:
@@ -287,6 +304,8 @@ def vector_field(network: Network) -> Callable[[float, np.ndarray], np.ndarray]:
 
     def rhs(t: float, y: np.ndarray) -> np.ndarray:
         x = y.reshape(n, 2)
-        return (node_field(network, t, x) + coupling_term(network, x)).reshape(-1)
+        out = node_field(network, t, x)
+        add_coupling(network, x, out)
+        return out.reshape(-1)
 
     return rhs
