@@ -94,7 +94,7 @@ def recipe(name: str) -> Callable[[Recipe], Recipe]:
 
 def _load_recipes() -> None:
     # importing the modules registers their recipes, in the paper's order
-    from . import simulations, validation  # noqa: F401
+    from . import simulations, sweeps, validation  # noqa: F401
 
 
 def recipe_names() -> list[str]:
