@@ -224,6 +224,23 @@ def _paper_like(split: Split) -> bool:
     return bool(a[0, 0] == 0 and a[0, 1] == 0 and a[1, 0] == 0 and a[1, 1] >= 0)
 
 
+def certify_epsilon(network: Network, *, split: Split, lam2: float, c: float, bounds: Bounds,
+                    kind: str = "theorem") -> tuple[float | None, Solution, Check | None]:
+    """epsilon at c (eq. QUADthErrBound, or our sound bound when kind = "sound") and its
+    re-check; the value is None unless the re-check passed."""
+    gamma = coupling_gamma(network)
+    mbar = m_bar(network, split, bounds)
+    counts = network.neighbour_counts if kind == "sound" else None
+    es = solve_epsilon(split, gamma, lam2, c, network.N, mbar, counts=counts)
+    if not es.ok:
+        return None, es, None
+    cb = theorem_c_bar(np.array(es.P), np.array(es.W), np.array(gamma), lam2)
+    ec = check_certificate(Certificate(P=es.P, W=es.W, split=split, Gamma=gamma, lam2=lam2,  # type: ignore[arg-type]
+                                       c_bar=cb, bounds=bounds, m_bar=mbar, c=c, epsilon=es.value, kind=kind),
+                           network)
+    return (es.value if ec.ok else None), es, ec
+
+
 def certify_quad(network: Network, *, split: Split | None = None, c: float | None = None,
                  bounds: Bounds | None = None) -> QuadResult:
     """Theorem qvflcthm for `network`: c-bar (eq. QUADthMinc) and, at coupling c (default
@@ -264,16 +281,9 @@ def certify_quad(network: Network, *, split: Split | None = None, c: float | Non
         return QuadResult(**common, **empty, certified=False, verified=True,
                           reason="no ε: no trajectory bounds (p_M, v_M) for hypothesis 4")
     out: dict[str, Any] = {}
-    for key, counts, kind in (("epsilon", None, "theorem"), ("epsilon_sound", network.neighbour_counts, "sound")):
-        es = solve_epsilon(split, gamma, lam2, c, network.N, mbar, counts=counts)
-        ec = None
-        if es.ok:
-            cb = theorem_c_bar(np.array(es.P), np.array(es.W), np.array(gamma), lam2)
-            ec = check_certificate(Certificate(P=es.P, W=es.W, split=split, Gamma=gamma, lam2=lam2,  # type: ignore[arg-type]
-                                               c_bar=cb, bounds=bounds, m_bar=mbar, c=c, epsilon=es.value, kind=kind),
-                                   network)
-        out[key] = es.value if ec is not None and ec.ok else None
-        out[f"{key}_solution"], out[f"{key}_check"] = es, ec
+    for key, kind in (("epsilon", "theorem"), ("epsilon_sound", "sound")):
+        out[key], out[f"{key}_solution"], out[f"{key}_check"] = certify_epsilon(
+            network, split=split, lam2=lam2, c=c, bounds=bounds, kind=kind)
     verified = all(out[f"{k}_check"] is None or out[f"{k}_check"].ok for k in ("epsilon", "epsilon_sound"))
     certified = out["epsilon"] is not None
     reason = None if certified else "no ε: the ε program " + (

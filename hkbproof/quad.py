@@ -136,7 +136,7 @@ def m_bar(network: Network, split: Split, bounds: Bounds) -> float:
     alpha_m, beta_m = float(np.max(np.abs(network.alpha))), float(np.max(np.abs(network.beta)))
     gam = float(np.max(np.abs(network.gamma - a[1, 1])))
     om = float(np.max(np.abs(network.omega**2 + a[1, 0])))
-    return (abs(1 - a[0, 1]) + alpha_m * p**2 + beta_m * v**2 + gam) * v + (abs(a[0, 0]) + om) * p
+    return float((abs(1 - a[0, 1]) + alpha_m * p**2 + beta_m * v**2 + gam) * v + (abs(a[0, 0]) + om) * p)
 
 
 def index_set(W: np.ndarray) -> tuple[int, ...]:
