@@ -1,11 +1,11 @@
 """Running a sweep: the chunk store on disk and the executors (serial, processes, Dask).
 
-The store is a folder holding `spec.json` (the normalised spec and its key) and one
-`chunk-NNNNN.npz` per finished chunk, each written atomically (temporary file + rename),
+The store is a folder `OUT/chunks/` holding `spec.json` (the normalised spec and its key)
+and one `chunk-NNNNN.npz` per finished chunk, each written atomically (temporary file + rename),
 so a sweep that is killed leaves only whole chunks behind and a rerun computes just the
 missing ones.  Workers only compute (`sweep.compute_chunk` is a pure function of the spec
 and the chunk index); the coordinating process writes every file, so Dask workers on other
-machines need no shared file system.  The assembled result is `sweep.npz`: one array per
+machines need no shared file system.  The assembled result is `OUT/sweep.npz`: one array per
 metric with dims = the swept parameters (plus `node` for rho_k), the coordinates, a status
 array (0 ok, 1 diverged, 2 invalid graph) and the spec as JSON.
 """
@@ -40,7 +40,7 @@ class SweepResult:
     plan: SweepPlan
     data: dict[str, np.ndarray]
     status: np.ndarray
-    store: Path
+    out_dir: Path
     executor: str
     seconds: float
     chunks_computed: int
@@ -62,8 +62,8 @@ class SweepResult:
             "executor": self.executor,
             "seconds": self.seconds,
             "chunks": {"total": self.plan.n_chunks, "computed": self.chunks_computed, "resumed": self.chunks_resumed},
-            "store": str(self.store),
-            "data_file": str(self.store / "sweep.npz"),
+            "chunks_dir": str(self.out_dir / "chunks"),
+            "data_file": str(self.out_dir / "sweep.npz"),
         }
 
 
@@ -105,8 +105,8 @@ def open_store(plan: SweepPlan, store: Path) -> list[int]:
     return missing
 
 
-def assemble(plan: SweepPlan, store: Path) -> tuple[dict[str, np.ndarray], np.ndarray]:
-    """Concatenate the chunks into grid-shaped arrays and write sweep.npz atomically."""
+def assemble(plan: SweepPlan, store: Path, target: Path) -> tuple[dict[str, np.ndarray], np.ndarray]:
+    """Concatenate the chunks into grid-shaped arrays and write `target` atomically."""
     parts: dict[str, list[np.ndarray]] = {}
     for k in range(plan.n_chunks):
         with np.load(_chunk_path(store, k)) as f:
@@ -118,7 +118,7 @@ def assemble(plan: SweepPlan, store: Path) -> tuple[dict[str, np.ndarray], np.nd
     arrays = {**data, "status": status, "dims": np.array(json.dumps(dims)),
               "spec": np.array(json.dumps(plan.spec)), "status_codes": np.array(json.dumps(STATUS))}
     arrays.update({f"coord_{d}": plan.coords[d] for d in plan.dims})
-    write_atomic(store / "sweep.npz", _npz_bytes(arrays))
+    write_atomic(target, _npz_bytes(arrays))
     return data, status
 
 
@@ -168,9 +168,10 @@ def _chunks(spec: dict[str, Any], missing: list[int], executor: str, scheduler: 
         raise InputError(f"--executor: unknown {executor!r} (expected one of {', '.join(EXECUTORS)})")
 
 
-def run_sweep(plan: SweepPlan, store: Path, *, executor: str = "processes", scheduler: str | None = None,
+def run_sweep(plan: SweepPlan, out_dir: Path, *, executor: str = "processes", scheduler: str | None = None,
               workers: int | None = None, progress: Progress | None = None) -> SweepResult:
-    """Compute every chunk not yet in `store` with the chosen executor, then assemble.
+    """Compute every chunk not yet in `out_dir/chunks` with the chosen executor, then write
+    `out_dir/sweep.npz`.
 
     `progress(done, total)` is called after each chunk (the CLI draws a bar with it)."""
     if executor not in EXECUTORS:
@@ -178,6 +179,7 @@ def run_sweep(plan: SweepPlan, store: Path, *, executor: str = "processes", sche
     if scheduler is not None and executor != "dask":
         raise InputError("--scheduler: only meaningful with --executor dask")
     t0 = time.perf_counter()
+    store = out_dir / "chunks"
     missing = open_store(plan, store)
     done = plan.n_chunks - len(missing)
     if progress:
@@ -187,8 +189,8 @@ def run_sweep(plan: SweepPlan, store: Path, *, executor: str = "processes", sche
         done += 1
         if progress:
             progress(done, plan.n_chunks)
-    data, status = assemble(plan, store)
-    return SweepResult(plan=plan, data=data, status=status, store=store, executor=executor,
+    data, status = assemble(plan, store, out_dir / "sweep.npz")
+    return SweepResult(plan=plan, data=data, status=status, out_dir=out_dir, executor=executor,
                        seconds=time.perf_counter() - t0, chunks_computed=len(missing),
                        chunks_resumed=plan.n_chunks - len(missing))
 

@@ -129,7 +129,7 @@ def _csr_parts(adjacency: sp.csr_array) -> tuple[np.ndarray, np.ndarray, np.ndar
             np.asarray(a.sum(axis=1)).ravel(), 1.0 / counts)
 
 
-@numba.njit(fastmath=_FM, cache=True, inline="always")
+@numba.njit(fastmath=_FM, cache=True)
 def _neighbour_sums(i, yp, yv, indptr, indices, wts, acc1, acc2, hkb, c1, c2):
     """acc1 = sum_j a_ij p_j, acc2 = sum_j a_ij v_j (linear couplings) or
     acc2 = sum_j a_ij (c a + c b d1^2) d2 (HKB, eq. gshkbc), for every lane.
@@ -176,7 +176,7 @@ def _neighbour_sums(i, yp, yv, indptr, indices, wts, acc1, acc2, hkb, c1, c2):
         e += 1
 
 
-@numba.njit(fastmath=_FM, cache=True, inline="always")
+@numba.njit(fastmath=_FM, cache=True)
 def _stage(kind, mode, ip, iv, z, al, be, ga, om2, c1, c2, indptr, indices, wts, deg, invn, acc1, acc2,
            yp, yv, ap, av, op, ov, h_acc, h_next):
     """One RK4 stage for a lane block, fused with the update it feeds: k = f(t, input) then

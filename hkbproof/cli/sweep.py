@@ -1,0 +1,52 @@
+"""`hkbproof sweep SPEC.json`: run a parameter sweep (resumable), write its data, figure and report."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from ..executors import EXECUTORS, run_sweep
+from ..report import FORMATS
+from ..report.sweep import sweep_document, sweep_figures
+from ..sweep import load_spec, plan_sweep
+from .common import CommandOutput, add_output_options, emit
+
+
+def _progress_bar(done: int, total: int) -> None:
+    width = 30
+    filled = width * done // max(total, 1)
+    sys.stderr.write(f"\rsweep [{'#' * filled}{'.' * (width - filled)}] {done}/{total} chunks")
+    if done == total:
+        sys.stderr.write("\n")
+    sys.stderr.flush()
+
+
+def run(args: argparse.Namespace) -> int:
+    plan = plan_sweep(load_spec(args.spec))
+    if args.out is None:  # the data has to live somewhere: a folder named after the spec
+        args.out = Path(f"{Path(args.spec).stem}-sweep")
+    res = run_sweep(plan, args.out, executor=args.executor, scheduler=args.scheduler, workers=args.workers,
+                    progress=_progress_bar if sys.stderr.isatty() else None)
+    figs = sweep_figures(res)
+    data = res.to_dict()
+    data["files"] = {
+        "data": str(args.out / "sweep.npz"),
+        "chunks": str(args.out / "chunks"),
+        "reports": {ext: str(args.out / f"sweep.{ext}") for ext in FORMATS},
+        "figures": {name: str(args.out / f"{name}.png") for name in figs},
+    }
+    data["timing"] = {"seconds": res.seconds, "per_cell_s": res.seconds / max(res.plan.n_cells, 1)}
+    return emit(CommandOutput(stem="sweep", data=data, build=lambda f: sweep_document(res, f), figures=figs), args)
+
+
+def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    p = sub.add_parser("sweep", help="run a parameter sweep from a JSON spec (resumable)", description=__doc__)
+    p.add_argument("spec", metavar="SPEC.json", help="the sweep spec (see hkbproof.sweep)")
+    p.add_argument("--executor", choices=EXECUTORS, default="processes",
+                   help="where chunks run (default: local processes)")
+    p.add_argument("--scheduler", metavar="ADDRESS", default=None,
+                   help="Dask scheduler address (with --executor dask; default: a LocalCluster)")
+    p.add_argument("--workers", type=int, default=None, help="number of local processes (default: all cores)")
+    add_output_options(p)
+    p.set_defaults(run=run)
