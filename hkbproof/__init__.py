@@ -4,10 +4,16 @@ Implements Alderisio, Bardy & di Bernardo, "Entrainment and synchronization in h
 networks of Haken-Kelso-Bunz (HKB) oscillators", and checks every bound it states.
 """
 
+from . import paper as paper
 from .errors import InputError as InputError
 from .errors import SimulationDiverged as SimulationDiverged
+from .experiment import MetricSettings as MetricSettings
+from .experiment import run_simulation as run_simulation
+from .graphs import lambda2 as lambda2
+from .graphs import normalised_laplacian as normalised_laplacian
 from .io import load_network as load_network
 from .metrics import SyncMetrics as SyncMetrics
+from .metrics import rho_g_independent as rho_g_independent
 from .metrics import sync_metrics as sync_metrics
 from .model import Entrainment as Entrainment
 from .model import FullState as FullState
