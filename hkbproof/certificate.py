@@ -104,6 +104,10 @@ def g_norm_max(network: Network, split: Split, bounds: Bounds, grid: int = 21) -
     return float(np.sqrt(g1**2 + g2**2).max())
 
 
+def fmt_claim(v: float | None) -> str:
+    return "none" if v is None else f"{v:.8g}"
+
+
 def _close(a: float | None, b: float | None) -> bool:
     if a is None or b is None:
         return a is None and b is None
@@ -117,7 +121,8 @@ def check_certificate(cert: Certificate, network: Network) -> Check:
     items: list[tuple[str, bool, str]] = []
     P, W, G = np.asarray(cert.P, float), np.asarray(cert.W, float), np.asarray(cert.Gamma, float)
     finite = bool(np.all(np.isfinite(P)) and np.all(np.isfinite(W)))
-    items.append(("finite", finite, f"P = {P.tolist()}, W = {W.tolist()}"))
+    items.append(("finite", finite, "P = " + ", ".join(f"{v:.6g}" for v in P)
+                  + "; W = " + ", ".join(f"{v:.6g}" for v in W)))
     if not finite:
         return Check(ok=False, items=tuple(items))
     items.append(("P ≻ 0", bool(P.min() > 0), f"min P_jj = {P.min():.3g}"))
@@ -139,7 +144,7 @@ def check_certificate(cert: Certificate, network: Network) -> Check:
         mbar = m_bar(network, cert.split, cert.bounds)
         sampled = g_norm_max(network, cert.split, cert.bounds)
         items.append(("M̄ recomputed", _close(mbar, cert.m_bar) and sampled <= mbar * (1 + 1e-12),
-                      f"M̄ = {mbar:.8g} (claimed {cert.m_bar}), max ||g_i|| on the box grid = {sampled:.6g}"))
+                      f"M̄ = {mbar:.8g} (claimed {fmt_claim(cert.m_bar)}), max ||g_i|| on a box grid {sampled:.6g}"))
     if cert.c is not None:
         if cert.bounds is None or cert.m_bar is None:
             items.append(("M̄ given", False, "an ε needs the bounds of hypothesis 4"))
@@ -151,7 +156,7 @@ def check_certificate(cert: Certificate, network: Network) -> Check:
             else:
                 eps = theorem_epsilon(P, W, G, lam2, cert.c, network.N, cert.m_bar)
             items.append(("ε recomputed", math.isfinite(eps) and _close(eps, cert.epsilon),
-                          f"ε(P, W) = {eps:.8g} (claimed {cert.epsilon})"))
+                          f"ε(P, W) = {eps:.8g} (claimed {fmt_claim(cert.epsilon)})"))
     return Check(ok=all(p for _, p, _ in items), items=tuple(items))
 
 

@@ -22,8 +22,8 @@ def paper_couplings(name: str) -> tuple[float, ...]:
     return (PAPER_5["c_sync"], PAPER_5["c_small"]) if name == "paper-5" else ()
 
 
-def _matrix(m: list[list[float]]) -> str:
-    rows = " \\\\ ".join(" & ".join(f"{v:.4g}" for v in r) for r in m)
+def _matrix(m: list[list[float]], digits: int = 4) -> str:
+    rows = " \\\\ ".join(" & ".join(f"{v:.{digits}g}" for v in r) for r in m)
     return f"\\begin{{pmatrix}} {rows} \\end{{pmatrix}}"
 
 
@@ -189,7 +189,7 @@ def _graph(study: QuadStudy) -> list[Block]:
         f"N = {r.N} nodes; $L_N = \\mathrm{{diag}}(1/N_i) L$ with $N_i$ the number of neighbours (an unweighted count, "
         "also for weighted graphs).")]
     if f.get("L_N") is not None:
-        blocks.append(Equation(f"L_N = {_matrix(f['L_N'])}"))
+        blocks.append(Equation(f"L_N = {_matrix(f['L_N'], 3)}"))
     if "spectrum" in f:
         blocks.append(Paragraph("Spectrum of $L_N$ (real: $L_N$ is similar to $D^{-1/2} L D^{-1/2}$): "
                                 + ", ".join(f"{v:.5g}" for v in f["spectrum"]) + "."))

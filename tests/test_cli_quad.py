@@ -1,0 +1,89 @@
+"""`hkbproof quad` as installed: JSON contract, Markdown, LaTeX (compiled when pdflatex exists),
+invalid input, the --split file."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+
+import pytest
+
+from conftest import assert_one_line_error
+
+FAST = ("--T", "10", "--scan-points", "0")
+
+
+def test_json_contract(run_cli) -> None:
+    res = run_cli("quad", "paper-5", "--c", "1.45", "--bounds", "2.6,0.96", "--format", "json", *FAST)
+    assert res.returncode == 0, res.stderr
+    d = res.json()
+    for key in ("lambda2", "c_bar", "P", "W", "M_bar", "p_M", "v_M", "bounds_source", "c", "epsilon",
+                "certified", "verified", "solver_status", "simulation"):
+        assert key in d, key
+    assert round(d["lambda2"], 4) == 0.4112
+    assert abs(d["c_bar"] - 0.58 / 0.41124) < 1e-4
+    assert d["bounds_source"] == "given" and d["certified"] and d["verified"]
+    assert d["solver_status"] == "optimal" and len(d["P"]) == 2 and len(d["W"]) == 2
+    assert 900 < d["epsilon"] < 1200
+    assert d["simulation"]["c"] == 1.45 and d["simulation"]["eta_tail_max"] > 0
+
+
+def test_below_c_bar_and_simulated_bounds(run_cli) -> None:
+    res = run_cli("quad", "paper-5", "--c", "0.07", "--format", "json", *FAST)
+    assert res.returncode == 0, res.stderr
+    d = res.json()
+    assert d["epsilon"] is None and not d["certified"] and "c > c̄" in d["reason"]
+    assert d["bounds_source"] == "simulated"
+    assert run_cli("quad", "paper-5", "--c", "0.07", "--require-certificate", *FAST).returncode == 1
+
+
+def test_markdown_and_tex_compile(run_cli, tmp_path) -> None:
+    res = run_cli("quad", "paper-5", "--c", "1.45", "--bounds", "2.6,0.96", "--T", "10", "--scan-points", "3",
+                  "--out", str(tmp_path))
+    assert res.returncode == 0, res.stderr
+    md = res.stdout
+    for text in ("0.4112", "1.4211", "1.41037", "synchronization is achieved", "re-check", "Hypothesis 4",
+                 "quad_validation.png"):
+        assert text in md, text
+    assert (tmp_path / "quad_validation.png").stat().st_size > 10_000
+    assert json.loads((tmp_path / "quad.json").read_text())["certified"]
+    if shutil.which("pdflatex") is None:
+        pytest.skip("pdflatex not installed")
+    proc = subprocess.run(["pdflatex", "-interaction=nonstopmode", "-halt-on-error", "quad.tex"], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stdout[-2000:]
+
+
+def test_disconnected_graph(run_cli, tmp_path) -> None:
+    node = {"alpha": 0.4, "beta": 1.0, "gamma": 0.58, "omega": 0.3, "x0": [0.1, 0.0]}
+    adj = [[0, 1, 0, 0], [1, 0, 0, 0], [0, 0, 0, 1], [0, 0, 1, 0]]
+    path = tmp_path / "two.json"
+    path.write_text(json.dumps({"adjacency": adj, "nodes": [node] * 4}))
+    res = run_cli("quad", str(path), "--bounds", "2,1", "--format", "json", *FAST)
+    assert res.returncode == 0, res.stderr
+    d = res.json()
+    assert d["lambda2"] == 0 and not d["certified"]
+    assert d["reason"] == "no certificate: the graph is disconnected (λ2 = 0)"
+
+
+def test_invalid_inputs_exit_2(run_cli, tmp_path) -> None:
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"adjacency": [[0, -1], [-1, 0]], "nodes": [{}] * 2}))
+    assert_one_line_error(run_cli("quad", str(bad)), "bad.json")
+    assert_one_line_error(run_cli("quad", "nope.json"), "nope.json")
+    assert_one_line_error(run_cli("quad", "paper-5", "--bounds", "2.6"), "--bounds")
+    split = tmp_path / "split.json"
+    split.write_text(json.dumps({"A": [[0, 1]]}))
+    assert_one_line_error(run_cli("quad", "paper-5", "--split", str(split), *FAST), "split.json")
+
+
+def test_split_file(run_cli, tmp_path) -> None:
+    split = tmp_path / "zero.json"
+    split.write_text(json.dumps({"A": [[0, 0], [0, 0]], "label": "all bounded"}))
+    res = run_cli("quad", "paper-5", "--split", str(split), "--c", "1.45", "--bounds", "2.6,0.96",
+                  "--format", "json", *FAST)
+    assert res.returncode == 0, res.stderr
+    d = res.json()
+    assert d["split"]["label"] == "all bounded" and d["c_bar"] < 1e-6 and d["certified"]
+    assert d["epsilon"] < 100  # far smaller than with the paper's split (about 1044)
