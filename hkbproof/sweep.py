@@ -244,12 +244,7 @@ def _cells_batch(plan: SweepPlan, values: dict[str, np.ndarray], adjacency: Any)
                          amplitude=amp, frequency=freq)
 
 
-def batch_metrics(traj: kernels.BatchTrajectory, frequency: np.ndarray, keep: tuple[str, ...]) -> dict[str, np.ndarray]:
-    """The metrics of `metrics.sync_metrics` for every member of a batch, on the decimated
-    samples: phases from the analytic signal of the mean-removed positions (unit phasors
-    z/|z| instead of exp(j angle z), equal to rounding), rho_k eq. r1, rho_g(t) eq. r2 with
-    its mean and standard deviation eq. r3, rho_E eq. entrIndexHKB with theta_zeta = w t - pi/2,
-    eta_tail_max = max of eta (eq. gbseqdef) over the second half of the samples."""
+def _metrics_padded(traj: kernels.BatchTrajectory, frequency: np.ndarray, keep: tuple[str, ...]) -> dict[str, np.ndarray]:
     b = traj.x.shape[-1]
     # pad to whole lane blocks, as the kernel does: numpy's reductions take other code paths
     # for other shapes (a single column is summed pairwise), and a cell's numbers must not
@@ -278,6 +273,17 @@ def batch_metrics(traj: kernels.BatchTrajectory, frequency: np.ndarray, keep: tu
         e = x - x.mean(axis=1, keepdims=True)
         eta = np.sqrt((e**2).sum(axis=(1, 2)))
         out["eta_tail_max"] = eta[eta.shape[0] // 2:].max(axis=0)[:b]
+    return out
+
+
+def batch_metrics(traj: kernels.BatchTrajectory, frequency: np.ndarray, keep: tuple[str, ...]) -> dict[str, np.ndarray]:
+    """The metrics of `metrics.sync_metrics` for every member of a batch, on the decimated
+    samples: phases from the analytic signal of the mean-removed positions (unit phasors
+    z/|z| instead of exp(j angle z), equal to rounding), rho_k eq. r1, rho_g(t) eq. r2 with
+    its mean and standard deviation eq. r3, rho_E eq. entrIndexHKB with theta_zeta = w t - pi/2,
+    eta_tail_max = max of eta (eq. gbseqdef) over the second half of the samples."""
+    with np.errstate(invalid="ignore", divide="ignore"):  # diverged members are all NaN
+        out = _metrics_padded(traj, frequency, keep)
     for arr in out.values():  # diverged members are NaN whatever the arithmetic gave
         arr[traj.diverged] = np.nan
     return out

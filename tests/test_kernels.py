@@ -1,0 +1,95 @@
+"""The batched RK4 kernel against tight DOP853 and the accurate metrics path."""
+
+from __future__ import annotations
+
+import importlib
+
+import numpy as np
+import pytest
+
+from hkbproof import graphs, io, kernels, metrics
+from hkbproof.errors import InputError
+from hkbproof.model import Entrainment, FullState, HKBCoupling, Network, NoCoupling, PartialState
+from hkbproof.sweep import batch_metrics
+
+simulate = importlib.import_module("hkbproof.simulate")
+
+COUPLINGS = {
+    "nc": NoCoupling(),
+    "fsc": FullState(c=0.15),
+    "psc": PartialState(c1=0.3, c2=0.15),
+    "hkb": HKBCoupling(a=-1.0, b=-1.0, c=0.3),
+}
+
+
+def _members(kind: str) -> list[Network]:
+    """Two members per kind that differ in every per-member input the kernel takes."""
+    base = io.load_network("paper-6").replace(coupling=COUPLINGS[kind])
+    other = base.replace(omega=base.omega * 1.1, gamma=base.gamma[::-1].copy(),
+                         entrainment=Entrainment(amplitude=0.7, frequency=0.45))
+    if kind == "fsc":
+        other = other.replace(coupling=FullState(c=0.4, Gamma=(1.0, 0.5)))
+    return [base, other]
+
+
+@pytest.mark.parametrize("kind", list(COUPLINGS))
+def test_rk4_matches_dop853_and_accurate_metrics(kind: str) -> None:
+    nets = _members(kind)
+    traj = kernels.integrate_batch(kernels.batch_from_networks(nets), T=200.0, dt=0.01, sample_every=10)
+    assert not traj.diverged.any()
+    got = batch_metrics(traj, kernels.batch_from_networks(nets).frequency, ("rho_g_mean", "rho_k", "rho_E"))
+    for b, net in enumerate(nets):
+        ref = simulate.simulate(net, T=200.0, dt=0.01, rtol=1e-12, atol=1e-14)
+        # state error on the decimated samples (measured: about 3e-8 at dt = 0.01)
+        err = np.abs(traj.x[:, :, :, b] - ref.x[::10]).max()
+        assert err <= 1e-6, err
+        # metrics from the 0.1 s samples against the accurate path on the 0.01 s grid
+        freq = net.entrainment.frequency if net.entrainment else 1.0
+        m = metrics.sync_metrics(ref.positions, theta_zeta=freq * ref.t - np.pi / 2)
+        assert abs(got["rho_g_mean"][b] - m.rho_g_mean) <= 1e-3
+        assert np.abs(got["rho_k"][b] - m.rho_k).max() <= 1e-3
+        assert abs(got["rho_E"][b] - m.rho_E) <= 1e-3
+
+
+def test_member_results_do_not_depend_on_the_batch() -> None:
+    nets = _members("hkb")
+    alone = kernels.integrate_batch(kernels.batch_from_networks(nets[1:]), T=5.0, dt=0.01)
+    crowd = [nets[0]] * 70 + [nets[1]]  # the member lands in the second lane block
+    batched = kernels.integrate_batch(kernels.batch_from_networks(crowd), T=5.0, dt=0.01)
+    assert np.array_equal(alone.x[..., 0], batched.x[..., -1])
+
+
+def test_sparse_node_parallel_path_agrees_with_batch_kernel() -> None:
+    adj = graphs.random_sparse_graph(40, 6, seed=3)
+    deg = np.asarray(adj.sum(axis=1)).ravel()
+    assert deg.min() > 0
+    rng = np.random.default_rng(0)
+    net = Network(adjacency=adj, alpha=rng.uniform(0.2, 0.8, 40), beta=rng.uniform(0.3, 1.7, 40),
+                  gamma=rng.uniform(0.5, 1.9, 40), omega=rng.uniform(0.3, 0.9, 40),
+                  x0=rng.uniform(-1, 1, (40, 2)), coupling=HKBCoupling(a=-1.0, b=-1.0, c=0.2),
+                  entrainment=Entrainment(amplitude=0.3, frequency=0.5))
+    big = kernels.integrate_large(net, T=10.0, dt=0.01, sample_every=5)
+    small = kernels.integrate_batch(kernels.batch_from_networks([net]), T=10.0, dt=0.01, sample_every=5)
+    assert big.x.shape == small.x.shape
+    assert np.abs(big.x - small.x).max() < 1e-10
+    ref = simulate.simulate(net, T=10.0, dt=0.05, rtol=1e-12, atol=1e-14)
+    assert np.abs(big.x[..., 0] - ref.x).max() < 1e-6
+
+
+def test_diverging_member_is_flagged_and_isolated() -> None:
+    good = io.load_network("paper-6").replace(coupling=FullState(c=0.15))
+    bad = good.replace(beta=-np.abs(good.beta))  # negative damping of v^3: finite-time blow-up
+    both = kernels.integrate_batch(kernels.batch_from_networks([good, bad, good]), T=50.0, dt=0.01)
+    assert both.diverged.tolist() == [False, True, False]
+    assert np.isnan(both.x[-1, :, :, 1]).all()
+    alone = kernels.integrate_batch(kernels.batch_from_networks([good]), T=50.0, dt=0.01)
+    assert np.array_equal(both.x[..., 0], alone.x[..., 0])
+    m = batch_metrics(both, np.ones(3), ("rho_g_mean",))
+    assert np.isnan(m["rho_g_mean"][1]) and np.isfinite(m["rho_g_mean"][[0, 2]]).all()
+
+
+@pytest.mark.parametrize(("T", "dt", "every"), [(-1.0, 0.01, 10), (10.0, 0.0, 10), (10.0, 0.01, 7)])
+def test_bad_integration_settings(T: float, dt: float, every: int) -> None:
+    batch = kernels.batch_from_networks([io.load_network("paper-6")])
+    with pytest.raises(InputError):
+        kernels.integrate_batch(batch, T=T, dt=dt, sample_every=every)
