@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..validate import QuadStudy
+from ..validate import QuadStudy, SplitRow
 from .document import Block, Bullets, Document, Equation, Figure, Heading, Paragraph, Table, fmt
 
 # The paper's numbers for its 5-node example (section "Numerical validation").
@@ -42,12 +42,13 @@ def _program(study: QuadStudy) -> list[Block]:
                   "$\\Gamma_{jj} > 0$ on $l$, and $W_{jj} \\le -10^{-6}$ off $l$). "
                   "The ratios are scale invariant in $(P, W)$, so each "
                   "is a semidefinite program after fixing the denominator, solved with Clarabel:"),
-        Equation("\\bar c = \\min_{l}\\ \\min_{P, W, t}\\ \\frac{t}{\\lambda_2(L_N)}\\ \\ \\text{s.t.}\\ "
-                 "W - \\tfrac12 (PA + A^T P) \\succeq 0,\\ P_{jj}\\Gamma_{jj} \\ge 1,\\ 0 \\le W_{jj} \\le t\\ "
-                 "(j \\in l) \\quad \\text{(eq. QUADthMinc)}"),
-        Equation("\\varepsilon(c) = \\min_{l}\\ \\min_{P, W}\\ \\sqrt N \\bar M \\max_j P_{jj}\\ \\ \\text{s.t.}\\ "
-                 "\\text{LMI},\\ c\\lambda_2 P_{jj}\\Gamma_{jj} - W_{kk} \\ge 1\\ (j, k \\in l),\\ "
-                 "W_{jj} \\le -1\\ (j \\notin l) \\quad \\text{(eq. QUADthErrBound)}"),
+        Equation("\\bar c = \\min_{l}\\ \\min_{P, W, t}\\ \\frac{t}{\\lambda_2(L_N)} \\quad \\text{(eq. QUADthMinc)}"),
+        Equation("\\text{s.t.}\\ W - \\tfrac12 (PA + A^T P) \\succeq 0,\\ P_{jj}\\Gamma_{jj} \\ge 1,\\ "
+                 "0 \\le W_{jj} \\le t\\ (j \\in l),\\ W_{jj} \\le -10^{-6}\\ (j \\notin l)"),
+        Equation("\\varepsilon(c) = \\min_{l}\\ \\min_{P, W}\\ \\sqrt N \\bar M \\max_j P_{jj} "
+                 "\\quad \\text{(eq. QUADthErrBound)}"),
+        Equation("\\text{s.t. the LMI},\\ c\\lambda_2 P_{jj}\\Gamma_{jj} - W_{kk} \\ge 1\\ (j, k \\in l),\\ "
+                 "W_{jj} \\ge 0\\ (j \\in l),\\ W_{jj} \\le -1\\ (j \\notin l)"),
         Paragraph("Each returned $(P, W)$ is hardened (diag $W$ raised by the LMI's infeasibility plus "
                   "$10^{-8}\\max P$) and then re-checked in numpy, independently of the solver: $P \\succ 0$, "
                   "$\\lambda_{min}(W - \\mathrm{sym}(PA)) \\ge 10^{-9} \\max P$, hypotheses 2-3 from the signs of $W$, "
@@ -111,8 +112,11 @@ def _assumptions(study: QuadStudy) -> list[Block]:
 
 
 def _splits(study: QuadStudy) -> list[Block]:
+    def eps(s: SplitRow) -> str:
+        return fmt(s.epsilon, 5) if s.epsilon is not None else "– (c ≤ c̄)" if s.c_bar is not None else "–"
+
     rows = tuple((s.label, f"[[{s.A[0][0]:.4g}, {s.A[0][1]:.4g}], [{s.A[1][0]:.4g}, {s.A[1][1]:.4g}]]",
-                  fmt(s.c_bar, 6), fmt(s.m_bar, 5), fmt(s.epsilon, 5) if s.epsilon is not None else f"– ({s.reason})")
+                  fmt(s.c_bar, 6), fmt(s.m_bar, 5), eps(s))
                  for s in study.splits)
     return [Heading("Effect of the split (beyond the paper)"),
             Table(("split", "A", "$\\bar c$", "$\\bar M$", f"$\\varepsilon$ at c = {study.result.c:.4g}"), rows),
