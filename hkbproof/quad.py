@@ -346,8 +346,3 @@ def closed_form_c_bar(gamma_tilde: float, Gamma: tuple[float, float], lam2: floa
     gamma~ / (lambda_2 Gamma_22), the infimum as W_11 -> 0 with P_11 Gamma_11 >= P_22 Gamma_22."""
     return gamma_tilde / (lam2 * Gamma[1])
 
-
-def lambda2_of(network: Network) -> float:
-    """lambda_2(L_N) of the network's graph (0 when disconnected); sparse graphs go through
-    `sparse_lambda2`."""
-    return graphs.lambda2(network.adjacency)
