@@ -33,7 +33,6 @@ from typing import Any
 import cvxpy as cp
 import numpy as np
 
-from . import graphs
 from .errors import InputError
 from .model import FullState, Network
 
