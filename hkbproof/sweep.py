@@ -244,7 +244,8 @@ def _cells_batch(plan: SweepPlan, values: dict[str, np.ndarray], adjacency: Any)
                          amplitude=amp, frequency=freq)
 
 
-def _metrics_padded(traj: kernels.BatchTrajectory, frequency: np.ndarray, keep: tuple[str, ...]) -> dict[str, np.ndarray]:
+def _metrics_padded(traj: kernels.BatchTrajectory, frequency: np.ndarray,
+                    keep: tuple[str, ...]) -> dict[str, np.ndarray]:
     b = traj.x.shape[-1]
     # pad to whole lane blocks, as the kernel does: numpy's reductions take other code paths
     # for other shapes (a single column is summed pairwise), and a cell's numbers must not

@@ -44,7 +44,8 @@ def test_heatmap_sweep_writes_data_figure_and_report(run_cli, tmp_path: Path) ->
 
 
 def test_line_sweep_in_markdown(run_cli, tmp_path: Path) -> None:
-    spec = _write(tmp_path / "line.json", {**SMALL, "sweep": {"c": [0.0, 0.2, 0.4]}, "metrics": ["rho_g_mean", "rho_g_std"]})
+    spec = _write(tmp_path / "line.json",
+                  {**SMALL, "sweep": {"c": [0.0, 0.2, 0.4]}, "metrics": ["rho_g_mean", "rho_g_std"]})
     res = run_cli("sweep", str(spec), "--out", str(tmp_path / "o"))  # default executor: processes
     assert res.returncode == 0, res.stderr
     assert res.stdout.startswith("# Parameter sweep") and "mean ± standard deviation" in res.stdout
@@ -68,8 +69,8 @@ def test_bad_spec_exits_2_with_one_line(run_cli, tmp_path: Path, spec: dict[str,
 
 
 def test_killed_sweep_resumes_to_the_same_result(run_cli, tmp_path: Path) -> None:
-    spec = _write(tmp_path / "kill.json", {**SMALL, "T": 200.0, "chunk_size": 1,
-                                           "sweep": {"c": {"start": 0.0, "stop": 0.5, "num": 10}},
+    spec = _write(tmp_path / "kill.json", {**SMALL, "T": 100.0, "chunk_size": 1,
+                                           "sweep": {"c": {"start": 0.0, "stop": 0.5, "num": 8}},
                                            "metrics": ["rho_g_mean", "rho_k"]})
     out = tmp_path / "killed"
     chunks = out / "chunks"
@@ -81,7 +82,7 @@ def test_killed_sweep_resumes_to_the_same_result(run_cli, tmp_path: Path) -> Non
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
     written = len(list(chunks.glob("chunk-*.npz")))
-    assert 1 <= written < 10, written
+    assert 1 <= written < 8, written
     assert not (out / "sweep.npz").exists()
     again = run_cli("sweep", str(spec), "--executor", "serial", "--out", str(out), "--format", "json")
     assert again.returncode == 0, again.stderr

@@ -98,7 +98,8 @@ def test_seeds_and_divergence_are_flagged(tmp_path: Path) -> None:
     assert np.all(st[:, 0] != 0)  # beta = -1 on every node blows up (or the graph is invalid)
     assert np.all(np.isnan(res.data["rho_g_mean"][st != 0]))
     assert np.all(np.isfinite(res.data["rho_g_mean"][st == 0]))
-    assert st[0].tolist() == [2, 2] and (st[1:, 1] == 0).all()  # G(6, 0.5) leaves a node isolated for seed 0, not for 1, 2
+    # G(6, 0.5) leaves a node isolated for seed 0, not for seeds 1, 2
+    assert st[0].tolist() == [2, 2] and (st[1:, 1] == 0).all()
     x0 = _spec(sweep={"x0_seed": [1, 2]}, metrics=["rho_g_mean"])
     a = executors.run_sweep(sweep.plan_sweep(x0), tmp_path / "x0", executor="serial")
     assert a.data["rho_g_mean"][0] != a.data["rho_g_mean"][1]

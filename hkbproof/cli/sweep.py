@@ -6,11 +6,12 @@ import argparse
 import sys
 from pathlib import Path
 
-from ..executors import EXECUTORS, run_sweep
 from ..report import FORMATS
-from ..report.sweep import sweep_document, sweep_figures
-from ..sweep import load_spec, plan_sweep
 from .common import CommandOutput, add_output_options, emit
+
+# the sweep machinery (numba, matplotlib, dask) is imported in `run`, so that building the
+# parser for other subcommands stays fast
+EXECUTORS = ("serial", "processes", "dask")
 
 
 def _progress_bar(done: int, total: int) -> None:
@@ -23,6 +24,10 @@ def _progress_bar(done: int, total: int) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..executors import run_sweep
+    from ..report.sweep import sweep_document, sweep_figures
+    from ..sweep import load_spec, plan_sweep
+
     plan = plan_sweep(load_spec(args.spec))
     if args.out is None:  # the data has to live somewhere: a folder named after the spec
         args.out = Path(f"{Path(args.spec).stem}-sweep")
