@@ -5,16 +5,19 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ..errors import InputError
 from ..io import load_network
-from ..quad import Split, split_from_dict
-from ..report.quad import paper_couplings, quad_document, quad_figures
-from ..validate import quad_study
 from .common import CommandOutput, add_output_options, emit, float_pair, nonneg_float, positive_float
+
+if TYPE_CHECKING:
+    from ..quad import Split
 
 
 def read_split(path: Path) -> Split:
+    from ..quad import split_from_dict
+
     try:
         data = json.loads(path.read_text())
     except FileNotFoundError:
@@ -25,6 +28,10 @@ def read_split(path: Path) -> Split:
 
 
 def run(args: argparse.Namespace) -> int:
+    # cvxpy loads only when this command runs, not for every `hkbproof` invocation
+    from ..report.quad import paper_couplings, quad_document, quad_figures
+    from ..validate import quad_study
+
     net = load_network(args.network)
     split = read_split(args.split) if args.split is not None else None
     study = quad_study(net, c=args.c, bounds=args.bounds, split=split, T=args.T,
