@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import InputError
-from ..report import FORMATS, Document, render, write_report
+from ..report import FORMATS, Document, publish, render
 
 
 @dataclasses.dataclass(frozen=True)
@@ -39,18 +39,13 @@ def add_output_options(p: argparse.ArgumentParser) -> None:
 
 def emit(output: CommandOutput, args: argparse.Namespace) -> int:
     """Print the report in --format; with --out write all formats and the figures."""
-    figure_paths: dict[str, str] = {}
     out_dir: Path | None = args.out
-    if out_dir is not None:
+    if out_dir is None:
+        doc = output.build({})
+    else:
         if out_dir.exists() and not out_dir.is_dir():
             raise InputError(f"--out {out_dir}: exists and is not a folder")
-        out_dir.mkdir(parents=True, exist_ok=True)
-        for name, draw in output.figures.items():
-            draw(out_dir / name)
-            figure_paths[name] = f"{name}.png"
-    doc = output.build(figure_paths)
-    if out_dir is not None:
-        write_report(doc, output.data, out_dir, output.stem)
+        doc = publish(output.build, output.data, output.figures, out_dir, output.stem)
     sys.stdout.write(render(doc, output.data, args.format))
     if getattr(args, "require_certificate", False) and output.certified is False:
         return 1

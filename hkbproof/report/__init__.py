@@ -11,6 +11,7 @@ import json
 import math
 import os
 import tempfile
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -21,7 +22,7 @@ FORMATS = ("md", "json", "tex")
 
 __all__ = [
     "FORMATS", "Bullets", "Code", "Document", "Equation", "Figure", "Heading", "Paragraph",
-    "Table", "fmt", "render", "to_json", "write_atomic", "write_report",
+    "Table", "fmt", "publish", "render", "to_json", "write_atomic", "write_report",
 ]
 
 
@@ -63,6 +64,20 @@ def write_atomic(path: Path, content: str | bytes) -> None:
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def publish(build: Callable[[Mapping[str, str]], Document], data: dict[str, Any],
+            figures: Mapping[str, Callable[[Path], None]], out_dir: Path, stem: str) -> Document:
+    """Draw every figure into out_dir (name.png and name.pdf), build the document that shows
+    them, and write it in every format: what `--out DIR` does for every command."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = {}
+    for name, draw in figures.items():
+        draw(out_dir / name)
+        paths[name] = f"{name}.png"
+    doc = build(paths)
+    write_report(doc, data, out_dir, stem)
+    return doc
 
 
 def write_report(doc: Document, data: dict[str, Any], out_dir: Path, stem: str) -> list[Path]:
