@@ -11,7 +11,7 @@ import sys
 import time
 from pathlib import Path
 
-from ..report import render, write_atomic, write_report
+from ..report import render, write_atomic
 from ..report.document import Document
 
 SIMULATION_SECTIONS = ("rhoKcomp", "dyadSynch", "syncLev6", "node5_scan")
@@ -45,14 +45,17 @@ def run(args: argparse.Namespace) -> int:
     doc = reproduce.reproduction_document("Reproduction of Alderisio, Bardy & di Bernardo", intro, sections)
     data = {"quick": args.quick, "wall_time_s": wall, "sections": [s.to_dict() for s in sections]}
     written = [write_atomic_report(out / "README.md", doc, data)]
-    written += write_report(doc, data, out, "reproduction")[1:]
+    for ext in ("tex", "json"):
+        write_atomic(out / f"reproduction.{ext}", render(doc, data, ext))
+        written.append(out / f"reproduction.{ext}")
     chosen = [s for s in sections if s.name in SIMULATION_SECTIONS]
     if chosen:
         sim = reproduce.reproduction_document("Simulations of the 6-node network (Tables rhoKcomp, dyadSynch)",
                                               intro, chosen)
         written.append(write_atomic_report(out / "simulation.md", sim, data))
     figs = [out / "figures" / f for s in sections for f in s.figures]
-    data["artefacts"] = [str(p) for p in written] + [str(p) for f in figs for p in (f, f.with_suffix(".pdf"))]
+    data["artefacts"] = ([str(p) for p in written] + [str(p) for f in figs for p in (f, f.with_suffix(".pdf"))]
+                         + [str(out / f) for s in sections for f in s.files])
     if args.format == "json":
         sys.stdout.write(render(doc, data, "json"))
     else:

@@ -9,7 +9,7 @@ order and `reproduction_document` assembles them with a summary table of every v
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from typing import Any, Literal
 
@@ -17,6 +17,7 @@ from ..errors import InputError
 from ..experiment import SimulationResult, run_simulation
 from ..io import load_network
 from ..model import Coupling, Entrainment
+from ..report import FORMATS, publish
 from ..report.document import Block, Document, Heading, Paragraph, Table
 
 VerdictKind = Literal["reproduced", "reproduced qualitatively", "not reproduced", "paper is wrong", "beyond the paper"]
@@ -42,11 +43,12 @@ class Section:
     title: str
     blocks: tuple[Block, ...]
     verdicts: tuple[Verdict, ...] = ()
-    figures: tuple[str, ...] = ()  # file names written into the output folder (PNG; PDF beside)
+    figures: tuple[str, ...] = ()  # file names written into figures/ (PNG; PDF beside)
+    files: tuple[str, ...] = ()  # other files written, relative to the output folder
     data: dict[str, Any] = dataclasses.field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
-        return {"name": self.name, "title": self.title, "figures": list(self.figures),
+        return {"name": self.name, "title": self.title, "figures": list(self.figures), "files": list(self.files),
                 "verdicts": [v.to_dict() for v in self.verdicts], "data": self.data}
 
 
@@ -69,6 +71,12 @@ class Context:
             self._cache[key] = run_simulation(net, T=self.T)
         return self._cache[key]
 
+    def publish(self, stem: str, build: Callable[[Mapping[str, str]], Document], data: dict[str, Any],
+                figures: Mapping[str, Callable[[Path], None]]) -> tuple[str, ...]:
+        """Write a command's full report beside the reproduction; returns the files written."""
+        publish(build, data, figures, self.out_dir, stem)
+        return (*(f"{stem}.{ext}" for ext in FORMATS), *(f"{n}.{ext}" for n in figures for ext in ("png", "pdf")))
+
     def figure(self, name: str) -> Path:
         """Path stem for a figure; the drawing function adds .png and .pdf."""
         return self.out_dir / "figures" / name
@@ -83,6 +91,11 @@ def verdict_for(flags: Iterable[bool]) -> VerdictKind:
 Recipe = Callable[[Context], Section]
 RECIPES: dict[str, Recipe] = {}
 
+# the paper's order: modelling results, entrainment, convergence analysis, numerical validation
+ORDER = ("syncLev6", "rhoKcomp", "dyadSynch", "node5_scan", "rhoG_coupStr_FSC", "rhoG_coupStr_PSC",
+         "rhoG_coupStr_HKB", "rhoG_coupStr_PSC_HKB", "rhoEplotFSC", "rhoGzetaComp", "theorem1", "corollary",
+         "FSC5", "eta5")
+
 
 def recipe(name: str) -> Callable[[Recipe], Recipe]:
     def register(fn: Recipe) -> Recipe:
@@ -94,12 +107,12 @@ def recipe(name: str) -> Callable[[Recipe], Recipe]:
 
 def _load_recipes() -> None:
     # importing the modules registers their recipes, in the paper's order
-    from . import simulations, sweeps, validation  # noqa: F401
+    from . import analysis, simulations, sweeps, validation  # noqa: F401
 
 
 def recipe_names() -> list[str]:
     _load_recipes()
-    return list(RECIPES)
+    return sorted(RECIPES, key=lambda n: ORDER.index(n) if n in ORDER else len(ORDER))
 
 
 def run(ctx: Context, only: Iterable[str] | None = None,
