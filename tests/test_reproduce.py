@@ -32,7 +32,7 @@ def test_cli_writes_every_artefact_it_lists(run_cli, tmp_path):
     res = run_cli("reproduce", "--only", "rhoKcomp", "syncLev6", "--out", str(tmp_path), "--format", "json")
     assert res.returncode == 0, res.stderr
     d = res.json()
-    assert [s["name"] for s in d["sections"]] == ["rhoKcomp", "syncLev6"]
+    assert [s["name"] for s in d["sections"]] == ["syncLev6", "rhoKcomp"]  # the paper's order
     for path in d["artefacts"]:
         assert (tmp_path / path.split(str(tmp_path) + "/")[-1]).exists(), path
     readme = (tmp_path / "README.md").read_text()
