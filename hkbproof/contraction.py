@@ -31,7 +31,7 @@ from .errorbound import ErrorBound, error_bound
 from .errors import InputError
 from .model import FullState, HKBCoupling, Network, PartialState
 from .rdb09 import RdB09Result, SignAssumptions, run_rdb09
-from .simulate import eta_tail_max, simulate, trajectory_bounds
+from .simulate import eta, eta_tail_max, simulate, trajectory_bounds
 from .virtual import (
     VIRTUAL_COUPLINGS,
     CouplingKind,
@@ -97,17 +97,23 @@ class Certificate:
                 "interval_ok": self.interval_ok, "verified": self.verified}
 
 
-@dataclasses.dataclass(frozen=True, kw_only=True)
+@dataclasses.dataclass(frozen=True, kw_only=True, eq=False)
 class SimulationCheck:
+    """The network simulated at c; t, eta(t) and x(t) are kept for the figures only."""
+
     c: float
     T: float
     eta_tail_max: float
     bounds: tuple[float, float]
     inside_box: bool
     eta_bound: float | None
+    t: np.ndarray
+    eta: np.ndarray
+    x: np.ndarray
 
     def to_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self) | {"bounds": list(self.bounds)}
+        return {"c": self.c, "T": self.T, "eta_tail_max": self.eta_tail_max, "bounds": list(self.bounds),
+                "inside_box": self.inside_box, "eta_bound": self.eta_bound}
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -327,7 +333,7 @@ def analyse_contraction(*, N: int | None = None, coupling: CouplingKind = "fsc",
         pm, vm = trajectory_bounds(traj)
         inside = bool(pm <= box.z1_max * (1 + 1e-9) and vm <= box.z2_max * (1 + 1e-9))
         sim = SimulationCheck(c=c_val, T=T, eta_tail_max=eta_tail_max(traj), bounds=(pm, vm), inside_box=inside,
-                              eta_bound=None if eb is None else eb.eta_bound)
+                              eta_bound=None if eb is None else eb.eta_bound, t=traj.t, eta=eta(traj), x=traj.x)
     findings += _findings(theorem, certs, rates, im, sim, c_val, N, network, spec)
     return ContractionResult(
         N=N, coupling=coupling, virtual=vs, rdb09=rd, params=params,
@@ -377,6 +383,11 @@ def _findings(th: TheoremCheck, certs: tuple[Certificate, ...], rates: tuple[Cer
                    f"(eigenvalue real part {spec[0]:.3g} > 0): no norm whatsoever contracts.")
     if rates and any(r.verified for r in rates) and th.holds_at_c is False:
         out.append(f"At c = {c_val:g} the paper's CFS fail, yet contraction is certified.")
+    if sim is not None and sim.eta_bound is not None and network is not None:
+        box = 2 * float(np.sqrt(N * (sim.bounds[0] ** 2 + sim.bounds[1] ** 2)))
+        out.append(f"Error bound at c = {sim.c:g}: lim sup eta <= {sim.eta_bound:.4g}; measured {sim.eta_tail_max:.4g}"
+                   + (f" (valid but loose: any states in the box give eta <= {box:.4g}; the bound shrinks like 1/k)."
+                      if sim.eta_bound > box else "."))
     if sim is not None and not sim.inside_box:
         out.append(f"WARNING: the simulated trajectories at c = {sim.c:g} left the assumed box (max |x1| = "
                    f"{sim.bounds[0]:.4g}, max |x2| = {sim.bounds[1]:.4g}): the certificate's assumption FAILED.")

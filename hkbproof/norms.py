@@ -21,7 +21,6 @@ from __future__ import annotations
 import dataclasses
 from typing import Any, Literal
 
-import cvxpy as cp
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
@@ -121,6 +120,8 @@ class _LMI:
     c and k as cvxpy parameters (compiled once).  t > 0 iff contracting with rate > k."""
 
     def __init__(self, aj: AffineJacobian, verts: np.ndarray, diagonal: bool) -> None:
+        import cvxpy as cp  # heavy: only when an LMI is built, so the symbolic report stays fast
+
         j0 = aj.at(0.0, verts)
         self.c = cp.Parameter(nonneg=True)
         self.k = cp.Parameter()
@@ -143,6 +144,8 @@ class _LMI:
 
     def margin(self, c: float, k: float) -> tuple[float | None, np.ndarray | None]:
         """(t*, P) or (None, None) when the solver fails or is not 'optimal'."""
+        import cvxpy as cp
+
         self.c.value, self.k.value = float(c), float(k)
         try:
             self.problem.solve(solver=cp.CLARABEL)

@@ -372,7 +372,7 @@ def run_rdb09(vs: VirtualSystem, assumptions: SignAssumptions | None = None) -> 
             worst_case=tuple(sp.StrictGreaterThan(bg, sm, evaluate=False) for bg, sm in worst),
             c_lower=lower, c_upper=upper, unsolved=tuple(unsolved), paper=paper))
     undecided = [f"S1 of J({s.i},{s.i})" for s in sts if s.S1 is None]
-    reason = "all S1 hold or are added to the CFS" + (f" ({', '.join(sorted(set(undecided)))} undecidable)"
+    reason = "All S1 hold or are added to the CFS" + (f" ({', '.join(sorted(set(undecided)))} undecidable)"
                                                         if undecided else "")
     return RdB09Result(statements=sts, n0=n0, certifiable=bool(branches), reason=reason,
                        branches=tuple(branches), assumptions=assumptions)

@@ -1,0 +1,51 @@
+"""`hkbproof contraction --N N`: the virtual system, the RdB09 algorithm and Theorem 1 (section
+"Contraction theory"), with parameters also the rigorous thresholds, the error bound and a
+simulation check."""
+
+from __future__ import annotations
+
+import argparse
+
+from ..contraction import analyse_contraction
+from ..io import load_network
+from ..report.contraction import contraction_document, contraction_figures
+from ..virtual import VIRTUAL_COUPLINGS
+from .common import CommandOutput, add_output_options, emit, float_pair, nonneg_float, positive_float
+
+
+def node_count(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer number of nodes, got {text!r}") from None
+    if n < 2:
+        raise argparse.ArgumentTypeError(f"expected N >= 2 nodes, got {n}")
+    return n
+
+
+def run(args: argparse.Namespace) -> int:
+    network = load_network(args.params) if args.params is not None else None
+    res = analyse_contraction(N=args.N, coupling=args.coupling, network=network, zmax=args.zmax, c=args.c, T=args.T)
+    return emit(CommandOutput(stem="contraction", data=res.to_dict(),
+                              build=lambda figs: contraction_document(res, figs),
+                              figures=contraction_figures(res),
+                              certified=res.certified if res.params is not None else None), args)
+
+
+def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    p = sub.add_parser("contraction", help="derive and check the contraction theorem", description=__doc__)
+    p.add_argument("--N", type=node_count, help="number of nodes of the complete graph (default: the network's)")
+    p.add_argument("--coupling", choices=VIRTUAL_COUPLINGS, default="fsc", help="coupling (default fsc)")
+    p.add_argument("--params", metavar="NETWORK", help="graph.json or preset whose averaged parameters to use")
+    p.add_argument("--zmax", type=float_pair, metavar="Z1,Z2",
+                   help="bounds of the virtual state (default: read off a simulation at c)")
+    p.add_argument("--c", type=nonneg_float, help="coupling strength to check (default: the network's)")
+    p.add_argument("--T", type=positive_float, default=200.0, help="simulated duration in s (default 200)")
+    add_output_options(p)
+
+    def check(args: argparse.Namespace) -> int:
+        if args.N is None and args.params is None:
+            p.error("give --N or --params NETWORK")
+        return run(args)
+
+    p.set_defaults(run=check)

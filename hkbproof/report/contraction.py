@@ -1,0 +1,271 @@
+"""The report of `hkbproof contraction`: the symbolic derivation (virtual system, Jacobian,
+RdB09 truth table, CFS, interval of Theorem ctheorythm) and, with parameters, the theorem
+evaluated beside the rigorous thresholds, the error bound and the simulation check."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from pathlib import Path
+
+import numpy as np
+
+from ..contraction import Certificate, ContractionResult
+from ..virtual import latex
+from .document import Block, Bullets, Document, Equation, Figure, Heading, Paragraph, Table, fmt
+
+NORM_NAMES = {
+    "inf-diag": "$\\lVert Dx \\rVert_\\infty$, $D$ diagonal",
+    "2-diag": "$\\sqrt{x^T P x}$, $P$ diagonal",
+    "2-full": "$\\sqrt{x^T P x}$, $P$ full",
+}
+COUPLING_NAMES = {"fsc": "full state coupling", "psc": "partial state coupling", "hkb": "HKB coupling"}
+
+
+def _tf(v: bool | None) -> str:
+    return "undecidable" if v is None else ("true" if v else "false")
+
+
+def _derivation(res: ContractionResult) -> list[Block]:
+    vs, rd = res.virtual, res.rdb09
+    n_txt = f"N = {res.N}" if isinstance(res.N, int) else "symbolic N"
+    blocks: list[Block] = [
+        Heading("Virtual system"),
+        Paragraph(f"Complete graph, {n_txt}, {COUPLING_NAMES[res.coupling]}; every node has N - 1 neighbours, so "
+                  "$\\hat c = c/(N-1)$. Replacing $x_i$ by the virtual state $z$ and the node parameters by their "
+                  "averages $\\tilde\\alpha, \\tilde\\beta, \\tilde\\gamma, \\tilde\\omega$ gives (sums over the nodes "
+                  "enter as symbols):"),
+        Equation(f"\\dot z = {latex(vs.rhs)}"),
+        Bullets(vs.notes),
+        Heading("Jacobian" + (" (eq. jacVS)" if res.coupling == "fsc" else "")),
+        Equation(f"J(z) = \\frac{{\\partial \\dot z}}{{\\partial z}} = {latex(vs.jacobian)}"),
+    ]
+    if vs.state_dependent:
+        blocks.append(Paragraph("**The Jacobian depends on the node states** (through the sums over the nodes): "
+                                "any certificate must treat their bounds as parameters."))
+    a = rd.assumptions
+    blocks += [
+        Heading("RdB09 algorithm: statements S1-S3"),
+        Paragraph("Sign assumptions: " + ("$\\tilde\\alpha, \\tilde\\beta > 0$" if a.alpha_beta_positive
+                                          else "no sign assumed for $\\tilde\\alpha, \\tilde\\beta$")
+                  + "; coupling strengths positive; N >= 2; "
+                  + ("c possibly time-varying, so S2 is false wherever c enters (as the paper)."
+                     if a.c_time_varying else "c constant.")),
+        Table(("pair (i, j)", "S1: J(i,i) < 0", "S2: J(i,i) = -rho_i", "S3: J(i,j) != 0 => J(j,i) = 0"),
+              tuple((f"({s.i}, {s.j})", _tf(s.S1), _tf(s.S2), _tf(s.S3)) for s in rd.statements),
+              caption="Truth table (undecidable: depends on the parameters or the state)"),
+        Paragraph(f"Zero entries per row: $n_{{0_i}}$ = {', '.join(str(k) for k in rd.n0)}. {rd.reason}."),
+    ]
+    if not rd.certifiable:
+        blocks.append(Paragraph(f"**The algorithm cannot certify anything here.** {rd.reason}."))
+        return blocks
+    blocks.append(Heading("Conditions for synchronization (CFS) and the interval for c"))
+    blocks.append(Paragraph("The 'or vice versa' of the cases without S3 makes the CFS a disjunction; each branch "
+                            "is listed, then its worst case over $|z_1| \\le z_{1_{max}}, |z_2| \\le z_{2_{max}}$ "
+                            "and the interval for c it implies."))
+    for k, br in enumerate(rd.branches, 1):
+        tag = "the branch the paper keeps" if br.paper else "the other branch (not in the paper)"
+        blocks.append(Heading(f"Branch {k}: {tag}", 3))
+        blocks.append(Equation("\\begin{cases}" + " \\\\ ".join(latex(r) for r in br.relations) + "\\end{cases}"))
+        blocks.append(Paragraph("Worst case over the box:"))
+        blocks.append(Equation("\\begin{cases}" + " \\\\ ".join(latex(r) for r in br.worst_case) + "\\end{cases}"))
+        lo = "-\\infty" if br.c_lower is None else latex(br.c_lower)
+        hi = "\\infty" if br.c_upper is None else latex(br.c_upper)
+        blocks.append(Equation(f"{lo} < c < {hi}"))
+        if br.unsolved:
+            blocks.append(Paragraph("Not solved for c: " + "; ".join(f"${latex(r)}$" for r in br.unsolved)))
+    if res.coupling == "fsc":
+        blocks.append(Paragraph("The paper's branch is eq. coupStrenCT2, "
+                                "$\\frac{N-1}{N}(2\\tilde\\alpha z_{1_{max}} z_{2_{max}} + \\tilde\\omega^2 + "
+                                "\\tilde\\gamma) < c < \\frac{N-1}{N}$. These CFS are claims; the sections below check "
+                                "them against exact contraction conditions."))
+    return blocks
+
+
+def _cert_rows(certs: tuple[Certificate, ...]) -> tuple[tuple[str, ...], ...]:
+    return tuple((NORM_NAMES[x.norm], x.norm, fmt(x.c_min), fmt(x.c_checked), fmt(x.rate_claimed),
+                  fmt(x.grid_max), "pass" if x.interval_ok else "fail", "yes" if x.verified else "no")
+                 for x in certs)
+
+
+def _numeric(res: ContractionResult, figs: Mapping[str, str]) -> list[Block]:
+    if res.params is None or res.box is None:
+        if res.params is None:
+            return [Paragraph("No parameters given (`--params NETWORK`): the derivation is symbolic only.")]
+        return []
+    th, p, box = res.theorem, res.params, res.box
+    blocks: list[Block] = [
+        Heading("Theorem 1 evaluated"),
+        Table(("quantity", "value"), (
+            ("parameters", f"averaged over the nodes of {res.network_name}" if res.network_name else "given"),
+            ("$\\tilde\\alpha, \\tilde\\beta, \\tilde\\gamma, \\tilde\\omega$",
+             ", ".join(f"{p[k]:.5g}" for k in ("alpha", "beta", "gamma", "omega"))),
+            ("box $z_{1_{max}}, z_{2_{max}}$", f"{box.z1_max:.4g}, {box.z2_max:.4g} ({res.box_source})"),
+            ("lower end of eq. coupStrenCT2", fmt(th.c_lower_value)),
+            ("upper end (N - 1)/N", fmt(th.c_upper_value)),
+            ("interval empty", "**yes**" if th.interval_empty else "no"),
+        ), caption="Theorem ctheorythm with numbers"),
+    ]
+    if th.interval_empty:
+        who = res.network_name or "these parameters"
+        floor = (res.N - 1) / res.N * (p["omega"] ** 2 + p["gamma"])
+        why = (f" Already $(N-1)/N\\,(\\tilde\\omega^2 + \\tilde\\gamma)$ = {floor:.4g} exceeds (N-1)/N, so no "
+               "bounds on z can help." if p["omega"] ** 2 + p["gamma"] >= 1 else "")
+        blocks.append(Paragraph(f"**The interval is empty: Theorem 1 certifies nothing for {who}.**{why}"))
+    if res.certificates:
+        blocks += [
+            Heading("Rigorous check over the box"),
+            Paragraph("One constant weight or metric must serve at every attainable Jacobian. Matrix measures are "
+                      "convex in J, so we use the vertices of the convex hull of $J(z)$ sampled on a 201 x 201 grid of "
+                      "the box; the smallest c is found by bisection (inf-norm exactly from the 2x2 measure "
+                      "$\\max(J_{11} + |J_{12}| r, J_{22} + |J_{21}|/r)$; 2-norms by LMIs $PJ + J^TP \\preceq -2kP$ "
+                      "solved by cvxpy/Clarabel). Each certificate is re-checked at $c_{min}(1 + 1\\%)$ with 90% of "
+                      "the solver's rate: on a 401 x 401 grid (exact measure at each point) and soundly by interval "
+                      "arithmetic on an adaptive subdivision of the box."),
+            Table(("norm", "name", "$c_{min}$", "checked at c", "rate claimed", "max measure on grid",
+                   "interval check", "verified"), _cert_rows(res.certificates),
+                  caption="Smallest coupling strength for which the virtual system contracts"),
+            Bullets((
+                f"paper's interval (eq. coupStrenCT2): {fmt(th.c_lower_value)} < c < {fmt(th.c_upper_value)}"
+                + (" — empty" if th.interval_empty else ""),
+                f"interval matrix (each entry bounded separately; valid but cruder), inf-norm: "
+                f"$c_{{min}}$ = {fmt(res.interval_matrix_c_min)}",
+            )),
+        ]
+        if "contraction_thresholds" in figs:
+            blocks.append(Figure(figs["contraction_thresholds"],
+                                 "The paper's interval against the rigorous thresholds"))
+    if res.rates_at_c:
+        blocks += [Heading(f"At the chosen c = {res.c:g}"),
+                   Table(("norm", "name", "$c_{min}$", "c", "rate claimed", "max measure on grid",
+                          "interval check", "verified"), _cert_rows(res.rates_at_c),
+                         caption="Contraction rate at the chosen c (rate claimed = 90% of the solver's)")]
+        items = [f"paper's CFS (worst case) hold at c: {_tf(th.holds_at_c)}; before the worst case, on a grid of "
+                 f"the box: {_tf(th.pointwise_at_c)}"]
+        if res.spectral_abscissa is not None:
+            v, a, b = res.spectral_abscissa
+            items.append(f"largest real part of an eigenvalue of J over the box: {v:.4g} at z = ({a:.3g}, {b:.3g})"
+                         + (" — **not Hurwitz: no norm contracts**" if v > 0 else ""))
+        blocks.append(Bullets(tuple(items)))
+    return blocks
+
+
+def _bound_and_simulation(res: ContractionResult, figs: Mapping[str, str]) -> list[Block]:
+    blocks: list[Block] = []
+    eb, sim = res.error_bound, res.simulation
+    if eb is not None:
+        blocks += [
+            Heading("Explicit error bound (beyond the paper)"),
+            Paragraph("With averaged parameters the nodes are not solutions of the virtual system: node i obeys it "
+                      "up to $d_i = f_i - \\tilde f$, bounded on the box by $D_i$ (interval arithmetic). Contraction "
+                      "with rate k gives $\\limsup |x_i - x_j| \\le (D_i + D_j)/k$ in the certificate's norm, hence "
+                      "$|x_i - \\bar x| \\le E_i = \\frac{1}{N}\\sum_{j \\ne i}(D_i + D_j)/k$ and "
+                      "$\\limsup \\eta \\le C \\sqrt{\\sum_i E_i^2}$ with $|v|_2 \\le C |v|$: "
+                      "$C = \\sqrt{1 + 1/r^2}$ for $\\max(r|v_1|, |v_2|)$, $C = 1/\\sqrt{\\lambda_{min}(P)}$ for "
+                      "$\\sqrt{v^T P v}$."),
+            Bullets((
+                f"norm {eb.norm}, verified rate k = {eb.rate:.4g}, C = {eb.euclid_constant:.4g}",
+                "$D_i$ = " + ", ".join(f"{d:.3g}" for d in eb.D),
+                f"$\\max_{{i,j}} (D_i + D_j)/k$ = {eb.pair_bound_max:.4g}; bound on $\\lim\\sup\\eta$ = "
+                f"**{eb.eta_bound:.4g}**",
+            )),
+        ]
+    elif res.rates_at_c:
+        blocks.append(Paragraph(f"No error bound: nothing is certified at c = {res.c:g}."))
+    if sim is not None:
+        blocks.append(Heading("Numerical check"))
+        box = res.box
+        bound = f", bound {sim.eta_bound:.4g}" if sim.eta_bound is not None else ""
+        items = [f"simulated at c = {sim.c:g} for T = {sim.T:g} s (DOP853): measured $\\max\\eta$ over the last half "
+                 f"= **{sim.eta_tail_max:.4g}**{bound}",
+                 f"trajectory bounds max $|x_{{i1}}|$ = {sim.bounds[0]:.4g}, max $|x_{{i2}}|$ = {sim.bounds[1]:.4g}; "
+                 f"box {box.z1_max:.4g}, {box.z2_max:.4g}"]
+        if sim.eta_bound is not None:
+            trivial = 2 * np.sqrt(res.N * (box.z1_max**2 + box.z2_max**2))
+            items.append(f"for scale: any states in the box have $\\eta \\le 2\\sqrt{{N(z_{{1_{{max}}}}^2 + "
+                         f"z_{{2_{{max}}}}^2)}}$ = {trivial:.4g}")
+        items.append("trajectories stayed inside the box" + (" (by construction: the box was read off this run)"
+                                                             if "simulation" in (res.box_source or "") else "")
+                     if sim.inside_box else
+                     "**WARNING: the trajectories LEFT the assumed box: the certificate's assumption FAILED**")
+        blocks.append(Bullets(tuple(items)))
+        for name, cap in (("contraction_eta", "$\\eta(t)$ of the simulation and the asymptotic bound"),
+                          ("contraction_phase", "Node trajectories in the $(x_1, x_2)$ plane and the assumed box")):
+            if name in figs:
+                blocks.append(Figure(figs[name], cap))
+    return blocks
+
+
+def contraction_document(res: ContractionResult, figs: Mapping[str, str]) -> Document:
+    title = f"hkbproof contraction: N = {res.N}, {res.coupling}" + (f", {res.network_name}" if res.network_name else "")
+    blocks: list[Block] = []
+    if res.findings:
+        blocks += [Heading("Findings"), Bullets(res.findings)]
+    blocks += _derivation(res) + _numeric(res, figs) + _bound_and_simulation(res, figs)
+    return Document(title=title, blocks=tuple(blocks))
+
+
+def contraction_figures(res: ContractionResult) -> dict[str, Callable[[Path], None]]:
+    out: dict[str, Callable[[Path], None]] = {}
+    from . import figures
+
+    if res.certificates:
+        def thresholds(stem: Path) -> None:
+            fig, ax = figures.new_figure(7.5, 3.2)
+            th = res.theorem
+            rows = [("paper, eq. coupStrenCT2", th.c_lower_value, th.c_upper_value)]
+            rows += [(f"{x.norm} (exact on the box)", x.c_min, None) for x in res.certificates if x.c_min is not None]
+            if res.interval_matrix_c_min is not None:
+                rows.append(("inf-diag, interval matrix", res.interval_matrix_c_min, None))
+            right = max(v for _, lo, hi in rows for v in (lo, hi) if v is not None) * 1.3
+            for k, (_, lo, hi) in enumerate(rows):
+                y = len(rows) - 1 - k
+                if hi is None:
+                    ax.plot([lo, right], [y, y], lw=6, color=f"C{k}", solid_capstyle="butt")
+                    ax.annotate(f"c > {lo:.3g}", (lo, y), xytext=(3, 6), textcoords="offset points", fontsize=9)
+                elif lo < hi:
+                    ax.plot([lo, hi], [y, y], lw=6, color=f"C{k}")
+                else:  # empty interval: show both ends
+                    ax.plot([hi, lo], [y, y], ls=":", color="grey")
+                    ax.plot([hi], [y], "<", color="C0")
+                    ax.plot([lo], [y], ">", color="C0")
+                    ax.annotate(f"empty: needs c > {lo:.3g} and c < {hi:.3g}", ((lo + hi) / 2, y),
+                                xytext=(0, 6), textcoords="offset points", ha="center", fontsize=9)
+            if res.c is not None:
+                ax.axvline(res.c, color="k", ls="--", lw=1, label=f"chosen c = {res.c:g}")
+                ax.legend(fontsize=9, loc="upper right")
+            ax.set_yticks(range(len(rows)), [r[0] for r in rows][::-1])
+            ax.set_xlim(0, right)
+            ax.set_ylim(-0.6, len(rows) - 0.3)
+            ax.set_xlabel("coupling strength c")
+            ax.set_title("Values of c for which contraction is claimed (paper) or proved (norms)", fontsize=10)
+            figures.save(fig, stem)
+
+        out["contraction_thresholds"] = thresholds
+    sim = res.simulation
+    if sim is not None:
+        def eta_plot(stem: Path) -> None:
+            b = res.box
+            lines = {} if sim.eta_bound is None else {"asymptotic bound (contraction)": sim.eta_bound}
+            lines["any states in the box"] = 2 * float(np.sqrt(res.N * (b.z1_max**2 + b.z2_max**2)))
+            figures.plot_series(sim.t, {"$\\eta(t)$ (simulation)": np.maximum(sim.eta, 1e-16)}, stem,
+                                ylabel="$\\eta(t)$", logy=True, hlines=lines,
+                                title=f"Synchronization error at c = {sim.c:g}")
+
+        def phase(stem: Path) -> None:
+            fig, ax = figures.new_figure(7.5, 4.5)
+            for i in range(sim.x.shape[1]):
+                ax.plot(sim.x[:, i, 0], sim.x[:, i, 1], lw=0.6, color=figures.NODE_COLOURS[i % 10],
+                        label=f"node {i + 1}")
+            b = res.box
+            ax.plot([-b.z1_max, b.z1_max, b.z1_max, -b.z1_max, -b.z1_max],
+                    [-b.z2_max, -b.z2_max, b.z2_max, b.z2_max, -b.z2_max], "k--", lw=1.2, label="assumed box")
+            ax.set_xlabel("position $x_{i,1}$")
+            ax.set_ylabel("velocity $x_{i,2}$")
+            ax.set_title(f"Trajectories at c = {sim.c:g}", fontsize=10)
+            if sim.x.shape[1] <= 10:
+                ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+            figures.save(fig, stem)
+
+        out["contraction_eta"] = eta_plot
+        out["contraction_phase"] = phase
+    return out
