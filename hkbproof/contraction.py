@@ -366,6 +366,10 @@ def _findings(th: TheoremCheck, certs: tuple[Certificate, ...], rates: tuple[Cer
     if best:
         top = min(best, key=lambda x: x.c_min)
         out.append(f"Rigorously, the virtual system contracts over the box for c > {top.c_min:.4g} ({top.norm}).")
+        own = _default_c(network)
+        if own is not None and c_val != own and own < top.c_min:
+            out.append(f"The network's own coupling c = {own:g} lies below every rigorous threshold over this box: "
+                       "no norm certifies contraction there.")
         upper = (N - 1) / N
         if top.c_min >= upper:
             out.append(f"Every contracting c exceeds the paper's upper limit (N-1)/N = {upper:.4g}: that limit "

@@ -71,9 +71,13 @@ class SignAssumptions:
 def _decide(expr: sp.Expr, subs: dict[sp.Symbol, sp.Expr], want: str) -> bool | None:
     """True/False/None for 'negative', 'nonnegative', 'nonpositive', 'positive'."""
     e = sp.sympify(expr).subs(subs)
-    # cheap normal forms first; sympy's sign inference works on their structure
-    for form in (sp.factor_terms(sp.together(e)), sp.factor(e)):
-        val = getattr(form, f"is_{want}")
+    # cheap normal forms first (sympy's sign inference works on their structure); full
+    # factorisation only for small expressions without Max/Min/Abs, where it is always quick
+    forms = [lambda: e, lambda: sp.factor_terms(sp.together(e))]
+    if not e.has(sp.Max, sp.Min, sp.Abs) and sp.count_ops(e) < 60:
+        forms.append(lambda: sp.factor(e))
+    for form in forms:
+        val = getattr(form(), f"is_{want}")
         if val is not None:
             return bool(val)
     return None

@@ -9,6 +9,7 @@ import time
 
 import pytest
 import sympy as sp
+
 from conftest import assert_one_line_error
 
 
