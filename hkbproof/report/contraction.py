@@ -50,7 +50,8 @@ def _derivation(res: ContractionResult) -> list[Block]:
                   + "; coupling strengths positive; N >= 2; "
                   + ("c possibly time-varying, so S2 is false wherever c enters (as the paper)."
                      if a.c_time_varying else "c constant.")),
-        Table(("pair (i, j)", "S1: J(i,i) < 0", "S2: J(i,i) = -rho_i", "S3: J(i,j) != 0 => J(j,i) = 0"),
+        Table(("pair (i, j)", "S1: $J(i,i) < 0$", "S2: $J(i,i) = -\\rho_i$, $0 < \\rho_i < \\infty$",
+               "S3: $J(i,j) \\ne 0 \\Rightarrow J(j,i) = 0$"),
               tuple((f"({s.i}, {s.j})", _tf(s.S1), _tf(s.S2), _tf(s.S3)) for s in rd.statements),
               caption="Truth table (undecidable: depends on the parameters or the state)"),
         Paragraph(f"Zero entries per row: $n_{{0_i}}$ = {', '.join(str(k) for k in rd.n0)}. {rd.reason}."),
