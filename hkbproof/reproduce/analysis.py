@@ -57,3 +57,61 @@ def quad_corollary(ctx: Context) -> Section:
     )
     return Section(name="corollary", title="Corollary (QUAD) on the 5-node network", blocks=blocks,
                    verdicts=verdicts, files=files, data={"c_bar": r.c_bar, "epsilon": r.epsilon, "eta_tail": tail})
+
+
+# averaged parameters where the paper's conditions hold on the box but J is not Hurwitz at a
+# vertex (found by tests/test_contraction.py): weak damping (small beta, gamma = 0)
+CFS_COUNTER_EXAMPLE = {"alpha": 0.25, "beta": 0.001, "gamma": 0.0, "omega": 0.1}
+
+
+@recipe("theorem1")
+def contraction_theorem(ctx: Context) -> Section:
+    """Theorem ctheorythm on paper-6: at the paper's c = 0.15 (box read off that run), and the
+    full report at c = 3, where every norm certifies contraction."""
+    from ..contraction import analyse_contraction
+    from ..report.contraction import contraction_document, contraction_figures
+
+    net = load_network("paper-6")
+    own = analyse_contraction(network=net, c=0.15, T=ctx.T)
+    high = analyse_contraction(network=net, c=3.0, T=ctx.T)
+    files = ctx.publish("contraction", lambda figs: contraction_document(high, figs), high.to_dict(),
+                        contraction_figures(high))
+    th = own.theorem
+    zero = analyse_contraction(network=net, zmax=(0.0, 0.0), c=0.15, T=ctx.T).theorem
+    certs = {c.norm: c.c_min for c in high.certificates}
+    counter = analyse_contraction(N=6, params=CFS_COUNTER_EXAMPLE, zmax=(0.5, 2.0), c=0.5)
+    abscissa = counter.spectral_abscissa
+    eb = high.error_bound
+    sim = high.simulation
+    verdicts = (
+        Verdict(item="Theorem 1 (eq. coupStrenCT2) on paper-6, box from the run at c = 0.15",
+                paper="bounded synchronization for c in the interval",
+                ours=f"{th.c_lower_value:.3f} < c < {th.c_upper_value:.3f}: empty", verdict="not reproduced",
+                reason=f"the theorem certifies nothing for the paper's own example: the interval is empty for any "
+                       f"bounds (even $z_{{max}}$ = 0 gives {zero.c_lower_value:.3f} > 5/6)"),
+        Verdict(item="Theorem 1: c in the interval implies a contracting virtual system",
+                paper="yes (via the RdB09 CFS)",
+                ours=(f"counter-example {', '.join(f'{k}~ = {v:g}' for k, v in CFS_COUNTER_EXAMPLE.items())}, "
+                      f"box (0.5, 2), c = 0.5 in the interval "
+                      f"{counter.theorem.c_lower_value:.3f} < c < {counter.theorem.c_upper_value:.3f}: the Jacobian "
+                      f"has an eigenvalue with real part {abscissa[0]:+.3f} "
+                      f"at z = ({abscissa[1]:.2g}, {abscissa[2]:.2g})"
+                      if abscissa else "not computed"),
+                verdict="paper is wrong" if abscissa and abscissa[0] > 0 else "reproduced",
+                reason="the CFS are not equivalent to contraction: no norm contracts where J is not Hurwitz"),
+        Verdict(item="Theorem 1: the upper limit c < (N-1)/N", paper="needed",
+                ours=f"contraction holds for c > {min(certs.values()):.3f} (full P), all above 5/6",
+                verdict="paper is wrong", reason="the limit comes from the CFS |J(1,2)| > |J(1,1)|, not from "
+                                                 "contraction; it excludes every contracting c here"),
+        Verdict(item="Rigorous contraction thresholds over the box (c = 3 run)", paper="(none)",
+                ours=", ".join(f"{k} {v:.4f}" for k, v in certs.items())
+                     + f"; interval matrix {high.interval_matrix_c_min:.3f}", verdict="beyond the paper"),
+        Verdict(item="Explicit error bound at c = 3", paper="(none)",
+                ours=f"η ≤ {eb.eta_bound:.3g}, simulated max η = {sim.eta_tail_max:.3g}" if eb and sim else "none",
+                verdict="beyond the paper"),
+    )
+    blocks = (Paragraph("Full report: [contraction.md](contraction.md) (the symbolic derivation, the RdB09 "
+                        "statements, the CFS, the rigorous checks at c = 3). " + " ".join(own.findings[:3])),)
+    return Section(name="theorem1", title="Theorem 1 (contraction) on the 6-node network", blocks=blocks,
+                   verdicts=verdicts, files=files,
+                   data={"interval": [th.c_lower_value, th.c_upper_value], "thresholds": certs})
