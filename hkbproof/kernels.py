@@ -31,7 +31,7 @@ import scipy.sparse as sp
 from .errors import InputError
 from .model import FullState, HKBCoupling, Network, NoCoupling, PartialState
 
-LANES = 64  # members per lane block: long enough to amortise loop set-up, short enough for L1
+LANES = 128  # members per lane block: long loops amortise set-up and alias checks (measured: 128 > 64 > 32)
 DIVERGENCE_BOUND = 1e6  # the bound simulate.simulate uses
 KIND_CODES = {"nc": 0, "fsc": 1, "psc": 2, "hkb": 3}
 # fastmath without nnan/ninf: the divergence test must still see NaN and inf
@@ -137,12 +137,12 @@ def _neighbour_sums(i, yp, yv, indptr, indices, wts, acc1, acc2, hkb, c1, c2):
     Neighbours go four at a time so that each lane's accumulator is loaded and stored once
     per four terms (stores, not flops, bound this loop)."""
     lanes = yp.shape[1]
-    for w in range(lanes):
-        acc1[w] = 0.0
-        acc2[w] = 0.0
     e = indptr[i]
     end = indptr[i + 1]
     if hkb:
+        for w in range(lanes):
+            acc1[w] = 0.0
+            acc2[w] = 0.0
         while e + 2 <= end:
             j0, j1 = indices[e], indices[e + 1]
             a0, a1 = wts[e], wts[e + 1]
@@ -160,6 +160,17 @@ def _neighbour_sums(i, yp, yv, indptr, indices, wts, acc1, acc2, hkb, c1, c2):
                 acc2[w] += a0 * (c1[w] + c2[w] * d0 * d0) * (yv[i, w] - yv[j0, w])
             e += 1
         return
+    if e + 4 <= end:  # the first four neighbours set the sums: one pass less over acc
+        j0, j1, j2, j3 = indices[e], indices[e + 1], indices[e + 2], indices[e + 3]
+        a0, a1, a2, a3 = wts[e], wts[e + 1], wts[e + 2], wts[e + 3]
+        for w in range(lanes):
+            acc1[w] = a0 * yp[j0, w] + a1 * yp[j1, w] + a2 * yp[j2, w] + a3 * yp[j3, w]
+            acc2[w] = a0 * yv[j0, w] + a1 * yv[j1, w] + a2 * yv[j2, w] + a3 * yv[j3, w]
+        e += 4
+    else:
+        for w in range(lanes):
+            acc1[w] = 0.0
+            acc2[w] = 0.0
     while e + 4 <= end:
         j0, j1, j2, j3 = indices[e], indices[e + 1], indices[e + 2], indices[e + 3]
         a0, a1, a2, a3 = wts[e], wts[e + 1], wts[e + 2], wts[e + 3]
@@ -284,8 +295,8 @@ def _integrate_lanes(kind, indptr, indices, wts, deg, invn, alpha, beta, gamma, 
                             yp[i, w] = 0.0  # park the lane: NaN/inf would only slow the others
                             yv[i, w] = 0.0
                     for i in range(n):
-                        out[m, i, 0, b0 + w] = np.nan if bad[w] else yp[i, w]
-                        out[m, i, 1, b0 + w] = np.nan if bad[w] else yv[i, w]
+                        out[b0 + w, i, 0, m] = np.nan if bad[w] else yp[i, w]
+                        out[b0 + w, i, 1, m] = np.nan if bad[w] else yv[i, w]
             if step == n_steps:
                 break
             for w in range(lanes):
@@ -337,62 +348,87 @@ def integrate_batch(batch: Batch, *, T: float, dt: float = 0.01, sample_every: i
     b = batch.size
     nb = -(-b // LANES) * LANES
     indptr, indices, wts, deg, invn = _csr_parts(batch.adjacency)
-    out = np.empty((n_samples, batch.N, 2, nb))
+    # stored member-major with time contiguous (what the FFT of the metrics wants),
+    # exposed as the (M, N, 2, B) view every caller reads
+    out = np.empty((nb, batch.N, 2, n_samples))
     diverged = np.zeros(nb, dtype=np.bool_)
     _integrate_lanes(KIND_CODES[batch.kind], indptr, indices, wts, deg, invn,
                      *(_pad(getattr(batch, p), nb) for p in ("alpha", "beta", "gamma", "omega", "x0",
                                                              "coef1", "coef2", "amplitude", "frequency")),
                      float(dt), n_steps, sample_every, LANES, out, diverged)
-    return BatchTrajectory(t=np.arange(n_samples) * (dt * sample_every), x=out[..., :b], diverged=diverged[:b])
+    return BatchTrajectory(t=np.arange(n_samples) * (dt * sample_every), x=out[:b].transpose(3, 1, 2, 0),
+                           diverged=diverged[:b])
 
 
-@numba.njit(fastmath=_FM, cache=True, parallel=True)
-def _rhs_nodes(kind, yp, yv, kp, kv, z, al, be, ga, om2, c1, c2, indptr, indices, wts, deg, invn):
-    """f(t, y) for one network, parallel over nodes (y is (N,))."""
-    for i in numba.prange(yp.shape[0]):
-        p = yp[i]
-        v = yv[i]
-        fv = -(al[i] * p * p + be[i] * v * v - ga[i]) * v - om2[i] * p + z
-        fp = v
+def _stage_nodes(kind, mode, ip, iv, z, al, be, ga, om2, c1, c2, indptr, indices, wts, deg, invn,
+                 yp, yv, ap, av, op, ov, h_acc, h_next):
+    """One fused RK4 stage for a single network, node by node (modes as in `_stage`)."""
+    for i in numba.prange(ip.size):
+        p = ip[i]
+        v = iv[i]
+        kp = v
+        kv = -(al[i] * p * p + be[i] * v * v - ga[i]) * v - om2[i] * p + z
         s1 = 0.0
         s2 = 0.0
         if kind == 3:
             for e in range(indptr[i], indptr[i + 1]):
                 j = indices[e]
-                d1 = p - yp[j]
-                s2 += wts[e] * (c1 + c2 * d1 * d1) * (v - yv[j])
-            fv += invn[i] * s2
+                d1 = p - ip[j]
+                s2 += wts[e] * (c1 + c2 * d1 * d1) * (v - iv[j])
+            kv += invn[i] * s2
         elif kind != 0:
             for e in range(indptr[i], indptr[i + 1]):
-                s1 += wts[e] * yp[indices[e]]
-                s2 += wts[e] * yv[indices[e]]
+                s1 += wts[e] * ip[indices[e]]
+                s2 += wts[e] * iv[indices[e]]
             lp = deg[i] * p - s1
             lv = deg[i] * v - s2
             if kind == 1:
-                fp -= c1 * invn[i] * lp
-                fv -= c2 * invn[i] * lv
+                kp -= c1 * invn[i] * lp
+                kv -= c2 * invn[i] * lv
             else:
-                fv -= invn[i] * (c1 * lp + c2 * lv)
-        kp[i] = fp
-        kv[i] = fv
+                kv -= invn[i] * (c1 * lp + c2 * lv)
+        if mode == 0:
+            ap[i] = yp[i] + h_acc * kp
+            av[i] = yv[i] + h_acc * kv
+            op[i] = yp[i] + h_next * kp
+            ov[i] = yv[i] + h_next * kv
+        elif mode == 1:
+            ap[i] += h_acc * kp
+            av[i] += h_acc * kv
+            op[i] = yp[i] + h_next * kp
+            ov[i] = yv[i] + h_next * kv
+        else:
+            op[i] = ap[i] + h_acc * kp
+            ov[i] = av[i] + h_acc * kv
 
 
-@numba.njit(fastmath=_FM, cache=True, parallel=True)
-def _axpy(out, y, h, k):
-    for i in numba.prange(y.size):
-        out[i] = y[i] + h * k[i]
+# the same stage compiled twice: split over the cores (one parallel region per stage, the
+# default) or on one thread (for callers that already run one network per core)
+_stage_nodes_parallel = numba.njit(fastmath=_FM, cache=True, parallel=True)(_stage_nodes)
+_stage_nodes_serial = numba.njit(fastmath=_FM, cache=True)(_stage_nodes)
 
 
 @numba.njit(cache=True)
-def _integrate_nodes(kind, indptr, indices, wts, deg, invn, al, be, ga, om2, yp, yv,
+def _stage_any(par, kind, mode, ip, iv, z, al, be, ga, om2, c1, c2, indptr, indices, wts, deg, invn,
+               yp, yv, ap, av, op, ov, h_acc, h_next):
+    if par:
+        _stage_nodes_parallel(kind, mode, ip, iv, z, al, be, ga, om2, c1, c2, indptr, indices, wts, deg, invn,
+                              yp, yv, ap, av, op, ov, h_acc, h_next)
+    else:
+        _stage_nodes_serial(kind, mode, ip, iv, z, al, be, ga, om2, c1, c2, indptr, indices, wts, deg, invn,
+                            yp, yv, ap, av, op, ov, h_acc, h_next)
+
+
+@numba.njit(cache=True)
+def _integrate_nodes(par, kind, indptr, indices, wts, deg, invn, al, be, ga, om2, yp, yv,
                      c1, c2, amp, freq, dt, n_steps, every, out):
     n = yp.size
-    kp = np.empty(n)
-    kv = np.empty(n)
     ap = np.empty(n)
     av = np.empty(n)
-    tp = np.empty(n)
-    tv = np.empty(n)
+    sp1 = np.empty(n)
+    sv1 = np.empty(n)
+    sp2 = np.empty(n)
+    sv2 = np.empty(n)
     for step in range(n_steps + 1):
         if step % every == 0:
             out[step // every, :, 0] = yp
@@ -405,26 +441,22 @@ def _integrate_nodes(kind, indptr, indices, wts, deg, invn, al, be, ga, om2, yp,
         z0 = amp * np.sin(freq * t)
         zm = amp * np.sin(freq * (t + dt / 2))
         z1 = amp * np.sin(freq * (t + dt))
-        _rhs_nodes(kind, yp, yv, kp, kv, z0, al, be, ga, om2, c1, c2, indptr, indices, wts, deg, invn)
-        _axpy(ap, yp, dt / 6, kp)
-        _axpy(av, yv, dt / 6, kv)
-        _axpy(tp, yp, dt / 2, kp)
-        _axpy(tv, yv, dt / 2, kv)
-        for h_next in (dt / 2, dt):
-            _rhs_nodes(kind, tp, tv, kp, kv, zm, al, be, ga, om2, c1, c2, indptr, indices, wts, deg, invn)
-            _axpy(ap, ap, dt / 3, kp)
-            _axpy(av, av, dt / 3, kv)
-            _axpy(tp, yp, h_next, kp)
-            _axpy(tv, yv, h_next, kv)
-        _rhs_nodes(kind, tp, tv, kp, kv, z1, al, be, ga, om2, c1, c2, indptr, indices, wts, deg, invn)
-        _axpy(yp, ap, dt / 6, kp)
-        _axpy(yv, av, dt / 6, kv)
+        _stage_any(par, kind, 0, yp, yv, z0, al, be, ga, om2, c1, c2, indptr, indices, wts, deg, invn,
+                   yp, yv, ap, av, sp1, sv1, dt / 6, dt / 2)
+        _stage_any(par, kind, 1, sp1, sv1, zm, al, be, ga, om2, c1, c2, indptr, indices, wts, deg, invn,
+                   yp, yv, ap, av, sp2, sv2, dt / 3, dt / 2)
+        _stage_any(par, kind, 1, sp2, sv2, zm, al, be, ga, om2, c1, c2, indptr, indices, wts, deg, invn,
+                   yp, yv, ap, av, sp1, sv1, dt / 3, dt)
+        _stage_any(par, kind, 2, sp1, sv1, z1, al, be, ga, om2, c1, c2, indptr, indices, wts, deg, invn,
+                   ap, av, ap, av, yp, yv, dt / 6, 0.0)
     return -1
 
 
-def integrate_large(network: Network, *, T: float, dt: float = 0.01, sample_every: int = 10) -> BatchTrajectory:
+def integrate_large(network: Network, *, T: float, dt: float = 0.01, sample_every: int = 10,
+                    parallel: bool = True) -> BatchTrajectory:
     """The RK4 scheme of `integrate_batch` for one network with many nodes, parallel over
-    nodes with CSR coupling (memory O(N + edges) plus the decimated output).
+    nodes with CSR coupling (memory O(N + edges) plus the decimated output); `parallel`
+    splits every stage over the cores.
 
     Returns a BatchTrajectory with B = 1: x of shape (M, N, 2, 1)."""
     n_steps, n_samples = _steps(T, dt, sample_every)
@@ -435,7 +467,7 @@ def integrate_large(network: Network, *, T: float, dt: float = 0.01, sample_ever
     out = np.full((n_samples, network.N, 2), np.nan)
     yp = np.array(network.x0[:, 0])
     yv = np.array(network.x0[:, 1])
-    bad_at = _integrate_nodes(KIND_CODES[kind], indptr, indices, wts, deg, invn,
+    bad_at = _integrate_nodes(bool(parallel), KIND_CODES[kind], indptr, indices, wts, deg, invn,
                               *(np.ascontiguousarray(getattr(network, p), dtype=float)
                                 for p in ("alpha", "beta", "gamma")),
                               np.ascontiguousarray(network.omega, dtype=float) ** 2, yp, yv,
