@@ -27,3 +27,28 @@ from .simulate import simulate as simulate
 from .simulate import trajectory_bounds as trajectory_bounds
 
 __version__ = "0.1.0"
+
+# The analyses load sympy, cvxpy or numba; they are imported on first use (PEP 562) so that
+# `import hkbproof` and every command stay fast.
+_LAZY = {
+    "analyse_contraction": "contraction",
+    "derive_virtual_system": "virtual",
+    "run_rdb09": "rdb09",
+    "certify_quad": "certificate",
+    "quad_study": "validate",
+    "plan_sweep": "sweep",
+    "run_sweep": "executors",
+    "integrate_batch": "kernels",
+}
+
+
+def __getattr__(name: str) -> object:
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
+    raise AttributeError(f"module 'hkbproof' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted([*globals(), *_LAZY])

@@ -6,10 +6,7 @@ from __future__ import annotations
 
 import argparse
 
-from ..contraction import analyse_contraction
 from ..io import load_network
-from ..report.contraction import contraction_document, contraction_figures
-from ..virtual import VIRTUAL_COUPLINGS
 from .common import CommandOutput, add_output_options, emit, float_pair, nonneg_float, positive_float
 
 
@@ -24,6 +21,10 @@ def node_count(text: str) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
+    # sympy and cvxpy load only when this command runs
+    from ..contraction import analyse_contraction
+    from ..report.contraction import contraction_document, contraction_figures
+
     network = load_network(args.params) if args.params is not None else None
     res = analyse_contraction(N=args.N, coupling=args.coupling, network=network, zmax=args.zmax, c=args.c, T=args.T)
     return emit(CommandOutput(stem="contraction", data=res.to_dict(),
@@ -35,7 +36,7 @@ def run(args: argparse.Namespace) -> int:
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p = sub.add_parser("contraction", help="derive and check the contraction theorem", description=__doc__)
     p.add_argument("--N", type=node_count, help="number of nodes of the complete graph (default: the network's)")
-    p.add_argument("--coupling", choices=VIRTUAL_COUPLINGS, default="fsc", help="coupling (default fsc)")
+    p.add_argument("--coupling", choices=("fsc", "psc", "hkb"), default="fsc", help="coupling (default fsc)")
     p.add_argument("--params", metavar="NETWORK", help="graph.json or preset whose averaged parameters to use")
     p.add_argument("--zmax", type=float_pair, metavar="Z1,Z2",
                    help="bounds of the virtual state (default: read off a simulation at c)")
