@@ -37,6 +37,21 @@ def save(fig: plt.Figure, stem: Path) -> None:
     plt.close(fig)
 
 
+def _finish(fig: plt.Figure, ax: plt.Axes, stem: Path, *, xlabel: str, ylabel: str, title: str = "",
+            logy: bool = False, ylim: tuple[float, float] | None = None) -> None:
+    """Labels, scale, limits and a legend beside the axes (never over the data), then save."""
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    if logy:
+        ax.set_yscale("log")
+    if ylim:
+        ax.set_ylim(*ylim)
+    if title:
+        ax.set_title(title)
+    ax.legend(fontsize=9, loc="center left", bbox_to_anchor=(1.0, 0.5), frameon=False)
+    save(fig, stem)
+
+
 def plot_positions(t: np.ndarray, positions: np.ndarray, stem: Path, *, title: str = "",
                    labels: Sequence[str] | None = None) -> None:
     """x_i1(t) for every node."""
@@ -65,16 +80,7 @@ def plot_series(t: np.ndarray, series: dict[str, np.ndarray], stem: Path, *, yla
         ax.plot(t, y, styles[k % 4], lw=1.2, label=label)
     for k, (label, y) in enumerate((hlines or {}).items()):
         ax.axhline(y, color=f"C{len(series) + k}", ls=":", lw=1.5, label=label)
-    ax.set_xlabel("time t (s)")
-    ax.set_ylabel(ylabel)
-    if logy:
-        ax.set_yscale("log")
-    if ylim:
-        ax.set_ylim(*ylim)
-    if title:
-        ax.set_title(title)
-    ax.legend(fontsize=9, loc="center left", bbox_to_anchor=(1.0, 0.5), frameon=False)
-    save(fig, stem)
+    _finish(fig, ax, stem, xlabel="time t (s)", ylabel=ylabel, title=title, logy=logy, ylim=ylim)
 
 
 def plot_errorbars(labels: Sequence[str], means: Sequence[float], stds: Sequence[float], stem: Path, *,
@@ -111,16 +117,7 @@ def plot_lines(x: np.ndarray, series: dict[str, np.ndarray], stem: Path, *, xlab
         ax.axvline(xv, color="0.3", ls=["--", ":", "-."][k % 3], lw=1.3, label=label)
     for k, (label, (px, py)) in enumerate((points or {}).items()):
         ax.plot(px, py, "X", ms=10, color=f"C{len(series) + k}", label=label)
-    ax.set_xlabel(xlabel)
-    ax.set_ylabel(ylabel)
-    if logy:
-        ax.set_yscale("log")
-    if ylim:
-        ax.set_ylim(*ylim)
-    if title:
-        ax.set_title(title)
-    ax.legend(fontsize=9, loc="center left", bbox_to_anchor=(1.0, 0.5), frameon=False)
-    save(fig, stem)
+    _finish(fig, ax, stem, xlabel=xlabel, ylabel=ylabel, title=title, logy=logy, ylim=ylim)
 
 
 def plot_heatmap(x: np.ndarray, y: np.ndarray, z: np.ndarray, stem: Path, *, xlabel: str, ylabel: str,
