@@ -134,9 +134,10 @@ def main() -> None:
     plan = sweep.plan_sweep(SPEC)
     base = io.load_network("paper-6").replace(coupling=FullState(c=0.15))
 
-    # JIT: compile on a tiny batch (a private cache folder unless --use-cache)
+    # JIT: compile the kernel and the metrics on a tiny batch (a private cache folder unless --use-cache)
     tiny = kernels.batch_from_networks([base.replace(entrainment=Entrainment(amplitude=0.5, frequency=0.5))])
-    out["jit_s"] = _timed(lambda: kernels.integrate_batch(tiny, T=1.0, dt=0.01))
+    out["jit_s"] = _timed(lambda: sweep.batch_metrics(kernels.integrate_batch(tiny, T=1.0, dt=0.01),
+                                                      tiny.frequency, ("rho_E", "rho_g_mean")))
 
     # (a) the heatmap end to end, then the kernel alone for the flop rate
     with tempfile.TemporaryDirectory() as tmp:
