@@ -52,7 +52,7 @@ from hkbproof.model import Entrainment, FullState, Network
 SPEC = {
     "network": "paper-6", "coupling": {"kind": "fsc", "c": 0.15},
     "sweep": {"omega_zeta": {"start": 0.1, "stop": 1.0, "num": 50}, "A_zeta": {"start": 0.0, "stop": 1.0, "num": 50}},
-    "T": 200.0, "dt": 0.01, "sample_every": 10, "metrics": ["rho_E", "rho_g_mean", "rho_g_std"], "chunk_size": 512,
+    "T": 200.0, "dt": 0.01, "sample_every": 5, "metrics": ["rho_E", "rho_g_mean", "rho_g_std"], "chunk_size": 512,
 }
 
 
@@ -149,7 +149,7 @@ def main() -> None:
     nets = [base.replace(entrainment=Entrainment(amplitude=a, frequency=w))
             for w, a in zip(vals["omega_zeta"], vals["A_zeta"], strict=True)]
     batch = kernels.batch_from_networks(nets)
-    out["integration_only_s"] = _timed(lambda: kernels.integrate_batch(batch, T=200.0, dt=0.01, sample_every=10))
+    out["integration_only_s"] = _timed(lambda: kernels.integrate_batch(batch, T=200.0, dt=0.01, sample_every=5))
     out["metrics_and_store_s"] = out["kernel_s"] - out["integration_only_s"]  # type: ignore[operator]
     fps = flops_per_step(base.adjacency, base.N)
     out["flops_per_member_step"] = fps

@@ -339,8 +339,9 @@ def _pad(a: np.ndarray, nb: int) -> np.ndarray:
     return np.ascontiguousarray(np.concatenate([a, np.repeat(a[..., -1:], extra, axis=-1)], axis=-1), dtype=float)
 
 
-def integrate_batch(batch: Batch, *, T: float, dt: float = 0.01, sample_every: int = 10) -> BatchTrajectory:
-    """RK4 with step dt over [0, T] for every member; a sample every `sample_every` steps.
+def integrate_batch(batch: Batch, *, T: float, dt: float = 0.01, sample_every: int = 5) -> BatchTrajectory:
+    """RK4 with step dt over [0, T] for every member; a sample every `sample_every` steps
+    (default 5: 0.05 s at dt = 0.01, which keeps the phase metrics within 1e-3).
 
     A member whose state leaves |x| < 1e6 (or becomes non-finite) is flagged in `diverged`
     and its samples are NaN from the first sample where that is seen."""

@@ -9,6 +9,11 @@ coupling eq. gsldc / gsipvc / gshkbc, entrainment eq. hkbExtSig) integrated by
 of `chunk_size` in C order of the grid; a chunk's numbers depend on its cells only, so
 results are identical whatever the executor or chunk size (see `executors`).
 
+Output is kept every `sample_every` = 5 steps (0.05 s at dt = 0.01) by default: measured on
+16 random cells of all four couplings, decimating to 0.1 s moves rho_g_mean, rho_k, rho_E
+by at most 6.4e-4 but the standard deviation of rho_g(t) by 1.1e-3; at 0.05 s every metric
+stays within 7.4e-4 of the accurate path (simulate at dt = 0.01 + metrics.sync_metrics).
+
 Swept parameter names: c, c1, c2, a, b (of the coupling kind), A_zeta and omega_zeta (the
 entrainment), alpha, beta, gamma, omega (every node) or alpha[k] ... (node k), x0_seed
 (initial states uniform in [-P, P] x [-V, V], "x0_range": [P, V], default [2, 0.5]) and
@@ -174,7 +179,7 @@ def plan_sweep(raw: dict[str, Any]) -> SweepPlan:
         raise InputError(f"spec.T: must be positive, got {T}")
     if dt <= 0 or dt > T / 10:
         raise InputError(f"spec.dt: must be positive and at most T/10, got {dt}")
-    every = raw.get("sample_every", 10)
+    every = raw.get("sample_every", 5)
     if isinstance(every, bool) or not isinstance(every, int) or every < 1 or round(T / dt) % every:
         raise InputError(f"spec.sample_every: must be a positive integer dividing T/dt = {round(T / dt)}, "
                          f"got {every!r}")

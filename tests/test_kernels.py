@@ -35,18 +35,20 @@ def _members(kind: str) -> list[Network]:
 @pytest.mark.parametrize("kind", list(COUPLINGS))
 def test_rk4_matches_dop853_and_accurate_metrics(kind: str) -> None:
     nets = _members(kind)
-    traj = kernels.integrate_batch(kernels.batch_from_networks(nets), T=200.0, dt=0.01, sample_every=10)
+    traj = kernels.integrate_batch(kernels.batch_from_networks(nets), T=200.0, dt=0.01, sample_every=5)
     assert not traj.diverged.any()
-    got = batch_metrics(traj, kernels.batch_from_networks(nets).frequency, ("rho_g_mean", "rho_k", "rho_E"))
+    keep = ("rho_g_mean", "rho_g_std", "rho_k", "rho_E")
+    got = batch_metrics(traj, kernels.batch_from_networks(nets).frequency, keep)
     for b, net in enumerate(nets):
         ref = simulate.simulate(net, T=200.0, dt=0.01, rtol=1e-12, atol=1e-14)
         # state error on the decimated samples (measured: about 3e-8 at dt = 0.01)
-        err = np.abs(traj.x[:, :, :, b] - ref.x[::10]).max()
+        err = np.abs(traj.x[:, :, :, b] - ref.x[::5]).max()
         assert err <= 1e-6, err
-        # metrics from the 0.1 s samples against the accurate path on the 0.01 s grid
+        # metrics from the 0.05 s samples against the accurate path on the 0.01 s grid
         freq = net.entrainment.frequency if net.entrainment else 1.0
         m = metrics.sync_metrics(ref.positions, theta_zeta=freq * ref.t - np.pi / 2)
         assert abs(got["rho_g_mean"][b] - m.rho_g_mean) <= 1e-3
+        assert abs(got["rho_g_std"][b] - m.rho_g_std) <= 1e-3
         assert np.abs(got["rho_k"][b] - m.rho_k).max() <= 1e-3
         assert abs(got["rho_E"][b] - m.rho_E) <= 1e-3
 
