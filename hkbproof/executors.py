@@ -176,6 +176,8 @@ def run_sweep(plan: SweepPlan, out_dir: Path, *, executor: str = "processes", sc
     `progress(done, total)` is called after each chunk (the CLI draws a bar with it)."""
     if executor not in EXECUTORS:
         raise InputError(f"--executor: unknown {executor!r} (expected one of {', '.join(EXECUTORS)})")
+    if workers is not None and workers < 1:
+        raise InputError(f"--workers: must be at least 1, got {workers}")
     if scheduler is not None and executor != "dask":
         raise InputError("--scheduler: only meaningful with --executor dask")
     t0 = time.perf_counter()

@@ -43,7 +43,8 @@ def _heatmap(res: SweepResult, metric: str, stem: Path) -> None:
     cmap = figures.plt.get_cmap("viridis").copy()
     cmap.set_bad("0.6")
     mesh = ax.pcolormesh(x, y, vals, cmap=cmap, shading="nearest",
-                         vmin=0.0 if metric.startswith("rho") else None, vmax=1.0 if metric.startswith("rho") else None)
+                         vmin=0.0 if metric in ("rho_g_mean", "rho_E") else None,
+                         vmax=1.0 if metric in ("rho_g_mean", "rho_E") else None)
     cbar = fig.colorbar(mesh, ax=ax)
     cbar.set_label(METRIC_LABELS[metric])
     ax.set_xlabel(param_label(d0))
