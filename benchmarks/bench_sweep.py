@@ -97,11 +97,7 @@ def large_run() -> dict[str, float]:
     """N = 10^4, mean degree 10, FSC c = 0.15, T = 200, output every 0.1 s (own process)."""
     n = 10_000
     seed = 0
-    while True:  # the first seed whose G(n, p) has no isolated node (the model needs N_i > 0)
-        adj = graphs.random_sparse_graph(n, 10, seed=seed)
-        if np.diff(adj.indptr).min() > 0:
-            break
-        seed += 1
+    adj = graphs.random_sparse_graph(n, 10, seed=seed)  # every node has a neighbour (N_i > 0)
     rng = np.random.default_rng(1)
     net = Network(adjacency=adj, alpha=rng.uniform(0.17, 0.76, n), beta=rng.uniform(0.31, 1.73, n),
                   gamma=rng.uniform(0.56, 1.86, n), omega=rng.uniform(0.31, 0.85, n),

@@ -134,13 +134,17 @@ def random_weighted_graph(n: int, p: float, w_max: float, seed: int) -> np.ndarr
 
 
 def random_sparse_graph(n: int, mean_degree: float, seed: int) -> sp.csr_array:
-    """Sparse unweighted G(n, p) with p = mean_degree / (n - 1), as a CSR array."""
+    """Sparse unweighted random graph with about n * mean_degree / 2 edges (CSR), reproducible
+    by seed.  Every node gets at least one neighbour (an isolated node has no N_i): each node
+    that the random edges miss is joined to one uniformly chosen other node."""
     rng = np.random.default_rng(seed)
     m = round(n * mean_degree / 2)
     i = rng.integers(0, n, size=2 * m)
     j = rng.integers(0, n, size=2 * m)
     keep = i != j
     i, j = i[keep][:m], j[keep][:m]
+    lonely = np.setdiff1d(np.arange(n), np.r_[i, j])
+    partner = (lonely + rng.integers(1, n, size=lonely.size)) % n
+    i, j = np.r_[i, lonely], np.r_[j, partner]
     a = sp.coo_array((np.ones(i.size), (i, j)), shape=(n, n)).tocsr()
-    a = ((a + a.T) > 0).astype(float)
-    return sp.csr_array(a)
+    return sp.csr_array(((a + a.T) > 0).astype(float))

@@ -72,3 +72,10 @@ def test_disconnected_graph_has_lambda2_zero():
 def test_invalid_adjacency_is_named(adj, fragment):
     with pytest.raises(InputError, match=fragment):
         check_adjacency(np.array(adj, dtype=float))
+
+
+def test_random_sparse_graph_has_no_isolated_node():
+    for seed in range(5):
+        a = random_sparse_graph(10_000, 10, seed=seed)
+        check_adjacency(a)  # raises on isolated nodes, asymmetry, self-loops
+        assert abs(a.nnz / 10_000 - 10) < 0.5
