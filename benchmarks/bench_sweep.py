@@ -46,7 +46,7 @@ import numba
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from hkbproof import executors, graphs, io, kernels, metrics, sweep
+from hkbproof import executors, graphs, io, kernels, kernels_large, metrics, sweep
 from hkbproof.model import Entrainment, FullState, Network
 
 SPEC = {
@@ -104,10 +104,10 @@ def large_run() -> dict[str, float]:
                   x0=rng.uniform(-1.5, 1.5, (n, 2)), coupling=FullState(c=0.15),
                   entrainment=Entrainment(amplitude=0.2, frequency=0.5))
     t0 = time.perf_counter()
-    kernels.integrate_large(net, T=1.0, dt=0.01)
+    kernels_large.integrate_large(net, T=1.0, dt=0.01)
     jit = time.perf_counter() - t0
     t0 = time.perf_counter()
-    traj = kernels.integrate_large(net, T=200.0, dt=0.01, sample_every=10)
+    traj = kernels_large.integrate_large(net, T=200.0, dt=0.01, sample_every=10)
     secs = time.perf_counter() - t0
     flops = flops_per_step(adj, n) * 20_000
     return {"large_N": n, "large_graph_seed": seed, "large_edges": int(adj.nnz // 2), "large_s": secs,

@@ -7,7 +7,7 @@ import importlib
 import numpy as np
 import pytest
 
-from hkbproof import graphs, io, kernels, metrics
+from hkbproof import graphs, io, kernels, kernels_large, metrics
 from hkbproof.errors import InputError
 from hkbproof.model import Entrainment, FullState, HKBCoupling, Network, NoCoupling, PartialState
 from hkbproof.sweep import batch_metrics
@@ -70,7 +70,7 @@ def test_sparse_node_parallel_path_agrees_with_batch_kernel() -> None:
                   gamma=rng.uniform(0.5, 1.9, 40), omega=rng.uniform(0.3, 0.9, 40),
                   x0=rng.uniform(-1, 1, (40, 2)), coupling=HKBCoupling(a=-1.0, b=-1.0, c=0.2),
                   entrainment=Entrainment(amplitude=0.3, frequency=0.5))
-    big = kernels.integrate_large(net, T=10.0, dt=0.01, sample_every=5)
+    big = kernels_large.integrate_large(net, T=10.0, dt=0.01, sample_every=5)
     small = kernels.integrate_batch(kernels.batch_from_networks([net]), T=10.0, dt=0.01, sample_every=5)
     assert big.x.shape == small.x.shape
     assert np.abs(big.x - small.x).max() < 1e-10
