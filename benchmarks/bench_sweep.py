@@ -46,7 +46,7 @@ import numba
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from hkbproof import executors, graphs, io, kernels, kernels_large, metrics, sweep
+from hkbproof import executors, graphs, io, kernels, kernels_large, metrics, metrics_batch, sweep
 from hkbproof.model import Entrainment, FullState, Network
 
 SPEC = {
@@ -132,7 +132,7 @@ def main() -> None:
 
     # JIT: compile the kernel and the metrics on a tiny batch (a private cache folder unless --use-cache)
     tiny = kernels.batch_from_networks([base.replace(entrainment=Entrainment(amplitude=0.5, frequency=0.5))])
-    out["jit_s"] = _timed(lambda: sweep.batch_metrics(kernels.integrate_batch(tiny, T=1.0, dt=0.01),
+    out["jit_s"] = _timed(lambda: metrics_batch.batch_metrics(kernels.integrate_batch(tiny, T=1.0, dt=0.01),
                                                       tiny.frequency, ("rho_E", "rho_g_mean")))
 
     # (a) the heatmap end to end, then the kernel alone for the flop rate

@@ -9,8 +9,8 @@ import pytest
 
 from hkbproof import graphs, io, kernels, kernels_large, metrics
 from hkbproof.errors import InputError
+from hkbproof.metrics_batch import batch_metrics
 from hkbproof.model import Entrainment, FullState, HKBCoupling, Network, NoCoupling, PartialState
-from hkbproof.sweep import batch_metrics
 
 simulate = importlib.import_module("hkbproof.simulate")
 
