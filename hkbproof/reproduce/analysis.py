@@ -40,11 +40,10 @@ def quad_corollary(ctx: Context) -> Section:
                 ours=f"ε = {r.epsilon:.4g}; simulated max η = {tail:.3g}" if r.epsilon and tail else "no ε",
                 verdict="beyond the paper",
                 reason=f"the bound is {conservative:,.0f} times the measured error" if conservative else ""),
-        Verdict(item="Fig. eta: c = 0.07 synchronizes with 'ε ≈ 2'", paper="ε ≈ 2",
-                ours=f"c = 0.07 < $\\bar c$: the Corollary certifies nothing; simulated max η = {small:.3g}"
+        Verdict(item="Fig. eta: c = 0.07 lies below $\\bar c$", paper="bounded synchronization shown by simulation",
+                ours=f"the Corollary certifies nothing at 0.07 < {r.c_bar:.4f}; simulated max η = {small:.3g}"
                      if small is not None else "not simulated",
-                verdict="reproduced qualitatively",
-                reason="bounded synchronization is observed, but '≈ 2' is a reading of a simulation, not a bound"),
+                verdict="reproduced", reason="the paper does not claim a certificate there; see Fig. eta below"),
     )
     f = study.findings
     blocks = (

@@ -41,7 +41,8 @@ def rho_k_table(ctx: Context) -> Section:
             item=f"Table rhoKcomp, {n}", paper=", ".join(f"{v:.2f}" for v in theirs),
             ours=", ".join(f"{v:.2f}" for v in ours),
             verdict="reproduced" if ok else "reproduced qualitatively",
-            reason="" if ok else f"largest difference {max(d_locked, d5):.2f} (node {worst}); see the node-5 scan"))
+            reason="" if ok else f"largest difference {max(d_locked, d5):.2f} (node {worst})"
+                                 + ("; see the node-5 scan" if worst == NODE5 + 1 else ", a phase-locked node")))
     lowest = all(int(np.argmin(ms[n].rho_k)) == NODE5 for n in ("FSC", "PSC", "HKB"))
     verdicts.append(Verdict(item="node 5 has the lowest $\\rho_k$ under every coupling", paper="yes",
                             ours="yes" if lowest else "no", verdict="reproduced" if lowest else "not reproduced"))

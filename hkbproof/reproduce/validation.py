@@ -45,13 +45,13 @@ def eta_small_couplings(ctx: Context) -> Section:
     figures.plot_series(t, {k: r.metrics.rho_g_t for k, r in runs.items()}, ctx.figure("gsCompNum"),
                         ylabel="$\\rho_g(t)$", ylim=(0, 1.02))
     tails = {k: r.eta_tail_max for k, r in runs.items()}
-    rows = tuple((k, f"{tails[k]:.3f}", f"{runs[k].metrics.rho_g_mean:.3f}", f"{runs[k].metrics.rho_g_std:.3f}")
-                 for k in SMALL)
+    # "persistent oscillations": the spread of rho_g(t) over the second half, after the transient
+    tail_std = {k: float(r.metrics.rho_g_t[r.metrics.rho_g_t.size // 2:].std()) for k, r in runs.items()}
+    rows = tuple((k, f"{tails[k]:.3f}", f"{runs[k].metrics.rho_g_mean:.3f}", f"{tail_std[k]:.3f}") for k in SMALL)
     fsc_tail = tails["FSC c = 0.07"]
     fsc_eta = runs["FSC c = 0.07"].eta
     fsc_mean = float(fsc_eta[fsc_eta.size // 2:].mean())
-    hkb_std = runs["HKB a = b = -1, c = 0.1"].metrics.rho_g_std
-    widest = max(SMALL, key=lambda k: runs[k].metrics.rho_g_std)
+    widest = max(SMALL, key=lambda k: tail_std[k])
     verdicts = (
         Verdict(item="Fig. eta: $\\eta(t)$ 'roughly bounded by $\\epsilon \\approx 2$' (FSC c = 0.07)", paper="≈ 2",
                 ours=f"max over the last 100 s: {fsc_tail:.2f} (mean {fsc_mean:.2f})",
@@ -62,13 +62,14 @@ def eta_small_couplings(ctx: Context) -> Section:
                 verdict="reproduced" if max(tails.values()) <= 2.5 else "reproduced qualitatively",
                 reason="bounded, but not by 2"),
         Verdict(item="Fig. gsCompNum: HKB coupling gives the widest persistent oscillation of $\\rho_g(t)$",
-                paper="HKB", ours=f"widest: {widest.split()[0]} (HKB std {hkb_std:.3f})",
+                paper="HKB", ours="std of $\\rho_g(t)$ over the last 100 s: "
+                                  + ", ".join(f"{k.split()[0]} {v:.3f}" for k, v in tail_std.items()),
                 verdict="reproduced" if widest.startswith("HKB") else "not reproduced"),
     )
     blocks = (
         Figure("figures/eta5.png", "Fig. eta: error norm on `paper-5` with the three couplings at small strengths"),
         Figure("figures/gsCompNum.png", "Fig. gsCompNum: group synchronization for the same runs"),
-        Table(("coupling", "max $\\eta$, last 100 s", "mean $\\rho_g$", "std $\\rho_g$"), rows),
+        Table(("coupling", "max $\\eta$, last 100 s", "mean $\\rho_g$", "std $\\rho_g$, last 100 s"), rows),
     )
     return Section(name="eta5", title="Figs. eta and gsCompNum: small couplings on the 5-node network",
                    blocks=blocks, verdicts=verdicts, figures=("eta5.png", "gsCompNum.png"), data={"eta_tail": tails})
