@@ -28,6 +28,7 @@ import dataclasses
 import itertools
 import math
 import warnings
+from collections.abc import Callable
 from typing import Any
 
 import cvxpy as cp
@@ -274,6 +275,21 @@ def _best(solutions: list[Solution], infeasible_note: str) -> Solution:
     return dataclasses.replace(best, notes=notes)
 
 
+def _extract(prob: cp.Problem, P: cp.Variable, W: cp.Variable, A: np.ndarray, l: tuple[int, ...],
+             value_of: Callable[[np.ndarray, np.ndarray], float]) -> Solution:
+    """Solve `prob`; keep its (P, W) only if the status is optimal and the hardened W (LMI with
+    a margin) keeps the sign pattern l; the objective is recomputed from (P, W) in numpy."""
+    status, notes = _run(prob)
+    if status != cp.OPTIMAL:
+        return Solution(status=status, pattern=l, notes=tuple(notes))
+    Pv = np.maximum(np.asarray(P.value, dtype=float), NEG_MARGIN)
+    Wv = _harden(Pv, np.asarray(W.value, dtype=float), A)
+    if index_set(Wv) != l:  # hardening moved an entry across zero: not this pattern
+        return Solution(status="pattern_lost", pattern=l, notes=tuple(notes))
+    return Solution(status=status, value=float(value_of(Pv, Wv)), P=_pair(Pv), W=_pair(Wv), pattern=l,
+                    notes=tuple(notes))
+
+
 def solve_c_bar(split: Split, Gamma: tuple[float, float], lam2: float) -> Solution:
     """eq. QUADthMinc: for each admissible pattern l, normalise min_{j in l} P_jj Gamma_jj = 1
     (the ratio is scale invariant) and minimise t >= max(W_l, 0) subject to the LMI."""
@@ -286,18 +302,8 @@ def solve_c_bar(split: Split, Gamma: tuple[float, float], lam2: float) -> Soluti
         cons = [_lmi(P, W, A), t >= 0, P >= NEG_MARGIN]
         cons += [P[j] * g[j] >= 1 for j in l] + [W[j] >= 0 for j in l] + [t >= W[j] for j in l]
         cons += [W[j] <= -NEG_MARGIN for j in range(2) if j not in l]
-        prob = cp.Problem(cp.Minimize(t), cons)
-        status, notes = _run(prob)
-        if status != cp.OPTIMAL:
-            sols.append(Solution(status=status, pattern=l, notes=tuple(notes)))
-            continue
-        Pv = np.maximum(np.asarray(P.value, dtype=float), NEG_MARGIN)
-        Wv = _harden(Pv, np.asarray(W.value, dtype=float), A)
-        if index_set(Wv) != l:  # hardening moved an entry across zero: not this pattern
-            sols.append(Solution(status="pattern_lost", pattern=l, notes=tuple(notes)))
-            continue
-        sols.append(Solution(status=status, value=theorem_c_bar(Pv, Wv, g, lam2), P=_pair(Pv), W=_pair(Wv),
-                             pattern=l, notes=tuple(notes)))
+        sols.append(_extract(cp.Problem(cp.Minimize(t), cons), P, W, A, l,
+                             lambda Pv, Wv: theorem_c_bar(Pv, Wv, g, lam2)))
     return _best(sols, "no (P, W) satisfies hypotheses 1-3 for this split")
 
 
@@ -323,20 +329,11 @@ def solve_epsilon(split: Split, Gamma: tuple[float, float], lam2: float, c: floa
             s, pmin = cp.Variable(), cp.Variable()
             cons += [pmin <= P, pmin >= NEG_MARGIN, m <= cp.geo_mean(cp.hstack([s, s, pmin]))]
             objective = s
-        prob = cp.Problem(cp.Minimize(objective), cons)
-        status, notes = _run(prob)
-        if status != cp.OPTIMAL:
-            sols.append(Solution(status=status, pattern=l, notes=tuple(notes)))
-            continue
-        Pv = np.maximum(np.asarray(P.value, dtype=float), NEG_MARGIN)
-        Wv = _harden(Pv, np.asarray(W.value, dtype=float), A)
-        if index_set(Wv) != l:
-            sols.append(Solution(status="pattern_lost", pattern=l, notes=tuple(notes)))
-            continue
-        value = (theorem_epsilon(Pv, Wv, g, lam2, c, n_nodes, mbar) if counts is None
-                 else sound_epsilon(Pv, Wv, g, lam2, c, counts, mbar))
-        sols.append(Solution(status=status, value=float(value), P=_pair(Pv), W=_pair(Wv), pattern=l,
-                             notes=tuple(notes)))
+        def value(Pv: np.ndarray, Wv: np.ndarray) -> float:
+            return float(theorem_epsilon(Pv, Wv, g, lam2, c, n_nodes, mbar) if counts is None
+                         else sound_epsilon(Pv, Wv, g, lam2, c, counts, mbar))
+
+        sols.append(_extract(cp.Problem(cp.Minimize(objective), cons), P, W, A, l, value))
     return _best(sols, f"no (P, W) gives d > 0 at c = {c:g}")
 
 
