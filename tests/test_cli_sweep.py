@@ -39,7 +39,7 @@ def test_heatmap_sweep_writes_data_figure_and_report(run_cli, tmp_path: Path) ->
     md = (tmp_path / "out" / "sweep.md").read_text()
     assert "| rho_E |" in md and "sweep_rho_E.png" in md
     tex = run_cli("sweep", str(spec), "--executor", "serial", "--out", str(tmp_path / "out"), "--format", "tex")
-    assert tex.returncode == 0 and "\\begin{tabular}" in tex.stdout
+    assert tex.returncode == 0 and "\\begin{longtable}" in tex.stdout
     assert "0 chunk(s) computed" in (tmp_path / "out" / "sweep.md").read_text()  # resumed, nothing recomputed
 
 

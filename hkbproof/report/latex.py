@@ -53,12 +53,24 @@ def _figure_path(path: str) -> str:
 _SECTION = {1: "section", 2: "section", 3: "subsection", 4: "subsubsection"}
 
 
+def _columns(table: Table) -> str:
+    """Plain 'l' columns for short cells; wrapped p-columns sharing the text width (in
+    proportion to their longest cell) when the table would not fit on the page."""
+    widths = [max(len(str(c)) for c in col) for col in zip(table.header, *table.rows, strict=True)]
+    if sum(widths) <= 90:
+        return "l" * len(widths)
+    capped = [min(max(w, 6), 60) for w in widths]
+    total = sum(capped)
+    usable = 0.97 - 0.02 * len(widths)  # leave room for the column separators
+    return "".join(rf">{{\raggedright\arraybackslash}}p{{{usable * w / total:.3f}\textwidth}}" for w in capped)
+
+
 def render(doc: Document, *, pdf_figures: bool = True) -> str:
     out = [
         r"\documentclass[11pt,a4paper]{article}",
         r"\usepackage[utf8]{inputenc}",
         r"\usepackage[T1]{fontenc}",
-        r"\usepackage{amsmath,amssymb,graphicx}",
+        r"\usepackage{amsmath,amssymb,graphicx,longtable,array}",
         r"\usepackage[margin=2.2cm]{geometry}",
         r"\setlength{\parindent}{0pt}\setlength{\parskip}{0.5em}",
         r"\begin{document}",
@@ -76,14 +88,12 @@ def render(doc: Document, *, pdf_figures: bool = True) -> str:
         elif isinstance(b, Equation):
             out += [r"\begin{equation*}", b.latex, r"\end{equation*}"]
         elif isinstance(b, Table):
-            cols = "l" * len(b.header)
-            out += [r"\begin{table}[ht]\centering\small"]
             if b.caption:
-                out.append(rf"\textit{{{escape(b.caption)}}}\\[0.3em]")
-            out += [rf"\begin{{tabular}}{{{cols}}}", r"\hline",
-                    " & ".join(escape(h) for h in b.header) + r" \\", r"\hline"]
+                out.append(rf"\textit{{{escape(b.caption)}}}")
+            out += [rf"\begin{{longtable}}{{{_columns(b)}}}", r"\hline",
+                    " & ".join(escape(h) for h in b.header) + r" \\", r"\hline", r"\endhead"]
             out += [" & ".join(escape(c) for c in row) + r" \\" for row in b.rows]
-            out += [r"\hline", r"\end{tabular}", r"\end{table}"]
+            out += [r"\hline", r"\end{longtable}"]
         elif isinstance(b, Figure):
             path = _figure_path(b.path) if pdf_figures else b.path
             out += [r"\begin{figure}[ht]\centering",
