@@ -68,7 +68,8 @@ def eta_small_couplings(ctx: Context) -> Section:
     )
     blocks = (
         Figure("figures/eta5.png", "Fig. eta: error norm on `paper-5` with the three couplings at small strengths"),
-        Figure("figures/gsCompNum.png", "Fig. gsCompNum: group synchronization for the same runs"),
+        Figure("figures/gsCompNum.png", "Fig. gsCompNum: group synchronization for the same runs (the dips in "
+               "the first and last seconds are edge effects of the Hilbert transform over a finite record)"),
         Table(("coupling", "max $\\eta$, last 100 s", "mean $\\rho_g$", "std $\\rho_g$, last 100 s"), rows),
     )
     return Section(name="eta5", title="Figs. eta and gsCompNum: small couplings on the 5-node network",
