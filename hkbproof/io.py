@@ -22,7 +22,8 @@ from .model import PARAMETER_NAMES, Entrainment, Network, coupling_from_dict
 PRESETS = ("paper-6", "paper-5")
 
 
-def _number(value: Any, where: str) -> float:
+def finite_number(value: Any, where: str) -> float:
+    """A JSON value that must be a finite number (not a bool); InputError naming `where`."""
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
         raise InputError(f"{where}: expected a finite number, got {value!r}")
     return float(value)
@@ -38,13 +39,13 @@ def _node_params(nodes: list[Any], where: str) -> dict[str, np.ndarray]:
         for p in PARAMETER_NAMES:
             if p not in node:
                 raise InputError(f"{label}: missing parameter {p!r}")
-            cols[p].append(_number(node[p], f"{label}: {p}"))
+            cols[p].append(finite_number(node[p], f"{label}: {p}"))
         if "x0" not in node:
             raise InputError(f"{label}: missing initial state 'x0' ([position, velocity])")
         v = node["x0"]
         if not isinstance(v, (list, tuple)) or len(v) != 2:
             raise InputError(f"{label}: x0 must be [position, velocity], got {v!r}")
-        x0.append([_number(v[0], f"{label}: x0[0]"), _number(v[1], f"{label}: x0[1]")])
+        x0.append([finite_number(v[0], f"{label}: x0[0]"), finite_number(v[1], f"{label}: x0[1]")])
     out = {p: np.array(cols[p]) for p in PARAMETER_NAMES}
     out["x0"] = np.array(x0)
     return out
@@ -73,7 +74,7 @@ def _adjacency_from_node_link(data: dict[str, Any], where: str) -> tuple[np.ndar
         for end in (s, t):
             if end not in index:
                 raise InputError(f"{where}: edge {s!r}-{t!r} names unknown node {end!r}")
-        w = _number(e.get("weight", 1.0), f"{where}: edge {s!r}-{t!r} weight")
+        w = finite_number(e.get("weight", 1.0), f"{where}: edge {s!r}-{t!r} weight")
         if w <= 0:
             raise InputError(f"{where}: edge {s!r}-{t!r} weight must be positive, got {w}")
         i, j = index[s], index[t]
@@ -94,10 +95,10 @@ def network_from_dict(data: Any, where: str = "graph") -> Network:
         if not isinstance(adj, list) or not all(isinstance(r, list) for r in adj):
             raise InputError(f"{where}: 'adjacency' must be a list of rows")
         n = len(adj)
-        a = np.array([[_number(v, f"{where}: adjacency[{i}][{j}]") for j, v in enumerate(r)] for i, r in enumerate(adj)]
-                     if all(len(r) == n for r in adj) else [[0.0]])
-        if a.shape != (n, n):
+        if any(len(r) != n for r in adj):
             raise InputError(f"{where}: 'adjacency' must be square ({n} rows of {n})")
+        a = np.array([[finite_number(v, f"{where}: adjacency[{i}][{j}]") for j, v in enumerate(row)]
+                      for i, row in enumerate(adj)])
         nodes = data.get("nodes")
         if not isinstance(nodes, list) or len(nodes) != n:
             raise InputError(f"{where}: 'nodes' must list {n} nodes (one per adjacency row)")
@@ -113,8 +114,8 @@ def network_from_dict(data: Any, where: str = "graph") -> Network:
     if ent is not None:
         if not isinstance(ent, dict) or set(ent) != {"amplitude", "frequency"}:
             raise InputError(f"{where}: entrainment must be {{\"amplitude\": A, \"frequency\": w}}")
-        entrainment = Entrainment(amplitude=_number(ent["amplitude"], "entrainment.amplitude"),
-                                  frequency=_number(ent["frequency"], "entrainment.frequency"))
+        entrainment = Entrainment(amplitude=finite_number(ent["amplitude"], "entrainment.amplitude"),
+                                  frequency=finite_number(ent["frequency"], "entrainment.frequency"))
     name = str(data.get("name", graph.get("name", "")))
     return Network(adjacency=a, coupling=coupling, entrainment=entrainment, name=name, **params)
 

@@ -26,7 +26,6 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
-import math
 import re
 from pathlib import Path
 from typing import Any
@@ -36,7 +35,7 @@ import scipy.sparse as sp
 
 from . import graphs, kernels
 from .errors import InputError
-from .io import network_from_dict, read_network_data
+from .io import finite_number, network_from_dict, read_network_data
 from .metrics_batch import batch_metrics
 from .model import Network, coupling_from_dict
 
@@ -48,12 +47,6 @@ _SPEC_KEYS = {"network", "coupling", "entrainment", "sweep", "T", "dt", "sample_
               "chunk_size", "random_graph", "x0_range", "name"}
 
 
-def _num(value: Any, where: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise InputError(f"{where}: expected a finite number, got {value!r}")
-    return float(value)
-
-
 def _grid(name: str, g: Any) -> np.ndarray:
     """A grid {"start", "stop", "num"} (inclusive, like numpy.linspace) or an explicit list."""
     if isinstance(g, dict):
@@ -62,11 +55,12 @@ def _grid(name: str, g: Any) -> np.ndarray:
         num = g["num"]
         if isinstance(num, bool) or not isinstance(num, int) or num < 1:
             raise InputError(f"sweep.{name}: 'num' must be a positive integer, got {num!r}")
-        return np.linspace(_num(g["start"], f"sweep.{name}.start"), _num(g["stop"], f"sweep.{name}.stop"), num)
+        start = finite_number(g["start"], f"sweep.{name}.start")
+        return np.linspace(start, finite_number(g["stop"], f"sweep.{name}.stop"), num)
     if isinstance(g, list):
         if not g:
             raise InputError(f"sweep.{name}: empty list of values")
-        return np.array([_num(v, f"sweep.{name}[{k}]") for k, v in enumerate(g)])
+        return np.array([finite_number(v, f"sweep.{name}[{k}]") for k, v in enumerate(g)])
     raise InputError(f"sweep.{name}: expected a grid {{start, stop, num}} or a list, got {g!r}")
 
 
@@ -170,10 +164,10 @@ def plan_sweep(raw: dict[str, Any]) -> SweepPlan:
     if entrained and ent is None and "omega_zeta" not in coords:
         raise InputError("sweep.A_zeta: needs an entrainment frequency (spec.entrainment or a swept omega_zeta)")
     if entrained:
-        ent = {"amplitude": _num((ent or {}).get("amplitude", 0.0), "spec.entrainment.amplitude"),
-               "frequency": _num((ent or {}).get("frequency", 1.0), "spec.entrainment.frequency")}
-    T = _num(raw.get("T", 200.0), "spec.T")
-    dt = _num(raw.get("dt", 0.01), "spec.dt")
+        ent = {"amplitude": finite_number((ent or {}).get("amplitude", 0.0), "spec.entrainment.amplitude"),
+               "frequency": finite_number((ent or {}).get("frequency", 1.0), "spec.entrainment.frequency")}
+    T = finite_number(raw.get("T", 200.0), "spec.T")
+    dt = finite_number(raw.get("dt", 0.01), "spec.dt")
     if T <= 0:
         raise InputError(f"spec.T: must be positive, got {T}")
     if dt <= 0 or dt > T / 10:
@@ -203,7 +197,7 @@ def plan_sweep(raw: dict[str, Any]) -> SweepPlan:
     spec = {"name": str(raw.get("name", "")), "network": network.to_dict(), "entrainment": ent,
             "sweep": {d: coords[d].tolist() for d in coords}, "T": T, "dt": dt, "sample_every": every,
             "metrics": list(metrics), "chunk_size": chunk, "random_graph": rg,
-            "x0_range": [_num(x0r[0], "spec.x0_range[0]"), _num(x0r[1], "spec.x0_range[1]")]}
+            "x0_range": [finite_number(x0r[0], "spec.x0_range[0]"), finite_number(x0r[1], "spec.x0_range[1]")]}
     return SweepPlan(spec=spec, network=network, dims=tuple(coords), coords=coords, metrics=tuple(metrics),
                      T=T, dt=dt, sample_every=every, chunk_size=chunk)
 
