@@ -257,9 +257,9 @@ def certify_quad(network: Network, *, split: Split | None = None, c: float | Non
     closed = closed_form_c_bar(split.matrix[1, 1], gamma, lam2) if _paper_like(split) and lam2 > 0 and gamma[1] > 0 \
         and gamma[0] > 0 else None
     sol = solve_c_bar(split, gamma, lam2)
-    base = {"name": network.name, "N": network.N, "split": split, "Gamma": gamma, "lambda2": lam2,
+    base: dict[str, Any] = {"name": network.name, "N": network.N, "split": split, "Gamma": gamma, "lambda2": lam2,
             "c_bar_closed_form": closed, "c_bar_solution": sol, "bounds": bounds}
-    empty = {"epsilon": None, "epsilon_solution": None, "epsilon_check": None, "epsilon_sound": None,
+    empty: dict[str, Any] = {"epsilon": None, "epsilon_solution": None, "epsilon_check": None, "epsilon_sound": None,
              "epsilon_sound_solution": None, "epsilon_sound_check": None}
     if lam2 <= 0:
         return QuadResult(**base, **empty, c_bar=None, c_bar_check=None, c=c, m_bar=None, certified=False,
@@ -274,7 +274,7 @@ def certify_quad(network: Network, *, split: Split | None = None, c: float | Non
     if c is None:
         c = DEFAULT_C_FACTOR * cbar if cbar > 0 else 1.0
     mbar = m_bar(network, split, bounds) if bounds is not None else None
-    common = {**base, "c_bar": cbar if check.ok else None, "c_bar_check": check, "c": c, "m_bar": mbar}
+    common: dict[str, Any] = {**base, "c_bar": cbar if check.ok else None, "c_bar_check": check, "c": c, "m_bar": mbar}
     if not check.ok:
         return QuadResult(**common, **empty, certified=False, verified=False,
                           reason="no certificate: the c̄ witness failed the re-check ("

@@ -8,6 +8,8 @@ spectrum is real; we always compute it from that symmetric form.
 
 from __future__ import annotations
 
+from typing import TypeAlias
+
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.csgraph as csgraph
@@ -15,7 +17,7 @@ import scipy.sparse.linalg as spla
 
 from .errors import InputError
 
-Adjacency = np.ndarray | sp.spmatrix | sp.sparray
+Adjacency: TypeAlias = np.ndarray | sp.spmatrix | sp.sparray
 
 
 def check_adjacency(adjacency: Adjacency) -> None:

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import paper
-from ..metrics import sync_metrics
+from ..metrics import SyncMetrics, sync_metrics
 from ..model import FullState
 from ..report import figures
 from ..report.document import Block, Figure, Paragraph, Table
@@ -16,7 +16,7 @@ NODE5 = 4
 LOCKED = np.arange(6) != NODE5
 
 
-def _metrics(ctx: Context) -> dict[str, object]:
+def _metrics(ctx: Context) -> dict[str, SyncMetrics]:
     return {name: ctx.simulate("paper-6", cp).metrics for name, cp in paper.COUPLINGS.items()}
 
 
