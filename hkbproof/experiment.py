@@ -14,7 +14,7 @@ import numpy as np
 from .errors import InputError
 from .metrics import SyncMetrics, sync_metrics
 from .model import Network, coupling_to_dict
-from .simulate import Trajectory, eta, simulate, trajectory_bounds
+from .simulate import Trajectory, eta, eta_tail_max, simulate, trajectory_bounds
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -69,8 +69,7 @@ class SimulationResult:
 
     @property
     def eta_tail_max(self) -> float:
-        e = self.eta
-        return float(e[e.size // 2:].max())
+        return eta_tail_max(self.trajectory)
 
     @property
     def bounds(self) -> tuple[float, float]:

@@ -145,9 +145,14 @@ def read_network_data(source: str | Path) -> tuple[dict[str, Any], str]:
 
 def load_network(source: str | Path) -> Network:
     """A Network from a preset name ('paper-6', 'paper-5') or a graph.json path."""
+    return load_network_and_defaults(source)[0]
+
+
+def load_network_and_defaults(source: str | Path) -> tuple[Network, dict[str, Any]]:
+    """The Network and its graph-level defaults (see `graph_defaults`), from one read."""
     data, label = read_network_data(source)
     net = network_from_dict(data, label)
-    return net if net.name else net.replace(name=label)
+    return (net if net.name else net.replace(name=label)), graph_defaults(data)
 
 
 def read_movement_csv(path: str | Path) -> tuple[np.ndarray, np.ndarray, list[str]]:

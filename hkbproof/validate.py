@@ -9,6 +9,7 @@ the measured eta tail against c beside the epsilon(c) curve.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from typing import Any
 
@@ -26,15 +27,25 @@ def with_coupling(network: Network, c: float) -> Network:
     return network.replace(coupling=FullState(c=c, Gamma=coupling_gamma(network)))
 
 
+@functools.lru_cache(maxsize=64)
+def _measure(network: Network, c: float, T: float) -> tuple[float, float, float]:
+    """(p_M, v_M, eta tail) of one run at coupling c.  A study asks for the bounds, the eta
+    tail and a scan point at the same c; one run serves all three (Network hashes by
+    identity, and only the three numbers are kept)."""
+    traj = simulate(with_coupling(network, c), T=T)
+    p, v = trajectory_bounds(traj)
+    return p, v, eta_tail_max(traj)
+
+
 def simulated_bounds(network: Network, c: float, *, T: float) -> Bounds:
     """(p_M, v_M) of a run at coupling c: sup over the record, so an estimate of hypothesis 4."""
-    p, v = trajectory_bounds(simulate(with_coupling(network, c), T=T))
+    p, v, _ = _measure(network, float(c), float(T))
     return Bounds(p_M=p, v_M=v, source="simulated")
 
 
 def eta_tail(network: Network, c: float, *, T: float) -> float:
     """max eta(t) over the last half of a run at coupling c (the measured lim eta)."""
-    return eta_tail_max(simulate(with_coupling(network, c), T=T))
+    return _measure(network, float(c), float(T))[2]
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)

@@ -7,7 +7,7 @@ from typing import Any
 
 from ..errors import InputError
 from ..experiment import MetricSettings, run_simulation
-from ..io import graph_defaults, load_network, read_network_data
+from ..io import load_network_and_defaults
 from ..model import COUPLING_KINDS, Coupling, Entrainment, coupling_from_dict
 from ..report.simulation import simulation_document, simulation_figures
 from .common import CommandOutput, add_output_options, emit, finite_float, nonneg_float, positive_float
@@ -48,15 +48,14 @@ def resolve_coupling(args: argparse.Namespace, current: Coupling) -> Coupling:
 
 def resolve_network(args: argparse.Namespace):  # type: ignore[no-untyped-def]
     """(network with the requested coupling and entrainment, duration T)."""
-    data, _ = read_network_data(args.network)
-    net = load_network(args.network)
+    net, defaults = load_network_and_defaults(args.network)
     net = net.replace(coupling=resolve_coupling(args, net.coupling))
     amp, freq = args.entrain_amplitude, args.entrain_frequency
     if (amp is None) != (freq is None):
         raise InputError("--entrain-amplitude and --entrain-frequency go together")
     if amp is not None:
         net = net.replace(entrainment=Entrainment(amplitude=amp, frequency=freq))
-    T = args.T if args.T is not None else float(graph_defaults(data).get("T", 200.0))
+    T = args.T if args.T is not None else float(defaults.get("T", 200.0))
     return net, T
 
 
