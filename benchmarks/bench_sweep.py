@@ -47,7 +47,8 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from hkbproof import executors, graphs, io, kernels, kernels_large, metrics, metrics_batch, sweep
-from hkbproof.model import Entrainment, FullState, Network
+from hkbproof.couplings import FullState
+from hkbproof.model import Entrainment, Network
 
 SPEC = {
     "network": "paper-6", "coupling": {"kind": "fsc", "c": 0.15},

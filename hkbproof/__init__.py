@@ -5,6 +5,11 @@ networks of Haken-Kelso-Bunz (HKB) oscillators", and checks every bound it state
 """
 
 from . import paper as paper
+from .couplings import COUPLINGS as COUPLINGS
+from .couplings import FullState as FullState
+from .couplings import HKBCoupling as HKBCoupling
+from .couplings import NoCoupling as NoCoupling
+from .couplings import PartialState as PartialState
 from .errors import InputError as InputError
 from .errors import SimulationDiverged as SimulationDiverged
 from .experiment import MetricSettings as MetricSettings
@@ -16,11 +21,7 @@ from .metrics import SyncMetrics as SyncMetrics
 from .metrics import rho_g_independent as rho_g_independent
 from .metrics import sync_metrics as sync_metrics
 from .model import Entrainment as Entrainment
-from .model import FullState as FullState
-from .model import HKBCoupling as HKBCoupling
 from .model import Network as Network
-from .model import NoCoupling as NoCoupling
-from .model import PartialState as PartialState
 from .simulate import Trajectory as Trajectory
 from .simulate import eta as eta
 from .simulate import simulate as simulate

@@ -26,10 +26,10 @@ from typing import Any
 import numpy as np
 import sympy as sp
 
-from . import norms
+from . import norms, paper
 from .errorbound import ErrorBound, error_bound
 from .errors import InputError
-from .model import FullState, HKBCoupling, Network, PartialState
+from .model import Network
 from .rdb09 import RdB09Result, SignAssumptions, run_rdb09
 from .simulate import eta, eta_tail_max, simulate, trajectory_bounds
 from .virtual import (
@@ -249,14 +249,6 @@ def thresholds(prob: norms.Problem) -> tuple[tuple[Certificate, ...], float | No
     return tuple(certs), im
 
 
-def _coupling(kind: CouplingKind, c_val: float) -> FullState | PartialState | HKBCoupling:
-    if kind == "fsc":
-        return FullState(c=c_val)
-    if kind == "psc":
-        return PartialState(c1=c_val, c2=c_val)
-    return HKBCoupling(a=-1.0, b=-1.0, c=c_val)
-
-
 def _default_c(network: Network | None) -> float | None:
     if network is None:
         return None
@@ -302,7 +294,7 @@ def analyse_contraction(*, N: int | None = None, coupling: CouplingKind = "fsc",
     if zmax is not None:
         box, box_source = norms.Box(z1_max=float(zmax[0]), z2_max=float(zmax[1])), "given (--zmax)"
     if network is not None and c_val is not None:
-        traj = simulate(network.replace(coupling=_coupling(coupling, c_val)), T=T)
+        traj = simulate(network.replace(coupling=paper.default_coupling(coupling).at_strength(c_val)), T=T)
         if box is None:
             pm, vm = trajectory_bounds(traj)
             box = norms.Box(z1_max=pm, z2_max=vm)

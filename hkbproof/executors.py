@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from .errors import InputError
-from .report import write_atomic
+from .io import write_atomic
 from .sweep import STATUS, SweepPlan, compute_chunk
 
 EXECUTORS = ("serial", "processes", "dask")

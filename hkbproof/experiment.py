@@ -13,7 +13,7 @@ import numpy as np
 
 from .errors import InputError
 from .metrics import SyncMetrics, sync_metrics
-from .model import Network, coupling_to_dict
+from .model import Network
 from .simulate import Trajectory, eta, eta_tail_max, simulate, trajectory_bounds
 
 
@@ -85,7 +85,7 @@ class SimulationResult:
             "eta_tail_max": self.eta_tail_max,
             "p_M": p_m,
             "v_M": v_m,
-            "coupling": coupling_to_dict(self.network.coupling),
+            "coupling": self.network.coupling.to_dict(),
             "entrainment": None if ent is None else ent.to_dict(),
             "T": float(self.trajectory.t[-1]),
             "dt": self.trajectory.dt,

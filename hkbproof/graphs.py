@@ -8,6 +8,7 @@ spectrum is real; we always compute it from that symmetric form.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import TypeAlias
 
 import numpy as np
@@ -20,9 +21,13 @@ from .errors import InputError
 Adjacency: TypeAlias = np.ndarray | sp.spmatrix | sp.sparray
 
 
-def check_adjacency(adjacency: Adjacency) -> None:
+def check_adjacency(adjacency: Adjacency, ids: Sequence[object] | None = None) -> None:
     """Raise InputError unless `adjacency` is a weighted undirected simple graph
-    with positive finite weights and no isolated node."""
+    with positive finite weights and no isolated node; nodes are named by `ids` (default
+    1..N, the paper's numbering) in the message."""
+    def node(k: int) -> str:
+        return repr(ids[k]) if ids is not None else str(k + 1)
+
     a = sp.csr_array(adjacency) if sp.issparse(adjacency) else None
     if a is None:
         m = np.asarray(adjacency, dtype=float)
@@ -30,20 +35,18 @@ def check_adjacency(adjacency: Adjacency) -> None:
             raise InputError(f"adjacency: expected a square N x N matrix with N >= 2, got shape {m.shape}")
         if not np.all(np.isfinite(m)):
             i, j = np.argwhere(~np.isfinite(m))[0]
-            raise InputError(f"adjacency[{i}][{j}]: weight must be finite, got {m[i, j]}")
+            raise InputError(f"edge {node(i)}-{node(j)}: weight must be finite, got {m[i, j]}")
         if np.any(m < 0):
             i, j = np.argwhere(m < 0)[0]
-            raise InputError(f"adjacency[{i}][{j}]: weights must be non-negative, got {m[i, j]}")
+            raise InputError(f"edge {node(i)}-{node(j)}: weights must be non-negative, got {m[i, j]}")
         diag = np.flatnonzero(np.diag(m))
         if diag.size:
-            raise InputError(f"node {diag[0]}: self-loop (adjacency[{diag[0]}][{diag[0]}] = {m[diag[0], diag[0]]})")
+            raise InputError(f"node {node(diag[0])}: self-loop (weight {m[diag[0], diag[0]]})")
         asym = np.argwhere(np.abs(m - m.T) > 1e-12 * max(1.0, float(np.abs(m).max())))
         if asym.size:
             i, j = asym[0]
-            raise InputError(
-                f"adjacency[{i}][{j}] = {m[i, j]} but adjacency[{j}][{i}] = {m[j, i]}: "
-                "the graph must be undirected (symmetric)"
-            )
+            raise InputError(f"edge {node(i)}-{node(j)} has weight {m[i, j]} one way and {m[j, i]} the other: "
+                             "the graph must be undirected (symmetric)")
         isolated = np.flatnonzero((m > 0).sum(axis=1) == 0)
     else:
         if a.shape[0] != a.shape[1] or a.shape[0] < 2:
@@ -51,12 +54,12 @@ def check_adjacency(adjacency: Adjacency) -> None:
         if not np.all(np.isfinite(a.data)) or np.any(a.data < 0):
             raise InputError("adjacency: weights must be finite and non-negative")
         if a.diagonal().any():
-            raise InputError(f"node {np.flatnonzero(a.diagonal())[0]}: self-loop")
+            raise InputError(f"node {node(int(np.flatnonzero(a.diagonal())[0]))}: self-loop")
         if abs(a - a.T).max() > 1e-12 * max(1.0, float(abs(a).max())):
             raise InputError("adjacency: the graph must be undirected (symmetric)")
         isolated = np.flatnonzero(neighbour_counts(a) == 0)
     if isolated.size:
-        raise InputError(f"node {isolated[0]}: isolated (no neighbours); N_i must be positive")
+        raise InputError(f"node {node(int(isolated[0]))}: isolated (no neighbours); N_i must be positive")
 
 
 def neighbour_counts(adjacency: Adjacency) -> np.ndarray:

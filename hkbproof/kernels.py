@@ -28,8 +28,9 @@ import numba
 import numpy as np
 import scipy.sparse as sp
 
+from .couplings import FullState, HKBCoupling, NoCoupling, PartialState
 from .errors import InputError
-from .model import FullState, HKBCoupling, Network, NoCoupling, PartialState
+from .model import Network
 
 LANES = 128  # members per lane block: long loops amortise set-up and alias checks (measured: 128 > 64 > 32)
 DIVERGENCE_BOUND = 1e6  # the bound simulate.simulate uses

@@ -1,18 +1,16 @@
-"""The heterogeneous HKB network: node parameters, couplings, entrainment, vector field.
+"""The heterogeneous HKB network: node parameters, entrainment, the network and its field.
 
 Node dynamics (paper eq. hkbInternalDynamics, with the entrainment of eq. hkbExtSig)::
 
     x1' = x2
     x2' = -(alpha_i x1^2 + beta_i x2^2 - gamma_i) x2 - omega_i^2 x1 + zeta(t)
 
-plus a coupling u_i normalised by N_i, the number of neighbours of node i:
-
-* `NoCoupling`   u_i = 0
-* `FullState`    u_i = -(c/N_i) sum_j a_ij Gamma (x_i - x_j)          eq. gsldc / qvflc
-* `PartialState` u_i = -[0, sum_j (a_ij/N_i)(c1 (x_i1-x_j1) + c2 (x_i2-x_j2))]   eq. gsipvc
-* `HKBCoupling`  u_i = [0, (c/N_i) sum_j a_ij (a + b (x_i1-x_j1)^2)(x_i2-x_j2)]  eq. gshkbc
+plus a coupling u_i normalised by N_i, the number of neighbours of node i (the coupling
+classes and their registry live in `couplings`).
 
 The state of a network is an array x of shape (N, 2): x[:, 0] positions, x[:, 1] velocities.
+Nodes carry the ids of the graph file (`Network.node_ids`; the presets number them 1..N as
+the paper does): every report, error message and sweep spec names a node by its id.
 """
 
 from __future__ import annotations
@@ -20,121 +18,16 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable
 from functools import cached_property
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
 
 from . import graphs
-from .errors import InputError
+from .couplings import Coupling, NoCoupling
+from .errors import MAX_MAGNITUDE, InputError, finite_number
 
-
-def _check_finite(name: str, value: float, *, positive: bool = False, nonneg: bool = False) -> None:
-    if not isinstance(value, (int, float)) or isinstance(value, bool) or not np.isfinite(value):
-        raise InputError(f"{name}: expected a finite number, got {value!r}")
-    if positive and value <= 0:
-        raise InputError(f"{name}: must be positive, got {value}")
-    if nonneg and value < 0:
-        raise InputError(f"{name}: must be non-negative, got {value}")
-
-
-@dataclasses.dataclass(frozen=True, kw_only=True)
-class NoCoupling:
-    """Uncoupled nodes (the paper's 'NC', the eyes-closed condition)."""
-
-    kind: Literal["nc"] = "nc"
-
-    def strengths(self) -> dict[str, Any]:
-        return {}
-
-
-@dataclasses.dataclass(frozen=True, kw_only=True)
-class FullState:
-    """Linear diffusive coupling of both states, eq. gsldc; `Gamma` is the diagonal of the
-    inner coupling matrix of eq. qvflc (the paper's FSC is Gamma = (1, 1))."""
-
-    c: float
-    Gamma: tuple[float, float] = (1.0, 1.0)
-    kind: Literal["fsc"] = "fsc"
-
-    def __post_init__(self) -> None:
-        _check_finite("coupling.c", self.c, nonneg=True)
-        if len(self.Gamma) != 2:
-            raise InputError(f"coupling.Gamma: expected two diagonal entries, got {self.Gamma!r}")
-        for k, g in enumerate(self.Gamma):
-            _check_finite(f"coupling.Gamma[{k}]", g, nonneg=True)
-        object.__setattr__(self, "Gamma", (float(self.Gamma[0]), float(self.Gamma[1])))
-
-    def strengths(self) -> dict[str, Any]:
-        return {"c": self.c, "Gamma": list(self.Gamma)}
-
-
-@dataclasses.dataclass(frozen=True, kw_only=True)
-class PartialState:
-    """Position and velocity mismatches fed to the acceleration only, eq. gsipvc."""
-
-    c1: float
-    c2: float
-    kind: Literal["psc"] = "psc"
-
-    def __post_init__(self) -> None:
-        _check_finite("coupling.c1", self.c1, nonneg=True)
-        _check_finite("coupling.c2", self.c2, nonneg=True)
-
-    def strengths(self) -> dict[str, Any]:
-        return {"c1": self.c1, "c2": self.c2}
-
-
-@dataclasses.dataclass(frozen=True, kw_only=True)
-class HKBCoupling:
-    """The nonlinear HKB interaction extended to networks, eq. gshkbc
-    (a = b = -1 is the paper's attractive case)."""
-
-    a: float
-    b: float
-    c: float
-    kind: Literal["hkb"] = "hkb"
-
-    def __post_init__(self) -> None:
-        _check_finite("coupling.a", self.a)
-        _check_finite("coupling.b", self.b)
-        _check_finite("coupling.c", self.c, nonneg=True)
-
-    def strengths(self) -> dict[str, Any]:
-        return {"a": self.a, "b": self.b, "c": self.c}
-
-
-Coupling = NoCoupling | FullState | PartialState | HKBCoupling
-COUPLING_KINDS = ("nc", "fsc", "psc", "hkb")
-
-
-def coupling_to_dict(coupling: Coupling) -> dict[str, Any]:
-    """{'kind': ..., plus the strengths}: the JSON form used everywhere."""
-    return {"kind": coupling.kind, **coupling.strengths()}
-
-
-def coupling_from_dict(data: dict[str, Any]) -> Coupling:
-    """Inverse of `coupling_to_dict`; unknown kinds or fields raise InputError."""
-    if not isinstance(data, dict) or "kind" not in data:
-        raise InputError(f"coupling: expected an object with a 'kind' field, got {data!r}")
-    kind = data["kind"]
-    fields = {k: v for k, v in data.items() if k != "kind"}
-    classes: dict[str, type] = {"nc": NoCoupling, "fsc": FullState, "psc": PartialState, "hkb": HKBCoupling}
-    if kind not in classes:
-        raise InputError(f"coupling.kind: unknown coupling {kind!r} (expected one of {', '.join(COUPLING_KINDS)})")
-    cls = classes[kind]
-    allowed = {f.name for f in dataclasses.fields(cls)} - {"kind"}
-    unknown = set(fields) - allowed
-    if unknown:
-        raise InputError(f"coupling: unknown field {sorted(unknown)[0]!r} for kind {kind!r}")
-    missing = {f.name for f in dataclasses.fields(cls) if f.default is dataclasses.MISSING} - set(fields)
-    if missing:
-        raise InputError(f"coupling.{sorted(missing)[0]}: missing for kind {kind!r}")
-    if "Gamma" in fields:
-        fields["Gamma"] = tuple(fields["Gamma"])
-    result: Coupling = cls(**fields)
-    return result
-
+NodeId = int | str
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class Entrainment:
@@ -144,8 +37,8 @@ class Entrainment:
     frequency: float
 
     def __post_init__(self) -> None:
-        _check_finite("entrainment.amplitude", self.amplitude, nonneg=True)
-        _check_finite("entrainment.frequency", self.frequency, positive=True)
+        object.__setattr__(self, "amplitude", finite_number(self.amplitude, "entrainment.amplitude", nonneg=True))
+        object.__setattr__(self, "frequency", finite_number(self.frequency, "entrainment.frequency", positive=True))
 
     def signal(self, t: np.ndarray | float) -> np.ndarray:
         return self.amplitude * np.sin(self.frequency * np.asarray(t))
@@ -161,12 +54,25 @@ class Entrainment:
 PARAMETER_NAMES = ("alpha", "beta", "gamma", "omega")
 
 
+def _node_array(values: Any, n: int, what: str, ids: tuple[NodeId, ...], shape: tuple[int, ...]) -> np.ndarray:
+    """A read-only float array of `shape`, finite and within MAX_MAGNITUDE, errors naming the node."""
+    arr = np.array(values, dtype=float)
+    if arr.shape != shape:
+        raise InputError(f"{what}: expected shape {shape} (one entry per node), got {arr.shape}")
+    bad = np.flatnonzero(~(np.abs(arr.reshape(n, -1)) <= MAX_MAGNITUDE).all(axis=1))
+    if bad.size:
+        raise InputError(f"node {ids[bad[0]]!r}: {what} must be finite with modulus at most {MAX_MAGNITUDE:g}, "
+                         f"got {arr.reshape(n, -1)[bad[0]].tolist()}")
+    arr.setflags(write=False)
+    return arr
+
+
 @dataclasses.dataclass(frozen=True, kw_only=True, eq=False)
 class Network:
     """A heterogeneous HKB network.  Arrays are copied and made read-only.
 
     `adjacency` is (N, N) dense or scipy sparse; `alpha`, `beta`, `gamma`, `omega` are (N,);
-    `x0` is (N, 2) = [position, velocity] per node."""
+    `x0` is (N, 2) = [position, velocity] per node; `node_ids` name the nodes (default 1..N)."""
 
     adjacency: np.ndarray | sp.csr_array
     alpha: np.ndarray
@@ -177,37 +83,39 @@ class Network:
     coupling: Coupling = dataclasses.field(default_factory=NoCoupling)
     entrainment: Entrainment | None = None
     name: str = ""
+    node_ids: tuple[NodeId, ...] = ()
 
     def __post_init__(self) -> None:
-        graphs.check_adjacency(self.adjacency)
+        if not sp.issparse(self.adjacency):
+            object.__setattr__(self, "adjacency", np.asarray(self.adjacency, dtype=float))
+        n = self.adjacency.shape[0] if self.adjacency.ndim == 2 else 0
+        ids = tuple(self.node_ids) or tuple(range(1, n + 1))
+        if len(ids) != n or len(set(ids)) != n or not all(isinstance(i, (int, str)) and not isinstance(i, bool)
+                                                          for i in ids):
+            raise InputError(f"node_ids: expected {n} distinct integers or strings, got {list(ids)[:8]}")
+        graphs.check_adjacency(self.adjacency, ids)
         if sp.issparse(self.adjacency):
             object.__setattr__(self, "adjacency", sp.csr_array(self.adjacency, dtype=float))
         else:
             adj = np.array(self.adjacency, dtype=float)
             adj.setflags(write=False)
             object.__setattr__(self, "adjacency", adj)
-        n = self.adjacency.shape[0]
+        object.__setattr__(self, "node_ids", ids)
         for pname in PARAMETER_NAMES:
-            arr = np.array(getattr(self, pname), dtype=float).reshape(-1)
-            if arr.shape != (n,):
-                raise InputError(f"{pname}: expected {n} values (one per node), got {arr.size}")
-            bad = np.flatnonzero(~np.isfinite(arr))
-            if bad.size:
-                raise InputError(f"node {bad[0]}: parameter {pname} must be finite, got {arr[bad[0]]}")
-            arr.setflags(write=False)
-            object.__setattr__(self, pname, arr)
-        x0 = np.array(self.x0, dtype=float)
-        if x0.shape != (n, 2):
-            raise InputError(f"x0: expected shape ({n}, 2) (position, velocity per node), got {x0.shape}")
-        bad = np.argwhere(~np.isfinite(x0))
-        if bad.size:
-            raise InputError(f"node {bad[0][0]}: x0 must be finite, got {x0[bad[0][0]].tolist()}")
-        x0.setflags(write=False)
-        object.__setattr__(self, "x0", x0)
+            object.__setattr__(self, pname, _node_array(getattr(self, pname), n, f"parameter {pname}", ids, (n,)))
+        object.__setattr__(self, "x0", _node_array(self.x0, n, "x0", ids, (n, 2)))
 
     @property
     def N(self) -> int:
         return int(self.adjacency.shape[0])
+
+    def node_index(self, node_id: Any) -> int:
+        """The row of the node with this id (InputError naming the valid ids otherwise)."""
+        for k, nid in enumerate(self.node_ids):
+            if nid == node_id and type(nid) is type(node_id):
+                return k
+        shown = ", ".join(repr(i) for i in self.node_ids[:12]) + (", ..." if self.N > 12 else "")
+        raise InputError(f"node {node_id!r} does not exist (node ids: {shown})")
 
     @cached_property
     def neighbour_counts(self) -> np.ndarray:
@@ -223,7 +131,7 @@ class Network:
 
     @cached_property
     def coupling_matrix(self) -> np.ndarray | sp.csr_array:
-        """L_N = diag(1/N_i) L, so that the linear couplings read u = -c L_N x."""
+        """L_N = diag(1/N_i) L, so that a linear coupling reads u = -(L_N (x) Gamma) x."""
         if sp.issparse(self.adjacency):
             a = self.adjacency
             lap = sp.diags_array(np.asarray(a.sum(axis=1)).ravel()) - a
@@ -239,52 +147,17 @@ class Network:
         return {p: float(np.mean(getattr(self, p))) for p in PARAMETER_NAMES}
 
     def to_dict(self) -> dict[str, Any]:
-        """The plain adjacency form of graph.json."""
-        adj = self.adjacency.toarray() if sp.issparse(self.adjacency) else self.adjacency
-        nodes = [
-            {**{p: float(getattr(self, p)[i]) for p in PARAMETER_NAMES}, "x0": self.x0[i].tolist()}
-            for i in range(self.N)
-        ]
-        graph: dict[str, Any] = {"coupling": coupling_to_dict(self.coupling)}
+        """The node-link form of graph.json (edges listed once: sparse graphs stay small)."""
+        a = sp.triu(sp.csr_array(self.adjacency), k=1).tocoo()
+        ids = self.node_ids
+        nodes = [{"id": ids[i], **{p: float(getattr(self, p)[i]) for p in PARAMETER_NAMES},
+                  "x0": self.x0[i].tolist()} for i in range(self.N)]
+        edges = [{"source": ids[int(i)], "target": ids[int(j)], "weight": float(w)}
+                 for i, j, w in zip(a.row, a.col, a.data, strict=True)]
+        graph: dict[str, Any] = {"coupling": self.coupling.to_dict()}
         if self.entrainment is not None:
             graph["entrainment"] = self.entrainment.to_dict()
-        return {"name": self.name, "adjacency": adj.tolist(), "nodes": nodes, "graph": graph}
-
-
-def coupling_term(network: Network, x: np.ndarray) -> np.ndarray:
-    """u(x), shape (N, 2), for the network's coupling (see module docstring)."""
-    u = np.zeros_like(x)
-    add_coupling(network, x, u)
-    return u
-
-
-def add_coupling(network: Network, x: np.ndarray, out: np.ndarray) -> None:
-    """out += u(x) in place (the hot path of the integrator)."""
-    cp = network.coupling
-    if isinstance(cp, NoCoupling):
-        return
-    ln = network.coupling_matrix
-    if isinstance(cp, FullState):
-        lx = ln @ x
-        out[:, 0] -= cp.c * cp.Gamma[0] * lx[:, 0]
-        out[:, 1] -= cp.c * cp.Gamma[1] * lx[:, 1]
-        return
-    if isinstance(cp, PartialState):
-        out[:, 1] -= cp.c1 * (ln @ x[:, 0]) + cp.c2 * (ln @ x[:, 1])
-        return
-    # HKB: sum_j a_ij (a + b d1_ij^2) d2_ij with d_ij = x_i - x_j, expanded so that it is a
-    # few matrix-vector products (works for sparse A too):
-    #   a (deg_i x_i2 - (A x2)_i) + b sum_j a_ij (x_i1 - x_j1)^2 (x_i2 - x_j2)
-    a_mat = network.adjacency
-    p, v = x[:, 0], x[:, 1]
-    lin = network.weighted_degrees * v - a_mat @ v
-    # sum_j a_ij (p_i^2 - 2 p_i p_j + p_j^2)(v_i - v_j)
-    quad = (
-        p**2 * lin
-        - 2 * p * (v * (a_mat @ p) - a_mat @ (p * v))
-        + v * (a_mat @ p**2) - a_mat @ (p**2 * v)
-    )
-    out[:, 1] += cp.c / network.neighbour_counts * (cp.a * lin + cp.b * quad)
+        return {"name": self.name, "nodes": nodes, "edges": edges, "graph": graph}
 
 
 def node_field(network: Network, t: float, x: np.ndarray) -> np.ndarray:
@@ -305,7 +178,7 @@ def vector_field(network: Network) -> Callable[[float, np.ndarray], np.ndarray]:
     def rhs(t: float, y: np.ndarray) -> np.ndarray:
         x = y.reshape(n, 2)
         out = node_field(network, t, x)
-        add_coupling(network, x, out)
+        network.coupling.add_to(network, x, out)
         return out.reshape(-1)
 
     return rhs

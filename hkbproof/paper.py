@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .model import Coupling, FullState, HKBCoupling, NoCoupling, PartialState
+from .couplings import Coupling, FullState, HKBCoupling, NoCoupling, PartialState
 
 # Table rhoKcomp: rho_k on paper-6 (complete graph, T = 200 s), per coupling.
 RHO_K = {
@@ -24,6 +24,13 @@ COUPLINGS: dict[str, Coupling] = {
     "PSC": PartialState(c1=0.15, c2=0.15),
     "HKB": HKBCoupling(a=-1.0, b=-1.0, c=0.15),
 }
+
+
+def default_coupling(kind: str) -> Coupling:
+    """The paper's coupling of this kind (Table rhoKcomp): what a command uses when the user
+    names a kind but no strength."""
+    return next(c for c in COUPLINGS.values() if c.kind == kind)
+
 
 # Fig. syncLev6a, in the text: "approximately 0.4" uncoupled, "approximately 0.9" coupled.
 RHO_G_MEAN_STATED = {"NC": 0.4, "FSC": 0.9, "PSC": 0.9, "HKB": 0.9}

@@ -34,8 +34,9 @@ from typing import Any
 import cvxpy as cp
 import numpy as np
 
+from .couplings import FullState
 from .errors import InputError
-from .model import FullState, Network
+from .model import Network
 
 # Solutions are hardened by this much (relative to the scale of P) so that the LMI holds
 # strictly; the independent re-check then demands a margin of a tenth of it.

@@ -34,17 +34,23 @@ import numpy as np
 import scipy.sparse as sp
 
 from . import graphs, kernels
-from .errors import InputError
-from .io import finite_number, network_from_dict, read_network_data
+from .couplings import COUPLINGS, Coupling, coupling_from_dict
+from .errors import InputError, finite_number, unknown_key
+from .io import MAX_T, network_from_dict, read_json, read_network_data
 from .metrics_batch import batch_metrics
-from .model import Network, coupling_from_dict
+from .model import PARAMETER_NAMES, Network
 
 METRICS = ("rho_g_mean", "rho_g_std", "rho_E", "rho_k", "eta_tail_max")
 STATUS = {0: "ok", 1: "diverged", 2: "invalid graph"}
-COUPLING_PARAMS = {"nc": (), "fsc": ("c",), "psc": ("c1", "c2"), "hkb": ("a", "b", "c")}
-_NODE_PARAM = re.compile(r"^(alpha|beta|gamma|omega)(?:\[(\d+)\])?$")
+_NODE_PARAM = re.compile(r"^(alpha|beta|gamma|omega)(?:\[([^\[\]]+)\])?$")
 _SPEC_KEYS = {"network", "coupling", "entrainment", "sweep", "T", "dt", "sample_every", "metrics",
               "chunk_size", "random_graph", "x0_range", "name"}
+GLOBAL_PARAMS = ("A_zeta", "omega_zeta", "x0_seed", "graph_seed")
+# Limits that keep a spec from asking for more than a machine can give: cells in one sweep,
+# member-steps (cells x T/dt) and bytes of one chunk's decimated output.
+MAX_CELLS = 10**7
+MAX_MEMBER_STEPS = 10**12
+MAX_CHUNK_BYTES = 4 * 2**30
 
 
 def _grid(name: str, g: Any) -> np.ndarray:
@@ -53,15 +59,46 @@ def _grid(name: str, g: Any) -> np.ndarray:
         if set(g) != {"start", "stop", "num"}:
             raise InputError(f"sweep.{name}: a grid needs exactly 'start', 'stop', 'num', got {sorted(g)}")
         num = g["num"]
-        if isinstance(num, bool) or not isinstance(num, int) or num < 1:
-            raise InputError(f"sweep.{name}: 'num' must be a positive integer, got {num!r}")
+        if isinstance(num, bool) or not isinstance(num, int) or not 1 <= num <= MAX_CELLS:
+            raise InputError(f"sweep.{name}: 'num' must be an integer from 1 to {MAX_CELLS:g}, got {str(num)[:20]}")
         start = finite_number(g["start"], f"sweep.{name}.start")
         return np.linspace(start, finite_number(g["stop"], f"sweep.{name}.stop"), num)
     if isinstance(g, list):
-        if not g:
-            raise InputError(f"sweep.{name}: empty list of values")
+        if not g or len(g) > MAX_CELLS:
+            raise InputError(f"sweep.{name}: expected 1 to {MAX_CELLS:g} values, got {len(g)}")
         return np.array([finite_number(v, f"sweep.{name}[{k}]") for k, v in enumerate(g)])
-    raise InputError(f"sweep.{name}: expected a grid {{start, stop, num}} or a list, got {g!r}")
+    raise InputError(f"sweep.{name}: expected a grid {{start, stop, num}} or a list, got {str(g)[:40]}")
+
+
+def node_parameter(network: Network, name: str) -> tuple[str, int | None] | None:
+    """("omega", row) for "omega[5]" (node id 5 of the graph file: the paper's node 5 on the
+    presets), ("omega", None) for "omega" (every node), None if `name` is no node parameter."""
+    m = _NODE_PARAM.match(name)
+    if m is None:
+        return None
+    if m.group(2) is None:
+        return m.group(1), None
+    key = m.group(2)
+    for k, nid in enumerate(network.node_ids):
+        if str(nid) == key:
+            return m.group(1), k
+    raise InputError(f"sweep.{name}: node {key} does not exist (node ids: "
+                     f"{', '.join(str(i) for i in network.node_ids[:12])}{', ...' if network.N > 12 else ''})")
+
+
+def _coupling(raw: Any, swept: dict[str, Any], network: Network) -> Coupling:
+    """The spec's coupling; a strength that is swept needs no fixed value (the grid's first
+    value stands in, every cell overrides it)."""
+    if raw is None:
+        return network.coupling
+    if not isinstance(raw, dict) or not isinstance(raw.get("kind"), str) or raw["kind"] not in COUPLINGS:
+        return coupling_from_dict(raw, "spec.coupling")  # raises with the right message
+    cls = COUPLINGS[raw["kind"]]
+    filled = dict(raw)
+    for name in cls.parameters:
+        if name not in filled and name in swept:
+            filled[name] = float(_grid(name, swept[name])[0])
+    return coupling_from_dict(filled, "spec.coupling")
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True, eq=False)
@@ -107,10 +144,7 @@ def load_spec(path: str | Path) -> dict[str, Any]:
     p = Path(path)
     if not p.is_file():
         raise InputError(f"{path}: no such spec file")
-    try:
-        data = json.loads(p.read_text())
-    except json.JSONDecodeError as exc:
-        raise InputError(f"{p.name}: malformed JSON at line {exc.lineno} column {exc.colno}: {exc.msg}") from None
+    data = read_json(p, "spec")
     if not isinstance(data, dict):
         raise InputError(f"{p.name}: a sweep spec must be a JSON object")
     net = data.get("network")
@@ -121,10 +155,9 @@ def load_spec(path: str | Path) -> dict[str, Any]:
 
 def plan_sweep(raw: dict[str, Any]) -> SweepPlan:
     """Validate a spec (see the module docstring) into a SweepPlan; errors name the field."""
-    unknown = set(raw) - _SPEC_KEYS
-    if unknown:
-        raise InputError(f"spec: unknown field {sorted(unknown)[0]!r} "
-                         f"(expected some of {', '.join(sorted(_SPEC_KEYS))})")
+    for key in raw:
+        if key not in _SPEC_KEYS:
+            raise unknown_key("field", key, _SPEC_KEYS, "spec")
     if "network" not in raw:
         raise InputError("spec.network: missing (a preset name or a graph.json path)")
     net_data = raw["network"]
@@ -133,49 +166,49 @@ def plan_sweep(raw: dict[str, Any]) -> SweepPlan:
             raise InputError(f"spec.network: expected a preset name, a path or an object, got {net_data!r}")
         net_data, _ = read_network_data(net_data)
     network = network_from_dict(net_data, "spec.network")
-    if "coupling" in raw:
-        network = network.replace(coupling=coupling_from_dict(raw["coupling"]))
-    ent = raw.get("entrainment", network.entrainment.to_dict() if network.entrainment else None)
-    if ent is not None and (not isinstance(ent, dict) or set(ent) != {"amplitude", "frequency"}):
-        raise InputError('spec.entrainment: expected {"amplitude": A, "frequency": w}')
     sweep = raw.get("sweep")
     if not isinstance(sweep, dict) or not sweep:
         raise InputError("spec.sweep: expected an object naming at least one swept parameter")
+    network = network.replace(coupling=_coupling(raw.get("coupling"), sweep, network))
+    ent = raw.get("entrainment", network.entrainment.to_dict() if network.entrainment else None)
+    if ent is not None and (not isinstance(ent, dict) or set(ent) != {"amplitude", "frequency"}):
+        raise InputError('spec.entrainment: expected {"amplitude": A, "frequency": w}')
     kind = network.coupling.kind
+    strengths = type(network.coupling).parameters
     coords: dict[str, np.ndarray] = {}
     for name, g in sweep.items():
-        m = _NODE_PARAM.match(name)
-        if m and m.group(2) is not None and int(m.group(2)) >= network.N:
-            raise InputError(f"sweep.{name}: node {m.group(2)} does not exist (N = {network.N})")
-        if not (m or name in ("A_zeta", "omega_zeta", "x0_seed", "graph_seed") or name in COUPLING_PARAMS[kind]):
-            allowed = (*COUPLING_PARAMS[kind], "A_zeta", "omega_zeta", "alpha", "beta", "gamma", "omega",
-                       "omega[k]", "x0_seed", "graph_seed")
-            raise InputError(f"sweep.{name}: unknown parameter for coupling {kind!r} "
-                             f"(expected one of {', '.join(allowed)})")
+        if node_parameter(network, name) is None and name not in GLOBAL_PARAMS and name not in strengths:
+            allowed = (*strengths, *GLOBAL_PARAMS, "alpha", "beta", "gamma", "omega", "omega[ID]")
+            raise unknown_key("parameter", name, allowed, f"sweep.{name}", of=f"coupling {kind!r}")
         values = _grid(name, g)
-        if name in ("c", "c1", "c2", "A_zeta") and np.any(values < 0):
+        if name in (*type(network.coupling).nonneg, "A_zeta") and np.any(values < 0):
             raise InputError(f"sweep.{name}: must be non-negative, got {values.min()}")
         if name == "omega_zeta" and np.any(values <= 0):
             raise InputError(f"sweep.{name}: must be positive, got {values.min()}")
         if name.endswith("seed") and np.any(values != np.round(values)):
             raise InputError(f"sweep.{name}: seeds must be integers")
         coords[name] = values
+    n_cells = int(np.prod([float(v.size) for v in coords.values()]))
+    if n_cells > MAX_CELLS:
+        raise InputError(f"spec.sweep: {n_cells:.3g} cells exceed the limit of {MAX_CELLS:g}; split the sweep")
     entrained = ent is not None or "A_zeta" in coords or "omega_zeta" in coords
     if entrained and ent is None and "omega_zeta" not in coords:
         raise InputError("sweep.A_zeta: needs an entrainment frequency (spec.entrainment or a swept omega_zeta)")
     if entrained:
         ent = {"amplitude": finite_number((ent or {}).get("amplitude", 0.0), "spec.entrainment.amplitude"),
                "frequency": finite_number((ent or {}).get("frequency", 1.0), "spec.entrainment.frequency")}
-    T = finite_number(raw.get("T", 200.0), "spec.T")
-    dt = finite_number(raw.get("dt", 0.01), "spec.dt")
-    if T <= 0:
-        raise InputError(f"spec.T: must be positive, got {T}")
-    if dt <= 0 or dt > T / 10:
-        raise InputError(f"spec.dt: must be positive and at most T/10, got {dt}")
+    T = finite_number(raw.get("T", 200.0), "spec.T", positive=True, limit=MAX_T)
+    dt = finite_number(raw.get("dt", 0.01), "spec.dt", positive=True)
+    if dt > T / 10:
+        raise InputError(f"spec.dt: must be at most T/10, got {dt}")
+    steps = round(T / dt)
+    if n_cells * steps > MAX_MEMBER_STEPS:
+        raise InputError(f"spec: {n_cells:.3g} cells x {steps:.3g} steps exceed the work limit of "
+                         f"{MAX_MEMBER_STEPS:g} member-steps; shorten T or coarsen the grid")
     every = raw.get("sample_every", 5)
-    if isinstance(every, bool) or not isinstance(every, int) or every < 1 or round(T / dt) % every:
-        raise InputError(f"spec.sample_every: must be a positive integer dividing T/dt = {round(T / dt)}, "
-                         f"got {every!r}")
+    if isinstance(every, bool) or not isinstance(every, int) or every < 1 or steps % every:
+        raise InputError(f"spec.sample_every: must be a positive integer dividing T/dt = {steps}, "
+                         f"got {str(every)[:20]}")
     default_metrics = ["rho_g_mean", "rho_g_std"] + (["rho_E"] if entrained else [])
     metrics = raw.get("metrics", default_metrics)
     if not isinstance(metrics, list) or not metrics:
@@ -186,18 +219,30 @@ def plan_sweep(raw: dict[str, Any]) -> SweepPlan:
     if "rho_E" in metrics and not entrained:
         raise InputError("spec.metrics: rho_E needs an entrainment (spec.entrainment, A_zeta or omega_zeta)")
     chunk = raw.get("chunk_size", 256)
-    if isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 1:
-        raise InputError(f"spec.chunk_size: must be a positive integer, got {chunk!r}")
+    if isinstance(chunk, bool) or not isinstance(chunk, int) or not 1 <= chunk <= MAX_CELLS:
+        raise InputError(f"spec.chunk_size: must be a positive integer, got {str(chunk)[:20]}")
+    chunk_bytes = min(chunk, n_cells) * network.N * 2 * 8 * (steps // every + 1)
+    if chunk_bytes > MAX_CHUNK_BYTES:
+        raise InputError(f"spec.chunk_size: one chunk's output would take {chunk_bytes / 2**30:.3g} GB "
+                         f"(limit {MAX_CHUNK_BYTES / 2**30:g}); lower chunk_size or raise sample_every")
     rg = raw.get("random_graph", {"p": 0.6, "w_max": 2.0})
-    if "graph_seed" in coords and (not isinstance(rg, dict) or set(rg) != {"p", "w_max"}):
+    if not isinstance(rg, dict) or set(rg) != {"p", "w_max"}:
         raise InputError('spec.random_graph: expected {"p": P, "w_max": W}')
+    p_edge = finite_number(rg["p"], "spec.random_graph.p", positive=True)
+    if p_edge > 1:
+        raise InputError(f"spec.random_graph.p: an edge probability must be at most 1, got {p_edge:g}")
+    rg = {"p": p_edge, "w_max": finite_number(rg["w_max"], "spec.random_graph.w_max", positive=True)}
     x0r = raw.get("x0_range", [2.0, 0.5])
     if not isinstance(x0r, list) or len(x0r) != 2:
         raise InputError("spec.x0_range: expected [P, V]")
-    spec = {"name": str(raw.get("name", "")), "network": network.to_dict(), "entrainment": ent,
+    x0r = [finite_number(x0r[0], "spec.x0_range[0]", nonneg=True), finite_number(x0r[1], "spec.x0_range[1]",
+                                                                                   nonneg=True)]
+    name = raw.get("name", "")
+    if not isinstance(name, str):
+        raise InputError("spec.name: expected a string")
+    spec = {"name": name, "network": network.to_dict(), "entrainment": ent,
             "sweep": {d: coords[d].tolist() for d in coords}, "T": T, "dt": dt, "sample_every": every,
-            "metrics": list(metrics), "chunk_size": chunk, "random_graph": rg,
-            "x0_range": [finite_number(x0r[0], "spec.x0_range[0]"), finite_number(x0r[1], "spec.x0_range[1]")]}
+            "metrics": list(metrics), "chunk_size": chunk, "random_graph": rg, "x0_range": x0r}
     return SweepPlan(spec=spec, network=network, dims=tuple(coords), coords=coords, metrics=tuple(metrics),
                      T=T, dt=dt, sample_every=every, chunk_size=chunk)
 
@@ -213,17 +258,15 @@ def _cells_batch(plan: SweepPlan, values: dict[str, np.ndarray], adjacency: Any)
     """The kernel inputs for some cells that share a graph."""
     net = plan.network
     b = next(iter(values.values())).size
-    params = {p: np.repeat(getattr(net, p)[:, None], b, axis=1) for p in ("alpha", "beta", "gamma", "omega")}
+    params = {p: np.repeat(getattr(net, p)[:, None], b, axis=1) for p in PARAMETER_NAMES}
     x0 = np.repeat(net.x0[:, :, None], b, axis=2)
-    strengths = dict(net.coupling.strengths())
     ent = plan.spec["entrainment"] or {"amplitude": 0.0, "frequency": 1.0}
-    s = {k: np.full(b, float(v)) for k, v in strengths.items() if k != "Gamma"}
     amp, freq = np.full(b, ent["amplitude"]), np.full(b, ent["frequency"])
+    strengths = {k: np.full(b, float(getattr(net.coupling, k))) for k in type(net.coupling).parameters}
     for name, vals in values.items():
-        m = _NODE_PARAM.match(name)
-        if m:
-            rows = slice(None) if m.group(2) is None else int(m.group(2))
-            params[m.group(1)][rows] = vals
+        node = node_parameter(net, name)
+        if node is not None:
+            params[node[0]][slice(None) if node[1] is None else node[1]] = vals
         elif name == "A_zeta":
             amp = vals.copy()
         elif name == "omega_zeta":
@@ -232,15 +275,12 @@ def _cells_batch(plan: SweepPlan, values: dict[str, np.ndarray], adjacency: Any)
             lim = np.array(plan.spec["x0_range"])
             for k, seed in enumerate(vals.astype(int)):
                 x0[:, :, k] = np.random.default_rng(seed).uniform(-1.0, 1.0, size=(net.N, 2)) * lim
-        elif name in s:
-            s[name] = vals.copy()
-    kind = net.coupling.kind
-    gam = strengths.get("Gamma", [1.0, 1.0])
-    coef = {"nc": (np.zeros(b), np.zeros(b)), "fsc": (s.get("c", 0) * gam[0], s.get("c", 0) * gam[1]),
-            "psc": (s.get("c1"), s.get("c2")), "hkb": (s.get("c", 0) * s.get("a", 0), s.get("c", 0) * s.get("b", 0))}
-    c1, c2 = (np.asarray(v, dtype=float) * np.ones(b) for v in coef[kind])
-    return kernels.Batch(adjacency=sp.csr_array(adjacency), kind=kind, **params, x0=x0, coef1=c1, coef2=c2,
-                         amplitude=amp, frequency=freq)
+        elif name in strengths:
+            strengths[name] = vals.copy()
+    c1, c2 = net.coupling.kernel_coefficients(**strengths)
+    return kernels.Batch(adjacency=sp.csr_array(adjacency), kind=net.coupling.kind, **params, x0=x0,
+                         coef1=np.array(c1, dtype=float), coef2=np.array(c2, dtype=float), amplitude=amp,
+                         frequency=freq)
 
 
 def compute_chunk(spec: dict[str, Any], k: int) -> dict[str, np.ndarray]:

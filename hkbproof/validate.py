@@ -17,7 +17,8 @@ import numpy as np
 
 from . import graphs
 from .certificate import QuadResult, certify_epsilon, certify_quad
-from .model import FullState, Network
+from .couplings import FullState
+from .model import Network
 from .quad import Bounds, Split, averaged_linear_split, coupling_gamma, paper_split, zero_split
 from .simulate import eta_tail_max, simulate, trajectory_bounds
 

@@ -82,11 +82,11 @@ def test_metrics_on_movement_data(run_cli, tmp_path):
                                                             "x0": [0, 0]}] * 2}), "non-negative"),
     (json.dumps({"adjacency": [[0, 1, 0], [1, 0, 0], [0, 0, 0]], "nodes": [{"alpha": 1, "beta": 1, "gamma": 1,
                                                                          "omega": 1, "x0": [0, 0]}] * 3}),
-     "node 2: isolated"),
+     "node 3: isolated"),
     (json.dumps({"adjacency": [[0, 1], [2, 0]], "nodes": [{"alpha": 1, "beta": 1, "gamma": 1, "omega": 1,
                                                           "x0": [0, 0]}] * 2}), "undirected"),
     ('{"adjacency": [[0, 1], [1, 0]], "nodes": [{"alpha": NaN, "beta": 1, "gamma": 1, "omega": 1, "x0": [0, 0]},'
-     '{"alpha": 1, "beta": 1, "gamma": 1, "omega": 1, "x0": [0, 0]}]}', "alpha: expected a finite number"),
+     '{"alpha": 1, "beta": 1, "gamma": 1, "omega": 1, "x0": [0, 0]}]}', "NaN is not a number JSON allows"),
 ])
 def test_invalid_graph_files_exit_2_with_one_line(run_cli, tmp_path, content, fragment):
     path = tmp_path / "graph.json"

@@ -55,7 +55,7 @@ def test_line_sweep_in_markdown(run_cli, tmp_path: Path) -> None:
 
 @pytest.mark.parametrize(("spec", "fragment"), [
     ({**SMALL, "sweep": {"zeta": [1.0]}}, "unknown parameter"),
-    ({**SMALL, "sweep": {"c": []}}, "empty list"),
+    ({**SMALL, "sweep": {"c": []}}, "sweep.c: expected 1 to"),
     ({**SMALL, "T": -1}, "spec.T"),
     (None, "malformed JSON"),
 ])

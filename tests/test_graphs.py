@@ -65,7 +65,7 @@ def test_disconnected_graph_has_lambda2_zero():
     ([[0, 1], [2, 0]], "undirected"),
     ([[1, 1], [1, 0]], "self-loop"),
     ([[0, -1], [-1, 0]], "non-negative"),
-    ([[0, 1, 0], [1, 0, 0], [0, 0, 0]], "node 2: isolated"),
+    ([[0, 1, 0], [1, 0, 0], [0, 0, 0]], "node 3: isolated"),
     ([[0, np.nan], [np.nan, 0]], "finite"),
     ([[0, 1, 1]], "square"),
 ])

@@ -64,13 +64,13 @@ def _two_nodes(**node_changes):
 
 @pytest.mark.parametrize(("data", "fragment"), [
     ({**_two_nodes(), "directed": True}, "directed graphs are not supported"),
-    (_two_nodes(alpha=None), "node 0: alpha: expected a finite number"),
+    (_two_nodes(alpha=None), "node 0: alpha: expected a number"),
     ({"nodes": [{"id": 0, "beta": 1, "gamma": 1, "omega": 1, "x0": [0, 0]}, {"id": 1, **NODE}],
       "edges": [{"source": 0, "target": 1}]}, "node 0: missing parameter 'alpha'"),
     (_two_nodes(x0=[1.0]), "node 0: x0 must be [position, velocity]"),
     ({"nodes": [{"id": 0, **NODE}, {"id": 1, **NODE}], "edges": [{"source": 0, "target": 0}]}, "self-loop"),
     ({"nodes": [{"id": 0, **NODE}, {"id": 1, **NODE}], "edges": [{"source": 0, "target": 1, "weight": -2}]},
-     "weight must be positive"),
+     "weight: must be positive"),
     ({"nodes": [{"id": 0, **NODE}, {"id": 1, **NODE}, {"id": 2, **NODE}], "edges": [{"source": 0, "target": 1}]},
      "node 2: isolated"),
     ({**_two_nodes(), "graph": {"coupling": {"kind": "spring"}}}, "unknown coupling 'spring'"),

@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 
 from hkbproof import graphs, io, kernels, kernels_large, metrics
+from hkbproof.couplings import FullState, HKBCoupling, NoCoupling, PartialState
 from hkbproof.errors import InputError
 from hkbproof.metrics_batch import batch_metrics
-from hkbproof.model import Entrainment, FullState, HKBCoupling, Network, NoCoupling, PartialState
+from hkbproof.model import Entrainment, Network
 
 simulate = importlib.import_module("hkbproof.simulate")
 

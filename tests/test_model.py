@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 
 from hkbproof import FullState, HKBCoupling, InputError, Network, NoCoupling, PartialState
+from hkbproof.couplings import coupling_from_dict
 from hkbproof.graphs import random_weighted_graph
-from hkbproof.model import Entrainment, coupling_from_dict, vector_field
+from hkbproof.model import Entrainment, vector_field
 
 
 def _network(coupling, seed=1, n=5, entrainment=None):
@@ -70,10 +71,10 @@ def test_sparse_adjacency_gives_the_same_field():
 
 
 @pytest.mark.parametrize(("change", "fragment"), [
-    ({"alpha": [1.0, 2.0]}, "alpha: expected 5 values"),
-    ({"omega": [1.0, np.nan, 1, 1, 1]}, "node 1: parameter omega must be finite"),
+    ({"alpha": [1.0, 2.0]}, "parameter alpha: expected shape (5,)"),
+    ({"omega": [1.0, np.nan, 1, 1, 1]}, "node 2: parameter omega must be finite"),
     ({"x0": np.zeros((5, 3))}, "x0: expected shape (5, 2)"),
-    ({"x0": np.full((5, 2), np.inf)}, "node 0: x0 must be finite"),
+    ({"x0": np.full((5, 2), np.inf)}, "node 1: x0 must be finite"),
 ])
 def test_invalid_network_fields_are_named(change, fragment):
     net = _network(NoCoupling())
@@ -86,7 +87,7 @@ def test_invalid_network_fields_are_named(change, fragment):
     ({"kind": "fsc"}, "coupling.c: missing"),
     ({"kind": "fsc", "c": -1.0}, "coupling.c: must be non-negative"),
     ({"kind": "psc", "c1": 0.1, "c2": 0.1, "c3": 1}, "unknown field 'c3'"),
-    ({"kind": "hkb", "a": "x", "b": 1.0, "c": 1.0}, "coupling.a: expected a finite number"),
+    ({"kind": "hkb", "a": "x", "b": 1.0, "c": 1.0}, "coupling.a: expected a number"),
 ])
 def test_invalid_couplings_are_named(data, fragment):
     with pytest.raises(InputError, match=fragment):

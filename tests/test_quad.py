@@ -15,8 +15,9 @@ from hypothesis import strategies as st
 
 from hkbproof import graphs
 from hkbproof.certificate import Certificate, certify_quad, check_certificate
+from hkbproof.couplings import FullState
 from hkbproof.io import load_network
-from hkbproof.model import FullState, Network
+from hkbproof.model import Network
 from hkbproof.quad import (
     Bounds,
     Split,

@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 import sympy as sp
 
+from hkbproof.couplings import FullState, HKBCoupling, PartialState
 from hkbproof.graphs import complete_graph
-from hkbproof.model import FullState, HKBCoupling, Network, PartialState, vector_field
+from hkbproof.model import Network, vector_field
 from hkbproof.virtual import (
     N_sym,
     alpha_avg,

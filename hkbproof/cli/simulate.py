@@ -3,29 +3,31 @@
 from __future__ import annotations
 
 import argparse
-from typing import Any
 
+from .. import paper
+from ..couplings import COUPLING_KINDS, COUPLINGS, Coupling, coupling_from_dict
 from ..errors import InputError
 from ..experiment import MetricSettings, run_simulation
 from ..io import load_network_and_defaults
-from ..model import COUPLING_KINDS, Coupling, Entrainment, coupling_from_dict
+from ..model import Entrainment
 from ..report.simulation import simulation_document, simulation_figures
 from .common import CommandOutput, add_output_options, emit, finite_float, nonneg_float, positive_float
 
-# the paper's strengths (Table rhoKcomp) where the user names a kind but no strength
-PAPER_STRENGTHS: dict[str, dict[str, float]] = {
-    "nc": {}, "fsc": {"c": 0.15}, "psc": {"c1": 0.15, "c2": 0.15}, "hkb": {"a": -1.0, "b": -1.0, "c": 0.15},
-}
+# every strength any coupling has, as a command-line option
+STRENGTH_OPTIONS = tuple(dict.fromkeys(name for cls in COUPLINGS.values() for name in cls.parameters))
 
 
 def add_network_options(p: argparse.ArgumentParser) -> None:
     """Coupling, entrainment and integration options shared by commands that simulate."""
     p.add_argument("network", metavar="NETWORK", help="graph.json path or preset (paper-6, paper-5)")
-    p.add_argument("--coupling", choices=COUPLING_KINDS, help="coupling kind (default: the network's own)")
-    for name in ("c", "c1", "c2"):
-        p.add_argument(f"--{name}", type=nonneg_float, help=f"coupling strength {name}")
-    p.add_argument("--a", type=finite_float, help="HKB coupling a")
-    p.add_argument("--b", type=finite_float, help="HKB coupling b")
+    defaults = "; ".join(paper.default_coupling(k).describe() for k in COUPLING_KINDS if k != "nc")
+    p.add_argument("--coupling", choices=COUPLING_KINDS,
+                   help="coupling kind (default: the network's own); a kind without strengths takes the paper's "
+                        f"(Table rhoKcomp: {defaults})")
+    for name in STRENGTH_OPTIONS:
+        owners = [cls for cls in COUPLINGS.values() if name in cls.parameters]
+        p.add_argument(f"--{name}", type=nonneg_float if all(name in cls.nonneg for cls in owners) else finite_float,
+                       help=f"strength {name} of the {' and '.join(cls.short for cls in owners)} coupling")
     p.add_argument("--entrain-amplitude", type=nonneg_float, metavar="A", help="entrainment amplitude A_zeta")
     p.add_argument("--entrain-frequency", type=positive_float, metavar="W", help="entrainment frequency omega_zeta")
     p.add_argument("--T", type=positive_float, help="duration in s (default: the network's, else 200)")
@@ -38,9 +40,9 @@ def resolve_coupling(args: argparse.Namespace, current: Coupling) -> Coupling:
     """The coupling the options ask for: --coupling picks the kind (paper strengths by
     default), --c/--c1/--c2/--a/--b override strengths of that kind."""
     kind = args.coupling or current.kind
-    base: dict[str, Any] = dict(PAPER_STRENGTHS[kind]) if kind != current.kind else dict(current.strengths())
-    given = {k: getattr(args, k) for k in ("c", "c1", "c2", "a", "b") if getattr(args, k) is not None}
-    unused = set(given) - set(PAPER_STRENGTHS[kind])
+    base = (paper.default_coupling(kind) if kind != current.kind else current).strengths()
+    given = {k: getattr(args, k) for k in STRENGTH_OPTIONS if getattr(args, k) is not None}
+    unused = set(given) - set(COUPLINGS[kind].parameters)
     if unused:
         raise InputError(f"--{sorted(unused)[0]}: not a parameter of coupling {kind!r}")
     return coupling_from_dict({"kind": kind, **base, **given})

@@ -1,4 +1,4 @@
-"""Renderers over one document model: Markdown, LaTeX, JSON, plus atomic report writing.
+"""Renderers over one document model: Markdown, LaTeX, JSON, plus report writing (atomic, through `io.write_atomic`).
 
 Every command builds a `Document` (see `document.py`) and a JSON-ready dict from its result;
 `render` turns them into the requested format and `write_report` puts all three formats in a
@@ -9,12 +9,11 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import tempfile
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
+from ..io import write_atomic
 from . import latex, markdown
 from .document import Bullets, Code, Document, Equation, Figure, Heading, Paragraph, Table, fmt
 
@@ -50,20 +49,6 @@ def render(doc: Document, data: dict[str, Any], fmt_name: str) -> str:
     if fmt_name == "json":
         return to_json(data)
     raise ValueError(f"unknown format {fmt_name!r}")
-
-
-def write_atomic(path: Path, content: str | bytes) -> None:
-    """Write via a temporary file in the same folder and os.replace: readers see the old
-    file or the new one, never a partial one."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(content.encode() if isinstance(content, str) else content)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def publish(build: Callable[[Mapping[str, str]], Document], data: dict[str, Any],

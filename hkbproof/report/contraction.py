@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from ..contraction import Certificate, ContractionResult
+from ..couplings import COUPLINGS
 from ..virtual import latex
 from .document import Block, Bullets, Document, Equation, Figure, Heading, Paragraph, Table, fmt
 
@@ -18,7 +19,6 @@ NORM_NAMES = {
     "2-diag": "$\\sqrt{x^T P x}$, $P$ diagonal",
     "2-full": "$\\sqrt{x^T P x}$, $P$ full",
 }
-COUPLING_NAMES = {"fsc": "full state coupling", "psc": "partial state coupling", "hkb": "HKB coupling"}
 
 
 def _tf(v: bool | None) -> str:
@@ -30,7 +30,7 @@ def _derivation(res: ContractionResult) -> list[Block]:
     n_txt = f"N = {res.N}" if isinstance(res.N, int) else "symbolic N"
     blocks: list[Block] = [
         Heading("Virtual system"),
-        Paragraph(f"Complete graph, {n_txt}, {COUPLING_NAMES[res.coupling]}; every node has N - 1 neighbours, so "
+        Paragraph(f"Complete graph, {n_txt}, {COUPLINGS[res.coupling].label}; every node has N - 1 neighbours, so "
                   "$\\hat c = c/(N-1)$. Replacing $x_i$ by the virtual state $z$ and the node parameters by their "
                   "averages $\\tilde\\alpha, \\tilde\\beta, \\tilde\\gamma, \\tilde\\omega$ gives (sums over the nodes "
                   "enter as symbols):"),

@@ -20,11 +20,9 @@ CONVENTIONS = (
 
 
 def coupling_text(network: Network) -> str:
+    """'full state coupling (FSC c = 0.15)'."""
     cp = network.coupling
-    s = ", ".join(f"{k} = {v}" for k, v in cp.strengths().items())
-    names = {"nc": "no coupling", "fsc": "full state coupling", "psc": "partial state coupling",
-             "hkb": "HKB coupling"}
-    return f"{names[cp.kind]} ({cp.kind.upper()}{', ' + s if s else ''})"
+    return f"{cp.label} ({cp.describe()})"
 
 
 def metrics_blocks(m: SyncMetrics, names: tuple[str, ...], discard: float) -> list[Block]:

@@ -49,7 +49,7 @@ def _heatmap(res: SweepResult, metric: str, stem: Path) -> None:
     cbar.set_label(METRIC_LABELS[metric])
     ax.set_xlabel(param_label(d0))
     ax.set_ylabel(param_label(d1))
-    ax.set_title(f"{METRIC_LABELS[metric]} ({res.plan.network.coupling.kind.upper()}, T = {res.plan.T:g} s)",
+    ax.set_title(f"{METRIC_LABELS[metric]} ({res.plan.network.coupling.short}, T = {res.plan.T:g} s)",
                  fontsize=10)
     figures.save(fig, stem)
 
@@ -110,7 +110,7 @@ def sweep_document(res: SweepResult, figs: Mapping[str, str]) -> Document:
     counts = res.to_dict()["status_counts"]
     blocks: list[Block] = [
         Paragraph(f"Network **{plan.network.name or 'spec network'}** (N = {plan.network.N}), coupling "
-                  f"{cp.kind.upper()} (fixed strengths: {fixed})"
+                  f"{cp.short} (fixed strengths: {fixed})"
                   + (f", entrainment $\\zeta(t) = A_\\zeta \\sin(\\omega_\\zeta t)$ with defaults "
                      f"A = {ent['amplitude']:g}, ω = {ent['frequency']:g}" if ent else "")
                   + f"; {plan.n_cells} cells."),

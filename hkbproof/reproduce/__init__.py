@@ -13,10 +13,11 @@ from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from typing import Any, Literal
 
+from ..couplings import Coupling
 from ..errors import InputError
 from ..experiment import SimulationResult, run_simulation
 from ..io import load_network
-from ..model import Coupling, Entrainment
+from ..model import Entrainment
 from ..report import FORMATS, publish
 from ..report.document import Block, Document, Heading, Paragraph, Table
 

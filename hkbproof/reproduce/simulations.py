@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 
 from .. import paper
+from ..couplings import FullState
 from ..metrics import SyncMetrics, sync_metrics
-from ..model import FullState
 from ..report import figures
 from ..report.document import Block, Figure, Paragraph, Table
 from . import Context, Section, Verdict, recipe

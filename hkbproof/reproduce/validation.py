@@ -6,7 +6,8 @@ from __future__ import annotations
 import numpy as np
 
 from .. import paper
-from ..model import Entrainment, FullState, HKBCoupling, PartialState
+from ..couplings import FullState, HKBCoupling, PartialState
+from ..model import Entrainment
 from ..report import figures
 from ..report.document import Bullets, Figure, Paragraph, Table
 from . import Context, Section, Verdict, recipe, verdict_for
