@@ -1,10 +1,11 @@
-"""Independent numpy re-check of a QUAD certificate (P, W) before it is reported as a proof.
+"""Independent re-check of a QUAD certificate before it is reported as a proof.
 
-Nothing here trusts the solver: lambda_2(L_N) is recomputed from the adjacency by a different
-route (the generalised symmetric eigenproblem L v = lambda D v, D = diag(N_i)), the LMI is
-checked by eigenvalues with a positive margin, the index set l is re-derived from the signs of
-W, and c-bar, d and epsilon are recomputed and compared with what is claimed.  M-bar is checked
-against ||g_i|| evaluated on a grid of the box |x1| <= p_M, |x2| <= v_M for every node.
+Nothing here trusts the solver or the code that built the certificate: the node and secant
+vertices are recomputed from the network, the split, the coupling and the box; the spectrum
+of L_N is enclosed afresh (`verified_spectrum`); every matrix inequality is decided in
+interval arithmetic (python-flint arb, `intervals`) on the float entries of P, W, S, delta;
+the bounds M_i and eps are recomputed and must not exceed what is claimed.  A certificate
+is claimed only if every item passes.
 """
 
 from __future__ import annotations
@@ -14,59 +15,76 @@ import math
 from typing import Any
 
 import numpy as np
-import scipy.linalg as sla
 import scipy.sparse as sp
 
 from . import graphs
+from .intervals import arb, prove_positive_definite, upper
+from .intervals import pos_definite_2x2 as _pd2
 from .model import Network
-from .quad import (
-    HARDEN,
-    Bounds,
-    Solution,
-    Split,
-    closed_form_c_bar,
-    coupling_gamma,
-    index_set,
-    m_bar,
-    paper_split,
-    solve_c_bar,
-    solve_epsilon,
-    sound_epsilon,
-    theorem_c_bar,
-    theorem_epsilon,
-)
+from .quad import QuadCertificate
 
-REL_TOL = 1e-6
-DENSE_LIMIT = 3000
+DENSE_LIMIT = 3000  # spectra of larger graphs are computed by sparse solvers and not verified
+SPECTRUM_SLACK = 1e-9  # relative: the enclosure [lam2 (1 - .), lamN (1 + .)] that is proven
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
-class Certificate:
-    """A claimed (P, W) for a split, Gamma and lambda_2, with the values claimed from it:
-    `c_bar` (eq. QUADthMinc at this (P, W)) and, at coupling `c`, `epsilon`
-    (eq. QUADthErrBound when `kind` is "theorem", our N_i-weighted bound when "sound")."""
+class Spectrum:
+    """lambda_2 and lambda_N of L_N, and an enclosure [lo, hi] of lambda_2 ... lambda_N that is
+    `verified` (proven by `prove_positive_definite`) or only computed."""
 
-    P: tuple[float, float]
-    W: tuple[float, float]
-    split: Split
-    Gamma: tuple[float, float]
     lam2: float
-    c_bar: float
-    bounds: Bounds | None = None
-    m_bar: float | None = None
-    c: float | None = None
-    epsilon: float | None = None
-    kind: str = "theorem"
+    lamN: float
+    lo: float
+    hi: float
+    verified: bool
+    method: str
 
     def to_dict(self) -> dict[str, Any]:
-        return {"P": list(self.P), "W": list(self.W), "split": self.split.to_dict(), "Gamma": list(self.Gamma),
-                "lambda2": self.lam2, "c_bar": self.c_bar, "M_bar": self.m_bar, "c": self.c,
-                "epsilon": self.epsilon, "kind": self.kind}
+        return dataclasses.asdict(self)
+
+
+def _symmetric_dense(network: Network) -> tuple[np.ndarray, np.ndarray]:
+    a = network.adjacency.toarray() if sp.issparse(network.adjacency) else np.asarray(network.adjacency)
+    counts = network.neighbour_counts.astype(float)
+    s = 1.0 / np.sqrt(counts)
+    lap = np.diag(a.sum(axis=1)) - a
+    return lap * s[:, None] * s[None, :], np.sqrt(counts)
+
+
+def verified_spectrum(network: Network) -> Spectrum:
+    """Enclose lambda_2(L_N) ... lambda_N(L_N) for the symmetric form Sym = D^-1/2 L D^-1/2.
+
+    lambda_2 >= lo: Sym + mu u u^T - lo I is positive definite for the float unit vector u
+    along D^{1/2} 1 and mu = lamN (a rank-one update lowers no eigenvalue but the first by
+    more than it, so lambda_2(Sym) >= lambda_1(Sym + mu u u^T) > lo; u need not be exact).
+    lambda_N <= hi: hi I - Sym is positive definite.  Both by `prove_positive_definite`,
+    with the rounding of forming Sym bounded entrywise ((N + 8) u |entries|)."""
+    n = network.N
+    if n > DENSE_LIMIT:
+        lam2 = graphs.lambda2(network.adjacency)
+        sym = graphs._symmetric_form(network.adjacency)
+        import scipy.sparse.linalg as spla
+
+        lamN = float(spla.eigsh(sym, k=1, which="LA", return_eigenvectors=False, tol=1e-10)[0])
+        tau = SPECTRUM_SLACK * lamN
+        return Spectrum(lam2=lam2, lamN=lamN, lo=lam2 - tau, hi=lamN + tau, verified=False,
+                        method="sparse eigensolver (not interval-verified at this size)")
+    sym, root = _symmetric_dense(network)
+    vals = np.linalg.eigvalsh(sym)
+    lam2, lamN = float(vals[1]), float(vals[-1])
+    tau = SPECTRUM_SLACK * lamN
+    lo, hi = lam2 - tau, lamN + tau
+    u = root / np.linalg.norm(root)
+    err = (n + 8) * 2.0**-53 * (np.abs(sym) + lamN * np.abs(np.outer(u, u)) + hi * np.eye(n))
+    ok_lo = lo > 0 and prove_positive_definite(sym + lamN * np.outer(u, u) - lo * np.eye(n), entry_error=err)
+    ok_hi = prove_positive_definite(hi * np.eye(n) - sym, entry_error=err)
+    return Spectrum(lam2=lam2, lamN=lamN, lo=lo, hi=hi, verified=bool(ok_lo and ok_hi),
+                    method="dense eigvalsh, enclosure proven by verified Cholesky")
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class Check:
-    """Outcome of `check_certificate`: `ok` iff every item in `items` passed."""
+    """Outcome of a re-check: `ok` iff every item in `items` passed."""
 
     ok: bool
     items: tuple[tuple[str, bool, str], ...]
@@ -79,218 +97,81 @@ class Check:
         return {"ok": self.ok, "items": [{"check": n, "passed": p, "detail": d} for n, p, d in self.items]}
 
 
-def independent_lambda2(adjacency: Any) -> float:
-    """lambda_2 of the pencil (L, D), equal to lambda_2(L_N) since L_N = D^{-1} L; dense
-    scipy.linalg.eigh for up to 3000 nodes, the sparse solver beyond."""
-    if adjacency.shape[0] > DENSE_LIMIT:
-        return graphs.lambda2(adjacency)
-    a = adjacency.toarray() if sp.issparse(adjacency) else np.asarray(adjacency, dtype=float)
-    lap = np.diag(a.sum(axis=1)) - a
-    d = np.diag((a > 0).sum(axis=1).astype(float))
-    vals = sla.eigh(lap, d, eigvals_only=True)
-    return float(vals[1]) if vals[1] > 1e-12 else 0.0
+def _arb_matrix(m: np.ndarray) -> list[list[arb]]:
+    return [[arb(float(m[i, j])) for j in range(2)] for i in range(2)]
 
 
-def g_norm_max(network: Network, split: Split, bounds: Bounds, grid: int = 21) -> float:
-    """max_i max over a grid of the box of ||f_i(x) - A x||_2 (a lower estimate of sup ||g_i||;
-    M-bar must not be below it)."""
-    p = np.linspace(-bounds.p_M, bounds.p_M, grid)
-    v = np.linspace(-bounds.v_M, bounds.v_M, grid)
-    x1, x2 = (m.ravel()[None, :] for m in np.meshgrid(p, v))
-    al, be, ga, om = (arr[:, None] for arr in (network.alpha, network.beta, network.gamma, network.omega))
-    a = split.matrix
-    g1 = x2 - a[0, 0] * x1 - a[0, 1] * x2
-    g2 = -(al * x1**2 + be * x2**2 - ga) * x2 - om**2 * x1 - a[1, 0] * x1 - a[1, 1] * x2
-    return float(np.sqrt(g1**2 + g2**2).max())
+def _pd(m: list[list[arb]]) -> bool:
+    """Symmetric part of the 2 x 2 arb matrix m positive definite."""
+    off = (m[0][1] + m[1][0]) / 2
+    return _pd2(m[0][0], off, m[1][1])
 
 
-def fmt_claim(v: float | None) -> str:
-    return "none" if v is None else f"{v:.8g}"
+def _lin(*terms: tuple[float | arb, list[list[arb]]]) -> list[list[arb]]:
+    """sum of coef * matrix over arb 2 x 2 matrices."""
+    return [[sum((c * m[i][j] for c, m in terms), arb(0)) for j in range(2)] for i in range(2)]
 
 
-def _close(a: float | None, b: float | None) -> bool:
-    if a is None or b is None:
-        return a is None and b is None
-    if math.isinf(a) or math.isinf(b):
-        return a == b
-    return abs(a - b) <= REL_TOL * max(1.0, abs(a), abs(b))
+def _mul(a: list[list[arb]], b: list[list[arb]]) -> list[list[arb]]:
+    return [[a[i][0] * b[0][j] + a[i][1] * b[1][j] for j in range(2)] for i in range(2)]
 
 
-def check_certificate(cert: Certificate, network: Network) -> Check:
-    """Re-verify every hypothesis and every claimed number of `cert` for `network`."""
+def _sym(m: list[list[arb]]) -> list[list[arb]]:
+    return [[(m[i][j] + m[j][i]) / 2 for j in range(2)] for i in range(2)]
+
+
+def _cond_sqrt(P: list[list[arb]]) -> arb:
+    """sqrt(lambda_max / lambda_min) of the symmetric positive definite 2 x 2 P."""
+    tr = P[0][0] + P[1][1]
+    disc = ((P[0][0] - P[1][1]) ** 2 + 4 * P[0][1] * P[1][0]).sqrt()
+    return ((tr + disc) / (tr - disc)).sqrt()
+
+
+def check_certificate(cert: QuadCertificate, network: Network, spectrum: Spectrum | None = None) -> Check:
+    """Re-verify every condition of `quad` and every claimed number of `cert` for `network`."""
     items: list[tuple[str, bool, str]] = []
-    P, W, G = np.asarray(cert.P, float), np.asarray(cert.W, float), np.asarray(cert.Gamma, float)
-    finite = bool(np.all(np.isfinite(P)) and np.all(np.isfinite(W)))
-    items.append(("finite", finite, "P = " + ", ".join(f"{v:.6g}" for v in P)
-                  + "; W = " + ", ".join(f"{v:.6g}" for v in W)))
+    mats = (cert.P, cert.W, cert.S)
+    finite = all(np.all(np.isfinite(m)) and m.shape == (2, 2) for m in mats) and math.isfinite(cert.delta)
+    items.append(("finite", finite, f"delta = {cert.delta:.6g}"))
     if not finite:
         return Check(ok=False, items=tuple(items))
-    items.append(("P ≻ 0", bool(P.min() > 0), f"min P_jj = {P.min():.3g}"))
-    A = cert.split.matrix
-    pa = np.diag(P) @ A
-    lam_min = float(np.linalg.eigvalsh(np.diag(W) - (pa + pa.T) / 2).min())
-    margin = HARDEN / 10 * float(P.max())
-    items.append(("QUAD: W − sym(PA) ⪰ margin", lam_min >= margin,
-                  f"λ_min(W − sym(PA)) = {lam_min:.3g}, margin {margin:.3g}"))
-    l = index_set(W)
-    hyp3 = bool(np.all(G >= 0) and all(G[j] > 0 for j in l))
-    items.append(("hypotheses 2-3", hyp3, f"l = {[j + 1 for j in l]}, Γ = {G.tolist()}"))
-    lam2 = independent_lambda2(network.adjacency)
-    items.append(("λ2 recomputed", _close(lam2, cert.lam2) and lam2 > 0,
-                  f"λ2 = {lam2:.10g} (claimed {cert.lam2:.10g})"))
-    cbar = theorem_c_bar(P, W, G, lam2) if lam2 > 0 else math.inf
-    items.append(("c̄ recomputed", _close(cbar, cert.c_bar), f"c̄(P, W) = {cbar:.10g} (claimed {cert.c_bar:.10g})"))
-    if cert.bounds is not None:
-        mbar = m_bar(network, cert.split, cert.bounds)
-        sampled = g_norm_max(network, cert.split, cert.bounds)
-        items.append(("M̄ recomputed", _close(mbar, cert.m_bar) and sampled <= mbar * (1 + 1e-12),
-                      f"M̄ = {mbar:.8g} (claimed {fmt_claim(cert.m_bar)}), max ||g_i|| on a box grid {sampled:.6g}"))
-    if cert.c is not None:
-        if cert.bounds is None or cert.m_bar is None:
-            items.append(("M̄ given", False, "an ε needs the bounds of hypothesis 4"))
-        else:
-            above = cert.c > cbar
-            items.append(("c > c̄(P, W)", above, f"c = {cert.c:.6g}, c̄(P, W) = {cbar:.6g}"))
-            if cert.kind == "sound":
-                eps = sound_epsilon(P, W, G, lam2, cert.c, network.neighbour_counts, cert.m_bar)
-            else:
-                eps = theorem_epsilon(P, W, G, lam2, cert.c, network.N, cert.m_bar)
-            items.append(("ε recomputed", math.isfinite(eps) and _close(eps, cert.epsilon),
-                          f"ε(P, W) = {eps:.8g} (claimed {fmt_claim(cert.epsilon)})"))
+    P, W, S = (_arb_matrix(m) for m in mats)
+    items.append(("P ≻ 0, symmetric", _pd(P) and cert.P[0, 1] == cert.P[1, 0],
+                  "P = " + np.array2string(cert.P, precision=6)))
+    box = cert.box
+    ok1 = all(_pd(_lin((1, W), (-1, _sym(_mul(P, _arb_matrix(a)))))) or _psd_equal(cert.W, cert.P, a)
+              for a in cert.split.vertices(network, box))
+    items.append(("hypothesis 1: W − sym(P A_v) ⪰ 0 at every node vertex", ok1,
+                  f"{len(cert.split.vertices(network, box))} vertices ({cert.split.label}) on the box "
+                  f"|x1| ≤ {box.x1_max:.6g}, |x2| ≤ {box.x2_max:.6g}"))
+    gains = cert.coupling.secant_vertices(2 * box.x1_max)
+    ok2 = all(_pd(_lin((1, _sym(_mul(P, _arb_matrix(g)))), (-1, S))) for g in gains)
+    items.append(("lemma: sym(P G_k) − S ⪰ 0 at the secant vertices", ok2,
+                  f"{len(gains)} vertices of {cert.coupling.describe()}, |Δx1| ≤ {2 * box.x1_max:.6g}"))
+    spec = spectrum or verified_spectrum(network)
+    covers = cert.lam_lo <= spec.lo and cert.lam_hi >= spec.hi and cert.lam_lo > 0
+    items.append(("spectrum of L_N enclosed", covers and spec.verified,
+                  f"[{cert.lam_lo:.10g}, {cert.lam_hi:.10g}] ⊇ [{spec.lo:.10g}, {spec.hi:.10g}] ({spec.method})"))
+    ok3 = all(_pd(_lin((-1, W), (arb(lam), S), (-arb(cert.delta), P))) for lam in (cert.lam_lo, cert.lam_hi))
+    items.append(("network: W − λ S + δ P ≺ 0 at both ends", ok3 and cert.delta > 0,
+                  f"δ = {cert.delta:.6g}, λ ∈ {{{cert.lam_lo:.6g}, {cert.lam_hi:.6g}}}"))
+    m_true = cert.split.g_bounds(network, box)
+    ok_m = bool(np.all(cert.M >= m_true))
+    items.append(("M_i ≥ sup_box ‖g_i‖ (recomputed)", ok_m, f"max M_i = {float(np.max(m_true)):.6g}"))
+    counts = network.neighbour_counts.astype(float)
+    k = (sum((arb(float(n)) * arb(float(m)) ** 2 for n, m in zip(counts, cert.M, strict=True)), arb(0))
+         / arb(float(counts.min()))).sqrt()
+    eps = _cond_sqrt(P) * k / arb(cert.delta) if _pd(P) else None
+    ok_eps = eps is not None and bool(eps <= arb(cert.epsilon))
+    items.append(("ε recomputed (interval) ≤ claimed", ok_eps,
+                  f"ε ≤ {upper(eps):.8g} (claimed {cert.epsilon:.8g})" if eps is not None else "P not ≻ 0"))
     return Check(ok=all(p for _, p, _ in items), items=tuple(items))
 
 
-# ---------------------------------------------------------------- the public entry point
-
-DEFAULT_C_FACTOR = 1.02
-
-
-@dataclasses.dataclass(frozen=True, kw_only=True)
-class QuadResult:
-    """Everything `certify_quad` found for one network and split.
-
-    `certified`: a re-checked (P, W) proves eta -> [0, epsilon] at `c` (given hypothesis 4 with
-    `bounds`); `verified`: every reported (P, W) passed `check_certificate`; `reason` says why
-    not when something is missing.  `epsilon` is eq. QUADthErrBound, `epsilon_sound` the bound
-    of our N_i-weighted proof (see `quad.sound_epsilon`)."""
-
-    name: str
-    N: int
-    split: Split
-    Gamma: tuple[float, float]
-    lambda2: float
-    c_bar: float | None
-    c_bar_closed_form: float | None
-    c_bar_solution: Solution
-    c_bar_check: Check | None
-    c: float | None
-    bounds: Bounds | None
-    m_bar: float | None
-    epsilon: float | None
-    epsilon_solution: Solution | None
-    epsilon_check: Check | None
-    epsilon_sound: float | None
-    epsilon_sound_solution: Solution | None
-    epsilon_sound_check: Check | None
-    certified: bool
-    verified: bool
-    reason: str | None
-
-    @property
-    def certificate(self) -> Solution:
-        """The (P, W) shown as the result: the one at c when there is one, else c-bar's."""
-        s = self.epsilon_solution
-        return s if s is not None and s.ok and self.epsilon is not None else self.c_bar_solution
-
-    @property
-    def solver_status(self) -> str:
-        return self.certificate.status
-
-    def to_dict(self) -> dict[str, Any]:
-        cert = self.certificate
-        return {
-            "network": self.name, "N": self.N, "split": self.split.to_dict(), "Gamma": list(self.Gamma),
-            "lambda2": self.lambda2, "c_bar": self.c_bar, "c_bar_closed_form": self.c_bar_closed_form,
-            "P": cert.P and list(cert.P), "W": cert.W and list(cert.W),
-            "M_bar": self.m_bar, "p_M": self.bounds and self.bounds.p_M, "v_M": self.bounds and self.bounds.v_M,
-            "bounds_source": self.bounds and self.bounds.source, "c": self.c, "epsilon": self.epsilon,
-            "epsilon_sound": self.epsilon_sound, "certified": self.certified, "verified": self.verified,
-            "solver_status": self.solver_status, "reason": self.reason,
-            "c_bar_program": self.c_bar_solution.to_dict(),
-            "epsilon_program": self.epsilon_solution and self.epsilon_solution.to_dict(),
-            "epsilon_sound_program": self.epsilon_sound_solution and self.epsilon_sound_solution.to_dict(),
-            "recheck": {k: v and v.to_dict() for k, v in (("c_bar", self.c_bar_check), ("epsilon", self.epsilon_check),
-                                                        ("epsilon_sound", self.epsilon_sound_check))},
-        }
-
-
-def _paper_like(split: Split) -> bool:
-    a = split.matrix
-    return bool(a[0, 0] == 0 and a[0, 1] == 0 and a[1, 0] == 0 and a[1, 1] >= 0)
-
-
-def certify_epsilon(network: Network, *, split: Split, lam2: float, c: float, bounds: Bounds,
-                    kind: str = "theorem") -> tuple[float | None, Solution, Check | None]:
-    """epsilon at c (eq. QUADthErrBound, or our sound bound when kind = "sound") and its
-    re-check; the value is None unless the re-check passed."""
-    gamma = coupling_gamma(network)
-    mbar = m_bar(network, split, bounds)
-    counts = network.neighbour_counts if kind == "sound" else None
-    es = solve_epsilon(split, gamma, lam2, c, network.N, mbar, counts=counts)
-    if not es.ok:
-        return None, es, None
-    cb = theorem_c_bar(np.array(es.P), np.array(es.W), np.array(gamma), lam2)
-    ec = check_certificate(Certificate(P=es.P, W=es.W, split=split, Gamma=gamma, lam2=lam2,  # type: ignore[arg-type]
-                                       c_bar=cb, bounds=bounds, m_bar=mbar, c=c, epsilon=es.value, kind=kind),
-                           network)
-    return (es.value if ec.ok else None), es, ec
-
-
-def certify_quad(network: Network, *, split: Split | None = None, c: float | None = None,
-                 bounds: Bounds | None = None) -> QuadResult:
-    """Theorem qvflcthm for `network`: c-bar (eq. QUADthMinc) and, at coupling c (default
-    1.02 c-bar, just above the infimum) with the bounds of hypothesis 4, epsilon
-    (eq. QUADthErrBound) and our sound epsilon; every (P, W) re-checked by `check_certificate`."""
-    split = split or paper_split(network)
-    gamma = coupling_gamma(network)
-    lam2 = graphs.lambda2(network.adjacency)
-    closed = closed_form_c_bar(split.matrix[1, 1], gamma, lam2) if _paper_like(split) and lam2 > 0 and gamma[1] > 0 \
-        and gamma[0] > 0 else None
-    sol = solve_c_bar(split, gamma, lam2)
-    base: dict[str, Any] = {"name": network.name, "N": network.N, "split": split, "Gamma": gamma, "lambda2": lam2,
-            "c_bar_closed_form": closed, "c_bar_solution": sol, "bounds": bounds}
-    empty: dict[str, Any] = {"epsilon": None, "epsilon_solution": None, "epsilon_check": None, "epsilon_sound": None,
-             "epsilon_sound_solution": None, "epsilon_sound_check": None}
-    if lam2 <= 0:
-        return QuadResult(**base, **empty, c_bar=None, c_bar_check=None, c=c, m_bar=None, certified=False,
-                          verified=False, reason="no certificate: the graph is disconnected (λ2 = 0)")
-    if not sol.ok:
-        return QuadResult(**base, **empty, c_bar=None, c_bar_check=None, c=c, m_bar=None, certified=False,
-                          verified=False, reason=f"no certificate: the c̄ program failed ({sol.status}); "
-                          + "; ".join(sol.notes))
-    cbar = float(sol.value)  # type: ignore[arg-type]
-    check = check_certificate(Certificate(P=sol.P, W=sol.W, split=split, Gamma=gamma, lam2=lam2,  # type: ignore[arg-type]
-                                          c_bar=cbar), network)
-    if c is None:
-        c = DEFAULT_C_FACTOR * cbar if cbar > 0 else 1.0
-    mbar = m_bar(network, split, bounds) if bounds is not None else None
-    common: dict[str, Any] = {**base, "c_bar": cbar if check.ok else None, "c_bar_check": check, "c": c, "m_bar": mbar}
-    if not check.ok:
-        return QuadResult(**common, **empty, certified=False, verified=False,
-                          reason="no certificate: the c̄ witness failed the re-check ("
-                          + "; ".join(check.failures) + ")")
-    if c <= cbar:
-        return QuadResult(**common, **empty, certified=False, verified=True,
-                          reason=f"no ε: c = {c:.6g} ≤ c̄ = {cbar:.6g}, the theorem needs c > c̄")
-    if mbar is None or bounds is None:
-        return QuadResult(**common, **empty, certified=False, verified=True,
-                          reason="no ε: no trajectory bounds (p_M, v_M) for hypothesis 4")
-    out: dict[str, Any] = {}
-    for key, kind in (("epsilon", "theorem"), ("epsilon_sound", "sound")):
-        out[key], out[f"{key}_solution"], out[f"{key}_check"] = certify_epsilon(
-            network, split=split, lam2=lam2, c=c, bounds=bounds, kind=kind)
-    verified = all(out[f"{k}_check"] is None or out[f"{k}_check"].ok for k in ("epsilon", "epsilon_sound"))
-    certified = out["epsilon"] is not None
-    reason = None if certified else "no ε: the ε program " + (
-        "failed the re-check" if out["epsilon_check"] is not None else f"failed ({out['epsilon_solution'].status})")
-    return QuadResult(**common, **out, certified=certified, verified=verified, reason=reason)
+def _psd_equal(W: np.ndarray, P: np.ndarray, a: np.ndarray) -> bool:
+    """W - sym(PA) is exactly zero in a coordinate the node does not act on (e.g. the paper's
+    split has sym(PA)_11 = 0 = W_11): positive semidefinite, checked exactly in arb."""
+    Wa, Pa, Aa = _arb_matrix(W), _arb_matrix(P), _arb_matrix(a)
+    d = _lin((1, Wa), (-1, _sym(_mul(Pa, Aa))))
+    off = d[0][1]
+    return bool(d[0][0] >= 0 and d[1][1] >= 0 and d[0][0] * d[1][1] - off * off >= 0)

@@ -68,6 +68,21 @@ class _Coupling:
         """This coupling with every strength in `scale` set to c (psc: c1 = c2 = c)."""
         return dataclasses.replace(self, **dict.fromkeys(self.scale, c))  # type: ignore[return-value]
 
+    @property
+    def scale_value(self) -> float:
+        """s, the size of this coupling along its ray: max of the strengths in `scale`
+        (fsc, hkb: c; psc: max(c1, c2)).  psi is linear in s along the ray."""
+        return max((float(getattr(self, k)) for k in self.scale), default=0.0)
+
+    def ray(self) -> dict[str, float]:
+        """The strengths in `scale` divided by `scale_value` (psc c1 = c2: [1, 1])."""
+        s = self.scale_value
+        return {k: (float(getattr(self, k)) / s if s > 0 else 1.0) for k in self.scale}
+
+    def with_scale(self, s: float) -> Coupling:
+        """The coupling at s times its ray (the other strengths, e.g. HKB a and b, kept)."""
+        return dataclasses.replace(self, **{k: s * v for k, v in self.ray().items()})  # type: ignore[return-value]
+
     def gamma(self) -> np.ndarray | None:
         """Gamma with psi(D) = Gamma D (strengths included) for a linear coupling, else None."""
         return None
@@ -75,6 +90,14 @@ class _Coupling:
     def edge_response(self, d1: Any, d2: Any) -> tuple[Any, Any]:
         """psi(D) for D = (d1, d2): floats, arrays or interval balls."""
         raise NotImplementedError
+
+    def secant_vertices(self, d1_max: float) -> tuple[np.ndarray, ...]:
+        """Matrices G_k with psi(D) = G(D) D and G(D) in their convex hull for every edge
+        mismatch |D1| <= d1_max: the coupling's "gain" as the QUAD programs use it.  A linear
+        coupling has the single vertex Gamma."""
+        g = self.gamma()
+        assert g is not None
+        return (g,)
 
     def add_to(self, network: Network, x: np.ndarray, out: np.ndarray) -> None:
         """out += u(x) for the network state x (N, 2), in place: the integrator's hot path."""
@@ -200,6 +223,11 @@ class HKBCoupling(_Coupling):
 
     def edge_response(self, d1: Any, d2: Any) -> tuple[Any, Any]:
         return 0 * d1, -self.c * (self.a + self.b * d1 * d1) * d2
+
+    def secant_vertices(self, d1_max: float) -> tuple[np.ndarray, ...]:
+        # psi(D) = diag(0, -c (a + b D1^2)) D exactly; the gain a + b D1^2 is monotone in
+        # D1^2 in [0, d1_max^2], so its two ends span it
+        return tuple(np.diag([0.0, -self.c * (self.a + self.b * g)]) for g in (0.0, d1_max**2))
 
     def add_to(self, network: Network, x: np.ndarray, out: np.ndarray) -> None:
         # sum_j a_ij (a + b d1_ij^2) d2_ij with d_ij = x_i - x_j, expanded into a few

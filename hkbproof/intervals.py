@@ -17,6 +17,7 @@ import dataclasses
 from collections.abc import Callable, Sequence
 
 import numpy as np
+import scipy.linalg as sla
 from flint import arb
 
 __all__ = ["Cells", "arb", "ball", "cover", "is_negative", "is_positive", "neg_definite_2x2", "pos_definite_2x2",
@@ -128,3 +129,56 @@ def cover(cells: Cells, check: Callable[[Cells], np.ndarray], *, max_depth: int 
         cells = cells.split()
     worst = (tuple(cells.lo[0].tolist()), tuple(cells.hi[0].tolist()))
     return CoverResult(ok=False, cells=used, depth=depth, failed=worst)
+
+
+UNIT_ROUNDOFF = 2.0**-53
+
+
+def prove_positive_definite(a: np.ndarray, *, entry_error: np.ndarray | float = 0.0) -> bool:
+    """True only if every symmetric matrix within `entry_error` (entrywise) of the float
+    matrix `a` is positive definite (a need not be exactly symmetric: its rounding is covered).
+
+    A float Cholesky decides, with its rounding accounted for by the classical backward-error
+    theorem (Higham, Accuracy and Stability, Thm 10.3; used for verification by Rump, BIT 46,
+    2006): if Cholesky runs to completion on the float matrix A - sigma I, the computed factor R
+    satisfies R^T R = A - sigma I + dA + dS with |dA| <= gamma_{n+1} |R^T||R|, where dS (|dS_ii| <=
+    u |a_ii - sigma|) is the rounding of the shift.  Then lambda_min(A + E) >= sigma - ||dA||_2 -
+    ||dS||_2 - ||E||_2, and the norms are bounded by Frobenius norms evaluated in arb; we
+    require the result to be positive."""
+    a = np.asarray(a, dtype=float)
+    n = a.shape[0]
+    if a.shape != (n, n) or not np.all(np.isfinite(a)):
+        return False
+    # a symmetric X within entry_error of a is within entry_error + u |a| of the rounded
+    # symmetric part, which is what the Cholesky sees
+    err = np.broadcast_to(np.asarray(entry_error, dtype=float), a.shape) + np.abs(a - a.T) / 2
+    a = 0.5 * (a + a.T)
+    err = err + UNIT_ROUNDOFF * np.abs(a)
+    gamma = arb((n + 1) * UNIT_ROUNDOFF) / (1 - arb((n + 1) * UNIT_ROUNDOFF))
+    e_norm = _frobenius(err)
+    lam_guess = float(sla.eigh(a, eigvals_only=True, subset_by_index=[0, 0])[0])
+    if not lam_guess > 0:
+        return False
+    sigma = 0.5 * lam_guess
+    shifted = a - sigma * np.eye(n)
+    try:
+        r = np.linalg.cholesky(shifted)
+    except np.linalg.LinAlgError:
+        return False
+    if np.any((r != 0) & (np.abs(r) < 1e-280)):  # the theorem assumes no underflow
+        return False
+    slack = arb(sigma) - gamma * _frobenius(r) ** 2 - arb(UNIT_ROUNDOFF) * _frobenius(np.abs(np.diag(shifted))) \
+        - e_norm
+    return bool(slack > 0)
+
+
+def _frobenius(m: np.ndarray) -> arb:
+    """An upper bound (as an arb ball) of the Frobenius norm of the float array m.
+
+    The float sum of squares s^ of k terms satisfies s <= s^ (1 + 2 gamma_{k+1}) (each square
+    rounded once, the sum's error at most gamma_{k-1} times the sum of the rounded squares;
+    Higham, Accuracy and Stability, eq. 4.3), valid while gamma_{k+1} < 1/2."""
+    k = m.size
+    g = arb((k + 1) * UNIT_ROUNDOFF) / (1 - arb((k + 1) * UNIT_ROUNDOFF))
+    s_hat = float(np.sum(np.square(np.asarray(m, dtype=float))))
+    return (arb(s_hat) * (1 + 2 * g)).sqrt()

@@ -54,6 +54,36 @@ class Entrainment:
 PARAMETER_NAMES = ("alpha", "beta", "gamma", "omega")
 
 
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Box:
+    """The symmetric box |x1| <= x1_max, |x2| <= x2_max of one node's state (p_M, v_M of the
+    QUAD corollary), or of the virtual state z of the contraction analysis (z1_max, z2_max)."""
+
+    x1_max: float
+    x2_max: float
+
+    def __post_init__(self) -> None:
+        for name in ("x1_max", "x2_max"):
+            object.__setattr__(self, name, finite_number(getattr(self, name), f"box.{name}", positive=True))
+
+    @property
+    def corner(self) -> np.ndarray:
+        return np.array([self.x1_max, self.x2_max])
+
+    def first_exit(self, t: np.ndarray, x: np.ndarray) -> tuple[float, int, int] | None:
+        """(time, node row, coordinate 0/1) of the first sample of x (M, N, 2) outside the box, or None."""
+        outside = np.abs(x) > self.corner
+        hits = np.argwhere(outside)
+        if hits.size == 0:
+            return None
+        k = int(np.argmin(hits[:, 0]))
+        step, node, coord = (int(v) for v in hits[k])
+        return float(t[step]), node, coord
+
+    def to_dict(self) -> dict[str, float]:
+        return {"x1_max": self.x1_max, "x2_max": self.x2_max}
+
+
 def _node_array(values: Any, n: int, what: str, ids: tuple[NodeId, ...], shape: tuple[int, ...]) -> np.ndarray:
     """A read-only float array of `shape`, finite and within MAX_MAGNITUDE, errors naming the node."""
     arr = np.array(values, dtype=float)

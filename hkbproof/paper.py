@@ -1,7 +1,12 @@
-"""The numbers Alderisio, Bardy & di Bernardo publish, transcribed once, with their labels.
+"""The numbers Alderisio, Bardy & di Bernardo publish, transcribed once, with their labels,
+and the paper's own numbering of its equations, tables, figures and theorems.
 
 Used as test oracles (tests/test_paper.py) and printed beside ours in the reports.  Node and
-participant indices are 1-based as in the paper; dyadic tables hold the upper triangle."""
+participant indices are 1-based as in the paper; dyadic tables hold the upper triangle.
+Reports cite the paper as a reader of the published PDF sees it, "eq. (37) [QUADthMinc]":
+`eq`, `table`, `fig` and `thm` give that text from the LaTeX label.  The numbers below were
+counted from the order of the environments in the paper's LaTeX source (equation, table and
+figure counters, and one counter per theorem style); tests/test_paper.py recounts them."""
 
 from __future__ import annotations
 
@@ -24,6 +29,40 @@ COUPLINGS: dict[str, Coupling] = {
     "PSC": PartialState(c1=0.15, c2=0.15),
     "HKB": HKBCoupling(a=-1.0, b=-1.0, c=0.15),
 }
+
+
+EQUATIONS = {
+    "hkbInternalDynamics": 4, "gsldc": 5, "gsipvc": 6, "gshkbc": 7, "networkeq": 8, "gbseqdef": 11, "r1": 16,
+    "r2": 17, "r3": 18, "r4": 19, "hkbExtSig": 21, "entrIndexHKB": 22, "ContrDef": 23, "coupStrenCT2": 24,
+    "jacVS": 27, "coupStrenCT": 30, "coupStrenCT3": 31, "qvflc": 33, "QUADthMinc": 37, "QUADthErrBound": 38,
+    "cbarQuad": 39, "enormQuad": 40, "hquadineq": 42, "qvfgf": 44, "boundM": 46,
+}
+TABLES = {"rhoKcompRC": 1, "dyadSynchRC": 2, "6nodesTable": 3, "rhoKcomp": 4, "dyadSynch": 5, "5nodesTable": 6}
+FIGURES = {
+    "rockChSim": 1, "syncLev6": 2, "rhoG_coupStr_FSC": 3, "rhoG_coupStr_PSC": 4, "rhoG_coupStr_HKB": 5,
+    "rhoG_coupStr_PSC_HKB": 6, "rhoEplotFSC": 7, "rhoGzetaComp": 8, "topology": 9, "FSC": 10, "eta": 11,
+    "gsCompNum": 12,
+}
+THEOREMS = {"ctheorythm": ("Theorem", 1), "qvflcthm": ("Theorem", 2), "corollary": ("Corollary", 1)}
+
+
+def eq(label: str) -> str:
+    """'eq. (37) [QUADthMinc]'."""
+    return f"eq. ({EQUATIONS[label]}) [{label}]"
+
+
+def table(label: str) -> str:
+    return f"Table {TABLES[label]} [{label}]"
+
+
+def fig(label: str, panel: str = "") -> str:
+    """'Fig. 2a [syncLev6]' (panel 'a')."""
+    return f"Fig. {FIGURES[label]}{panel} [{label}]"
+
+
+def thm(label: str) -> str:
+    kind, number = THEOREMS[label]
+    return f"{kind} {number}" + ("" if label == "corollary" else f" [{label}]")
 
 
 def default_coupling(kind: str) -> Coupling:

@@ -1,345 +1,369 @@
-"""The QUAD theorem (Theorem qvflcthm, after DeLellis et al. 2014) as convex programs.
+"""The QUAD theorem (Theorem qvflcthm, after DeLellis et al. 2014) for any coupling of the
+paper, its proof as hkbproof runs it, and the entry point `certify_quad`.
 
-Network (eq. qvflc): x_i' = f_i(x_i) - c sum_j (a_ij / N_i) Gamma (x_i - x_j), n = 2, Gamma
-diagonal.  The node field is split f_i = h + g_i with a common linear part h(x) = A x (the
-paper's corollary: A = diag(0, gamma~)) and a remainder g_i(x) = f_i(x) - A x that is bounded
-along trajectories (hypothesis 4, bound M-bar of eq. boundM).
+Network (eq. qvflc, generalised): x_i' = f_i(x_i) - (1/N_i) sum_j a_ij psi(x_i - x_j) with the
+coupling's odd edge response psi (`couplings`).  The node field is split f_i = h + g_i with h
+common to all nodes and g_i bounded on a box B = {|x1| <= p_M, |x2| <= v_M} that contains
+every trajectory (hypothesis 4): ||g_i|| <= M_i on B.
 
-For linear h, "h is QUAD(P, W)" is the linear matrix inequality sym(P A) <= W with P diagonal
-positive and W diagonal.  The theorem's two quantities,
+**What we prove** (the N_i-weighted version of the theorem; the paper's own statement is
+loose, see below).  Let D = diag(N_i), xbar = sum N_i x_i / sum N_i, e_i = x_i - xbar and
+V = (1/2) sum_i N_i e_i^T P e_i.  Suppose, for symmetric 2 x 2 matrices P > 0, W, S and a rate
+delta > 0,
 
-    c-bar   = min_{P,W} max(lambda_M(W_l), 0) / (lambda_2(L_N) min_{j in l} P_jj Gamma_jj)   (QUADthMinc)
-    epsilon = min_{P,W} sqrt(N) M-bar ||P||_2 / d(P, W, c),                                  (QUADthErrBound)
-    d       = min(c lambda_2(L_N) min_{j in l} P_jj Gamma_jj - lambda_M(W_l), -lambda_M(W_{n-l})),
+1. (h is QUAD(P, W) on B)  sym(P J) <= W for every J in the convex hull of the Jacobians of
+   h on B (for h(x) = A x: sym(P A) <= W);
+2. (coupling lemma)  D^T P psi(D) >= D^T S D for every edge mismatch D of two states of B;
+   it holds when S <= sym(P G_k) at the coupling's secant vertices G_k (`secant_vertices`:
+   Gamma for a linear coupling, so S = sym(P Gamma); HKB: the gain a + b D1^2 at its ends);
+3. (network condition)  W - lam S <= -delta P at lam = lam_lo and lam = lam_hi, where
+   [lam_lo, lam_hi] contains lambda_2(L_N), ..., lambda_N(L_N) (affine in lam, so both ends
+   suffice).
 
-are ratios of functions that are homogeneous of degree one in (P, W); we fix the scale of the
-denominator and solve a small semidefinite program per sign pattern l of diag(W)
-(l = {j : W_jj >= 0}; hypothesis 3 asks Gamma_jj > 0 on l).  lambda_2(L_N (x) P_l Gamma_l)
-of the paper is read as lambda_2(L_N) min_{j in l} P_jj Gamma_jj, its smallest eigenvalue on
-the disagreement subspace (taken literally it is 0, see `report/quad.py`).
+Then along any solution that stays in B, V' <= -delta R^2 + sqrt(lambda_max(P)) sqrt(sum_i N_i
+M_i^2) R with R = sqrt(2V), so
 
-This module states the theorem (`theorem_c_bar`, `theorem_epsilon`, `m_bar`) and solves the
-programs (`solve_c_bar`, `solve_epsilon`); `certificate.py` re-checks every answer in numpy.
+    lim sup eta <= eps = sqrt(cond P) sqrt(sum_i N_i M_i^2 / min_i N_i) / delta,
+
+and at every t, eta(t) <= (R_inf + max(R(0) - R_inf, 0) e^{-delta t}) / sqrt(lambda_min(P)
+min_i N_i) with R_inf = eps sqrt(lambda_min(P) min_i N_i).  Steps: sum_i N_i e_i = 0 removes the
+mean's own motion; L = D L_N is symmetric, so the coupling contributes -e^T (L (x) S) e
+(edge by edge, psi odd); in the D-orthonormal eigenbasis of (L, D) the disagreement has no
+component along lam = 0, hence condition 3 bounds the sum; Cauchy-Schwarz on the g_i term;
+eta is measured from the plain mean, which minimises sum ||x_i - m||^2, and sum ||e_i||^2 <=
+sum N_i ||e_i||^2 / min N_i.
+
+**The paper's statement** (eqs. QUADthMinc, QUADthErrBound, cbarQuad, enormQuad) uses
+P, W diagonal, V without the N_i and eps = sqrt(N) M-bar ||P||_2 / d.  That is our bound when
+every N_i is equal and cond P = 1; otherwise it is not a bound (L_N is not symmetric, the
+level-set argument costs sqrt(cond P)), and hkbproof shows it only beside ours.
+
+The programs that find (P, W, S, delta) are in `quad_program`; every certificate is re-checked
+independently in interval arithmetic by `certificate.check_certificate` before it is claimed.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import itertools
 import math
-import warnings
-from collections.abc import Callable
 from typing import Any
 
-import cvxpy as cp
 import numpy as np
 
-from .couplings import FullState
-from .errors import InputError
-from .model import Network
+from . import graphs
+from .couplings import Coupling, FullState
+from .model import Box, Network
+from .splits import Split, default_split
+from .status import Hypothesis, Source, Status, is_certified, status_of
 
-# Solutions are hardened by this much (relative to the scale of P) so that the LMI holds
-# strictly; the independent re-check then demands a margin of a tenth of it.
-HARDEN = 1e-8
-# W_jj < 0 on the complement of l is strict in the theorem; a closed program needs a margin.
-NEG_MARGIN = 1e-6
+# ---------------------------------------------------------------- the paper's formulas (shown, not claimed)
 
-
-@dataclasses.dataclass(frozen=True, kw_only=True)
-class Split:
-    """f_i = h + g_i with h(x) = A x common to all nodes; `label` says where A comes from."""
-
-    A: tuple[tuple[float, float], tuple[float, float]]
-    label: str
-
-    def __post_init__(self) -> None:
-        a = np.asarray(self.A, dtype=float)
-        if a.shape != (2, 2) or not np.all(np.isfinite(a)):
-            raise InputError(f"split.A: expected a finite 2 x 2 matrix, got {self.A!r}")
-        object.__setattr__(self, "A", tuple(tuple(float(v) for v in row) for row in a))
-
-    @property
-    def matrix(self) -> np.ndarray:
-        return np.array(self.A)
-
-    def to_dict(self) -> dict[str, Any]:
-        return {"A": [list(r) for r in self.A], "label": self.label}
-
-
-def paper_split(network: Network) -> Split:
-    """The corollary's h(x) = [0, gamma~ x_2] with gamma~ the mean of gamma_i; for unequal
-    gamma_i the rest (gamma_i - gamma~) x_i2 goes into g_i (beyond the paper)."""
-    g = float(np.mean(network.gamma))
-    return Split(A=((0.0, 0.0), (0.0, g)), label="paper: A = diag(0, γ~)")
-
-
-def zero_split() -> Split:
-    """h = 0: the whole field is the bounded part."""
-    return Split(A=((0.0, 0.0), (0.0, 0.0)), label="A = 0 (all of f_i bounded)")
-
-
-def averaged_linear_split(network: Network) -> Split:
-    """h = the linearisation at 0 of the averaged node, A = [[0, 1], [-omega~^2, gamma~]]."""
-    av = network.averaged()
-    return Split(A=((0.0, 1.0), (-av["omega"] ** 2, av["gamma"])), label="averaged linear part")
-
-
-def split_from_dict(data: Any, where: str = "split") -> Split:
-    """{"A": [[a11, a12], [a21, a22]], "label": "..."} (the --split JSON file)."""
-    if not isinstance(data, dict) or "A" not in data:
-        raise InputError(f"{where}: expected an object {{\"A\": [[a11, a12], [a21, a22]]}}")
-    a = data["A"]
-    ok = isinstance(a, list) and len(a) == 2 and all(isinstance(r, list) and len(r) == 2 for r in a)
-    if not ok or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for r in a for v in r):
-        raise InputError(f"{where}: A must be a 2 x 2 list of numbers, got {a!r}")
-    return Split(A=tuple(tuple(float(v) for v in r) for r in a), label=str(data.get("label", "user split")))
-
-
-@dataclasses.dataclass(frozen=True, kw_only=True)
-class Bounds:
-    """Trajectory bounds p_M = sup |x_i1|, v_M = sup |x_i2| used by hypothesis 4.
-    `source` is "given" (by the user) or "simulated" (read off a run: an estimate)."""
-
-    p_M: float
-    v_M: float
-    source: str
-
-    def __post_init__(self) -> None:
-        for name in ("p_M", "v_M"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
-                raise InputError(f"bounds.{name}: expected a finite non-negative number, got {v!r}")
-        if self.source not in ("given", "simulated"):
-            raise ValueError(f"bounds.source: {self.source!r}")
-
-    def to_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
-
-
-def coupling_gamma(network: Network) -> tuple[float, float]:
-    """diag(Gamma) of eq. qvflc: the network's FSC Gamma, else the paper's FSC Gamma = I."""
-    cp_ = network.coupling
-    return cp_.Gamma if isinstance(cp_, FullState) else (1.0, 1.0)
-
-
-# ---------------------------------------------------------------- the theorem's statement
-
-def m_bar(network: Network, split: Split, bounds: Bounds) -> float:
-    """M-bar of eq. boundM, for the remainder g_i = f_i - A x of any linear split.
-
-    With g_i = [(1 - A12) x2 - A11 x1, -(alpha_i x1^2 + beta_i x2^2) x2 - (omega_i^2 + A21) x1
-    + (gamma_i - A22) x2], ||g_i||_2 <= |g_i1| + |g_i2| gives
-    M-bar = (|1 - A12| + alpha_M p^2 + beta_M v^2 + max_i |gamma_i - A22|) v
-            + (|A11| + max_i |omega_i^2 + A21|) p,
-    which for the paper's split and equal gamma_i is eq. boundM exactly."""
+def paper_m_bar(network: Network, split: Split, box: Box) -> float:
+    """M-bar of eq. boundM: the per-node bound with the maxima alpha_M, beta_M, omega_M taken
+    separately (for the paper's split and equal gamma_i exactly the paper's formula)."""
+    if split.kind != "linear":
+        return float(np.max(split.g_bounds(network, box)))
     a = split.matrix
-    p, v = bounds.p_M, bounds.v_M
+    p, v = box.x1_max, box.x2_max
     alpha_m, beta_m = float(np.max(np.abs(network.alpha))), float(np.max(np.abs(network.beta)))
     gam = float(np.max(np.abs(network.gamma - a[1, 1])))
     om = float(np.max(np.abs(network.omega**2 + a[1, 0])))
     return float((abs(1 - a[0, 1]) + alpha_m * p**2 + beta_m * v**2 + gam) * v + (abs(a[0, 0]) + om) * p)
 
 
-def index_set(W: np.ndarray) -> tuple[int, ...]:
-    """l of hypothesis 3: the indices of the non-negative entries of diag(W)."""
-    return tuple(int(j) for j in np.flatnonzero(np.asarray(W) >= 0))
-
-
-def hypothesis_3(W: np.ndarray, Gamma: np.ndarray) -> bool:
-    """Hypotheses 2-3: Gamma diagonal >= 0, and Gamma_jj > 0 wherever W_jj >= 0."""
-    g = np.asarray(Gamma)
-    return bool(np.all(g >= 0) and all(g[j] > 0 for j in index_set(W)))
-
-
-def coupling_gain(P: np.ndarray, Gamma: np.ndarray, l: tuple[int, ...]) -> float:
-    """min_{j in l} P_jj Gamma_jj: lambda_2(L_N (x) P_l Gamma_l) / lambda_2(L_N) on the
-    disagreement subspace."""
-    return float(min(P[j] * Gamma[j] for j in l)) if l else math.inf
-
-
-def theorem_c_bar(P: np.ndarray, W: np.ndarray, Gamma: np.ndarray, lam2: float) -> float:
-    """The objective of eq. QUADthMinc at one (P, W): max(lambda_M(W_l), 0) / (lambda_2 min_l PΓ)
-    (0 when l is empty: h alone is contracting)."""
-    l = index_set(W)
-    if not l:
-        return 0.0
-    num = max(float(max(W[j] for j in l)), 0.0)
-    den = lam2 * coupling_gain(P, Gamma, l)
-    return num / den if den > 0 else math.inf
-
-
-def decay_rate(P: np.ndarray, W: np.ndarray, Gamma: np.ndarray, lam2: float, c: float) -> float:
-    """d of eq. QUADthErrBound: -max(lambda_M(W_l) - c lambda_2 min_l PΓ, lambda_M(W_{n-l}))."""
-    l = index_set(W)
-    rest = [j for j in range(len(W)) if j not in l]
-    terms = []
-    if l:
-        terms.append(float(max(W[j] for j in l)) - c * lam2 * coupling_gain(P, Gamma, l))
-    if rest:
-        terms.append(float(max(W[j] for j in rest)))
-    return -max(terms)
-
-
-def theorem_epsilon(P: np.ndarray, W: np.ndarray, Gamma: np.ndarray, lam2: float, c: float,
-                    n_nodes: int, mbar: float) -> float:
-    """eq. QUADthErrBound at one (P, W): sqrt(N) M-bar ||P||_2 / d (inf when d <= 0)."""
-    d = decay_rate(P, W, Gamma, lam2, c)
-    return math.sqrt(n_nodes) * mbar * float(np.max(P)) / d if d > 0 else math.inf
-
-
-def sound_epsilon(P: np.ndarray, W: np.ndarray, Gamma: np.ndarray, lam2: float, c: float,
-                  counts: np.ndarray, mbar: float) -> float:
-    """The bound our own proof gives (V = sum_i N_i e_i^T P e_i, see report/quad.py):
-    sqrt(cond P) M-bar ||P||_2 sqrt(sum_i N_i / min_i N_i) / d.
-
-    Weighting by N_i makes D L_N = L symmetric, so lambda_2(L_N) (the generalised eigenvalue
-    of (L, D)) is the right rate; the level-set argument costs sqrt(cond P), and going back
-    from the N_i-weighted to the plain mean and norm costs sqrt(sum N_i / min N_i)."""
-    d = decay_rate(P, W, Gamma, lam2, c)
-    if d <= 0:
-        return math.inf
-    cond = float(np.max(P) / np.min(P))
-    return math.sqrt(cond) * mbar * float(np.max(P)) * math.sqrt(float(np.sum(counts)) / float(np.min(counts))) / d
-
-
-# ---------------------------------------------------------------- solving
-
-@dataclasses.dataclass(frozen=True, kw_only=True)
-class Solution:
-    """One optimal (P, W) (diagonals) and its value, or why there is none."""
-
-    status: str
-    value: float | None = None
-    P: tuple[float, float] | None = None
-    W: tuple[float, float] | None = None
-    pattern: tuple[int, ...] | None = None
-    notes: tuple[str, ...] = ()
-
-    @property
-    def ok(self) -> bool:
-        return self.status == "optimal" and self.P is not None
-
-    def to_dict(self) -> dict[str, Any]:
-        return {"status": self.status, "value": self.value, "P": self.P and list(self.P),
-                "W": self.W and list(self.W), "l": self.pattern and [j + 1 for j in self.pattern],
-                "notes": list(self.notes)}
-
-
-def _patterns(Gamma: np.ndarray) -> list[tuple[int, ...]]:
-    """Sign patterns l of diag(W) that hypothesis 3 allows (Gamma_jj > 0 on l)."""
-    out = []
-    for r in range(3):
-        for l in itertools.combinations(range(2), r):
-            if all(Gamma[j] > 0 for j in l):
-                out.append(l)
-    return out
-
-
-def _run(problem: cp.Problem) -> tuple[str, list[str]]:
-    """Solve with clarabel; any status but optimal counts as failure; warnings are recorded
-    (never ignored, never raised)."""
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        try:
-            problem.solve(solver=cp.CLARABEL)
-        except cp.error.SolverError as exc:
-            return f"solver_error: {exc}", [str(w.message) for w in caught]
-    return str(problem.status), [str(w.message) for w in caught]
-
-
-def _lmi(P: cp.Variable, W: cp.Variable, A: np.ndarray) -> cp.Constraint:
-    """W - sym(P A) >= 0 (QUAD(P, W) for h(x) = A x), as a 2 x 2 PSD constraint."""
-    off = (P[0] * A[0, 1] + P[1] * A[1, 0]) / 2
-    m = cp.bmat([[W[0] - P[0] * A[0, 0], -off], [-off, W[1] - P[1] * A[1, 1]]])
-    return (m + m.T) / 2 >> 0
-
-
-def _harden(P: np.ndarray, W: np.ndarray, A: np.ndarray) -> np.ndarray:
-    """Raise diag(W) just enough that W - sym(PA) >= HARDEN * max(P) strictly (solvers return
-    points that are feasible only to ~1e-9)."""
-    sym = (np.diag(P) @ A + (np.diag(P) @ A).T) / 2
-    lam = float(np.linalg.eigvalsh(np.diag(W) - sym).min())
-    return W + max(0.0, -lam) + HARDEN * float(np.max(P))
-
-
-def _pair(v: np.ndarray) -> tuple[float, float]:
-    return float(v[0]), float(v[1])
-
-
-def _best(solutions: list[Solution], infeasible_note: str) -> Solution:
-    good = [s for s in solutions if s.ok and s.value is not None and math.isfinite(s.value)]
-    notes = tuple(n for s in solutions for n in s.notes)
-    if not good:
-        statuses = sorted({s.status for s in solutions}) or ["no admissible pattern"]
-        return Solution(status=", ".join(statuses), notes=(*notes, infeasible_note))
-    best = min(good, key=lambda s: s.value)  # type: ignore[arg-type, return-value]
-    return dataclasses.replace(best, notes=notes)
-
-
-def _extract(prob: cp.Problem, P: cp.Variable, W: cp.Variable, A: np.ndarray, l: tuple[int, ...],
-             value_of: Callable[[np.ndarray, np.ndarray], float]) -> Solution:
-    """Solve `prob`; keep its (P, W) only if the status is optimal and the hardened W (LMI with
-    a margin) keeps the sign pattern l; the objective is recomputed from (P, W) in numpy."""
-    status, notes = _run(prob)
-    if status != cp.OPTIMAL:
-        return Solution(status=status, pattern=l, notes=tuple(notes))
-    Pv = np.maximum(np.asarray(P.value, dtype=float), NEG_MARGIN)
-    Wv = _harden(Pv, np.asarray(W.value, dtype=float), A)
-    if index_set(Wv) != l:  # hardening moved an entry across zero: not this pattern
-        return Solution(status="pattern_lost", pattern=l, notes=tuple(notes))
-    return Solution(status=status, value=float(value_of(Pv, Wv)), P=_pair(Pv), W=_pair(Wv), pattern=l,
-                    notes=tuple(notes))
-
-
-def solve_c_bar(split: Split, Gamma: tuple[float, float], lam2: float) -> Solution:
-    """eq. QUADthMinc: for each admissible pattern l, normalise min_{j in l} P_jj Gamma_jj = 1
-    (the ratio is scale invariant) and minimise t >= max(W_l, 0) subject to the LMI."""
-    A, g = split.matrix, np.asarray(Gamma, dtype=float)
-    if lam2 <= 0:
-        return Solution(status="disconnected", notes=("the graph is disconnected (λ2 = 0)",))
-    sols = []
-    for l in _patterns(g):
-        P, W, t = cp.Variable(2), cp.Variable(2), cp.Variable()
-        cons = [_lmi(P, W, A), t >= 0, P >= NEG_MARGIN]
-        cons += [P[j] * g[j] >= 1 for j in l] + [W[j] >= 0 for j in l] + [t >= W[j] for j in l]
-        cons += [W[j] <= -NEG_MARGIN for j in range(2) if j not in l]
-        sols.append(_extract(cp.Problem(cp.Minimize(t), cons), P, W, A, l,
-                             lambda Pv, Wv: theorem_c_bar(Pv, Wv, g, lam2)))
-    return _best(sols, "no (P, W) satisfies hypotheses 1-3 for this split")
-
-
-def solve_epsilon(split: Split, Gamma: tuple[float, float], lam2: float, c: float, n_nodes: int,
-                  mbar: float, *, counts: np.ndarray | None = None) -> Solution:
-    """eq. QUADthErrBound at coupling c: per pattern l, normalise d >= 1 and minimise ||P||_2
-    (= max_j P_jj).  With `counts` (the N_i) minimise instead our sound bound
-    sqrt(cond P) ||P|| / d (`sound_epsilon`), using m^3 <= s^2 min_j P_jj, i.e.
-    m <= geo_mean(s, s, p_min), a convex constraint."""
-    A, g = split.matrix, np.asarray(Gamma, dtype=float)
-    if lam2 <= 0:
-        return Solution(status="disconnected", notes=("the graph is disconnected (λ2 = 0)",))
-    sols = []
-    for l in _patterns(g):
-        P, W, m = cp.Variable(2), cp.Variable(2), cp.Variable()
-        cons = [_lmi(P, W, A), P >= NEG_MARGIN, m >= P]
-        cons += [W[j] >= 0 for j in l]
-        cons += [c * lam2 * P[j] * g[j] - W[k] >= 1 for j in l for k in l]
-        cons += [W[j] <= -1 for j in range(2) if j not in l]
-        if counts is None:
-            objective = m
-        else:
-            s, pmin = cp.Variable(), cp.Variable()
-            cons += [pmin <= P, pmin >= NEG_MARGIN, m <= cp.geo_mean(cp.hstack([s, s, pmin]))]
-            objective = s
-        def value(Pv: np.ndarray, Wv: np.ndarray) -> float:
-            return float(theorem_epsilon(Pv, Wv, g, lam2, c, n_nodes, mbar) if counts is None
-                         else sound_epsilon(Pv, Wv, g, lam2, c, counts, mbar))
-
-        sols.append(_extract(cp.Problem(cp.Minimize(objective), cons), P, W, A, l, value))
-    return _best(sols, f"no (P, W) gives d > 0 at c = {c:g}")
+def paper_epsilon(P: np.ndarray, W: np.ndarray, gain: np.ndarray, lam2: float, n_nodes: int,
+                  mbar: float) -> float | None:
+    """eq. QUADthErrBound at diagonal (P, W) and a diagonal coupling gain (c Gamma):
+    sqrt(N) M-bar ||P||_2 / d, d = -max(lambda_M(W_l) - lambda_2 min_l P Gamma, lambda_M(W_{n-l})),
+    l = {j : W_jj >= 0}; None when d <= 0 or (P, W, gain) are not diagonal."""
+    if any(abs(m[0, 1]) + abs(m[1, 0]) > 0 for m in (P, W, gain)):
+        return None
+    w, pg = np.diag(W), np.diag(P) * np.diag(gain)
+    l = [j for j in range(2) if w[j] >= 0]
+    terms = [max(w[j] for j in l) - lam2 * min(pg[j] for j in l)] if l else []
+    terms += [w[j] for j in range(2) if j not in l]
+    d = -max(terms)
+    return math.sqrt(n_nodes) * mbar * float(np.max(np.diag(P))) / d if d > 0 else None
 
 
 def closed_form_c_bar(gamma_tilde: float, Gamma: tuple[float, float], lam2: float) -> float:
-    """The corollary's c-bar (eq. cbarQuad) in closed form for A = diag(0, gamma~):
-    gamma~ / (lambda_2 Gamma_22), the infimum as W_11 -> 0 with P_11 Gamma_11 >= P_22 Gamma_22."""
+    """The corollary's c-bar (eq. cbarQuad) for A = diag(0, gamma~): gamma~ / (lambda_2 Gamma_22).
+    The minimum is attained by any P11 Gamma11 >= P22 Gamma22 > 0 and 0 < W11 <= gamma~ P22; the
+    theorem then certifies every c > c-bar."""
     return gamma_tilde / (lam2 * Gamma[1])
 
+
+# ---------------------------------------------------------------- the certificate record
+
+@dataclasses.dataclass(frozen=True, kw_only=True, eq=False)
+class QuadCertificate:
+    """(P, W, S, delta) for one coupling, split and box, with the bound it gives: everything
+    `certificate.check_certificate` re-checks (and nothing it trusts)."""
+
+    P: np.ndarray
+    W: np.ndarray
+    S: np.ndarray
+    delta: float
+    coupling: Coupling
+    split: Split
+    box: Box
+    lam_lo: float
+    lam_hi: float
+    M: np.ndarray  # per-node bounds of ||g_i|| on the box
+    epsilon: float
+
+    def eta_bound(self, t: np.ndarray, x0: np.ndarray, counts: np.ndarray) -> np.ndarray:
+        """The transient bound on eta(t) of the module docstring, from the initial state x0 (N, 2)."""
+        e0 = x0 - (counts[:, None] * x0).sum(0) / counts.sum()
+        r0 = math.sqrt(float(np.einsum("i,ij,jk,ik->", counts, e0, self.P, e0)))
+        lmin = float(np.linalg.eigvalsh(self.P)[0])
+        r_inf = self.epsilon * math.sqrt(lmin * counts.min())
+        return (r_inf + max(r0 - r_inf, 0.0) * np.exp(-self.delta * np.asarray(t))) / math.sqrt(lmin * counts.min())
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"P": self.P.tolist(), "W": self.W.tolist(), "S": self.S.tolist(), "delta": self.delta,
+                "lambda_range": [self.lam_lo, self.lam_hi], "M": self.M.tolist(), "epsilon": self.epsilon,
+                "coupling": self.coupling.to_dict(), "split": self.split.to_dict()}
+
+
+def sound_epsilon(P: np.ndarray, delta: float, M: np.ndarray, counts: np.ndarray) -> float:
+    """eps of the module docstring: sqrt(cond P) sqrt(sum N_i M_i^2 / min N_i) / delta."""
+    ev = np.linalg.eigvalsh(P)
+    return float(math.sqrt(ev[-1] / ev[0]) * math.sqrt(float(np.sum(counts * M**2)) / float(counts.min())) / delta)
+
+
+# ---------------------------------------------------------------- thresholds and the entry point
+
+SCAN_POINTS = 25  # scales tried (log-spaced) where feasibility is not proven monotone
+DEFAULT_SCAN = (1e-3, 1e3)
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True, eq=False)
+class Threshold:
+    """The certified scales s of the coupling along its ray, on the result's box.
+
+    `monotone`: proven that a certificate at s serves every larger s (S >= 0, fsc); then
+    `ranges` is [(scale_bar, inf)].  Otherwise `ranges` is the union of the intervals that
+    individual verified certificates cover (found on a scan of `tried` scales).  Every
+    interval end is re-checked; nothing between scan points is claimed unless covered."""
+
+    monotone: bool
+    scale_bar: float | None
+    ranges: tuple[tuple[float, float], ...]
+    closed_form: float | None
+    tried: tuple[float, ...]
+    method: str
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"monotone": self.monotone, "scale_bar": self.scale_bar,
+                "ranges": [[lo, None if math.isinf(hi) else hi] for lo, hi in self.ranges],
+                "closed_form": self.closed_form, "scales_tried": list(self.tried), "method": self.method}
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True, eq=False)
+class QuadResult:
+    """Everything `certify_quad` found for one network, coupling, split and box.
+
+    `status`/`certified` follow `status.status_of` over `hypotheses`; `epsilon` is our
+    N_i-weighted bound (re-checked), `epsilon_paper` the paper's formula at the same (P, W)
+    with `epsilon_paper_note` saying whether it is a bound here and why."""
+
+    name: str
+    N: int
+    coupling: Coupling
+    split: Split
+    spectrum: Any  # certificate.Spectrum
+    box: Box
+    box_source: str
+    box_detail: str
+    threshold: Threshold | None
+    certificate: QuadCertificate | None
+    check: Any  # certificate.Check | None
+    m_bar_paper: float
+    epsilon_paper: float | None
+    epsilon_paper_note: str
+    hypotheses: tuple[Hypothesis, ...]
+    status: Status
+    reason: str | None
+    solver_statuses: tuple[str, ...]
+
+    @property
+    def certified(self) -> bool:
+        return is_certified(self.status)
+
+    @property
+    def epsilon(self) -> float | None:
+        return self.certificate.epsilon if self.certificate is not None and self.check is not None \
+            and self.check.ok else None
+
+    @property
+    def lambda2(self) -> float:
+        return float(self.spectrum.lam2)
+
+    @property
+    def c_bar(self) -> float | None:
+        """The threshold strength when it is a single proven threshold (fsc), else None."""
+        t = self.threshold
+        return t.scale_bar if t is not None and t.monotone else None
+
+    def to_dict(self) -> dict[str, Any]:
+        cert, t = self.certificate, self.threshold
+        g = self.coupling.gamma()
+        ranges = t.to_dict()["ranges"] if t is not None else []
+        return {
+            "network": self.name, "N": self.N, "coupling": self.coupling.to_dict(),
+            "Gamma": None if g is None else g.tolist(), "split": self.split.to_dict(),
+            "lambda2": self.spectrum.lam2, "lambdaN": self.spectrum.lamN, "spectrum": self.spectrum.to_dict(),
+            "c_bar": self.c_bar, "c_bar_closed_form": t.closed_form if t else None,
+            "scale_bar": None if self.c_bar is not None or t is None else t.scale_bar,
+            "ray": list(self.coupling.ray().values()) if len(self.coupling.scale) > 1 else None,
+            "certified_range": ranges[0] if ranges else None, "certified_ranges": ranges,
+            "threshold": t and t.to_dict(), "scale": self.coupling.scale_value,
+            "c": getattr(self.coupling, "c", None),
+            "P": cert and cert.P.tolist(), "W": cert and cert.W.tolist(), "S": cert and cert.S.tolist(),
+            "delta": cert and cert.delta,
+            "box": {"p_M": self.box.x1_max, "v_M": self.box.x2_max, "source": self.box_source,
+                    "detail": self.box_detail},
+            "M": cert and cert.M.tolist(), "M_bar": self.m_bar_paper,
+            "epsilon": self.epsilon, "epsilon_paper": self.epsilon_paper,
+            "epsilon_paper_note": self.epsilon_paper_note,
+            "status": self.status, "certified": self.certified, "verified": bool(self.check is not None
+                                                                                 and self.check.ok),
+            "reason": self.reason, "hypotheses": [h.to_dict() for h in self.hypotheses],
+            "solver_statuses": list(self.solver_statuses), "recheck": self.check and self.check.to_dict(),
+        }
+
+
+def _box_hypothesis(network: Network, box: Box, source: Source, detail: str,
+                    runs: tuple[tuple[np.ndarray, np.ndarray], ...]) -> Hypothesis:
+    """Hypothesis 4: every trajectory stays in the box; contradicted by any of the tool's own
+    runs (t, x) that leaves it (the first exit is named)."""
+    contradicted = None
+    for t, x in runs:
+        hit = box.first_exit(t, x)
+        if hit is not None:
+            when, row, coord = hit
+            value = float(x[int(np.searchsorted(t, when)), row, coord])
+            contradicted = (f"node {network.node_ids[row]!r} left the box at t = {when:.4g} s "
+                            f"(|x{coord + 1}| = {abs(value):.4g} > {box.corner[coord]:.4g})")
+            break
+    return Hypothesis(name="hypothesis 4: the trajectories stay in the box", source=source,
+                      detail=f"|x1| ≤ {box.x1_max:.6g}, |x2| ≤ {box.x2_max:.6g}; {detail}".rstrip("; "),
+                      contradicted=contradicted)
+
+
+def _paper_note(network: Network, cert: QuadCertificate | None, eps_paper: float | None) -> str:
+    """Whether the paper's formula bounds eta here: it does when it is at least our proven eps,
+    and otherwise the note says which step of the paper's argument fails on this network."""
+    if not isinstance(network.coupling, FullState) or cert is None or cert.split.kind != "linear":
+        return "the paper's corollary covers a diagonal Gamma (fsc) with a linear split only"
+    if eps_paper is None:
+        return "the paper's d is not positive at this (P, W)"
+    if eps_paper >= cert.epsilon:
+        return "a bound here (it is at least our proven ε)"
+    counts = network.neighbour_counts
+    ev = np.linalg.eigvalsh(cert.P)
+    why = []
+    if counts.min() != counts.max():
+        why.append("the N_i differ, so L_N is not symmetric and the paper's V = sum e_i^T P e_i does not give "
+                   "the rate lambda_2(L_N)")
+    if ev[-1] > ev[0] * (1 + 1e-6):
+        why.append(f"cond P = {ev[-1] / ev[0]:.4g} > 1 and the level-set argument costs sqrt(cond P)")
+    return "not a bound here: " + ("; ".join(why) if why else "it is below our proven ε")
+
+
+def certify_quad(network: Network, *, box: Box, box_source: Source = "given", box_detail: str = "",
+                 split: Split | None = None, runs: tuple[tuple[np.ndarray, np.ndarray], ...] = (),
+                 scan: tuple[float, float] = DEFAULT_SCAN) -> QuadResult:
+    """The theorem of the module docstring for `network` under its coupling, on `box`: the
+    certified scales along the coupling's ray (`Threshold`), and at the coupling's own scale the
+    re-checked certificate with its eps.  `runs` are the tool's own simulations (t, x) that may
+    contradict hypothesis 4; `box_source` says how the box was obtained."""
+    from . import certificate as rc
+    from .quad_program import certificate_at, find_threshold
+
+    split = split or default_split(network)
+    coupling = network.coupling
+    spec = rc.verified_spectrum(network)
+    h4 = _box_hypothesis(network, box, box_source, box_detail, runs)
+    base: dict[str, Any] = {"name": network.name, "N": network.N, "coupling": coupling, "split": split,
+                            "spectrum": spec, "box": box, "box_source": box_source, "box_detail": box_detail,
+                            "m_bar_paper": paper_m_bar(network, split, box)}
+
+    def nothing(reason: str, threshold: Threshold | None = None, statuses: tuple[str, ...] = ()) -> QuadResult:
+        return QuadResult(**base, threshold=threshold, certificate=None, check=None, epsilon_paper=None,
+                          epsilon_paper_note=_paper_note(network, None, None), hypotheses=(h4,), status="none",
+                          reason=reason, solver_statuses=statuses)
+
+    if coupling.kind == "nc":
+        return nothing("no certificate: the network is uncoupled (choose a coupling)")
+    if not graphs.is_connected(network.adjacency):
+        return nothing("no certificate: the graph is disconnected (λ2 = 0)")
+    if not spec.lo > 0:
+        return nothing(f"no certificate: the graph is numerically disconnected (λ2 = {spec.lam2:.3g} is not "
+                       f"distinguishable from 0 relative to λN = {spec.lamN:.3g})")
+    progs, M = _setting(network, split, box, spec)
+    threshold = find_threshold(network, progs, split, box, spec, M, scan)
+    s = coupling.scale_value
+    cert = certificate_at(network, progs, s, split, box, spec, M) if s > 0 else None
+    statuses = tuple(dict.fromkeys(progs.statuses))
+    if cert is None:
+        where = "" if threshold.scale_bar is None else f"; certified scales: {_ranges_text(threshold)}"
+        return nothing(f"no certificate at {coupling.describe()} on this box{where}", threshold, statuses)
+    check = rc.check_certificate(cert, network, spec)
+    hyps = (
+        Hypothesis(name="hypothesis 1: h is QUAD(P, W) on the box", source="proven",
+                   detail="LMI at every node vertex, interval-checked"),
+        Hypothesis(name="coupling lemma on the edge box", source="proven",
+                   detail="sym(P G_k) ⪰ S at the secant vertices, interval-checked"),
+        Hypothesis(name="network condition at λ2 and λN", source="proven" if spec.verified else "estimated",
+                   detail=spec.method),
+        h4,
+    )
+    eps_paper = None
+    if isinstance(coupling, FullState) and split.kind == "linear":
+        eps_paper = paper_epsilon(cert.P, cert.W, coupling.gamma(), spec.lam2, network.N, base["m_bar_paper"])
+    status = status_of(check.ok, hyps)
+    reason = None
+    if not check.ok:
+        reason = "no certificate: the re-check failed (" + "; ".join(check.failures) + ")"
+    elif h4.contradicted:
+        reason = f"not certified: hypothesis 4 is contradicted by the tool's own run: {h4.contradicted}"
+    elif status == "estimate":
+        reason = "an estimate, not a certificate: " + "; ".join(f"{h.name} ({h.detail})" for h in hyps
+                                                                 if h.source == "estimated")
+    return QuadResult(**base, threshold=threshold, certificate=cert, check=check, epsilon_paper=eps_paper,
+                      epsilon_paper_note=_paper_note(network, cert, eps_paper), hypotheses=hyps, status=status,
+                      reason=reason, solver_statuses=statuses)
+
+
+def _setting(network: Network, split: Split, box: Box, spec: Any) -> tuple[Any, np.ndarray]:
+    """The compiled programs and the bounds M_i for one network, split and box."""
+    from .quad_program import Programs
+
+    coupling = network.coupling
+    progs = Programs(split.vertices(network, box), coupling.with_scale(1.0).secant_vertices(2 * box.x1_max),
+                     spec.lo, spec.hi, diagonal=isinstance(coupling, FullState) and split.kind == "linear")
+    return progs, split.g_bounds(network, box)
+
+
+def epsilon_curve(network: Network, scales: tuple[float, ...], *, box: Box, split: Split) -> list[float | None]:
+    """The re-checked eps at each scale of the network's coupling (None where none is found):
+    the programs are compiled once for all scales."""
+    from . import certificate as rc
+    from .quad_program import certificate_at
+
+    spec = rc.verified_spectrum(network)
+    if network.coupling.kind == "nc" or not spec.lo > 0:
+        return [None] * len(scales)
+    progs, M = _setting(network, split, box, spec)
+    out: list[float | None] = []
+    for s in scales:
+        cert = certificate_at(network, progs, s, split, box, spec, M) if s > 0 else None
+        ok = cert is not None and rc.check_certificate(cert, network, spec).ok
+        out.append(cert.epsilon if ok and cert is not None else None)
+    return out
+
+
+def _ranges_text(t: Threshold) -> str:
+    return ", ".join(f"[{lo:.4g}, {'∞' if math.isinf(hi) else f'{hi:.4g}'})" for lo, hi in t.ranges) or "none"

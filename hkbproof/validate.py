@@ -1,9 +1,11 @@
-"""Simulation checks of the QUAD certificate: how does the proven epsilon compare with eta?
+"""Certificates against simulation: what `hkbproof quad` runs.
 
-`quad_study` is what `hkbproof quad` runs: c-bar, the certificate at c (default 1.02 c-bar),
-trajectory bounds (given, or read off a simulation at c: an estimate, not a proof), the tail
-of eta at c and at other couplings of interest, the other splits for comparison, and a scan of
-the measured eta tail against c beside the epsilon(c) curve.
+`quad_study` picks the box of hypothesis 4 (given by the user, or read off a simulation at
+the analysed coupling: an estimate, labelled so), certifies with `quad.certify_quad` (the
+tool's own runs may contradict a given box: then nothing is certified), and measures what the
+bound is about: the tail of eta at the analysed coupling (and at other couplings of
+interest), eta(t) against the transient bound, the other splits for comparison, and a scan
+of the measured eta tail against the coupling beside the certified eps(c).
 """
 
 from __future__ import annotations
@@ -16,48 +18,37 @@ from typing import Any
 import numpy as np
 
 from . import graphs
-from .certificate import QuadResult, certify_epsilon, certify_quad
-from .couplings import FullState
-from .model import Network
-from .quad import Bounds, Split, averaged_linear_split, coupling_gamma, paper_split, zero_split
-from .simulate import eta_tail_max, simulate, trajectory_bounds
+from .model import Box, Network
+from .quad import QuadResult, certify_quad, epsilon_curve
+from .simulate import Trajectory, eta, eta_tail_max, simulate, trajectory_bounds
+from .splits import Split, averaged_linear_split, averaged_node_split, default_split, paper_split, zero_split
 
 
-def with_coupling(network: Network, c: float) -> Network:
-    """The network under the linear coupling of eq. qvflc with strength c and its Gamma."""
-    return network.replace(coupling=FullState(c=c, Gamma=coupling_gamma(network)))
+def at_strength(network: Network, c: float) -> Network:
+    """The network under its own coupling kind at strength c (psc: c1 = c2 = c)."""
+    return network.replace(coupling=network.coupling.at_strength(c))
 
 
 @functools.lru_cache(maxsize=64)
-def _measure(network: Network, c: float, T: float) -> tuple[float, float, float]:
-    """(p_M, v_M, eta tail) of one run at coupling c.  A study asks for the bounds, the eta
-    tail and a scan point at the same c; one run serves all three (Network hashes by
-    identity, and only the three numbers are kept)."""
-    traj = simulate(with_coupling(network, c), T=T)
-    p, v = trajectory_bounds(traj)
-    return p, v, eta_tail_max(traj)
+def _run(network: Network, T: float) -> Trajectory:
+    """One accurate run from x0; a study asks for the box, the eta tail and a scan point of the
+    same network, and one run serves all (Network hashes by identity)."""
+    return simulate(network, T=T)
 
 
-def simulated_bounds(network: Network, c: float, *, T: float) -> Bounds:
-    """(p_M, v_M) of a run at coupling c: sup over the record, so an estimate of hypothesis 4."""
-    p, v, _ = _measure(network, float(c), float(T))
-    return Bounds(p_M=p, v_M=v, source="simulated")
-
-
-def eta_tail(network: Network, c: float, *, T: float) -> float:
-    """max eta(t) over the last half of a run at coupling c (the measured lim eta)."""
-    return _measure(network, float(c), float(T))[2]
+def eta_tail(network: Network, *, T: float) -> float:
+    """max eta(t) over the last half of a run (the measured lim eta)."""
+    return eta_tail_max(_run(network, T))
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class Scan:
-    """Measured eta tail on a grid of c, and the proven epsilon(c) on a finer grid."""
+    """Measured eta tail on a grid of scales, and the certified eps on a finer grid."""
 
     c: tuple[float, ...]
     eta_tail: tuple[float, ...]
     c_eps: tuple[float, ...]
     epsilon: tuple[float | None, ...]
-    epsilon_sound: tuple[float | None, ...]
     T: float
 
     def to_dict(self) -> dict[str, Any]:
@@ -67,48 +58,32 @@ class Scan:
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class SplitRow:
     label: str
-    A: tuple[tuple[float, float], tuple[float, float]]
-    c_bar: float | None
-    m_bar: float | None
+    split: dict[str, Any]
+    threshold: str
     epsilon: float | None
+    status: str
     reason: str | None
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
 
 
-@dataclasses.dataclass(frozen=True, kw_only=True)
+@dataclasses.dataclass(frozen=True, kw_only=True, eq=False)
 class QuadStudy:
     result: QuadResult
-    simulation: dict[str, float] | None
+    simulation: dict[str, Any] | None
     extra: tuple[tuple[float, float], ...]
     splits: tuple[SplitRow, ...]
     scan: Scan | None
     findings: dict[str, Any]
     T: float
+    run: Trajectory | None = None
 
     def to_dict(self) -> dict[str, Any]:
         return {**self.result.to_dict(), "simulation": self.simulation,
                 "simulations": [{"c": c, "eta_tail_max": e} for c, e in self.extra],
                 "splits": [s.to_dict() for s in self.splits], "scan": self.scan and self.scan.to_dict(),
                 "findings": self.findings, "T": self.T}
-
-
-def scan_c(network: Network, result: QuadResult, c_grid: np.ndarray, c_eps: np.ndarray, *, T: float) -> Scan:
-    """eta tail at every c of `c_grid`; epsilon and sound epsilon (re-checked certificates, with
-    the study's bounds) at every c of `c_eps` above c-bar."""
-    tails = tuple(eta_tail(network, float(c), T=T) for c in c_grid)
-    eps, sound = [], []
-    for c in c_eps:
-        if result.c_bar is None or result.bounds is None or c <= result.c_bar:
-            eps.append(None)
-            sound.append(None)
-            continue
-        for kind, store in (("theorem", eps), ("sound", sound)):
-            store.append(certify_epsilon(network, split=result.split, lam2=result.lambda2, c=float(c),
-                                         bounds=result.bounds, kind=kind)[0])
-    return Scan(c=tuple(float(c) for c in c_grid), eta_tail=tails, c_eps=tuple(float(c) for c in c_eps),
-                epsilon=tuple(eps), epsilon_sound=tuple(sound), T=T)
 
 
 def findings(network: Network, result: QuadResult) -> dict[str, Any]:
@@ -118,9 +93,8 @@ def findings(network: Network, result: QuadResult) -> dict[str, Any]:
       (0 for n = 2: L_N's zero eigenvalue appears once per state component);
     * `mu2_unweighted`: min of e^T sym(L_N) e / e^T e over e perpendicular to 1, the rate that
       the paper's V = sum e_i^T P e_i actually gets (L_N is not symmetric for weighted graphs);
-    * `c_bar_unweighted`: c-bar with mu2 in place of lambda_2 (what the unweighted argument proves);
-    * `count_factor`: sqrt(sum N_i / (N min N_i)), the price of going back from the N_i-weighted
-      proof to the paper's eta."""
+    * `count_factor`: sqrt(sum N_i / (N min N_i)), what going back from the N_i-weighted
+      proof to the paper's eta costs at most."""
     if network.N > 400:
         return {}
     a = network.adjacency.toarray() if hasattr(network.adjacency, "toarray") else np.asarray(network.adjacency)
@@ -128,52 +102,73 @@ def findings(network: Network, result: QuadResult) -> dict[str, Any]:
     out: dict[str, Any] = {"L_N": ln.tolist() if network.N <= 12 else None,
                            "spectrum": graphs.spectrum_normalised(a).tolist(),
                            "L_N_symmetric": bool(np.allclose(ln, ln.T))}
-    sol = result.c_bar_solution
-    if sol.P is not None:
-        pg = np.asarray(sol.P) * np.asarray(result.Gamma)
-        vals = np.sort(np.linalg.eigvals(np.kron(ln, np.diag(pg))).real)
+    g = network.coupling.gamma()
+    if result.certificate is not None and g is not None:
+        vals = np.sort(np.linalg.eigvals(np.kron(ln, result.certificate.P @ g)).real)
         out["lambda2_literal"] = float(vals[1])
     q, _ = np.linalg.qr(np.c_[np.ones(network.N), np.eye(network.N)[:, :-1]])
     basis = q[:, 1:]  # orthonormal basis of the complement of 1
-    mu2 = float(np.linalg.eigvalsh(basis.T @ ((ln + ln.T) / 2) @ basis).min())
-    out["mu2_unweighted"] = mu2
-    if result.c_bar is not None and result.lambda2 > 0:
-        out["c_bar_unweighted"] = result.c_bar * result.lambda2 / mu2 if mu2 > 0 else math.inf
+    out["mu2_unweighted"] = float(np.linalg.eigvalsh(basis.T @ ((ln + ln.T) / 2) @ basis).min())
     counts = network.neighbour_counts.astype(float)
     out["count_factor"] = math.sqrt(counts.sum() / (network.N * counts.min()))
     return out
 
 
+def _threshold_text(r: QuadResult) -> str:
+    t = r.threshold
+    if t is None or not t.ranges:
+        return "none"
+    return ", ".join(f"[{lo:.5g}, {'∞' if math.isinf(hi) else f'{hi:.5g}'})" for lo, hi in t.ranges)
+
+
 def quad_study(network: Network, *, c: float | None = None, bounds: tuple[float, float] | None = None,
                split: Split | None = None, T: float = 200.0, extra_c: tuple[float, ...] = (),
-               scan_points: int = 17, eps_points: int = 24, simulate_runs: bool = True) -> QuadStudy:
-    """Everything `hkbproof quad` reports (see the module docstring).  `scan_points = 0` skips
-    the scan; `simulate_runs = False` skips every simulation (then bounds must be given)."""
-    split = split or paper_split(network)
-    first = certify_quad(network, split=split, c=c)
-    c_used = first.c if first.c is not None else 1.0
+               scan_points: int = 17, eps_points: int = 12, simulate_runs: bool = True) -> QuadStudy:
+    """Everything `hkbproof quad` reports (see the module docstring).  `c` sets the strength
+    of the network's coupling (default: its own); `scan_points = 0` skips the scan;
+    `simulate_runs = False` skips every simulation (then bounds must be given)."""
+    net = at_strength(network, c) if c is not None else network
+    split = split or default_split(net)
+    run = _run(net, T) if simulate_runs else None
     if bounds is not None:
-        b: Bounds | None = Bounds(p_M=bounds[0], v_M=bounds[1], source="given")
-    elif simulate_runs:
-        b = simulated_bounds(network, c_used, T=T)
+        box, source, detail = Box(x1_max=bounds[0], x2_max=bounds[1]), "given", "given by the user"
+    elif run is not None:
+        p, v = trajectory_bounds(run)
+        box, source = Box(x1_max=p, x2_max=v), "estimated"
+        detail = f"read off one simulation from x0 at {net.coupling.describe()} over [0, {T:g}] s: an estimate"
     else:
-        b = None
-    result = certify_quad(network, split=split, c=c_used, bounds=b)
-    simulation = {"c": c_used, "eta_tail_max": eta_tail(network, c_used, T=T)} if simulate_runs else None
-    extra = tuple((float(x), eta_tail(network, float(x), T=T)) for x in extra_c) if simulate_runs else ()
+        raise ValueError("quad_study: without simulations the bounds must be given")
+    runs = ((run.t, run.x),) if run is not None else ()
+    result = certify_quad(net, box=box, box_source=source, box_detail=detail, split=split, runs=runs)
+    simulation = None
+    if run is not None:
+        simulation = {"c": net.coupling.scale_value, "coupling": net.coupling.to_dict(),
+                      "eta_tail_max": eta_tail_max(run), "inside_box": box.first_exit(run.t, run.x) is None}
+        if result.certificate is not None:
+            bound = result.certificate.eta_bound(run.t, net.x0, net.neighbour_counts.astype(float))
+            simulation["max_eta_over_bound"] = float(np.max(eta(run) / bound))
+    extra = tuple((float(x), eta_tail(at_strength(net, float(x)), T=T)) for x in extra_c) if run is not None else ()
     rows = []
-    candidates = [paper_split(network), zero_split(), averaged_linear_split(network)]
-    if split.A not in [s.A for s in candidates]:
-        candidates.insert(0, split)
-    for s in candidates:
-        r = result if s.A == split.A else certify_quad(network, split=s, c=c_used, bounds=b)
-        rows.append(SplitRow(label=s.label, A=s.A, c_bar=r.c_bar, m_bar=r.m_bar, epsilon=r.epsilon, reason=r.reason))
+    candidates = [default_split(net), paper_split(net), zero_split(), averaged_linear_split(net),
+                  averaged_node_split()]
+    seen: list[dict[str, Any]] = []
+    for s in [split, *candidates]:
+        if s.to_dict() in seen:
+            continue
+        seen.append(s.to_dict())
+        r = result if s is split else certify_quad(net, box=box, box_source=source, box_detail=detail, split=s,
+                                                   runs=runs)
+        rows.append(SplitRow(label=s.label, split=s.to_dict(), threshold=_threshold_text(r), epsilon=r.epsilon,
+                             status=r.status, reason=r.reason))
     scan = None
-    if simulate_runs and scan_points > 0 and result.lambda2 > 0:
-        top = max(1.5 * (result.c_bar or 1.0), 1.1 * c_used, 0.1)
-        grid = np.unique(np.r_[np.linspace(0.0, top, scan_points), c_used, extra_c])
-        lo = result.c_bar or 0.0
-        c_eps = lo + (top - lo) * np.geomspace(1e-3, 1.0, eps_points)
-        scan = scan_c(network, result, grid, c_eps, T=T)
+    if run is not None and scan_points > 0 and result.threshold is not None:
+        s0 = net.coupling.scale_value
+        lo = result.threshold.scale_bar or 0.0
+        top = max(1.5 * lo, 1.1 * s0, 0.1)
+        grid = np.unique(np.r_[np.linspace(0.0, top, scan_points), s0, extra_c])
+        tails = tuple(eta_tail(at_strength(net, float(x)), T=T) for x in grid)
+        c_eps = tuple(float(x) for x in lo + (top - lo) * np.geomspace(1e-3, 1.0, eps_points))
+        eps = epsilon_curve(net, c_eps, box=box, split=split)
+        scan = Scan(c=tuple(float(x) for x in grid), eta_tail=tails, c_eps=c_eps, epsilon=tuple(eps), T=T)
     return QuadStudy(result=result, simulation=simulation, extra=extra, splits=tuple(rows), scan=scan,
-                     findings=findings(network, result), T=T)
+                     findings=findings(net, result), T=T, run=run)

@@ -97,7 +97,7 @@ def test_invalid_graph_files_exit_2_with_one_line(run_cli, tmp_path, content, fr
 @pytest.mark.parametrize(("args", "fragment"), [
     (("simulate", "nowhere.json"), "no such file or preset"),
     (("simulate", "paper-6", "--coupling", "spring"), "invalid choice"),
-    (("simulate", "paper-6", "--T", "-3"), "expected a positive number"),
+    (("simulate", "paper-6", "--T", "-3"), "--T: must be positive, got -3"),
     (("simulate", "paper-6", "--coupling", "psc", "--c", "0.2"), "--c: not a parameter of coupling 'psc'"),
     (("simulate", "paper-6", "--entrain-amplitude", "0.2"), "go together"),
     (("simulate", "paper-6", "--format", "pdf"), "invalid choice"),

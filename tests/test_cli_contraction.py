@@ -93,7 +93,7 @@ def test_require_certificate_exits_1_when_nothing_is_certified(run_cli):
     (("--N", "1"), "N >= 2"),
     (("--N", "abc"), "--N"),
     (("--N", "6", "--params", "paper-6", "--zmax", "a,b"), "--zmax"),
-    (("--params", "paper-6", "--zmax=-1,2"), "non-negative"),
+    (("--params", "paper-6", "--zmax=-1,2"), "must be positive"),
     (("--params", "paper-6", "--zmax", "1"), "two numbers"),
     (("--N", "6", "--coupling", "xyz"), "--coupling"),
     (("--params", "paper-5"), "complete graph"),

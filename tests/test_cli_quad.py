@@ -1,5 +1,5 @@
-"""`hkbproof quad` as installed: JSON contract, Markdown, LaTeX (compiled when pdflatex exists),
-invalid input, the --split file."""
+"""`hkbproof quad` as installed: JSON contract, status, Markdown, LaTeX (compiled when pdflatex
+exists), invalid input, the --split file, --require-certificate."""
 
 from __future__ import annotations
 
@@ -18,14 +18,16 @@ def test_json_contract(run_cli) -> None:
     res = run_cli("quad", "paper-5", "--c", "1.45", "--bounds", "2.6,0.96", "--format", "json", *FAST)
     assert res.returncode == 0, res.stderr
     d = res.json()
-    for key in ("lambda2", "c_bar", "P", "W", "M_bar", "p_M", "v_M", "bounds_source", "c", "epsilon",
-                "certified", "verified", "solver_status", "simulation"):
+    for key in ("lambda2", "lambdaN", "c_bar", "certified_range", "coupling", "Gamma", "P", "W", "S", "box", "M_bar",
+                "c", "epsilon", "epsilon_paper", "status", "certified", "verified", "hypotheses", "simulation"):
         assert key in d, key
     assert round(d["lambda2"], 4) == 0.4112
-    assert abs(d["c_bar"] - 0.58 / 0.41124) < 1e-4
-    assert d["bounds_source"] == "given" and d["certified"] and d["verified"]
-    assert d["solver_status"] == "optimal" and len(d["P"]) == 2 and len(d["W"]) == 2
-    assert 900 < d["epsilon"] < 1200
+    assert abs(d["c_bar"] - 0.58 / 0.41124) < 1e-4 and d["certified_range"][1] is None
+    assert d["box"] == {"p_M": 2.6, "v_M": 0.96, "source": "given", "detail": "given by the user"}
+    assert d["status"] == "conditional" and d["certified"] and d["verified"]
+    assert d["coupling"] == {"kind": "fsc", "c": 1.45, "Gamma": [1.0, 1.0]}
+    assert len(d["P"]) == 2 and len(d["P"][0]) == 2 and d["P"][0][1] == 0  # fsc: diagonal P as a 2 x 2 matrix
+    assert 500 < d["epsilon"] < 1200 and d["epsilon_paper"] > d["epsilon"]
     assert d["simulation"]["c"] == 1.45 and d["simulation"]["eta_tail_max"] > 0
 
 
@@ -33,9 +35,19 @@ def test_below_c_bar_and_simulated_bounds(run_cli) -> None:
     res = run_cli("quad", "paper-5", "--c", "0.07", "--format", "json", *FAST)
     assert res.returncode == 0, res.stderr
     d = res.json()
-    assert d["epsilon"] is None and not d["certified"] and "c > c̄" in d["reason"]
-    assert d["bounds_source"] == "simulated"
-    assert run_cli("quad", "paper-5", "--c", "0.07", "--require-certificate", *FAST).returncode == 1
+    assert d["epsilon"] is None and not d["certified"] and d["status"] == "none"
+    assert "certified scales" in d["reason"] and d["box"]["source"] == "estimated"
+    req = run_cli("quad", "paper-5", "--c", "0.07", "--require-certificate", *FAST)
+    assert req.returncode == 1 and "no certificate (status none)" in req.stderr
+    # above c-bar on a simulated box: an estimate, and --require-certificate still exits 1
+    est = run_cli("quad", "paper-5", "--c", "1.45", "--format", "json", *FAST).json()
+    assert est["status"] == "estimate" and not est["certified"] and est["epsilon"] is not None
+
+
+def test_given_box_that_the_run_leaves(run_cli) -> None:
+    d = run_cli("quad", "paper-5", "--c", "1.45", "--bounds", "1,1", "--format", "json", *FAST).json()
+    assert d["status"] == "none" and not d["certified"]
+    assert "node 1 left the box at t = 0 s" in d["reason"]
 
 
 def test_markdown_and_tex_compile(run_cli, tmp_path) -> None:
@@ -43,8 +55,8 @@ def test_markdown_and_tex_compile(run_cli, tmp_path) -> None:
                   "--out", str(tmp_path))
     assert res.returncode == 0, res.stderr
     md = res.stdout
-    for text in ("0.4112", "1.4211", "1.41037", "synchronization is achieved", "re-check", "Hypothesis 4",
-                 "quad_validation.png"):
+    for text in ("**Status: conditional**", "0.4112", "1.4211", "1.41037", "synchronization is achieved",
+                 "interval re-check", "hypothesis 4", "*Proof.*", "eq. (38) [QUADthErrBound]", "quad_validation.png"):
         assert text in md, text
     assert (tmp_path / "quad_validation.png").stat().st_size > 10_000
     assert json.loads((tmp_path / "quad.json").read_text())["certified"]
@@ -59,11 +71,12 @@ def test_disconnected_graph(run_cli, tmp_path) -> None:
     node = {"alpha": 0.4, "beta": 1.0, "gamma": 0.58, "omega": 0.3, "x0": [0.1, 0.0]}
     adj = [[0, 1, 0, 0], [1, 0, 0, 0], [0, 0, 0, 1], [0, 0, 1, 0]]
     path = tmp_path / "two.json"
-    path.write_text(json.dumps({"adjacency": adj, "nodes": [node] * 4}))
+    path.write_text(json.dumps({"adjacency": adj, "nodes": [node] * 4, "graph": {"coupling": {"kind": "fsc",
+                                                                                            "c": 1.0}}}))
     res = run_cli("quad", str(path), "--bounds", "2,1", "--format", "json", *FAST)
     assert res.returncode == 0, res.stderr
     d = res.json()
-    assert d["lambda2"] == 0 and not d["certified"]
+    assert not d["certified"] and d["status"] == "none"
     assert d["reason"] == "no certificate: the graph is disconnected (λ2 = 0)"
 
 
@@ -73,6 +86,9 @@ def test_invalid_inputs_exit_2(run_cli, tmp_path) -> None:
     assert_one_line_error(run_cli("quad", str(bad)), "bad.json")
     assert_one_line_error(run_cli("quad", "nope.json"), "nope.json")
     assert_one_line_error(run_cli("quad", "paper-5", "--bounds", "2.6"), "--bounds")
+    assert_one_line_error(run_cli("quad", "paper-5", "--bounds", "0,0"), "--bounds", "must be positive")
+    assert_one_line_error(run_cli("quad", "paper-5", "--bounds", "1e200,1e200"), "--bounds", "exceeds")
+    assert_one_line_error(run_cli("quad", "paper-5", "--c", "1e300"), "--c", "exceeds")
     split = tmp_path / "split.json"
     split.write_text(json.dumps({"A": [[0, 1]]}))
     assert_one_line_error(run_cli("quad", "paper-5", "--split", str(split), *FAST), "split.json")
@@ -85,5 +101,5 @@ def test_split_file(run_cli, tmp_path) -> None:
                   "--format", "json", *FAST)
     assert res.returncode == 0, res.stderr
     d = res.json()
-    assert d["split"]["label"] == "all bounded" and d["c_bar"] < 1e-6 and d["certified"]
-    assert d["epsilon"] < 100  # far smaller than with the paper's split (about 1044)
+    assert d["split"]["label"] == "all bounded" and d["c_bar"] < 1e-5 and d["certified"]
+    assert d["epsilon"] < 100  # far smaller than with the paper's split (about 741)

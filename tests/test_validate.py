@@ -6,20 +6,21 @@ import numpy as np
 import pytest
 
 from hkbproof.io import load_network
-from hkbproof.validate import findings, quad_study, simulated_bounds, with_coupling
+from hkbproof.validate import at_strength, findings, quad_study
 
 
 @pytest.fixture(scope="module")
 def study():
     net = load_network("paper-5")
-    return quad_study(net, c=1.45, bounds=(2.6, 0.96), T=20.0, extra_c=(0.07,), scan_points=3, eps_points=4)
+    return quad_study(net, c=1.45, bounds=(2.6, 0.96), T=20.0, extra_c=(0.07,), scan_points=3, eps_points=3)
 
 
 def test_simulated_eta_is_far_below_epsilon(study) -> None:
     r = study.result
-    assert study.simulation["c"] == 1.45
+    assert study.simulation["c"] == 1.45 and study.simulation["inside_box"]
     tail = study.simulation["eta_tail_max"]
     assert 0 < tail < r.epsilon / 100  # the theorem is conservative by orders of magnitude
+    assert 0 < study.simulation["max_eta_over_bound"] < 1  # eta(t) below the transient bound at every t
     assert dict(study.extra)[0.07] > tail  # weaker coupling, larger disagreement
 
 
@@ -34,10 +35,10 @@ def test_scan_has_measured_tails_and_epsilon_curve(study) -> None:
 
 
 def test_split_comparison_rows(study) -> None:
-    labels = [row.label for row in study.splits]
-    assert labels[0].startswith("paper") and len(labels) == 3
-    zero = study.splits[1]
-    assert zero.c_bar < 1e-6 and zero.epsilon < study.result.epsilon
+    rows = {row.label: row for row in study.splits}
+    assert next(iter(rows)).startswith("paper")
+    zero = rows["A = 0 (all of f_i bounded)"]
+    assert zero.threshold.startswith("[") and zero.epsilon < study.result.epsilon
 
 
 def test_findings_on_paper5(study) -> None:
@@ -45,19 +46,20 @@ def test_findings_on_paper5(study) -> None:
     assert f["lambda2_literal"] == pytest.approx(0.0, abs=1e-12)  # (i): literal lambda_2 of the Kronecker product
     assert not f["L_N_symmetric"]
     assert f["mu2_unweighted"] < study.result.lambda2  # (ii): the unweighted V gets a smaller rate
-    assert f["c_bar_unweighted"] > study.result.c_bar
 
 
 def test_mu2_equals_lambda2_for_regular_graph() -> None:
     net = load_network("paper-6")  # complete graph: L_N symmetric
-    r = quad_study(net, bounds=(2.6, 2.1), simulate_runs=False).result
+    r = quad_study(net, c=1.5, bounds=(2.6, 2.1), simulate_runs=False).result
     f = findings(net, r)
     assert f["L_N_symmetric"] and f["mu2_unweighted"] == pytest.approx(r.lambda2)
     assert f["count_factor"] == pytest.approx(1.0)
 
 
-def test_simulated_bounds_are_labelled() -> None:
+def test_simulated_box_is_labelled_an_estimate() -> None:
     net = load_network("paper-5")
-    b = simulated_bounds(net, 1.45, T=10.0)
-    assert b.source == "simulated" and b.p_M >= 1.8  # x0 of node 3 is -1.8
-    assert with_coupling(net, 0.5).coupling.c == 0.5
+    st = quad_study(net, c=1.45, T=10.0, scan_points=0)
+    r = st.result
+    assert r.box_source == "estimated" and r.box.x1_max >= 1.8  # x0 of node 3 is -1.8
+    assert r.status == "estimate" and not r.certified and "estimate" in r.reason
+    assert at_strength(net, 0.5).coupling.c == 0.5

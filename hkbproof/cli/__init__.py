@@ -12,10 +12,10 @@ import importlib
 import sys
 from typing import NoReturn
 
-from ..errors import InputError, SimulationDiverged
+from ..errors import InputError, SimulationDiverged, WorkBudgetExceeded
+from ..io import check_writable_dir
 
-# subcommand modules, in the order `hkbproof --help` lists them; a module that is not there
-# yet is skipped so that the package stays usable while commands are added
+# subcommand modules, in the order `hkbproof --help` lists them
 _COMMANDS = ("simulate", "metrics", "contraction", "quad", "sweep", "reproduce")
 
 
@@ -34,24 +34,20 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"hkbproof {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     for name in _COMMANDS:
-        try:
-            module = importlib.import_module(f".{name}", __name__)
-        except ModuleNotFoundError as exc:
-            if exc.name == f"{__name__}.{name}":
-                continue
-            raise
-        module.register(sub)
+        importlib.import_module(f".{name}", __name__).register(sub)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
+        if getattr(args, "out", None) is not None:  # fail before the work, not after it
+            check_writable_dir(args.out)
         return int(args.run(args))
     except InputError as exc:
         sys.stderr.write(f"hkbproof {args.command}: error: {exc}\n")
         return 2
-    except SimulationDiverged as exc:
+    except (SimulationDiverged, WorkBudgetExceeded) as exc:
         sys.stderr.write(f"hkbproof {args.command}: {exc}\n")
         return 1
     except BrokenPipeError:

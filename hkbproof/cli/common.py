@@ -10,7 +10,8 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
-from ..errors import InputError
+from ..errors import InputError, finite_number
+from ..io import check_writable_dir
 from ..report import FORMATS, Document, publish, render
 
 
@@ -20,13 +21,15 @@ class CommandOutput:
 
     `build(figures)` makes the Document given {figure name: path relative to the report};
     `figures` maps a figure name to a function that writes it (PNG and PDF) at a path stem;
-    `certified` is None for commands that certify nothing, else whether they did."""
+    `certified` is None for commands that certify nothing, else whether they did, and
+    `status` the result's status (`hkbproof.status`)."""
 
     stem: str
     data: dict[str, Any]
     build: Callable[[Mapping[str, str]], Document]
     figures: Mapping[str, Callable[[Path], None]] = dataclasses.field(default_factory=dict)
     certified: bool | None = None
+    status: str | None = None
 
 
 def add_output_options(p: argparse.ArgumentParser) -> None:
@@ -34,7 +37,7 @@ def add_output_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", type=Path, default=None, metavar="DIR",
                    help="also write the report in every format plus figures into DIR")
     p.add_argument("--require-certificate", action="store_true",
-                   help="exit 1 when the run certifies nothing (for scripts)")
+                   help="exit 1 unless the result's status is proven or conditional (for scripts)")
 
 
 def emit(output: CommandOutput, args: argparse.Namespace) -> int:
@@ -43,48 +46,44 @@ def emit(output: CommandOutput, args: argparse.Namespace) -> int:
     if out_dir is None:
         doc = output.build({})
     else:
-        if out_dir.exists() and not out_dir.is_dir():
-            raise InputError(f"--out {out_dir}: exists and is not a folder")
+        check_writable_dir(out_dir)
         doc = publish(output.build, output.data, output.figures, out_dir, output.stem)
     sys.stdout.write(render(doc, output.data, args.format))
-    if getattr(args, "require_certificate", False) and output.certified is False:
+    if getattr(args, "require_certificate", False) and output.certified is not True:
+        what = "this command certifies nothing" if output.certified is None else f"status {output.status}"
+        sys.stderr.write(f"hkbproof {args.command}: no certificate ({what}); --require-certificate exits 1\n")
         return 1
     return 0
 
 
-def float_pair(text: str) -> tuple[float, float]:
-    """'A,B' -> (A, B), both finite and non-negative (argparse type)."""
-    parts = text.split(",")
+def _number(text: str, **kind: bool) -> float:
+    """A command-line number through the one check every number passes (`errors.finite_number`)."""
     try:
-        vals = tuple(float(p) for p in parts)
+        value = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected two numbers 'A,B', got {text!r}") from None
-    if len(vals) != 2:
-        raise argparse.ArgumentTypeError(f"expected two numbers 'A,B', got {text!r}")
-    if not all(v == v and abs(v) != float("inf") and v >= 0 for v in vals):
-        raise argparse.ArgumentTypeError(f"expected two finite non-negative numbers, got {text!r}")
-    return vals[0], vals[1]
+        raise argparse.ArgumentTypeError(f"expected a number, got {text[:40]!r}") from None
+    try:
+        return finite_number(value, "value", **kind)
+    except InputError as exc:
+        raise argparse.ArgumentTypeError(str(exc).removeprefix("value: ")) from None
 
 
 def finite_float(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if v != v or abs(v) == float("inf"):
-        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
-    return v
+    return _number(text)
 
 
 def nonneg_float(text: str) -> float:
-    v = finite_float(text)
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"expected a non-negative number, got {text!r}")
-    return v
+    return _number(text, nonneg=True)
 
 
 def positive_float(text: str) -> float:
-    v = finite_float(text)
-    if v <= 0:
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
-    return v
+    return _number(text, positive=True)
+
+
+def positive_pair(text: str) -> tuple[float, float]:
+    """'A,B' -> (A, B), both positive, finite and within the accepted magnitude (argparse type)."""
+    parts = text.split(",")
+    if len(parts) != 2:
+        raise argparse.ArgumentTypeError(f"expected two numbers 'A,B', got {text[:40]!r}")
+    a, b = (_number(p, positive=True) for p in parts)
+    return a, b

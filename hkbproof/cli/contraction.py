@@ -7,7 +7,7 @@ from __future__ import annotations
 import argparse
 
 from ..io import load_network
-from .common import CommandOutput, add_output_options, emit, float_pair, nonneg_float, positive_float
+from .common import CommandOutput, add_output_options, emit, nonneg_float, positive_float, positive_pair
 
 
 def node_count(text: str) -> int:
@@ -38,7 +38,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--N", type=node_count, help="number of nodes of the complete graph (default: the network's)")
     p.add_argument("--coupling", choices=("fsc", "psc", "hkb"), default="fsc", help="coupling (default fsc)")
     p.add_argument("--params", metavar="NETWORK", help="graph.json or preset whose averaged parameters to use")
-    p.add_argument("--zmax", type=float_pair, metavar="Z1,Z2",
+    p.add_argument("--zmax", type=positive_pair, metavar="Z1,Z2",
                    help="bounds of the virtual state (default: read off a simulation at c)")
     p.add_argument("--c", type=nonneg_float, help="coupling strength to check (default: the network's)")
     p.add_argument("--T", type=positive_float, default=200.0, help="simulated duration in s (default 200)")

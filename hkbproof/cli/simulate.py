@@ -17,19 +17,24 @@ from .common import CommandOutput, add_output_options, emit, finite_float, nonne
 STRENGTH_OPTIONS = tuple(dict.fromkeys(name for cls in COUPLINGS.values() for name in cls.parameters))
 
 
-def add_network_options(p: argparse.ArgumentParser) -> None:
-    """Coupling, entrainment and integration options shared by commands that simulate."""
-    p.add_argument("network", metavar="NETWORK", help="graph.json path or preset (paper-6, paper-5)")
+def add_coupling_options(p: argparse.ArgumentParser) -> None:
+    """The coupling and entrainment options every command that analyses a network shares."""
     defaults = "; ".join(paper.default_coupling(k).describe() for k in COUPLING_KINDS if k != "nc")
     p.add_argument("--coupling", choices=COUPLING_KINDS,
                    help="coupling kind (default: the network's own); a kind without strengths takes the paper's "
-                        f"(Table rhoKcomp: {defaults})")
+                        f"({paper.table('rhoKcomp')}: {defaults})")
     for name in STRENGTH_OPTIONS:
         owners = [cls for cls in COUPLINGS.values() if name in cls.parameters]
         p.add_argument(f"--{name}", type=nonneg_float if all(name in cls.nonneg for cls in owners) else finite_float,
                        help=f"strength {name} of the {' and '.join(cls.short for cls in owners)} coupling")
     p.add_argument("--entrain-amplitude", type=nonneg_float, metavar="A", help="entrainment amplitude A_zeta")
     p.add_argument("--entrain-frequency", type=positive_float, metavar="W", help="entrainment frequency omega_zeta")
+
+
+def add_network_options(p: argparse.ArgumentParser) -> None:
+    """The network, its coupling and entrainment, and the integration options of `simulate`."""
+    p.add_argument("network", metavar="NETWORK", help="graph.json path or preset (paper-6, paper-5)")
+    add_coupling_options(p)
     p.add_argument("--T", type=positive_float, help="duration in s (default: the network's, else 200)")
     p.add_argument("--dt", type=positive_float, default=0.01, help="output step in s (default 0.01)")
     p.add_argument("--rtol", type=positive_float, default=1e-10, help="DOP853 relative tolerance")
@@ -57,7 +62,7 @@ def resolve_network(args: argparse.Namespace):  # type: ignore[no-untyped-def]
         raise InputError("--entrain-amplitude and --entrain-frequency go together")
     if amp is not None:
         net = net.replace(entrainment=Entrainment(amplitude=amp, frequency=freq))
-    T = args.T if args.T is not None else float(defaults.get("T", 200.0))
+    T = args.T if getattr(args, "T", None) is not None else float(defaults.get("T", 200.0))
     return net, T
 
 

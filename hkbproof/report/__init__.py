@@ -13,6 +13,8 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from ..io import write_atomic
 from . import latex, markdown
 from .document import Bullets, Code, Document, Equation, Figure, Heading, Paragraph, Table, fmt
@@ -26,7 +28,11 @@ __all__ = [
 
 
 def _json_safe(obj: Any) -> Any:
-    """Replace NaN/inf by None so the output is strict JSON."""
+    """Strict JSON: numpy scalars and arrays become Python values, NaN/inf become None."""
+    if isinstance(obj, np.ndarray):
+        return _json_safe(obj.tolist())
+    if isinstance(obj, np.generic):
+        return _json_safe(obj.item())
     if isinstance(obj, float):
         return obj if math.isfinite(obj) else None
     if isinstance(obj, dict):

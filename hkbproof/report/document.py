@@ -74,3 +74,12 @@ def fmt(x: float | None, digits: int = 4) -> str:
     if x != x:  # NaN
         return "NaN"
     return f"{x:.{digits}g}"
+
+
+def status_blocks(status: str, reason: str | None, what: str = "Certificate") -> list[Block]:
+    """The one way every report states how strong its result is (see `hkbproof.status`)."""
+    from ..status import MEANING, is_certified
+
+    text = (f"**Status: {status}** ({MEANING[status]}; certified: {'yes' if is_certified(status) else 'no'})."  # type: ignore[index]
+            + (f" {reason}" if reason else ""))
+    return [Heading(what), Paragraph(text)]

@@ -1,129 +1,185 @@
-"""The report of `hkbproof quad`: L_N and its spectrum, the program solved, the certificate and
-its re-check, the assumptions, the splits compared, the simulation check, the paper's
-statements beside ours, and where the paper is loose."""
+"""The report of `hkbproof quad`: the status first, then the graph and its spectrum, the theorem
+we prove (with its proof), the program, the certificate and its interval re-check, the
+hypotheses (proven, given or estimated), the splits compared, the simulation check, the
+paper's statements beside ours, and where the paper is loose."""
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Mapping
 from pathlib import Path
 
 import numpy as np
 
-from ..validate import QuadStudy, SplitRow
-from .document import Block, Bullets, Document, Equation, Figure, Heading, Paragraph, Table, fmt
-
-# The paper's numbers for its 5-node example (section "Numerical validation").
-PAPER_5 = {"lambda2": 0.4112, "p_M": 2.6, "v_M": 0.96, "M_bar": 7.6, "P": (0.077, 0.077), "W": (0.001, 0.045),
-           "c_bar": 1.4211, "c_sync": 1.45, "c_small": 0.07, "eps_small": 2.0}
+from .. import paper
+from ..validate import QuadStudy
+from .document import Block, Bullets, Document, Equation, Figure, Heading, Paragraph, Table, fmt, status_blocks
 
 
 def paper_couplings(name: str) -> tuple[float, ...]:
     """Couplings at which the paper reports a simulation of this network (for the comparison)."""
-    return (PAPER_5["c_sync"], PAPER_5["c_small"]) if name == "paper-5" else ()
+    q = paper.QUAD_EXAMPLE
+    return (q["c_sync"], q["c_small"]) if name == "paper-5" else ()
 
 
-def _matrix(m: list[list[float]], digits: int = 4) -> str:
-    rows = " \\\\ ".join(" & ".join(f"{v:.{digits}g}" for v in r) for r in m)
+def _matrix(m: list[list[float]] | np.ndarray, digits: int = 4) -> str:
+    rows = " \\\\ ".join(" & ".join(f"{v:.{digits}g}" for v in r) for r in np.asarray(m))
     return f"\\begin{{pmatrix}} {rows} \\end{{pmatrix}}"
 
 
-def _pair(v: tuple[float, float] | None, digits: int = 6) -> str:
-    return "–" if v is None else f"({fmt(v[0], digits)}, {fmt(v[1], digits)})"
+def _ranges(study: QuadStudy) -> str:
+    t = study.result.threshold
+    if t is None or not t.ranges:
+        return "none found"
+    return ", ".join(f"[{lo:.6g}, {'∞' if math.isinf(hi) else f'{hi:.6g}'})" for lo, hi in t.ranges)
+
+
+def _theorem() -> list[Block]:
+    return [
+        Heading("The theorem proven here"),
+        Paragraph("Network " + paper.eq("qvflc") + " with any coupling of the paper written edge by edge, "
+                  "$u_i = -\\frac{1}{N_i}\\sum_j a_{ij}\\psi(x_i - x_j)$, and the split $f_i = h + g_i$ with "
+                  "$\\lVert g_i \\rVert \\le M_i$ on the box $B$ (hypothesis 4). Let $D = \\mathrm{diag}(N_i)$, "
+                  "$\\bar x = \\sum_i N_i x_i/\\sum_i N_i$, $e_i = x_i - \\bar x$, $V = \\frac12\\sum_i N_i e_i^T P "
+                  "e_i$. "
+                  "If $P \\succ 0$, $W$, $S$ and $\\delta > 0$ satisfy"),
+        Equation("\\mathrm{sym}(P J) \\preceq W\\ \\ (J \\in \\mathrm{conv}\\{J_h(B)\\}),\\qquad "
+                 "S \\preceq \\mathrm{sym}(P G_k)\\ \\ (\\text{secant vertices of }\\psi),\\qquad "
+                 "W - \\lambda S \\preceq -\\delta P\\ \\ (\\lambda \\in \\{\\lambda_{lo}, \\lambda_{hi}\\})"),
+        Paragraph("with $[\\lambda_{lo}, \\lambda_{hi}] \\supseteq [\\lambda_2(L_N), \\lambda_N(L_N)]$, then every "
+                  "solution that stays in $B$ has"),
+        Equation("\\limsup_{t\\to\\infty} \\eta(t) \\le \\varepsilon = \\sqrt{\\mathrm{cond}\\,P}\\,"
+                 "\\sqrt{\\textstyle\\sum_i N_i M_i^2 / \\min_i N_i}\\,/\\,\\delta ."),
+        Paragraph("*Proof.* $\\sum_i N_i e_i = 0$, so the mean's own motion drops out of $\\dot V$ and $h$ enters "
+                  "through $\\sum_i N_i e_i^T P (h(x_i) - h(\\bar x)) \\le \\sum_i N_i e_i^T W e_i$ (mean value "
+                  "theorem on the convex box). $\\psi$ is odd and $a_{ij}$ symmetric, so the coupling contributes "
+                  "$-\\frac12\\sum_{ij} a_{ij}\\Delta_{ij}^T P \\psi(\\Delta_{ij}) \\le -e^T (L \\otimes S) e$ with "
+                  "$L = D L_N$ symmetric; for a linear coupling $\\psi(\\Delta) = \\Gamma\\Delta$ and $S = "
+                  "\\mathrm{sym}(P\\Gamma)$, for HKB $\\psi(\\Delta) = G(\\Delta)\\Delta$ with $G$ in the hull of its "
+                  "values at the two ends of the gain $a + b\\Delta_1^2$. In the $D$-orthonormal eigenbasis of "
+                  "$(L, D)$ the disagreement has no component along $\\lambda = 0$, so the third condition (affine in "
+                  "$\\lambda$) gives $\\dot V \\le -\\delta R^2 + \\sqrt{\\lambda_{max}(P)}\\sqrt{\\sum_i N_i "
+                  "M_i^2}\\,R$ "
+                  "with $R = \\sqrt{2V}$ (Cauchy-Schwarz). Hence $\\limsup R \\le \\sqrt{\\lambda_{max}(P)}"
+                  "\\sqrt{\\sum_i N_i M_i^2}/\\delta$; finally $\\eta^2 = \\sum_i \\lVert x_i - \\frac1N\\sum_j x_j "
+                  "\\rVert^2 \\le \\sum_i \\lVert e_i\\rVert^2 \\le R^2/(\\lambda_{min}(P)\\min_i N_i)$. $\\square$ "
+                  "The same steps bound $\\eta(t)$ at every $t$ from $R(0)$ (the transient bound checked below)."),
+        Paragraph("The paper's statement (" + paper.thm("qvflcthm") + ", " + paper.eq("QUADthErrBound") + ") has "
+                  "$P, W$ diagonal, $V$ without the $N_i$ and $\\varepsilon = \\sqrt N \\bar M \\lVert P\\rVert_2/d$. "
+                  "That is the bound above when every $N_i$ is equal and cond $P$ = 1; otherwise it is not a bound "
+                  "(the $N_i$-free $V$ gets the rate of $\\mathrm{sym}(L_N)$, not $\\lambda_2(L_N)$, and the level-set "
+                  "argument costs $\\sqrt{\\mathrm{cond}\\,P}$), and it is shown only beside ours."),
+    ]
 
 
 def _program(study: QuadStudy) -> list[Block]:
     r = study.result
-    a = np.array(r.split.A)
+    t = r.threshold
     return [
-        Heading("The program solved"),
-        Paragraph(f"Split $f_i = h + g_i$ with $h(x) = A x$, $A = {_matrix(a.tolist())}$ ({r.split.label}); "
-                  f"$\\Gamma = \\mathrm{{diag}}({r.Gamma[0]:g}, {r.Gamma[1]:g})$. For linear $h$, QUAD(P, W) is "
-                  "the LMI below; $l = \\{j : W_{jj} \\ge 0\\}$ is enumerated (hypothesis 3 needs "
-                  "$\\Gamma_{jj} > 0$ on $l$, and $W_{jj} \\le -10^{-6}$ off $l$). "
-                  "The ratios are scale invariant in $(P, W)$, so each "
-                  "is a semidefinite program after fixing the denominator, solved with Clarabel:"),
-        Equation("\\bar c = \\min_{l}\\ \\min_{P, W, t}\\ \\frac{t}{\\lambda_2(L_N)} \\quad \\text{(eq. QUADthMinc)}"),
-        Equation("\\text{s.t.}\\ W - \\tfrac12 (PA + A^T P) \\succeq 0,\\ P_{jj}\\Gamma_{jj} \\ge 1,\\ "
-                 "0 \\le W_{jj} \\le t\\ (j \\in l),\\ W_{jj} \\le -10^{-6}\\ (j \\notin l)"),
-        Equation("\\varepsilon(c) = \\min_{l}\\ \\min_{P, W}\\ \\sqrt N \\bar M \\max_j P_{jj} "
-                 "\\quad \\text{(eq. QUADthErrBound)}"),
-        Equation("\\text{s.t. the LMI},\\ c\\lambda_2 P_{jj}\\Gamma_{jj} - W_{kk} \\ge 1\\ (j, k \\in l),\\ "
-                 "W_{jj} \\ge 0\\ (j \\in l),\\ W_{jj} \\le -1\\ (j \\notin l)"),
-        Paragraph("Each returned $(P, W)$ is hardened (diag $W$ raised by the LMI's infeasibility plus "
-                  "$10^{-8}\\max P$) and then re-checked in numpy, independently of the solver: $P \\succ 0$, "
-                  "$\\lambda_{min}(W - \\mathrm{sym}(PA)) \\ge 10^{-9} \\max P$, hypotheses 2-3 from the signs of $W$, "
-                  "$\\lambda_2$ recomputed from the pencil $(L, D)$, $\\bar M$ against $\\lVert g_i \\rVert$ on "
-                  "a grid of the box, and $\\bar c$, $\\varepsilon$ recomputed from $(P, W)$. A failing re-check is "
-                  "not reported."),
+        Heading("The programs solved"),
+        Paragraph(f"Split: {r.split.label}" + (f", $h(x) = A x$ with $A = {_matrix(r.split.matrix)}$" if r.split.kind
+                                              == "linear" else ", $h$ = the averaged node, its Jacobian enclosed on "
+                                              "the box by the 8 vertices of the exact ranges of $x_1x_2, x_1^2, x_2^2$")
+                  + f". Coupling {r.coupling.describe()} ({r.coupling.label}), scale $s$ along its ray; "
+                  + ("$P, W$ diagonal (the paper's corollary form)." if r.certificate is not None
+                     and r.certificate.P[0, 1] == 0 and r.certificate.W[0, 1] == 0 else "$P, W, S$ full symmetric.")),
+        Paragraph("With $s$ and $\\delta$ fixed the three conditions are linear matrix inequalities. Clarabel (via "
+                  "cvxpy) solves (a) max $t$ s.t. tr $P = 2$ and $W - \\lambda S \\preceq -tI$ (a certificate exists "
+                  "iff $t > 0$), and (b) min $\\kappa$ s.t. $I \\preceq P \\preceq \\kappa I$ at a trial $\\delta$; "
+                  "$\\varepsilon$ is minimised over $\\delta$ by golden-section search. A solver's answer is never "
+                  "used "
+                  "as is: only $P$ is kept, $W$ and $S$ are rebuilt from it with a relative slack $10^{-12}$, the rate "
+                  "$\\delta$ is recomputed from the rebuilt matrices, and everything is re-checked in interval "
+                  "arithmetic (python-flint arb) before it is claimed. Solver statuses other than optimal count as "
+                  "failure" + (f" (seen: {', '.join(r.solver_statuses)})" if r.solver_statuses else "") + "."),
+        Paragraph("Certified scales: " + (t.method if t is not None else "not searched") + "."),
     ]
 
 
 def _result(study: QuadStudy) -> list[Block]:
     r = study.result
-    b = r.bounds
-    rows = [("$\\lambda_2(L_N)$", f"{r.lambda2:.6g}"),
-            ("$\\bar c$ (optimiser, eq. QUADthMinc)", fmt(r.c_bar, 8)),
-            ("$\\bar c$ closed form $\\tilde\\gamma/(\\lambda_2 \\Gamma_{22})$", fmt(r.c_bar_closed_form, 8)),
-            ("$P$, $W$ at $\\bar c$ (diagonals)", f"{_pair(r.c_bar_solution.P)}, {_pair(r.c_bar_solution.W)}"),
-            ("c analysed", fmt(r.c, 6)),
-            ("$p_M$, $v_M$", "–" if b is None else f"{b.p_M:.4g}, {b.v_M:.4g} ({b.source})"),
-            ("$\\bar M$ (eq. boundM)", fmt(r.m_bar, 6)),
-            ("$P$, $W$ at c (diagonals)", f"{_pair(r.certificate.P)}, {_pair(r.certificate.W)}"
-             if r.epsilon is not None else "–"),
-            ("$\\varepsilon$ (eq. QUADthErrBound)", fmt(r.epsilon, 6)),
-            ("$\\varepsilon$ of our $N_i$-weighted proof", fmt(r.epsilon_sound, 6)),
-            ("solver status", r.solver_status),
-            ("certified", "yes" if r.certified else "no"),
-            ("re-check passed", "yes" if r.verified else "no")]
+    cert, t, spec = r.certificate, r.threshold, r.spectrum
+    box = f"$|x_1| \\le$ {r.box.x1_max:.5g}, $|x_2| \\le$ {r.box.x2_max:.5g} ({r.box_source}: {r.box_detail})"
+    rows = [("$\\lambda_2(L_N)$, $\\lambda_N(L_N)$", f"{spec.lam2:.6g}, {spec.lamN:.6g}"),
+            ("enclosure $[\\lambda_{lo}, \\lambda_{hi}]$", f"[{spec.lo:.8g}, {spec.hi:.8g}] "
+             + ("(proven)" if spec.verified else "(**not verified**)")),
+            ("box $B$ of hypothesis 4", box),
+            ("certified scales on $B$", _ranges(study)),
+            ("closed form $\\tilde\\gamma/(\\lambda_2\\Gamma_{22})$ (" + paper.eq("cbarQuad") + ")",
+             fmt(t.closed_form if t else None, 8)),
+            ("coupling analysed", r.coupling.describe()),
+            ("$M_i$ (per node, $\\ge \\sup_B \\lVert g_i\\rVert$)", "–" if cert is None else
+             ", ".join(f"{m:.4g}" for m in cert.M)),
+            ("$\\bar M$ (" + paper.eq("boundM") + ")", fmt(r.m_bar_paper, 6))]
+    if cert is not None:
+        rows += [("$P$", f"${_matrix(cert.P, 6)}$"), ("$W$", f"${_matrix(cert.W, 6)}$"),
+                 ("$S$", f"${_matrix(cert.S, 6)}$"), ("rate $\\delta$", f"{cert.delta:.6g}")]
+    rows += [("**$\\varepsilon$ (our bound, re-checked)**", f"**{fmt(r.epsilon, 6)}**"),
+             ("the paper's $\\varepsilon$ (" + paper.eq("QUADthErrBound") + ") at the same $P, W$",
+              f"{fmt(r.epsilon_paper, 6)} ({r.epsilon_paper_note})"),
+             ("status", r.status), ("certified", "yes" if r.certified else "no")]
     if study.simulation is not None:
-        rows.append((f"simulated $\\max\\eta$ over the last half, c = {study.simulation['c']:.4g}",
-                     f"{study.simulation['eta_tail_max']:.4g} (T = {study.T:g} s)"))
+        sim = study.simulation
+        rows.append((f"simulated max $\\eta$ over the last half ({r.coupling.describe()})",
+                     f"{sim['eta_tail_max']:.4g} (T = {study.T:g} s)"))
+        if "max_eta_over_bound" in sim:
+            rows.append(("max over t of $\\eta(t)$ / transient bound", f"{sim['max_eta_over_bound']:.3g} (≤ 1)"))
     blocks: list[Block] = [Heading("Result"), Table(("quantity", "value"), tuple(rows))]
-    if r.reason:
-        blocks.append(Paragraph(f"**{r.reason}**"))
-    blocks.append(Paragraph(
-        "$\\bar c$ is an infimum: the theorem certifies only $c > \\bar c$. With the corollary's $W(1,1) > 0$ it is "
-        "approached as $W(1,1) \\to 0$ with $P(1,1)\\Gamma(1,1) \\ge P(2,2)\\Gamma(2,2)$; the certificate is "
-        "therefore given at a concrete $c$ above it (by default $1.02\\,\\bar c$). All $(P, W)$ are defined up to "
-        "a common positive factor."))
-    checks = (("at c̄", r.c_bar_check), ("at c (ε)", r.epsilon_check), ("at c (sound ε)", r.epsilon_sound_check))
-    for key, check in checks:
-        if check is not None:
-            blocks.append(Table(("re-check " + key, "passed", "detail"),
-                                tuple((n, "yes" if p else "**NO**", d) for n, p, d in check.items)))
+    if r.check is not None:
+        blocks.append(Table(("interval re-check", "passed", "detail"),
+                            tuple((n, "yes" if p else "**NO**", d) for n, p, d in r.check.items)))
     return blocks
 
 
-def _assumptions(study: QuadStudy) -> list[Block]:
+def _hypotheses(study: QuadStudy) -> list[Block]:
     r = study.result
-    b = r.bounds
-    src = ("given by the user (not checked)" if b is not None and b.source == "given"
-           else "read off a simulation at the analysed c, over [0, T]: an estimate, not a proof")
-    return [Heading("Assumptions: proven or estimated"), Bullets((
-        "Hypothesis 1 (h is QUAD(P, W)): **proven** by the re-checked LMI.",
-        "Hypotheses 2-3 ($\\Gamma$ diagonal $\\succeq 0$, positive on $l$): **proven** (checked).",
-        f"Hypothesis 4 ($\\lVert g_i \\rVert < \\bar M$ along trajectories): $p_M$, $v_M$ {src}. "
-        "$\\bar M$ bounds $\\lVert g_i \\rVert$ on the box $|x_1| \\le p_M, |x_2| \\le v_M$ (checked on a grid), "
-        "but that the trajectories stay in the box is assumed. The paper, too, reads $p_M$, $v_M$ off a simulation, "
-        "so its hypothesis 4 is not proven either.",
-        "Unequal $\\gamma_i$ (beyond the paper): with $A_{22} = \\tilde\\gamma$ the rest $(\\gamma_i - \\tilde\\gamma) "
-        "x_{i2}$ is moved into $g_i$ and bounded by $\\max_i|\\gamma_i - \\tilde\\gamma|\\, v_M$ in $\\bar M$.",
-    ))]
+    items = [f"{h.name}: **{h.source}** ({h.detail})" + (f"; **contradicted**: {h.contradicted}" if h.contradicted
+                                                         else "") for h in r.hypotheses]
+    items.append("Unequal $\\gamma_i$ (beyond the paper's corollary): with $A_{22} = \\tilde\\gamma$ the rest "
+                 "$(\\gamma_i - \\tilde\\gamma) x_{i2}$ is part of $g_i$ and of $M_i$.")
+    return [Heading("Hypotheses: proven, given or estimated"), Bullets(tuple(items))]
 
 
 def _splits(study: QuadStudy) -> list[Block]:
-    def eps(s: SplitRow) -> str:
-        return fmt(s.epsilon, 5) if s.epsilon is not None else "– (c ≤ c̄)" if s.c_bar is not None else "–"
-
-    rows = tuple((s.label, f"[[{s.A[0][0]:.4g}, {s.A[0][1]:.4g}], [{s.A[1][0]:.4g}, {s.A[1][1]:.4g}]]",
-                  fmt(s.c_bar, 6), fmt(s.m_bar, 5), eps(s))
-                 for s in study.splits)
+    rows = tuple((s.label, s.threshold, fmt(s.epsilon, 5), s.status) for s in study.splits)
     return [Heading("Effect of the split (beyond the paper)"),
-            Table(("split", "A", "$\\bar c$", "$\\bar M$", f"$\\varepsilon$ at c = {study.result.c:.4g}"), rows),
-            Paragraph("The split decides both numbers: $A = 0$ puts all of $f_i$ into the bounded part, so $W = 0$ "
-                      "is admissible and $\\bar c = 0$ (up to the hardening margin): given hypothesis 4, any $c > 0$ "
-                      "is certified, at the price of a larger $\\bar M$. The threshold $\\bar c$ is an artefact of "
-                      "the split, not a property of the network.")]
+            Table(("split", "certified scales on $B$", f"$\\varepsilon$ at {study.result.coupling.describe()}",
+                   "status"), rows),
+            Paragraph("The split decides both numbers: $A = 0$ puts all of $f_i$ into the bounded part, so every "
+                      "$c > 0$ is certified at the price of larger $M_i$. The threshold is a property of the proof, "
+                      "not of the network.")]
+
+
+def _paper(study: QuadStudy) -> list[Block]:
+    r = study.result
+    if r.name != "paper-5":
+        return []
+    q = paper.QUAD_EXAMPLE
+    tails = dict(study.extra)
+    given = r.box_source == "given"
+    w22 = q["W22"] / (r.lambda2 * q["P22"])
+    rows = (
+        ("$\\lambda_2(L_N)$", f"{q['lambda2']}", f"{r.lambda2:.4f}"),
+        ("$\\bar M$ ($p_M$ = 2.6, $v_M$ = 0.96)", f"{q['M_bar']}", fmt(r.m_bar_paper, 4) if given else
+         "– (box estimated)"),
+        ("$\\bar c$", f"{q['c_bar']}", fmt(r.c_bar, 6)),
+        (f"$\\varepsilon$ at {r.coupling.describe()}", "not given",
+         f"{fmt(r.epsilon, 4)} (paper's formula: {fmt(r.epsilon_paper, 4)})"),
+        (f"$\\eta$ tail at c = {q['c_sync']}", "\"synchronization is achieved\"", fmt(tails.get(q["c_sync"]), 3)),
+        (f"$\\eta$ tail at c = {q['c_small']}", "\"$\\eta$ roughly bounded by $\\varepsilon \\simeq 2$\"",
+         fmt(tails.get(q["c_small"]), 3)),
+    )
+    return [Heading("The paper's statements beside ours (5-node example)"),
+            Table(("quantity", "paper", "ours"), rows),
+            Paragraph("Our $\\bar c$ is the corollary's closed form "
+                      f"$\\tilde\\gamma/\\lambda_2 = 0.58/{r.lambda2:.5g}$ = "
+                      f"{fmt(r.threshold.closed_form if r.threshold else None, 6)} "
+                      "(the reported $\\bar c$ is the smallest strength at which a certificate passed the interval "
+                      "re-check, within $10^{-7}$ of it). The paper's 1.4211 comes from its rounded $W(2,2) = 0.045$ "
+                      f"for $0.58 \\times 0.077 = 0.04466$: $0.045/({r.lambda2:.5g} \\times 0.077)$ = {w22:.5g}. At "
+                      f"c = {q['c_small']}, far below $\\bar c$, nothing is certified, yet the simulated tail is "
+                      f"{fmt(tails.get(q['c_small']), 3)}: the paper's \"$\\varepsilon \\simeq 2$\" is a measurement, "
+                      "not a bound.")]
 
 
 def _loose(study: QuadStudy) -> list[Block]:
@@ -132,59 +188,29 @@ def _loose(study: QuadStudy) -> list[Block]:
         return []
     items = []
     if "lambda2_literal" in f:
-        items.append(f"(i) $\\lambda_2(L_N \\otimes P_l\\Gamma_l)$ taken literally is {f['lambda2_literal']:.3g}: "
-                     "$L_N$'s eigenvalue 0 appears once per state component, so for n = 2 the two smallest "
-                     "eigenvalues are 0 and eq. QUADthMinc would divide by zero. The intended quantity is the smallest "
-                     "eigenvalue on the disagreement subspace, $\\lambda_2(L_N)\\min_j P_{jj}\\Gamma_{jj}$, used here.")
+        items.append(f"(i) $\\lambda_2(L_N \\otimes P_l\\Gamma_l)$ of {paper.eq('QUADthMinc')} taken literally is "
+                     f"{f['lambda2_literal']:.3g}: $L_N$'s eigenvalue 0 appears once per state component, so the "
+                     "quotient divides by zero. The intended quantity is the rate on the disagreement subspace, used "
+                     "here.")
     if not f["L_N_symmetric"]:
-        items.append(
-            f"(ii) $L_N = D^{{-1}}L$ is not symmetric here. With the paper's $V = \\sum_i e_i^T P e_i$ the coupling "
-            "contributes $e^T(\\mathrm{sym}(L_N) \\otimes P\\Gamma)e$, whose rate on $\\mathbf 1^\\perp$ is "
-            f"$\\mu_2$ = {f['mu2_unweighted']:.6g} < $\\lambda_2(L_N)$ = {r.lambda2:.6g}: that argument proves only "
-            f"$\\bar c$ = {fmt(f.get('c_bar_unweighted'), 6)}. A sound version: $V = \\sum_i N_i e_i^T P e_i$ "
-            "with the $N_i$-weighted mean; $D L_N = L$ is symmetric and $e^T(L \\otimes P\\Gamma)e \\ge "
-            "\\lambda_2(L_N)\\, e^T(D \\otimes P\\Gamma)e$ on the $D$-orthogonal complement ($\\lambda_2(L_N)$ is the "
-            "generalised eigenvalue of $(L, D)$), so $\\bar c$ stands. The error bound becomes "
-            "$\\varepsilon_{sound} = \\sqrt{\\mathrm{cond}\\,P}\\,\\bar M \\lVert P\\rVert_2 "
-            "\\sqrt{\\sum_i N_i/\\min_i N_i}/d$: the level-set argument costs $\\sqrt{\\mathrm{cond}\\,P}$ (the "
-            "paper omits it; it is 1 for the optimal P of its split) and returning to the plain mean and norm "
-            f"costs $\\sqrt{{\\sum_i N_i/(N\\min_i N_i)}}$ = {f['count_factor']:.4g} "
-            "$\\le \\sqrt{\\max N_i/\\min N_i}$. Both are reported; $\\varepsilon_{sound}$ is the one we prove.")
+        items.append(f"(ii) $L_N = D^{{-1}}L$ is not symmetric here. With the paper's $V = \\sum_i e_i^T P e_i$ "
+                     "the coupling contributes $e^T(\\mathrm{sym}(L_N) \\otimes P\\Gamma)e$, whose rate on "
+                     f"$\\mathbf 1^\\perp$ is $\\mu_2$ = {f['mu2_unweighted']:.6g} instead of $\\lambda_2(L_N)$ = "
+                     f"{r.lambda2:.6g}. The "
+                     "$N_i$-weighted $V$ above restores $\\lambda_2$; going back to the plain $\\eta$ costs at most "
+                     f"$\\sqrt{{\\sum_i N_i/(N\\min_i N_i)}}$ = {f['count_factor']:.4g}.")
+    if r.epsilon_paper is not None:
+        items.append(f"(iii) The paper's formula at the certificate's $(P, W)$ gives {r.epsilon_paper:.4g}: "
+                     f"{r.epsilon_paper_note}.")
     if r.epsilon is not None and study.simulation is not None:
-        ratio = r.epsilon / max(study.simulation["eta_tail_max"], 1e-300)
-        items.append(f"(iii) Conservatism: at c = {r.c:.4g}, $\\varepsilon$ = {r.epsilon:.4g} while the simulated "
-                     f"$\\eta$ tail is {study.simulation['eta_tail_max']:.3g}, a factor {ratio:.3g}.")
-    items.append("(iv) $p_M$, $v_M$ come from a simulation, in the paper as here by default, so hypothesis 4 is "
-                 "assumed, not proven.")
+        tail = study.simulation["eta_tail_max"]
+        items.append(f"(iv) Conservatism: $\\varepsilon$ = {r.epsilon:.4g} against a simulated $\\eta$ tail of "
+                     f"{tail:.3g} (a factor {r.epsilon / max(tail, 1e-300):.3g}).")
+    src = {"given": "are given by the user: the certificate is conditional on them",
+           "estimated": "are read off a simulation, as in the paper: hypothesis 4 is estimated, not proven",
+           "proven": "are proven (an invariant set contains every trajectory from its initial states)"}
+    items.append(f"(v) Here $p_M$, $v_M$ {src.get(r.box_source, r.box_source)}.")
     return [Heading("Where the paper is loose"), Bullets(tuple(items))]
-
-
-def _paper(study: QuadStudy) -> list[Block]:
-    r = study.result
-    if r.name != "paper-5":
-        return []
-    p = PAPER_5
-    tails = dict(study.extra)
-    w22 = p["W"][1] / (r.lambda2 * p["P"][1])
-    rows = (
-        ("$\\lambda_2(L_N)$", f"{p['lambda2']}", f"{r.lambda2:.4f}"),
-        ("$\\bar M$ ($p_M$ = 2.6, $v_M$ = 0.96)", f"{p['M_bar']}", fmt(r.m_bar, 4) if r.bounds and r.bounds.source ==
-         "given" else "– (bounds simulated)"),
-        ("$\\bar c$", f"{p['c_bar']}", fmt(r.c_bar, 6)),
-        (f"$\\varepsilon$ at c = {r.c:.4g}", "not given", fmt(r.epsilon, 4)),
-        ("$\\eta$ tail at c = 1.45", "\"synchronization is achieved\"", fmt(tails.get(p["c_sync"]), 3)),
-        ("$\\eta$ tail at c = 0.07", "\"$\\eta$ roughly bounded by $\\varepsilon \\simeq 2$\"",
-         fmt(tails.get(p["c_small"]), 3)),
-    )
-    return [Heading("The paper's statements beside ours (5-node example)"),
-            Table(("quantity", "paper", "ours"), rows),
-            Paragraph("Our $\\bar c$ is the corollary's closed form "
-                      f"$\\tilde\\gamma/\\lambda_2 = 0.58/{r.lambda2:.5g}$ = {fmt(r.c_bar_closed_form, 6)}. "
-                      "The paper's 1.4211 comes from its rounded $W(2,2) = 0.045$ "
-                      f"for $0.58 \\times 0.077 = 0.04466$: $0.045/({r.lambda2:.5g} \\times 0.077)$ = {w22:.5g}. "
-                      "Its $W(1,1) = 0.001$ does not matter (it is below $W(2,2)$). At c = 0.07, far below "
-                      f"$\\bar c$, the theorem certifies nothing, yet the simulated tail is {fmt(tails.get(0.07), 3)}, "
-                      "the paper's \"$\\varepsilon \\simeq 2$\" is a measurement, not a bound.")]
 
 
 def _graph(study: QuadStudy) -> list[Block]:
@@ -195,20 +221,26 @@ def _graph(study: QuadStudy) -> list[Block]:
     if f.get("L_N") is not None:
         blocks.append(Equation(f"L_N = {_matrix(f['L_N'], 3)}"))
     if "spectrum" in f:
+        vals = [0.0 if abs(v) < 1e-12 * max(1.0, abs(f["spectrum"][-1])) else v for v in f["spectrum"]]
         blocks.append(Paragraph("Spectrum of $L_N$ (real: $L_N$ is similar to $D^{-1/2} L D^{-1/2}$): "
-                                + ", ".join(f"{v:.5g}" for v in f["spectrum"]) + "."))
+                                + ", ".join(f"{v:.5g}" for v in vals) + "."))
     return blocks
 
 
 def quad_document(study: QuadStudy, figs: Mapping[str, str]) -> Document:
-    blocks: list[Block] = [*_graph(study), *_program(study), *_result(study), *_assumptions(study),
-                           *_splits(study), *_paper(study), *_loose(study)]
-    if "quad_validation" in figs:
-        blocks += [Heading("Validation by simulation"), Figure(figs["quad_validation"], (
-            f"Measured max $\\eta$ over the last half of T = {study.T:g} s against c, beside the proven "
-            "$\\varepsilon(c)$ (eq. QUADthErrBound and our sound version) with the same bounds; the dotted line is "
-            "$\\bar c$. Log scale: the gap is how conservative the theorem is."))]
-    return Document(title=f"hkbproof quad: {study.result.name or 'network'}", blocks=tuple(blocks))
+    r = study.result
+    blocks: list[Block] = [*status_blocks(r.status, r.reason), *_graph(study), *_theorem(), *_program(study),
+                           *_result(study), *_hypotheses(study), *_splits(study), *_paper(study), *_loose(study)]
+    if "quad_validation" in figs and study.scan is not None:
+        has_eps = any(e is not None for e in study.scan.epsilon)
+        caption = (f"Measured max $\\eta$ over the last half of T = {study.T:g} s against the coupling strength"
+                   + (", beside the certified $\\varepsilon$ on the same box (log scale: the gap is how conservative "
+                      "the bound is)" if has_eps else "; no certificate was found on the scanned strengths, so no "
+                      "bound is drawn")
+                   + ("; the dotted line is the smallest certified strength." if r.threshold is not None
+                      and r.threshold.scale_bar is not None else "."))
+        blocks += [Heading("Validation by simulation"), Figure(figs["quad_validation"], caption)]
+    return Document(title=f"hkbproof quad: {r.name or 'network'}", blocks=tuple(blocks))
 
 
 def quad_figures(study: QuadStudy) -> dict[str, Callable[[Path], None]]:
@@ -220,20 +252,20 @@ def quad_figures(study: QuadStudy) -> dict[str, Callable[[Path], None]]:
 
     def draw(stem: Path) -> None:
         fig, ax = figures.new_figure(7.5, 4.4)
-        ax.plot(scan.c, scan.eta_tail, "o-", color="C0", label="simulated max $\\eta$, last half of the run")
-        for vals, style, lab in ((scan.epsilon, "-", "$\\varepsilon(c)$, eq. QUADthErrBound"),
-                                 (scan.epsilon_sound, "--", "$\\varepsilon(c)$, our $N_i$-weighted proof")):
-            pts = [(c, e) for c, e in zip(scan.c_eps, vals, strict=True) if e is not None]
-            if pts:
-                ax.plot(*zip(*pts, strict=True), style, color="C3" if style == "-" else "C1", label=lab)
-        if r.c_bar is not None:
-            ax.axvline(r.c_bar, color="k", ls=":", lw=1.5, label=f"$\\bar c$ = {r.c_bar:.4g}")
+        pos = [(c, e) for c, e in zip(scan.c, scan.eta_tail, strict=True) if e > 0]
+        if pos:
+            ax.plot(*zip(*pos, strict=True), "o-", color="C0", label="simulated max $\\eta$, last half of the run")
+        pts = [(c, e) for c, e in zip(scan.c_eps, scan.epsilon, strict=True) if e is not None]
+        if pts:
+            ax.plot(*zip(*pts, strict=True), "-", color="C3", label="certified $\\varepsilon$ (re-checked)")
+        lo = r.threshold.scale_bar if r.threshold else None
+        if lo is not None:
+            ax.axvline(lo, color="k", ls=":", lw=1.5, label=f"smallest certified strength {lo:.4g}")
         ax.set_yscale("log")
-        ax.set_xlabel("coupling strength c")
+        ax.set_xlabel(f"coupling strength (scale of {r.coupling.short} along its ray)")
         ax.set_ylabel("error norm $\\eta$ / bound $\\varepsilon$")
-        src = r.bounds.source if r.bounds else "none"
-        ax.set_title(f"{r.name}: proven bound vs simulation ($p_M$, $v_M$ {src})", fontsize=11)
-        ax.legend(fontsize=9, loc="upper left")
+        ax.set_title(f"{r.name}: certified bound vs simulation (box {r.box_source})", fontsize=11)
+        ax.legend(fontsize=9, loc="upper right")
         figures.save(fig, stem)
 
     return {"quad_validation": draw}

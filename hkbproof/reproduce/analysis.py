@@ -24,38 +24,48 @@ def quad_corollary(ctx: Context) -> Section:
     tail = study.simulation["eta_tail_max"] if study.simulation else None
     small = dict(study.extra).get(q["c_small"])
     conservative = r.epsilon / tail if r.epsilon and tail else None
+    closed = r.threshold.closed_form if r.threshold else None
     verdicts = (
-        Verdict(item="Corollary, paper-5: $\\lambda_2(L_N)$", paper=f"{q['lambda2']}", ours=f"{r.lambda2:.5f}",
+        Verdict(item=f"{paper.thm('corollary')}, paper-5: $\\lambda_2(L_N)$", paper=f"{q['lambda2']}",
+                ours=f"{r.lambda2:.5f}",
                 verdict="reproduced" if abs(r.lambda2 - q["lambda2"]) < 5e-5 else "not reproduced"),
-        Verdict(item="Corollary, paper-5: $\\bar M$ (eq. boundM) from $p_M$ = 2.6, $v_M$ = 0.96",
-                paper=f"{q['M_bar']}", ours=f"{r.m_bar:.4f}",
-                verdict="reproduced" if r.m_bar is not None and abs(r.m_bar - q["M_bar"]) < 0.05 else "not reproduced"),
-        Verdict(item="Corollary, paper-5: $\\bar c$ (eq. cbarQuad)", paper=f"{q['c_bar']}",
-                ours=f"{r.c_bar:.5f} (closed form $\\tilde\\gamma/\\lambda_2$ = {r.c_bar_closed_form:.5f})",
+        Verdict(item=f"{paper.thm('corollary')}, paper-5: $\\bar M$ ({paper.eq('boundM')}) from $p_M$ = 2.6, "
+                     "$v_M$ = 0.96",
+                paper=f"{q['M_bar']}", ours=f"{r.m_bar_paper:.4f}",
+                verdict="reproduced" if abs(r.m_bar_paper - q["M_bar"]) < 0.05 else "not reproduced"),
+        Verdict(item=f"{paper.thm('corollary')}, paper-5: $\\bar c$ ({paper.eq('cbarQuad')})", paper=f"{q['c_bar']}",
+                ours=f"{r.c_bar:.5f} (closed form $\\tilde\\gamma/\\lambda_2$ = {closed:.5f})"
+                     if r.c_bar is not None and closed is not None else "none",
                 verdict="paper is wrong",
                 reason="the paper's W(2,2) = 0.045 is 0.58 × 0.077 = 0.04466 rounded up; "
-                       "0.045 / (0.41124 × 0.077) = 1.4211; the infimum is $\\tilde\\gamma/\\lambda_2$"),
-        Verdict(item="Fig. FSC: c = 1.45 > $\\bar c$ synchronizes, with $\\epsilon$ (eq. enormQuad)",
+                       "0.045 / (0.41124 × 0.077) = 1.4211; the minimum is $\\tilde\\gamma/\\lambda_2$"),
+        Verdict(item=f"{paper.fig('FSC')}: c = 1.45 > $\\bar c$ synchronizes, with $\\epsilon$ "
+                     f"({paper.eq('enormQuad')})",
                 paper="ε not given",
-                ours=f"ε = {r.epsilon:.4g}; simulated max η = {tail:.3g}" if r.epsilon and tail else "no ε",
+                ours=(f"ε = {r.epsilon:.4g} (proven, N_i-weighted; the paper's formula gives {r.epsilon_paper:.4g}); "
+                      f"simulated max η = {tail:.3g}") if r.epsilon and tail and r.epsilon_paper else "no ε",
                 verdict="beyond the paper",
                 reason=f"the bound is {conservative:,.0f} times the measured error" if conservative else ""),
-        Verdict(item="Fig. eta: c = 0.07 lies below $\\bar c$", paper="bounded synchronization shown by simulation",
-                ours=f"the Corollary certifies nothing at 0.07 < {r.c_bar:.4f}; simulated max η = {small:.3g}"
-                     if small is not None else "not simulated",
-                verdict="reproduced", reason="the paper does not claim a certificate there; see Fig. eta below"),
+        Verdict(item=f"{paper.fig('eta')}: c = 0.07 lies below $\\bar c$",
+                paper="bounded synchronization shown by simulation",
+                ours=f"nothing is certified at 0.07 < {r.c_bar:.4f}; simulated max η = {small:.3g}"
+                     if small is not None and r.c_bar is not None else "not simulated",
+                verdict="reproduced", reason="the paper does not claim a certificate there; see the η figure below"),
     )
     f = study.findings
     blocks = (
-        Paragraph(f"Full report: [quad.md](quad.md). The QUAD theorem is solved as convex programs (cvxpy, Clarabel) "
-                  f"and every (P, W) is re-checked in numpy. Taken literally, $\\lambda_2(L_N \\otimes P\\Gamma)$ "
-                  f"is {f.get('lambda2_literal', 0.0):.3g} for n = 2. $L_N$ of the weighted graph is not symmetric, "
-                  f"so the paper's Lyapunov function gives the rate {f.get('mu2_unweighted', float('nan')):.6f} "
-                  f"rather than $\\lambda_2$. An $N_i$-weighted Lyapunov function restores $\\lambda_2$, at a "
-                  f"factor {f.get('count_factor', float('nan')):.3f} on ε."),
+        Paragraph(f"Full report: [quad.md](quad.md). The theorem is solved as convex programs (cvxpy, Clarabel) and "
+                  f"every certificate is re-checked in interval arithmetic; status **{r.status}** (the box "
+                  f"$p_M$ = 2.6, $v_M$ = 0.96 is the paper's, given, not proven). Taken literally, "
+                  f"$\\lambda_2(L_N \\otimes P\\Gamma)$ is {f.get('lambda2_literal', 0.0):.3g} for n = 2. $L_N$ of the "
+                  f"weighted graph is not symmetric, so the paper's Lyapunov function gives the rate "
+                  f"{f.get('mu2_unweighted', float('nan')):.6f} rather than $\\lambda_2$; an $N_i$-weighted Lyapunov "
+                  "function restores $\\lambda_2$."),
     )
-    return Section(name="corollary", title="Corollary (QUAD) on the 5-node network", blocks=blocks,
-                   verdicts=verdicts, files=files, data={"c_bar": r.c_bar, "epsilon": r.epsilon, "eta_tail": tail})
+    return Section(name="corollary", title=f"{paper.thm('corollary')} (QUAD) on the 5-node network", blocks=blocks,
+                   verdicts=verdicts, files=files,
+                   data={"c_bar": r.c_bar, "epsilon": r.epsilon, "epsilon_paper": r.epsilon_paper, "eta_tail": tail,
+                         "status": r.status})
 
 
 # averaged parameters where the paper's conditions hold on the box but J is not Hurwitz at a

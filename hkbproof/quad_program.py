@@ -1,0 +1,396 @@
+"""The convex programs behind `quad.certify_quad` (cvxpy, Clarabel named explicitly).
+
+With the coupling at scale s along its ray (`Coupling.with_scale`) and a rate delta fixed, the
+three conditions of `quad` are linear matrix inequalities in (P, W, S):
+
+    W - sym(P A_v) >= 0              at the node vertices A_v (hypothesis 1)
+    s sym(P G_k) - S >= 0            at the coupling's secant vertices G_k at s = 1 (lemma)
+    -(W - lam S + delta P) >= 0      at lam = lam_lo and lam = lam_hi (network condition)
+
+Two programs are compiled once per (split vertices, secant vertices, lam range), with s and
+delta as cvxpy parameters:
+
+* `margin(s)`: max t s.t. trace P = 2, P >= 0, the conditions with delta P replaced by t I.
+  t > 0 iff a certificate exists at s (shift the PSD P slightly; delta = t / lambda_max(P)).
+* `conditioning(s, delta)`: min kappa s.t. I <= P <= kappa I and the conditions: the best
+  cond P at that rate, since eps = sqrt(cond P) K / delta (`quad.sound_epsilon`).
+
+A solver's answer is never used as it is.  `harden` keeps only P, rebuilds W and S from it
+so that the first two conditions hold up to a relative 1e-12, and recomputes the rate the
+rebuilt matrices give; `certificate.check_certificate` then re-checks all of it in interval
+arithmetic.  Any solver status other than optimal counts as "no certificate" and is reported.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import warnings
+from collections.abc import Sequence
+
+import cvxpy as cp
+import numpy as np
+
+from .certificate import Spectrum, check_certificate
+from .couplings import FullState
+from .intervals import arb, pos_definite_2x2
+from .model import Box, Network
+from .quad import SCAN_POINTS, QuadCertificate, Threshold, closed_form_c_bar, sound_epsilon
+from .splits import Split
+
+TINY = 1e-12  # relative slack by which hardened conditions hold (the interval check covers rounding)
+KAPPA_MAX = 1e8  # cond P beyond this is not searched (eps would be useless anyway)
+MAX_SCALE = 1e5  # coupling strengths beyond this are not searched
+
+
+def sym(m: np.ndarray) -> np.ndarray:
+    return 0.5 * (m + m.T)
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True, eq=False)
+class Candidate:
+    """A hardened (P, W, S, delta) at scale s; `status` is the solver's for the last solve."""
+
+    P: np.ndarray
+    W: np.ndarray
+    S: np.ndarray
+    delta: float
+    scale: float
+
+
+class Programs:
+    """The two programs for one setting (see the module docstring); `statuses` records every
+    solver status that was not optimal (reported, never silently used)."""
+
+    def __init__(self, node_vertices: Sequence[np.ndarray], secant_vertices: Sequence[np.ndarray],
+                 lam_lo: float, lam_hi: float, *, diagonal: bool) -> None:
+        self.node_vertices = tuple(np.asarray(a, dtype=float) for a in node_vertices)
+        self.secant_vertices = tuple(np.asarray(g, dtype=float) for g in secant_vertices)
+        self.lams = (float(lam_lo), float(lam_hi))
+        self.diagonal = diagonal
+        self.statuses: list[str] = []
+        # the data enter scaled by kappa (a change of time scale: the conditions are homogeneous
+        # in (A, G, delta) for fixed P), so that the solver sees unit-size numbers whatever the
+        # size of gamma~ or lambda_2; only P is kept from a solution
+        self.kn = cp.Parameter(nonneg=True)  # kappa
+        self.kc = cp.Parameter(nonneg=True)  # kappa s
+        self.delta = cp.Parameter(nonneg=True)  # kappa delta
+        self._margin = self._build(margin=True)
+        self._cond = self._build(margin=False)
+
+    def _matrices(self) -> tuple[cp.Expression, cp.Expression, cp.Expression]:
+        if self.diagonal:
+            p, w = cp.Variable(2), cp.Variable(2)
+            return cp.diag(p), cp.diag(w), cp.Variable((2, 2), symmetric=True)
+        return (cp.Variable((2, 2), symmetric=True), cp.Variable((2, 2), symmetric=True),
+                cp.Variable((2, 2), symmetric=True))
+
+    def _build(self, *, margin: bool) -> tuple[cp.Problem, tuple[cp.Expression, ...]]:
+        P, W, S = self._matrices()
+        t = cp.Variable()
+        eye = np.eye(2)
+        cons = [W - self.kn * (P @ a + a.T @ P) / 2 >> 0 for a in self.node_vertices]
+        cons += [self.kc * (P @ g + g.T @ P) / 2 - S >> 0 for g in self.secant_vertices]
+        if margin:
+            cons += [cp.trace(P) == 2, P >> 0, t <= 1]
+            cons += [-(W - lam * S) - t * eye >> 0 for lam in self.lams]
+            return cp.Problem(cp.Maximize(t), cons), (P, W, S, t)
+        cons += [P >> eye, t * eye - P >> 0]
+        cons += [-(W - lam * S + self.delta * P) >> 0 for lam in self.lams]
+        return cp.Problem(cp.Minimize(t), cons), (P, W, S, t)
+
+    def _solve(self, which: tuple[cp.Problem, tuple[cp.Expression, ...]]) -> tuple[np.ndarray, ...] | None:
+        prob, exprs = which
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # cvxpy's "Solution may be inaccurate": the status says it
+            try:
+                prob.solve(solver=cp.CLARABEL)
+            except (cp.error.SolverError, ArithmeticError, ValueError) as exc:
+                self.statuses.append(f"solver_error: {str(exc)[:80]}")
+                return None
+        if prob.status != cp.OPTIMAL:
+            self.statuses.append(str(prob.status))
+            return None
+        vals = tuple(np.asarray(e.value, dtype=float) for e in exprs)
+        return vals if all(np.all(np.isfinite(v)) for v in vals) else None
+
+    def _scale(self, s: float) -> float:
+        """kappa: one over the largest entry of the data at scale s."""
+        size = max(max(float(np.abs(a).max()) for a in self.node_vertices),
+                   s * self.lams[1] * max(float(np.abs(g).max()) for g in self.secant_vertices))
+        kappa = 1.0 / size if size > 0 else 1.0
+        self.kn.value, self.kc.value = kappa, kappa * float(s)
+        return kappa
+
+    def candidate(self, s: float) -> Candidate | None:
+        """A hardened certificate at scale s from the margin program (largest shift)."""
+        kappa = self._scale(s)
+        out = self._solve(self._margin)
+        if out is None or out[3] <= 0:
+            return None
+        return harden(out[0], out[1] / kappa, out[2] / kappa, self, s)
+
+    def conditioned(self, s: float, delta: float) -> Candidate | None:
+        """A hardened certificate at scale s with rate about delta and the least cond P."""
+        kappa = self._scale(s)
+        self.delta.value = kappa * float(delta)
+        out = self._solve(self._cond)
+        return None if out is None else harden(out[0], out[1] / kappa, out[2] / kappa, self, s)
+
+
+def _lam_max(m: np.ndarray) -> float:
+    return float(np.linalg.eigvalsh(sym(m))[-1])
+
+
+def rate(P: np.ndarray, W: np.ndarray, S: np.ndarray, lams: Sequence[float]) -> float:
+    """The largest delta with W - lam S + delta P <= 0 at every lam (a generalised eigenvalue)."""
+    ev, vec = np.linalg.eigh(P)
+    half = vec @ np.diag(ev**-0.5) @ vec.T
+    return min(-_lam_max(half @ (W - lam * S) @ half) for lam in lams)
+
+
+def _shifted(base: np.ndarray, mats: Sequence[np.ndarray], *, upper: bool) -> np.ndarray:
+    """base shifted by the largest violation so that it is >= every m in mats (upper) or <=
+    every one; exact when base is the only matrix."""
+    sign = 1.0 if upper else -1.0
+    worst = max(_lam_max(sign * (m - base)) for m in mats)
+    return base + sign * max(worst, 0.0) * np.eye(2)
+
+
+def harden(P: np.ndarray, W: np.ndarray, S: np.ndarray, progs: Programs, s: float) -> Candidate | None:
+    """Rebuild (W, S) so that conditions 1-2 hold with a relative slack TINY, then the rate
+    they give.  With one vertex and full matrices W = sym(P A) and S = s sym(P G) exactly
+    (the best choices, taken from P alone); otherwise the solver's W (S) shifted by its
+    largest violation, so that a diagonal W stays diagonal."""
+    P = sym(P)
+    if progs.diagonal:
+        P = np.diag(np.diag(P))
+    ev = np.linalg.eigvalsh(P)
+    if not ev[0] > 1e-9 * ev[-1]:
+        return None
+    P, W, S = P / ev[0], sym(W) / ev[0], sym(S) / ev[0]  # lambda_min(P) = 1, the programs' normalisation
+    quads = [sym(P @ a) for a in progs.node_vertices]
+    gains = [s * sym(P @ g) for g in progs.secant_vertices]
+    if progs.diagonal:
+        W, S = np.diag(np.diag(W)), np.diag(np.diag(S))
+    W = quads[0] if len(quads) == 1 and not progs.diagonal else _shifted(W, quads, upper=True)
+    S = gains[0] if len(gains) == 1 and not progs.diagonal else _shifted(S, gains, upper=False)
+    size = max(float(np.abs(W).max()), float(np.abs(S).max()) * max(progs.lams), 1e-300)
+    tau = TINY * size
+    W, S = W + tau * np.eye(2), S - tau / max(progs.lams) * np.eye(2)
+    delta = rate(P, W, S, progs.lams) * (1 - 1e-9)
+    if not delta > 0 or not math.isfinite(delta):
+        return None
+    return Candidate(P=P, W=W, S=S, delta=float(delta), scale=float(s))
+
+
+def scale_range(c: Candidate, lams: Sequence[float], delta: float) -> tuple[float, float]:
+    """The scales s' that the certificate c certifies with rate >= delta: at s' the lemma holds
+    with S' = (s'/s) S, so the network condition asks W - mu S + delta P <= 0 for mu in
+    [lam_lo s'/s, lam_hi s'/s]; that set of mu is an interval (lambda_max of an affine matrix
+    function is convex), found here from the 2 x 2 quadratic det(...) = 0.  Returns
+    (s_lo, s_hi), s_hi = inf when unbounded."""
+    ev, vec = np.linalg.eigh(c.P)
+    half = vec @ np.diag(ev**-0.5) @ vec.T
+    a0, b = sym(half @ (c.W + delta * c.P) @ half), sym(half @ c.S @ half)
+    # lambda_max(a0 - mu b) <= 0 iff trace <= 0 and det >= 0; det is quadratic in mu
+    lo, hi = _nsd_interval(a0, b)
+    lam_lo, lam_hi = min(lams), max(lams)
+    s_lo = max(lo / lam_lo, 0.0) * c.scale
+    s_hi = hi / lam_hi * c.scale if math.isfinite(hi) else math.inf
+    return s_lo, s_hi
+
+
+def _nsd_interval(a0: np.ndarray, b: np.ndarray) -> tuple[float, float]:
+    """[mu1, mu2] = {mu >= 0 : a0 - mu b <= 0} for symmetric 2 x 2 a0, b (the set is convex)."""
+    def f(mu: float) -> float:
+        return _lam_max(a0 - mu * b)
+
+    grid = np.concatenate([[0.0], np.geomspace(1e-8, 1e12, 400)])
+    vals = np.array([f(m) for m in grid])
+    inside = np.flatnonzero(vals <= 0)
+    if inside.size == 0:
+        return math.inf, -math.inf
+    k0, k1 = int(inside[0]), int(inside[-1])
+
+    def cross(a: float, b_: float) -> float:  # f(a) > 0 >= f(b_) or the reverse: bisect to the inside end
+        inside_at_b = f(b_) <= 0
+        for _ in range(200):
+            m = 0.5 * (a + b_)
+            if (f(m) <= 0) == inside_at_b:
+                b_ = m
+            else:
+                a = m
+        return b_
+
+    lo = grid[k0] if k0 == 0 else cross(grid[k0 - 1], grid[k0])
+    hi = math.inf if k1 == grid.size - 1 else cross(grid[k1 + 1], grid[k1])
+    return float(lo), float(hi)
+
+
+def best_epsilon(progs: Programs, s: float, delta_max: float, k: float) -> Candidate | None:
+    """The certificate at s minimising sqrt(cond P) / delta (times k, the g-term constant): a
+    golden-section search over log delta in (delta_max 1e-4, delta_max], cond P by the
+    conditioning program at each trial delta."""
+    def eps(logd: float) -> tuple[float, Candidate | None]:
+        cand = progs.conditioned(s, math.exp(logd))
+        if cand is None:
+            return math.inf, None
+        ev = np.linalg.eigvalsh(cand.P)
+        return math.sqrt(ev[-1] / ev[0]) * k / cand.delta, cand
+
+    lo, hi = math.log(delta_max) - 4 * math.log(10), math.log(delta_max)
+    grid = np.linspace(lo, hi, 9)
+    trials = [eps(g) for g in grid]
+    j = int(np.argmin([v for v, _ in trials]))
+    best = trials[j]
+    a, b = grid[max(j - 1, 0)], grid[min(j + 1, grid.size - 1)]
+    phi = (math.sqrt(5) - 1) / 2
+    for _ in range(12):
+        m1, m2 = b - phi * (b - a), a + phi * (b - a)
+        t1, t2 = eps(m1), eps(m2)
+        for t in (t1, t2):
+            if t[0] < best[0]:
+                best = t
+        a, b = (a, m2) if t1[0] <= t2[0] else (m1, b)
+    return best[1]
+
+
+def max_rate(progs: Programs, s: float, start: float) -> float:
+    """The largest delta for which the conditioning program is feasible (bisection: the
+    feasible deltas form an interval [0, delta_max], the constraint tightening with delta)."""
+    lo, hi = 0.0, max(start, 1e-12)
+    while progs.conditioned(s, hi) is not None and hi < 1e12:
+        lo, hi = hi, 2 * hi
+    for _ in range(40):
+        if hi - lo <= 1e-6 * hi:
+            break
+        mid = 0.5 * (lo + hi)
+        if progs.conditioned(s, mid) is not None:
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+# ---------------------------------------------------------------- searches that return verified results
+
+def certificate_at(network: Network, progs: Programs, s: float, split: Split, box: Box, spec: Spectrum,
+                   M: np.ndarray) -> QuadCertificate | None:
+    """The best certificate at scale s (least eps), or None when no certificate exists there."""
+    cand = progs.candidate(s)
+    if cand is None:
+        return None
+    counts = network.neighbour_counts.astype(float)
+    k = math.sqrt(float(np.sum(counts * M**2)) / float(counts.min()))
+    best = best_epsilon(progs, s, max_rate(progs, s, cand.delta), k) or cand
+    eps = sound_epsilon(best.P, best.delta, M, counts) * (1 + 1e-9)
+    return QuadCertificate(P=best.P, W=best.W, S=best.S, delta=best.delta,
+                           coupling=network.coupling.with_scale(s), split=split, box=box, lam_lo=spec.lo,
+                           lam_hi=spec.hi, M=M, epsilon=eps)
+
+
+def _verified(network: Network, progs: Programs, s: float, split: Split, box: Box, spec: Spectrum,
+              M: np.ndarray) -> Candidate | None:
+    """A candidate at s that passes the interval re-check (with its rate), else None."""
+    cand = progs.candidate(s)
+    if cand is None:
+        return None
+    cert = QuadCertificate(P=cand.P, W=cand.W, S=cand.S, delta=cand.delta, coupling=network.coupling.with_scale(s),
+                           split=split, box=box, lam_lo=spec.lo, lam_hi=spec.hi, M=M,
+                           epsilon=sound_epsilon(cand.P, cand.delta, M, network.neighbour_counts) * 1.01)
+    return cand if check_certificate(cert, network, spec).ok else None
+
+
+def find_threshold(network: Network, progs: Programs, split: Split, box: Box, spec: Spectrum, M: np.ndarray,
+                   scan: tuple[float, float]) -> Threshold:
+    """The certified scales (see `quad.Threshold`).  fsc: P, Gamma diagonal make S = P Gamma >= 0,
+    so a certificate at s serves every s' > s (scale S by s'/s: W - lam S' + delta P only
+    decreases); the threshold is then found by bisection, and checked S >= 0.  Otherwise a scan,
+    each verified certificate contributing the interval of scales it covers (`scale_range`)."""
+    closed = None
+    if isinstance(network.coupling, FullState) and split.kind == "linear" and _paper_like(split):
+        closed = closed_form_c_bar(split.matrix[1, 1], network.coupling.Gamma, spec.lam2)
+    if isinstance(network.coupling, FullState):
+        return _bisect(network, progs, split, box, spec, M, closed)
+    tried = tuple(float(v) for v in np.geomspace(scan[0], scan[1], SCAN_POINTS))
+    ranges: list[tuple[float, float]] = []
+    for s in tried:
+        cand = _verified(network, progs, s, split, box, spec, M)
+        if cand is None:
+            continue
+        lo, hi = scale_range(cand, progs.lams, 0.5 * cand.delta)
+        lo, hi = max(lo * (1 + 1e-6), 0.0), hi * (1 - 1e-6)
+        if lo <= s <= hi and check_scale_range(cand, progs.lams, 0.5 * cand.delta, lo, hi):
+            ranges.append((lo, hi))
+        else:
+            ranges.append((s, s))
+    merged = _merge(ranges)
+    return Threshold(monotone=False, scale_bar=merged[0][0] if merged else None, ranges=tuple(merged),
+                     closed_form=None, tried=tried,
+                     method=f"scan of {len(tried)} scales in [{scan[0]:g}, {scan[1]:g}]; each verified "
+                            "certificate covers the interval of scales it proves (interval-checked ends)")
+
+
+def _bisect(network: Network, progs: Programs, split: Split, box: Box, spec: Spectrum, M: np.ndarray,
+            closed: float | None) -> Threshold:
+    hi = closed * 1.001 if closed else 1.0
+    if hi > MAX_SCALE:
+        return Threshold(monotone=True, scale_bar=None, ranges=(), closed_form=closed, tried=(),
+                         method=f"the closed form exceeds c = {MAX_SCALE:g}, the largest strength searched")
+    while _verified(network, progs, hi, split, box, spec, M) is None:
+        if 2 * hi > MAX_SCALE:
+            return Threshold(monotone=True, scale_bar=None, ranges=(), closed_form=closed, tried=(hi,),
+                             method=f"bisection (S ⪰ 0); no certificate up to c = {hi:.3g}")
+        hi *= 2
+    lo = 0.0
+    while hi - lo > 1e-7 * hi:
+        mid = 0.5 * (lo + hi)
+        if _verified(network, progs, mid, split, box, spec, M) is not None:
+            hi = mid
+        else:
+            lo = mid
+    cand = _verified(network, progs, hi, split, box, spec, M)
+    ok = cand is not None and _psd(cand.S)
+    return Threshold(monotone=True, scale_bar=hi if ok else None, ranges=((hi, math.inf),) if ok else (),
+                     closed_form=closed, tried=(hi,),
+                     method="bisection; a certificate at c serves every larger c since S = P Γ ⪰ 0 "
+                            "(interval-checked)")
+
+
+def _psd(S: np.ndarray) -> bool:
+    a = [[arb(float(S[i, j])) for j in range(2)] for i in range(2)]
+    return bool(a[0][0] >= 0 and a[1][1] >= 0 and a[0][0] * a[1][1] - a[0][1] * a[1][0] >= 0)
+
+
+def check_scale_range(c: Candidate, lams: Sequence[float], delta: float, lo: float, hi: float) -> bool:
+    """Interval check that c certifies every scale in [lo, hi] with rate delta: the network
+    condition at the two extreme mu (convexity in mu), and S >= 0 when hi is infinite."""
+    lam_lo, lam_hi = min(lams), max(lams)
+    mus = [lam_lo * lo / c.scale]
+    if math.isinf(hi):
+        if not _psd(c.S):
+            return False
+    else:
+        mus.append(lam_hi * hi / c.scale)
+    P, W, S = ([[arb(float(m[i, j])) for j in range(2)] for i in range(2)] for m in (c.P, c.W, c.S))
+    for mu in mus:
+        m = [[-W[i][j] + arb(mu) * S[i][j] - arb(delta) * P[i][j] for j in range(2)] for i in range(2)]
+        if not pos_definite_2x2(m[0][0], (m[0][1] + m[1][0]) / 2, m[1][1]):
+            return False
+    return True
+
+
+def _merge(ranges: list[tuple[float, float]]) -> list[tuple[float, float]]:
+    out: list[tuple[float, float]] = []
+    for lo, hi in sorted(ranges):
+        if out and lo <= out[-1][1]:
+            out[-1] = (out[-1][0], max(out[-1][1], hi))
+        else:
+            out.append((lo, hi))
+    return out
+
+
+def _paper_like(split: Split) -> bool:
+    a = split.matrix
+    return bool(a[0, 0] == 0 and a[0, 1] == 0 and a[1, 0] == 0 and a[1, 1] >= 0)
