@@ -26,36 +26,27 @@ from typing import Any
 
 import numpy as np
 
-from .norms import Box, Norm, _imul, _isq
+from .intervals import Cells, arb, upper
+from .model import Box
+from .norms import Norm, half_box_cells
 
 PARAMS = ("alpha", "beta", "gamma", "omega")
 
 
-def mismatch_bounds(node_params: dict[str, np.ndarray], box: Box, n: int = 200) -> np.ndarray:
-    """D_i >= sup over the box of |d_i2(z)|, sound (interval arithmetic on n x n cells of the
-    half box z2 >= 0; d_i(-z) = -d_i(z))."""
+def mismatch_bounds(node_params: dict[str, np.ndarray], box: Box, n: int = 48) -> np.ndarray:
+    """D_i >= sup over the box of |d_i2(z)|, proven: d_i2 evaluated in arb on every cell of an
+    n x n cover of the half box z2 >= 0 (d_i(-z) = -d_i(z)), rounded up."""
     avg = {p: float(np.mean(node_params[p])) for p in PARAMS}
-    e1 = np.linspace(-box.z1_max, box.z1_max, n + 1)
-    e2 = np.linspace(0.0, box.z2_max, n + 1)
-    a, b = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
-    l1, h1 = e1[a.ravel()], e1[a.ravel() + 1]
-    l2, h2 = e2[b.ravel()], e2[b.ravel() + 1]
-    q = _isq(l1, h1)
-    w = _isq(l2, h2)
-    t1 = _imul(*q, l2, h2)  # z1^2 z2
-    t2 = _imul(*w, l2, h2)  # z2^3
+    cells: Cells = half_box_cells(box, n)
+    z = [cells.balls(k) for k in range(len(cells))]
+    feats = [(b1 * b1 * b2, b2 * b2 * b2, b2, b1) for b1, b2 in z]  # z1^2 z2, z2^3, z2, z1
     out = []
     for i in range(len(node_params["alpha"])):
-        da = float(node_params["alpha"][i]) - avg["alpha"]
-        db = float(node_params["beta"][i]) - avg["beta"]
-        dg = float(node_params["gamma"][i]) - avg["gamma"]
-        dw = float(node_params["omega"][i]) ** 2 - avg["omega"] ** 2
-        lo = np.zeros_like(l1)
-        hi = np.zeros_like(l1)
-        for coef, (tl, th) in ((-da, t1), (-db, t2), (dg, (l2, h2)), (-dw, (l1, h1))):
-            lo += np.minimum(coef * tl, coef * th)
-            hi += np.maximum(coef * tl, coef * th)
-        out.append(float(np.max(np.maximum(np.abs(lo), np.abs(hi)))))
+        coef = [-(arb(float(node_params["alpha"][i])) - arb(avg["alpha"])),
+                -(arb(float(node_params["beta"][i])) - arb(avg["beta"])),
+                arb(float(node_params["gamma"][i])) - arb(avg["gamma"]),
+                -(arb(float(node_params["omega"][i])) ** 2 - arb(avg["omega"]) ** 2)]
+        out.append(max(upper(abs(sum((c * f for c, f in zip(coef, fs, strict=True)), arb(0)))) for fs in feats))
     return np.array(out)
 
 
@@ -94,5 +85,6 @@ def error_bound(norm: Norm, weight: Any, rate: float, node_params: dict[str, np.
     total = D.sum()
     pair = float(np.max(D[:, None] + D[None, :] - 2 * np.diag(D)) / rate) if n > 1 else 0.0
     E = ((n - 2) * D + total) / (n * rate)
-    return ErrorBound(norm=norm, rate=rate, D=tuple(float(x) for x in D), pair_bound_max=pair,
-                      euclid_constant=C, eta_bound=float(C * np.sqrt(np.sum(E**2))))
+    # a handful of float operations on proven inputs: 1e-9 covers their rounding (and that of C)
+    return ErrorBound(norm=norm, rate=rate, D=tuple(float(x) for x in D), pair_bound_max=pair * (1 + 1e-9),
+                      euclid_constant=C, eta_bound=float(C * np.sqrt(np.sum(E**2))) * (1 + 1e-9))

@@ -31,8 +31,9 @@ def ball(lo: float, hi: float) -> arb:
 
 def upper(x: arb) -> float:
     """A float >= every point of x (rounded up: the one conversion back to floats)."""
-    u = float(x.upper())
-    return float(np.nextafter(u, np.inf))
+    top = x.upper()
+    u = float(top)
+    return u if bool(arb(u) >= top) else float(np.nextafter(u, np.inf))
 
 
 def is_negative(x: arb) -> bool:

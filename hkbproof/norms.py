@@ -1,33 +1,41 @@
-"""Rigorous contraction checks of a 2x2 virtual-system Jacobian over a box of states.
+"""Contraction of the 2 x 2 virtual-system Jacobian over a box, proven on a cover by cells.
 
 The Jacobian of the virtual system (eq. jacVS for fsc) is affine in the coupling strength c
 and in the features f = (z1 z2, z1^2, z2^2):  J(z, c) = A0 + c Ac + sum_k f_k(z) A_k.
-Over the box |z1| <= z1_max, |z2| <= z2_max one constant weight or metric must serve at
-every attainable Jacobian (definition eq. ContrDef).  Matrix measures are convex in J, so the
-supremum over the attainable set equals the maximum over the vertices of its convex hull;
-we take the hull of a fine sample and then re-check every certificate independently:
-
-* on a fine grid of the box (numpy, exact measure at each point), and
-* soundly, by interval arithmetic on an adaptive subdivision of the box.
+On a cell C = [a1, b1] x [a2, b2] of the box the features range over an exact box F(C)
+(products and squares of intervals), so J on C lies in the convex hull of J at the 8
+corners of F(C).  Matrix measures are convex in J: one weight whose measure is <= -k at those
+corners, for every cell of a cover of the box, gives mu(J(z)) <= -k on the whole box
+(definition eq. ContrDef).  f(-z) = f(z), so the half box z2 >= 0 is enough.
 
 Norms: 'inf-diag' |D x|_inf (mu = max(J11 + |J12| r, J22 + |J21| / r), r = d1/d2),
 '2-diag' and '2-full' |x|_P = sqrt(x^T P x) (mu_P(J) <= -k iff P J + J^T P <= -2 k P).
-The LMIs are solved by cvxpy with Clarabel named explicitly; a status other than 'optimal'
-counts as 'not certified'.  2x2 PSD constraints are written as second-order cones.
+
+For fsc, Ac = -s I (s = N/(N - 1)), so with any fixed weight mu(J(c)) = mu(J(0)) - s c: a weight
+verified at c0 (mu <= 0 at every corner) contracts for every c > c0 with rate s (c - c0).
+`certify_threshold` finds the least such c0 on the corners of a cover (inf: the optimal
+r directly; 2-norms: bisection on c, the LMI feasibility being monotone in c by the shift),
+checks it in interval arithmetic (arb) at c0 (1 + CHECK_STEP) on every cell, and refines the
+cells that fail or bind.  Only a c that passed the interval check is ever reported.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import warnings
 from typing import Any, Literal
 
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
+from .intervals import Cells, arb, pos_definite_2x2
+from .model import Box
+
 Norm = Literal["inf-diag", "2-diag", "2-full"]
 NORMS: tuple[Norm, ...] = ("inf-diag", "2-diag", "2-full")
 LMI_TOL = 1e-7  # solver margins below this are treated as zero (Clarabel's accuracy ~1e-8)
 RATE_FRACTION = 0.9  # rate claimed = this fraction of the solver's rate: the margin re-checked
+CHECK_STEP = 0.01  # a threshold is checked at c (1 + CHECK_STEP): the margin for the solver's accuracy
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True, eq=False)
@@ -42,47 +50,92 @@ class AffineJacobian:
         """Jacobians at feature points feats (..., 3) -> (..., 2, 2)."""
         return self.A0 + c * self.Ac + np.tensordot(feats, self.A, axes=(-1, 0))
 
-
-@dataclasses.dataclass(frozen=True, kw_only=True)
-class Box:
-    z1_max: float
-    z2_max: float
-
-    def __post_init__(self) -> None:
-        for name in ("z1_max", "z2_max"):
-            v = getattr(self, name)
-            if not (np.isfinite(v) and v >= 0):
-                raise ValueError(f"{name}: expected a finite non-negative bound, got {v}")
+    @property
+    def shift(self) -> float | None:
+        """s when Ac = -s I (the coupling shifts every eigenvalue alike), else None."""
+        s = -float(self.Ac[0, 0])
+        return s if s > 0 and np.array_equal(self.Ac, -s * np.eye(2)) else None
 
 
 def features(z1: np.ndarray, z2: np.ndarray) -> np.ndarray:
     return np.stack([z1 * z2, z1**2, z2**2], axis=-1)
 
 
-def grid_features(box: Box, n: int = 201) -> np.ndarray:
-    """Features on an n x n grid of the box; z -> -z leaves them unchanged, so half the box
-    (z2 >= 0) is enough."""
-    g1 = np.linspace(-box.z1_max, box.z1_max, n)
-    g2 = np.linspace(0.0, box.z2_max, n)
-    a, b = np.meshgrid(g1, g2, indexing="ij")
-    return features(a.ravel(), b.ravel())
+def half_box_cells(box: Box, n: int) -> Cells:
+    """The half box [-z1_max, z1_max] x [0, z2_max] cut into n x n cells."""
+    return Cells.grid([-box.x1_max, 0.0], [box.x1_max, box.x2_max], n)
 
 
-def hull_vertices(aj: AffineJacobian, box: Box, n: int = 201) -> np.ndarray:
-    """Feature points whose Jacobians are the vertices of the convex hull of the sampled
-    attainable Jacobians (c shifts all of them equally, so the hull does not depend on c)."""
-    f = grid_features(box, n)
-    flat = aj.at(0.0, f).reshape(len(f), 4)
-    varying = np.flatnonzero(np.ptp(flat, axis=0) > 1e-14 * (1 + np.abs(flat).max()))
-    if varying.size == 0:
-        return f[:1]
-    pts = flat[:, varying]
-    if varying.size == 1:
-        return f[[int(np.argmin(pts)), int(np.argmax(pts))]]
+def _ranges(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Float (lo, hi) of (z1 z2, z1^2, z2^2) on each cell: for the solver (the check is in arb)."""
+    prods = np.stack([lo[:, 0] * lo[:, 1], lo[:, 0] * hi[:, 1], hi[:, 0] * lo[:, 1], hi[:, 0] * hi[:, 1]])
+    sq_lo = [np.where((lo[:, d] <= 0) & (hi[:, d] >= 0), 0.0, np.minimum(lo[:, d] ** 2, hi[:, d] ** 2))
+             for d in (0, 1)]
+    sq_hi = [np.maximum(lo[:, d] ** 2, hi[:, d] ** 2) for d in (0, 1)]
+    return (np.stack([prods.min(0), sq_lo[0], sq_lo[1]], 1), np.stack([prods.max(0), sq_hi[0], sq_hi[1]], 1))
+
+
+_SIGNS = np.array(list(np.ndindex(2, 2)), dtype=float) * 2 - 1  # (4, 2): the corners of [-1, 1]^2
+_REM = np.array(list(np.ndindex(2, 2, 2)), dtype=float)  # (8, 3): the corners of the unit box
+
+
+def box_corners(cells: Cells) -> np.ndarray:
+    """The 8 corners of each cell's box of feature ranges, (n_cells, 8, 3): tight for cells
+    near the axes, loose (O(h |z|)) far from them."""
+    flo, fhi = _ranges(cells.lo, cells.hi)
+    return np.where(_REM.astype(bool)[None], fhi[:, None, :], flo[:, None, :])
+
+
+def taylor_corners(cells: Cells) -> np.ndarray:
+    """Points whose convex hull contains the features f(z) = (z1 z2, z1^2, z2^2) of every z in
+    each cell, (n_cells, 32, 3).  With z = m + d (m the centre, |d_k| <= h_k), f(z) =
+    f(m) + Df(m) d + (d1 d2, d1^2, d2^2): a parallelogram (4 corners of d) plus a remainder in
+    the box [-h1 h2, h1 h2] x [0, h1^2] x [0, h2^2] (8 corners); the Minkowski sum of the two
+    is covered by the 32 sums of corners.  The slack is O(h^2), not O(h |z|) as for the box of
+    feature ranges, but the first-order part can undershoot the squares near the axes."""
+    m = 0.5 * (cells.lo + cells.hi)
+    h = 0.5 * (cells.hi - cells.lo)
+    d = _SIGNS[None] * h[:, None, :]  # (n, 4, 2)
+    lin = np.stack([m[:, None, 0] * m[:, None, 1] + m[:, None, 1] * d[..., 0] + m[:, None, 0] * d[..., 1],
+                    m[:, None, 0] ** 2 + 2 * m[:, None, 0] * d[..., 0],
+                    m[:, None, 1] ** 2 + 2 * m[:, None, 1] * d[..., 1]], axis=-1)  # (n, 4, 3)
+    rem_lo = np.stack([-h[:, 0] * h[:, 1], np.zeros(len(m)), np.zeros(len(m))], 1)
+    rem_hi = np.stack([h[:, 0] * h[:, 1], h[:, 0] ** 2, h[:, 1] ** 2], 1)
+    rem = rem_lo[:, None, :] + _REM[None] * (rem_hi - rem_lo)[:, None, :]  # (n, 8, 3)
+    return (lin[:, :, None, :] + rem[:, None, :, :]).reshape(len(m), 32, 3)
+
+
+def choose_taylor(cells: Cells, aj: AffineJacobian) -> np.ndarray:
+    """Per cell, whether `taylor_corners` is tighter than `box_corners` (either contains the
+    cell's features; tighter = the smaller extent of J, each feature weighted by |A_k|)."""
+    weight = np.abs(aj.A).reshape(3, -1).max(axis=1)
+    ext_t = (np.ptp(taylor_corners(cells), axis=1) * weight).sum(1)
+    ext_b = (np.ptp(box_corners(cells), axis=1) * weight).sum(1)
+    return ext_t < ext_b
+
+
+def corner_features(cells: Cells, aj: AffineJacobian) -> list[np.ndarray]:
+    """Per cell the corner set `choose_taylor` picks, as a list of (k, 3) arrays."""
+    boxes, taylor, use = box_corners(cells), taylor_corners(cells), choose_taylor(cells, aj)
+    return [taylor[k] if use[k] else boxes[k] for k in range(len(cells))]
+
+
+def _ranges_corners(box: Box) -> np.ndarray:
+    """The 8 corners of the box of feature ranges over the whole box (for the interval matrix)."""
+    flo, fhi = _ranges(np.array([[-box.x1_max, 0.0]]), np.array([[box.x1_max, box.x2_max]]))
+    return np.where(_REM.astype(bool), fhi, flo)
+
+
+def _hull(points: np.ndarray) -> np.ndarray:
+    """Vertices of the convex hull of feature points (all points when degenerate)."""
+    pts = np.unique(points.reshape(-1, 3), axis=0)
+    varying = np.flatnonzero(np.ptp(pts, axis=0) > 0)
+    if len(pts) <= 4 or varying.size < 3:
+        return pts
     try:
-        return f[ConvexHull(pts).vertices]
-    except QhullError:  # degenerate (e.g. a zero bound): the sample itself is a valid set
-        return f
+        return pts[ConvexHull(pts).vertices]
+    except QhullError:
+        return pts
 
 
 # ---- weighted infinity-norm ---------------------------------------------------------------
@@ -115,29 +168,27 @@ def inf_rate(mats: np.ndarray) -> tuple[float, float]:
 
 # ---- weighted 2-norms (LMIs) --------------------------------------------------------------
 
-class _LMI:
-    """max t s.t. tr P = 1, P >= 0, -(P J_v + J_v^T P) - 2 k P >= t I at every vertex v, with
-    c and k as cvxpy parameters (compiled once).  t > 0 iff contracting with rate > k."""
+class LMI:
+    """max t s.t. tr P = 1, P >= 0, -(P J_v + J_v^T P) - 2 k P >= t I at every matrix J_v(c) =
+    J_v(0) + c Ac, with c and k as cvxpy parameters (compiled once).  t > 0 iff contracting
+    with rate > k.  2 x 2 PSD constraints are second-order cones."""
 
-    def __init__(self, aj: AffineJacobian, verts: np.ndarray, diagonal: bool) -> None:
+    def __init__(self, j0: np.ndarray, ac: np.ndarray, diagonal: bool) -> None:
         import cvxpy as cp  # heavy: only when an LMI is built, so the symbolic report stays fast
 
-        j0 = aj.at(0.0, verts)
         self.c = cp.Parameter(nonneg=True)
         self.k = cp.Parameter()
         p11, p22 = cp.Variable(), cp.Variable()
         p12 = cp.Constant(0.0) if diagonal else cp.Variable()
         t = cp.Variable()
-        ac = aj.Ac
 
-        def e(i: int, j: int, p: Any) -> Any:  # p * J_ij at all vertices, c as a parameter
+        def e(i: int, j: int, p: Any) -> Any:  # p * J_ij at all matrices, c as a parameter
             return p * j0[:, i, j] + self.c * (p * ac[i, j])
 
         q11 = -2 * (e(0, 0, p11) + e(1, 0, p12)) - 2 * self.k * p11 - t
         q22 = -2 * (e(0, 1, p12) + e(1, 1, p22)) - 2 * self.k * p22 - t
         q12 = -(e(0, 1, p11) + e(1, 1, p12) + e(0, 0, p12) + e(1, 0, p22)) - 2 * self.k * p12
-        cons = [p11 + p22 == 1,
-                cp.SOC(p11 + p22, cp.hstack([2 * p12, p11 - p22])),
+        cons = [p11 + p22 == 1, cp.SOC(p11 + p22, cp.hstack([2 * p12, p11 - p22])),
                 cp.SOC(q11 + q22, cp.vstack([2 * q12, q11 - q22]), axis=0)]
         self.problem = cp.Problem(cp.Maximize(t), cons)
         self.vars = (p11, p12, p22, t)
@@ -147,17 +198,19 @@ class _LMI:
         import cvxpy as cp
 
         self.c.value, self.k.value = float(c), float(k)
-        try:
-            self.problem.solve(solver=cp.CLARABEL)
-        except cp.error.SolverError:
-            return None, None
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # "Solution may be inaccurate": the status below decides
+            try:
+                self.problem.solve(solver=cp.CLARABEL)
+            except cp.error.SolverError:
+                return None, None
         if self.problem.status != cp.OPTIMAL:
             return None, None
         p11, p12, p22, t = (float(np.asarray(v.value)) for v in self.vars)
         return t, np.array([[p11, p12], [p12, p22]])
 
 
-def lmi_rate(lmi: _LMI, mats: np.ndarray, c: float, tol: float = 1e-5) -> tuple[float, np.ndarray | None]:
+def lmi_rate(lmi: LMI, mats: np.ndarray, c: float, tol: float = 1e-5) -> tuple[float, np.ndarray | None]:
     """Largest k (bisection, quasi-convex) with a feasible P; k <= -max spectral abscissa."""
     k_hi = -float(np.max(np.linalg.eigvals(mats).real))
     t0, p0 = lmi.margin(c, 0.0)
@@ -174,151 +227,214 @@ def lmi_rate(lmi: _LMI, mats: np.ndarray, c: float, tol: float = 1e-5) -> tuple[
     return lo, best
 
 
-# ---- the three norms behind one interface -------------------------------------------------
-
-@dataclasses.dataclass(frozen=True, kw_only=True, eq=False)
-class Problem:
-    """The vertices of the attainable set of one box, ready for any norm."""
-
-    aj: AffineJacobian
-    box: Box
-    verts: np.ndarray
-    lmis: dict[str, _LMI]
-
-    @classmethod
-    def build(cls, aj: AffineJacobian, box: Box, n: int = 201) -> Problem:
-        verts = hull_vertices(aj, box, n)
-        return cls(aj=aj, box=box, verts=verts,
-                   lmis={"2-diag": _LMI(aj, verts, True), "2-full": _LMI(aj, verts, False)})
-
-    def rate(self, norm: Norm, c: float) -> tuple[float, Any]:
-        """(best rate k, weight): weight is r = d1/d2 for inf-diag, else P (or None)."""
-        mats = self.aj.at(c, self.verts)
-        if norm == "inf-diag":
-            return inf_rate(mats)
-        return lmi_rate(self.lmis[norm], mats, c)
-
-    def contracting(self, norm: Norm, c: float) -> bool:
-        if norm == "inf-diag":
-            return self.rate(norm, c)[0] > 1e-9
-        t, _ = self.lmis[norm].margin(c, 0.0)
-        return t is not None and t > LMI_TOL
+def best_weight(norm: Norm, j0: np.ndarray, ac: np.ndarray, c: float) -> tuple[float, Any]:
+    """(best rate k, weight) for the matrices j0 + c ac: r = d1/d2 for inf-diag, else P."""
+    mats = j0 + c * ac
+    if norm == "inf-diag":
+        return inf_rate(mats)
+    return lmi_rate(LMI(j0, ac, norm == "2-diag"), mats, c)
 
 
-def bisect_threshold(pred: Any, c_hi: float = 1.0, c_max: float = 1e6, rtol: float = 1e-5) -> float | None:
-    """Smallest c >= 0 with pred(c) (pred monotone: true above a threshold), or None if even
-    c_max fails.  Returns the upper end of the final bracket (where pred holds)."""
-    if pred(0.0):
-        return 0.0
-    while not pred(c_hi):
-        c_hi *= 2
-        if c_hi > c_max:
-            return None
-    lo = 0.0
-    while c_hi - lo > rtol * max(c_hi, 1e-9):
-        mid = 0.5 * (lo + c_hi)
-        lo, c_hi = (lo, mid) if pred(mid) else (mid, c_hi)
-    return c_hi
+def least_c(norm: Norm, j0: np.ndarray, ac: np.ndarray, c_max: float = 1e6,
+            rtol: float = 1e-6) -> tuple[float | None, Any]:
+    """The least c >= 0 at which one weight makes every matrix j0 + c ac contract (rate > 0),
+    by bisection (monotone when ac = -s I), with that weight; (None, None) if c_max fails."""
+    lmi = None if norm == "inf-diag" else LMI(j0, ac, norm == "2-diag")
+
+    def ok(c: float) -> tuple[bool, Any]:
+        if lmi is None:
+            k, r = inf_rate(j0 + c * ac)
+            return k > 1e-12, r
+        t, p = lmi.margin(c, 0.0)
+        return t is not None and t > LMI_TOL, p
+
+    good, w = ok(0.0)
+    if good:
+        return 0.0, w
+    hi = 1.0
+    while not (res := ok(hi))[0]:
+        hi *= 2
+        if hi > c_max:
+            return None, None
+    lo, w = 0.0, res[1]
+    while hi - lo > rtol * hi:
+        mid = 0.5 * (lo + hi)
+        good, wm = ok(mid)
+        lo, hi, w = (lo, mid, wm) if good else (mid, hi, w)
+    return hi, w
 
 
 def interval_matrix_majorant(aj: AffineJacobian, box: Box, c: float) -> np.ndarray:
     """Entrywise bounds over the box (an interval matrix: each entry bounded separately),
     folded into the Metzler majorant [[sup J11, sup|J12|], [sup|J21|, sup J22]]."""
-    lo, hi = _entry_bounds(aj, c, *_feature_intervals(np.array([[-box.z1_max, box.z1_max]]),
-                                                       np.array([[-box.z2_max, box.z2_max]])))
-    absmax = np.maximum(np.abs(lo), np.abs(hi))
-    return np.array([[[hi[0, 0, 0], absmax[0, 0, 1]], [absmax[0, 1, 0], hi[0, 1, 1]]]])
+    j = aj.at(c, _ranges_corners(box))
+    absmax = np.abs(j).max(axis=0)
+    return np.array([[[j[:, 0, 0].max(), absmax[0, 1]], [absmax[1, 0], j[:, 1, 1].max()]]])
 
-
-# ---- independent re-checks ---------------------------------------------------------------
 
 def measure_on_points(norm: Norm, weight: Any, J: np.ndarray) -> np.ndarray:
-    """The exact matrix measure at each Jacobian (the re-check, independent of the solver)."""
+    """The exact matrix measure at each Jacobian (floats, for sampling and figures)."""
     if norm == "inf-diag":
         return inf_measure(J, float(weight))
     L = np.linalg.cholesky(weight)
-    Li = np.linalg.inv(L)
-    # mu_P(J) = lambda_max of the symmetric part of L^T J L^-T  (P = L L^T)
-    M = L.T @ J @ Li.T
+    M = L.T @ J @ np.linalg.inv(L).T
     return np.linalg.eigvalsh(0.5 * (M + np.swapaxes(M, -1, -2)))[..., -1]
 
 
-def _imul(alo: np.ndarray, ahi: np.ndarray, blo: np.ndarray, bhi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    prods = np.stack([alo * blo, alo * bhi, ahi * blo, ahi * bhi])
-    return prods.min(axis=0), prods.max(axis=0)
+# ---- the interval check and the threshold search ------------------------------------------
+
+def _arb_taylor(lo: np.ndarray, hi: np.ndarray) -> list[list[arb]]:
+    """The 32 points of `taylor_corners` for one cell [lo, hi], as arb balls (so that their
+    convex hull provably contains f(z) for every z of the cell)."""
+    m = [(arb(float(a)) + arb(float(b))) / 2 for a, b in zip(lo, hi, strict=True)]
+    h = [(arb(float(b)) - arb(float(a))) / 2 for a, b in zip(lo, hi, strict=True)]
+    out = []
+    for s1, s2 in _SIGNS:
+        d1, d2 = h[0] * float(s1), h[1] * float(s2)
+        lin = [m[0] * m[1] + m[1] * d1 + m[0] * d2, m[0] * m[0] + 2 * m[0] * d1, m[1] * m[1] + 2 * m[1] * d2]
+        for r1, r2, r3 in _REM:
+            rem = [h[0] * h[1] * (2 * float(r1) - 1), h[0] * h[0] * float(r2), h[1] * h[1] * float(r3)]
+            out.append([a + b for a, b in zip(lin, rem, strict=True)])
+    return out
 
 
-def _isq(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    sq_lo = np.where((lo <= 0) & (hi >= 0), 0.0, np.minimum(lo**2, hi**2))
-    return sq_lo, np.maximum(lo**2, hi**2)
+def _arb_box(lo: np.ndarray, hi: np.ndarray) -> list[list[arb]]:
+    """The 8 corners of one cell's box of feature ranges, as arb balls that contain the exact
+    ends of the ranges of z1 z2, z1^2, z2^2 on the cell."""
+    a1, a2, b1, b2 = (arb(float(v)) for v in (lo[0], lo[1], hi[0], hi[1]))
+    prods = [a1 * a2, a1 * b2, b1 * a2, b1 * b2]
+    p_lo, p_hi = prods[0], prods[0]
+    for q in prods[1:]:
+        p_lo, p_hi = p_lo.min(q), p_hi.max(q)
+    sq = []
+    for a, b, left, right in ((a1, b1, lo[0], hi[0]), (a2, b2, lo[1], hi[1])):
+        sq.append((arb(0) if left <= 0 <= right else (a * a).min(b * b), (a * a).max(b * b)))
+    return [[(p_lo, p_hi)[i], sq[0][j], sq[1][k]] for i, j, k in np.ndindex(2, 2, 2)]
 
 
-def _feature_intervals(i1: np.ndarray, i2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Exact ranges of z1 z2, z1^2, z2^2 on each cell [i1] x [i2] -> (lo, hi) of shape (n, 3)."""
-    p = _imul(i1[:, 0], i1[:, 1], i2[:, 0], i2[:, 1])
-    q, w = _isq(i1[:, 0], i1[:, 1]), _isq(i2[:, 0], i2[:, 1])
-    return np.stack([p[0], q[0], w[0]], 1), np.stack([p[1], q[1], w[1]], 1)
+def _jacobian_arb(aj: AffineJacobian, c: float, f: list[arb]) -> list[list[arb]]:
+    return [[arb(float(aj.A0[i, j])) + arb(float(c)) * arb(float(aj.Ac[i, j]))
+             + sum((f[k] * arb(float(aj.A[k, i, j])) for k in range(3)), arb(0)) for j in range(2)] for i in range(2)]
 
 
-def _affine_bounds(const: np.ndarray, coef: np.ndarray, flo: np.ndarray,
-                   fhi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Interval of const + sum_k f_k coef[k] with f_k in [flo, fhi]; const, coef[k] any shape."""
-    shape = (flo.shape[0], *const.shape)
-    lo, hi = np.broadcast_to(const, shape).copy(), np.broadcast_to(const, shape).copy()
-    for k in range(coef.shape[0]):
-        a = coef[k][None]
-        fl = flo[:, k].reshape(-1, *([1] * const.ndim))
-        fh = fhi[:, k].reshape(-1, *([1] * const.ndim))
-        lo += np.minimum(a * fl, a * fh)
-        hi += np.maximum(a * fl, a * fh)
-    return lo, hi
-
-
-def _entry_bounds(aj: AffineJacobian, c: float, flo: np.ndarray, fhi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    return _affine_bounds(aj.A0 + c * aj.Ac, aj.A, flo, fhi)
-
-
-def _cells_ok(norm: Norm, weight: Any, aj: AffineJacobian, c: float, k: float,
-              i1: np.ndarray, i2: np.ndarray) -> np.ndarray:
-    """Sound per-cell test of mu(J) <= -k on every cell."""
-    flo, fhi = _feature_intervals(i1, i2)
+def _corner_ok(norm: Norm, weight: Any, J: list[list[arb]], k: float) -> bool:
+    """mu_weight(J) <= -k, decided in arb."""
+    kk = arb(float(k))
     if norm == "inf-diag":
-        lo, hi = _entry_bounds(aj, c, flo, fhi)
+        r = arb(float(weight))
+        return bool(J[0][0] + abs(J[0][1]) * r <= -kk and J[1][1] + abs(J[1][0]) / r <= -kk)
+    P = [[arb(float(weight[i, j])) for j in range(2)] for i in range(2)]
+    # Q = -(P J + J^T P) - 2 k P must be positive semidefinite (here: definite, or the k = 0 edge)
+    q = [[-(sum((P[i][m] * J[m][j] + J[m][i] * P[m][j] for m in range(2)), arb(0))) - 2 * kk * P[i][j]
+          for j in range(2)] for i in range(2)]
+    if k > 0:
+        return pos_definite_2x2(q[0][0], q[0][1], q[1][1])
+    return bool(q[0][0] >= 0 and q[1][1] >= 0 and q[0][0] * q[1][1] - q[0][1] * q[1][0] >= 0)
+
+
+def verify_cells(norm: Norm, weight: Any, aj: AffineJacobian, cells: Cells, c: float, k: float) -> np.ndarray:
+    """Per cell: True iff mu_weight(J(z, c)) <= -k at every corner of its feature box (arb)."""
+    if norm != "inf-diag" and not pos_definite_2x2(*(arb(float(weight[i, j])) for i, j in ((0, 0), (0, 1), (1, 1)))):
+        return np.zeros(len(cells), dtype=bool)
+    use = choose_taylor(cells, aj)
+    return np.array([all(_corner_ok(norm, weight, _jacobian_arb(aj, c, f), k)
+                         for f in (_arb_taylor if use[n] else _arb_box)(cells.lo[n], cells.hi[n]))
+                     for n in range(len(cells))])
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True, eq=False)
+class Threshold:
+    """The verified threshold of one norm on one box: every c > c_min contracts with rate
+    shift (c - c_min) in the weight `weight` (the shift argument); `c_min` is None when the
+    interval check never passed (then `c_candidate` is only the solver's proposal)."""
+
+    norm: Norm
+    c_min: float | None
+    weight: Any
+    c_candidate: float | None
+    cells: int
+    rounds: int
+    cover: Cells | None
+
+    @property
+    def verified(self) -> bool:
+        return self.c_min is not None
+
+
+def _sample_points(cells: Cells) -> np.ndarray:
+    """Features at the 4 corners and the centre of each cell, (n_cells, 5, 3): attained values."""
+    m = 0.5 * (cells.lo + cells.hi)
+    pts = [m] + [np.where(np.array(c, dtype=bool), cells.hi, cells.lo) for c in np.ndindex(2, 2)]
+    z = np.stack(pts, 1)
+    return features(z[..., 0], z[..., 1])
+
+
+def certify_threshold(norm: Norm, aj: AffineJacobian, box: Box, *, n0: int = 16, rounds: int = 20,
+                      max_cells: int = 4000) -> Threshold:
+    """The least verified c for `norm` (see the module docstring).  Each round solves on the
+    corners of the cover and splits the cells whose relaxation is looser than what the cells
+    actually attain (their worst corner measure above the largest measure at attained points);
+    the final cover is checked in arb at c (1 + CHECK_STEP), failing cells split and re-solved."""
+    s = aj.shift
+    if s is None:
+        raise ValueError("certify_threshold: the coupling must shift every eigenvalue alike (fsc)")
+    cells = half_box_cells(box, n0)
+    c_star: float | None = None
+    w: Any = None
+    for _ in range(rounds):
+        corners = corner_features(cells, aj)
+        c_star, w = least_c(norm, aj.at(0.0, _hull(np.concatenate(corners))), aj.Ac, rtol=1e-3)
+        if c_star is None:
+            return Threshold(norm=norm, c_min=None, weight=None, c_candidate=None, cells=len(cells), rounds=0,
+                             cover=None)
+        relaxed = np.stack([_components(norm, w, aj.at(c_star, f)).max(axis=0) for f in corners])  # (n, R)
+        attained = _components(norm, w, aj.at(c_star, _sample_points(cells))).max(axis=1)  # (n, R)
+        scale = np.abs(relaxed.max(axis=0)) + s * c_star + 1e-12
+        # a cell is suspect when, in some component, its relaxation is near the top (or above
+        # what any cell attains) and looser than what the cell itself attains: such cells hold the
+        # bound above the truth now or once the binding ones are cut
+        near = (relaxed > attained.max(axis=0) + 1e-3 * scale) | (relaxed >= relaxed.max(axis=0) - 0.2 * scale)
+        loose = relaxed - attained > 1e-3 * scale
+        score = np.where(near & loose, relaxed - attained, -np.inf).max(axis=1)
+        n_suspect = int(np.isfinite(score).sum())
+        room = min((max_cells - len(cells)) // 3, max(n_suspect // 3, min(n_suspect, 8)))
+        if n_suspect == 0 or room <= 0:
+            break
+        order = np.argsort(-score)[:room]
+        pick = np.zeros(len(cells), dtype=bool)
+        pick[order[np.isfinite(score[order])]] = True
+        cells = _split(cells, pick)
+    assert c_star is not None
+    c_star, w = least_c(norm, aj.at(0.0, _hull(np.concatenate(corner_features(cells, aj)))), aj.Ac)
+    if c_star is None:
+        return Threshold(norm=norm, c_min=None, weight=None, c_candidate=None, cells=len(cells), rounds=0,
+                         cover=None)
+    candidate = c_star
+    for attempt in range(4):
+        c_chk = c_star * (1 + CHECK_STEP) + 1e-9
+        ok = verify_cells(norm, w, aj, cells, c_chk, 0.0)
+        if ok.all():
+            return Threshold(norm=norm, c_min=c_chk, weight=w, c_candidate=candidate, cells=len(cells),
+                             rounds=attempt + 1, cover=cells)
+        cells = _split(cells, ~ok)
+        c_star, w = least_c(norm, aj.at(0.0, _hull(np.concatenate(corner_features(cells, aj)))), aj.Ac)
+        if c_star is None:
+            break
+    return Threshold(norm=norm, c_min=None, weight=None, c_candidate=candidate, cells=len(cells), rounds=4,
+                     cover=None)
+
+
+def _components(norm: Norm, weight: Any, J: np.ndarray) -> np.ndarray:
+    """What the measure is the max of, (..., R): the two rows of the inf-measure (one may not
+    depend on z at all), the measure itself for the 2-norms."""
+    if norm == "inf-diag":
         r = float(weight)
-        amax = np.maximum(np.abs(lo), np.abs(hi))
-        return (hi[:, 0, 0] + amax[:, 0, 1] * r <= -k) & (hi[:, 1, 1] + amax[:, 1, 0] / r <= -k)
-    P = np.asarray(weight)
-    # Q(z) = -(P J + J^T P) - 2 k P is affine in the features: bound each entry directly
-    def q_of(m: np.ndarray) -> np.ndarray:
-        return -(P @ m + m.T @ P)
-    q0 = q_of(aj.A0 + c * aj.Ac) - 2 * k * P
-    qk = np.stack([q_of(aj.A[j]) for j in range(3)])
-    lo, hi = _affine_bounds(q0, qk, flo, fhi)
-    off = np.maximum(np.abs(lo[:, 0, 1]), np.abs(hi[:, 0, 1]))
-    return (lo[:, 0, 0] > 0) & (lo[:, 1, 1] > 0) & (lo[:, 0, 0] * lo[:, 1, 1] - off**2 > 0)
+        return np.stack([J[..., 0, 0] + np.abs(J[..., 0, 1]) * r, J[..., 1, 1] + np.abs(J[..., 1, 0]) / r], -1)
+    return measure_on_points(norm, weight, J)[..., None]
 
 
-def interval_check(norm: Norm, weight: Any, aj: AffineJacobian, box: Box, c: float, k: float,
-                   n0: int = 32, max_depth: int = 12, max_cells: int = 400_000) -> tuple[bool, int]:
-    """Sound check that mu(J(z, c)) <= -k on the whole box (half box z2 >= 0 suffices by
-    symmetry): cells that fail are split in four, up to max_depth levels.  (ok, cells used)."""
-    e1 = np.linspace(-box.z1_max, box.z1_max, n0 + 1)
-    e2 = np.linspace(0.0, box.z2_max, n0 + 1)
-    a, b = np.meshgrid(np.arange(n0), np.arange(n0), indexing="ij")
-    i1 = np.stack([e1[a.ravel()], e1[a.ravel() + 1]], 1)
-    i2 = np.stack([e2[b.ravel()], e2[b.ravel() + 1]], 1)
-    used = 0
-    for _ in range(max_depth + 1):
-        used += len(i1)
-        ok = _cells_ok(norm, weight, aj, c, k, i1, i2)
-        i1, i2 = i1[~ok], i2[~ok]
-        if len(i1) == 0:
-            return True, used
-        if 4 * len(i1) > max_cells:
-            return False, used
-        m1, m2 = i1.mean(1), i2.mean(1)
-        halves1 = [np.stack([i1[:, 0], m1], 1), np.stack([m1, i1[:, 1]], 1)]
-        halves2 = [np.stack([i2[:, 0], m2], 1), np.stack([m2, i2[:, 1]], 1)]
-        i1 = np.concatenate([h for h in halves1 for _ in (0, 1)])
-        i2 = np.concatenate([h for _ in (0, 1) for h in halves2])
-    return False, used
+def _split(cells: Cells, which: np.ndarray) -> Cells:
+    """The cover with the selected cells cut in four."""
+    parts = cells.select(which).split()
+    keep = cells.select(~which)
+    return Cells(lo=np.concatenate([keep.lo, parts.lo]), hi=np.concatenate([keep.hi, parts.hi]))

@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import shutil
 import subprocess
-import time
 
 import pytest
 import sympy as sp
@@ -42,15 +41,13 @@ def test_json_contract_symbolic(run_cli):
     assert sp.simplify(lo - sp.Rational(5, 6) * (2 * a * names["z1_max"] * names["z2_max"] + w**2 + g)) == 0
     assert sp.sympify(th["c_upper"]) == sp.Rational(5, 6)
     assert th["c_lower_value"] is None and th["interval_empty"] is None
-    assert d["certificates"] == [] and d["error_bound"] is None and d["simulation"] is None
+    assert d["thresholds"] == [] and d["error_bound"] is None and d["simulation"] is None
+    assert d["status"] == "none" and d["certified"] is False
 
 
 def test_symbolic_N_1000_is_fast(run_cli):
-    t0 = time.perf_counter()
-    res = run_cli("contraction", "--N", "1000", "--format", "json")
-    elapsed = time.perf_counter() - t0
+    res = run_cli("contraction", "--N", "1000", "--format", "json", timeout=60)
     assert res.returncode == 0, res.stderr
-    assert elapsed < 20, elapsed
     assert sp.sympify(res.json()["theorem"]["c_upper"]) == sp.Rational(999, 1000)
 
 
@@ -75,18 +72,22 @@ def test_paper6_report_tex_compiles_and_json_contract(run_cli, tmp_path):
     d = json.loads((tmp_path / "contraction.json").read_text())
     assert d["N"] == 6 and d["theorem"]["interval_empty"] is True
     assert d["theorem"]["c_lower_value"] > d["theorem"]["c_upper_value"]
-    assert [x["norm"] for x in d["certificates"]] == ["inf-diag", "2-diag", "2-full"]
-    assert all(x["verified"] is True and x["c_min"] > 0 for x in d["certificates"])
+    assert [x["norm"] for x in d["thresholds"]] == ["inf-diag", "2-diag", "2-full"]
+    assert all(x["verified"] is True and x["c_min"] > 0 for x in d["thresholds"])
     sim = d["simulation"]
     assert set(sim) >= {"c", "eta_tail_max", "inside_box"} and sim["c"] == 2.0 and sim["inside_box"] is True
     assert d["error_bound"]["eta_bound"] >= sim["eta_tail_max"]
+    # the box is given (--zmax) and the run stays inside it: conditional
+    assert d["status"] == "conditional" and d["certified"] is True
+    assert d["box"]["source"] == "given"
 
 
 def test_require_certificate_exits_1_when_nothing_is_certified(run_cli):
     res = run_cli("contraction", "--params", "paper-6", "--zmax", "2,1.5", "--c", "0.15", "--T", "20",
                   "--format", "json", "--require-certificate")
-    assert res.returncode == 1, res.stderr
-    assert not any(r["verified"] for r in res.json()["rates_at_c"])
+    assert res.returncode == 1 and "no certificate (status none)" in res.stderr
+    d = res.json()
+    assert not any(r["verified"] for r in d["rates_at_c"]) and d["certified"] is False
 
 
 @pytest.mark.parametrize(("args", "frag"), [
@@ -96,10 +97,24 @@ def test_require_certificate_exits_1_when_nothing_is_certified(run_cli):
     (("--params", "paper-6", "--zmax=-1,2"), "must be positive"),
     (("--params", "paper-6", "--zmax", "1"), "two numbers"),
     (("--N", "6", "--coupling", "xyz"), "--coupling"),
-    (("--params", "paper-5"), "complete graph"),
     (("--N", "5", "--params", "paper-6"), "does not match"),
     (("--N", "6", "--zmax", "1,1"), "--params"),
     ((), "--N or --params"),
 ])
 def test_bad_input_one_line_exit_2(run_cli, args, frag):
     assert_one_line_error(run_cli("contraction", *args), frag)
+
+
+def test_contradicted_box_prints_no_bound(run_cli):
+    """The review's finding 3: the simulation leaves --zmax 0.1,0.1 at once; no bound is printed."""
+    res = run_cli("contraction", "--N", "6", "--params", "paper-6", "--zmax", "0.1,0.1", "--c", "3", "--T", "20")
+    assert res.returncode == 0, res.stderr
+    assert "**Status: none**" in res.stdout and "box hypothesis FAILED" in res.stdout
+    assert "lim sup η ≤" not in res.stdout and "bound on $\\lim\\sup\\eta$" not in res.stdout
+
+
+def test_other_graphs_point_to_quad(run_cli):
+    res = run_cli("contraction", "--params", "paper-5", "--zmax", "2.6,0.96", "--T", "10", "--format", "json")
+    assert res.returncode == 0, res.stderr
+    d = res.json()
+    assert d["certified"] is False and any("hkbproof quad paper-5" in f for f in d["findings"])

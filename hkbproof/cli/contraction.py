@@ -29,8 +29,7 @@ def run(args: argparse.Namespace) -> int:
     res = analyse_contraction(N=args.N, coupling=args.coupling, network=network, zmax=args.zmax, c=args.c, T=args.T)
     return emit(CommandOutput(stem="contraction", data=res.to_dict(),
                               build=lambda figs: contraction_document(res, figs),
-                              figures=contraction_figures(res),
-                              certified=res.certified if res.params is not None else None), args)
+                              figures=contraction_figures(res), certified=res.certified, status=res.status), args)
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -47,6 +46,8 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     def check(args: argparse.Namespace) -> int:
         if args.N is None and args.params is None:
             p.error("give --N or --params NETWORK")
+        if args.params is None and (args.zmax is not None or args.c is not None):
+            p.error("--zmax and --c need --params NETWORK (its averaged parameters)")
         return run(args)
 
     p.set_defaults(run=check)

@@ -9,10 +9,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ..contraction import Certificate, ContractionResult
+from .. import paper
+from ..contraction import ContractionResult
 from ..couplings import COUPLINGS
 from ..virtual import latex
-from .document import Block, Bullets, Document, Equation, Figure, Heading, Paragraph, Table, fmt
+from .document import Block, Bullets, Document, Equation, Figure, Heading, Paragraph, Table, fmt, status_blocks
 
 NORM_NAMES = {
     "inf-diag": "$\\lVert Dx \\rVert_\\infty$, $D$ diagonal",
@@ -82,10 +83,9 @@ def _derivation(res: ContractionResult) -> list[Block]:
     return blocks
 
 
-def _cert_rows(certs: tuple[Certificate, ...]) -> tuple[tuple[str, ...], ...]:
-    return tuple((NORM_NAMES[x.norm], x.norm, fmt(x.c_min), fmt(x.c_checked), fmt(x.rate_claimed),
-                  fmt(x.grid_max), "pass" if x.interval_ok else "fail", "yes" if x.verified else "no")
-                 for x in certs)
+def _threshold_rows(res: ContractionResult) -> tuple[tuple[str, ...], ...]:
+    return tuple((NORM_NAMES[x.norm], x.norm, f"**{fmt(x.c_min)}**" if x.verified else "none (check failed)",
+                  fmt(x.c_candidate), fmt(x.c_sampled), str(x.cells)) for x in res.thresholds)
 
 
 def _numeric(res: ContractionResult, figs: Mapping[str, str]) -> list[Block]:
@@ -100,11 +100,12 @@ def _numeric(res: ContractionResult, figs: Mapping[str, str]) -> list[Block]:
             ("parameters", f"averaged over the nodes of {res.network_name}" if res.network_name else "given"),
             ("$\\tilde\\alpha, \\tilde\\beta, \\tilde\\gamma, \\tilde\\omega$",
              ", ".join(f"{p[k]:.5g}" for k in ("alpha", "beta", "gamma", "omega"))),
-            ("box $z_{1_{max}}, z_{2_{max}}$", f"{box.z1_max:.4g}, {box.z2_max:.4g} ({res.box_source})"),
-            ("lower end of eq. coupStrenCT2", fmt(th.c_lower_value)),
+            ("box $z_{1_{max}}, z_{2_{max}}$", f"{box.x1_max:.4g}, {box.x2_max:.4g} ({res.box_source}: "
+                                               f"{res.box_detail})"),
+            (f"lower end of {paper.eq('coupStrenCT2')}", fmt(th.c_lower_value)),
             ("upper end (N - 1)/N", fmt(th.c_upper_value)),
             ("interval empty", "**yes**" if th.interval_empty else "no"),
-        ), caption="Theorem ctheorythm with numbers"),
+        ), caption=f"{paper.thm('ctheorythm')} with numbers"),
     ]
     if th.interval_empty:
         who = res.network_name or "these parameters"
@@ -112,34 +113,45 @@ def _numeric(res: ContractionResult, figs: Mapping[str, str]) -> list[Block]:
         why = (f" Already $(N-1)/N\\,(\\tilde\\omega^2 + \\tilde\\gamma)$ = {floor:.4g} exceeds (N-1)/N, so no "
                "bounds on z can help." if p["omega"] ** 2 + p["gamma"] >= 1 else "")
         blocks.append(Paragraph(f"**The interval is empty: Theorem 1 certifies nothing for {who}.**{why}"))
-    if res.certificates:
+    if res.thresholds:
         blocks += [
             Heading("Rigorous check over the box"),
-            Paragraph("One constant weight or metric must serve at every attainable Jacobian. Matrix measures are "
-                      "convex in J, so we use the vertices of the convex hull of $J(z)$ sampled on a 201 x 201 grid of "
-                      "the box; the smallest c is found by bisection (inf-norm exactly from the 2x2 measure "
-                      "$\\max(J_{11} + |J_{12}| r, J_{22} + |J_{21}|/r)$; 2-norms by LMIs $PJ + J^TP \\preceq -2kP$ "
-                      "solved by cvxpy/Clarabel). Each certificate is re-checked at $c_{min}(1 + 1\\%)$ with 90% of "
-                      "the solver's rate: on a 401 x 401 grid (exact measure at each point) and soundly by interval "
-                      "arithmetic on an adaptive subdivision of the box."),
-            Table(("norm", "name", "$c_{min}$", "checked at c", "rate claimed", "max measure on grid",
-                   "interval check", "verified"), _cert_rows(res.certificates),
-                  caption="Smallest coupling strength for which the virtual system contracts"),
+            Paragraph("One constant weight or metric must serve at every attainable Jacobian. The box is covered by "
+                      "cells; on a cell the features $(z_1z_2, z_1^2, z_2^2)$, in which $J$ is affine, lie in the "
+                      "convex hull of finitely many points (the corners of their exact ranges, or a first-order "
+                      "expansion plus its $O(h^2)$ remainder box, whichever is tighter), so $J$ on the cell lies in "
+                      "the "
+                      "hull of $J$ at those points. Matrix measures are convex in $J$: a weight whose measure is "
+                      "$\\le 0$ at every such point of every cell makes the virtual system non-expanding on the whole "
+                      "box. The least c over the points is found by bisection (inf-norm: the optimal $r$ of "
+                      "$\\max(J_{11} + |J_{12}| r, J_{22} + |J_{21}|/r)$; 2-norms: LMIs $PJ + J^TP \\preceq 0$, "
+                      "cvxpy/Clarabel), the cells whose relaxation binds are split, and the result is checked in "
+                      "interval arithmetic (python-flint arb) at $c_{min}(1 + 1\\%)$ on every cell."),
+            Paragraph("*Every larger c contracts too.* For fsc on the complete graph $J(z, c) = J(z, 0) - s c I$ with "
+                      "$s = N/(N-1)$ (eq. (27) [jacVS]), and for any fixed weight $\\mu(J - scI) = \\mu(J) - sc$. A "
+                      "weight verified at $c_{min}$ therefore gives $\\mu(J(z, c)) \\le -s(c - c_{min}) < 0$ on the "
+                      "box for every $c > c_{min}$. $\\square$"),
+            Table(("norm", "name", "verified $c_{min}$", "solver's proposal", "sampled (lower estimate)", "cells"),
+                  _threshold_rows(res),
+                  caption="Least coupling strength from which the virtual system provably contracts on the box; the "
+                          "true threshold lies between the sampled lower estimate and the verified value"),
             Bullets((
-                f"paper's interval (eq. coupStrenCT2): {fmt(th.c_lower_value)} < c < {fmt(th.c_upper_value)}"
-                + (" — empty" if th.interval_empty else ""),
-                f"interval matrix (each entry bounded separately; valid but cruder), inf-norm: "
+                f"paper's interval ({paper.eq('coupStrenCT2')}): {fmt(th.c_lower_value)} < c < "
+                f"{fmt(th.c_upper_value)}" + (" — empty" if th.interval_empty else ""),
+                "interval matrix (each entry bounded separately; valid but cruder), inf-norm: "
                 f"$c_{{min}}$ = {fmt(res.interval_matrix_c_min)}",
             )),
         ]
         if "contraction_thresholds" in figs:
             blocks.append(Figure(figs["contraction_thresholds"],
-                                 "The paper's interval against the rigorous thresholds"))
-    if res.rates_at_c:
+                                 "The paper's interval against the verified thresholds"))
+    if res.rates:
+        rows = tuple((NORM_NAMES[r.norm], r.norm, fmt(r.rate) if r.verified else "none",
+                      "yes" if r.verified else "no") for r in res.rates)
         blocks += [Heading(f"At the chosen c = {res.c:g}"),
-                   Table(("norm", "name", "$c_{min}$", "c", "rate claimed", "max measure on grid",
-                          "interval check", "verified"), _cert_rows(res.rates_at_c),
-                         caption="Contraction rate at the chosen c (rate claimed = 90% of the solver's)")]
+                   Table(("norm", "name", "verified rate k", "verified"), rows,
+                         caption="Contraction rate at the chosen c: s (c - c_min) with the threshold's weight, or a "
+                                 "better weight found at c (90 % of the solver's rate, interval-checked)")]
         items = [f"paper's CFS (worst case) hold at c: {_tf(th.holds_at_c)}; before the worst case, on a grid of "
                  f"the box: {_tf(th.pointwise_at_c)}"]
         if res.spectral_abscissa is not None:
@@ -162,7 +174,7 @@ def _bound_and_simulation(res: ContractionResult, figs: Mapping[str, str]) -> li
                       "$|x_i - \\bar x| \\le E_i = \\frac{1}{N}\\sum_{j \\ne i}(D_i + D_j)/k$ and "
                       "$\\limsup \\eta \\le C \\sqrt{\\sum_i E_i^2}$ with $|v|_2 \\le C |v|$: "
                       "$C = \\sqrt{1 + 1/r^2}$ for $\\max(r|v_1|, |v_2|)$, $C = 1/\\sqrt{\\lambda_{min}(P)}$ for "
-                      "$\\sqrt{v^T P v}$."),
+                      "$\\sqrt{v^T P v}$. Its status is the result's: " + res.status + "."),
             Bullets((
                 f"norm {eb.norm}, verified rate k = {eb.rate:.4g}, C = {eb.euclid_constant:.4g}",
                 "$D_i$ = " + ", ".join(f"{d:.3g}" for d in eb.D),
@@ -170,26 +182,30 @@ def _bound_and_simulation(res: ContractionResult, figs: Mapping[str, str]) -> li
                 f"**{eb.eta_bound:.4g}**",
             )),
         ]
-    elif res.rates_at_c:
-        blocks.append(Paragraph(f"No error bound: nothing is certified at c = {res.c:g}."))
+    elif res.rates:
+        why = "the box hypothesis failed" if sim is not None and not sim.inside_box else \
+            f"nothing is certified at c = {res.c:g}"
+        blocks.append(Paragraph(f"No error bound: {why}."))
     if sim is not None:
         blocks.append(Heading("Numerical check"))
         box = res.box
-        bound = f", bound {sim.eta_bound:.4g}" if sim.eta_bound is not None else ""
+        assert box is not None
+        bound = f", bound {eb.eta_bound:.4g}" if eb is not None else ""
         items = [f"simulated at c = {sim.c:g} for T = {sim.T:g} s (DOP853): measured $\\max\\eta$ over the last half "
                  f"= **{sim.eta_tail_max:.4g}**{bound}",
                  f"trajectory bounds max $|x_{{i1}}|$ = {sim.bounds[0]:.4g}, max $|x_{{i2}}|$ = {sim.bounds[1]:.4g}; "
-                 f"box {box.z1_max:.4g}, {box.z2_max:.4g}"]
-        if sim.eta_bound is not None:
-            trivial = 2 * np.sqrt(res.N * (box.z1_max**2 + box.z2_max**2))
+                 f"box {box.x1_max:.4g}, {box.x2_max:.4g}"]
+        if eb is not None:
+            trivial = 2 * np.sqrt(res.N * (box.x1_max**2 + box.x2_max**2))
             items.append(f"for scale: any states in the box have $\\eta \\le 2\\sqrt{{N(z_{{1_{{max}}}}^2 + "
                          f"z_{{2_{{max}}}}^2)}}$ = {trivial:.4g}")
         items.append("trajectories stayed inside the box" + (" (by construction: the box was read off this run)"
-                                                             if "simulation" in (res.box_source or "") else "")
+                                                             if res.box_source == "estimated" else "")
                      if sim.inside_box else
-                     "**WARNING: the trajectories LEFT the assumed box: the certificate's assumption FAILED**")
+                     f"**the trajectories LEFT the assumed box ({sim.exit}): the box hypothesis FAILED**")
         blocks.append(Bullets(tuple(items)))
-        for name, cap in (("contraction_eta", "$\\eta(t)$ of the simulation and the asymptotic bound"),
+        for name, cap in (("contraction_eta", "$\\eta(t)$ of the simulation" + (" and the asymptotic bound"
+                                                                                if eb is not None else "")),
                           ("contraction_phase", "Node trajectories in the $(x_1, x_2)$ plane and the assumed box")):
             if name in figs:
                 blocks.append(Figure(figs[name], cap))
@@ -198,7 +214,9 @@ def _bound_and_simulation(res: ContractionResult, figs: Mapping[str, str]) -> li
 
 def contraction_document(res: ContractionResult, figs: Mapping[str, str]) -> Document:
     title = f"hkbproof contraction: N = {res.N}, {res.coupling}" + (f", {res.network_name}" if res.network_name else "")
-    blocks: list[Block] = []
+    reason = None if res.certified else ("the box hypothesis is contradicted by the simulation"
+                                         if res.simulation is not None and not res.simulation.inside_box else None)
+    blocks: list[Block] = status_blocks(res.status, reason) if res.rates else []
     if res.findings:
         blocks += [Heading("Findings"), Bullets(res.findings)]
     blocks += _derivation(res) + _numeric(res, figs) + _bound_and_simulation(res, figs)
@@ -209,12 +227,12 @@ def contraction_figures(res: ContractionResult) -> dict[str, Callable[[Path], No
     out: dict[str, Callable[[Path], None]] = {}
     from . import figures
 
-    if res.certificates:
+    if res.thresholds:
         def thresholds(stem: Path) -> None:
             fig, ax = figures.new_figure(7.5, 3.2)
             th = res.theorem
-            rows = [("paper, eq. coupStrenCT2", th.c_lower_value, th.c_upper_value)]
-            rows += [(f"{x.norm} (exact on the box)", x.c_min, None) for x in res.certificates if x.c_min is not None]
+            rows = [(f"paper, {paper.eq('coupStrenCT2')}", th.c_lower_value, th.c_upper_value)]
+            rows += [(f"{x.norm} (verified on the box)", x.c_min, None) for x in res.thresholds if x.c_min is not None]
             if res.interval_matrix_c_min is not None:
                 rows.append(("inf-diag, interval matrix", res.interval_matrix_c_min, None))
             right = max(v for _, lo, hi in rows for v in (lo, hi) if v is not None) * 1.3
@@ -246,8 +264,9 @@ def contraction_figures(res: ContractionResult) -> dict[str, Callable[[Path], No
     if sim is not None:
         def eta_plot(stem: Path) -> None:
             b = res.box
-            lines = {} if sim.eta_bound is None else {"asymptotic bound (contraction)": sim.eta_bound}
-            lines["any states in the box"] = 2 * float(np.sqrt(res.N * (b.z1_max**2 + b.z2_max**2)))
+            assert b is not None
+            lines = {} if res.error_bound is None else {"asymptotic bound (contraction)": res.error_bound.eta_bound}
+            lines["any states in the box"] = 2 * float(np.sqrt(res.N * (b.x1_max**2 + b.x2_max**2)))
             figures.plot_series(sim.t, {"$\\eta(t)$ (simulation)": np.maximum(sim.eta, 1e-16)}, stem,
                                 ylabel="$\\eta(t)$", logy=True, hlines=lines,
                                 title=f"Synchronization error at c = {sim.c:g}")
@@ -258,8 +277,9 @@ def contraction_figures(res: ContractionResult) -> dict[str, Callable[[Path], No
                 ax.plot(sim.x[:, i, 0], sim.x[:, i, 1], lw=0.6, color=figures.NODE_COLOURS[i % 10],
                         label=f"node {i + 1}")
             b = res.box
-            ax.plot([-b.z1_max, b.z1_max, b.z1_max, -b.z1_max, -b.z1_max],
-                    [-b.z2_max, -b.z2_max, b.z2_max, b.z2_max, -b.z2_max], "k--", lw=1.2, label="assumed box")
+            assert b is not None
+            ax.plot([-b.x1_max, b.x1_max, b.x1_max, -b.x1_max, -b.x1_max],
+                    [-b.x2_max, -b.x2_max, b.x2_max, b.x2_max, -b.x2_max], "k--", lw=1.2, label="assumed box")
             ax.set_xlabel("position $x_{i,1}$")
             ax.set_ylabel("velocity $x_{i,2}$")
             ax.set_title(f"Trajectories at c = {sim.c:g}", fontsize=10)

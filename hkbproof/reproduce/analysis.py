@@ -79,6 +79,7 @@ def contraction_theorem(ctx: Context) -> Section:
     full report at c = 3, where every norm certifies contraction."""
     from ..contraction import analyse_contraction
     from ..report.contraction import contraction_document, contraction_figures
+    from ..theorem1 import evaluate_theorem
 
     net = load_network("paper-6")
     own = analyse_contraction(network=net, c=0.15, T=ctx.T)
@@ -86,14 +87,14 @@ def contraction_theorem(ctx: Context) -> Section:
     files = ctx.publish("contraction", lambda figs: contraction_document(high, figs), high.to_dict(),
                         contraction_figures(high))
     th = own.theorem
-    zero = analyse_contraction(network=net, zmax=(0.0, 0.0), c=0.15, T=ctx.T).theorem
-    certs = {c.norm: c.c_min for c in high.certificates}
+    zero = evaluate_theorem(own.rdb09, own.params, (0.0, 0.0), net.N, 0.15)
+    certs = {c.norm: c.c_min for c in high.thresholds if c.c_min is not None}
     counter = analyse_contraction(N=6, params=CFS_COUNTER_EXAMPLE, zmax=(0.5, 2.0), c=0.5)
     abscissa = counter.spectral_abscissa
     eb = high.error_bound
     sim = high.simulation
     verdicts = (
-        Verdict(item="Theorem 1 (eq. coupStrenCT2) on paper-6, box from the run at c = 0.15",
+        Verdict(item=f"{paper.thm('ctheorythm')} ({paper.eq('coupStrenCT2')}) on paper-6, box from the run at c = 0.15",
                 paper="bounded synchronization for c in the interval",
                 ours=f"{th.c_lower_value:.3f} < c < {th.c_upper_value:.3f}: empty", verdict="not reproduced",
                 reason=f"the theorem certifies nothing for the paper's own example: the interval is empty for any "
@@ -112,11 +113,12 @@ def contraction_theorem(ctx: Context) -> Section:
                 ours=f"contraction holds for c > {min(certs.values()):.3f} (full P), all above 5/6",
                 verdict="paper is wrong", reason="the limit comes from the CFS |J(1,2)| > |J(1,1)|, not from "
                                                  "contraction; it excludes every contracting c here"),
-        Verdict(item="Rigorous contraction thresholds over the box (c = 3 run)", paper="(none)",
+        Verdict(item="Verified contraction thresholds over the box of the c = 3 run", paper="(none)",
                 ours=", ".join(f"{k} {v:.4f}" for k, v in certs.items())
                      + f"; interval matrix {high.interval_matrix_c_min:.3f}", verdict="beyond the paper"),
         Verdict(item="Explicit error bound at c = 3", paper="(none)",
-                ours=f"η ≤ {eb.eta_bound:.3g}, simulated max η = {sim.eta_tail_max:.3g}" if eb and sim else "none",
+                ours=f"η ≤ {eb.eta_bound:.3g} (status {high.status}: the box is read off the run), simulated max η = "
+                     f"{sim.eta_tail_max:.3g}" if eb and sim else "none",
                 verdict="beyond the paper"),
     )
     blocks = (Paragraph("Full report: [contraction.md](contraction.md) (the symbolic derivation, the RdB09 "
