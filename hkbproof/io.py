@@ -1,5 +1,5 @@
-"""Reading networks (graph.json, presets) and movement data (CSV), with named errors; the
-one atomic file write that every report, figure and sweep chunk goes through.
+"""Reading networks (graph.json, presets), with named errors; the one atomic file write that
+every report, figure and sweep chunk goes through (movement recordings: `recordings`).
 
 graph.json is networkx node-link data (edges under "edges" or "links"), undirected, with node
 attributes alpha, beta, gamma, omega and x0 = [position, velocity]; graph attributes may
@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from . import graphs
 from .couplings import coupling_from_dict
 from .errors import InputError, finite_number, unknown_key
 from .model import PARAMETER_NAMES, Entrainment, Network, NodeId
@@ -295,34 +296,21 @@ def check_writable_dir(path: Path, what: str = "--out") -> None:
         raise InputError(f"{what} {p}: {probe} is not a folder")
 
 
-def read_movement_csv(path: str | Path) -> tuple[np.ndarray, np.ndarray, list[str]]:
-    """Measured movement data: a header row, a time column then one column per person.
 
-    Returns (t (M,), positions (M, N), names).  Times must increase uniformly."""
-    p = Path(path)
-    if not p.exists():
-        raise InputError(f"{p}: no such file")
-    lines = [ln for ln in p.read_text().splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
-    if len(lines) < 5:
-        raise InputError(f"{p.name}: expected a header row and at least 4 data rows")
-    header = [h.strip() for h in lines[0].split(",")]
-    if len(header) < 3:
-        raise InputError(f"{p.name}: expected a time column and at least two people, got {len(header)} column(s)")
-    rows = []
-    for k, ln in enumerate(lines[1:], start=2):
-        cells = ln.split(",")
-        if len(cells) != len(header):
-            raise InputError(f"{p.name} line {k}: {len(cells)} cells, header has {len(header)}")
-        try:
-            rows.append([float(c) for c in cells])
-        except ValueError:
-            raise InputError(f"{p.name} line {k}: non-numeric cell in {ln.strip()!r}") from None
-    data = np.array(rows)
-    if not np.all(np.isfinite(data)):
-        r, c = np.argwhere(~np.isfinite(data))[0]
-        raise InputError(f"{p.name} line {r + 2}: column {header[c]!r} is not finite")
-    t = data[:, 0]
-    steps = np.diff(t)
-    if np.any(steps <= 0) or np.ptp(steps) > 1e-6 * max(1.0, abs(float(steps.mean()))) + 1e-9:
-        raise InputError(f"{p.name}: column {header[0]!r} must increase with a uniform step")
-    return t, data[:, 1:], header[1:]
+def load_topology(source: str | Path) -> tuple[np.ndarray, list[NodeId], str]:
+    """(adjacency, node ids, label) of a graph.json whose nodes may omit the HKB parameters
+    (what `fit` needs: only who sees whom); checked like `network_from_dict`."""
+    data, label = read_network_data(source)
+    if not isinstance(data, dict):
+        raise InputError(f"{label}: expected a JSON object")
+    matrix_form = "adjacency" in data
+    check_keys(data, ADJACENCY_KEYS if matrix_form else NODE_LINK_KEYS, "top-level key", label)
+    if not matrix_form:
+        _check_flags(data, label)
+    nodes, ids = _nodes(data, label, default_ids=matrix_form)
+    for node, nid in zip(nodes, ids, strict=True):
+        if isinstance(node, dict):
+            check_keys(node, NODE_KEYS, "node key", f"{label} node {nid!r}")
+    a = _adjacency_matrix(data, len(nodes), label) if matrix_form else _adjacency_from_node_link(data, ids, label)
+    graphs.check_adjacency(a, ids)
+    return a, ids, label

@@ -10,12 +10,22 @@ Conventions (the paper leaves them unstated; reports repeat them):
 * rho_d[k, k'] = |<e^{j (theta_k - theta_k')}>_t| (eq. r4);
 * rho_E_k = |<e^{j (theta_k - theta_zeta)}>_t|, rho_E their mean (eq. entrIndexHKB), with
   theta_zeta the exact phase w t - pi/2 of zeta = A sin(w t).
+
+Beyond the paper (options, never the default): phases of the velocities instead of the
+positions; a windowed rho_g(t) whose mean relative phases are taken over a sliding window
+(so that a slow drift of a person's relative phase is not counted as desynchrony); and
+significance by surrogates, seeded: each person's phase circularly shifted by a random lag
+(keeps each rhythm exactly, breaks their alignment) and each person's position with its
+Fourier phases randomised (keeps each power spectrum, makes the people independent).  The
+p-value of a statistic is (1 + #{surrogates >= observed}) / (K + 1); the p-values reported
+are the larger of the two kinds (synchronized means above chance under both nulls).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import functools
+from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
@@ -78,20 +88,102 @@ def rho_entrainment(theta: np.ndarray, theta_zeta: np.ndarray) -> np.ndarray:
     return np.abs(np.exp(1j * (theta - theta_zeta[:, None])).mean(axis=0))
 
 
+def _shifted(theta: np.ndarray, n_surrogates: int, seed: int) -> Iterator[np.ndarray]:
+    """Circular-shift surrogates of the phases theta (M, N): node k's series rolled by an
+    independent random lag in [0, M) (seeded)."""
+    rng = np.random.default_rng(seed)
+    m, n = theta.shape
+    rows = np.arange(m)[:, None]
+    for _ in range(n_surrogates):
+        lags = rng.integers(0, m, size=n)
+        yield theta[(rows + lags[None, :]) % m, np.arange(n)[None, :]]
+
+
+def _phase_randomised(signals: np.ndarray, n_surrogates: int, seed: int, discard: int) -> Iterator[np.ndarray]:
+    """Phases of phase-randomised surrogates of signals (M, N): each column's Fourier phases
+    replaced by independent uniform ones (seeded), amplitudes kept; the analytic signal is
+    formed in the same pass (the algorithm of `analytic_signal`)."""
+    rng = np.random.default_rng(seed)
+    x = np.asarray(signals, dtype=float)
+    spec = np.fft.rfft(x - x.mean(axis=0), axis=0)
+    m = x.shape[0]
+    half = (m + 1) // 2  # positive frequencies 1 .. half - 1 (Nyquist at m // 2 when m is even)
+    for _ in range(n_surrogates):
+        full = np.zeros((m, x.shape[1]), dtype=complex)
+        full[0] = spec[0]
+        phase = np.exp(1j * rng.uniform(0, 2 * np.pi, size=(half - 1, x.shape[1])))
+        full[1:half] = 2 * spec[1:half] * phase
+        if m % 2 == 0:
+            full[m // 2] = spec[m // 2]
+        yield np.angle(np.fft.ifft(full, axis=0))[discard:]
+
+
 def rho_g_chance(theta: np.ndarray, n_surrogates: int, seed: int) -> tuple[float, float]:
     """Chance level of the mean of rho_g: each node's phase series is circularly shifted by
     an independent random lag (seeded), which keeps every node's own rhythm and destroys
     their alignment.  Returns (mean, 95th percentile) over the surrogates."""
     if n_surrogates < 1:
         raise ValueError("n_surrogates must be at least 1")
-    rng = np.random.default_rng(seed)
-    m, n = theta.shape
-    values = np.empty(n_surrogates)
-    rows = np.arange(m)[:, None]
-    for s in range(n_surrogates):
-        lags = rng.integers(0, m, size=n)
-        values[s] = rho_g(theta[(rows + lags[None, :]) % m, np.arange(n)[None, :]]).mean()
+    values = np.array([rho_g(s).mean() for s in _shifted(theta, n_surrogates, seed)])
     return float(values.mean()), float(np.quantile(values, 0.95))
+
+
+def p_value(observed: float | np.ndarray, surrogates: np.ndarray) -> np.ndarray:
+    """(1 + #{surrogates >= observed}) / (K + 1) along axis 0 of surrogates (K, ...)."""
+    return (1 + (surrogates >= np.asarray(observed)[None]).sum(axis=0)) / (surrogates.shape[0] + 1)
+
+
+SURROGATE_METHODS = ("shift", "phase")
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True, eq=False)
+class SurrogateTest:
+    """The distributions of mean rho_g (K,) and rho_k (K, N) over K surrogates of one kind."""
+
+    method: str  # 'shift' (circular shifts of the phases) or 'phase' (phase randomisation)
+    seed: int
+    rho_g: np.ndarray
+    rho_k: np.ndarray
+    p_rho_g: float
+    p_rho_k: np.ndarray
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"method": self.method, "n": int(self.rho_g.size), "seed": self.seed,
+                "rho_g_mean": float(self.rho_g.mean()), "rho_g_p95": float(np.quantile(self.rho_g, 0.95)),
+                "rho_g_p_value": self.p_rho_g, "rho_k_p_value": self.p_rho_k.tolist()}
+
+
+def surrogate_test(signals: np.ndarray, theta: np.ndarray, n_surrogates: int, seed: int, method: str,
+                   discard: int = 0) -> SurrogateTest:
+    """p-values of mean rho_g and every rho_k for the phases theta of `signals` (M, N)
+    against K surrogates of `method` (seeded; 'shift' draws the lags `rho_g_chance` draws)."""
+    if n_surrogates < 1:
+        raise ValueError("n_surrogates must be at least 1")
+    if method == "shift":
+        gen = _shifted(theta, n_surrogates, seed)
+    elif method == "phase":
+        gen = _phase_randomised(signals, n_surrogates, seed, discard)
+    else:
+        raise ValueError(f"surrogate method {method!r}: expected one of {SURROGATE_METHODS}")
+    g = np.empty(n_surrogates)
+    k = np.empty((n_surrogates, theta.shape[1]))
+    for s, th in enumerate(gen):
+        g[s], k[s] = rho_g(th).mean(), rho_k(th)
+    return SurrogateTest(method=method, seed=seed, rho_g=g, rho_k=k, p_rho_g=float(p_value(rho_g(theta).mean(), g)),
+                         p_rho_k=p_value(rho_k(theta), k))
+
+
+def rho_g_windowed(theta: np.ndarray, window: int) -> np.ndarray:
+    """rho_g(t) of eq. r2 with each node's mean relative phase taken over the `window` samples
+    centred on t (fewer at the ends) instead of the whole record, shape (M,)."""
+    phi = theta - cluster_phase(theta)[:, None]
+    z = np.exp(1j * phi)
+    m = z.shape[0]
+    csum = np.vstack([np.zeros((1, z.shape[1]), dtype=complex), np.cumsum(z, axis=0)])
+    idx = np.arange(m)
+    lo, hi = np.clip(idx - window // 2, 0, m), np.clip(idx + window // 2 + 1, 0, m)
+    phibar = np.angle(csum[hi] - csum[lo])
+    return np.abs(np.exp(1j * (phi - phibar)).mean(axis=1))
 
 
 @functools.lru_cache(maxsize=64)
@@ -115,6 +207,19 @@ class SyncMetrics:
     rho_g_chance: float | None = None
     rho_g_chance_p95: float | None = None
     rho_g_independent: float | None = None
+    phase_source: str = "position"
+    surrogates: tuple[SurrogateTest, ...] = ()
+    rho_g_window: float | None = None  # s
+    rho_g_windowed_t: np.ndarray | None = None
+
+    @property
+    def rho_g_p_value(self) -> float | None:
+        """The larger p-value of mean rho_g over the surrogate kinds (None without surrogates)."""
+        return max((s.p_rho_g for s in self.surrogates), default=None)
+
+    @property
+    def rho_k_p_value(self) -> np.ndarray | None:
+        return np.max([s.p_rho_k for s in self.surrogates], axis=0) if self.surrogates else None
 
     @property
     def rho_g_mean(self) -> float:
@@ -139,6 +244,13 @@ class SyncMetrics:
             "rho_dyadic": self.rho_dyadic.tolist(),
             "rho_E": self.rho_E,
             "rho_E_k": None if self.rho_E_k is None else self.rho_E_k.tolist(),
+            "phase": self.phase_source,
+            "rho_g_p_value": self.rho_g_p_value,
+            "rho_k_p_value": None if self.rho_k_p_value is None else self.rho_k_p_value.tolist(),
+            "surrogate_tests": [s.to_dict() for s in self.surrogates],
+            "rho_g_window": self.rho_g_window,
+            "rho_g_windowed_mean": None if self.rho_g_windowed_t is None else float(self.rho_g_windowed_t.mean()),
+            "rho_g_windowed_std": None if self.rho_g_windowed_t is None else float(self.rho_g_windowed_t.std()),
         }
 
 
@@ -149,14 +261,25 @@ def sync_metrics(
     discard: int = 0,
     n_surrogates: int = 0,
     seed: int = 0,
+    window: int = 0,
+    dt: float | None = None,
+    phase_source: str = "position",
 ) -> SyncMetrics:
-    """Every metric of the module from positions (M, N); `theta_zeta` (M,) adds rho_E;
-    `n_surrogates` > 0 adds the chance level of rho_g."""
+    """Every metric of the module from signals (M, N), the positions as the paper (or the
+    velocities, `phase_source` says which); `theta_zeta` (M,) adds rho_E; `n_surrogates` > 0
+    adds the chance level of rho_g and the p-values of both surrogate kinds; `window` > 0
+    samples (of step dt) adds the windowed rho_g(t)."""
     theta = phases(positions, discard)
     chance: tuple[float | None, float | None] = (None, None)
+    tests: tuple[SurrogateTest, ...] = ()
     if n_surrogates:
-        chance = rho_g_chance(theta, n_surrogates, seed)
+        tests = tuple(surrogate_test(positions, theta, n_surrogates, seed, method, discard)
+                      for method in SURROGATE_METHODS)
+        chance = (float(tests[0].rho_g.mean()), float(np.quantile(tests[0].rho_g, 0.95)))  # = rho_g_chance
     rho_e = None if theta_zeta is None else rho_entrainment(theta, np.asarray(theta_zeta)[discard:])
+    windowed = rho_g_windowed(theta, window) if window else None
     return SyncMetrics(rho_k=rho_k(theta), rho_g_t=rho_g(theta), rho_dyadic=rho_dyadic(theta),
                        rho_E_k=rho_e, rho_g_chance=chance[0], rho_g_chance_p95=chance[1],
-                       rho_g_independent=rho_g_independent(theta.shape[1]))
+                       rho_g_independent=rho_g_independent(theta.shape[1]), phase_source=phase_source,
+                       surrogates=tests, rho_g_window=None if not window or dt is None else window * dt,
+                       rho_g_windowed_t=windowed)

@@ -11,7 +11,8 @@ import pytest
 
 from hkbproof import FullState, InputError, load_network
 from hkbproof.graphs import lambda2
-from hkbproof.io import network_from_dict, read_movement_csv
+from hkbproof.io import network_from_dict
+from hkbproof.recordings import read_recording
 
 NODE = {"alpha": 0.4, "beta": 1.0, "gamma": 0.6, "omega": 0.5, "x0": [0.1, 0.0]}
 
@@ -97,8 +98,8 @@ def test_movement_csv(tmp_path):
     rows = ["time,p1,p2"] + [f"{a:.1f},{np.sin(a):.6f},{np.cos(a):.6f}" for a in t]
     path = tmp_path / "m.csv"
     path.write_text("\n".join(rows))
-    _, x, names = read_movement_csv(path)
-    assert names == ["p1", "p2"] and x.shape == (100, 2)
+    rec = read_recording(path)
+    assert rec.names == ("p1", "p2") and rec.positions.shape == (100, 2)
     path.write_text("\n".join([*rows[:5], "0.5,abc,1", *rows[6:]]))
-    with pytest.raises(InputError, match="line 6: non-numeric"):
-        read_movement_csv(path)
+    with pytest.raises(InputError, match="line 6, column 'p1': 'abc' is not a number"):
+        read_recording(path)

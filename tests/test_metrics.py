@@ -108,3 +108,59 @@ def test_analytic_signal_matches_scipy():
     x = np.random.default_rng(0).normal(size=(101, 3))
     for m in (101, 100):
         np.testing.assert_allclose(analytic_signal(x[:m]), hilbert(x[:m], axis=0), atol=1e-12)
+
+
+def _common_drive(n: int, m: int, seed: int, independent: bool) -> np.ndarray:
+    """Narrow-band signals around 0.5 Hz sampled at 20 Hz: one shared (plus a little own
+    noise) or one per person."""
+    from scipy.signal import butter, sosfiltfilt
+
+    rng = np.random.default_rng(seed)
+    sos = butter(2, [0.4, 0.6], btype="bandpass", fs=20.0, output="sos")
+    own = sosfiltfilt(sos, rng.standard_normal((m, n)), axis=0)
+    if independent:
+        return own
+    shared = sosfiltfilt(sos, rng.standard_normal(m))
+    return shared[:, None] + 0.2 * own
+
+
+def test_surrogate_p_values_separate_shared_from_independent_rhythms():
+    from hkbproof.metrics import surrogate_test
+
+    for independent, significant in ((False, True), (True, False)):
+        x = _common_drive(5, 6000, seed=3, independent=independent)
+        theta = phases(x)
+        for method in ("shift", "phase"):
+            test = surrogate_test(x, theta, 39, seed=1, method=method)
+            assert (test.p_rho_g <= 0.05) is significant, (independent, method, test.p_rho_g)
+            assert test.rho_g.shape == (39,) and test.rho_k.shape == (39, 5)
+            if significant:
+                assert test.p_rho_g == pytest.approx(1 / 40) and np.all(test.p_rho_k == 1 / 40)
+
+
+def test_shift_surrogates_draw_the_chance_level_lags():
+    x = _common_drive(4, 2000, seed=5, independent=True)
+    m = sync_metrics(x, n_surrogates=25, seed=7)
+    mean, p95 = rho_g_chance(phases(x), 25, seed=7)
+    assert m.rho_g_chance == pytest.approx(mean) and m.rho_g_chance_p95 == pytest.approx(p95)
+    d = m.to_dict()
+    assert d["rho_g_p_value"] == max(s["rho_g_p_value"] for s in d["surrogate_tests"])
+    assert [s["method"] for s in d["surrogate_tests"]] == ["shift", "phase"]
+    assert sync_metrics(x).to_dict()["rho_g_p_value"] is None
+
+
+def test_p_value_counts_ties_as_extreme():
+    from hkbproof.metrics import p_value
+
+    assert p_value(0.5, np.array([0.1, 0.5, 0.7])) == pytest.approx(3 / 4)
+    assert p_value(0.9, np.array([0.1, 0.5, 0.7])) == pytest.approx(1 / 4)
+
+
+def test_windowed_rho_g_forgives_a_slow_drift_of_relative_phase():
+    from hkbproof.metrics import rho_g_windowed
+
+    t = np.arange(0, 200, 0.05)
+    theta = np.column_stack([0.6 * t, 0.6 * t + 2 * np.pi * t / 200, 0.6 * t - 1])
+    whole = rho_g(theta).mean()
+    assert rho_g_windowed(theta, 2 * t.size + 1) == pytest.approx(rho_g(theta))
+    assert rho_g_windowed(theta, 201).mean() > 0.99 > whole + 0.2

@@ -1,22 +1,52 @@
 """`hkbproof metrics DATA.csv`: the paper's synchronization metrics for measured movement
-data (a header row, a time column, then one position column per person)."""
+data (wide CSV: a header row, a time column, then one position column per person; or long
+CSV: person,time,position).  Times in seconds (--time-unit ms converts); steps that agree to
+--step-tolerance are taken as a uniform grid, anything else needs --resample HZ (cubic
+spline).  Nothing else is changed unless asked: --detrend removes a linear trend, --band
+LO,HI applies a zero-phase Butterworth band-pass (order 2 per pass)."""
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
 
-from ..experiment import MetricSettings, analyse_record
-from ..io import read_movement_csv
+from ..experiment import analyse_record
+from ..preprocess import Preprocessing, preprocess
+from ..recordings import MAX_GAP, STEP_TOLERANCE, TIME_UNITS, Recording, read_recording
 from ..report.simulation import record_document, record_figures
-from .common import CommandOutput, add_output_options, emit
-from .simulate import add_metric_options
+from .common import CommandOutput, add_output_options, emit, float_pair, positive_float
+from .simulate import add_metric_options, metric_settings
+
+
+def add_recording_options(p: argparse.ArgumentParser) -> None:
+    """How a recording is read and prepared (shared by `metrics` and `fit`)."""
+    p.add_argument("data", metavar="DATA.csv",
+                   help="CSV: a time column then one position column per person, or long person,time,position")
+    p.add_argument("--time-column", metavar="NAME", help="the time column of a wide file (default: the first)")
+    p.add_argument("--time-unit", choices=tuple(TIME_UNITS), default="s", help="unit of the times (default s)")
+    p.add_argument("--units", default="", help="unit of the positions, for the reports (e.g. deg, m)")
+    p.add_argument("--resample", type=positive_float, metavar="HZ",
+                   help="resample onto a uniform grid at HZ by a cubic spline (needed for jittered or irregular "
+                        "times)")
+    p.add_argument("--step-tolerance", type=positive_float, default=STEP_TOLERANCE, metavar="REL",
+                   help=f"relative spread of time steps accepted as uniform (default {STEP_TOLERANCE:g})")
+    p.add_argument("--max-gap", type=positive_float, default=MAX_GAP, metavar="S",
+                   help=f"refuse steps longer than S seconds (default {MAX_GAP:g})")
+    p.add_argument("--detrend", action="store_true", help="remove a linear trend from each position (default: off, "
+                                                          "the paper removes only the mean)")
+    p.add_argument("--band", type=float_pair, metavar="LO,HI",
+                   help="zero-phase Butterworth band-pass LO-HI Hz (default: none; the report suggests a band)")
+
+
+def load_recording(args: argparse.Namespace) -> Recording:
+    rec = read_recording(args.data, time_column=args.time_column, time_unit=args.time_unit, units=args.units,
+                         resample_hz=args.resample, step_tolerance=args.step_tolerance, max_gap=args.max_gap)
+    return preprocess(rec, Preprocessing(detrend=args.detrend, band=args.band))
 
 
 def run(args: argparse.Namespace) -> int:
-    t, positions, names = read_movement_csv(args.data)
-    settings = MetricSettings(discard=args.discard, n_surrogates=args.surrogates, seed=args.seed)
-    res = analyse_record(t, positions, tuple(names), settings)
+    rec = load_recording(args)
+    res = analyse_record(rec, metric_settings(args))
     source = Path(args.data).name
     return emit(CommandOutput(stem="metrics", data={"source": source, **res.to_dict()},
                               build=lambda figs: record_document(res, source, figs),
@@ -25,7 +55,7 @@ def run(args: argparse.Namespace) -> int:
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p = sub.add_parser("metrics", help="metrics of measured movement data (CSV)", description=__doc__)
-    p.add_argument("data", metavar="DATA.csv", help="CSV: time column, then one column per person")
+    add_recording_options(p)
     add_metric_options(p)
     add_output_options(p)
     p.set_defaults(run=run)

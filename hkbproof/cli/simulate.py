@@ -7,7 +7,7 @@ import argparse
 from .. import paper
 from ..couplings import COUPLING_KINDS, COUPLINGS, Coupling, coupling_from_dict
 from ..errors import InputError
-from ..experiment import MetricSettings, run_simulation
+from ..experiment import PHASE_SOURCES, MetricSettings, run_simulation
 from ..io import load_network_and_defaults
 from ..model import Entrainment
 from ..report.simulation import simulation_document, simulation_figures
@@ -63,7 +63,7 @@ def resolve_network(args: argparse.Namespace):  # type: ignore[no-untyped-def]
 
 def run(args: argparse.Namespace) -> int:
     net, T = resolve_network(args)
-    settings = MetricSettings(discard=args.discard, n_surrogates=args.surrogates, seed=args.seed)
+    settings = metric_settings(args)
     res = run_simulation(net, T=T, dt=args.dt, rtol=args.rtol, atol=args.atol, settings=settings)
     return emit(CommandOutput(stem="simulation", data=res.to_dict(),
                               build=lambda figs: simulation_document(res, figs),
@@ -73,9 +73,23 @@ def run(args: argparse.Namespace) -> int:
 def add_metric_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--discard", type=nonneg_float, default=0.0, metavar="T0",
                    help="drop the first T0 seconds after the Hilbert transform (default 0)")
+    p.add_argument("--phase", choices=PHASE_SOURCES, default="position",
+                   help="phases of the positions (default, as the paper) or of the velocities")
+    p.add_argument("--window", type=nonneg_float, default=0.0, metavar="S",
+                   help="also rho_g(t) with mean relative phases over a sliding window of S seconds (default 0: "
+                        "only the paper's whole-record rho_g)")
     p.add_argument("--surrogates", type=int, default=0, metavar="K",
-                   help="K circular-shift surrogates for the chance level of rho_g (default 0: none)")
+                   help="K surrogates of each kind (circular shifts, phase randomisation) for the chance level "
+                        "and p-values of rho_g and rho_k (default 0: none)")
+    p.add_argument("--level", type=positive_float, default=0.05,
+                   help="significance level for the surrogate tests (default 0.05)")
     p.add_argument("--seed", type=int, default=0, help="seed for the surrogates")
+
+
+def metric_settings(args: argparse.Namespace) -> MetricSettings:
+    """The MetricSettings the options of `add_metric_options` ask for."""
+    return MetricSettings(discard=args.discard, n_surrogates=args.surrogates, seed=args.seed, phase=args.phase,
+                          window=args.window, level=args.level)
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]

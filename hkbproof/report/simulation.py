@@ -10,6 +10,7 @@ import numpy as np
 from ..experiment import RecordResult, SimulationResult
 from ..metrics import SyncMetrics
 from ..model import Network
+from ..recordings import Recording
 from .document import Block, Bullets, Document, Figure, Heading, Paragraph, Table, fmt
 
 CONVENTIONS = (
@@ -25,9 +26,21 @@ def coupling_text(network: Network) -> str:
     return f"{cp.label} ({cp.describe()})"
 
 
-def metrics_blocks(m: SyncMetrics, names: tuple[str, ...], discard: float) -> list[Block]:
-    """The tables every record report shares: rho_g, rho_k, dyadic, entrainment."""
+def _significance(m: SyncMetrics, level: float) -> str:
+    tests = ", ".join(f"{t.method} {t.p_rho_g:.3g}" for t in m.surrogates)
+    verdict = "**above chance**" if (m.rho_g_p_value or 1.0) <= level else "**not above chance**"
+    return (f"p-value of mean $\\rho_g$ against {m.surrogates[0].rho_g.size} surrogates of each kind: "
+            f"{fmt(m.rho_g_p_value, 3)} (the larger of: {tests}), so the group is {verdict} at level {level:g}. "
+            "Circular shifts keep each rhythm and break the alignment; phase randomisation keeps each power "
+            "spectrum and makes the people independent; p = (1 + #{surrogates ≥ observed}) / (K + 1)")
+
+
+def metrics_blocks(m: SyncMetrics, names: tuple[str, ...], discard: float, level: float = 0.05) -> list[Block]:
+    """The tables every record report shares: rho_g, rho_k, dyadic, entrainment, and the
+    surrogate p-values and windowed rho_g when they were asked for."""
     conv = CONVENTIONS + (f"; the first {discard:g} s are discarded." if discard else ".")
+    if m.phase_source != "position":
+        conv = conv.replace("mean-removed position", f"mean-removed {m.phase_source}")
     blocks: list[Block] = [Heading("Group synchronization"), Paragraph(conv)]
     items = [f"mean $\\rho_g$ = **{m.rho_g_mean:.3f}**, standard deviation $\\sigma_{{\\rho_g}}$ = {m.rho_g_std:.3f}"]
     if m.rho_g_independent is not None:
@@ -40,12 +53,21 @@ def metrics_blocks(m: SyncMetrics, names: tuple[str, ...], discard: float) -> li
             "to a common frequency they only add constant phase offsets, which $\\rho_g$ removes, so a high "
             "surrogate level means the score reflects frequency locking rather than moment-to-moment alignment"
         )
+    if m.surrogates:
+        items.append(_significance(m, level))
+    if m.rho_g_windowed_t is not None:
+        items.append(f"windowed $\\rho_g(t)$ (mean relative phases over a sliding {fmt(m.rho_g_window, 3)} s window, "
+                     f"so a slow drift is not counted): mean {m.rho_g_windowed_t.mean():.3f}, standard deviation "
+                     f"{m.rho_g_windowed_t.std():.3f}")
     if m.rho_E is not None:
         items.append(f"entrainment index $\\rho_E$ = {m.rho_E:.3f}")
     blocks.append(Bullets(tuple(items)))
-    header = ("node", "$\\rho_k$") + (("$\\rho_{E_k}$",) if m.rho_E_k is not None else ())
+    p_k = m.rho_k_p_value
+    header = (("node", "$\\rho_k$") + (("$\\rho_{E_k}$",) if m.rho_E_k is not None else ())
+              + (("p-value", f"above chance at {level:g}") if p_k is not None else ()))
     rows = tuple(
         (names[k], f"{m.rho_k[k]:.3f}") + ((f"{m.rho_E_k[k]:.3f}",) if m.rho_E_k is not None else ())
+        + ((f"{p_k[k]:.3g}", "yes" if p_k[k] <= level else "no") if p_k is not None else ())
         for k in range(m.rho_k.size)
     )
     low = int(np.argmin(m.rho_k))
@@ -73,7 +95,7 @@ def simulation_document(res: SimulationResult, figs: Mapping[str, str]) -> Docum
     ]
     blocks: list[Block] = [
         Table(("setting", "value"), tuple(setting_rows), caption="Simulation settings"),
-        *metrics_blocks(res.metrics, names, res.settings.discard),
+        *metrics_blocks(res.metrics, names, res.settings.discard, res.settings.level),
         Heading("Bounded synchronization"),
         Bullets((
             f"error norm: $\\max \\eta(t)$ over the last half of the record = {res.eta_tail_max:.4g} (eq. gbseqdef)",
@@ -110,11 +132,18 @@ def simulation_figures(res: SimulationResult) -> dict[str, Callable[[Path], None
     return {"simulation_positions": positions, "simulation_rho_g": rho_g, "simulation_eta": eta_plot}
 
 
+def recording_table(rec: Recording) -> Table:
+    """Where the record came from and everything done to it."""
+    rows = [("source", rec.source or "(samples)"), ("people N", f"{rec.N}: {', '.join(rec.names)}"),
+            ("duration, sampling step", f"{rec.duration:g} s, {rec.dt:.6g} s ({rec.rate:.4g} Hz)"),
+            ("positions in", rec.unit_label)]
+    rows += [(f"step {k + 1}", h) for k, h in enumerate(rec.history)]
+    return Table(("record", "value"), tuple(rows), caption="Record and its preparation, in order")
+
+
 def record_document(res: RecordResult, source: str, figs: Mapping[str, str]) -> Document:
-    rows = (("source", source), ("people N", str(len(res.names))),
-            ("duration, sampling step", f"{res.t[-1] - res.t[0]:g} s, {res.dt:g} s"))
-    blocks: list[Block] = [Table(("setting", "value"), rows, caption="Record"),
-                           *metrics_blocks(res.metrics, res.names, res.settings.discard)]
+    blocks: list[Block] = [recording_table(res.recording),
+                           *metrics_blocks(res.metrics, res.names, res.settings.discard, res.settings.level)]
     captions = {"metrics_positions": "Positions of all people", "metrics_rho_g": "Group synchronization $\\rho_g(t)$"}
     blocks += [Figure(figs[k], v) for k, v in captions.items() if k in figs]
     return Document(title=f"hkbproof metrics: {source}", blocks=tuple(blocks))

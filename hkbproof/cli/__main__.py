@@ -1,0 +1,5 @@
+"""`python -m hkbproof.cli`: the same as the `hkbproof` command."""
+
+from . import main
+
+raise SystemExit(main())

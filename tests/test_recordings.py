@@ -1,0 +1,138 @@
+"""Reading recordings: wide and long CSV, the uniform-step tolerance, resampling, named errors."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hkbproof import InputError
+from hkbproof.recordings import STEP_TOLERANCE, Recording, from_samples, read_recording
+
+
+def _wide(path, t, x, names=("anna", "ben"), digits=6, sep=","):
+    lines = [sep.join(["time", *names])]
+    lines += [sep.join([f"{ti:.{digits}f}", *(f"{v:.6f}" for v in row)]) for ti, row in zip(t, x, strict=True)]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def _signals(t):
+    return np.column_stack([np.sin(2 * np.pi * 0.5 * t), np.cos(2 * np.pi * 0.7 * t)])
+
+
+def test_wide_csv_with_units_and_milliseconds(tmp_path):
+    t = np.arange(0, 20, 0.01)
+    path = _wide(tmp_path / "r.csv", 1000 * t, _signals(t), digits=3)
+    rec = read_recording(path, time_unit="ms", units="deg")
+    assert rec.names == ("anna", "ben") and rec.units == "deg" and rec.source == "r.csv"
+    assert rec.dt == pytest.approx(0.01) and rec.duration == pytest.approx(t[-1])
+    np.testing.assert_allclose(rec.positions, _signals(t), atol=1e-6)
+    assert not rec.positions.flags.writeable and not rec.t.flags.writeable
+
+
+def test_120_hz_export_with_four_decimals_is_accepted(tmp_path):
+    """Issue 10 item 11: times rounded to 4 decimals at 120 Hz used to be refused."""
+    t = np.arange(0, 30, 1 / 120)
+    rec = read_recording(_wide(tmp_path / "r.csv", t, _signals(t), digits=4))
+    np.testing.assert_allclose(np.diff(rec.t), 1 / 120, rtol=1e-5)
+    assert "tolerance 5 %" in rec.history[-1]
+
+
+def test_sub_millisecond_jitter_is_accepted_as_uniform(tmp_path):
+    rng = np.random.default_rng(1)
+    t = np.arange(0, 30, 1 / 120) + rng.uniform(-2e-4, 2e-4, 3600)
+    rec = read_recording(_wide(tmp_path / "r.csv", t, _signals(t), digits=6))
+    assert rec.t.size == t.size and np.ptp(np.diff(rec.t)) < 1e-9
+
+
+def test_millisecond_jitter_needs_resampling_and_the_error_says_so(tmp_path):
+    rng = np.random.default_rng(2)
+    t = np.arange(0, 30, 0.01) + rng.uniform(-1e-3, 1e-3, 3000)
+    path = _wide(tmp_path / "r.csv", t, _signals(t))
+    with pytest.raises(InputError) as err:
+        read_recording(path)
+    ts = np.round(t, 6)
+    worst = int(np.argmax(np.abs(np.diff(ts) - (ts[-1] - ts[0]) / (ts.size - 1)))) + 3  # header: line 1
+    msg = str(err.value)
+    assert f"line {worst}, column 'time'" in msg and "--resample HZ" in msg and "--resample 100" in msg
+    rec = read_recording(path, resample_hz=100)
+    assert np.ptp(np.diff(rec.t)) < 1e-9 and "cubic spline" in rec.history[-1]
+    np.testing.assert_allclose(rec.positions, _signals(rec.t), atol=2e-5)  # the spline's error, not the jitter's
+
+
+def test_semicolon_delimiter_and_time_column_by_name(tmp_path):
+    t = np.arange(0, 10, 0.05)
+    path = tmp_path / "r.csv"
+    rows = ["anna;clock;ben"] + [f"{a:.6f};{ti:.2f};{b:.6f}" for ti, (a, b) in zip(t, _signals(t), strict=True)]
+    path.write_text("\n".join(rows))
+    rec = read_recording(path, time_column="clock")
+    assert rec.names == ("anna", "ben")
+    np.testing.assert_allclose(rec.positions, _signals(t), atol=1e-6)
+
+
+def test_long_layout_equals_the_wide_one(tmp_path):
+    t = np.arange(0, 10, 0.05)
+    x = _signals(t)
+    wide = read_recording(_wide(tmp_path / "w.csv", t, x))
+    rows = ["time,person,position"] + [f"{ti:.6f},{n},{x[k, j]:.6f}" for k, ti in enumerate(t)
+                                       for j, n in enumerate(("anna", "ben"))]
+    (tmp_path / "l.csv").write_text("\n".join(rows))
+    long = read_recording(tmp_path / "l.csv")
+    assert long.names == wide.names
+    np.testing.assert_array_equal(long.positions, wide.positions)
+
+
+def test_long_layout_with_own_clocks_is_resampled_onto_the_common_span(tmp_path):
+    ta, tb = np.arange(0, 10, 0.01), np.arange(0.003, 10.2, 0.008)
+    rows = ["person,time,position"] + [f"a,{v:.6f},{np.sin(v):.8f}" for v in ta] + \
+        [f"b,{v:.6f},{np.cos(v):.8f}" for v in tb]
+    (tmp_path / "l.csv").write_text("\n".join(rows))
+    with pytest.raises(InputError, match=r"person 'b' is sampled at other times than 'a'.*--resample"):
+        read_recording(tmp_path / "l.csv")
+    rec = read_recording(tmp_path / "l.csv", resample_hz=50)
+    assert rec.t[0] == pytest.approx(0.003) and rec.t[-1] <= ta[-1]
+    np.testing.assert_allclose(rec.positions, np.column_stack([np.sin(rec.t), np.cos(rec.t)]), atol=1e-7)
+
+
+def _lines(n=40, step=0.05):
+    return ["time,anna,ben"] + [f"{k * step:.3f},{np.sin(k / 5):.5f},{np.cos(k / 3):.5f}" for k in range(n)]
+
+
+@pytest.mark.parametrize(("edit", "fragment"), [
+    (lambda ls: [ln.rsplit(",", 1)[0] for ln in ls], "only one person (column 'anna')"),
+    (lambda ls: [*ls[:9], "0.400,abc,0.1", *ls[10:]], "line 10, column 'anna': 'abc' is not a number"),
+    (lambda ls: [*ls[:9], "0.400,,0.1", *ls[10:]], "line 10, column 'anna': empty cell"),
+    (lambda ls: [*ls[:9], "0.400,nan,0.1", *ls[10:]], "line 10, column 'anna': 'nan' is not a finite number"),
+    (lambda ls: [*ls[:9], *ls[15:]], "line 10, column 'time': gap of 0.35 s (t = 0.35 to 0.7)"),
+    (lambda ls: [ls[0], *(f"{ln.split(',')[0]},0.5,{ln.split(',')[2]}" for ln in ls[1:])],
+     "column 'anna' is constant"),
+    (lambda ls: [*ls[:9], "0.300,0.1,0.1", *ls[10:]], "line 10, column 'time': t = 0.3 does not come after"),
+    (lambda ls: [*ls[:9], "0.400,0.1", *ls[10:]], "line 10: 2 cells, the header has 3"),
+    (lambda ls: ["time,anna,anna", *ls[1:]], "duplicate column 'anna'"),
+    (lambda ls: ls[:5], "4 samples; at least 16"),
+])
+def test_bad_recordings_name_the_row_or_column(tmp_path, edit, fragment):
+    path = tmp_path / "bad.csv"
+    path.write_text("\n".join(edit(_lines())))
+    with pytest.raises(InputError) as err:
+        read_recording(path)
+    assert fragment in str(err.value)
+    assert "\n" not in str(err.value)
+
+
+def test_a_gap_is_refused_even_when_resampling(tmp_path):
+    lines = _lines()
+    (tmp_path / "gap.csv").write_text("\n".join([*lines[:9], *lines[15:]]))
+    with pytest.raises(InputError, match=r"gap of 0\.35 s.*--max-gap 0\.1"):
+        read_recording(tmp_path / "gap.csv", resample_hz=20)
+    assert read_recording(tmp_path / "gap.csv", resample_hz=20, max_gap=0.5).t.size == 40
+
+
+def test_tolerance_and_records_are_checked():
+    assert STEP_TOLERANCE == 0.05
+    t = np.arange(50) * 0.1
+    x = np.column_stack([np.sin(t), np.cos(t)])
+    with pytest.raises(InputError, match="tolerance 1 %"):
+        from_samples(t * (1 + 0.02 * (np.arange(50) % 2)), x, ("a", "b"), step_tolerance=0.01)
+    with pytest.raises(ValueError, match="uniform grid"):
+        Recording(t=t**2, positions=x, names=("a", "b"))
