@@ -18,12 +18,19 @@ interval balls (python-flint `arb`) alike: the rigorous checks use the very same
 
 A new coupling is one class here with its tests: kind, label, parameters, edge response,
 its Gamma when linear, its vectorised field and its kernel coefficients.
+
+For fitting recordings (`hkbproof.fit`) a coupling also says what positions alone identify:
+`regression_basis` gives u_i2 as a linear function of the `coefficients` (combinations of
+the strengths) when the coupling acts on the acceleration only, and `from_coefficients`
+builds the coupling back (`normalisation` says how; `fixed` names strengths the data cannot
+set).  FSC also moves the position equation (`moves_position`): there the velocity is not the
+derivative of the position and its one strength is found by profiling, not by the regression.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
@@ -89,6 +96,24 @@ class _Coupling:
         (swept values override this coupling's own)."""
         raise NotImplementedError
 
+    # fitting (hkbproof.fit): what positions alone identify
+    coefficients: ClassVar[tuple[str, ...]] = ()  # the identifiable combinations of the strengths
+    normalisation: ClassVar[str] = ""  # how the strengths are read off the coefficients
+    fixed: ClassVar[frozenset[str]] = frozenset()  # strengths set by the normalisation, not by data
+    moves_position: ClassVar[bool] = False  # u_i1 != 0: the velocity is not the position's derivative
+
+    @classmethod
+    def regression_basis(cls, adjacency: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, tuple[str, ...]]:
+        """(F, names): F of shape (M, N, k) with u_i2(t) = F[t, i] @ theta for states x (M, N, 2)
+        on the graph `adjacency`, theta the `coefficients` named by `names`."""
+        raise NotImplementedError(f"{cls.kind} acts on the position equation: it has no linear regression basis")
+
+    @classmethod
+    def from_coefficients(cls, theta: Sequence[float]) -> Coupling:
+        """The coupling with fitted coefficients theta (normalised; strengths that must be
+        non-negative clipped at 0)."""
+        raise NotImplementedError
+
     def _values(self, swept: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
         size = max((np.size(v) for v in swept.values()), default=1)
         return {k: np.broadcast_to(np.asarray(swept.get(k, getattr(self, k)), dtype=float), (size,))
@@ -115,6 +140,14 @@ class NoCoupling(_Coupling):
     def kernel_coefficients(self, **swept: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         size = max((np.size(v) for v in swept.values()), default=1)
         return np.zeros(size), np.zeros(size)
+
+    @classmethod
+    def regression_basis(cls, adjacency: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, tuple[str, ...]]:
+        return np.zeros((*x.shape[:2], 0)), ()
+
+    @classmethod
+    def from_coefficients(cls, theta: Sequence[float]) -> Coupling:
+        return cls()
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -154,6 +187,14 @@ class FullState(_Coupling):
         c = self._values(swept)["c"]
         return c * self.Gamma[0], c * self.Gamma[1]
 
+    coefficients: ClassVar[tuple[str, ...]] = ("c",)
+    normalisation: ClassVar[str] = "Gamma = (1, 1), the paper's FSC"
+    moves_position: ClassVar[bool] = True
+
+    @classmethod
+    def from_coefficients(cls, theta: Sequence[float]) -> Coupling:
+        return cls(c=max(float(theta[0]), 0.0))
+
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class PartialState(_Coupling):
@@ -179,6 +220,17 @@ class PartialState(_Coupling):
     def kernel_coefficients(self, **swept: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         v = self._values(swept)
         return v["c1"].copy(), v["c2"].copy()
+
+    coefficients: ClassVar[tuple[str, ...]] = ("c1", "c2")
+
+    @classmethod
+    def regression_basis(cls, adjacency: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, tuple[str, ...]]:
+        d1, d2, _ = _mismatch_sums(adjacency, x)
+        return -np.stack([d1, d2], axis=-1), cls.coefficients
+
+    @classmethod
+    def from_coefficients(cls, theta: Sequence[float]) -> Coupling:
+        return cls(c1=max(float(theta[0]), 0.0), c2=max(float(theta[1]), 0.0))
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -215,6 +267,38 @@ class HKBCoupling(_Coupling):
     def kernel_coefficients(self, **swept: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         v = self._values(swept)
         return v["c"] * v["a"], v["c"] * v["b"]
+
+    coefficients: ClassVar[tuple[str, ...]] = ("c*a", "c*b")
+    normalisation: ClassVar[str] = ("|a| = 1 (the paper's a = b = -1): c = |c a|, a = sign(c a), b = (c b) / |c a|; "
+                                    "only the products c a and c b are identifiable")
+    fixed: ClassVar[frozenset[str]] = frozenset({"a"})
+
+    @classmethod
+    def regression_basis(cls, adjacency: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, tuple[str, ...]]:
+        _, d2, d112 = _mismatch_sums(adjacency, x)
+        return np.stack([d2, d112], axis=-1), cls.coefficients
+
+    @classmethod
+    def from_coefficients(cls, theta: Sequence[float]) -> Coupling:
+        ca, cb = float(theta[0]), float(theta[1])
+        if ca == 0.0:  # no linear part: normalise |b| = 1 instead
+            return cls(a=0.0, b=-1.0 if cb <= 0 else 1.0, c=abs(cb))
+        return cls(a=float(np.sign(ca)), b=cb / abs(ca), c=abs(ca))
+
+
+def _mismatch_sums(adjacency: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(1/N_i) sum_j a_ij of D1, D2 and D1^2 D2 with D = x_i - x_j, each (M, N), for states
+    x (M, N, 2); the last expanded into matrix products as in `HKBCoupling.add_to`."""
+    a = np.asarray(adjacency, dtype=float)
+    n_i = (a > 0).sum(axis=1).astype(float)
+    deg = a.sum(axis=1)
+    p, v = x[..., 0], x[..., 1]
+
+    def lap(z: np.ndarray) -> np.ndarray:  # sum_j a_ij (z_i - z_j)
+        return z * deg - z @ a.T
+
+    d112 = (p**2 * lap(v) - 2 * p * (v * (p @ a.T) - (p * v) @ a.T) + v * (p**2 @ a.T) - (p**2 * v) @ a.T)
+    return lap(p) / n_i, lap(v) / n_i, d112 / n_i
 
 
 Coupling = NoCoupling | FullState | PartialState | HKBCoupling
