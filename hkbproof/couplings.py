@@ -109,7 +109,7 @@ class _Coupling:
         raise NotImplementedError(f"{cls.kind} acts on the position equation: it has no linear regression basis")
 
     @classmethod
-    def from_coefficients(cls, theta: Sequence[float]) -> Coupling:
+    def from_coefficients(cls, theta: Sequence[float] | np.ndarray) -> Coupling:
         """The coupling with fitted coefficients theta (normalised; strengths that must be
         non-negative clipped at 0)."""
         raise NotImplementedError
@@ -146,7 +146,7 @@ class NoCoupling(_Coupling):
         return np.zeros((*x.shape[:2], 0)), ()
 
     @classmethod
-    def from_coefficients(cls, theta: Sequence[float]) -> Coupling:
+    def from_coefficients(cls, theta: Sequence[float] | np.ndarray) -> Coupling:
         return cls()
 
 
@@ -192,7 +192,7 @@ class FullState(_Coupling):
     moves_position: ClassVar[bool] = True
 
     @classmethod
-    def from_coefficients(cls, theta: Sequence[float]) -> Coupling:
+    def from_coefficients(cls, theta: Sequence[float] | np.ndarray) -> Coupling:
         return cls(c=max(float(theta[0]), 0.0))
 
 
@@ -229,7 +229,7 @@ class PartialState(_Coupling):
         return -np.stack([d1, d2], axis=-1), cls.coefficients
 
     @classmethod
-    def from_coefficients(cls, theta: Sequence[float]) -> Coupling:
+    def from_coefficients(cls, theta: Sequence[float] | np.ndarray) -> Coupling:
         return cls(c1=max(float(theta[0]), 0.0), c2=max(float(theta[1]), 0.0))
 
 
@@ -279,7 +279,7 @@ class HKBCoupling(_Coupling):
         return np.stack([d2, d112], axis=-1), cls.coefficients
 
     @classmethod
-    def from_coefficients(cls, theta: Sequence[float]) -> Coupling:
+    def from_coefficients(cls, theta: Sequence[float] | np.ndarray) -> Coupling:
         ca, cb = float(theta[0]), float(theta[1])
         if ca == 0.0:  # no linear part: normalise |b| = 1 instead
             return cls(a=0.0, b=-1.0 if cb <= 0 else 1.0, c=abs(cb))

@@ -95,7 +95,7 @@ def _shifted(theta: np.ndarray, n_surrogates: int, seed: int) -> Iterator[np.nda
     m, n = theta.shape
     rows = np.arange(m)[:, None]
     for _ in range(n_surrogates):
-        lags = rng.integers(0, m, size=n)
+        lags = np.asarray(rng.integers(0, m, size=n))
         yield theta[(rows + lags[None, :]) % m, np.arange(n)[None, :]]
 
 

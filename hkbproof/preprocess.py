@@ -24,11 +24,10 @@ import dataclasses
 from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.interpolate import CubicSpline
-from scipy.signal import butter, savgol_coeffs, savgol_filter, sosfiltfilt
-from scipy.signal import detrend as _detrend
 
 from .errors import InputError
+
+# scipy.signal and scipy.interpolate are imported where used: `import hkbproof` stays fast
 
 if TYPE_CHECKING:
     from .recordings import Recording
@@ -42,6 +41,8 @@ def resample(t: np.ndarray, x: np.ndarray, grid: np.ndarray) -> np.ndarray:
     """Positions x (M, N) sampled at times t, evaluated on `grid` by a not-a-knot cubic spline
     through the samples (exact for cubics; for a movement of period P sampled every h the
     error is about (2 pi h / P)^4 / 384 of the amplitude)."""
+    from scipy.interpolate import CubicSpline
+
     return np.asarray(CubicSpline(t, x, axis=0, bc_type="not-a-knot")(grid))
 
 
@@ -95,6 +96,8 @@ class Preprocessing:
 
 def bandpass(x: np.ndarray, rate: float, band: tuple[float, float], order: int = BAND_ORDER) -> np.ndarray:
     """Zero-phase Butterworth band-pass of x (M, N) along time."""
+    from scipy.signal import butter, sosfiltfilt
+
     lo, hi = band
     if hi >= rate / 2:
         raise InputError(f"--band {lo:g},{hi:g}: HI must be below the Nyquist frequency {rate / 2:g} Hz")
@@ -105,10 +108,12 @@ def bandpass(x: np.ndarray, rate: float, band: tuple[float, float], order: int =
 
 def preprocess(recording: Recording, settings: Preprocessing) -> Recording:
     """The record after `settings` (unchanged when nothing is asked), with its history extended."""
+    from scipy.signal import detrend
+
     x = recording.positions
     notes = []
     if settings.detrend:
-        x = _detrend(x, axis=0, type="linear")
+        x = detrend(x, axis=0, type="linear")
         notes.append("linear trend removed from each position (scipy.signal.detrend)")
     if settings.band is not None:
         x = bandpass(x, recording.rate, settings.band, settings.order)
@@ -153,6 +158,8 @@ class Derivatives:
 
 def derivatives(x: np.ndarray, dt: float, window: float, order: int = SG_ORDER) -> Derivatives:
     """Savitzky-Golay estimates of x, x' and x'' along axis 0 (window in s)."""
+    from scipy.signal import savgol_filter
+
     n = window_samples(window, dt, order)
     if n > x.shape[0]:
         raise InputError(f"derivative window {window:g} s is longer than the record")
@@ -165,6 +172,8 @@ def derivatives(x: np.ndarray, dt: float, window: float, order: int = SG_ORDER) 
 def savgol_gain(period: float, window: float, dt: float, deriv: int, order: int = SG_ORDER) -> float:
     """Measured gain of the Savitzky-Golay k-th derivative on a sinusoid of `period` s:
     the filter's output amplitude over the exact derivative's (1 is unbiased)."""
+    from scipy.signal import savgol_coeffs
+
     n = window_samples(window, dt, order)
     coeffs = savgol_coeffs(n, order, deriv=deriv, delta=dt, use="dot")
     w = 2 * np.pi / period

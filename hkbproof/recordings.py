@@ -258,8 +258,8 @@ def read_recording(path: str | Path, *, time_column: str | None = None, time_uni
     if not rows:
         raise InputError(f"{p.name}: a header row but no data rows")
     scale = TIME_UNITS[time_unit]
-    common = {"source": p.name, "units": units, "resample_hz": resample_hz, "step_tolerance": step_tolerance,
-              "max_gap": max_gap}
+    common: dict[str, Any] = {"source": p.name, "units": units, "resample_hz": resample_hz,
+                              "step_tolerance": step_tolerance, "max_gap": max_gap}
     if sorted(h.lower() for h in header) == sorted(LONG_COLUMNS) and time_column is None:
         return _long(p, header, rows, scale, common)
     tcol = 0 if time_column is None else _column(p, header, time_column)

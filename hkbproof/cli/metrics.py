@@ -53,7 +53,7 @@ def run(args: argparse.Namespace) -> int:
                               figures=record_figures(res)), args)
 
 
-def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("metrics", help="metrics of measured movement data (CSV)", description=__doc__)
     add_recording_options(p)
     add_metric_options(p)

@@ -1,0 +1,76 @@
+"""`hkbproof fit DATA.csv`: an HKB network fitted to a recording of people moving together.
+
+Per person alpha, beta, gamma, omega (eq. hkbInternalDynamics) by least squares on
+Savitzky-Golay velocities and accelerations (order 4, window a quarter of the shortest
+movement period unless --sg-window); the coupling of every protocol positions alone identify
+(NC; FSC by profiling its strength, its velocity being hidden; PSC; HKB up to |a| = 1) on
+--graph or the complete graph; the protocol chosen by blocked cross-validation in time
+(--coupling forces one).  --out DIR also writes DIR/fitted.json, a graph.json that
+`simulate`, `quad`, `bounds` and `contraction` accept."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from ..experiment import MetricSettings
+from ..fit import FIT_KINDS, FitSettings, fit_recording
+from ..io import check_writable_dir, load_topology, write_atomic
+from ..recordings import Recording
+from ..report import to_json
+from ..report.fit import fit_document, fit_figures
+from .common import CommandOutput, add_output_options, emit, positive_float
+from .metrics import add_recording_options, load_recording
+
+
+def graph_for(path: str, rec: Recording) -> tuple[np.ndarray, str]:
+    """The adjacency of --graph in the record's column order (node ids = column names)."""
+    a, ids, label = load_topology(path)
+    names = [str(i) for i in ids]
+    for name in names:
+        if name not in rec.names:
+            raise InputError(f"--graph {label}: node {name!r} is not a column of {rec.source} "
+                             f"(columns: {', '.join(rec.names)})")
+    for name in rec.names:
+        if name not in names:
+            raise InputError(f"column {name!r} of {rec.source} has no node in --graph {label}")
+    order = [names.index(n) for n in rec.names]
+    return a[np.ix_(order, order)], label
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.out is not None:
+        check_writable_dir(args.out)
+    rec = load_recording(args)
+    adjacency, graph = graph_for(args.graph, rec) if args.graph else (None, "")
+    settings = FitSettings(coupling=args.coupling, window=args.sg_window, folds=args.folds,
+                           metrics=MetricSettings(n_surrogates=args.surrogates, seed=args.seed, level=args.level))
+    res = fit_recording(rec, adjacency=adjacency, graph_source=graph, settings=settings)
+    if args.out is not None:
+        write_atomic(Path(args.out) / "fitted.json", to_json(res.network_dict()))
+    return emit(CommandOutput(stem="fit", data=res.to_dict(), build=lambda figs: fit_document(res, figs),
+                              figures=fit_figures(res)), args)
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("fit", help="fit an HKB network (parameters, coupling, protocol) to a recording",
+                       description=__doc__)
+    add_recording_options(p)
+    p.add_argument("--graph", metavar="G.json",
+                   help="who sees whom: a graph.json whose node ids are the column names (node parameters, "
+                        "if any, are ignored; default: the complete graph)")
+    p.add_argument("--coupling", choices=FIT_KINDS, default="auto",
+                   help="protocol of the fitted network (default auto: the best by cross-validation; every "
+                        "protocol is fitted and reported either way)")
+    p.add_argument("--sg-window", type=positive_float, metavar="S",
+                   help="Savitzky-Golay window in s (default: a quarter of the shortest movement period)")
+    p.add_argument("--folds", type=int, default=5, help="blocks of time for cross-validation (default 5)")
+    p.add_argument("--surrogates", type=int, default=0, metavar="K",
+                   help="K surrogates of each kind for the p-values of the measured rho_g and rho_k (default 0)")
+    p.add_argument("--level", type=positive_float, default=0.05, help="significance level (default 0.05)")
+    p.add_argument("--seed", type=int, default=0, help="seed for the surrogates")
+    add_output_options(p)
+    p.set_defaults(run=run)

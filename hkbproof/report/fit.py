@@ -1,0 +1,204 @@
+"""The report of `hkbproof fit`, and the identifiability study's table.
+
+`fit_document(res, figs, extra=...)` builds the report; `extra` are further blocks (e.g. the
+certificates that hold for the fitted network, from `quad` or `bounds`) placed in the
+"Certificates for the fitted network" section, which otherwise says how to get them.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from .. import preprocess
+from ..couplings import COUPLINGS
+from ..fit import RSE_IDENTIFIABLE, Estimate, FitResult
+from ..fit_protocols import TIE
+from ..model import PARAMETER_NAMES
+from ..synthetic import Recovery
+from .document import Block, Bullets, Document, Figure, Heading, Paragraph, Table, fmt
+from .simulation import recording_table
+
+FIT_CONVENTIONS = (
+    "Model: eq. networkeq with the node dynamics of eq. hkbInternalDynamics; each coupling normalised by "
+    "$N_i$, the number of neighbours. The second row, $\\ddot x_{i1} = -(\\alpha_i x_{i1}^2 + \\beta_i x_{i2}^2 - "
+    "\\gamma_i) x_{i2} - \\omega_i^2 x_{i1} + u_{i2}$, is linear in $(\\alpha_i, \\beta_i, \\gamma_i, \\omega_i^2)$ "
+    "and, for NC, PSC (eq. gsipvc) and HKB (eq. gshkbc), in the coupling's coefficients, given position, "
+    "velocity and acceleration. FSC (eq. gsldc) also acts on the position equation, so its velocity state "
+    "$x_{i2} = \\dot x_{i1} + c (L_\\mathcal{N} x_1)_i$ is not the derivative of the position: its strength is "
+    "found by profiling (for each $c$ the rest is linear). HKB's $a, b, c$ enter only as $ca$ and $cb$."
+)
+
+
+def _est(e: Estimate, digits: int = 3) -> str:
+    if not e.identifiable:
+        return "not identifiable" + (f" (± {e.stderr:.2g})" if e.stderr is not None else "")
+    return f"{e.value:.{digits}g} ± {e.stderr:.2g}" if e.stderr is not None else f"{e.value:.{digits}g}"
+
+
+def _protocol_rows(res: FitResult) -> tuple[tuple[str, ...], ...]:
+    rows = []
+    for p in res.protocols:
+        cls = COUPLINGS[p.kind]
+        se = np.sqrt(np.maximum(np.diag(p.fit.coupling_cov()), 0))
+        coefs = ", ".join(f"{n} = {v:.4g} ± {s:.2g}" for n, v, s in zip(cls.coefficients, p.fit.theta, se,
+                                                                         strict=True)) or "–"
+        strengths = ", ".join(f"{k} = {_est(e, 4)}" if e.identifiable or not e.note.startswith("set by")
+                              else f"{k} = {e.value:g} (normalisation)" for k, e in p.strengths.items()) or "–"
+        rows.append((cls.short + (" (chosen)" if p.kind == res.chosen else ""), coefs, strengths,
+                     f"{p.fit.cv_error:.4f}", f"{p.fit.cv_folds.min():.4f} to {p.fit.cv_folds.max():.4f}"))
+    return tuple(rows)
+
+
+def _node_rows(res: FitResult) -> tuple[tuple[str, ...], ...]:
+    return tuple((n.id, *(_est(n.params[p]) for p in PARAMETER_NAMES), f"{n.residual:.3f}")
+                 for n in res.result.nodes)
+
+
+def _bias_rows(res: FitResult) -> tuple[tuple[str, ...], ...]:
+    rows = []
+    dt = res.recording.dt
+    for name, f in zip(res.recording.names, res.frequencies, strict=True):
+        period = 1.0 / f
+        gains = [preprocess.savgol_gain(period / h, res.window, dt, d, res.settings.order)
+                 for h in (1, 3) for d in (1, 2)]
+        rows.append((name, f"{f:.4g}", f"{period:.3g}", *(f"{100 * (1 - g):.2g} %" for g in gains)))
+    return tuple(rows)
+
+
+def _comparison_rows(res: FitResult) -> tuple[tuple[str, ...], ...]:
+    m = res.measured
+    f = res.fitted.metrics if res.fitted is not None else None
+    rows = [("mean $\\rho_g$", f"{m.rho_g_mean:.3f}", fmt(f.rho_g_mean if f else None, 3)),
+            ("std $\\rho_g$", f"{m.rho_g_std:.3f}", fmt(f.rho_g_std if f else None, 3))]
+    rows += [(f"$\\rho_k$ {name}", f"{m.rho_k[k]:.3f}", fmt(float(f.rho_k[k]) if f else None, 3))
+             for k, name in enumerate(res.recording.names)]
+    return tuple(rows)
+
+
+def fit_document(res: FitResult, figs: Mapping[str, str], extra: Sequence[Block] = ()) -> Document:
+    """The fit report; `extra` blocks go under "Certificates for the fitted network"."""
+    rec, chosen = res.recording, res.result
+    cls = COUPLINGS[res.chosen]
+    how = ("chosen by blocked cross-validation" if res.settings.coupling == "auto" else "forced by --coupling")
+    fitted_rho = "not simulated" if res.fitted is None else f"{res.fitted.metrics.rho_g_mean:.3f}"
+    summary = (f"**{cls.label} ({cls.short})**, {how}, on the {res.graph_source}: "
+               f"{chosen.coupling.describe()}. Measured mean $\\rho_g$ = {res.measured.rho_g_mean:.3f}; the fitted "
+               f"network, simulated from the record's first state, gives {fitted_rho}."
+               + (f" {res.fitted_note}." if res.fitted_note else "")
+               + " With `--out DIR` the fitted network is `DIR/fitted.json` (node ids = the column names).")
+    der = (f"Savitzky-Golay filter, order {res.settings.order}, window {res.window:.3g} s "
+           f"({preprocess.window_samples(res.window, rec.dt, res.settings.order)} samples"
+           + (", a quarter of the shortest movement period" if res.settings.window is None else ", --sg-window")
+           + f"); the {res.window / 2:.3g} s at each end, where the filter extrapolates, are not fitted.")
+    blocks: list[Block] = [
+        Paragraph(summary),
+        recording_table(rec),
+        Heading("Model and method"),
+        Paragraph(FIT_CONVENTIONS),
+        Bullets((
+            f"derivatives: {der}",
+            "least squares weighted by each person's inverse residual variance (two steps); standard errors "
+            "cluster-robust with time blocks of one derivative window (the residuals of smoothed derivatives "
+            "are correlated in time); they measure the noise, not the bias of the derivatives",
+            f"a number is shown only when it is identifiable: its relative standard error is at most "
+            f"{RSE_IDENTIFIABLE:g} (95 % interval within ±50 %)",
+            f"protocol: {res.settings.folds} contiguous blocks of time held out in turn (half a window left out on "
+            "each side); the score is the held-out acceleration error over each person's acceleration variance, "
+            "averaged over people; a protocol with fewer coefficients is preferred when within one standard error "
+            f"(paired over blocks) or {100 * TIE:g} % of the best",
+        )),
+        Heading("Protocols"),
+        Table(("protocol", "fitted coefficients", "strengths", "CV error", "over blocks"), _protocol_rows(res),
+              caption="Every protocol fitted to the record (strengths under the names `simulate` uses)"),
+    ]
+    if cls.normalisation:
+        blocks.append(Paragraph(f"{cls.short} normalisation: {cls.normalisation}."))
+    blocks += [
+        Heading("Parameters per person"),
+        Table(("person", "$\\alpha$", "$\\beta$", "$\\gamma$", "$\\omega$ (rad/s)", "residual"), _node_rows(res),
+              caption=f"{cls.short} fit; residual: rms acceleration residual over rms acceleration"),
+        Paragraph("Derivative bias, measured on sinusoids at each person's movement frequency f and its third "
+                  "harmonic (where the HKB damping terms show): the attenuation of the filter's velocity and "
+                  "acceleration. The identifiability table of the synthetic study (`hkbproof reproduce --only "
+                  "fitIdentifiability`) shows what it and the noise do to the parameters."),
+        Table(("person", "f (Hz)", "period (s)", "velocity at f", "acceleration at f", "velocity at 3f",
+               "acceleration at 3f"), _bias_rows(res), caption="Savitzky-Golay attenuation (0 % is unbiased)"),
+        Heading("Measured and fitted"),
+        Table(("metric", "measured", "fitted network"), _comparison_rows(res),
+              caption="Metrics of the record and of the fitted network simulated over the same duration"),
+    ]
+    if res.measured.rho_g_p_value is not None:
+        level = res.settings.metrics.level
+        verdict = "above chance" if res.measured.rho_g_p_value <= level else "not above chance"
+        blocks.append(Paragraph(f"Measured mean $\\rho_g$: p = {res.measured.rho_g_p_value:.3g} "
+                                f"({res.measured.surrogates[0].rho_g.size} surrogates of each kind, the larger "
+                                f"p-value of circular shifts and phase randomisation): {verdict} at level {level:g}."))
+    captions = {"fit_positions": "Measured positions (grey) and the fitted network simulated from the record's "
+                                 "first state (colour)",
+                "fit_rho_g": "Group synchronization $\\rho_g(t)$ measured and of the fitted network",
+                "fit_cv": "Cross-validation error per protocol (bars: mean; dots: held-out blocks)"}
+    blocks += [Figure(figs[k], v) for k, v in captions.items() if k in figs]
+    blocks.append(Heading("Certificates for the fitted network"))
+    blocks += list(extra) or [Paragraph("Not computed by `fit`. The fitted network is an ordinary graph.json: run "
+                                        "`hkbproof quad DIR/fitted.json` (and `bounds`, `contraction`) on it.")]
+    return Document(title=f"hkbproof fit: {rec.source or 'recording'}", blocks=tuple(blocks))
+
+
+def fit_figures(res: FitResult) -> dict[str, Callable[[Path], None]]:
+    from . import figures
+
+    rec = res.recording
+    t = rec.t - rec.t[0]
+
+    def positions(stem: Path) -> None:
+        import matplotlib.pyplot as plt
+
+        n = rec.N
+        fig, axes = plt.subplots(n, 1, figsize=(7.5, 1.1 * n + 0.8), sharex=True, layout="constrained")
+        for k, ax in enumerate(np.atleast_1d(axes)):
+            ax.plot(t, rec.positions[:, k], color="0.6", lw=1.6)
+            if res.fitted is not None:
+                ax.plot(res.fitted.trajectory.t, res.fitted.trajectory.positions[:, k], lw=0.9,
+                        color=figures.NODE_COLOURS[k % 10])
+            ax.set_ylabel(rec.names[k], rotation=0, ha="right", va="center")
+        np.atleast_1d(axes)[-1].set_xlabel("time t (s)")
+        figures.save(fig, stem)
+
+    def rho_g(stem: Path) -> None:
+        series = {"measured": res.measured.rho_g_t}
+        if res.fitted is not None:
+            series["fitted network"] = res.fitted.metrics.rho_g_t[:t.size]
+        figures.plot_series(t[:min(s.size for s in series.values())],
+                            {k: v[:min(s.size for s in series.values())] for k, v in series.items()}, stem,
+                            ylabel="$\\rho_g(t)$", ylim=(0, 1.02))
+
+    def cv(stem: Path) -> None:
+        fig, ax = figures.new_figure(6.0, 3.4)
+        for k, p in enumerate(res.protocols):
+            ax.bar(k, p.fit.cv_error, color="C1" if p.kind == res.chosen else "C0", alpha=0.7)
+            ax.plot(np.full(p.fit.cv_folds.size, k), p.fit.cv_folds, "k.", ms=5)
+        ax.set_xticks(range(len(res.protocols)), [COUPLINGS[p.kind].short for p in res.protocols])
+        ax.set_ylabel("held-out error (fraction of variance)")
+        figures.save(fig, stem)
+
+    return {"fit_positions": positions, "fit_rho_g": rho_g, "fit_cv": cv}
+
+
+# ---------------------------------------------------------------- identifiability study
+
+def identifiability_table(rows: Sequence[Recovery]) -> Table:
+    def pct(x: float | None) -> str:
+        return "–" if x is None else f"{100 * x:.2g} %"
+
+    body = tuple((COUPLINGS[r.kind].short, f"{r.T:.0f}", f"{100 * r.noise:g} %",
+                  COUPLINGS[r.chosen].short + ("" if r.chosen == r.kind else " ✗"), pct(r.omega_error),
+                  pct(r.alpha_error), pct(r.beta_error), pct(r.gamma_error), pct(r.strength_error),
+                  str(r.not_identifiable), f"{r.rho_g_measured:.3f}", fmt(r.rho_g_fitted, 3)) for r in rows)
+    return Table(("true", "T (s)", "noise", "chosen", "max ω error", "α error", "β error", "γ error",
+                  "strength error", "not identifiable", "$\\rho_g$ measured", "$\\rho_g$ fitted"), body,
+                 caption="Recovery from synthetic recordings of paper-6 (errors relative; α, β, γ: median over "
+                         "people; strengths: the largest relative error over those the data set, HKB's a being "
+                         "fixed by |a| = 1)")

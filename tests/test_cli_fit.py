@@ -1,0 +1,112 @@
+"""`hkbproof fit` and `hkbproof metrics` on recordings, run as a user runs them."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+
+from conftest import assert_one_line_error
+from hkbproof.io import load_network
+from hkbproof.synthetic import csv_text, person_names, synthetic_samples, true_network
+
+
+@pytest.fixture(scope="module")
+def recording(tmp_path_factory):
+    """A jittered, noisy 60 s recording of paper-6 under PSC, as a wide CSV."""
+    net = true_network("psc")
+    t, x = synthetic_samples(net, T=60.0, noise=0.02, jitter=1e-3, seed=3)
+    path = tmp_path_factory.mktemp("rec") / "chairs.csv"
+    path.write_text(csv_text(t, x, person_names(net)))
+    return path
+
+
+def test_fit_json_contract_then_quad_runs_on_the_fitted_network_and_the_tex_compiles(run_cli, recording, tmp_path):
+    out = tmp_path / "fit"
+    res = run_cli("fit", str(recording), "--resample", "100", "--out", str(out), "--format", "json")
+    assert res.returncode == 0, res.stderr
+    d = res.json()
+    assert d["coupling"]["kind"] == "psc" and set(d["coupling"]) == {"kind", "c1", "c2"}
+    assert [n["id"] for n in d["nodes"]] == ["p1", "p2", "p3", "p4", "p5", "p6"]
+    for node in d["nodes"]:
+        for key in ("alpha", "beta", "gamma", "omega"):
+            assert isinstance(node[key], float) and key in node["stderr"]
+            assert isinstance(node["identifiable"][key], bool)
+    assert [p["kind"] for p in d["protocols"]] == ["nc", "fsc", "psc", "hkb"]
+    strengths = {"nc": set(), "fsc": {"c"}, "psc": {"c1", "c2"}, "hkb": {"a", "b", "c"}}
+    for p in d["protocols"]:
+        assert p["cv_error"] > 0 and strengths[p["kind"]] <= set(p)
+    for side in ("measured", "fitted"):
+        assert 0 <= d[side]["rho_g_mean"] <= 1 and len(d[side]["rho_k"]) == 6
+    assert d["network"]["graph"]["coupling"] == {"kind": "psc", **{k: d["coupling"][k] for k in ("c1", "c2")}}
+    assert json.loads((out / "fitted.json").read_text()) == d["network"]
+    for name in ("fit.md", "fit.tex", "fit.json", "fit_positions.png", "fit_rho_g.pdf", "fit_cv.png"):
+        assert (out / name).stat().st_size > 0, name
+    net = load_network(out / "fitted.json")
+    assert net.node_ids == ("p1", "p2", "p3", "p4", "p5", "p6") and net.coupling.kind == "psc"
+    quad = run_cli("quad", str(out / "fitted.json"), "--scan-points", "0", "--T", "50")
+    assert quad.returncode == 0, quad.stderr
+    if shutil.which("pdflatex"):
+        proc = subprocess.run(["pdflatex", "-halt-on-error", "-interaction=nonstopmode", "fit.tex"], cwd=out,
+                              capture_output=True, text=True, timeout=120)
+        assert proc.returncode == 0, proc.stdout[-2000:]
+
+
+def test_fit_markdown_names_the_choice_and_leaves_room_for_certificates(run_cli, recording):
+    res = run_cli("fit", str(recording), "--resample", "100", "--coupling", "hkb")
+    assert res.returncode == 0, res.stderr
+    md = res.stdout
+    assert md.startswith("# hkbproof fit: chairs.csv")
+    assert "**HKB coupling (HKB)**, forced by --coupling" in md and "PSC | c1 = " in md
+    assert "## Certificates for the fitted network" in md and "hkbproof quad DIR/fitted.json" in md
+
+
+def test_jittered_times_without_resampling_name_the_step_and_the_option(run_cli, recording):
+    res = run_cli("fit", str(recording))
+    assert_one_line_error(res, "column 'time': step", "tolerance 5 %", "--resample HZ", "--resample 100")
+
+
+def _lines() -> list[str]:
+    t = np.arange(0, 30, 0.05)
+    return ["time,anna,ben,cleo"] + [f"{v:.2f},{np.sin(v):.4f},{np.cos(0.9 * v):.4f},{np.sin(1.1 * v):.4f}"
+                                     for v in t]
+
+
+BAD = [
+    ("one person", lambda ls: [",".join(ln.split(",")[:2]) for ln in ls], "only one person (column 'anna')"),
+    ("text cell", lambda ls: [*ls[:20], "0.95,0.1,oops,0.2", *ls[21:]], "line 21, column 'ben': 'oops'"),
+    ("gap", lambda ls: [*ls[:20], *ls[40:]], "line 21, column 'time': gap of 1.05 s"),
+    ("constant column", lambda ls: [ls[0], *(ln.rsplit(",", 1)[0] + ",0.3" for ln in ls[1:])],
+     "column 'cleo' is constant"),
+    ("decreasing time", lambda ls: [*ls[:20], "0.90,0.1,0.1,0.1", *ls[21:]], "line 21, column 'time': t = 0.9"),
+]
+
+
+@pytest.mark.parametrize("command", ["fit", "metrics"])
+@pytest.mark.parametrize(("case", "edit", "fragment"), BAD, ids=[b[0] for b in BAD])
+def test_bad_recordings_exit_2_with_one_line(run_cli, tmp_path, command, case, edit, fragment):
+    path = tmp_path / "bad.csv"
+    path.write_text("\n".join(edit(_lines())) + "\n")
+    assert_one_line_error(run_cli(command, str(path)), fragment)
+
+
+def test_graph_nodes_must_be_the_columns(run_cli, recording, tmp_path):
+    graph = tmp_path / "g.json"
+    nodes = [{"id": f"p{k}"} for k in range(1, 6)] + [{"id": "zoe"}]
+    edges = [{"source": nodes[k]["id"], "target": nodes[(k + 1) % 6]["id"]} for k in range(6)]
+    graph.write_text(json.dumps({"nodes": nodes, "edges": edges}))
+    res = run_cli("fit", str(recording), "--resample", "100", "--graph", str(graph))
+    assert_one_line_error(res, "node 'zoe' is not a column of chairs.csv")
+
+
+def test_metrics_json_has_p_values_only_with_surrogates(run_cli, recording):
+    plain = run_cli("metrics", str(recording), "--resample", "100", "--format", "json").json()
+    assert plain["rho_g_p_value"] is None and plain["rho_k_p_value"] is None
+    d = run_cli("metrics", str(recording), "--resample", "100", "--surrogates", "19", "--phase", "velocity",
+                "--window", "20", "--format", "json").json()
+    assert 1 / 20 <= d["rho_g_p_value"] <= 1 and len(d["rho_k_p_value"]) == 6
+    assert d["phase"] == "velocity" and d["rho_g_window"] == pytest.approx(20.0, abs=0.02)
+    assert any("cubic spline" in h for h in d["history"])

@@ -1,0 +1,97 @@
+"""`fit_recording` on synthetic recordings of known networks (the issue's required cases:
+6 people, 100 Hz, 120 s, noise 2 % of the amplitude, +-1 ms timestamp jitter, seeded)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hkbproof import InputError, PartialState
+from hkbproof.experiment import MetricSettings
+from hkbproof.fit import FitSettings, fit_recording
+from hkbproof.io import network_from_dict
+from hkbproof.synthetic import synthetic_recording, true_network
+
+REQUIRED = {"T": 120.0, "rate": 100.0, "noise": 0.02, "jitter": 1e-3}
+
+
+@pytest.fixture(scope="module")
+def fitted():
+    """kind -> (truth, FitResult) for recordings of paper-6 under that coupling, fitted once."""
+    cache = {}
+
+    def get(kind: str, **settings):
+        if kind not in cache:
+            truth = true_network(kind)
+            rec = synthetic_recording(truth, seed=11, **REQUIRED)
+            cache[kind] = truth, fit_recording(rec, settings=FitSettings(**settings))
+        return cache[kind]
+
+    return get
+
+
+@pytest.mark.parametrize("kind", ["psc", "hkb", "fsc"])
+def test_known_networks_are_recovered(fitted, kind):
+    truth, res = fitted(kind)
+    assert res.chosen == kind
+    omega = np.array([n.params["omega"].value for n in res.result.nodes])
+    np.testing.assert_allclose(omega, truth.omega, rtol=0.03)
+    true_strengths = truth.coupling.strengths()
+    for name, est in res.result.strengths.items():
+        assert est.value == pytest.approx(true_strengths[name], rel=0.2), name
+    assert res.fitted is not None
+    assert abs(res.fitted.metrics.rho_g_mean - res.measured.rho_g_mean) < 0.05
+
+
+def test_hkb_is_identified_up_to_its_normalisation(fitted):
+    _, res = fitted("hkb")
+    s = res.result.strengths
+    assert s["c"].identifiable and s["b"].identifiable
+    assert not s["a"].identifiable and s["a"].value == -1.0 and s["a"].note.startswith("set by the normalisation")
+    d = res.to_dict()
+    hkb = next(p for p in d["protocols"] if p["kind"] == "hkb")
+    assert set(hkb["coefficients"]) == {"c*a", "c*b"} and hkb["identifiable"]["a"] is False
+
+
+def test_independent_people_are_fitted_as_nc_and_not_above_chance():
+    truth = true_network("nc")
+    rec = synthetic_recording(truth, seed=11, **REQUIRED)
+    res = fit_recording(rec, settings=FitSettings(metrics=MetricSettings(n_surrogates=99, seed=5)))
+    assert res.chosen == "nc" and res.result.strengths == {}
+    assert res.measured.rho_g_p_value > 0.05
+    np.testing.assert_allclose([n.params["omega"].value for n in res.result.nodes], truth.omega, rtol=0.03)
+
+
+def test_noise_free_records_show_only_the_derivative_bias():
+    """Without noise or jitter what is left is the Savitzky-Golay bias: 3 % on alpha, beta,
+    gamma (the damping shows in the harmonics the filter attenuates), 0.2 % on omega."""
+    truth = true_network("psc")
+    res = fit_recording(synthetic_recording(truth, T=60.0, noise=0.0, jitter=0.0), settings=FitSettings(simulate=False))
+    assert res.chosen == "psc" and res.fitted is None
+    for p, rtol in (("alpha", 0.04), ("beta", 0.04), ("gamma", 0.04), ("omega", 0.004)):
+        np.testing.assert_allclose([n.params[p].value for n in res.result.nodes], getattr(truth, p), rtol=rtol)
+    for name, est in res.result.strengths.items():
+        assert est.value == pytest.approx(0.15, rel=0.01) and est.identifiable, name
+
+
+def test_a_given_graph_is_used_and_the_network_round_trips(fitted):
+    ring = np.roll(np.eye(6), 1, axis=1) + np.roll(np.eye(6), -1, axis=1)
+    truth = true_network("psc").replace(adjacency=ring, coupling=PartialState(c1=0.3, c2=0.2))
+    rec = synthetic_recording(truth, T=80.0, seed=2)
+    res = fit_recording(rec, adjacency=ring, graph_source="ring.json", settings=FitSettings(simulate=False))
+    assert res.chosen == "psc" and res.graph_source == "ring.json"
+    assert res.result.strengths["c1"].value == pytest.approx(0.3, rel=0.2)
+    assert res.result.strengths["c2"].value == pytest.approx(0.2, rel=0.2)
+    net = network_from_dict(res.network_dict())
+    assert net.node_ids == rec.names and net.coupling == res.network.coupling
+    np.testing.assert_array_equal(net.adjacency, ring)
+    np.testing.assert_allclose(net.omega, res.network.omega)
+    assert res.network_dict()["graph"]["T"] == pytest.approx(rec.duration)
+
+
+def test_settings_and_short_records_are_checked():
+    with pytest.raises(InputError, match="--coupling 'spring'"):
+        FitSettings(coupling="spring")
+    rec = synthetic_recording(true_network("nc"), T=6.0, noise=0.0, jitter=0.0)
+    with pytest.raises(InputError, match="too short to fit"):
+        fit_recording(rec)
