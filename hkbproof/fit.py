@@ -46,12 +46,13 @@ FIT_KINDS = ("auto", *COUPLING_KINDS)
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class FitSettings:
     """`coupling`: 'auto' (chosen by cross-validation) or a kind to use whatever the scores;
-    `window` (s) and `order` of the Savitzky-Golay derivatives (None: a quarter of the
-    shortest period); `folds` of the blocked cross-validation; `metrics` for the measured and
+    `window` (s) and `order` of the Savitzky-Golay derivatives (None: `period_fraction`, a
+    quarter, of the shortest period); `folds` of the blocked cross-validation; `metrics` for the measured and
     simulated metrics (surrogates, seed, level); `simulate` the fitted network or not."""
 
     coupling: str = "auto"
     window: float | None = None
+    period_fraction: float = preprocess.SG_PERIOD_FRACTION
     order: int = preprocess.SG_ORDER
     folds: int = 5
     metrics: MetricSettings = dataclasses.field(default_factory=MetricSettings)
@@ -62,6 +63,8 @@ class FitSettings:
             raise InputError(f"--coupling {self.coupling!r}: expected one of {', '.join(FIT_KINDS)}")
         if self.window is not None and not (np.isfinite(self.window) and self.window > 0):
             raise InputError(f"--window {self.window!r}: expected a positive duration in s")
+        if not 0 < self.period_fraction <= 1:
+            raise InputError(f"period fraction {self.period_fraction!r}: expected a fraction in (0, 1]")
         if not 2 <= self.order <= 6:
             raise InputError(f"Savitzky-Golay order {self.order}: expected 2 to 6 (the acceleration needs >= 2)")
         if not 3 <= self.folds <= 20:
@@ -220,7 +223,7 @@ def _strengths(fit: fp.ProtocolFit) -> dict[str, Estimate]:
         fixed = name in cls.fixed
         note = f"set by the normalisation {cls.normalisation.split(':')[0]}" if fixed else ""
         if name in cls.nonneg and base[name] == 0.0 and theta.size:
-            note = "clipped at 0 (the fit gave a negative value)"
+            note = "at 0, the bound of its admissible range (the unconstrained fit is not positive)"
         out[name] = _estimate(base[name], None if fixed else float(se[k]), note, fixed=fixed)
     return out
 
@@ -257,7 +260,7 @@ def fit_recording(recording: Recording, *, adjacency: np.ndarray | None = None, 
     if a.shape != (rec.N, rec.N):
         raise InputError(f"graph: {a.shape[0]} nodes for {rec.N} people")
     freqs = preprocess.movement_frequencies(rec.positions, rec.dt)
-    window = settings.window or preprocess.savgol_window(freqs, rec.dt, settings.order)
+    window = settings.window or preprocess.savgol_window(freqs, rec.dt, settings.order, settings.period_fraction)
     der = preprocess.derivatives(rec.positions, rec.dt, window, settings.order)
     data = _data(rec, a, der, settings.folds)
     fits = [fp.fit_protocol(kind, data) for kind in COUPLING_KINDS]

@@ -126,11 +126,12 @@ def preprocess(recording: Recording, settings: Preprocessing) -> Recording:
 
 # ---------------------------------------------------------------- derivatives
 
-def savgol_window(frequencies: np.ndarray, dt: float, order: int = SG_ORDER) -> float:
-    """The default window in s: a quarter of the shortest movement period, at least
-    order + 3 samples."""
+def savgol_window(frequencies: np.ndarray, dt: float, order: int = SG_ORDER,
+                  fraction: float = SG_PERIOD_FRACTION) -> float:
+    """The default window in s: `fraction` (a quarter) of the shortest movement period, at
+    least order + 3 samples."""
     period = 1.0 / float(np.max(frequencies))
-    return max(SG_PERIOD_FRACTION * period, (order + 3) * dt)
+    return max(fraction * period, (order + 3) * dt)
 
 
 def window_samples(window: float, dt: float, order: int = SG_ORDER) -> int:

@@ -79,6 +79,7 @@ class Recovery:
     kind: str
     T: float
     noise: float
+    window_fraction: float  # of the shortest period: the Savitzky-Golay window
     chosen: str
     omega_error: float  # max over people of |omega_fit / omega - 1|
     alpha_error: float  # medians over people of the relative errors
@@ -105,7 +106,8 @@ def recovery(truth: Network, res: FitResult, noise: float) -> Recovery:
                         if k not in type(truth.coupling).fixed), default=None)
     missing = sum(not e.identifiable for n in nodes for e in n.params.values())
     missing += sum(not e.identifiable and not e.note.startswith("set by") for e in res.result.strengths.values())
-    return Recovery(kind=truth.coupling.kind, T=res.recording.duration, noise=noise, chosen=res.chosen,
+    return Recovery(kind=truth.coupling.kind, T=res.recording.duration, noise=noise,
+                    window_fraction=res.settings.period_fraction, chosen=res.chosen,
                     omega_error=float(errs["omega"].max()), alpha_error=float(np.median(errs["alpha"])),
                     beta_error=float(np.median(errs["beta"])), gamma_error=float(np.median(errs["gamma"])),
                     strength_error=strength, not_identifiable=int(missing),
@@ -115,14 +117,17 @@ def recovery(truth: Network, res: FitResult, noise: float) -> Recovery:
 
 def identifiability_study(*, kinds: Sequence[str] = ("nc", "fsc", "psc", "hkb"),
                           lengths: Sequence[float] = (30.0, 60.0, 120.0), noises: Sequence[float] = (0.0, 0.02, 0.05),
-                          rate: float = 100.0, jitter: float = 1e-3, seed: int = 0) -> tuple[Recovery, ...]:
-    """Fit synthetic recordings of paper-6 under each protocol for every record length and
-    noise level (seeded), and tabulate what is recovered."""
+                          fractions: Sequence[float] = (0.25,), rate: float = 100.0, jitter: float = 1e-3,
+                          seed: int = 0) -> tuple[Recovery, ...]:
+    """Fit synthetic recordings of paper-6 under each protocol for every record length, noise
+    level and Savitzky-Golay window (a fraction of the shortest period), seeded, and tabulate
+    what is recovered."""
     rows = []
     for kind in kinds:
         truth = true_network(kind)
         for T in lengths:
             for noise in noises:
                 rec = synthetic_recording(truth, T=T, rate=rate, noise=noise, jitter=jitter, seed=seed)
-                rows.append(recovery(truth, fit_recording(rec, settings=FitSettings()), noise))
+                rows += [recovery(truth, fit_recording(rec, settings=FitSettings(period_fraction=f)), noise)
+                         for f in fractions]
     return tuple(rows)

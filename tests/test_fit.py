@@ -95,3 +95,18 @@ def test_settings_and_short_records_are_checked():
     rec = synthetic_recording(true_network("nc"), T=6.0, noise=0.0, jitter=0.0)
     with pytest.raises(InputError, match="too short to fit"):
         fit_recording(rec)
+
+
+def test_identifiability_study_tabulates_recovery():
+    from hkbproof.report import render
+    from hkbproof.report.fit import identifiability_document
+    from hkbproof.reproduce import recipe_names
+    from hkbproof.synthetic import identifiability_study
+
+    (row,) = identifiability_study(kinds=("psc",), lengths=(30.0,), noises=(0.02,))
+    assert (row.kind, row.chosen, row.noise, row.window_fraction) == ("psc", "psc", 0.02, 0.25)
+    assert row.T == pytest.approx(30.0, abs=0.02) and 0 < row.omega_error < 0.03 and row.strength_error < 0.2
+    md = render(identifiability_document([row], {"network": "paper-6", "rate": 100.0, "jitter": 1e-3, "seed": 0}),
+                {}, "md")
+    assert "| PSC | 30 | 2 % | PSC |" in md and "window / period" not in md
+    assert "fitIdentifiability" in recipe_names()

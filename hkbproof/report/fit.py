@@ -91,7 +91,8 @@ def fit_document(res: FitResult, figs: Mapping[str, str], extra: Sequence[Block]
                + " With `--out DIR` the fitted network is `DIR/fitted.json` (node ids = the column names).")
     der = (f"Savitzky-Golay filter, order {res.settings.order}, window {res.window:.3g} s "
            f"({preprocess.window_samples(res.window, rec.dt, res.settings.order)} samples"
-           + (", a quarter of the shortest movement period" if res.settings.window is None else ", --sg-window")
+           + (f", {res.settings.period_fraction:.2g} of the shortest movement period" if res.settings.window is None
+              else ", --sg-window")
            + f"); the {res.window / 2:.3g} s at each end, where the filter extrapolates, are not fitted.")
     blocks: list[Block] = [
         Paragraph(summary),
@@ -193,12 +194,49 @@ def identifiability_table(rows: Sequence[Recovery]) -> Table:
     def pct(x: float | None) -> str:
         return "–" if x is None else f"{100 * x:.2g} %"
 
+    windows = len({r.window_fraction for r in rows}) > 1
     body = tuple((COUPLINGS[r.kind].short, f"{r.T:.0f}", f"{100 * r.noise:g} %",
+                  *((f"{r.window_fraction:.2g}",) if windows else ()),
                   COUPLINGS[r.chosen].short + ("" if r.chosen == r.kind else " ✗"), pct(r.omega_error),
                   pct(r.alpha_error), pct(r.beta_error), pct(r.gamma_error), pct(r.strength_error),
                   str(r.not_identifiable), f"{r.rho_g_measured:.3f}", fmt(r.rho_g_fitted, 3)) for r in rows)
-    return Table(("true", "T (s)", "noise", "chosen", "max ω error", "α error", "β error", "γ error",
-                  "strength error", "not identifiable", "$\\rho_g$ measured", "$\\rho_g$ fitted"), body,
+    return Table(("true", "T (s)", "noise", *(("window / period",) if windows else ()), "chosen", "max ω error",
+                  "α error", "β error", "γ error", "strength error", "not identifiable", "$\\rho_g$ measured",
+                  "$\\rho_g$ fitted"), body,
                  caption="Recovery from synthetic recordings of paper-6 (errors relative; α, β, γ: median over "
                          "people; strengths: the largest relative error over those the data set, HKB's a being "
                          "fixed by |a| = 1)")
+
+
+def identifiability_document(rows: Sequence[Recovery], settings: Mapping[str, object],
+                             windows: Sequence[Recovery] = ()) -> Document:
+    """The identifiability study (record length x noise; `windows`: the Savitzky-Golay window
+    varied) as a report of its own."""
+    intro = (f"What `hkbproof fit` recovers from synthetic recordings of {settings['network']} (Table 6nodesTable, "
+             "complete graph) under each protocol with the paper's strengths (Table rhoKcomp: 0.15, HKB a = b = -1), "
+             f"sampled at {settings['rate']:g} Hz at times jittered by ±{1e3 * float(settings['jitter']):g} ms "  # type: ignore[arg-type]
+             "(uniform), with white noise of the stated fraction of each person's amplitude (√2 × rms), seeded "
+             f"(seed {settings['seed']}). Each record is resampled onto 100 Hz by cubic spline and fitted with the "
+             "defaults: Savitzky-Golay order 4 over a quarter of the shortest period, every protocol, the choice "
+             "by blocked cross-validation, then the fitted network simulated from the record's first state.")
+    return Document(title="hkbproof fit: identifiability on synthetic recordings", blocks=(
+        Paragraph(intro),
+        identifiability_table(rows),
+        Heading("Reading the table"),
+        Bullets((
+            "✗ marks a protocol chosen wrongly. Strength errors are shown only when the protocol is right.",
+            "Noise 0 isolates the bias of the method: the Savitzky-Golay filter attenuates the harmonics through "
+            "which α, β, γ (and HKB's b) act, by a few per cent; ω and the linear strengths are nearly unbiased.",
+            "α, β, γ act only through departures from the limit cycle. Measurement noise enters the regressors "
+            "and shrinks them towards 0 (errors in variables), the more so the less the coupling perturbs the "
+            "people: the standard errors do not include this bias.",
+            "'not identifiable' counts the node parameters and strengths whose relative standard error exceeds "
+            f"{RSE_IDENTIFIABLE:g}; HKB's a is set by the normalisation |a| = 1 and is not counted.",
+        )),
+        *((Heading("The Savitzky-Golay window"),
+           Paragraph("The same fit with the derivative window set to other fractions of the shortest movement period "
+                     "(120 s records). A longer window lets less noise into the velocity, so α, β, γ shrink less, "
+                     "but it attenuates the harmonics more: HKB's b (through $(x_{i1} - x_{j1})^2$) and FSC's ω "
+                     "suffer first. A quarter of the period, the default, keeps every strength within 10 %."),
+           identifiability_table(windows)) if windows else ()),
+    ))
