@@ -22,6 +22,8 @@ from .metrics import rho_g_independent as rho_g_independent
 from .metrics import sync_metrics as sync_metrics
 from .model import Entrainment as Entrainment
 from .model import Network as Network
+from .recordings import Recording as Recording
+from .recordings import read_recording as read_recording
 from .simulate import Trajectory as Trajectory
 from .simulate import eta as eta
 from .simulate import simulate as simulate
@@ -40,6 +42,8 @@ _LAZY = {
     "plan_sweep": "sweep",
     "run_sweep": "executors",
     "integrate_batch": "kernels",
+    "fit_recording": "fit",
+    "FitSettings": "fit",
 }
 
 

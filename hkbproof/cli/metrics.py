@@ -31,7 +31,8 @@ def add_recording_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--step-tolerance", type=positive_float, default=STEP_TOLERANCE, metavar="REL",
                    help=f"relative spread of time steps accepted as uniform (default {STEP_TOLERANCE:g})")
     p.add_argument("--max-gap", type=positive_float, default=MAX_GAP, metavar="S",
-                   help=f"refuse steps longer than S seconds (default {MAX_GAP:g})")
+                   help=f"refuse gaps: steps longer than S seconds and than twice the median step (default "
+                        f"{MAX_GAP:g})")
     p.add_argument("--detrend", action="store_true", help="remove a linear trend from each position (default: off, "
                                                           "the paper removes only the mean)")
     p.add_argument("--band", type=float_pair, metavar="LO,HI",

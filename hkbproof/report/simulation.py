@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import preprocess
 from ..experiment import RecordResult, SimulationResult
 from ..metrics import SyncMetrics
 from ..model import Network
@@ -133,11 +134,17 @@ def simulation_figures(res: SimulationResult) -> dict[str, Callable[[Path], None
 
 
 def recording_table(rec: Recording) -> Table:
-    """Where the record came from and everything done to it."""
+    """Where the record came from, everything done to it, and the movement frequencies with
+    the band-pass they suggest."""
+    freqs = preprocess.movement_frequencies(rec.positions, rec.dt)
+    lo, hi = preprocess.suggest_band(freqs)
     rows = [("source", rec.source or "(samples)"), ("people N", f"{rec.N}: {', '.join(rec.names)}"),
             ("duration, sampling step", f"{rec.duration:g} s, {rec.dt:.6g} s ({rec.rate:.4g} Hz)"),
             ("positions in", rec.unit_label)]
     rows += [(f"step {k + 1}", h) for k, h in enumerate(rec.history)]
+    rows += [("movement frequencies (Hz)", ", ".join(f"{n} {f:.3g}" for n, f in zip(rec.names, freqs, strict=True))),
+             ("suggested band-pass, if one is wanted", f"--band {lo:.3g},{hi:.3g} (half the slowest to twice the "
+                                                       "fastest movement frequency)")]
     return Table(("record", "value"), tuple(rows), caption="Record and its preparation, in order")
 
 
