@@ -94,6 +94,7 @@ def fit_document(res: FitResult, figs: Mapping[str, str], extra: Sequence[Block]
            + (f", {res.settings.period_fraction:.2g} of the shortest movement period" if res.settings.window is None
               else ", --sg-window")
            + f"); the {res.window / 2:.3g} s at each end, where the filter extrapolates, are not fitted.")
+    filtered = any(h.startswith("band-pass") for h in rec.history)
     blocks: list[Block] = [
         Paragraph(summary),
         recording_table(rec),
@@ -110,6 +111,9 @@ def fit_document(res: FitResult, figs: Mapping[str, str], extra: Sequence[Block]
             "each side); the score is the held-out acceleration error over each person's acceleration variance, "
             "averaged over people; a protocol with fewer coefficients is preferred when within one standard error "
             f"(paired over blocks) or {100 * TIE:g} % of the best",
+            *(("**the record was band-pass filtered**: the model is fitted to the filtered movement, whose harmonics "
+               "(where α, β, γ and the HKB coupling act) and transients the filter changes; the parameters describe "
+               "the filtered record, so fit the unfiltered one when you can",) if filtered else ()),
         )),
         Heading("Protocols"),
         Table(("protocol", "fitted coefficients", "strengths", "CV error", "over blocks"), _protocol_rows(res),

@@ -29,11 +29,14 @@ def coupling_text(network: Network) -> str:
 
 def _significance(m: SyncMetrics, level: float) -> str:
     tests = ", ".join(f"{t.method} {t.p_rho_g:.3g}" for t in m.surrogates)
+    k = m.surrogates[0].rho_g.size
     verdict = "**above chance**" if (m.rho_g_p_value or 1.0) <= level else "**not above chance**"
-    return (f"p-value of mean $\\rho_g$ against {m.surrogates[0].rho_g.size} surrogates of each kind: "
+    return (f"p-value of mean $\\rho_g$ against {k} surrogates of each kind: "
             f"{fmt(m.rho_g_p_value, 3)} (the larger of: {tests}), so the group is {verdict} at level {level:g}. "
             "Circular shifts keep each rhythm and break the alignment; phase randomisation keeps each power "
-            "spectrum and makes the people independent; p = (1 + #{surrogates ≥ observed}) / (K + 1)")
+            "spectrum and makes the people independent; p = (1 + #{surrogates ≥ observed}) / (K + 1)"
+            + (f". With K = {k} no p-value can fall below {1 / (k + 1):.3g}: significance at {level:g} needs "
+               f"K ≥ {int(np.ceil(1 / level)) - 1}" if 1 / (k + 1) > level else ""))
 
 
 def metrics_blocks(m: SyncMetrics, names: tuple[str, ...], discard: float, level: float = 0.05) -> list[Block]:
