@@ -16,7 +16,7 @@ from ..errors import InputError, SimulationDiverged, WorkBudgetExceeded
 from ..io import check_writable_dir
 
 # subcommand modules, in the order `hkbproof --help` lists them
-_COMMANDS = ("simulate", "metrics", "contraction", "quad", "sweep", "reproduce")
+_COMMANDS = ("simulate", "metrics", "fit", "contraction", "quad", "sweep", "reproduce")
 
 
 class _Parser(argparse.ArgumentParser):
