@@ -26,12 +26,15 @@ import dataclasses
 
 import numba
 import numpy as np
+import scipy.fft
 import scipy.sparse as sp
 
 from .errors import InputError
 from .model import FullState, HKBCoupling, Network, NoCoupling, PartialState
 
-LANES = 128  # members per lane block: long loops amortise set-up and alias checks (measured: 128 > 64 > 32)
+LANES = 64  # members per lane block: long enough to amortise loop set-up and alias checks, short
+# enough that a block's states stay in the L1 cache (measured at N = 6: 64 > 128 > 32 > 16)
+RESEED = 64  # steps between exact evaluations of sin(w t), cos(w t) for the entrainment
 DIVERGENCE_BOUND = 1e6  # the bound simulate.simulate uses
 KIND_CODES = {"nc": 0, "fsc": 1, "psc": 2, "hkb": 3}
 # fastmath without nnan/ninf: the divergence test must still see NaN and inf
@@ -129,194 +132,273 @@ def _csr_parts(adjacency: sp.csr_array) -> tuple[np.ndarray, np.ndarray, np.ndar
             np.asarray(a.sum(axis=1)).ravel(), 1.0 / counts)
 
 
-@numba.njit(fastmath=_FM, cache=True)
-def _neighbour_sums(i, yp, yv, indptr, indices, wts, acc1, acc2, hkb, c1, c2):
-    """acc1 = sum_j a_ij p_j, acc2 = sum_j a_ij v_j (linear couplings) or
-    acc2 = sum_j a_ij (c a + c b d1^2) d2 (HKB, eq. gshkbc), for every lane.
+def _coupling_csr(adjacency: sp.csr_array, kind: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The CSR matrix the stage loops run over: the Laplacian L = diag(sum_j a_ij) - A with its
+    diagonal for the linear couplings (so (L x)_i is one sum), A itself for HKB."""
+    a = sp.csr_array(adjacency, dtype=float)
+    if kind in ("fsc", "psc"):
+        a = sp.csr_array(sp.diags_array(np.asarray(a.sum(axis=1)).ravel()) - a)
+    a.sort_indices()
+    return a.indptr.astype(np.int64), a.indices.astype(np.int64), a.data.astype(float)
 
-    Neighbours go four at a time so that each lane's accumulator is loaded and stored once
-    per four terms (stores, not flops, bound this loop)."""
-    lanes = yp.shape[1]
+
+@numba.njit(fastmath=_FM, cache=True, inline="always")
+def _laplacian_sums(i, xp, xv, indptr, indices, lw, a1, a2):
+    """a1 = (L p)_i, a2 = (L v)_i for every lane (L with its diagonal, so no separate
+    deg_i x_i term).  Four entries per pass: each pass loads and stores the accumulators once,
+    and those loads and stores, not the flops, bound this loop."""
     e = indptr[i]
     end = indptr[i + 1]
-    if hkb:
-        for w in range(lanes):
-            acc1[w] = 0.0
-            acc2[w] = 0.0
-        while e + 2 <= end:
-            j0, j1 = indices[e], indices[e + 1]
-            a0, a1 = wts[e], wts[e + 1]
-            for w in range(lanes):
-                d0 = yp[i, w] - yp[j0, w]
-                d1 = yp[i, w] - yp[j1, w]
-                acc2[w] += (a0 * (c1[w] + c2[w] * d0 * d0) * (yv[i, w] - yv[j0, w])
-                            + a1 * (c1[w] + c2[w] * d1 * d1) * (yv[i, w] - yv[j1, w]))
-            e += 2
-        while e < end:
-            j0 = indices[e]
-            a0 = wts[e]
-            for w in range(lanes):
-                d0 = yp[i, w] - yp[j0, w]
-                acc2[w] += a0 * (c1[w] + c2[w] * d0 * d0) * (yv[i, w] - yv[j0, w])
-            e += 1
-        return
-    if e + 4 <= end:  # the first four neighbours set the sums: one pass less over acc
+    if e + 4 <= end:  # the first four entries set the sums: no zeroing pass
         j0, j1, j2, j3 = indices[e], indices[e + 1], indices[e + 2], indices[e + 3]
-        a0, a1, a2, a3 = wts[e], wts[e + 1], wts[e + 2], wts[e + 3]
-        for w in range(lanes):
-            acc1[w] = a0 * yp[j0, w] + a1 * yp[j1, w] + a2 * yp[j2, w] + a3 * yp[j3, w]
-            acc2[w] = a0 * yv[j0, w] + a1 * yv[j1, w] + a2 * yv[j2, w] + a3 * yv[j3, w]
+        w0, w1, w2, w3 = lw[e], lw[e + 1], lw[e + 2], lw[e + 3]
+        for w in range(LANES):
+            a1[w] = w0 * xp[j0, w] + w1 * xp[j1, w] + w2 * xp[j2, w] + w3 * xp[j3, w]
+            a2[w] = w0 * xv[j0, w] + w1 * xv[j1, w] + w2 * xv[j2, w] + w3 * xv[j3, w]
         e += 4
     else:
-        for w in range(lanes):
-            acc1[w] = 0.0
-            acc2[w] = 0.0
+        for w in range(LANES):
+            a1[w] = 0.0
+            a2[w] = 0.0
     while e + 4 <= end:
         j0, j1, j2, j3 = indices[e], indices[e + 1], indices[e + 2], indices[e + 3]
-        a0, a1, a2, a3 = wts[e], wts[e + 1], wts[e + 2], wts[e + 3]
-        for w in range(lanes):
-            acc1[w] += a0 * yp[j0, w] + a1 * yp[j1, w] + a2 * yp[j2, w] + a3 * yp[j3, w]
-            acc2[w] += a0 * yv[j0, w] + a1 * yv[j1, w] + a2 * yv[j2, w] + a3 * yv[j3, w]
+        w0, w1, w2, w3 = lw[e], lw[e + 1], lw[e + 2], lw[e + 3]
+        for w in range(LANES):
+            a1[w] += w0 * xp[j0, w] + w1 * xp[j1, w] + w2 * xp[j2, w] + w3 * xp[j3, w]
+            a2[w] += w0 * xv[j0, w] + w1 * xv[j1, w] + w2 * xv[j2, w] + w3 * xv[j3, w]
         e += 4
-    while e < end:
+    if e + 2 <= end:
+        j0, j1 = indices[e], indices[e + 1]
+        w0, w1 = lw[e], lw[e + 1]
+        for w in range(LANES):
+            a1[w] += w0 * xp[j0, w] + w1 * xp[j1, w]
+            a2[w] += w0 * xv[j0, w] + w1 * xv[j1, w]
+        e += 2
+    if e < end:
         j0 = indices[e]
-        a0 = wts[e]
-        for w in range(lanes):
-            acc1[w] += a0 * yp[j0, w]
-            acc2[w] += a0 * yv[j0, w]
-        e += 1
+        w0 = lw[e]
+        for w in range(LANES):
+            a1[w] += w0 * xp[j0, w]
+            a2[w] += w0 * xv[j0, w]
 
 
-@numba.njit(fastmath=_FM, cache=True)
-def _stage(kind, mode, ip, iv, z, al, be, ga, om2, c1, c2, indptr, indices, wts, deg, invn, acc1, acc2,
-           yp, yv, ap, av, op, ov, h_acc, h_next):
-    """One RK4 stage for a lane block, fused with the update it feeds: k = f(t, input) then
-    mode 0: ap = y + h_acc k, out = y + h_next k;  mode 1: ap += h_acc k, out = y + h_next k;
-    mode 2: out = ap + h_acc k (the new state).  `out` never aliases the input, because the
-    other nodes' coupling terms still read it."""
-    n, lanes = ip.shape
+@numba.njit(fastmath=_FM, cache=True, inline="always")
+def _hkb_sums(i, xp, xv, indptr, indices, wts, c1, c2, a2):
+    """a2 = sum_j a_ij (c a + c b (p_i - p_j)^2)(v_i - v_j) for every lane (eq. gshkbc),
+    two neighbours per pass."""
+    e = indptr[i]
+    end = indptr[i + 1]
+    for w in range(LANES):
+        a2[w] = 0.0
+    while e + 2 <= end:
+        j0, j1 = indices[e], indices[e + 1]
+        w0, w1 = wts[e], wts[e + 1]
+        for w in range(LANES):
+            d0 = xp[i, w] - xp[j0, w]
+            d1 = xp[i, w] - xp[j1, w]
+            a2[w] += (w0 * (c1[w] + c2[w] * d0 * d0) * (xv[i, w] - xv[j0, w])
+                      + w1 * (c1[w] + c2[w] * d1 * d1) * (xv[i, w] - xv[j1, w]))
+        e += 2
+    if e < end:
+        j0 = indices[e]
+        w0 = wts[e]
+        for w in range(LANES):
+            d0 = xp[i, w] - xp[j0, w]
+            a2[w] += w0 * (c1[w] + c2[w] * d0 * d0) * (xv[i, w] - xv[j0, w])
+
+
+@numba.njit(fastmath=_FM, cache=True, inline="always")
+def _stage(kind, mode, xp, xv, z, al, be, ga, om2, g, c1, c2, indptr, indices, wts, a1, a2,
+           yp, yv, ap, av, op, ov, fp, fv, h_acc, h_next):
+    """One RK4 stage for a lane block, k = f(t, x) of eq. networkeq fused with the update it
+    feeds:  mode 0: ap = y + h_acc k, out = y + h_next k;  mode 1: ap += h_acc k,
+    out = y + h_next k;  mode 2: out = ap + h_acc k (the new state);  mode 3: mode 0 and
+    f = k kept (the slope at a step start, for the dense output).  `out` never aliases the
+    input, because the other nodes' coupling terms still read it.
+
+    Every coupling enters as kp = v + g0 s1, kv = ... + g1 s1 + g2 s2 with per-node, per-lane
+    factors g (see `_coupling_factors`) and the sums s1 = (L p)_i, s2 = (L v)_i (FSC, PSC)
+    or s2 = sum_j a_ij (c a + c b d1^2) d2 (HKB); s1 = s2 = 0 without coupling."""
+    n = xp.shape[0]
     for i in range(n):
-        if kind == 0:
-            for w in range(lanes):
-                acc1[w] = 0.0
-                acc2[w] = 0.0
-        else:
-            _neighbour_sums(i, ip, iv, indptr, indices, wts, acc1, acc2, kind == 3, c1, c2)
-            di = deg[i]
-            ni = invn[i]
-            if kind == 1:  # FSC, eq. gsldc: u = -(c/N_i) Gamma (deg_i x_i - sum_j a_ij x_j)
-                for w in range(lanes):
-                    acc1[w] = -c1[w] * ni * (di * ip[i, w] - acc1[w])
-                    acc2[w] = -c2[w] * ni * (di * iv[i, w] - acc2[w])
-            elif kind == 2:  # PSC, eq. gsipvc
-                for w in range(lanes):
-                    acc2[w] = -ni * (c1[w] * (di * ip[i, w] - acc1[w]) + c2[w] * (di * iv[i, w] - acc2[w]))
-                    acc1[w] = 0.0
-            else:  # HKB, eq. gshkbc
-                for w in range(lanes):
-                    acc2[w] = ni * acc2[w]
-                    acc1[w] = 0.0
-        if mode == 0:
-            for w in range(lanes):
-                p = ip[i, w]
-                v = iv[i, w]
-                kp = v + acc1[w]
-                kv = -(al[i, w] * p * p + be[i, w] * v * v - ga[i, w]) * v - om2[i, w] * p + z[w] + acc2[w]
-                ap[i, w] = yp[i, w] + h_acc * kp
-                av[i, w] = yv[i, w] + h_acc * kv
-                op[i, w] = yp[i, w] + h_next * kp
-                ov[i, w] = yv[i, w] + h_next * kv
-        elif mode == 1:
-            for w in range(lanes):
-                p = ip[i, w]
-                v = iv[i, w]
-                kp = v + acc1[w]
-                kv = -(al[i, w] * p * p + be[i, w] * v * v - ga[i, w]) * v - om2[i, w] * p + z[w] + acc2[w]
+        if kind == 1 or kind == 2:
+            _laplacian_sums(i, xp, xv, indptr, indices, wts, a1, a2)
+        elif kind == 3:
+            _hkb_sums(i, xp, xv, indptr, indices, wts, c1, c2, a2)
+        for w in range(LANES):  # mode is a constant where this is inlined: one branch is left
+            p = xp[i, w]
+            v = xv[i, w]
+            kp = v + g[0, i, w] * a1[w]
+            kv = (-(al[i, w] * p * p + be[i, w] * v * v - ga[i, w]) * v - om2[i, w] * p + z[w]
+                  + g[1, i, w] * a1[w] + g[2, i, w] * a2[w])
+            if mode == 1:
                 ap[i, w] += h_acc * kp
                 av[i, w] += h_acc * kv
                 op[i, w] = yp[i, w] + h_next * kp
                 ov[i, w] = yv[i, w] + h_next * kv
-        else:
-            for w in range(lanes):
-                p = ip[i, w]
-                v = iv[i, w]
-                kp = v + acc1[w]
-                kv = -(al[i, w] * p * p + be[i, w] * v * v - ga[i, w]) * v - om2[i, w] * p + z[w] + acc2[w]
+            elif mode == 2:
                 op[i, w] = ap[i, w] + h_acc * kp
                 ov[i, w] = av[i, w] + h_acc * kv
+            else:
+                ap[i, w] = yp[i, w] + h_acc * kp
+                av[i, w] = yv[i, w] + h_acc * kv
+                op[i, w] = yp[i, w] + h_next * kp
+                ov[i, w] = yv[i, w] + h_next * kv
+                fp[i, w] = kp
+                fv[i, w] = kv
+
+
+@numba.njit(fastmath=_FM, cache=True, inline="always")
+def _block_inputs(kind, alpha, beta, gamma, omega, x0, coef1, coef2, invn, b0):
+    """Copies of one lane block's inputs, (N, LANES) each, and the coupling factors g
+    (3, N, LANES) of `_stage`."""
+    n = alpha.shape[0]
+    al = np.ascontiguousarray(alpha[:, b0:b0 + LANES])
+    be = np.ascontiguousarray(beta[:, b0:b0 + LANES])
+    ga = np.ascontiguousarray(gamma[:, b0:b0 + LANES])
+    om2 = np.ascontiguousarray(omega[:, b0:b0 + LANES]) ** 2
+    yp = np.ascontiguousarray(x0[:, 0, b0:b0 + LANES])
+    yv = np.ascontiguousarray(x0[:, 1, b0:b0 + LANES])
+    g = np.zeros((3, n, LANES))
+    for i in range(n):
+        for w in range(LANES):
+            if kind == 1:  # FSC, eq. gsldc: -(c Gamma_1 / N_i) (L p)_i, -(c Gamma_2 / N_i) (L v)_i
+                g[0, i, w] = -coef1[b0 + w] * invn[i]
+                g[2, i, w] = -coef2[b0 + w] * invn[i]
+            elif kind == 2:  # PSC, eq. gsipvc: -(1/N_i) (c1 (L p)_i + c2 (L v)_i) on v only
+                g[1, i, w] = -coef1[b0 + w] * invn[i]
+                g[2, i, w] = -coef2[b0 + w] * invn[i]
+            elif kind == 3:  # HKB, eq. gshkbc: (1/N_i) sum_j a_ij (c a + c b d1^2) d2
+                g[2, i, w] = invn[i]
+    return al, be, ga, om2, yp, yv, g
+
+
+@numba.njit(fastmath=_FM, cache=True, inline="always")
+def _check_and_park(yp, yv, ok, bad):
+    """Flag lanes whose state left |x| < DIVERGENCE_BOUND (NaN and inf fail the test too)
+    and park them at zero: NaN or inf would only slow the other lanes.  The test counts
+    the passing states per lane without a branch, so that it vectorises."""
+    n = yp.shape[0]
+    for w in range(LANES):
+        ok[w] = 0
+    for i in range(n):
+        for w in range(LANES):
+            ok[w] += (abs(yp[i, w]) < DIVERGENCE_BOUND) & (abs(yv[i, w]) < DIVERGENCE_BOUND)
+    for w in range(LANES):
+        if ok[w] < n or bad[w]:
+            bad[w] = True
+            for i in range(n):
+                yp[i, w] = 0.0
+                yv[i, w] = 0.0
+
+
+@numba.njit(fastmath=_FM, cache=True, inline="always")
+def _emit(out, m, b0, theta, h, yp0, yv0, fp0, fv0, yp, yv, fp, fv, bad):
+    """Sample m into out[m, :, :, b0:b0 + LANES] (contiguous across lanes): y_n itself when
+    theta = 0, else the cubic Hermite interpolant at t_n + theta h through (y_n, f_n) and
+    (y_{n+1}, f_{n+1}) (the RK4 dense output, error O(h^4)); NaN for flagged lanes."""
+    n = yp.shape[0]
+    t2 = theta * theta
+    t3 = t2 * theta
+    h00 = 2 * t3 - 3 * t2 + 1
+    h10 = (t3 - 2 * t2 + theta) * h
+    h01 = 3 * t2 - 2 * t3
+    h11 = (t3 - t2) * h
+    for i in range(n):
+        for w in range(LANES):
+            if theta == 0.0:
+                out[m, i, 0, b0 + w] = yp[i, w]
+                out[m, i, 1, b0 + w] = yv[i, w]
+            else:
+                out[m, i, 0, b0 + w] = h00 * yp0[i, w] + h10 * fp0[i, w] + h01 * yp[i, w] + h11 * fp[i, w]
+                out[m, i, 1, b0 + w] = h00 * yv0[i, w] + h10 * fv0[i, w] + h01 * yv[i, w] + h11 * fv[i, w]
+    for w in range(LANES):
+        if bad[w]:
+            for i in range(n):
+                out[m, i, 0, b0 + w] = np.nan
+                out[m, i, 1, b0 + w] = np.nan
+
+
+@numba.njit(fastmath=_FM, cache=True, inline="always")
+def _zeta_step(amp, s, co, rc, rs, z0, zm, z1, b0):
+    """zeta = A sin(w t) at t, t + h/2, t + h for every lane, by rotating (sin, cos) of w t
+    by w h/2 (no sine in the stages)."""
+    for w in range(LANES):
+        z0[w] = amp[b0 + w] * s[w]
+        sm = s[w] * rc[w] + co[w] * rs[w]
+        cm = co[w] * rc[w] - s[w] * rs[w]
+        zm[w] = amp[b0 + w] * sm
+        s[w] = sm * rc[w] + cm * rs[w]
+        co[w] = cm * rc[w] - sm * rs[w]
+        z1[w] = amp[b0 + w] * s[w]
 
 
 @numba.njit(fastmath=_FM, cache=True, parallel=True)
-def _integrate_lanes(kind, indptr, indices, wts, deg, invn, alpha, beta, gamma, omega, x0,
-                     coef1, coef2, amp, freq, dt, n_steps, every, lanes, out, diverged):
+def _integrate_lanes(kind, indptr, indices, wts, invn, alpha, beta, gamma, omega, x0,
+                     coef1, coef2, amp, freq, dt, n_steps, sample_step, sample_theta, out, diverged):
+    """RK4 over n_steps for every lane block (one block per thread at a time); sample m is
+    taken at step sample_step[m] + sample_theta[m] (steps, theta in [0, 1))."""
     n, nb = alpha.shape
-    n_blocks = nb // lanes
+    n_samples = sample_step.size
     h2, h3, h6 = dt / 2, dt / 3, dt / 6
-    for blk in numba.prange(n_blocks):
-        b0 = blk * lanes
-        al = np.ascontiguousarray(alpha[:, b0:b0 + lanes])
-        be = np.ascontiguousarray(beta[:, b0:b0 + lanes])
-        ga = np.ascontiguousarray(gamma[:, b0:b0 + lanes])
-        om2 = np.ascontiguousarray(omega[:, b0:b0 + lanes]) ** 2
-        c1 = coef1[b0:b0 + lanes].copy()
-        c2 = coef2[b0:b0 + lanes].copy()
-        yp = np.ascontiguousarray(x0[:, 0, b0:b0 + lanes])
-        yv = np.ascontiguousarray(x0[:, 1, b0:b0 + lanes])
-        ap = np.empty((n, lanes))
-        av = np.empty((n, lanes))
-        sp1 = np.empty((n, lanes))
-        sv1 = np.empty((n, lanes))
-        sp2 = np.empty((n, lanes))
-        sv2 = np.empty((n, lanes))
-        acc1 = np.empty(lanes)
-        acc2 = np.empty(lanes)
-        # zeta at t, t + h/2, t + h by rotating (sin, cos) of w t by w h/2; re-seeded exactly
-        # at every output sample so rounding cannot accumulate over the run
-        s, co = np.empty(lanes), np.empty(lanes)
-        rc, rs = np.empty(lanes), np.empty(lanes)
-        z0, zm, z1 = np.empty(lanes), np.empty(lanes), np.empty(lanes)
-        bad = np.zeros(lanes, dtype=np.bool_)
-        for w in range(lanes):
+    for blk in numba.prange(nb // LANES):
+        b0 = blk * LANES
+        al, be, ga, om2, yp, yv, g = _block_inputs(kind, alpha, beta, gamma, omega, x0, coef1, coef2,
+                                                        invn, b0)
+        c1 = coef1[b0:b0 + LANES].copy()
+        c2 = coef2[b0:b0 + LANES].copy()
+        ap, av = np.empty((n, LANES)), np.empty((n, LANES))
+        sp1, sv1 = np.empty((n, LANES)), np.empty((n, LANES))
+        sp2, sv2 = np.empty((n, LANES)), np.empty((n, LANES))
+        fp, fv = np.empty((n, LANES)), np.empty((n, LANES))  # f(y) at this step's start
+        yp0, yv0 = np.empty((n, LANES)), np.empty((n, LANES))  # y, f at the start of the
+        fp0, fv0 = np.empty((n, LANES)), np.empty((n, LANES))  # step that holds a sample
+        a1, a2 = np.zeros(LANES), np.zeros(LANES)  # HKB and NC leave a1 at zero
+        s, co = np.empty(LANES), np.empty(LANES)
+        rc, rs = np.empty(LANES), np.empty(LANES)
+        z0, zm, z1 = np.empty(LANES), np.empty(LANES), np.empty(LANES)
+        bad = np.zeros(LANES, dtype=np.bool_)
+        ok = np.zeros(LANES, dtype=np.int64)
+        for w in range(LANES):
             rc[w] = np.cos(freq[b0 + w] * h2)
             rs[w] = np.sin(freq[b0 + w] * h2)
+        m = 0
+        pending = False  # samples inside the previous step wait for f at its end
         for step in range(n_steps + 1):
-            if step % every == 0:
-                m = step // every
-                for w in range(lanes):
+            if step % RESEED == 0:  # exact (sin, cos) now and then: rounding cannot accumulate
+                for w in range(LANES):
                     s[w] = np.sin(freq[b0 + w] * (step * dt))
                     co[w] = np.cos(freq[b0 + w] * (step * dt))
-                for i in range(n):
-                    for w in range(lanes):
-                        if not (abs(yp[i, w]) < DIVERGENCE_BOUND and abs(yv[i, w]) < DIVERGENCE_BOUND):
-                            bad[w] = True
-                for w in range(lanes):
-                    if bad[w]:
-                        for i in range(n):
-                            yp[i, w] = 0.0  # park the lane: NaN/inf would only slow the others
-                            yv[i, w] = 0.0
-                    for i in range(n):
-                        out[b0 + w, i, 0, m] = np.nan if bad[w] else yp[i, w]
-                        out[b0 + w, i, 1, m] = np.nan if bad[w] else yv[i, w]
+            on_grid = m < n_samples and sample_step[m] == step and sample_theta[m] == 0.0
+            if pending or on_grid:
+                _check_and_park(yp, yv, ok, bad)
+            _zeta_step(amp, s, co, rc, rs, z0, zm, z1, b0)
+            # stage inputs y -> s1 -> s2 -> s1 -> y, so no stage overwrites what it reads;
+            # the first stage also keeps f(y) for the dense output
+            _stage(kind, 3, yp, yv, z0, al, be, ga, om2, g, c1, c2, indptr, indices, wts, a1, a2,
+                   yp, yv, ap, av, sp1, sv1, fp, fv, h6, h2)
+            while pending and m < n_samples and sample_step[m] == step - 1:
+                _emit(out, m, b0, sample_theta[m], dt, yp0, yv0, fp0, fv0, yp, yv, fp, fv, bad)
+                m += 1
+            pending = False
+            if m < n_samples and sample_step[m] == step and sample_theta[m] == 0.0:
+                _emit(out, m, b0, 0.0, dt, yp0, yv0, fp0, fv0, yp, yv, fp, fv, bad)
+                m += 1
             if step == n_steps:
                 break
-            for w in range(lanes):
-                z0[w] = amp[b0 + w] * s[w]
-                sm = s[w] * rc[w] + co[w] * rs[w]
-                cm = co[w] * rc[w] - s[w] * rs[w]
-                zm[w] = amp[b0 + w] * sm
-                s[w] = sm * rc[w] + cm * rs[w]
-                co[w] = cm * rc[w] - sm * rs[w]
-                z1[w] = amp[b0 + w] * s[w]
-            # stage inputs y -> s1 -> s2 -> s1 -> y, so no stage overwrites what it reads
-            _stage(kind, 0, yp, yv, z0, al, be, ga, om2, c1, c2, indptr, indices, wts, deg, invn, acc1, acc2,
-                   yp, yv, ap, av, sp1, sv1, h6, h2)
-            _stage(kind, 1, sp1, sv1, zm, al, be, ga, om2, c1, c2, indptr, indices, wts, deg, invn, acc1, acc2,
-                   yp, yv, ap, av, sp2, sv2, h3, h2)
-            _stage(kind, 1, sp2, sv2, zm, al, be, ga, om2, c1, c2, indptr, indices, wts, deg, invn, acc1, acc2,
-                   yp, yv, ap, av, sp1, sv1, h3, dt)
-            _stage(kind, 2, sp1, sv1, z1, al, be, ga, om2, c1, c2, indptr, indices, wts, deg, invn, acc1, acc2,
-                   ap, av, ap, av, yp, yv, h6, 0.0)
-        for w in range(lanes):
+            if m < n_samples and sample_step[m] == step:  # a sample inside this step
+                pending = True
+                yp0[:] = yp
+                yv0[:] = yv
+                fp0[:] = fp
+                fv0[:] = fv
+            _stage(kind, 1, sp1, sv1, zm, al, be, ga, om2, g, c1, c2, indptr, indices, wts, a1, a2,
+                   yp, yv, ap, av, sp2, sv2, fp, fv, h3, h2)
+            _stage(kind, 1, sp2, sv2, zm, al, be, ga, om2, g, c1, c2, indptr, indices, wts, a1, a2,
+                   yp, yv, ap, av, sp1, sv1, fp, fv, h3, dt)
+            _stage(kind, 2, sp1, sv1, z1, al, be, ga, om2, g, c1, c2, indptr, indices, wts, a1, a2,
+                   ap, av, ap, av, yp, yv, fp, fv, h6, 0.0)
+        for w in range(LANES):
             diverged[b0 + w] = bad[w]
 
 
@@ -339,23 +421,41 @@ def _pad(a: np.ndarray, nb: int) -> np.ndarray:
     return np.ascontiguousarray(np.concatenate([a, np.repeat(a[..., -1:], extra, axis=-1)], axis=-1), dtype=float)
 
 
+def sample_grid(n_steps: int, sample_every: int) -> tuple[np.ndarray, np.ndarray]:
+    """The output grid of `integrate_batch`: M = next_fast_len(n_steps / sample_every + 1)
+    samples evenly over [0, T] (so the FFTs of the phase metrics have a 5-smooth length), as
+    (step index, fraction of the step) pairs from exact integer arithmetic; M equals
+    n_steps / sample_every + 1, and the samples fall on every sample_every-th step, when
+    that count is already 5-smooth."""
+    m = scipy.fft.next_fast_len(n_steps // sample_every + 1, real=True)
+    pos = np.arange(m, dtype=np.int64) * n_steps  # sample k lies at step k n_steps / (m - 1)
+    return pos // (m - 1), (pos % (m - 1)) / (m - 1)
+
+
 def integrate_batch(batch: Batch, *, T: float, dt: float = 0.01, sample_every: int = 5) -> BatchTrajectory:
-    """RK4 with step dt over [0, T] for every member; a sample every `sample_every` steps
-    (default 5: 0.05 s at dt = 0.01, which keeps the phase metrics within 1e-3).
+    """RK4 with step dt over [0, T] for every member, sampled on the grid of `sample_grid`:
+    M evenly spaced samples, at least one every `sample_every` steps (default 5, 0.05 s at
+    dt = 0.01, which keeps the phase metrics within 1e-3), M a 5-smooth count (T = 200,
+    dt = 0.01: 4050 samples, one every 0.0494 s, where every fifth step would give 4001, a
+    prime).  Samples between steps come from the cubic Hermite interpolant of the two step
+    ends and their slopes (local error O(dt^4), below the scheme's own error).
 
     A member whose state leaves |x| < 1e6 (or becomes non-finite) is flagged in `diverged`
     and its samples are NaN from the first sample where that is seen."""
-    n_steps, n_samples = _steps(T, dt, sample_every)
+    n_steps, _ = _steps(T, dt, sample_every)
+    sample_step, sample_theta = sample_grid(n_steps, sample_every)
     b = batch.size
     nb = -(-b // LANES) * LANES
-    indptr, indices, wts, deg, invn = _csr_parts(batch.adjacency)
-    # stored member-major with time contiguous (what the FFT of the metrics wants),
-    # exposed as the (M, N, 2, B) view every caller reads
-    out = np.empty((nb, batch.N, 2, n_samples))
+    indptr, indices, wts = _coupling_csr(batch.adjacency, batch.kind)
+    invn = 1.0 / np.diff(sp.csr_array(batch.adjacency).indptr)
+    # time-major with the members contiguous: every sample is one vector store per node and
+    # component, and the metrics' FFTs run along axis 0 over contiguous groups of members
+    out = np.empty((sample_step.size, batch.N, 2, nb))
     diverged = np.zeros(nb, dtype=np.bool_)
-    _integrate_lanes(KIND_CODES[batch.kind], indptr, indices, wts, deg, invn,
-                     *(_pad(getattr(batch, p), nb) for p in ("alpha", "beta", "gamma", "omega", "x0",
-                                                             "coef1", "coef2", "amplitude", "frequency")),
-                     float(dt), n_steps, sample_every, LANES, out, diverged)
-    return BatchTrajectory(t=np.arange(n_samples) * (dt * sample_every), x=out[:b].transpose(3, 1, 2, 0),
-                           diverged=diverged[:b])
+    with numba.parallel_chunksize(1):  # blocks handed out one at a time: a busy core slows one thread only
+        _integrate_lanes(KIND_CODES[batch.kind], indptr, indices, wts, invn,
+                         *(_pad(getattr(batch, p), nb) for p in ("alpha", "beta", "gamma", "omega", "x0",
+                                                                 "coef1", "coef2", "amplitude", "frequency")),
+                         float(dt), n_steps, sample_step, sample_theta, out, diverged)
+    t = np.linspace(0.0, n_steps * dt, sample_step.size)
+    return BatchTrajectory(t=t, x=out[..., :b], diverged=diverged[:b])

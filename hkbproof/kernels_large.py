@@ -87,9 +87,9 @@ def _integrate_nodes(par, kind, indptr, indices, wts, deg, invn, al, be, ga, om2
     s2 = np.empty((n, 2))
     for step in range(n_steps + 1):
         if step % every == 0:
-            out[step // every] = y
             if not np.max(np.abs(y)) < DIVERGENCE_BOUND:
                 return step // every
+            out[step // every] = y
         if step == n_steps:
             break
         t = step * dt
@@ -108,18 +108,23 @@ def _integrate_nodes(par, kind, indptr, indices, wts, deg, invn, al, be, ga, om2
 
 
 def integrate_large(network: Network, *, T: float, dt: float = 0.01, sample_every: int = 10,
-                    parallel: bool = False) -> BatchTrajectory:
+                    parallel: bool = False, dtype: type = np.float64) -> BatchTrajectory:
     """The RK4 scheme of `integrate_batch` for one network with many nodes, node by node
     with CSR coupling (memory O(N + edges) plus the decimated output); `parallel` splits
-    every stage over the cores.
+    every stage over the cores.  Samples fall on every `sample_every`-th step (no dense
+    output: nothing here needs a 5-smooth record length).  `dtype` is that of the stored
+    samples only (the integration is in float64): np.float32 halves the output, which is
+    most of the memory at N = 10^5 (2001 x 10^5 x 2 samples: 1.6 GB instead of 3.2 GB),
+    at a relative rounding of 6e-8 per sample.
 
-    Returns a BatchTrajectory with B = 1: x of shape (M, N, 2, 1)."""
+    Returns a BatchTrajectory with B = 1: x of shape (M, N, 2, 1).  The states of a
+    diverged network are NaN from the first sample where that is seen."""
     n_steps, n_samples = _steps(T, dt, sample_every)
     kind, c1, c2 = coefficients(network)
     indptr, indices, wts, deg, invn = _csr_parts(sp.csr_array(network.adjacency))
     ent = network.entrainment
     amp, freq = (0.0, 1.0) if ent is None else (ent.amplitude, ent.frequency)
-    out = np.full((n_samples, network.N, 2), np.nan)
+    out = np.empty((n_samples, network.N, 2), dtype=dtype)
     y = np.array(network.x0, dtype=float)
     bad_at = _integrate_nodes(bool(parallel), KIND_CODES[kind], indptr, indices, wts, deg, invn,
                               *(np.ascontiguousarray(getattr(network, p), dtype=float)
@@ -127,6 +132,6 @@ def integrate_large(network: Network, *, T: float, dt: float = 0.01, sample_ever
                               np.ascontiguousarray(network.omega, dtype=float) ** 2, y,
                               float(c1), float(c2), float(amp), float(freq), float(dt), n_steps, sample_every, out)
     if bad_at >= 0:
-        out[bad_at:] = np.nan
+        out[bad_at:] = np.nan  # the samples the run never reached, too
     return BatchTrajectory(t=np.arange(n_samples) * (dt * sample_every), x=out[..., None],
                            diverged=np.array([bad_at >= 0]))

@@ -6,11 +6,12 @@ import importlib
 
 import numpy as np
 import pytest
+from scipy.integrate import solve_ivp
 
 from hkbproof import graphs, io, kernels, kernels_large, metrics
 from hkbproof.errors import InputError
 from hkbproof.metrics_batch import batch_metrics
-from hkbproof.model import Entrainment, FullState, HKBCoupling, Network, NoCoupling, PartialState
+from hkbproof.model import Entrainment, FullState, HKBCoupling, Network, NoCoupling, PartialState, vector_field
 
 simulate = importlib.import_module("hkbproof.simulate")
 
@@ -32,19 +33,27 @@ def _members(kind: str) -> list[Network]:
     return [base, other]
 
 
+def _dop853(net: Network, t: np.ndarray) -> np.ndarray:
+    """Tight DOP853 states at the times t, (M, N, 2)."""
+    sol = solve_ivp(vector_field(net), (0.0, float(t[-1])), net.x0.reshape(-1), method="DOP853", t_eval=t,
+                    rtol=1e-12, atol=1e-14)
+    return sol.y.T.reshape(t.size, net.N, 2)
+
+
 @pytest.mark.parametrize("kind", list(COUPLINGS))
 def test_rk4_matches_dop853_and_accurate_metrics(kind: str) -> None:
     nets = _members(kind)
     traj = kernels.integrate_batch(kernels.batch_from_networks(nets), T=200.0, dt=0.01, sample_every=5)
     assert not traj.diverged.any()
+    assert traj.t.size == 4050 and traj.t[-1] == 200.0  # 5-smooth, over [0, T] (every fifth step: 4001)
     keep = ("rho_g_mean", "rho_g_std", "rho_k", "rho_E")
     got = batch_metrics(traj, kernels.batch_from_networks(nets).frequency, keep)
     for b, net in enumerate(nets):
         ref = simulate.simulate(net, T=200.0, dt=0.01, rtol=1e-12, atol=1e-14)
-        # state error on the decimated samples (measured: about 3e-8 at dt = 0.01)
-        err = np.abs(traj.x[:, :, :, b] - ref.x[::5]).max()
+        # state error on the samples, most between steps (dense output; measured: about 4e-8)
+        err = np.abs(traj.x[:, :, :, b] - _dop853(net, traj.t)).max()
         assert err <= 1e-6, err
-        # metrics from the 0.05 s samples against the accurate path on the 0.01 s grid
+        # metrics from the 0.0494 s samples against the accurate path on the 0.01 s grid
         freq = net.entrainment.frequency if net.entrainment else 1.0
         m = metrics.sync_metrics(ref.positions, theta_zeta=freq * ref.t - np.pi / 2)
         assert abs(got["rho_g_mean"][b] - m.rho_g_mean) <= 1e-3
@@ -70,12 +79,23 @@ def test_sparse_node_parallel_path_agrees_with_batch_kernel() -> None:
                   gamma=rng.uniform(0.5, 1.9, 40), omega=rng.uniform(0.3, 0.9, 40),
                   x0=rng.uniform(-1, 1, (40, 2)), coupling=HKBCoupling(a=-1.0, b=-1.0, c=0.2),
                   entrainment=Entrainment(amplitude=0.3, frequency=0.5))
-    big = kernels_large.integrate_large(net, T=10.0, dt=0.01, sample_every=5)
-    small = kernels.integrate_batch(kernels.batch_from_networks([net]), T=10.0, dt=0.01, sample_every=5)
-    assert big.x.shape == small.x.shape
+    # 81 samples (every tenth step) is already 5-smooth: both paths sample the same steps
+    big = kernels_large.integrate_large(net, T=8.0, dt=0.01, sample_every=10)
+    small = kernels.integrate_batch(kernels.batch_from_networks([net]), T=8.0, dt=0.01, sample_every=10)
+    assert big.x.shape == small.x.shape == (81, 40, 2, 1)
     assert np.abs(big.x - small.x).max() < 1e-10
-    ref = simulate.simulate(net, T=10.0, dt=0.05, rtol=1e-12, atol=1e-14)
+    ref = simulate.simulate(net, T=8.0, dt=0.1, rtol=1e-12, atol=1e-14)
     assert np.abs(big.x[..., 0] - ref.x).max() < 1e-6
+    single = kernels_large.integrate_large(net, T=8.0, dt=0.01, sample_every=10, dtype=np.float32)
+    assert single.x.dtype == np.float32 and np.abs(single.x - big.x).max() < 1e-6
+
+
+def test_dense_output_grid_is_five_smooth_and_exact_on_steps() -> None:
+    step, theta = kernels.sample_grid(20_000, 5)
+    assert step.size == 4050 and step[0] == 0 and step[-1] == 20_000 and theta[-1] == 0.0
+    assert np.all((theta >= 0) & (theta < 1))
+    step, theta = kernels.sample_grid(800, 10)  # 81 = 3^4 samples: every tenth step, no interpolation
+    assert np.array_equal(step, np.arange(0, 801, 10)) and not theta.any()
 
 
 def test_diverging_member_is_flagged_and_isolated() -> None:
