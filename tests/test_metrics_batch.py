@@ -1,0 +1,70 @@
+"""The batched metrics against `metrics.sync_metrics` on the same samples, and the Hilbert
+transform against scipy.signal.hilbert (the paper's convention)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.signal
+
+from hkbproof import io, kernels, metrics
+from hkbproof.metrics_batch import GROUP, batch_metrics, hilbert_along_time
+from hkbproof.model import Entrainment, FullState, HKBCoupling, Network, PartialState
+
+
+@pytest.mark.parametrize("m", [4050, 4001, 4000, 81])
+def test_hilbert_is_scipy_signal_hilbert(m: int) -> None:
+    x = np.random.default_rng(m).standard_normal((3, 5, m))
+    x -= x.mean(axis=-1, keepdims=True)
+    np.testing.assert_allclose(hilbert_along_time(x), scipy.signal.hilbert(x, axis=-1).imag, rtol=0, atol=1e-12)
+
+
+def _cells() -> list[Network]:
+    """Cells of all couplings, with and without entrainment, paper-6 parameters jittered."""
+    base = io.load_network("paper-6")
+    rng = np.random.default_rng(7)
+    out = []
+    for k, cp in enumerate([FullState(c=0.15), PartialState(c1=0.3, c2=0.15), HKBCoupling(a=-1.0, b=-1.0, c=0.3)] * 4):
+        ent = Entrainment(amplitude=float(rng.uniform(0, 1)), frequency=float(rng.uniform(0.1, 1)))
+        out.append(base.replace(coupling=cp, omega=base.omega * rng.uniform(0.9, 1.1, 6),
+                                entrainment=ent if k % 2 else None))
+    return out
+
+
+@pytest.fixture(scope="module")
+def by_kind() -> list[tuple[kernels.BatchTrajectory, np.ndarray, list[Network]]]:
+    runs = []
+    nets = _cells()
+    for kind in ("fsc", "psc", "hkb"):
+        group = [n for n in nets if n.coupling.kind == kind]
+        batch = kernels.batch_from_networks(group)
+        runs.append((kernels.integrate_batch(batch, T=60.0, dt=0.01, sample_every=5), batch.frequency, group))
+    return runs
+
+
+def test_batched_metrics_equal_sync_metrics_on_the_same_samples(by_kind) -> None:  # type: ignore[no-untyped-def]
+    keep = ("rho_g_mean", "rho_g_std", "rho_k", "rho_E", "eta_tail_max")
+    for traj, freq, group in by_kind:
+        got = batch_metrics(traj, freq, keep)
+        for b in range(len(group)):
+            pos = traj.x[:, :, 0, b]
+            ref = metrics.sync_metrics(pos, theta_zeta=freq[b] * traj.t - np.pi / 2)
+            assert abs(got["rho_g_mean"][b] - ref.rho_g_mean) <= 1e-12
+            assert abs(got["rho_g_std"][b] - ref.rho_g_std) <= 1e-12
+            assert abs(got["rho_E"][b] - ref.rho_E) <= 1e-12
+            assert np.abs(got["rho_k"][b] - ref.rho_k).max() <= 1e-12
+            e = traj.x[:, :, :, b] - traj.x[:, :, :, b].mean(axis=1, keepdims=True)
+            eta = np.sqrt((e**2).sum(axis=(1, 2)))
+            assert abs(got["eta_tail_max"][b] - eta[eta.size // 2:].max()) <= 1e-12
+
+
+def test_a_cell_does_not_depend_on_its_group(by_kind) -> None:  # type: ignore[no-untyped-def]
+    traj, freq, _ = by_kind[0]
+    keep = ("rho_g_mean", "rho_g_std", "rho_E")
+    alone = batch_metrics(kernels.BatchTrajectory(t=traj.t, x=traj.x[..., 1:2], diverged=traj.diverged[1:2]),
+                          freq[1:2], keep)
+    shifted = np.concatenate([traj.x[..., :1]] * (GROUP + 3) + [traj.x[..., 1:2]], axis=-1)
+    crowd = batch_metrics(kernels.BatchTrajectory(t=traj.t, x=shifted, diverged=np.zeros(GROUP + 4, bool)),
+                          np.r_[[freq[0]] * (GROUP + 3), freq[1]], keep)
+    for name in keep:
+        assert alone[name][0] == crowd[name][-1], name
