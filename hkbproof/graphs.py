@@ -95,23 +95,103 @@ def spectrum_normalised(adjacency: Adjacency) -> np.ndarray:
     return np.linalg.eigvalsh(dense)
 
 
+SPARSE_MIN_NODES = 2000  # sparse input from this size on goes to the iterative path
+RESIDUAL_TOL = 1e-8  # accepted residual ||S v - lambda v|| of a unit eigenvector
+
+
 def lambda2(adjacency: Adjacency) -> float:
     """lambda_2(L_N), the second smallest eigenvalue (0 iff the graph is disconnected).
+    Large sparse graphs go through `lambda_extremes` (residual-checked)."""
+    return lambda_extremes(adjacency)[0]
 
-    Sparse input with more than 2000 nodes uses ARPACK (shift-invert near zero is unsafe
-    because L_N is singular, so we ask for the smallest algebraic eigenvalues of the
-    shifted matrix 2I - S, whose largest ones are what we want)."""
+
+def lambda_extremes(adjacency: Adjacency) -> tuple[float, float]:
+    """(lambda_2, lambda_N) of L_N: its second smallest and its largest eigenvalue.
+
+    Dense input and sparse graphs under SPARSE_MIN_NODES nodes: all eigenvalues of the
+    symmetric form S = D^{-1/2} L D^{-1/2} (D = diag(N_i)), which has L_N's spectrum.
+    Larger sparse graphs: Lanczos (ARPACK) on S restricted to the complement of its known
+    null vector u = D^{1/2} 1 / |D^{1/2} 1| (deflated, so the smallest eigenvalue found there
+    is lambda_2, not the 0 of u), and on 2I - S for lambda_N; where Lanczos does not converge
+    in a bounded number of restarts (eigenvalues clustered at the ends of the spectrum, as on
+    a large torus), shift-invert with a sparse LU factor of S + delta I or (2 + delta) I - S.
+
+    Every iterative result is checked by its residual: with v a unit vector and
+    r = ||S v - lambda v||, the symmetric S has an eigenvalue in [lambda - r, lambda + r]
+    (Weyl / Bauer-Fike for normal matrices), and v is orthogonal to u to the same accuracy.
+    A residual above RESIDUAL_TOL raises ArithmeticError rather than return an unproven
+    number.  The residual proves that an eigenvalue lies there; that it is the second
+    smallest (and not a larger one the iteration converged to) rests on the deflation and
+    on Lanczos or shift-invert finding the extreme eigenvalue of the deflated operator."""
     n = adjacency.shape[0]
-    if sp.issparse(adjacency) and n > 2000:
-        if not is_connected(adjacency):
-            return 0.0
-        sym = _symmetric_form(adjacency)
-        # eigenvalues of S lie in [0, 2]; the two smallest of S are the two largest of 2I - S
-        shifted = sp.identity(n, format="csr") * 2.0 - sym
-        vals = spla.eigsh(shifted, k=2, which="LA", tol=1e-10, return_eigenvectors=False)
-        return float(2.0 - np.min(vals))
-    vals = spectrum_normalised(adjacency)
-    return float(max(vals[1], 0.0)) if vals[1] > 1e-12 else 0.0
+    if not (sp.issparse(adjacency) and n >= SPARSE_MIN_NODES):
+        vals = spectrum_normalised(adjacency)
+        return (float(max(vals[1], 0.0)) if vals[1] > 1e-12 else 0.0), float(vals[-1])
+    sym = sp.csr_array(_symmetric_form(adjacency))
+    lam_n = _extreme_eigenpair(sym, None, largest=True)
+    if not is_connected(adjacency):
+        return 0.0, lam_n
+    u = np.sqrt(neighbour_counts(adjacency).astype(float))
+    u /= np.linalg.norm(u)
+    return _extreme_eigenpair(sym, u, largest=False), lam_n
+
+
+def _extreme_eigenpair(sym: sp.csr_array, null: np.ndarray | None, *, largest: bool) -> float:
+    """The smallest eigenvalue of S on the complement of `null` (largest=False) or the largest
+    of S (largest=True), residual-checked (see `lambda_extremes`)."""
+    n = sym.shape[0]
+
+    def matvec(x: np.ndarray) -> np.ndarray:
+        if largest:
+            return sym @ x
+        # 2I - S with u deflated to the eigenvalue 0 (the bottom): its top is 2 - lambda_2,
+        # near 2, where ARPACK's relative tolerance is an absolute one
+        return 2.0 * x - sym @ x - 2.0 * null * (null @ x)
+
+    op = spla.LinearOperator((n, n), matvec=matvec, dtype=float)
+    v0 = np.ones(n) + np.linspace(0.0, 1.0, n)  # deterministic start with a component on every mode
+    if null is not None:
+        v0 -= null * (null @ v0)
+    try:
+        vals, vecs = spla.eigsh(op, k=1, which="LA", tol=1e-11, ncv=32, maxiter=20, v0=v0)
+        lam = float(vals[0]) if largest else 2.0 - float(vals[0])
+        vec = vecs[:, 0]
+    except spla.ArpackNoConvergence:
+        lam, vec = _shift_invert(sym, null, largest=largest, v0=v0)
+    return _checked(sym, null, lam, vec)
+
+
+def _shift_invert(sym: sp.csr_array, null: np.ndarray | None, *, largest: bool,
+                  v0: np.ndarray) -> tuple[float, np.ndarray]:
+    """The eigenpair of S nearest 2 + delta (largest) or nearest -delta on the complement of
+    `null`, by Lanczos on (S - sigma I)^{-1} with a sparse LU of S - sigma I (definite for
+    these sigma, since the spectrum of S lies in [0, 2])."""
+    n = sym.shape[0]
+    delta = 1e-3
+    sigma = 2.0 + delta if largest else -delta
+    lu = spla.splu(sp.csc_array(sym - sigma * sp.identity(n, format="csc")))
+
+    def solve(x: np.ndarray) -> np.ndarray:
+        y = lu.solve(x)
+        if null is not None:  # u's image is 1/(0 - sigma) = 1/delta, the largest: remove it
+            y -= null * (null @ y)
+        return y
+
+    op = spla.LinearOperator((n, n), matvec=solve, dtype=float)
+    vals, vecs = spla.eigsh(op, k=1, which="LM", tol=1e-12, v0=v0)
+    return sigma + 1.0 / float(vals[0]), vecs[:, 0]
+
+
+def _checked(sym: sp.csr_array, null: np.ndarray | None, lam: float, vec: np.ndarray) -> float:
+    """lam, once ||S v - lam v|| <= RESIDUAL_TOL for the unit v (and v is orthogonal to the
+    null vector): then S has an eigenvalue within that residual of lam."""
+    v = vec / np.linalg.norm(vec)
+    residual = float(np.linalg.norm(sym @ v - lam * v))
+    off = 0.0 if null is None else abs(float(null @ v))
+    if not (residual <= RESIDUAL_TOL and off <= RESIDUAL_TOL):
+        raise ArithmeticError(f"eigenvalue {lam:.12g} of L_N not confirmed: residual {residual:.3g}, "
+                              f"component on the null vector {off:.3g} (tolerance {RESIDUAL_TOL:g})")
+    return max(lam, 0.0)
 
 
 def is_connected(adjacency: Adjacency) -> bool:

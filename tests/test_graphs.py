@@ -14,6 +14,7 @@ from hkbproof.graphs import (
     complete_graph,
     is_connected,
     lambda2,
+    lambda_extremes,
     normalised_laplacian,
     random_sparse_graph,
     random_weighted_graph,
@@ -49,8 +50,44 @@ def test_lambda2_positive_iff_connected(n, p, seed):
 
 def test_sparse_lambda2_agrees_with_dense():
     a = random_sparse_graph(3000, 8, seed=1)
-    dense = spectrum_normalised(a.toarray())[1]
-    assert lambda2(a) == pytest.approx(dense, rel=1e-6)
+    dense = spectrum_normalised(a.toarray())
+    assert lambda2(a) == pytest.approx(dense[1], rel=1e-9)
+    assert lambda_extremes(a) == pytest.approx((dense[1], dense[-1]), rel=1e-9)
+
+
+def _torus(k: int) -> sp.csr_array:
+    idx = np.arange(k * k).reshape(k, k)
+    i = np.r_[idx.ravel(), idx.ravel()]
+    j = np.r_[np.roll(idx, 1, 0).ravel(), np.roll(idx, 1, 1).ravel()]
+    a = sp.coo_array((np.ones(i.size), (i, j)), shape=(k * k, k * k)).tocsr()
+    return sp.csr_array(((a + a.T) > 0).astype(float))
+
+
+def test_sparse_extremes_of_torus_and_path_match_closed_forms():
+    # 4-regular torus C_k x C_k: L_N = I - A/4, eigenvalues 1 - (cos(2 pi a/k) + cos(2 pi b/k))/2;
+    # its lambda_2 is four-fold and its ends are clustered, where plain Lanczos stalls
+    lam2, lam_n = lambda_extremes(_torus(316))
+    assert lam2 == pytest.approx((1 - np.cos(2 * np.pi / 316)) / 2, rel=1e-8)
+    assert lam_n == pytest.approx(2.0, abs=1e-9)
+    # path P_n: the symmetric form's spectrum against dense eigvalsh
+    n = 2500
+    path = sp.csr_array(sp.diags_array([np.ones(n - 1), np.ones(n - 1)], offsets=[-1, 1]))
+    dense = spectrum_normalised(path.toarray())
+    assert lambda_extremes(path) == pytest.approx((dense[1], dense[-1]), rel=1e-7)
+
+
+def test_sparse_eigenvalues_are_residual_checked(monkeypatch):
+    from hkbproof import graphs
+
+    monkeypatch.setattr(graphs, "RESIDUAL_TOL", 1e-30)  # no floating-point residual passes this
+    with pytest.raises(ArithmeticError, match="residual"):
+        lambda_extremes(random_sparse_graph(2500, 8, seed=2))
+
+
+def test_disconnected_sparse_graph_has_lambda2_zero():
+    a = sp.block_diag([random_sparse_graph(1500, 6, seed=0), random_sparse_graph(1500, 6, seed=1)], format="csr")
+    lam2, lam_n = lambda_extremes(sp.csr_array(a))
+    assert lam2 == 0.0 and 1.0 < lam_n <= 2.0
 
 
 def test_disconnected_graph_has_lambda2_zero():
