@@ -8,10 +8,14 @@ In one run:
   (b) what a competent user writes: solve_ivp RK45 at default tolerances, a numpy right-hand
       side vectorised over nodes, t_eval on the 0.01 grid, the same metrics through
       `hkbproof.metrics.sync_metrics`, on 50 random cells, extrapolated to 2500;
-  (c) numpy's dgemm throughput (2000 x 2000 matmul, best of 5).
-It prints (b)/(a) and the kernel's useful flop rate as a fraction of (c), and times one
-network of N = 10^4 nodes (sparse random graph, mean degree 10, T = 200) in a subprocess so
-that its peak memory is its own.
+  (c) numpy's dgemm throughput (2000 x 2000 matmul, best of 5);
+  (d) a plain batch-innermost numba RK4 loop (state arrays [N, batch], batch innermost and
+      vectorised, fastmath, the sine in the stages) on the same 2500 cells, integration only;
+  (e) the same sweep on a Dask LocalCluster with 2 worker processes, checked equal to serial;
+  (f) lambda_2 and lambda_N of L_N for the 316 x 316 torus (graphs.lambda_extremes).
+It prints (b)/(a), the integration's useful flop rate as a fraction of (c), the metrics'
+share of (a), and times one network of N = 10^5 nodes (sparse random graph, mean degree 10,
+T = 200, float32 samples every 0.1 s) in a subprocess so that its peak memory is its own.
 
 Useful flops are counted from the formulas, per member and RK4 step, with N nodes of degree
 d_i: each right-hand side costs 10 per node for eq. hkbInternalDynamics + zeta
@@ -22,7 +26,7 @@ component; zeta(t) = A sin(w t) at three times costs 9 (w t, sin, A *: sin count
 flop, which undercounts).  So a step costs 4 sum_i (20 + 4 d_i) + 28 N + 9 flops; 1137 for
 paper-6.  Divergence checks, the sine re-seeding and the phasor rotation are not counted.
 
-Usage: python benchmarks/bench_sweep.py [--json] [--cells 50] [--use-cache]
+Usage: python benchmarks/bench_sweep.py [--json] [--cells 50] [--use-cache] [--large-n 100000]
 """
 
 from __future__ import annotations
@@ -93,9 +97,68 @@ def baseline_cell(net: Network, amp: float, freq: float, T: float, dt: float) ->
     _ = (m.rho_g_mean, m.rho_g_std, m.rho_E)
 
 
-def large_run() -> dict[str, float]:
-    """N = 10^4, mean degree 10, FSC c = 0.15, T = 200, output every 0.1 s (own process)."""
-    n = 10_000
+@numba.njit(fastmath=True, parallel=True)
+def _plain_rk4(ln, al, be, ga, om2, c, amp, freq, p0, v0, dt, n_steps):  # type: ignore[no-untyped-def]
+    """(d): what a numba user writes first: [N, B] states, batch innermost, sine per stage."""
+    n, b = p0.shape
+    p, v = p0.copy(), v0.copy()
+    kp = np.empty((4, n, b))
+    kv = np.empty((4, n, b))
+    for step in range(n_steps):
+        t = step * dt
+        for s in range(4):
+            h = 0.0 if s == 0 else (dt / 2 if s < 3 else dt)
+            ps = p if s == 0 else p + h * kp[s - 1]
+            vs = v if s == 0 else v + h * kv[s - 1]
+            for i in numba.prange(n):
+                for w in range(b):
+                    lp = 0.0
+                    lv = 0.0
+                    for j in range(n):
+                        lp += ln[i, j] * ps[j, w]
+                        lv += ln[i, j] * vs[j, w]
+                    x, y = ps[i, w], vs[i, w]
+                    kp[s, i, w] = y - c[w] * lp
+                    kv[s, i, w] = (-(al[i, w] * x * x + be[i, w] * y * y - ga[i, w]) * y - om2[i, w] * x
+                                   + amp[w] * np.sin(freq[w] * (t + h)) - c[w] * lv)
+        p = p + dt / 6 * (kp[0] + 2 * kp[1] + 2 * kp[2] + kp[3])
+        v = v + dt / 6 * (kv[0] + 2 * kv[1] + 2 * kv[2] + kv[3])
+    return p, v
+
+
+def plain_loop_s(batch: kernels.Batch, ln: np.ndarray, T: float, dt: float) -> float:
+    """(d) on the batch: integration time (compiled on a short run first)."""
+    args = (ln, batch.alpha, batch.beta, batch.gamma, batch.omega**2, batch.coef1, batch.amplitude, batch.frequency,
+            np.ascontiguousarray(batch.x0[:, 0]), np.ascontiguousarray(batch.x0[:, 1]), dt)
+    _plain_rk4(*args, 2)
+    return _timed(lambda: _plain_rk4(*args, round(T / dt)))
+
+
+def torus(k: int) -> kernels.sp.csr_array:
+    """The k x k torus (4-regular; lambda_2 of L_N = (1 - cos(2 pi / k)) / 2)."""
+    idx = np.arange(k * k).reshape(k, k)
+    i = np.r_[idx.ravel(), idx.ravel()]
+    j = np.r_[np.roll(idx, 1, 0).ravel(), np.roll(idx, 1, 1).ravel()]
+    a = kernels.sp.coo_array((np.ones(i.size), (i, j)), shape=(k * k, k * k)).tocsr()
+    return kernels.sp.csr_array(((a + a.T) > 0).astype(float))
+
+
+def dask_run(plan: sweep.SweepPlan, serial: executors.SweepResult) -> dict[str, float]:
+    """(e): the sweep on a LocalCluster of 2 worker processes, one thread each."""
+    import distributed
+
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, dashboard_address=None) as cluster, \
+            tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        res = executors.run_sweep(plan, Path(tmp), executor="dask", scheduler=cluster.scheduler_address)
+        secs = time.perf_counter() - t0
+    same = all(np.array_equal(res.data[k], serial.data[k], equal_nan=True) for k in serial.data)
+    return {"dask_s": secs, "dask_cells_per_s": plan.n_cells / secs, "dask_equals_serial": bool(same)}
+
+
+def large_run(n: int) -> dict[str, float]:
+    """N nodes, mean degree 10, FSC c = 0.15, T = 200, float32 output every 0.1 s, the
+    node-parallel stages (own process)."""
     seed = 0
     adj = graphs.random_sparse_graph(n, 10, seed=seed)  # every node has a neighbour (N_i > 0)
     rng = np.random.default_rng(1)
@@ -104,10 +167,10 @@ def large_run() -> dict[str, float]:
                   x0=rng.uniform(-1.5, 1.5, (n, 2)), coupling=FullState(c=0.15),
                   entrainment=Entrainment(amplitude=0.2, frequency=0.5))
     t0 = time.perf_counter()
-    kernels_large.integrate_large(net, T=1.0, dt=0.01)
+    kernels_large.integrate_large(net, T=1.0, dt=0.01, parallel=True, dtype=np.float32)
     jit = time.perf_counter() - t0
     t0 = time.perf_counter()
-    traj = kernels_large.integrate_large(net, T=200.0, dt=0.01, sample_every=10)
+    traj = kernels_large.integrate_large(net, T=200.0, dt=0.01, sample_every=10, parallel=True, dtype=np.float32)
     secs = time.perf_counter() - t0
     flops = flops_per_step(adj, n) * 20_000
     return {"large_N": n, "large_graph_seed": seed, "large_edges": int(adj.nnz // 2), "large_s": secs,
@@ -121,12 +184,14 @@ def main() -> None:
     ap.add_argument("--json", action="store_true", help="end with one JSON line of the figures")
     ap.add_argument("--cells", type=int, default=50, help="baseline sample size (default 50)")
     ap.add_argument("--use-cache", action="store_true", help="use the package's numba cache (JIT time = load time)")
+    ap.add_argument("--large-n", type=int, default=100_000, help="nodes of the large network (default 10^5)")
     ap.add_argument("--large-only", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.large_only:
-        print(json.dumps(large_run()))
+        print(json.dumps(large_run(args.large_n)))
         return
     out: dict[str, object] = {}
+    load_at_start = os.getloadavg()[0]
     plan = sweep.plan_sweep(SPEC)
     base = io.load_network("paper-6").replace(coupling=FullState(c=0.15))
 
@@ -140,6 +205,7 @@ def main() -> None:
         t0 = time.perf_counter()
         res = executors.run_sweep(plan, Path(tmp), executor="serial")
         out["kernel_s"] = time.perf_counter() - t0
+    out["serial_cells_per_s"] = plan.n_cells / out["kernel_s"]  # type: ignore[operator]
     assert res.status.sum() == 0 and np.isfinite(res.data["rho_E"]).all()
     vals = plan.cell_values(0, plan.n_cells)
     nets = [base.replace(entrainment=Entrainment(amplitude=a, frequency=w))
@@ -150,6 +216,9 @@ def main() -> None:
     fps = flops_per_step(base.adjacency, base.N)
     out["flops_per_member_step"] = fps
     out["kernel_gflops"] = fps * 20_000 * plan.n_cells / out["integration_only_s"] / 1e9  # type: ignore[operator]
+    out["integration_gflops"] = out["kernel_gflops"]  # the same figure, under the name it is read by
+    out["metrics_share"] = out["metrics_and_store_s"] / out["kernel_s"]  # type: ignore[operator]
+    out["plain_loop_s"] = plain_loop_s(batch, np.asarray(base.coupling_matrix), 200.0, 0.01)
 
     # (b) the solve_ivp loop on a random sample of cells
     rng = np.random.default_rng(0)
@@ -165,14 +234,21 @@ def main() -> None:
     out["dgemm_gflops"] = dgemm_gflops()
     out["ratio_vs_solve_ivp"] = out["baseline_extrapolated_s"] / out["kernel_s"]  # type: ignore[operator]
     out["fraction_of_dgemm"] = out["kernel_gflops"] / out["dgemm_gflops"]  # type: ignore[operator]
+    out["fraction_of_dgemm_integration"] = out["fraction_of_dgemm"]
+    out.update(dask_run(plan, res))
+    t0 = time.perf_counter()
+    lam2, lam_n = graphs.lambda_extremes(torus(316))
+    out["torus316_lambda_s"] = time.perf_counter() - t0
+    out["torus316_lambda2"], out["torus316_lambdaN"] = lam2, lam_n
 
-    # N = 10^4 in its own process (peak memory of that run alone)
-    child = subprocess.run([sys.executable, __file__, "--large-only"], capture_output=True, text=True, check=True,
-                           env={**os.environ})
+    # the large network in its own process (peak memory of that run alone)
+    child = subprocess.run([sys.executable, __file__, "--large-only", "--large-n", str(args.large_n)],
+                           capture_output=True, text=True, check=True, env={**os.environ})
     out.update(json.loads(child.stdout.strip().splitlines()[-1]))
     out["machine"] = {"cpu": _cpu_model(), "cores": os.cpu_count(), "numba": numba.__version__,
                       "numpy": np.__version__, "python": platform.python_version(),
-                      "numba_threads": numba.get_num_threads(), "load_avg_1min": os.getloadavg()[0]}
+                      "numba_threads": numba.get_num_threads(), "load_avg_1min": os.getloadavg()[0],
+                      "load_avg_at_start": load_at_start}
 
     print(f"JIT compile (first call{'' if not args.use_cache else ', cache'}): {out['jit_s']:.1f} s")
     print(f"(a) kernel heatmap 50x50, T = 200, dt = 0.01, rho_E + rho_g: {out['kernel_s']:.2f} s "
@@ -180,10 +256,17 @@ def main() -> None:
     print(f"(b) solve_ivp RK45 loop: {out['baseline_sample_s']:.2f} s for {args.cells} cells -> "
           f"{out['baseline_extrapolated_s']:.1f} s for 2500")
     print(f"(c) dgemm 2000x2000: {out['dgemm_gflops']:.1f} GFLOP/s")
-    print(f"ratio (b)/(a): {out['ratio_vs_solve_ivp']:.1f}   (target >= 40)")
-    print(f"kernel useful rate: {out['kernel_gflops']:.2f} GFLOP/s ({fps} flops per member-step) = "
-          f"{100 * out['fraction_of_dgemm']:.0f} % of dgemm   (target >= 25 %)")  # type: ignore[operator]
-    print(f"N = 10^4 ({out['large_edges']} edges), T = 200: {out['large_s']:.1f} s, "
+    print(f"(d) plain batch-innermost numba loop, integration only: {out['plain_loop_s']:.2f} s "
+          f"(the kernel: {out['integration_only_s']:.2f} s)")
+    print(f"(e) Dask LocalCluster, 2 workers: {out['dask_s']:.2f} s = {out['dask_cells_per_s']:.0f} cells/s "
+          f"(serial {out['serial_cells_per_s']:.0f} cells/s), equal to serial: {out['dask_equals_serial']}")
+    print(f"(f) 316 x 316 torus: lambda_2 = {out['torus316_lambda2']:.10g}, lambda_N = {out['torus316_lambdaN']:.10g} "
+          f"in {out['torus316_lambda_s']:.1f} s")
+    print(f"ratio (b)/(a): {out['ratio_vs_solve_ivp']:.1f}   (target >= 80)")
+    print(f"integration useful rate: {out['integration_gflops']:.2f} GFLOP/s ({fps} flops per member-step) = "
+          f"{100 * out['fraction_of_dgemm_integration']:.0f} % of dgemm   (target >= 30 %)")  # type: ignore[operator]
+    print(f"metrics + store: {100 * out['metrics_share']:.0f} % of (a)   (target <= 25 %)")  # type: ignore[operator]
+    print(f"N = {out['large_N']} ({out['large_edges']} edges), T = 200: {out['large_s']:.1f} s, "
           f"{out['large_gflops']:.2f} GFLOP/s, peak RSS {out['large_peak_rss_mb']:.0f} MB")
     if args.json:
         print(json.dumps(out))
