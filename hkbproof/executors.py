@@ -17,6 +17,7 @@ import io
 import json
 import multiprocessing
 import os
+import sys
 import time
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -123,7 +124,17 @@ def assemble(plan: SweepPlan, store: Path, target: Path) -> tuple[dict[str, np.n
 
 
 def _init_worker() -> None:
-    # one numba thread per process: the pool already fills the cores
+    """Tie the worker's life to its parent (Linux: the kernel sends SIGKILL when the parent
+    dies, so a killed sweep leaves no orphans holding the resource tracker open), and use one
+    numba thread per process: the pool already fills the cores."""
+    if sys.platform.startswith("linux"):
+        import ctypes
+        import signal
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+        if os.getppid() == 1:  # the parent died before prctl took effect
+            os._exit(1)
     import numba
 
     numba.set_num_threads(1)

@@ -129,7 +129,9 @@ def lambda_extremes(adjacency: Adjacency) -> tuple[float, float]:
     n = adjacency.shape[0]
     if not (sp.issparse(adjacency) and n >= SPARSE_MIN_NODES):
         vals = spectrum_normalised(adjacency)
-        return (float(max(vals[1], 0.0)) if vals[1] > 1e-12 else 0.0), float(vals[-1])
+        # 0 exactly when the graph is disconnected (decided on the graph, not on the rounding of
+        # a tiny lambda_2: a connected graph with weights ~1e-13 keeps its positive lambda_2)
+        return (float(max(vals[1], 0.0)) if is_connected(adjacency) else 0.0), float(vals[-1])
     sym = sp.csr_array(_symmetric_form(adjacency))
     lam_n = _extreme_eigenpair(sym, None, largest=True)
     if not is_connected(adjacency):

@@ -30,13 +30,12 @@ import scipy.fft
 import scipy.sparse as sp
 
 from .couplings import FullState, HKBCoupling, NoCoupling, PartialState
-from .errors import InputError
+from .errors import DIVERGENCE_BOUND, InputError
 from .model import Network
 
 LANES = 64  # members per lane block: long enough to amortise loop set-up and alias checks, short
 # enough that a block's states stay in the L1 cache (measured at N = 6: 64 > 128 > 32 > 16)
 RESEED = 64  # steps between exact evaluations of sin(w t), cos(w t) for the entrainment
-DIVERGENCE_BOUND = 1e6  # the bound simulate.simulate uses
 KIND_CODES = {"nc": 0, "fsc": 1, "psc": 2, "hkb": 3}
 # fastmath without nnan/ninf: the divergence test must still see NaN and inf
 _FM = {"nsz", "arcp", "contract", "afn", "reassoc"}

@@ -9,10 +9,19 @@ import dataclasses
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from .errors import InputError, SimulationDiverged
+from .errors import DIVERGENCE_BOUND, InputError, SimulationDiverged, WorkBudgetExceeded
 from .model import Network, vector_field
 
-DIVERGENCE_BOUND = 1e6
+# right-hand-side evaluations allowed per run: the paper's networks need about 100 per second of
+# simulated time, strongly coupled ones a few thousand; stiff extreme inputs stop within seconds
+BUDGET_BASE = 500_000
+BUDGET_PER_SECOND = 500
+MAX_OUTPUT_BYTES = 2 * 2**30
+
+
+class _Budget(Exception):
+    def __init__(self, t: float) -> None:
+        self.t = t
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True, eq=False)
@@ -49,7 +58,10 @@ def simulate(
 ) -> Trajectory:
     """Integrate eq. networkeq from network.x0 over [0, T], output every dt.
 
-    Raises SimulationDiverged if a state becomes non-finite or exceeds 1e6 in modulus."""
+    Raises SimulationDiverged if a state becomes non-finite or exceeds DIVERGENCE_BOUND in
+    modulus, WorkBudgetExceeded when the integration needs more than BUDGET_BASE +
+    BUDGET_PER_SECOND T evaluations of the field (stiff extreme inputs), InputError when the
+    output grid would not fit in memory."""
     if not (np.isfinite(T) and T > 0):
         raise InputError(f"T: must be a positive finite duration, got {T}")
     if not (np.isfinite(dt) and 0 < dt <= T / 10):
@@ -57,15 +69,33 @@ def simulate(
     if not (0 < rtol < 1 and 0 < atol < 1):
         raise InputError(f"rtol, atol: must lie in (0, 1), got {rtol}, {atol}")
     n_steps = round(T / dt)
+    if (n_steps + 1) * network.N * 2 * 8 > MAX_OUTPUT_BYTES:
+        raise InputError(f"T, dt: {n_steps + 1:.3g} samples of {network.N} nodes would need "
+                         f"{(n_steps + 1) * network.N * 16 / 2**30:.3g} GB; shorten T or coarsen dt")
     t_eval = np.arange(n_steps + 1) * dt
+    budget = BUDGET_BASE + BUDGET_PER_SECOND * T
+    field = vector_field(network)
+    calls = [0]
+
+    def rhs(t: float, y: np.ndarray) -> np.ndarray:
+        calls[0] += 1
+        if calls[0] > budget:
+            raise _Budget(t)
+        return field(t, y)
 
     def blowup(t: float, y: np.ndarray) -> float:
         return DIVERGENCE_BOUND - float(np.max(np.abs(y))) if np.all(np.isfinite(y)) else -1.0
 
     blowup.terminal = True  # type: ignore[attr-defined]
     with np.errstate(over="ignore", invalid="ignore"):
-        sol = solve_ivp(vector_field(network), (0.0, t_eval[-1]), network.x0.reshape(-1),
-                        method=method, t_eval=t_eval, rtol=rtol, atol=atol, events=blowup)
+        try:
+            sol = solve_ivp(rhs, (0.0, t_eval[-1]), network.x0.reshape(-1),
+                            method=method, t_eval=t_eval, rtol=rtol, atol=atol, events=blowup)
+        except _Budget as stop:
+            raise WorkBudgetExceeded(
+                f"integration stopped at t = {stop.t:.4g} s of {T:g} s after {budget:.3g} evaluations (the work "
+                "budget): the network is too stiff for these parameters (very large alpha, beta, omega or "
+                "coupling)") from None
     if sol.status == 1 or (sol.status == -1 and sol.t.size < t_eval.size):
         t_bad = float(sol.t_events[0][0]) if sol.t_events and sol.t_events[0].size else float(sol.t[-1])
         raise SimulationDiverged(t_bad, DIVERGENCE_BOUND)

@@ -93,3 +93,42 @@ def test_killed_sweep_resumes_to_the_same_result(run_cli, tmp_path: Path) -> Non
         for name in ("rho_g_mean", "rho_k", "status"):
             assert np.array_equal(a[name], b[name]), name
     assert sys.platform != "win32"  # SIGKILL semantics assumed above
+
+
+def _children(pid: int) -> set[int]:
+    kids: set[int] = set()
+    for task in Path(f"/proc/{pid}/task").glob("*"):
+        text = (task / "children").read_text() if (task / "children").exists() else ""
+        kids |= {int(k) for k in text.split()}
+    return kids
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().split(")")[-1].split()[0]
+    except (FileNotFoundError, ProcessLookupError):
+        return False
+    return state != "Z"
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").exists(), reason="needs Linux /proc")
+def test_killed_process_sweep_leaves_no_workers(tmp_path: Path) -> None:
+    """The review's finding 6: after SIGKILL of a `--executor processes` sweep its workers and
+    the resource tracker lived on; they are tied to the parent now."""
+    spec = _write(tmp_path / "kill.json", {**SMALL, "T": 200.0, "chunk_size": 1,
+                                           "sweep": {"c": {"start": 0.0, "stop": 0.5, "num": 6}},
+                                           "metrics": ["rho_g_mean"]})
+    proc = subprocess.Popen([*_command(), "sweep", str(spec), "--executor", "processes", "--workers", "2",
+                             "--out", str(tmp_path / "o")], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 120
+    kids: set[int] = set()
+    while time.monotonic() < deadline and proc.poll() is None and len(kids) < 3:
+        kids |= _children(proc.pid)
+        time.sleep(0.1)
+    assert kids, "the sweep started no worker processes"
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    deadline = time.monotonic() + 20
+    while time.monotonic() < deadline and any(_alive(k) for k in kids):
+        time.sleep(0.2)
+    assert not [k for k in kids if _alive(k)]

@@ -128,6 +128,7 @@ def test_tiny_weights_are_connected_and_margins_relative() -> None:
     far = _network(1e-13 * graphs.complete_graph(4), gamma=0.5)
     rf = certify_quad(far, box=PAPER_BOX)
     assert "disconnected" not in (rf.reason or "")
+    assert graphs.lambda2(far.adjacency) == pytest.approx(1e-13 * 4 / 3, rel=1e-6)  # not rounded to 0
 
 
 def test_below_c_bar_gives_no_certificate(paper5) -> None:
@@ -207,7 +208,7 @@ def test_lambda2_positive_iff_connected(n: int, p: float, seed: int) -> None:
     adj = graphs.random_weighted_graph(n, p, 2.0, seed=seed)
     if (graphs.neighbour_counts(adj) == 0).any():
         return  # isolated nodes are invalid input (N_i = 0)
-    assert (graphs.lambda2(adj) > 1e-10) == graphs.is_connected(adj)
+    assert (graphs.lambda2(adj) > 0) == graphs.is_connected(adj)
 
 
 def _torus(k: int) -> sp.csr_array:
