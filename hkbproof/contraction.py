@@ -207,12 +207,12 @@ def sampled_threshold(norm: norms.Norm, aj: norms.AffineJacobian, cover: Any) ->
     return norms.least_c(norm, aj.at(0.0, norms._hull(norms._sample_points(cover))), aj.Ac, rtol=1e-4)[0]
 
 
-def thresholds(aj: norms.AffineJacobian, box: Box) -> tuple[NormThreshold, ...]:
+def thresholds(aj: norms.AffineJacobian, box: Box, *, max_cells: int = 4000) -> tuple[NormThreshold, ...]:
     """The verified threshold of every norm; a diagonal P is a full P, so 2-full is never
     reported above 2-diag."""
     out: dict[str, NormThreshold] = {}
     for norm in norms.NORMS:
-        th = norms.certify_threshold(norm, aj, box)
+        th = norms.certify_threshold(norm, aj, box, max_cells=max_cells)
         out[norm] = NormThreshold(norm=norm, c_min=th.c_min, c_candidate=th.c_candidate,
                                   c_sampled=sampled_threshold(norm, aj, th.cover), weight=th.weight, cells=th.cells,
                                   cover=th.cover)

@@ -110,7 +110,8 @@ def test_hostile_arguments(capsys, args: tuple[str, ...], fragment: str) -> None
 def test_out_that_cannot_be_written(capsys, tmp_path: Path) -> None:
     afile = tmp_path / "file"
     afile.write_text("mine")
-    for out, fragment in ((afile, "is not a folder"), (afile / "below", "is a file"), (Path("/proc/hk"), "not writable")):
+    cases = ((afile, "is not a folder"), (afile / "below", "is a file"), (Path("/proc/hk"), "not writable"))
+    for out, fragment in cases:
         t0 = time.monotonic()
         _expect_one_line(*run(capsys, "quad", "paper-5", "--out", str(out)), 2, "--out", fragment)
         assert time.monotonic() - t0 < 10  # refused before the work, not after it

@@ -1,0 +1,81 @@
+"""Run the soundness campaign at scale and write reports/SOUNDNESS.md.
+
+    python benchmarks/soundness_campaign.py            # 1000 QUAD cases, 100 contraction cases
+    python benchmarks/soundness_campaign.py --quad 200 --contraction 20
+
+Cases run in parallel processes (one per core); every case is seeded, so the counts are
+reproducible.  See hkbproof/campaign.py for what a case does.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+from hkbproof.campaign import Case, Summary, contraction_case, quad_case
+from hkbproof.io import write_atomic
+
+SEED = 1_000_000
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quad", type=int, default=1000)
+    ap.add_argument("--contraction", type=int, default=100)
+    ap.add_argument("--out", type=Path, default=Path(__file__).resolve().parents[1] / "reports" / "SOUNDNESS.md")
+    args = ap.parse_args()
+    t0 = time.perf_counter()
+    with ProcessPoolExecutor(os.cpu_count() or 1) as pool:
+        cases: list[Case] = list(pool.map(quad_case, range(SEED, SEED + args.quad), chunksize=4))
+        cases += list(pool.map(contraction_case, range(SEED + 10**6, SEED + 10**6 + args.contraction)))
+    seconds = time.perf_counter() - t0
+    summary = Summary(cases=tuple(cases))
+    counts = summary.counts()
+    skipped = {}
+    for c in cases:
+        if not (c.runs_checked or c.runs_left_box) and c.kind != "contraction":
+            key = c.detail.split(" (")[0] if "skipped" in c.detail else c.detail
+            key = "certified only at stiff strengths (skipped)" if "skipped" in c.detail else key
+            skipped[key] = skipped.get(key, 0) + 1
+    lines = [
+        "# Soundness campaign",
+        "",
+        f"`python benchmarks/soundness_campaign.py --quad {args.quad} --contraction {args.contraction}` "
+        f"({seconds:.0f} s on {os.cpu_count()} cores, {platform.processor() or platform.machine()}, seeds from "
+        f"{SEED}). What a case does: `hkbproof/campaign.py`.",
+        "",
+        "| quantity | count |",
+        "|---|---|",
+        f"| QUAD cases (random connected graphs of 3-12 nodes, weights over three decades) | {counts['quad_cases']} |",
+        f"| ... certified (a re-checked certificate on the box) | {counts['quad_certified']} |",
+        "| ... by coupling (fsc / psc / hkb) | " + " / ".join(str(counts["quad_by_coupling"][k])
+                                                       for k in ("fsc", "psc", "hkb")) + " |",
+        f"| runs from random states inside the box, checked against the transient bound at every t | "
+        f"{counts['runs_checked']} |",
+        f"| runs that left the box (hypothesis 4 fails: not a test of the bound) | {counts['runs_left_box']} |",
+        f"| worst max_t eta(t) / bound(t) | {counts['worst_eta_over_bound']:.4g} |",
+        f"| contraction cases (complete graphs, random boxes) | {counts['contraction_cases']} |",
+        f"| ... with a verified threshold | {counts['contraction_certified']} |",
+        f"| worst max_z mu(J(z, c)) + rate on 20,000 random points | {counts['worst_measure_plus_rate']} |",
+        f"| **violations** | **{counts['violations']}** |",
+        "",
+        "Cases without a certificate, by reason:",
+        "",
+        *[f"- {k}: {v}" for k, v in sorted(skipped.items(), key=lambda kv: -kv[1])],
+        "",
+        "```json",
+        json.dumps(counts, indent=1),
+        "```",
+        "",
+    ]
+    write_atomic(args.out, "\n".join(lines))
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,31 @@
+"""The soundness campaign in CI (`hkbproof.campaign`): certify on random irregular weighted
+graphs, then try to break each certificate with runs from random states inside its box.  A
+single violation is a false certificate.  The 1,000-case run is benchmarks/soundness_campaign.py
+(counts in reports/SOUNDNESS.md)."""
+
+from __future__ import annotations
+
+import pytest
+
+from hkbproof.campaign import run_campaign
+
+
+@pytest.fixture(scope="module")
+def summary():
+    return run_campaign(50, 6, seed=20261212)
+
+
+def test_no_certificate_is_broken(summary) -> None:
+    counts = summary.counts()
+    bad = [c.to_dict() for c in summary.cases if c.violation]
+    assert counts["violations"] == 0, bad
+    assert counts["worst_eta_over_bound"] <= 1.0
+    assert counts["worst_measure_plus_rate"] is None or counts["worst_measure_plus_rate"] <= 1e-9
+
+
+def test_the_campaign_certifies_enough_to_mean_something(summary) -> None:
+    counts = summary.counts()
+    assert counts["quad_cases"] == 50 and counts["contraction_cases"] == 6
+    assert counts["quad_certified"] >= 20 and counts["runs_checked"] >= 50
+    assert counts["quad_by_coupling"]["fsc"] >= 10
+    assert counts["contraction_certified"] >= 5
