@@ -50,9 +50,11 @@ import numba
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from hkbproof import executors, graphs, io, kernels, kernels_large, metrics, metrics_batch, sweep
+from hkbproof import graphs, io, metrics
 from hkbproof.couplings import FullState
 from hkbproof.model import Entrainment, Network
+from hkbproof.sweep import executors, kernels, kernels_large, metrics_batch
+from hkbproof.sweep import spec as sweep
 
 SPEC = {
     "network": "paper-6", "coupling": {"kind": "fsc", "c": 0.15},

@@ -40,8 +40,8 @@ _LAZY = {
     "certify_quad": "certificate",
     "quad_study": "validate",
     "plan_sweep": "sweep",
-    "run_sweep": "executors",
-    "integrate_batch": "kernels",
+    "run_sweep": "sweep",
+    "integrate_batch": "sweep.kernels",
     "fit_recording": "fit",
     "FitSettings": "fit",
 }

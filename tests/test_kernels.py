@@ -8,11 +8,12 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from hkbproof import graphs, io, kernels, kernels_large, metrics
+from hkbproof import graphs, io, metrics
 from hkbproof.couplings import FullState, HKBCoupling, NoCoupling, PartialState
 from hkbproof.errors import InputError
-from hkbproof.metrics_batch import batch_metrics
 from hkbproof.model import Entrainment, Network, vector_field
+from hkbproof.sweep import kernels, kernels_large
+from hkbproof.sweep.metrics_batch import batch_metrics
 
 simulate = importlib.import_module("hkbproof.simulate")
 

@@ -7,10 +7,11 @@ import numpy as np
 import pytest
 import scipy.signal
 
-from hkbproof import io, kernels, metrics
+from hkbproof import io, metrics
 from hkbproof.couplings import FullState, HKBCoupling, PartialState
-from hkbproof.metrics_batch import GROUP, batch_metrics, hilbert_along_time
 from hkbproof.model import Entrainment, Network
+from hkbproof.sweep import kernels
+from hkbproof.sweep.metrics_batch import GROUP, batch_metrics, hilbert_along_time
 
 
 @pytest.mark.parametrize("m", [4050, 4001, 4000, 81])

@@ -8,8 +8,9 @@ from typing import Any
 import numpy as np
 import pytest
 
-from hkbproof import executors, sweep
 from hkbproof.errors import InputError
+from hkbproof.sweep import executors
+from hkbproof.sweep import spec as sweep
 
 
 def _spec(**changes: Any) -> dict[str, Any]:
@@ -26,7 +27,8 @@ def _spec(**changes: Any) -> dict[str, Any]:
 def _same(a: executors.SweepResult, b: executors.SweepResult) -> None:
     assert a.data.keys() == b.data.keys()
     for name in a.data:
-        assert np.array_equal(a.data[name], b.data[name], equal_nan=True), name
+        assert np.array_equal(a.data[name], b.data[name], equal_nan=True), (
+            name, float(np.nanmax(np.abs(a.data[name] - b.data[name]))), a.data[name], b.data[name])
     assert np.array_equal(a.status, b.status)
 
 

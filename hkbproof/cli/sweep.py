@@ -24,9 +24,9 @@ def _progress_bar(done: int, total: int) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..executors import run_sweep
     from ..report.sweep import sweep_document, sweep_figures
-    from ..sweep import load_spec, plan_sweep
+    from ..sweep.executors import run_sweep
+    from ..sweep.spec import load_spec, plan_sweep
 
     plan = plan_sweep(load_spec(args.spec))
     if args.out is None:  # the data has to live somewhere: a folder named after the spec

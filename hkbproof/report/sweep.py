@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..executors import SweepResult
+from ..sweep.executors import SweepResult
 from . import figures
 from .document import Block, Bullets, Document, Figure, Heading, Paragraph, Table, fmt
 
@@ -132,7 +132,7 @@ def sweep_document(res: SweepResult, figs: Mapping[str, str]) -> Document:
         Heading("Method"),
         Bullets((
             f"Integration: classical RK4, fixed step dt = {plan.dt:g} s over [0, {plan.T:g}] s, all cells batched "
-            "(hkbproof.kernels); output kept every "
+            "(hkbproof.sweep.kernels); output kept every "
             f"{plan.dt * plan.sample_every:g} s.",
             "Phases: angle of the analytic signal (Hilbert transform) of each mean-removed position over the whole "
             "decimated record; $\\rho_k$, $\\rho_g(t)$ by eqs. (r1), (r2); mean and standard deviation of $\\rho_g(t)$ "

@@ -9,10 +9,10 @@ from typing import Any
 
 import numpy as np
 
-from ..executors import run_sweep
 from ..report import figures, write_atomic
 from ..report.document import Figure, Paragraph
-from ..sweep import plan_sweep
+from ..sweep.executors import run_sweep
+from ..sweep.spec import plan_sweep
 from . import Context, Section, Verdict, recipe, verdict_for
 
 OMEGA_MEAN = 0.5133  # mean natural frequency of paper-6 (Table 6nodesTable); the paper says "Omega ≈ 0.5"

@@ -26,9 +26,9 @@ from typing import Any
 
 import numpy as np
 
-from .errors import InputError
-from .io import write_atomic
-from .sweep import STATUS, SweepPlan, compute_chunk
+from ..errors import InputError
+from ..io import write_atomic
+from .spec import STATUS, SweepPlan, compute_chunk
 
 EXECUTORS = ("serial", "processes", "dask")
 Progress = Callable[[int, int], None]

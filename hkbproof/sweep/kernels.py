@@ -29,14 +29,15 @@ import numpy as np
 import scipy.fft
 import scipy.sparse as sp
 
-from .couplings import FullState, HKBCoupling, NoCoupling, PartialState
-from .errors import DIVERGENCE_BOUND, InputError
-from .model import Network
+from ..couplings import COUPLINGS
+from ..errors import DIVERGENCE_BOUND, InputError
+from ..model import Network
 
 LANES = 64  # members per lane block: long enough to amortise loop set-up and alias checks, short
 # enough that a block's states stay in the L1 cache (measured at N = 6: 64 > 128 > 32 > 16)
 RESEED = 64  # steps between exact evaluations of sin(w t), cos(w t) for the entrainment
-KIND_CODES = {"nc": 0, "fsc": 1, "psc": 2, "hkb": 3}
+# the integer each coupling's kernel branch is selected by (the registry's kernel_code)
+KIND_CODES = {kind: cls.kernel_code for kind, cls in COUPLINGS.items()}
 # fastmath without nnan/ninf: the divergence test must still see NaN and inf
 _FM = {"nsz", "arcp", "contract", "afn", "reassoc"}
 
@@ -92,17 +93,10 @@ class BatchTrajectory:
 
 
 def coefficients(network: Network) -> tuple[str, float, float]:
-    """(kind, coef1, coef2) of a network's coupling as the kernels take them."""
-    cp = network.coupling
-    if isinstance(cp, NoCoupling):
-        return "nc", 0.0, 0.0
-    if isinstance(cp, FullState):
-        return "fsc", cp.c * cp.Gamma[0], cp.c * cp.Gamma[1]
-    if isinstance(cp, PartialState):
-        return "psc", cp.c1, cp.c2
-    if isinstance(cp, HKBCoupling):
-        return "hkb", cp.c * cp.a, cp.c * cp.b
-    raise TypeError(f"unknown coupling {cp!r}")  # pragma: no cover
+    """(kind, coef1, coef2) of a network's coupling as the kernels take them (the coupling
+    class's `kernel_coefficients`)."""
+    c1, c2 = network.coupling.kernel_coefficients()
+    return network.coupling.kind, float(c1[0]), float(c2[0])
 
 
 def batch_from_networks(networks: list[Network]) -> Batch:

@@ -33,12 +33,13 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
-from . import graphs, kernels
-from .couplings import COUPLINGS, Coupling, coupling_from_dict
-from .errors import InputError, finite_number, unknown_key
-from .io import MAX_T, network_from_dict, read_json, read_network_data
+from .. import graphs
+from ..couplings import COUPLINGS, Coupling, coupling_from_dict
+from ..errors import InputError, finite_number, unknown_key
+from ..io import MAX_T, network_from_dict, read_json, read_network_data
+from ..model import PARAMETER_NAMES, Network
+from . import kernels
 from .metrics_batch import batch_metrics
-from .model import PARAMETER_NAMES, Network
 
 METRICS = ("rho_g_mean", "rho_g_std", "rho_E", "rho_k", "eta_tail_max")
 STATUS = {0: "ok", 1: "diverged", 2: "invalid graph"}

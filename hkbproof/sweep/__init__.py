@@ -1,0 +1,16 @@
+"""Parameter sweeps: many networks of eq. (8) [networkeq] integrated at once.
+
+* `spec`: the JSON spec, validated into a `SweepPlan`; the cells and one chunk's computation;
+* `kernels`: the batched fixed-step RK4 integrator (numba), `kernels_large` the same scheme
+  node by node for one large network;
+* `metrics_batch`: the paper's metrics for a whole batch in one pass;
+* `executors`: serial, process and Dask executors over a resumable chunk store, and
+  `SweepResult`.
+"""
+
+from .executors import SweepResult as SweepResult
+from .executors import load_result as load_result
+from .executors import run_sweep as run_sweep
+from .spec import SweepPlan as SweepPlan
+from .spec import load_spec as load_spec
+from .spec import plan_sweep as plan_sweep
