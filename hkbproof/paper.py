@@ -10,6 +10,8 @@ figure counters, and one counter per theorem style); tests/test_paper.py recount
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 
 from .couplings import Coupling, FullState, HKBCoupling, NoCoupling, PartialState
@@ -63,6 +65,51 @@ def fig(label: str, panel: str = "") -> str:
 def thm(label: str) -> str:
     kind, number = THEOREMS[label]
     return f"{kind} {number}" + ("" if label == "corollary" else f" [{label}]")
+
+
+_KINDS = r"eqs?\.|Tables?|Figs?\.|Theorem"
+_LIST = r"\(?[A-Za-z][\w.]*\)?(?:(?:, | and | or |/)(?!(?:" + _KINDS + r")\b)\(?[A-Za-z][\w.]*\)?)*"
+_CITE = re.compile(r"\b(" + _KINDS + ") (" + _LIST + ")")
+
+
+def _one(kind: str, label: str) -> str | None:
+    """The numbered citation of one label, or None if it is not one of the paper's labels."""
+    bare = label.strip("()")
+    if kind.startswith("eq"):
+        return f"({EQUATIONS[bare]}) [{bare}]" if bare in EQUATIONS else None
+    if kind.startswith("Table"):
+        return f"{TABLES[bare]} [{bare}]" if bare in TABLES else None
+    if kind.startswith("Fig"):
+        if bare in FIGURES:
+            return f"{FIGURES[bare]} [{bare}]"
+        if bare[-1:] in ("a", "b") and bare[:-1] in FIGURES:
+            return f"{FIGURES[bare[:-1]]}{bare[-1]} [{bare[:-1]}]"
+        return None
+    return f"{THEOREMS[bare][1]} [{bare}]" if bare in THEOREMS and bare != "corollary" else None
+
+
+def cite(text: str) -> str:
+    """Rewrite citations by LaTeX label into the published numbering: "eq. QUADthMinc" ->
+    "eq. (37) [QUADthMinc]", "Fig. syncLev6a" -> "Fig. 2a [syncLev6]", "Table rhoKcomp" ->
+    "Table 4 [rhoKcomp]", also in lists ("eqs. r1, r2 and r3").  Text already numbered, and
+    words that are not the paper's labels, are left alone.  The renderers apply it to every
+    report, so a label is numbered the same way everywhere."""
+    def repl(m: re.Match[str]) -> str:
+        kind, body = m.group(1), m.group(2)
+        parts = re.split(r"(, | and | or |/)", body)
+        out = []
+        for k, part in enumerate(parts):
+            if k % 2:
+                out.append(part)
+                continue
+            core = part.rstrip(".")
+            if core.endswith(")") and not core.startswith("("):  # the close of an outer parenthesis
+                core = core[:-1]
+            numbered = _one(kind, core)
+            out.append(part if numbered is None else numbered + part[len(core):])
+        return f"{kind} " + "".join(out)
+
+    return _CITE.sub(repl, text)
 
 
 def default_coupling(kind: str) -> Coupling:

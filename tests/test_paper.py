@@ -12,10 +12,13 @@ Tolerances are what our reproduction honestly supports (see reports/simulation.m
 
 from __future__ import annotations
 
+import re
+from pathlib import Path
+
 import numpy as np
 import pytest
 
-from hkbproof import load_network
+from hkbproof import load_network, paper
 from hkbproof.experiment import run_simulation
 from hkbproof.paper import COUPLINGS, RHO_DYADIC_FSC, RHO_G_MEAN_STATED, RHO_K
 
@@ -63,3 +66,46 @@ def test_rho_g_about_04_uncoupled_and_09_coupled(runs):
 def test_node5_has_the_lowest_rho_k_under_every_coupling(runs):
     for name in ("FSC", "PSC", "HKB"):
         assert int(np.argmin(runs[name].rho_k)) == NODE5
+
+
+SEED = Path(__file__).resolve().parents[2] / "shared" / "seeds" / "000_106fb58537300bf5.txt"
+
+
+@pytest.mark.skipif(not SEED.exists(), reason="the paper's LaTeX source is not beside the checkout")
+def test_numbering_is_counted_from_the_latex_source():
+    """Equations, tables, figures and theorems as the published paper numbers them: counted
+    from the order of the environments (equation*, unnumbered, excluded; one counter per
+    theorem style), each label taking the number of the environment it sits in."""
+    body = SEED.read_text().split("\\begin{document}", 1)[1]
+    envs = ("equation", "table", "figure", "thm", "cor", "dfn", "rem")
+    counters = dict.fromkeys(envs, 0)
+    stack: list[tuple[str, int]] = []
+    found: dict[str, tuple[str, int]] = {}
+    for m in re.finditer(r"\\begin\{(\w+\*?)\}|\\end\{(\w+\*?)\}|\\label\{([^}]*)\}", body):
+        if m.group(1) in envs:
+            counters[m.group(1)] += 1
+            stack.append((m.group(1), counters[m.group(1)]))
+        elif m.group(1) == "equation*":
+            stack.append(("equation*", 0))
+        elif m.group(2) in (*envs, "equation*"):
+            stack.pop()
+        elif m.group(3) and stack:
+            found[m.group(3).split(":", 1)[-1].split(".", 1)[-1]] = stack[-1]
+    tables = {k: n for k, (env, n) in found.items() if env == "table"}
+    figures = {k: n for k, (env, n) in found.items() if env == "figure"}
+    eqs = {k: n for k, (env, n) in found.items() if env == "equation"}
+    assert tables == paper.TABLES
+    assert figures == paper.FIGURES
+    assert eqs == paper.EQUATIONS
+    assert {k: n for k, (env, n) in found.items() if env == "thm"} == {
+        k: v[1] for k, v in paper.THEOREMS.items() if v[0] == "Theorem"}
+    assert counters["cor"] == 1 and counters["equation"] == max(paper.EQUATIONS.values())
+
+
+def test_cite_numbers_labels_in_report_text():
+    assert paper.cite("eq. QUADthMinc") == "eq. (37) [QUADthMinc]"
+    assert paper.cite("Fig. syncLev6a and Table rhoKcomp") == "Fig. 2a [syncLev6] and Table 4 [rhoKcomp]"
+    assert paper.cite("eqs. (r1), (r2), (r4)") == "eqs. (16) [r1], (17) [r2], (19) [r4]"
+    assert paper.cite("(eq. gbseqdef).") == "(eq. (11) [gbseqdef])."
+    assert paper.cite("Theorem ctheorythm") == "Theorem 1 [ctheorythm]"
+    assert paper.cite("the Table of contents, eq. (37) [QUADthMinc]") == "the Table of contents, eq. (37) [QUADthMinc]"

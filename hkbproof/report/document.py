@@ -83,3 +83,23 @@ def status_blocks(status: str, reason: str | None, what: str = "Certificate") ->
     text = (f"**Status: {status}** ({MEANING[status]}; certified: {'yes' if is_certified(status) else 'no'})."  # type: ignore[index]
             + (f" {reason}" if reason else ""))
     return [Heading(what), Paragraph(text)]
+
+
+def cited(doc: Document) -> Document:
+    """The document with every citation of the paper by LaTeX label in the published numbering
+    ("eq. QUADthMinc" -> "eq. (37) [QUADthMinc]", see `paper.cite`): both renderers show it so."""
+    from ..paper import cite
+
+    def block(b: Block) -> Block:
+        if isinstance(b, (Heading, Paragraph)):
+            return dataclasses.replace(b, text=cite(b.text))
+        if isinstance(b, Bullets):
+            return Bullets(tuple(cite(t) for t in b.items))
+        if isinstance(b, Table):
+            return Table(tuple(cite(h) for h in b.header), tuple(tuple(cite(c) for c in r) for r in b.rows),
+                         cite(b.caption))
+        if isinstance(b, Figure):
+            return Figure(b.path, cite(b.caption))
+        return b
+
+    return Document(title=cite(doc.title), blocks=tuple(block(b) for b in doc.blocks))

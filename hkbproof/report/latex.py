@@ -5,7 +5,7 @@ from __future__ import annotations
 import re
 from pathlib import PurePosixPath
 
-from .document import Bullets, Code, Document, Equation, Figure, Heading, Paragraph, Table
+from .document import Bullets, Code, Document, Equation, Figure, Heading, Paragraph, Table, cited
 
 # Unicode that reports use in prose, mapped to LaTeX (pdflatex cannot typeset it raw).
 _UNICODE = {
@@ -66,6 +66,7 @@ def _columns(table: Table) -> str:
 
 
 def render(doc: Document, *, pdf_figures: bool = True) -> str:
+    doc = cited(doc)
     out = [
         r"\documentclass[11pt,a4paper]{article}",
         r"\usepackage[utf8]{inputenc}",

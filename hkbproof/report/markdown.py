@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from .document import Bullets, Code, Document, Equation, Figure, Heading, Paragraph, Table
+from .document import Bullets, Code, Document, Equation, Figure, Heading, Paragraph, Table, cited
 
 
 def _cell(text: str) -> str:
@@ -10,6 +10,7 @@ def _cell(text: str) -> str:
 
 
 def render(doc: Document) -> str:
+    doc = cited(doc)
     out: list[str] = [f"# {doc.title}", ""]
     for b in doc.blocks:
         if isinstance(b, Heading):
