@@ -91,6 +91,7 @@ class SimulationCheck:
     eta_tail_max: float
     bounds: tuple[float, float]
     exit: str | None  # where the run first left the box, None if it stayed inside
+    node_ids: tuple[Any, ...]
     t: np.ndarray
     eta: np.ndarray
     x: np.ndarray
@@ -269,7 +270,7 @@ def _simulation_check(traj: Trajectory | None, network: Network | None, box: Box
         when, row, coord = hit
         where = f"node {network.node_ids[row]!r} left the box at t = {when:.4g} s (coordinate x{coord + 1})"
     return SimulationCheck(c=c_val, T=T, eta_tail_max=eta_tail_max(traj), bounds=trajectory_bounds(traj), exit=where,
-                           t=traj.t, eta=eta(traj), x=traj.x)
+                           node_ids=network.node_ids, t=traj.t, eta=eta(traj), x=traj.x)
 
 
 def analyse_contraction(*, N: int | None = None, coupling: CouplingKind = "fsc", network: Network | None = None,

@@ -208,12 +208,23 @@ def _rows(path: Path) -> tuple[list[str], list[tuple[int, list[str]]]]:
     delimiter = next((d for d in (",", ";", "\t") if d in first), ",")
     parsed = list(csv.reader((ln for _, ln in numbered), delimiter=delimiter))
     header = [h.strip() for h in parsed[0]]
+    if all(_looks_numeric(h) for h in header):
+        raise InputError(f"{path.name} line {numbered[0][0]}: the first row is all numbers, so the file has no header "
+                         "row; add one (time, then one name per person)")
     for j, h in enumerate(header):
         if not h:
             raise InputError(f"{path.name} line {numbered[0][0]}: column {j + 1} has no name")
         if h in header[:j]:
             raise InputError(f"{path.name} line {numbered[0][0]}: duplicate column {h!r}")
     return header, [(numbered[k][0], cells) for k, cells in enumerate(parsed[1:], start=1)]
+
+
+def _looks_numeric(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
 
 
 def _number(cell: str, where: str) -> float:

@@ -132,3 +132,16 @@ def test_killed_process_sweep_leaves_no_workers(tmp_path: Path) -> None:
     while time.monotonic() < deadline and any(_alive(k) for k in kids):
         time.sleep(0.2)
     assert not [k for k in kids if _alive(k)]
+
+
+def test_example_spec_is_valid_and_help_documents_the_format(run_cli, tmp_path: Path) -> None:
+    from hkbproof.sweep.spec import plan_sweep
+
+    res = run_cli("sweep", "--example")
+    assert res.returncode == 0
+    spec = json.loads(res.stdout)
+    assert plan_sweep(spec).shape == (10, 4)
+    helptext = run_cli("sweep", "--help").stdout
+    for frag in ("omega[ID]", "sweep.npz", "resumes", "a swept strength needs no value"):
+        assert frag in helptext, frag
+    assert_one_line_error(run_cli("sweep"), "--example")

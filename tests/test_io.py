@@ -103,3 +103,22 @@ def test_movement_csv(tmp_path):
     path.write_text("\n".join([*rows[:5], "0.5,abc,1", *rows[6:]]))
     with pytest.raises(InputError, match="line 6, column 'p1': 'abc' is not a number"):
         read_recording(path)
+
+
+def test_written_files_respect_the_umask(tmp_path):
+    """Issue 10, item 8: mkstemp's 0600 is not what `open` would give."""
+    import os
+    import stat
+
+    from hkbproof.io import write_atomic
+
+    old = os.umask(0o022)
+    try:
+        write_atomic(tmp_path / "a.md", "text")
+        os.umask(0o077)
+        write_atomic(tmp_path / "b.md", b"bytes")
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE((tmp_path / "a.md").stat().st_mode) == 0o644
+    assert stat.S_IMODE((tmp_path / "b.md").stat().st_mode) == 0o600
+    assert not list(tmp_path.glob(".*.tmp"))

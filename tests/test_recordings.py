@@ -136,3 +136,13 @@ def test_tolerance_and_records_are_checked():
         from_samples(t * (1 + 0.02 * (np.arange(50) % 2)), x, ("a", "b"), step_tolerance=0.01)
     with pytest.raises(ValueError, match="uniform grid"):
         Recording(t=t**2, positions=x, names=("a", "b"))
+
+
+def test_a_file_without_header_row_is_refused(tmp_path):
+    """Issue 10, item 10: the first sample must not silently become the names."""
+    from hkbproof.recordings import read_recording
+
+    path = tmp_path / "noheader.csv"
+    path.write_text("\n".join(f"{k * 0.01:.2f},{0.1 * k:.3f},{0.2 * k:.3f}" for k in range(50)))
+    with pytest.raises(InputError, match="line 1: the first row is all numbers"):
+        read_recording(path)

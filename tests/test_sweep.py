@@ -126,3 +126,19 @@ def test_bad_specs_name_the_fault(changes: dict[str, Any], fragment: str) -> Non
     with pytest.raises(InputError, match=None) as info:
         sweep.plan_sweep(_spec(**changes))
     assert fragment in str(info.value)
+
+
+def test_node_parameters_are_named_by_the_graph_files_ids(tmp_path: Path) -> None:
+    """Issue 10, item 6: "omega[5]" on paper-6 is the node the paper calls 5 (row 4), the report
+    says node 5, and "omega[6]" exists."""
+    from hkbproof.report import render
+    from hkbproof.report.sweep import sweep_document
+
+    plan = sweep.plan_sweep(_spec(sweep={"omega[5]": [0.2, 0.9]}, metrics=["rho_g_mean", "rho_k"]))
+    batch = sweep._cells_batch(plan, plan.cell_values(0, 2), plan.network.adjacency)
+    changed = np.flatnonzero(np.any(batch.omega != plan.network.omega[:, None], axis=1))
+    assert changed.tolist() == [4] and plan.network.node_ids[4] == 5
+    res = executors.run_sweep(plan, tmp_path, executor="serial")
+    md = render(sweep_document(res, {}), res.to_dict(), "md")
+    assert "$\\omega$ of node 5" in md and "| node 5 |" in md and "| node 6 |" in md
+    assert sweep.plan_sweep(_spec(sweep={"omega[6]": [0.5]}, metrics=["rho_g_mean"])).dims == ("omega[6]",)

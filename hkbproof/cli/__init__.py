@@ -19,6 +19,24 @@ from ..io import check_writable_dir
 _COMMANDS = ("simulate", "metrics", "fit", "contraction", "quad", "sweep", "reproduce")
 
 
+DESCRIPTION = """\
+Prove, falsify and measure synchronization in heterogeneous networks of HKB oscillators
+(Alderisio, Bardy & di Bernardo).  NETWORK is a graph.json or a preset: paper-6 (Table 3,
+the complete graph) or paper-5 (Table 6, the weighted graph of the numerical validation)."""
+EPILOG = """\
+Every certificate has a status: proven (every hypothesis proven), conditional (on hypotheses
+you stated, none contradicted by the tool's own runs), estimate (a hypothesis was read off a
+simulation) or none.  Every command takes --format md|json|tex and --out DIR.
+Exit status: 0 when the analysis ran (whatever its verdict); 1 when a simulation diverged, a
+work budget was exceeded, or --require-certificate found no proven or conditional result;
+2 for invalid input or usage (one line on stderr naming the field).
+Examples:
+  hkbproof simulate paper-6 --coupling hkb          the paper's HKB run (a = b = -1, c = 0.15)
+  hkbproof quad paper-5 --c 1.45 --bounds 2.6,0.96  the paper's corollary, re-checked
+  hkbproof contraction --N 6 --params paper-6       Theorem 1, and what contracts rigorously
+  hkbproof reproduce --quick                        every table and figure of the paper"""
+
+
 class _Parser(argparse.ArgumentParser):
     """argparse, but usage errors are one line on stderr and exit 2."""
 
@@ -28,7 +46,8 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="hkbproof", description=__doc__.split("\n\n")[0] if __doc__ else None)
+    parser = _Parser(prog="hkbproof", description=DESCRIPTION, epilog=EPILOG,
+                     formatter_class=argparse.RawDescriptionHelpFormatter)
     from .. import __version__
 
     parser.add_argument("--version", action="version", version=f"hkbproof {__version__}")

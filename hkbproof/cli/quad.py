@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING
 
 from ..io import read_json
 from .common import CommandOutput, add_output_options, emit, positive_float, positive_pair
-from .simulate import add_coupling_options, resolve_network
+from .simulate import add_coupling_options, coupling_notes, resolve_network
 
 if TYPE_CHECKING:
     from ..splits import Split
@@ -30,7 +30,9 @@ def run(args: argparse.Namespace) -> int:
     split = read_split(args.split) if args.split is not None else None
     study = quad_study(net, bounds=args.bounds, split=split, T=T, extra_c=paper_couplings(net.name),
                        scan_points=args.scan_points)
-    return emit(CommandOutput(stem="quad", data=study.to_dict(), build=lambda figs: quad_document(study, figs),
+    notes = coupling_notes(args)
+    return emit(CommandOutput(stem="quad", data={**study.to_dict(), "notes": list(notes)},
+                              build=lambda figs: quad_document(study, figs, notes),
                               figures=quad_figures(study), certified=study.result.certified,
                               status=study.result.status), args)
 

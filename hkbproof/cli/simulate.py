@@ -3,12 +3,17 @@
 from __future__ import annotations
 
 import argparse
+import io
+import json
+from pathlib import Path
+
+import numpy as np
 
 from .. import paper
 from ..couplings import COUPLING_KINDS, COUPLINGS, Coupling, coupling_from_dict
 from ..errors import InputError
-from ..experiment import PHASE_SOURCES, MetricSettings, run_simulation
-from ..io import load_network_and_defaults
+from ..experiment import PHASE_SOURCES, MetricSettings, SimulationResult, run_simulation
+from ..io import check_writable_dir, load_network_and_defaults, write_atomic
 from ..model import Entrainment
 from ..report.simulation import simulation_document, simulation_figures
 from .common import CommandOutput, add_output_options, emit, finite_float, nonneg_float, positive_float
@@ -41,22 +46,35 @@ def add_network_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--atol", type=positive_float, default=1e-12, help="DOP853 absolute tolerance")
 
 
-def resolve_coupling(args: argparse.Namespace, current: Coupling) -> Coupling:
+def resolve_coupling(args: argparse.Namespace, current: Coupling) -> tuple[Coupling, str | None]:
     """The coupling the options ask for: --coupling picks the kind (paper strengths by
-    default), --c/--c1/--c2/--a/--b override strengths of that kind."""
+    default), --c/--c1/--c2/--a/--b override strengths of that kind; and a note for the
+    report when strengths were taken from the paper rather than given."""
     kind = args.coupling or current.kind
-    base = (paper.default_coupling(kind) if kind != current.kind else current).strengths()
+    from_paper = kind != current.kind
+    base = (paper.default_coupling(kind) if from_paper else current).strengths()
     given = {k: getattr(args, k) for k in STRENGTH_OPTIONS if getattr(args, k) is not None}
     unused = set(given) - set(COUPLINGS[kind].parameters)
     if unused:
         raise InputError(f"--{sorted(unused)[0]}: not a parameter of coupling {kind!r}")
-    return coupling_from_dict({"kind": kind, **base, **given})
+    defaulted = [k for k in COUPLINGS[kind].parameters if k not in given] if from_paper else []
+    note = (f"--coupling {kind} without " + ", ".join(f"--{k}" for k in defaulted) + ": "
+            + ", ".join(f"{k} = {base[k]:g}" for k in defaulted) + f" taken from the paper ({paper.table('rhoKcomp')})"
+            if defaulted else None)
+    return coupling_from_dict({"kind": kind, **base, **given}), note
+
+
+def coupling_notes(args: argparse.Namespace) -> tuple[str, ...]:
+    """The notes `resolve_network` left for the report (defaults taken from the paper)."""
+    return tuple(getattr(args, "notes", ()))
 
 
 def resolve_network(args: argparse.Namespace):  # type: ignore[no-untyped-def]
     """(network with the requested coupling and entrainment, duration T)."""
     net, defaults = load_network_and_defaults(args.network)
-    net = net.replace(coupling=resolve_coupling(args, net.coupling))
+    coupling, note = resolve_coupling(args, net.coupling)
+    net = net.replace(coupling=coupling)
+    args.notes = (note,) if note else ()
     amp, freq = args.entrain_amplitude, args.entrain_frequency
     if (amp is None) != (freq is None):
         raise InputError("--entrain-amplitude and --entrain-frequency go together")
@@ -66,12 +84,41 @@ def resolve_network(args: argparse.Namespace):  # type: ignore[no-untyped-def]
     return net, T
 
 
+def _check_save(path: Path | None) -> None:
+    if path is None:
+        return
+    if path.suffix not in (".npz", ".csv"):
+        raise InputError(f"--save {path}: the file must end in .npz or .csv")
+    check_writable_dir(path.parent, "--save")
+    if path.is_dir():
+        raise InputError(f"--save {path}: is a folder")
+
+
+def save_trajectory(res: SimulationResult, path: Path) -> None:
+    """The run's t and x as .npz (t (M,), x (M, N, 2), node_ids, the network as JSON) or as .csv
+    (a header row t, x1_<id>, x2_<id> per node, then one row per sample), written atomically."""
+    net, traj = res.network, res.trajectory
+    if path.suffix == ".npz":
+        buf = io.BytesIO()
+        np.savez(buf, t=traj.t, x=traj.x, node_ids=np.array([str(i) for i in net.node_ids]),
+                 network=np.array(json.dumps(net.to_dict())))
+        write_atomic(path, buf.getvalue())
+        return
+    cols = ["t"] + [f"x{k}_{nid}" for nid in net.node_ids for k in (1, 2)]
+    flat = np.column_stack([traj.t, traj.x.reshape(traj.t.size, -1)])
+    text = ",".join(cols) + "\n" + "\n".join(",".join(f"{v:.10g}" for v in row) for row in flat) + "\n"
+    write_atomic(path, text)
+
+
 def run(args: argparse.Namespace) -> int:
+    _check_save(args.save)
     net, T = resolve_network(args)
     settings = metric_settings(args)
     res = run_simulation(net, T=T, dt=args.dt, rtol=args.rtol, atol=args.atol, settings=settings)
-    return emit(CommandOutput(stem="simulation", data=res.to_dict(),
-                              build=lambda figs: simulation_document(res, figs),
+    if args.save is not None:
+        save_trajectory(res, args.save)
+    return emit(CommandOutput(stem="simulation", data={**res.to_dict(), "notes": list(coupling_notes(args))},
+                              build=lambda figs: simulation_document(res, figs, coupling_notes(args)),
                               figures=simulation_figures(res)), args)
 
 
@@ -102,5 +149,8 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
                        description=__doc__)
     add_network_options(p)
     add_metric_options(p)
+    p.add_argument("--save", type=Path, metavar="FILE",
+                   help="also write the trajectory: FILE.npz (t, x, node_ids, network) or FILE.csv (t, then x1_ID, "
+                        "x2_ID per node)")
     add_output_options(p)
     p.set_defaults(run=run)

@@ -6,6 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from ..errors import InputError
 from ..report import FORMATS
 from .common import CommandOutput, add_output_options, emit
 
@@ -24,6 +25,14 @@ def _progress_bar(done: int, total: int) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.example:
+        from ..report import to_json
+        from ..sweep.spec import EXAMPLE_SPEC
+
+        sys.stdout.write(to_json(EXAMPLE_SPEC))
+        return 0
+    if args.spec is None:
+        raise InputError("give a SPEC.json (or --example to print one)")
     from ..report.sweep import sweep_document, sweep_figures
     from ..sweep.executors import run_sweep
     from ..sweep.spec import load_spec, plan_sweep
@@ -46,8 +55,12 @@ def run(args: argparse.Namespace) -> int:
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
-    p = sub.add_parser("sweep", help="run a parameter sweep from a JSON spec (resumable)", description=__doc__)
-    p.add_argument("spec", metavar="SPEC.json", help="the sweep spec (see hkbproof.sweep)")
+    from ..sweep.spec import SPEC_FORMAT
+
+    p = sub.add_parser("sweep", help="run a parameter sweep from a JSON spec (resumable)", description=__doc__,
+                       epilog=SPEC_FORMAT, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("spec", metavar="SPEC.json", nargs="?", help="the sweep spec (format below)")
+    p.add_argument("--example", action="store_true", help="print an example spec and exit")
     p.add_argument("--executor", choices=EXECUTORS, default="processes",
                    help="where chunks run (default: local processes)")
     p.add_argument("--scheduler", metavar="ADDRESS", default=None,

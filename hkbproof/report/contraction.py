@@ -275,7 +275,7 @@ def contraction_figures(res: ContractionResult) -> dict[str, Callable[[Path], No
             fig, ax = figures.new_figure(7.5, 4.5)
             for i in range(sim.x.shape[1]):
                 ax.plot(sim.x[:, i, 0], sim.x[:, i, 1], lw=0.6, color=figures.NODE_COLOURS[i % 10],
-                        label=f"node {i + 1}")
+                        label=f"node {sim.node_ids[i]}")
             b = res.box
             assert b is not None
             ax.plot([-b.x1_max, b.x1_max, b.x1_max, -b.x1_max, -b.x1_max],

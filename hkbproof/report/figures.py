@@ -83,13 +83,21 @@ def plot_series(t: np.ndarray, series: dict[str, np.ndarray], stem: Path, *, yla
     _finish(fig, ax, stem, xlabel="time t (s)", ylabel=ylabel, title=title, logy=logy, ylim=ylim)
 
 
+def clipped_bars(means: Sequence[float], stds: Sequence[float], lo: float = 0.0, hi: float = 1.0) -> np.ndarray:
+    """yerr (2, n) for mean - std .. mean + std cut at the range [lo, hi] of a metric."""
+    m, s = np.asarray(means, dtype=float), np.asarray(stds, dtype=float)
+    return np.stack([m - np.maximum(m - s, lo), np.minimum(m + s, hi) - m])
+
+
 def plot_errorbars(labels: Sequence[str], means: Sequence[float], stds: Sequence[float], stem: Path, *,
                    ylabel: str, reference: dict[str, Sequence[float]] | None = None, title: str = "") -> None:
-    """Mean (circle) and standard deviation (bar) per category, as in the paper's Fig. syncLev6a;
-    `reference` adds other values per category (e.g. the paper's) as crosses."""
+    """Mean (circle) and standard deviation (bar) per category, as in the paper's Fig. syncLev6a,
+    the bar clipped to the metric's range [0, 1] (`clipped_bars`); `reference` adds other values
+    per category (e.g. the paper's) as crosses."""
     fig, ax = new_figure(6.0, 3.8)
     x = np.arange(len(labels))
-    ax.errorbar(x, means, yerr=stds, fmt="o", capsize=6, ms=7, color="C0", label="ours: mean ± std")
+    ax.errorbar(x, means, yerr=clipped_bars(means, stds), fmt="o", capsize=6, ms=7, color="C0",
+                label="ours: mean ± std (clipped to [0, 1])")
     for k, (label, vals) in enumerate((reference or {}).items()):
         ax.plot(x, vals, "x", ms=9, mew=2, color=f"C{k + 1}", label=label)
     ax.set_xticks(x, labels)

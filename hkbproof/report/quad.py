@@ -227,10 +227,11 @@ def _graph(study: QuadStudy) -> list[Block]:
     return blocks
 
 
-def quad_document(study: QuadStudy, figs: Mapping[str, str]) -> Document:
+def quad_document(study: QuadStudy, figs: Mapping[str, str], notes: tuple[str, ...] = ()) -> Document:
     r = study.result
-    blocks: list[Block] = [*status_blocks(r.status, r.reason), *_graph(study), *_theorem(), *_program(study),
-                           *_result(study), *_hypotheses(study), *_splits(study), *_paper(study), *_loose(study)]
+    blocks: list[Block] = [*status_blocks(r.status, r.reason), *([Bullets(notes)] if notes else []),
+                           *_graph(study), *_theorem(), *_program(study), *_result(study), *_hypotheses(study),
+                           *_splits(study), *_paper(study), *_loose(study)]
     if "quad_validation" in figs and study.scan is not None:
         has_eps = any(e is not None for e in study.scan.epsilon)
         caption = (f"Measured max $\\eta$ over the last half of T = {study.T:g} s against the coupling strength"

@@ -84,10 +84,10 @@ def metrics_blocks(m: SyncMetrics, names: tuple[str, ...], discard: float, level
     return blocks
 
 
-def simulation_document(res: SimulationResult, figs: Mapping[str, str]) -> Document:
+def simulation_document(res: SimulationResult, figs: Mapping[str, str], notes: tuple[str, ...] = ()) -> Document:
     net = res.network
     p_m, v_m = res.bounds
-    names = tuple(f"node {k + 1}" for k in range(net.N))
+    names = tuple(f"node {nid}" for nid in net.node_ids)
     ent = net.entrainment
     setting_rows = [
         ("network", net.name or "(unnamed)"),
@@ -112,6 +112,8 @@ def simulation_document(res: SimulationResult, figs: Mapping[str, str]) -> Docum
         "simulation_eta": "Error norm $\\eta(t)$ (log scale)",
     }
     blocks += [Figure(figs[k], v) for k, v in captions.items() if k in figs]
+    if notes:
+        blocks = [Bullets(tuple(notes)), *blocks]
     return Document(title=f"hkbproof simulate: {net.name or 'network'}", blocks=tuple(blocks))
 
 
@@ -124,7 +126,8 @@ def simulation_figures(res: SimulationResult) -> dict[str, Callable[[Path], None
     lines = {"chance level": m.rho_g_chance} if m.rho_g_chance is not None else None
 
     def positions(stem: Path) -> None:
-        figures.plot_positions(t, res.trajectory.positions, stem, title=coupling_text(res.network))
+        figures.plot_positions(t, res.trajectory.positions, stem, title=coupling_text(res.network),
+                               labels=[f"node {nid}" for nid in res.network.node_ids])
 
     def rho_g(stem: Path) -> None:
         figures.plot_series(t[skip:], {"$\\rho_g(t)$": m.rho_g_t}, stem, ylabel="$\\rho_g(t)$",

@@ -31,7 +31,10 @@ SCALAR_METRICS = ("rho_g_mean", "rho_g_std", "rho_E", "eta_tail_max")
 def param_label(name: str) -> str:
     if name in PARAM_LABELS:
         return PARAM_LABELS[name]
-    return f"${name.split('[')[0]}$ of node {name.split('[')[1].rstrip(']')}" if "[" in name else name
+    if "[" in name:  # a node parameter, "omega[5]": the node id of the graph file
+        base, node = name.split("[", 1)
+        return f"$\\{base}$ of node {node.rstrip(']')}"
+    return name
 
 
 def _heatmap(res: SweepResult, metric: str, stem: Path) -> None:
@@ -121,6 +124,13 @@ def sweep_document(res: SweepResult, figs: Mapping[str, str]) -> Document:
         Paragraph(f"Status: {counts['ok']} ok, {counts['diverged']} diverged (|x| > 1e6; their metrics are NaN), "
                   f"{counts['invalid graph']} with an invalid random graph."),
     ]
+    if "rho_k" in res.data:
+        rk = res.data["rho_k"].reshape(-1, plan.network.N)
+        rows = tuple((f"node {nid}", fmt(float(np.nanmin(rk[:, k]))), fmt(float(np.nanmedian(rk[:, k]))),
+                      fmt(float(np.nanmax(rk[:, k])))) for k, nid in enumerate(plan.network.node_ids))
+        blocks.append(Table(("$\\rho_k$ (eq. r1)", "min", "median", "max"), rows,
+                            caption="Degree of synchronization of each node over all cells (node ids of the graph "
+                                    "file; the array rho_k in sweep.npz has one entry per node)"))
     for name, path in figs.items():
         metric = name.removeprefix("sweep_")
         blocks.append(Figure(path, f"{METRIC_LABELS[metric]} over the grid"
@@ -132,8 +142,9 @@ def sweep_document(res: SweepResult, figs: Mapping[str, str]) -> Document:
         Heading("Method"),
         Bullets((
             f"Integration: classical RK4, fixed step dt = {plan.dt:g} s over [0, {plan.T:g}] s, all cells batched "
-            "(hkbproof.sweep.kernels); output kept every "
-            f"{plan.dt * plan.sample_every:g} s.",
+            f"(hkbproof.sweep.kernels); output on {plan.samples} samples evenly over [0, {plan.T:g}] s (one every "
+            f"{plan.sample_dt:.4g} s; a 5-smooth count, so the Hilbert FFTs are fast), read off the RK4 steps "
+            "by their cubic Hermite interpolant.",
             "Phases: angle of the analytic signal (Hilbert transform) of each mean-removed position over the whole "
             "decimated record; $\\rho_k$, $\\rho_g(t)$ by eqs. (r1), (r2); mean and standard deviation of $\\rho_g(t)$ "
             "over all samples; $\\rho_E$ by eq. (entrIndexHKB) with $\\theta_\\zeta = \\omega_\\zeta t - \\pi/2$.",

@@ -97,7 +97,8 @@ def entrainment_comparison(ctx: Context) -> Section:
     fig, ax = figures.new_figure(7.5, 4.0)
     colours = ["green", "red", "blue", "black"]
     for i, (name, _) in enumerate(signals.items()):
-        ax.errorbar(x + (i - 1.5) * 0.12, mean[i], yerr=std[i], fmt="o", capsize=4, color=colours[i], label=name)
+        ax.errorbar(x + (i - 1.5) * 0.12, mean[i], yerr=figures.clipped_bars(mean[i], std[i]), fmt="o", capsize=4,
+                    color=colours[i], label=name)
     ax.set_xticks(x, labels)
     ax.set_ylabel("group synchronization $\\rho_g$")
     ax.set_ylim(0, 1.05)

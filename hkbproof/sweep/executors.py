@@ -57,7 +57,7 @@ class SweepResult:
             "shape": list(self.plan.shape),
             "coords": {d: self.plan.coords[d].tolist() for d in self.plan.dims},
             "metrics": list(self.plan.metrics),
-            "T": self.plan.T, "dt": self.plan.dt, "sample_dt": self.plan.dt * self.plan.sample_every,
+            "T": self.plan.T, "dt": self.plan.dt, "sample_dt": self.plan.sample_dt, "samples": self.plan.samples,
             "n_cells": self.plan.n_cells,
             "status_counts": {STATUS[k]: int((self.status == k).sum()) for k in STATUS},
             "executor": self.executor,

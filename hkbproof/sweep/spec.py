@@ -9,13 +9,16 @@ coupling eq. gsldc / gsipvc / gshkbc, entrainment eq. hkbExtSig) integrated by
 of `chunk_size` in C order of the grid; a chunk's numbers depend on its cells only, so
 results are identical whatever the executor or chunk size (see `executors`).
 
-Output is kept every `sample_every` = 5 steps (0.05 s at dt = 0.01) by default: measured on
+Output is kept at least every `sample_every` = 5 steps (0.05 s at dt = 0.01) by default, on
+M evenly spaced samples with M 5-smooth (`kernels.sample_grid`; T = 200: 4050 samples, one
+every 0.0494 s) so that the FFTs of the phase metrics are fast: measured on
 16 random cells of all four couplings, decimating to 0.1 s moves rho_g_mean, rho_k, rho_E
 by at most 6.4e-4 but the standard deviation of rho_g(t) by 1.1e-3; at 0.05 s every metric
 stays within 7.4e-4 of the accurate path (simulate at dt = 0.01 + metrics.sync_metrics).
 
 Swept parameter names: c, c1, c2, a, b (of the coupling kind), A_zeta and omega_zeta (the
-entrainment), alpha, beta, gamma, omega (every node) or alpha[k] ... (node k), x0_seed
+entrainment), alpha, beta, gamma, omega (every node) or alpha[ID] ... (the node with that id
+in the graph file; the presets number their nodes 1..N as the paper does), x0_seed
 (initial states uniform in [-P, P] x [-V, V], "x0_range": [P, V], default [2, 0.5]) and
 graph_seed (a random weighted graph G(N, p) with weights in (0, w_max],
 "random_graph": {"p": 0.6, "w_max": 2}).
@@ -42,6 +45,32 @@ from . import kernels
 from .metrics_batch import batch_metrics
 
 METRICS = ("rho_g_mean", "rho_g_std", "rho_E", "rho_k", "eta_tail_max")
+
+# `hkbproof sweep --example` prints this; every field is explained by SPEC_FORMAT
+EXAMPLE_SPEC: dict[str, Any] = {
+    "name": "entrainment heatmap (Fig. rhoEplotFSC)",
+    "network": "paper-6",
+    "coupling": {"kind": "fsc", "c": 0.15},
+    "sweep": {"omega_zeta": {"start": 0.1, "stop": 1.0, "num": 10}, "A_zeta": [0.0, 0.25, 0.5, 1.0]},
+    "T": 200.0,
+    "metrics": ["rho_g_mean", "rho_g_std", "rho_E", "rho_k"],
+}
+SPEC_FORMAT = """\
+A sweep spec is a JSON object:
+  network       preset name (paper-6, paper-5), a graph.json path (relative to the spec) or a graph object
+  coupling      {"kind": "nc|fsc|psc|hkb", strengths...}; a swept strength needs no value here
+  entrainment   {"amplitude": A, "frequency": w} (optional)
+  sweep         {name: grid}, grid = {"start": a, "stop": b, "num": n} (inclusive) or a list of values;
+                names: the coupling's strengths (c; c1, c2; a, b, c), A_zeta, omega_zeta, alpha, beta,
+                gamma, omega (every node) or omega[ID] (the node with that id: paper-6 numbers 1..6),
+                x0_seed (random x0 in [-P, P] x [-V, V], "x0_range": [P, V]), graph_seed (a random graph,
+                "random_graph": {"p": 0.6, "w_max": 2})
+  metrics       any of rho_g_mean, rho_g_std, rho_E, rho_k, eta_tail_max (default: rho_g_mean, rho_g_std,
+                and rho_E with an entrainment)
+  T, dt         duration and RK4 step in s (defaults 200, 0.01); sample_every (default 5), chunk_size (256)
+Output, in --out DIR (default: SPEC-sweep next to where you run it): sweep.npz (one array per metric over the
+grid, rho_k with a trailing node axis, the coordinates and a status array), sweep.md/.tex/.json and the
+figures; DIR/chunks/ holds finished chunks, so an interrupted sweep resumes where it stopped."""
 STATUS = {0: "ok", 1: "diverged", 2: "invalid graph"}
 _NODE_PARAM = re.compile(r"^(alpha|beta|gamma|omega)(?:\[([^\[\]]+)\])?$")
 _SPEC_KEYS = {"network", "coupling", "entrainment", "sweep", "T", "dt", "sample_every", "metrics",
@@ -124,6 +153,16 @@ class SweepPlan:
     @property
     def n_cells(self) -> int:
         return int(np.prod(self.shape))
+
+    @property
+    def samples(self) -> int:
+        """M, the samples per record: evenly over [0, T], at least one every `sample_every`
+        steps, M a 5-smooth count (`kernels.sample_grid`)."""
+        return int(kernels.sample_grid(round(self.T / self.dt), self.sample_every)[0].size)
+
+    @property
+    def sample_dt(self) -> float:
+        return self.T / (self.samples - 1)
 
     @property
     def n_chunks(self) -> int:
