@@ -98,7 +98,8 @@ class Check:
 
 
 def _arb_matrix(m: np.ndarray) -> list[list[arb]]:
-    return [[arb(float(m[i, j])) for j in range(2)] for i in range(2)]
+    """The 2 x 2 matrix as arb balls: floats enter exactly, balls as they are."""
+    return [[m[i, j] if isinstance(m[i, j], arb) else arb(float(m[i, j])) for j in range(2)] for i in range(2)]
 
 
 def _pd(m: list[list[arb]]) -> bool:
@@ -140,11 +141,11 @@ def check_certificate(cert: QuadCertificate, network: Network, spectrum: Spectru
                   "P = " + np.array2string(cert.P, precision=6)))
     box = cert.box
     ok1 = all(_pd(_lin((1, W), (-1, _sym(_mul(P, _arb_matrix(a)))))) or _psd_equal(cert.W, cert.P, a)
-              for a in cert.split.vertices(network, box))
+              for a in cert.split.vertices(network, box, balls=True))
     items.append(("hypothesis 1: W − sym(P A_v) ⪰ 0 at every node vertex", ok1,
                   f"{len(cert.split.vertices(network, box))} vertices ({cert.split.label}) on the box "
                   f"|x1| ≤ {box.x1_max:.6g}, |x2| ≤ {box.x2_max:.6g}"))
-    gains = cert.coupling.secant_vertices(2 * box.x1_max)
+    gains = cert.coupling.secant_vertices(2 * arb(box.x1_max))
     ok2 = all(_pd(_lin((1, _sym(_mul(P, _arb_matrix(g)))), (-1, S))) for g in gains)
     items.append(("lemma: sym(P G_k) − S ⪰ 0 at the secant vertices", ok2,
                   f"{len(gains)} vertices of {cert.coupling.describe()}, |Δx1| ≤ {2 * box.x1_max:.6g}"))
@@ -175,3 +176,22 @@ def _psd_equal(W: np.ndarray, P: np.ndarray, a: np.ndarray) -> bool:
     d = _lin((1, Wa), (-1, _sym(_mul(Pa, Aa))))
     off = d[0][1]
     return bool(d[0][0] >= 0 and d[1][1] >= 0 and d[0][0] * d[1][1] - off * off >= 0)
+
+
+def check_obstruction(ob: Any, node_vertices: tuple[np.ndarray, ...], secant_vertices: tuple[np.ndarray, ...]) -> Check:
+    """Re-verify a position obstruction (`quad_program.position_obstruction`) on vertices the
+    caller recomputed as arb balls (`Split.vertices(balls=True)`, `secant_vertices(arb)`): the
+    signs and zeros it rests on must hold for the exact vertices, decided in arb."""
+    A = [_arb_matrix(node_vertices[i]) for i in ob.vertices]
+    G = _arb_matrix(secant_vertices[ob.secant])
+    zero = [bool(a[0][0] == 0) for a in A]  # arb: an exact zero ball
+    if len(A) == 1:
+        node_ok = zero[0] and bool(A[0][1][0] == 0)
+        node_detail = "one vertex with A21 = 0 and A11 = 0: h does not move positions"
+    else:
+        node_ok = all(zero) and bool(A[0][1][0] > 0) and bool(A[1][1][0] < 0)
+        node_detail = "two vertices with A11 = 0 and A21 > 0, A21 < 0: J21 changes sign over the box"
+    items = (("node part: z_v weights cancel A21, A11 = 0", node_ok, node_detail),
+             ("coupling part: G21 = 0 and G11 ≤ 0", bool(G[1][0] == 0) and bool(G[0][0] <= 0),
+              "the coupling does not act on the position difference"))
+    return Check(ok=all(p for _, p, _ in items), items=items)

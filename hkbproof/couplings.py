@@ -203,6 +203,11 @@ class FullState(_Coupling):
     def gamma(self) -> np.ndarray:
         return self.c * np.diag(self.Gamma)
 
+    def secant_vertices(self, d1_max: Any) -> tuple[np.ndarray, ...]:
+        # c Gamma_jj as the products of d1_max's kind of number (exact with interval balls)
+        one = d1_max * 0 + 1
+        return (np.array([[one * self.c * self.Gamma[0], 0 * one], [0 * one, one * self.c * self.Gamma[1]]]),)
+
     def edge_response(self, d1: Any, d2: Any) -> tuple[Any, Any]:
         return self.c * self.Gamma[0] * d1, self.c * self.Gamma[1] * d2
 

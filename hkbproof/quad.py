@@ -53,45 +53,9 @@ import numpy as np
 from . import graphs
 from .couplings import Coupling, FullState
 from .model import Box, Network
+from .quad_paper import paper_epsilon, paper_m_bar, paper_note
 from .splits import Split, default_split
 from .status import Hypothesis, Source, Status, is_certified, status_of
-
-# ---------------------------------------------------------------- the paper's formulas (shown, not claimed)
-
-def paper_m_bar(network: Network, split: Split, box: Box) -> float:
-    """M-bar of eq. boundM: the per-node bound with the maxima alpha_M, beta_M, omega_M taken
-    separately (for the paper's split and equal gamma_i exactly the paper's formula)."""
-    if split.kind != "linear":
-        return float(np.max(split.g_bounds(network, box)))
-    a = split.matrix
-    p, v = box.x1_max, box.x2_max
-    alpha_m, beta_m = float(np.max(np.abs(network.alpha))), float(np.max(np.abs(network.beta)))
-    gam = float(np.max(np.abs(network.gamma - a[1, 1])))
-    om = float(np.max(np.abs(network.omega**2 + a[1, 0])))
-    return float((abs(1 - a[0, 1]) + alpha_m * p**2 + beta_m * v**2 + gam) * v + (abs(a[0, 0]) + om) * p)
-
-
-def paper_epsilon(P: np.ndarray, W: np.ndarray, gain: np.ndarray, lam2: float, n_nodes: int,
-                  mbar: float) -> float | None:
-    """eq. QUADthErrBound at diagonal (P, W) and a diagonal coupling gain (c Gamma):
-    sqrt(N) M-bar ||P||_2 / d, d = -max(lambda_M(W_l) - lambda_2 min_l P Gamma, lambda_M(W_{n-l})),
-    l = {j : W_jj >= 0}; None when d <= 0 or (P, W, gain) are not diagonal."""
-    if any(abs(m[0, 1]) + abs(m[1, 0]) > 0 for m in (P, W, gain)):
-        return None
-    w, pg = np.diag(W), np.diag(P) * np.diag(gain)
-    l = [j for j in range(2) if w[j] >= 0]
-    terms = [max(w[j] for j in l) - lam2 * min(pg[j] for j in l)] if l else []
-    terms += [w[j] for j in range(2) if j not in l]
-    d = -max(terms)
-    return math.sqrt(n_nodes) * mbar * float(np.max(np.diag(P))) / d if d > 0 else None
-
-
-def closed_form_c_bar(gamma_tilde: float, Gamma: tuple[float, float], lam2: float) -> float:
-    """The corollary's c-bar (eq. cbarQuad) for A = diag(0, gamma~): gamma~ / (lambda_2 Gamma_22).
-    The minimum is attained by any P11 Gamma11 >= P22 Gamma22 > 0 and 0 < W11 <= gamma~ P22; the
-    theorem then certifies every c > c-bar."""
-    return gamma_tilde / (lam2 * Gamma[1])
-
 
 # ---------------------------------------------------------------- the certificate record
 
@@ -186,6 +150,9 @@ class QuadResult:
     status: Status
     reason: str | None
     solver_statuses: tuple[str, ...]
+    obstruction: Any = None  # certificate.Check of a proven infeasibility (`quad_program.Obstruction`)
+    obstruction_where: str | None = None
+    relief: str | None = None  # what was tried to remove the obstruction, and how far it got
 
     @property
     def certified(self) -> bool:
@@ -231,6 +198,10 @@ class QuadResult:
                                                                                  and self.check.ok),
             "reason": self.reason, "hypotheses": [h.to_dict() for h in self.hypotheses],
             "solver_statuses": list(self.solver_statuses), "recheck": self.check and self.check.to_dict(),
+            "infeasibility_verified": None if self.obstruction is None else bool(self.obstruction.ok),
+            "obstruction": None if self.obstruction is None else {"where": self.obstruction_where,
+                                                                   "recheck": self.obstruction.to_dict()},
+            "relief": self.relief,
         }
 
 
@@ -252,26 +223,6 @@ def _box_hypothesis(network: Network, box: Box, source: Source, detail: str,
                       contradicted=contradicted)
 
 
-def _paper_note(network: Network, cert: QuadCertificate | None, eps_paper: float | None) -> str:
-    """Whether the paper's formula bounds eta here: it does when it is at least our proven eps,
-    and otherwise the note says which step of the paper's argument fails on this network."""
-    if not isinstance(network.coupling, FullState) or cert is None or cert.split.kind != "linear":
-        return "the paper's corollary covers a diagonal Gamma (fsc) with a linear split only"
-    if eps_paper is None:
-        return "the paper's d is not positive at this (P, W)"
-    if eps_paper >= cert.epsilon:
-        return "a bound here (it is at least our proven ε)"
-    counts = network.neighbour_counts
-    ev = np.linalg.eigvalsh(cert.P)
-    why = []
-    if counts.min() != counts.max():
-        why.append("the N_i differ, so L_N is not symmetric and the paper's V = sum e_i^T P e_i does not give "
-                   "the rate lambda_2(L_N)")
-    if ev[-1] > ev[0] * (1 + 1e-6):
-        why.append(f"cond P = {ev[-1] / ev[0]:.4g} > 1 and the level-set argument costs sqrt(cond P)")
-    return "not a bound here: " + ("; ".join(why) if why else "it is below our proven ε")
-
-
 def certify_quad(network: Network, *, box: Box, box_source: Source = "given", box_detail: str = "",
                  split: Split | None = None, runs: tuple[tuple[np.ndarray, np.ndarray], ...] = (),
                  scan: tuple[float, float] = DEFAULT_SCAN) -> QuadResult:
@@ -280,7 +231,7 @@ def certify_quad(network: Network, *, box: Box, box_source: Source = "given", bo
     re-checked certificate with its eps.  `runs` are the tool's own simulations (t, x) that may
     contradict hypothesis 4; `box_source` says how the box was obtained."""
     from . import certificate as rc
-    from .quad_program import certificate_at, find_threshold
+    from .quad_search import certificate_at, find_threshold, obstructed, ranges_text, setting
 
     split = split or default_split(network)
     coupling = network.coupling
@@ -292,7 +243,7 @@ def certify_quad(network: Network, *, box: Box, box_source: Source = "given", bo
 
     def nothing(reason: str, threshold: Threshold | None = None, statuses: tuple[str, ...] = ()) -> QuadResult:
         return QuadResult(**base, threshold=threshold, certificate=None, check=None, epsilon_paper=None,
-                          epsilon_paper_note=_paper_note(network, None, None), hypotheses=(h4,), status="none",
+                          epsilon_paper_note=paper_note(network, None, None), hypotheses=(h4,), status="none",
                           reason=reason, solver_statuses=statuses)
 
     if coupling.kind == "nc":
@@ -302,13 +253,17 @@ def certify_quad(network: Network, *, box: Box, box_source: Source = "given", bo
     if not spec.lo > 0:
         return nothing(f"no certificate: the graph is numerically disconnected (λ2 = {spec.lam2:.3g} is not "
                        f"distinguishable from 0 relative to λN = {spec.lamN:.3g})")
-    progs, M = _setting(network, split, box, spec)
+    progs, M = setting(network, split, box, spec)
     threshold = find_threshold(network, progs, split, box, spec, M, scan)
     s = coupling.scale_value
     cert = certificate_at(network, progs, s, split, box, spec, M) if s > 0 else None
     statuses = tuple(dict.fromkeys(progs.statuses))
     if cert is None:
-        where = "" if threshold.scale_bar is None else f"; certified scales: {_ranges_text(threshold)}"
+        if not threshold.ranges and not threshold.monotone:
+            return obstructed(network, split, box, spec, progs, nothing(
+                f"no certificate at {coupling.describe()} on this box (none on the scanned scales)", threshold,
+                statuses))
+        where = "" if threshold.scale_bar is None else f"; certified scales: {ranges_text(threshold)}"
         return nothing(f"no certificate at {coupling.describe()} on this box{where}", threshold, statuses)
     check = rc.check_certificate(cert, network, spec)
     hyps = (
@@ -333,37 +288,6 @@ def certify_quad(network: Network, *, box: Box, box_source: Source = "given", bo
         reason = "an estimate, not a certificate: " + "; ".join(f"{h.name} ({h.detail})" for h in hyps
                                                                  if h.source == "estimated")
     return QuadResult(**base, threshold=threshold, certificate=cert, check=check, epsilon_paper=eps_paper,
-                      epsilon_paper_note=_paper_note(network, cert, eps_paper), hypotheses=hyps, status=status,
+                      epsilon_paper_note=paper_note(network, cert, eps_paper), hypotheses=hyps, status=status,
                       reason=reason, solver_statuses=statuses)
 
-
-def _setting(network: Network, split: Split, box: Box, spec: Any) -> tuple[Any, np.ndarray]:
-    """The compiled programs and the bounds M_i for one network, split and box."""
-    from .quad_program import Programs
-
-    coupling = network.coupling
-    progs = Programs(split.vertices(network, box), coupling.with_scale(1.0).secant_vertices(2 * box.x1_max),
-                     spec.lo, spec.hi, diagonal=isinstance(coupling, FullState) and split.kind == "linear")
-    return progs, split.g_bounds(network, box)
-
-
-def epsilon_curve(network: Network, scales: tuple[float, ...], *, box: Box, split: Split) -> list[float | None]:
-    """The re-checked eps at each scale of the network's coupling (None where none is found):
-    the programs are compiled once for all scales."""
-    from . import certificate as rc
-    from .quad_program import certificate_at
-
-    spec = rc.verified_spectrum(network)
-    if network.coupling.kind == "nc" or not spec.lo > 0:
-        return [None] * len(scales)
-    progs, M = _setting(network, split, box, spec)
-    out: list[float | None] = []
-    for s in scales:
-        cert = certificate_at(network, progs, s, split, box, spec, M) if s > 0 else None
-        ok = cert is not None and rc.check_certificate(cert, network, spec).ok
-        out.append(cert.epsilon if ok and cert is not None else None)
-    return out
-
-
-def _ranges_text(t: Threshold) -> str:
-    return ", ".join(f"[{lo:.4g}, {'∞' if math.isinf(hi) else f'{hi:.4g}'})" for lo, hi in t.ranges) or "none"

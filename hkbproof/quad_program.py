@@ -26,22 +26,15 @@ from __future__ import annotations
 import dataclasses
 import math
 import warnings
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import cvxpy as cp
 import numpy as np
 
-from .certificate import Spectrum, check_certificate
-from .couplings import FullState
-from .intervals import arb, pos_definite_2x2
-from .model import Box, Network
-from .quad import SCAN_POINTS, QuadCertificate, Threshold, closed_form_c_bar, sound_epsilon
-from .splits import Split
-
 TINY = 1e-12  # relative slack by which hardened conditions hold (the interval check covers rounding)
 KAPPA_MAX = 1e8  # cond P beyond this is not searched (eps would be useless anyway)
 MAX_SCALE = 1e5  # coupling strengths beyond this are not searched
-
+GAP_PROBES = 24  # extra scales tried between certified ranges
 
 def sym(m: np.ndarray) -> np.ndarray:
     return 0.5 * (m + m.T)
@@ -188,44 +181,37 @@ def scale_range(c: Candidate, lams: Sequence[float], delta: float) -> tuple[floa
     """The scales s' that the certificate c certifies with rate >= delta: at s' the lemma holds
     with S' = (s'/s) S, so the network condition asks W - mu S + delta P <= 0 for mu in
     [lam_lo s'/s, lam_hi s'/s]; that set of mu is an interval (lambda_max of an affine matrix
-    function is convex), found here from the 2 x 2 quadratic det(...) = 0.  Returns
-    (s_lo, s_hi), s_hi = inf when unbounded."""
+    function is convex) containing [lam_lo, lam_hi] (c is a certificate at s), found by
+    bisection outwards from it.  Returns (s_lo, s_hi), s_hi = inf when unbounded."""
     ev, vec = np.linalg.eigh(c.P)
     half = vec @ np.diag(ev**-0.5) @ vec.T
     a0, b = sym(half @ (c.W + delta * c.P) @ half), sym(half @ c.S @ half)
-    # lambda_max(a0 - mu b) <= 0 iff trace <= 0 and det >= 0; det is quadratic in mu
-    lo, hi = _nsd_interval(a0, b)
     lam_lo, lam_hi = min(lams), max(lams)
-    s_lo = max(lo / lam_lo, 0.0) * c.scale
-    s_hi = hi / lam_hi * c.scale if math.isfinite(hi) else math.inf
-    return s_lo, s_hi
 
+    def inside(mu: float) -> bool:
+        return _lam_max(a0 - mu * b) <= 0
 
-def _nsd_interval(a0: np.ndarray, b: np.ndarray) -> tuple[float, float]:
-    """[mu1, mu2] = {mu >= 0 : a0 - mu b <= 0} for symmetric 2 x 2 a0, b (the set is convex)."""
-    def f(mu: float) -> float:
-        return _lam_max(a0 - mu * b)
-
-    grid = np.concatenate([[0.0], np.geomspace(1e-8, 1e12, 400)])
-    vals = np.array([f(m) for m in grid])
-    inside = np.flatnonzero(vals <= 0)
-    if inside.size == 0:
+    if not (inside(lam_lo) and inside(lam_hi)):
         return math.inf, -math.inf
-    k0, k1 = int(inside[0]), int(inside[-1])
+    lo = 0.0 if inside(0.0) else _edge(inside, 0.0, lam_lo)
+    top = lam_hi
+    while inside(2 * top) and top < 1e15:
+        top *= 2
+    hi = math.inf if top >= 1e15 else _edge(inside, 2 * top, top)
+    return lo / lam_lo * c.scale, (hi / lam_hi * c.scale if math.isfinite(hi) else math.inf)
 
-    def cross(a: float, b_: float) -> float:  # f(a) > 0 >= f(b_) or the reverse: bisect to the inside end
-        inside_at_b = f(b_) <= 0
-        for _ in range(200):
-            m = 0.5 * (a + b_)
-            if (f(m) <= 0) == inside_at_b:
-                b_ = m
-            else:
-                a = m
-        return b_
 
-    lo = grid[k0] if k0 == 0 else cross(grid[k0 - 1], grid[k0])
-    hi = math.inf if k1 == grid.size - 1 else cross(grid[k1 + 1], grid[k1])
-    return float(lo), float(hi)
+def _edge(inside: Callable[[float], bool], out: float, into: float) -> float:
+    """Bisection between a point outside and a point inside: the last inside point."""
+    for _ in range(100):
+        mid = 0.5 * (out + into)
+        if inside(mid):
+            into = mid
+        else:
+            out = mid
+        if abs(out - into) <= 1e-12 * max(abs(into), 1e-300):
+            break
+    return into
 
 
 def best_epsilon(progs: Programs, s: float, delta_max: float, k: float) -> Candidate | None:
@@ -271,126 +257,3 @@ def max_rate(progs: Programs, s: float, start: float) -> float:
         else:
             hi = mid
     return lo
-
-
-# ---------------------------------------------------------------- searches that return verified results
-
-def certificate_at(network: Network, progs: Programs, s: float, split: Split, box: Box, spec: Spectrum,
-                   M: np.ndarray) -> QuadCertificate | None:
-    """The best certificate at scale s (least eps), or None when no certificate exists there."""
-    cand = progs.candidate(s)
-    if cand is None:
-        return None
-    counts = network.neighbour_counts.astype(float)
-    k = math.sqrt(float(np.sum(counts * M**2)) / float(counts.min()))
-    best = best_epsilon(progs, s, max_rate(progs, s, cand.delta), k) or cand
-    eps = sound_epsilon(best.P, best.delta, M, counts) * (1 + 1e-9)
-    return QuadCertificate(P=best.P, W=best.W, S=best.S, delta=best.delta,
-                           coupling=network.coupling.with_scale(s), split=split, box=box, lam_lo=spec.lo,
-                           lam_hi=spec.hi, M=M, epsilon=eps)
-
-
-def _verified(network: Network, progs: Programs, s: float, split: Split, box: Box, spec: Spectrum,
-              M: np.ndarray) -> Candidate | None:
-    """A candidate at s that passes the interval re-check (with its rate), else None."""
-    cand = progs.candidate(s)
-    if cand is None:
-        return None
-    cert = QuadCertificate(P=cand.P, W=cand.W, S=cand.S, delta=cand.delta, coupling=network.coupling.with_scale(s),
-                           split=split, box=box, lam_lo=spec.lo, lam_hi=spec.hi, M=M,
-                           epsilon=sound_epsilon(cand.P, cand.delta, M, network.neighbour_counts) * 1.01)
-    return cand if check_certificate(cert, network, spec).ok else None
-
-
-def find_threshold(network: Network, progs: Programs, split: Split, box: Box, spec: Spectrum, M: np.ndarray,
-                   scan: tuple[float, float]) -> Threshold:
-    """The certified scales (see `quad.Threshold`).  fsc: P, Gamma diagonal make S = P Gamma >= 0,
-    so a certificate at s serves every s' > s (scale S by s'/s: W - lam S' + delta P only
-    decreases); the threshold is then found by bisection, and checked S >= 0.  Otherwise a scan,
-    each verified certificate contributing the interval of scales it covers (`scale_range`)."""
-    closed = None
-    if isinstance(network.coupling, FullState) and split.kind == "linear" and _paper_like(split):
-        closed = closed_form_c_bar(split.matrix[1, 1], network.coupling.Gamma, spec.lam2)
-    if isinstance(network.coupling, FullState):
-        return _bisect(network, progs, split, box, spec, M, closed)
-    tried = tuple(float(v) for v in np.geomspace(scan[0], scan[1], SCAN_POINTS))
-    ranges: list[tuple[float, float]] = []
-    for s in tried:
-        cand = _verified(network, progs, s, split, box, spec, M)
-        if cand is None:
-            continue
-        lo, hi = scale_range(cand, progs.lams, 0.5 * cand.delta)
-        lo, hi = max(lo * (1 + 1e-6), 0.0), hi * (1 - 1e-6)
-        if lo <= s <= hi and check_scale_range(cand, progs.lams, 0.5 * cand.delta, lo, hi):
-            ranges.append((lo, hi))
-        else:
-            ranges.append((s, s))
-    merged = _merge(ranges)
-    return Threshold(monotone=False, scale_bar=merged[0][0] if merged else None, ranges=tuple(merged),
-                     closed_form=None, tried=tried,
-                     method=f"scan of {len(tried)} scales in [{scan[0]:g}, {scan[1]:g}]; each verified "
-                            "certificate covers the interval of scales it proves (interval-checked ends)")
-
-
-def _bisect(network: Network, progs: Programs, split: Split, box: Box, spec: Spectrum, M: np.ndarray,
-            closed: float | None) -> Threshold:
-    hi = closed * 1.001 if closed else 1.0
-    if hi > MAX_SCALE:
-        return Threshold(monotone=True, scale_bar=None, ranges=(), closed_form=closed, tried=(),
-                         method=f"the closed form exceeds c = {MAX_SCALE:g}, the largest strength searched")
-    while _verified(network, progs, hi, split, box, spec, M) is None:
-        if 2 * hi > MAX_SCALE:
-            return Threshold(monotone=True, scale_bar=None, ranges=(), closed_form=closed, tried=(hi,),
-                             method=f"bisection (S ⪰ 0); no certificate up to c = {hi:.3g}")
-        hi *= 2
-    lo = 0.0
-    while hi - lo > 1e-7 * hi:
-        mid = 0.5 * (lo + hi)
-        if _verified(network, progs, mid, split, box, spec, M) is not None:
-            hi = mid
-        else:
-            lo = mid
-    cand = _verified(network, progs, hi, split, box, spec, M)
-    ok = cand is not None and _psd(cand.S)
-    return Threshold(monotone=True, scale_bar=hi if ok else None, ranges=((hi, math.inf),) if ok else (),
-                     closed_form=closed, tried=(hi,),
-                     method="bisection; a certificate at c serves every larger c since S = P Γ ⪰ 0 "
-                            "(interval-checked)")
-
-
-def _psd(S: np.ndarray) -> bool:
-    a = [[arb(float(S[i, j])) for j in range(2)] for i in range(2)]
-    return bool(a[0][0] >= 0 and a[1][1] >= 0 and a[0][0] * a[1][1] - a[0][1] * a[1][0] >= 0)
-
-
-def check_scale_range(c: Candidate, lams: Sequence[float], delta: float, lo: float, hi: float) -> bool:
-    """Interval check that c certifies every scale in [lo, hi] with rate delta: the network
-    condition at the two extreme mu (convexity in mu), and S >= 0 when hi is infinite."""
-    lam_lo, lam_hi = min(lams), max(lams)
-    mus = [lam_lo * lo / c.scale]
-    if math.isinf(hi):
-        if not _psd(c.S):
-            return False
-    else:
-        mus.append(lam_hi * hi / c.scale)
-    P, W, S = ([[arb(float(m[i, j])) for j in range(2)] for i in range(2)] for m in (c.P, c.W, c.S))
-    for mu in mus:
-        m = [[-W[i][j] + arb(mu) * S[i][j] - arb(delta) * P[i][j] for j in range(2)] for i in range(2)]
-        if not pos_definite_2x2(m[0][0], (m[0][1] + m[1][0]) / 2, m[1][1]):
-            return False
-    return True
-
-
-def _merge(ranges: list[tuple[float, float]]) -> list[tuple[float, float]]:
-    out: list[tuple[float, float]] = []
-    for lo, hi in sorted(ranges):
-        if out and lo <= out[-1][1]:
-            out[-1] = (out[-1][0], max(out[-1][1], hi))
-        else:
-            out.append((lo, hi))
-    return out
-
-
-def _paper_like(split: Split) -> bool:
-    a = split.matrix
-    return bool(a[0, 0] == 0 and a[0, 1] == 0 and a[1, 0] == 0 and a[1, 1] >= 0)

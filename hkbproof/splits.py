@@ -15,6 +15,7 @@ import numpy as np
 
 from .couplings import FullState
 from .errors import InputError, finite_number
+from .intervals import arb
 from .model import Box, Network
 
 
@@ -41,21 +42,30 @@ class Split:
     def matrix(self) -> np.ndarray:
         return np.array(self.A)
 
-    def vertices(self, network: Network, box: Box) -> tuple[np.ndarray, ...]:
-        """Matrices whose convex hull contains every Jacobian of h on the box (hypothesis 1)."""
+    def vertices(self, network: Network, box: Box, *, balls: bool = False) -> tuple[np.ndarray, ...]:
+        """Matrices whose convex hull contains every Jacobian of h on the box (hypothesis 1):
+        floats for the solver, or (balls=True) arb balls that provably enclose the exact
+        vertices, for the interval re-check."""
         if self.kind == "linear":
             return (self.matrix,)
         av = network.averaged()
+        num: Any = arb if balls else float
+        p, v = num(box.x1_max), num(box.x2_max)
+        a, b, g, w = (num(av[k]) for k in ("alpha", "beta", "gamma", "omega"))
         # J = [[0, 1], [-2 a x1 x2 - w^2, -a x1^2 - 3 b x2^2 + g]] is affine in (x1 x2, x1^2, x2^2),
         # whose exact ranges on the box are [-p v, p v], [0, p^2], [0, v^2]
-        p, v = box.x1_max, box.x2_max
         out = []
         for f12 in (-p * v, p * v):
-            for f11 in (0.0, p * p):
-                for f22 in (0.0, v * v):
-                    out.append(np.array([[0.0, 1.0], [-2 * av["alpha"] * f12 - av["omega"] ** 2,
-                                                      -av["alpha"] * f11 - 3 * av["beta"] * f22 + av["gamma"]]]))
+            for f11 in (0 * p, p * p):
+                for f22 in (0 * v, v * v):
+                    out.append(np.array([[num(0), num(1)], [-2 * a * f12 - w * w, -a * f11 - 3 * b * f22 + g]],
+                                        dtype=object if balls else float))
         return tuple(out)
+
+    def vertex_features(self, box: Box) -> tuple[tuple[float, float, float], ...]:
+        """(x1 x2, x1^2, x2^2) at each vertex of `vertices` (averaged split): where in the box."""
+        p, v = box.x1_max, box.x2_max
+        return tuple((f12, f11, f22) for f12 in (-p * v, p * v) for f11 in (0.0, p * p) for f22 in (0.0, v * v))
 
     def g_bounds(self, network: Network, box: Box) -> np.ndarray:
         """M_i >= sup over the box of ||g_i||_2, per node (triangle inequality on each term,
@@ -119,7 +129,9 @@ def split_from_dict(data: Any, where: str = "split") -> Split:
 
 
 def default_split(network: Network) -> Split:
-    """The paper's split for fsc (its corollary); for psc and hkb, whose coupling acts on the
-    velocity only, the averaged node (the paper's split leaves the position equation in g_i
-    and gives no certificate there)."""
-    return paper_split(network) if isinstance(network.coupling, FullState) else averaged_node_split()
+    """The paper's split for fsc (its corollary).  For psc and hkb, whose coupling acts on the
+    velocity only, the averaged linear part h(x) = [[0, 1], [-omega~^2, gamma~]] x: the
+    position dynamics x1' = x2 stays in h (the paper's split would put it in g_i and leave the
+    position difference uncontracted: no certificate at any strength), the nonlinearity goes
+    into the bounded part."""
+    return paper_split(network) if isinstance(network.coupling, FullState) else averaged_linear_split(network)

@@ -19,7 +19,8 @@ import numpy as np
 
 from . import graphs
 from .model import Box, Network
-from .quad import QuadResult, certify_quad, epsilon_curve
+from .quad import QuadResult, certify_quad
+from .quad_search import epsilon_curve
 from .simulate import Trajectory, eta, eta_tail_max, simulate, trajectory_bounds
 from .splits import Split, averaged_linear_split, averaged_node_split, default_split, paper_split, zero_split
 

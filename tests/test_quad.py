@@ -20,7 +20,8 @@ from hkbproof.couplings import FullState
 from hkbproof.errors import InputError
 from hkbproof.io import load_network
 from hkbproof.model import Box, Network
-from hkbproof.quad import certify_quad, closed_form_c_bar, paper_m_bar
+from hkbproof.quad import certify_quad
+from hkbproof.quad_paper import closed_form_c_bar, paper_m_bar
 from hkbproof.simulate import eta_tail_max, simulate, trajectory_bounds
 from hkbproof.splits import Split, paper_split, split_from_dict, zero_split
 
