@@ -144,7 +144,8 @@ def certificate_at(network: Network, progs: Programs, s: float, split: Split, bo
         return None
     counts = network.neighbour_counts.astype(float)
     k = math.sqrt(float(np.sum(counts * M**2)) / float(counts.min()))
-    best = best_epsilon(progs, s, max_rate(progs, s, cand.delta), k) or cand
+    dmax = max_rate(progs, s, cand.delta)
+    best = (best_epsilon(progs, s, dmax, k) if dmax > 0 else None) or cand
     eps = sound_epsilon(best.P, best.delta, M, counts) * (1 + 1e-9)
     return QuadCertificate(P=best.P, W=best.W, S=best.S, delta=best.delta,
                            coupling=network.coupling.with_scale(s), split=split, box=box, lam_lo=spec.lo,

@@ -18,9 +18,10 @@ from typing import Any
 import numpy as np
 
 from . import graphs
+from .couplings import PartialState
 from .model import Box, Network
 from .quad import QuadResult, certify_quad
-from .quad_search import epsilon_curve
+from .quad_search import Region, certified_region, epsilon_curve
 from .simulate import Trajectory, eta, eta_tail_max, simulate, trajectory_bounds
 from .splits import Split, averaged_linear_split, averaged_node_split, default_split, paper_split, zero_split
 
@@ -79,11 +80,15 @@ class QuadStudy:
     findings: dict[str, Any]
     T: float
     run: Trajectory | None = None
+    region: Region | None = None  # psc: certificates on a (c1, c2) grid
+    beyond: tuple[tuple[float, float], ...] = ()  # (scale, eta tail) beyond the upper end of a bounded range
 
     def to_dict(self) -> dict[str, Any]:
         return {**self.result.to_dict(), "simulation": self.simulation,
                 "simulations": [{"c": c, "eta_tail_max": e} for c, e in self.extra],
                 "splits": [s.to_dict() for s in self.splits], "scan": self.scan and self.scan.to_dict(),
+                "region": self.region and self.region.to_dict(),
+                "beyond_range": [{"scale": s, "eta_tail_max": e} for s, e in self.beyond],
                 "findings": self.findings, "T": self.T}
 
 
@@ -124,10 +129,12 @@ def _threshold_text(r: QuadResult) -> str:
 
 def quad_study(network: Network, *, c: float | None = None, bounds: tuple[float, float] | None = None,
                split: Split | None = None, T: float = 200.0, extra_c: tuple[float, ...] = (),
-               scan_points: int = 17, eps_points: int = 12, simulate_runs: bool = True) -> QuadStudy:
+               scan_points: int = 17, eps_points: int = 12, simulate_runs: bool = True,
+               region_points: int = 12) -> QuadStudy:
     """Everything `hkbproof quad` reports (see the module docstring).  `c` sets the strength
     of the network's coupling (default: its own); `scan_points = 0` skips the scan;
-    `simulate_runs = False` skips every simulation (then bounds must be given)."""
+    `simulate_runs = False` skips every simulation (then bounds must be given); for psc the
+    certified region on a `region_points` x `region_points` grid of (c1, c2)."""
     net = at_strength(network, c) if c is not None else network
     split = split or default_split(net)
     run = _run(net, T) if simulate_runs else None
@@ -171,5 +178,16 @@ def quad_study(network: Network, *, c: float | None = None, bounds: tuple[float,
         c_eps = tuple(float(x) for x in lo + (top - lo) * np.geomspace(1e-3, 1.0, eps_points))
         eps = epsilon_curve(net, c_eps, box=box, split=split)
         scan = Scan(c=tuple(float(x) for x in grid), eta_tail=tails, c_eps=c_eps, epsilon=tuple(eps), T=T)
+    region = None
+    if isinstance(net.coupling, PartialState) and region_points > 0:
+        lowest = (result.threshold.scale_bar or 0.0) if result.threshold is not None else 0.0
+        top = 2.0 * max(net.coupling.c1, net.coupling.c2, lowest)
+        grid = np.linspace(0.0, top, region_points)
+        region = certified_region(net, grid, grid, box=box, split=split)
+    beyond = ()
+    if run is not None and result.threshold is not None:
+        ends = [hi for _, hi in result.threshold.ranges if np.isfinite(hi)]
+        beyond = tuple((1.5 * hi, eta_tail(net.replace(coupling=net.coupling.with_scale(1.5 * hi)), T=T))
+                       for hi in ends[-1:] if 1.5 * hi <= 1e4)
     return QuadStudy(result=result, simulation=simulation, extra=extra, splits=tuple(rows), scan=scan,
-                     findings=findings(net, result), T=T, run=run)
+                     findings=findings(net, result), T=T, run=run, region=region, beyond=beyond)

@@ -17,7 +17,7 @@ def test_symbolic_markdown_for_N6(run_cli):
     assert res.returncode == 0, res.stderr
     out = res.stdout
     assert out.startswith("# hkbproof contraction: N = 6, fsc")
-    for frag in ("## Virtual system", "## Jacobian (eq. jacVS)", "S1: $J(i,i) < 0$",
+    for frag in ("## Virtual system", "## Jacobian (eq. (27) [jacVS])", "S1: $J(i,i) < 0$",
                  "| (1, 2) | true | false | false |", "| (2, 1) | undecidable | false | false |",
                  "Branch 1: the branch the paper keeps", "$$",
                  r"\tilde{\alpha}", r"< c < \frac{5}{6}", "symbolic only"):

@@ -36,7 +36,7 @@ def test_cli_writes_every_artefact_it_lists(run_cli, tmp_path):
     for path in d["artefacts"]:
         assert (tmp_path / path.split(str(tmp_path) + "/")[-1]).exists(), path
     readme = (tmp_path / "README.md").read_text()
-    assert "| Table rhoKcomp, FSC |" in readme and "(0.95)" in readme
+    assert "| Table 4 [rhoKcomp], FSC |" in readme and "(0.95)" in readme
     assert (tmp_path / "simulation.md").exists()
     if shutil.which("pdflatex"):
         proc = subprocess.run(["pdflatex", "-halt-on-error", "-interaction=nonstopmode", "reproduction.tex"],

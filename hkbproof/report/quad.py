@@ -72,6 +72,52 @@ def _theorem() -> list[Block]:
     ]
 
 
+def _hkb_lemma(study: QuadStudy) -> list[Block]:
+    if study.result.coupling.kind != "hkb":
+        return []
+    return [Paragraph("*Lemma (HKB coupling).* On each edge $\\psi(\\Delta) = G(\\Delta)\\Delta$ with "
+                      "$G(\\Delta) = \\mathrm{diag}(0, -c(a + b\\Delta_1^2))$ (" + paper.eq("gshkbc") + "). For two "
+                      "states of the box $\\Delta_1^2 \\in [0, (2p_M)^2]$, and $G$ is affine in $\\Delta_1^2$, so "
+                      "$G(\\Delta)$ lies in the hull of $G_0 = G|_{\\Delta_1^2 = 0}$ and $G_1 = G|_{\\Delta_1^2 = "
+                      "(2p_M)^2}$. Then $\\Delta^T P \\psi(\\Delta) = \\Delta^T \\mathrm{sym}(P G(\\Delta))\\Delta "
+                      "\\ge "
+                      "\\Delta^T S \\Delta$ whenever $S \\preceq \\mathrm{sym}(P G_0)$ and $S \\preceq \\mathrm{sym}(P "
+                      "G_1)$ (a convex combination of PSD matrices is PSD). $\\square$ The HKB gain, like psc with "
+                      "$c_1 = "
+                      "0$, acts on velocities only: $S_{11} \\le 0$, so the node part alone must contract positions, "
+                      "which needs $J_{21}$ of one sign over the box (or a linear $h$ that moves positions).")]
+
+
+def _strengths(study: QuadStudy) -> list[Block]:
+    r = study.result
+    t = r.threshold
+    if r.coupling.kind == "fsc" or t is None:
+        return []
+    ray = ", ".join(f"{k} = {v:.4g} s" for k, v in r.coupling.ray().items())
+    items = [f"along the ray {ray}: certified for s in {_ranges(study)} (the box of hypothesis 4 as above; "
+             f"{t.method})"]
+    bounded = [hi for _, hi in t.ranges if math.isfinite(hi)]
+    if bounded:
+        items.append(f"the range is bounded above (s < {bounded[-1]:.4g}): the coupling term $S$ is indefinite, so "
+                     "the $\\lambda_N$ end of the network condition fails for strong coupling. This is the true "
+                     "analogue of the paper's upper limit $(N-1)/N$ of " + paper.thm("ctheorythm")
+                     + ", which contraction does not need for fsc")
+    for scale, tail in study.beyond:
+        items.append(f"beyond it, at s = {scale:.4g}, the simulated $\\eta$ tail is {tail:.3g} (nothing is claimed "
+                     "there)")
+    blocks: list[Block] = [Heading("Certified coupling strengths"), Bullets(tuple(items))]
+    if r.obstruction is not None:
+        blocks += [Heading("Infeasibility" + (" proven" if r.obstruction.ok else " not proven")),
+                   Paragraph(f"{r.reason}. Where: {r.obstruction_where}. The Farkas multipliers are supported on the "
+                             "position coordinate (proof in `quad_search.position_obstruction`): the coupling does not "
+                             "act on the position difference, and the node part cannot contract it on this box."),
+                   Table(("re-check (arb)", "passed", "detail"),
+                         tuple((n, "yes" if p else "**NO**", d) for n, p, d in r.obstruction.items))]
+        if r.relief:
+            blocks.append(Paragraph("What would remove it: " + r.relief))
+    return blocks
+
+
 def _program(study: QuadStudy) -> list[Block]:
     r = study.result
     t = r.threshold
@@ -230,7 +276,8 @@ def _graph(study: QuadStudy) -> list[Block]:
 def quad_document(study: QuadStudy, figs: Mapping[str, str], notes: tuple[str, ...] = ()) -> Document:
     r = study.result
     blocks: list[Block] = [*status_blocks(r.status, r.reason), *([Bullets(notes)] if notes else []),
-                           *_graph(study), *_theorem(), *_program(study), *_result(study), *_hypotheses(study),
+                           *_graph(study), *_theorem(), *_hkb_lemma(study), *_program(study), *_strengths(study),
+                           *_result(study), *_hypotheses(study),
                            *_splits(study), *_paper(study), *_loose(study)]
     if "quad_validation" in figs and study.scan is not None:
         has_eps = any(e is not None for e in study.scan.epsilon)
@@ -241,6 +288,12 @@ def quad_document(study: QuadStudy, figs: Mapping[str, str], notes: tuple[str, .
                    + ("; the dotted line is the smallest certified strength." if r.threshold is not None
                       and r.threshold.scale_bar is not None else "."))
         blocks += [Heading("Validation by simulation"), Figure(figs["quad_validation"], caption)]
+    if "quad_region" in figs and study.region is not None:
+        n_ok = int(study.region.certified.sum())
+        blocks += [Heading("Certified region of the partial state coupling"),
+                   Figure(figs["quad_region"],
+                          f"Grid points of ($c_1$, $c_2$) with an interval-checked certificate on the box (filled: "
+                          f"{n_ok} of {study.region.certified.size}); nothing is claimed between grid points.")]
     return Document(title=f"hkbproof quad: {r.name or 'network'}", blocks=tuple(blocks))
 
 
@@ -269,4 +322,23 @@ def quad_figures(study: QuadStudy) -> dict[str, Callable[[Path], None]]:
         ax.legend(fontsize=9, loc="upper right")
         figures.save(fig, stem)
 
-    return {"quad_validation": draw}
+    out: dict[str, Callable[[Path], None]] = {"quad_validation": draw}
+    if study.region is not None:
+        reg = study.region
+
+        def region(stem: Path) -> None:
+            fig, ax = figures.new_figure(7.4, 4.6)
+            a, b = np.meshgrid(reg.c1, reg.c2, indexing="ij")
+            ax.scatter(a[~reg.certified], b[~reg.certified], s=18, facecolors="none", edgecolors="0.5",
+                       label="no certificate")
+            ax.scatter(a[reg.certified], b[reg.certified], s=22, color="C2", label="certified (re-checked)")
+            cp_ = r.coupling
+            ax.plot([getattr(cp_, "c1", 0.0)], [getattr(cp_, "c2", 0.0)], "r*", ms=12, label="the coupling analysed")
+            ax.set_xlabel("position coupling $c_1$")
+            ax.set_ylabel("velocity coupling $c_2$")
+            ax.set_title(f"{r.name}: psc certificates on the box ({r.box_source})", fontsize=10)
+            ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+            figures.save(fig, stem)
+
+        out["quad_region"] = region
+    return out
