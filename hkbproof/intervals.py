@@ -19,8 +19,9 @@ from collections.abc import Callable, Sequence
 import numpy as np
 from flint import arb
 
-__all__ = ["Cells", "arb", "ball", "cover", "is_negative", "is_positive", "neg_definite_2x2", "pos_definite_2x2",
-           "upper"]
+__all__ = ["Cells", "Interval", "MaxResult", "arb", "ball", "cholesky_2x2", "cover", "ellipse_point", "is_negative",
+           "is_pos_definite", "is_positive", "maximise", "neg_definite_2x2", "nonneg_sqrt", "pos_definite_2x2",
+           "split_at_zero", "sqr", "two_pi_upper", "uncovered", "upper"]
 
 
 def ball(lo: float, hi: float) -> arb:
@@ -128,3 +129,172 @@ def cover(cells: Cells, check: Callable[[Cells], np.ndarray], *, max_depth: int 
         cells = cells.split()
     worst = (tuple(cells.lo[0].tolist()), tuple(cells.hi[0].tolist()))
     return CoverResult(ok=False, cells=used, depth=depth, failed=worst)
+
+
+# --- additions for the trajectory bounds (bounds.py): squares, wide-interval products, level curves
+
+def sqr(x: arb) -> arb:
+    """A ball containing {t^2 : t in x}, tight also when x contains 0 (x * x would give
+    [-r^2, r^2] there, since arb does not know the two factors are the same)."""
+    lo = arb(0) if x.contains(0) else x.abs_lower()
+    hi = x.abs_upper()
+    return (lo * lo).union(hi * hi)
+
+
+def nonneg_sqrt(x: arb) -> arb:
+    """sqrt of a quantity known to be >= 0 whose enclosure x may reach below 0 (rounding):
+    x is first intersected with [0, inf), which still contains the true value."""
+    return x.nonnegative_part().sqrt()
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Interval:
+    """An arb ball used as an interval in formulas written with +, -, * only (the couplings'
+    `edge_response`): products of two wide intervals are formed from the end points (arb's
+    midpoint-radius product overestimates them), and `x * x` is a square (never negative).
+    Every result encloses the exact range, so the wrapper is as rigorous as arb itself."""
+
+    v: arb
+
+    @staticmethod
+    def of(value: object) -> arb:
+        return value.v if isinstance(value, Interval) else arb(value)  # type: ignore[arg-type]
+
+    def __add__(self, other: object) -> Interval:
+        return Interval(self.v + Interval.of(other))
+
+    __radd__ = __add__
+
+    def __sub__(self, other: object) -> Interval:
+        return Interval(self.v - Interval.of(other))
+
+    def __rsub__(self, other: object) -> Interval:
+        return Interval(Interval.of(other) - self.v)
+
+    def __neg__(self) -> Interval:
+        return Interval(-self.v)
+
+    def __mul__(self, other: object) -> Interval:
+        if other is self:
+            return Interval(sqr(self.v))
+        if not isinstance(other, Interval):
+            return Interval(self.v * arb(other))  # type: ignore[arg-type]
+        a, b = (self.v.lower(), self.v.upper()), (other.v.lower(), other.v.upper())
+        out = a[0] * b[0]
+        for x in a:
+            for y in b:
+                out = out.union(x * y)
+        return Interval(out)
+
+    __rmul__ = __mul__
+
+
+def cholesky_2x2(q11: float, q12: float, q22: float) -> tuple[arb, arb, arb]:
+    """(l11, l21, l22) with [[q11, q12], [q12, q22]] = L L^T, L lower triangular, in arb
+    from the float entries (which enter exactly).  Raises ValueError unless the matrix is
+    positive definite for certain."""
+    a11, a12, a22 = arb(q11), arb(q12), arb(q22)
+    if not pos_definite_2x2(a11, a12, a22):
+        raise ValueError(f"not positive definite: [[{q11}, {q12}], [{q12}, {q22}]]")
+    l11 = a11.sqrt()
+    l21 = a12 / l11
+    return l11, l21, (a22 - l21 * l21).sqrt()
+
+
+def ellipse_point(chol: tuple[arb, arb, arb], radius: arb, theta: arb) -> tuple[arb, arb]:
+    """x = radius L^{-T} (cos theta, sin theta): for theta over [0, 2 pi] every point of the
+    level curve x^T Q x = radius^2 (Q = L L^T) exactly once, for radius over [0, s] the
+    whole filled ellipse; balls in, balls out (cos, sin, sqrt in arb)."""
+    l11, l21, l22 = chol
+    x2 = radius * theta.sin() / l22
+    x1 = (radius * theta.cos() - l21 * x2) / l11
+    return x1, x2
+
+
+def is_pos_definite(m: np.ndarray) -> bool:
+    """True only if the symmetric float matrix m is positive definite, proven by an LDL^T
+    factorisation in arb whose every pivot is certainly positive (O(n^3) ball operations)."""
+    n = m.shape[0]
+    a = [[arb(float(m[i, j])) for j in range(n)] for i in range(n)]
+    lower: list[list[arb]] = [[arb(0)] * n for _ in range(n)]
+    piv: list[arb] = []
+    for k in range(n):
+        d = a[k][k] - sum((lower[k][j] * lower[k][j] * piv[j] for j in range(k)), arb(0))
+        if not d > 0:
+            return False
+        piv.append(d)
+        for i in range(k + 1, n):
+            lower[i][k] = (a[i][k] - sum((lower[i][j] * lower[k][j] * piv[j] for j in range(k)), arb(0))) / d
+    return True
+
+
+def split_at_zero(x: arb) -> tuple[arb, ...]:
+    """x as one ball per sign: (x,) if x does not contain 0, else the two halves
+    [lower, 0] and [0, upper] (end points rounded outward), whose union contains x.  On a
+    half, products such as b * d * d are monotone, so their interval ranges are exact."""
+    if not x.contains(0) or x.is_zero():
+        return (x,)
+    lo = float(np.nextafter(float(x.lower()), -np.inf))
+    hi = float(np.nextafter(float(x.upper()), np.inf))
+    return ball(lo, 0.0), ball(0.0, hi)
+
+
+def two_pi_upper() -> float:
+    """A float >= 2 pi: theta over [0, two_pi_upper()] covers a full turn (float(2 pi) < 2 pi)."""
+    return float(np.nextafter(2 * np.pi, np.inf))
+
+
+def uncovered(cells: Cells, check: Callable[[Cells], np.ndarray], *, max_depth: int = 10,
+              max_cells: int = 200_000) -> tuple[CoverResult, Cells]:
+    """`cover`, also returning every cell left unproven at the end (empty when ok): where a
+    certificate needs more (e.g. another multiplier), not only whether it does."""
+    used = 0
+    depth = 0
+    for depth in range(max_depth + 1):
+        used += len(cells)
+        ok = np.asarray(check(cells), dtype=bool)
+        cells = cells.select(~ok)
+        if len(cells) == 0:
+            return CoverResult(ok=True, cells=used, depth=depth), cells
+        if used + (2 ** cells.lo.shape[1]) * len(cells) > max_cells or depth == max_depth:
+            break
+        cells = cells.split()
+    worst = (tuple(cells.lo[0].tolist()), tuple(cells.hi[0].tolist()))
+    return CoverResult(ok=False, cells=used, depth=depth, failed=worst), cells
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class MaxResult:
+    """`upper` >= the maximum over the whole domain (rigorous); `lower`: the best value seen
+    at a cell centre (a float estimate, not a bound); `cells` checked; `converged` when
+    upper - lower <= tol was reached within the limits."""
+
+    upper: float
+    lower: float
+    cells: int
+    converged: bool
+
+
+def maximise(cells: Cells, upper_of: Callable[[Cells], np.ndarray], centre_value: Callable[[Cells], np.ndarray], *,
+             tol: float, max_depth: int = 12, max_cells: int = 100_000) -> MaxResult:
+    """Branch and bound for an upper bound of a maximum: `upper_of(cells)` returns, per cell,
+    a float >= the function on the whole cell (rigorous: arb, rounded up); `centre_value`
+    a float estimate at the cell's centre (only to prune).  Cells whose upper bound exceeds
+    the best centre value by more than `tol` are split.  The result's `upper` is the largest
+    upper bound over the final cells and all pruned ones: a rigorous bound whether or not it
+    converged."""
+    best, pruned_max, used = -np.inf, -np.inf, 0
+    for depth in range(max_depth + 1):
+        used += len(cells)
+        ups = np.asarray(upper_of(cells), dtype=float)
+        best = max(best, float(np.max(centre_value(cells))))
+        keep = ups > best + tol
+        if (~keep).any():
+            pruned_max = max(pruned_max, float(ups[~keep].max()))
+        cells, ups = cells.select(keep), ups[keep]
+        if len(cells) == 0:
+            return MaxResult(upper=pruned_max, lower=best, cells=used, converged=True)
+        if used + (2 ** cells.lo.shape[1]) * len(cells) > max_cells or depth == max_depth:
+            break
+        cells = cells.split()
+    return MaxResult(upper=max(pruned_max, float(ups.max())), lower=best, cells=used, converged=False)
