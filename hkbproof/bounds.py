@@ -1,0 +1,228 @@
+"""Trajectory bounds proven: a forward-invariant set of network states, and the box (p_M, v_M)
+it implies, so that no certificate has to read its box off a simulation.
+
+`prove_bounds(network)` tries, in order,
+
+1. the node-wise small gain (`bounds_node`, re-checked by `bounds_check`): an ellipse per
+   node, robustly invariant for every input its neighbours can produce from their own
+   ellipses; their product is forward invariant (THEOREM_NODEWISE);
+2. for a linear coupling, a network function of sum type with node sets inside it
+   (`bounds_network`, re-checked by `bounds_network_check`): needed when the coupling is so
+   strong that each node follows its neighbours and the node-wise loop gain reaches 1
+   (THEOREM_NETWORK).
+
+A box is returned only when every inequality the argument uses has been re-proven in
+interval arithmetic; otherwise `proven` is False, `box` None and `reason` says why.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import numpy as np
+
+from .bounds_check import NodeCheck, check_nodewise
+from .bounds_node import search_nodewise
+from .bounds_sets import Ellipse, NetworkCertificate, NetworkQuadratic, is_hkb, node_data
+from .couplings import Coupling
+from .model import Network
+
+NODEWISE = "node-wise small gain"
+NETWORK = "network function with node sets"
+
+THEOREM_NODEWISE = (
+    "Let every node i have a set K_i = {W_i <= r_i} (W_i continuously differentiable) such that dW_i/dt < 0 at "
+    "every point of {W_i = r_i} for every input that the neighbours can produce while x_j is in K_j for every "
+    "neighbour j and |zeta| <= A. Then the product K = K_1 x ... x K_N is forward invariant. Proof (first exit): "
+    "let x(0) be in K and suppose the trajectory leaves K; let t* = sup{t : x(s) in K for all s in [0, t]} (finite, "
+    "and x(t*) is in K, K being closed). Some node i has W_i(x_i(t*)) = r_i and W_i(x_i(t)) > r_i at times t > t* "
+    "arbitrarily close to t*. At t* every neighbour is in its set, so the input of node i is admissible and "
+    "dW_i/dt < 0 at t*: W_i(x_i(t)) < r_i on some (t*, t* + h). The nodes whose W_j(x_j(t*)) < r_j stay below "
+    "r_j on a neighbourhood of t* by continuity, so x stays in K on (t*, t* + h), contradicting the definition of "
+    "t*. The strict inequality on the boundary is what the argument needs (a non-strict one lets a node graze its "
+    "boundary while a neighbour leaves).")
+
+THEOREM_NETWORK = (
+    "Let K = {V <= R} and {W_i <= r_i for all i} with V = sum_i N_i x_i^T P x_i and W_i = x_i^T P x_i. If "
+    "dV/dt < 0 at every point of K with V = R, and dW_i/dt < 0 at every point of K with W_i = r_i, then K is "
+    "forward invariant. Proof: as for the product, at the first exit time t* every constraint that is active "
+    "(V = R, or W_i = r_i) has a strictly negative derivative there, because the state is in K at t* (the "
+    "hypotheses are only needed on K), and every inactive one stays satisfied by continuity; so the trajectory "
+    "is in K on some (t*, t* + h), a contradiction. On {V = R} the derivative is bounded by a sum of node terms "
+    "(the coupling enters as -2 x^T (L (x) M) x <= -2 lambda_2 sum_i N_i (x_i - xbar)^T M (x_i - xbar)); on "
+    "{W_i = r_i} the neighbours' input is bounded using both their sets and what V <= R leaves them: "
+    "sum_{j != i} N_j W_j <= R - N_i r_i.")
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class NodeBound:
+    """One node's part of the result: its set (None when only a network set bounds it), the
+    box (p_max, v_max) it implies, the bound (|w1|, |w2|) of its neighbours' input, and the
+    rigorous re-check of its boundary condition."""
+
+    id: Any
+    set: Ellipse | None
+    p_max: float
+    v_max: float
+    input_bound: tuple[float, float] | None
+    check: NodeCheck | None
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"id": self.id, "W": None if self.set is None else self.set.formula(),
+                "level": None if self.set is None else self.set.level, "p_max": self.p_max, "v_max": self.v_max,
+                "input_bound": None if self.input_bound is None else list(self.input_bound),
+                "check": None if self.check is None else self.check.to_dict()}
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class ProvenBounds:
+    """A proven forward-invariant set of network states, or why there is none.
+
+    The set is the product of the node sets (`nodes[i].set`), intersected with `network_set`
+    when there is one.  `box` = (p_M, v_M) = (max_i p_max, max_i v_max) bounds every
+    trajectory that starts in the set, for all t >= 0; it is None unless `proven`."""
+
+    proven: bool
+    method: str
+    coupling: Coupling
+    box: tuple[float, float] | None
+    reason: str | None
+    nodes: tuple[NodeBound, ...]
+    network_set: NetworkQuadratic | None = None
+    certificate: NetworkCertificate | None = None
+    checks: tuple[tuple[str, bool, str], ...] = ()
+    history: tuple[tuple[float, float], ...] = ()
+    attempts: tuple[tuple[str, str], ...] = ()
+    contains_x0: bool = False
+
+    def __post_init__(self) -> None:
+        if self.proven != (self.box is not None) or self.proven == (self.reason is not None):
+            raise ValueError("ProvenBounds: a box exactly when proven, a reason exactly when not")
+
+    def contains(self, x: np.ndarray) -> bool:
+        """Is the network state x (N, 2) in the proven invariant set?  False when nothing is proven."""
+        x = np.asarray(x, dtype=float)
+        if not self.proven or x.shape != (len(self.nodes), 2):
+            return False
+        inside = all(nb.set is None or float(nb.set.value(x[k])) <= nb.set.level for k, nb in enumerate(self.nodes))
+        return bool(inside and (self.network_set is None or float(self.network_set.value(x)) <= self.network_set.level))
+
+    def to_dict(self) -> dict[str, Any]:
+        ns = self.network_set
+        return {
+            "proven": self.proven,
+            "status": "proven" if self.proven else "none",
+            "method": self.method,
+            "coupling": self.coupling.to_dict(),
+            "box": None if self.box is None else {"p_M": self.box[0], "v_M": self.box[1]},
+            "reason": self.reason,
+            "set": ("product of the node sets" if ns is None else "product of the node sets intersected with "
+                    "network_set") if self.proven else None,
+            "nodes": [n.to_dict() for n in self.nodes],
+            "network_set": None if ns is None else {"W": ns.formula(), "level": ns.level,
+                                                    "P": ns.node_set.Q.tolist(), "N_i": list(ns.counts)},
+            "certificate": None if self.certificate is None else self.certificate.to_dict(),
+            "checks": [{"claim": c, "passed": ok, "detail": d} for c, ok, d in self.checks],
+            "iteration_boxes": [list(h) for h in self.history],
+            "attempts": [{"method": m, "reason": r} for m, r in self.attempts],
+            "contains_x0": self.contains_x0,
+        }
+
+
+def input_bounds(network: Network, sets: tuple[Ellipse, ...]) -> list[tuple[float, float] | None]:
+    """Per node, (max |w1|, max |w2|) of the neighbours' input w_i = (1/N_i) sum_j a_ij Gamma x_j
+    (+ zeta) over the neighbours' sets: support functions (floats, for the report); for HKB
+    the interval range of u_i2 over the node's box and its neighbours' boxes."""
+    from .bounds_node import FloatInterval, split_at_zero
+
+    gam = network.coupling.gamma()
+    out: list[tuple[float, float] | None] = []
+    for nd in node_data(network):
+        if gam is not None:
+            b = [sum(w * float(np.sqrt(sets[j].level * row @ np.linalg.solve(sets[j].Q, row)))
+                     for j, w in zip(nd.neighbours, nd.weights, strict=True)) for row in gam]
+            out.append((float(b[0]), float(b[1] + nd.amplitude)))
+            continue
+        p, v = sets[nd.index].box()
+        u2 = FloatInterval(0.0, 0.0)
+        for j, w in zip(nd.neighbours, nd.weights, strict=True):
+            pj, vj = sets[j].box()
+            d2 = FloatInterval(-v - vj, v + vj)
+            pieces = [network.coupling.edge_response(d1, d2)[1] for d1 in split_at_zero(FloatInterval(-p - pj, p + pj))]
+            u2 = u2 - w * FloatInterval(min(float(q.lo) for q in pieces), max(float(q.hi) for q in pieces))
+        out.append((0.0, max(abs(float(u2.lo)), abs(float(u2.hi))) + nd.amplitude))
+    return out
+
+
+def _box(nodes: tuple[NodeBound, ...]) -> tuple[float, float]:
+    return max(n.p_max for n in nodes), max(n.v_max for n in nodes)
+
+
+def _nodewise(network: Network, contain_x0: bool) -> ProvenBounds | tuple[str, tuple[tuple[float, float], ...]]:
+    found = search_nodewise(network, contain_x0=contain_x0)
+    if found.sets is None:
+        return str(found.reason), found.history
+    checks = check_nodewise(network, found.sets)
+    inputs = input_bounds(network, found.sets)
+    nodes = tuple(NodeBound(id=network.node_ids[k], set=s, p_max=s.box()[0], v_max=s.box()[1], input_bound=inputs[k],
+                            check=checks[k]) for k, s in enumerate(found.sets))
+    rows = tuple((f"node {c.node!r} boundary condition", c.ok, f"{c.detail} ({c.cells} cells)") for c in checks)
+    failed = [c for c in checks if not c.ok]
+    if failed:
+        return (f"the rigorous re-check failed for node {failed[0].node!r}: {failed[0].detail}", found.history)
+    inside = all(float(s.value(network.x0[k])) <= s.level for k, s in enumerate(found.sets))
+    return ProvenBounds(proven=True, method=NODEWISE, coupling=network.coupling, box=_box(nodes), reason=None,
+                        nodes=nodes, checks=rows, history=found.history, contains_x0=inside)
+
+
+def _network(network: Network, contain_x0: bool) -> ProvenBounds | str:
+    from .bounds_network import search_network
+    from .bounds_network_check import check_network, passed
+
+    found = search_network(network, contain_x0=contain_x0)
+    cert = found.certificate
+    if cert is None:
+        return str(found.reason)
+    rows = check_network(network, cert)
+    if not passed(rows):
+        bad = next(r for r in rows if not r[1])
+        return f"the rigorous re-check failed: {bad[0]} ({bad[2]})"
+    sets = cert.node_sets()
+    inputs = input_bounds(network, sets)
+    nodes = tuple(NodeBound(id=network.node_ids[k], set=s, p_max=s.box()[0], v_max=s.box()[1], input_bound=inputs[k],
+                            check=None) for k, s in enumerate(sets))
+    x = network.x0
+    inside = float(cert.set.value(x)) <= cert.set.level and all(float(s.value(x[k])) <= s.level
+                                                                 for k, s in enumerate(sets))
+    return ProvenBounds(proven=True, method=NETWORK, coupling=network.coupling, box=_box(nodes), reason=None,
+                        nodes=nodes, network_set=cert.set, certificate=cert, checks=rows, contains_x0=inside)
+
+
+def prove_bounds(network: Network, *, contain_x0: bool = True, methods: tuple[str, ...] = (NODEWISE, NETWORK)
+                 ) -> ProvenBounds:
+    """A proven forward-invariant set for `network` under `network.coupling` (and its
+    entrainment, as a bounded input), containing network.x0 when `contain_x0`, and its box;
+    or proven=False with the reason of every method tried.  Pure: no simulation, no I/O."""
+    attempts: list[tuple[str, str]] = []
+    history: tuple[tuple[float, float], ...] = ()
+    if NODEWISE in methods:
+        res = _nodewise(network, contain_x0)
+        if isinstance(res, ProvenBounds):
+            return res
+        attempts.append((NODEWISE, res[0]))
+        history = res[1]
+    if NETWORK in methods:
+        if network.coupling.gamma() is None or not network.coupling.gamma().any():
+            attempts.append((NETWORK, "needs a linear coupling (the HKB coupling has no Gamma)" if is_hkb(network)
+                             else "nothing to gain without coupling"))
+        else:
+            res2 = _network(network, contain_x0)
+            if isinstance(res2, ProvenBounds):
+                return dataclasses.replace(res2, history=history, attempts=tuple(attempts))
+            attempts.append((NETWORK, res2))
+    reason = "; ".join(f"{m}: {r}" for m, r in attempts) or "no method was tried"
+    nodes = tuple(NodeBound(id=i, set=None, p_max=float("nan"), v_max=float("nan"), input_bound=None, check=None)
+                  for i in network.node_ids)
+    return ProvenBounds(proven=False, method="none", coupling=network.coupling, box=None, reason=reason, nodes=nodes,
+                        history=history, attempts=tuple(attempts))
