@@ -38,9 +38,9 @@ from .model import Network
 THETA = np.linspace(0.0, 2 * np.pi, 256, endpoint=False)
 LEVEL_STEP = 1.25  # ratio of consecutive trial levels before bisection
 STRICT = 1e-3  # the search asks dW/dt < -STRICT * level: a margin for the rigorous check
-RAISE = (0.01, 0.03, 0.1)  # level raises tried once the iteration has converged
-RAISE_EARLY = (0.2, 0.35)  # ... and from iteration EARLY_AFTER on before it has (boxes grow by at most 16 %)
-EARLY_AFTER = 8
+RAISE = (0.01, 0.03, 0.1)  # level raises tried at every iteration (boxes grow by at most 5 %)
+RAISE_EARLY = (0.2, 0.35)  # ... and from iteration EARLY_AFTER on while it still creeps (at most 16 %)
+EARLY_AFTER = 15
 INFEASIBLE = 1e9  # objective of a shape without an invariant level (finite: Nelder-Mead compares values)
 
 
@@ -248,7 +248,7 @@ def _box_of(sets: Sequence[Ellipse]) -> tuple[float, float]:
     return float(boxes[:, 0].max()), float(boxes[:, 1].max())
 
 
-def search_nodewise(network: Network, *, contain_x0: bool = True, max_iterations: int = 40, tol: float = 1e-3,
+def search_nodewise(network: Network, *, contain_x0: bool = True, max_iterations: int = 25, tol: float = 1e-3,
                     growth_cap: float = 100.0) -> NodewiseSearch:
     """Iterate sets -> input bounds -> smallest invariant sets until they stop growing."""
     nodes = node_data(network)
@@ -289,7 +289,7 @@ def search_nodewise(network: Network, *, contain_x0: bool = True, max_iterations
                 "(node-wise loop gain >= 1: each node follows its neighbours)"))
         # any family that the update maps into itself will do, not only the least fixed point: when the
         # iteration creeps (loop gain just below 1), the raised sets close long before it converges
-        raises = RAISE if growth < 1 + tol else RAISE_EARLY if it >= EARLY_AFTER else ()
+        raises = RAISE + (RAISE_EARLY if it >= EARLY_AFTER and growth >= 1 + tol else ())
         final = _consistent(network, nodes, sets, raises)
         if final is not None:
             return NodewiseSearch(sets=final, history=tuple(history), reason=None)

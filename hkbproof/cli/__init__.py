@@ -16,7 +16,7 @@ from ..errors import InputError, SimulationDiverged
 
 # subcommand modules, in the order `hkbproof --help` lists them; a module that is not there
 # yet is skipped so that the package stays usable while commands are added
-_COMMANDS = ("simulate", "metrics", "contraction", "quad", "sweep", "reproduce")
+_COMMANDS = ("simulate", "metrics", "contraction", "quad", "bounds", "sweep", "reproduce")
 
 
 class _Parser(argparse.ArgumentParser):

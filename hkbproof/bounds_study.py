@@ -1,0 +1,117 @@
+"""What `hkbproof bounds` reports: the proof (`bounds.prove_bounds`), a simulation from x0 to
+measure how tight the proven box is, and, for the figures, trajectories started on the
+boundary of the proven set."""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from typing import Any
+
+import numpy as np
+
+from .bounds import ProvenBounds, prove_bounds
+from .errors import SimulationDiverged
+from .model import Network
+from .simulate import Trajectory, simulate
+from .status import describe, is_certified
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True, eq=False)
+class BoundsStudy:
+    """`bounds` and the run from x0 over [0, T] (`trajectory` None when it diverged, then
+    `diverged` says when); `seconds` is the wall time of the proof alone."""
+
+    network: Network
+    bounds: ProvenBounds
+    T: float
+    trajectory: Trajectory | None
+    diverged: str | None
+    seconds: float
+
+    @property
+    def status(self) -> str:
+        return "proven" if self.bounds.proven else "none"
+
+    @property
+    def simulated(self) -> tuple[float, float] | None:
+        """(p_M, v_M): the sup of |x_i1| and |x_i2| over the nodes and the run from x0."""
+        if self.trajectory is None:
+            return None
+        x = self.trajectory.x
+        return float(np.abs(x[..., 0]).max()), float(np.abs(x[..., 1]).max())
+
+    def node_simulated(self) -> list[tuple[float, float]] | None:
+        if self.trajectory is None:
+            return None
+        x = np.abs(self.trajectory.x)
+        return [(float(x[:, i, 0].max()), float(x[:, i, 1].max())) for i in range(self.network.N)]
+
+    @property
+    def tightness(self) -> tuple[float, float] | None:
+        """Proven box over the simulated sup, per component (>= 1 when the run starts in the set)."""
+        sim, box = self.simulated, self.bounds.box
+        if sim is None or box is None:
+            return None
+        return box[0] / sim[0], box[1] / sim[1]
+
+    def stayed_inside(self) -> bool | None:
+        """Did the run from x0 stay in the proven set (a consistency check, not part of the proof)?"""
+        if self.trajectory is None or not self.bounds.proven or not self.bounds.contains_x0:
+            return None
+        return all(self.bounds.contains(x) for x in self.trajectory.x[:: max(1, self.trajectory.x.shape[0] // 2000)])
+
+    def to_dict(self) -> dict[str, Any]:
+        sim, tight = self.simulated, self.tightness
+        return {
+            **self.bounds.to_dict(),
+            "status": self.status,
+            "status_meaning": describe(self.status),  # type: ignore[arg-type]
+            "certified": is_certified(self.status),  # type: ignore[arg-type]
+            "network": self.network.name,
+            "N": self.network.N,
+            "entrainment": None if self.network.entrainment is None else self.network.entrainment.to_dict(),
+            "simulated": None if sim is None else {"p_M": sim[0], "v_M": sim[1], "T": self.T, "from": "x0"},
+            "simulation_diverged": self.diverged,
+            "tightness": None if tight is None else {"p_M": tight[0], "v_M": tight[1]},
+            "run_stayed_inside": self.stayed_inside(),
+            "seconds": self.seconds,
+        }
+
+
+def bounds_study(network: Network, *, T: float = 200.0, dt: float = 0.01, rtol: float = 1e-10,
+                 atol: float = 1e-12) -> BoundsStudy:
+    """Prove the bounds, then simulate from x0 (DOP853) for the tightness."""
+    start = time.perf_counter()
+    proof = prove_bounds(network)
+    seconds = time.perf_counter() - start
+    try:
+        traj, diverged = simulate(network, T=T, dt=dt, rtol=rtol, atol=atol), None
+    except SimulationDiverged as exc:
+        traj, diverged = None, str(exc)
+    return BoundsStudy(network=network, bounds=proof, T=T, trajectory=traj, diverged=diverged, seconds=seconds)
+
+
+def boundary_states(proof: ProvenBounds, count: int, seed: int = 0) -> list[np.ndarray]:
+    """`count` network states on the boundary of the proven set (seeded): every node on its own
+    level curve at a random angle, scaled into the network set when there is one."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(count):
+        x = np.array([nb.set.boundary(rng.uniform(0, 2 * np.pi)) for nb in proof.nodes if nb.set is not None])
+        if proof.network_set is not None:
+            v = float(proof.network_set.value(x))
+            x = x * min(1.0, np.sqrt(proof.network_set.level / v))
+        out.append(x)
+    return out
+
+
+def boundary_runs(network: Network, proof: ProvenBounds, *, count: int = 3, T: float = 40.0) -> list[Trajectory]:
+    """Runs from `boundary_states` (what the figures draw; they must stay in the set)."""
+    runs = []
+    for x in boundary_states(proof, count):
+        try:
+            runs.append(simulate(network.replace(x0=x), T=T, dt=0.02))
+        except SimulationDiverged:
+            continue
+    return runs

@@ -1,0 +1,194 @@
+"""The report of `hkbproof bounds`: the status, the proven set node by node, the argument that
+makes it forward invariant, what was checked and how, the tightness against a simulation,
+and a figure per node."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from pathlib import Path
+
+import numpy as np
+
+from ..bounds import NETWORK, THEOREM_NETWORK, THEOREM_NODEWISE
+from ..bounds_study import BoundsStudy
+from ..status import describe
+from .document import Block, Bullets, Document, Figure, Heading, Paragraph, Table, fmt
+
+MODEL = ("Node dynamics eq. hkbInternalDynamics with the entrainment of eq. hkbExtSig as a bounded input "
+         "$|\\zeta(t)| \\le A_\\zeta$; couplings eq. gsldc (FSC), eq. gsipvc (PSC), eq. gshkbc (HKB), each normalised "
+         "by $N_i$, the number of neighbours (an unweighted count, also in weighted graphs).")
+
+
+def _pair(v: tuple[float, float] | None, digits: int = 4) -> str:
+    return "–" if v is None else f"{fmt(v[0], digits)}, {fmt(v[1], digits)}"
+
+
+def _form(q11: float, q12: float, q22: float) -> str:
+    """$q11 x_1^2 + 2 q12 x_1 x_2 + q22 x_2^2$ with the sign of the cross term written once."""
+    sign = "-" if q12 < 0 else "+"
+    return f"${q11:.4g} x_1^2 {sign} {abs(2 * q12):.4g} x_1 x_2 + {q22:.4g} x_2^2$"
+
+
+def _summary(study: BoundsStudy) -> list[Block]:
+    b, net = study.bounds, study.network
+    ent = net.entrainment
+    rows = [("status", f"**{study.status}**"),
+            ("method", b.method),
+            ("coupling", f"{net.coupling.label} ({net.coupling.describe()}), eq. {net.coupling.equation}"),
+            ("entrainment", "none" if ent is None
+             else f"$|\\zeta| \\le {ent.amplitude:g}$ (any signal, not only the sine)"),
+            ("proven box $p_M$, $v_M$", _pair(b.box)),
+            (f"simulated sup from $x_0$ over [0, {study.T:g}] s", _pair(study.simulated) if study.diverged is None
+             else f"– ({study.diverged})"),
+            ("tightness (proven / simulated)", _pair(study.tightness, 3)),
+            ("$x_0$ inside the proven set", "yes" if b.contains_x0 else "no" if b.proven else "–"),
+            ("time of the proof", f"{study.seconds:.1f} s")]
+    blocks: list[Block] = [Paragraph(f"Status: **{describe(study.status)}**."),  # type: ignore[arg-type]
+                           Table(("quantity", "value"), tuple(rows), caption="Result")]
+    if b.reason:
+        blocks.append(Paragraph(f"**Not proven.** {b.reason}."))
+    if study.tightness is not None and max(study.tightness) > 2:
+        blocks.append(Paragraph(_why_loose(study)))
+    return blocks
+
+
+def _why_loose(study: BoundsStudy) -> str:
+    if study.bounds.method == NETWORK:
+        return ("The proven box is more than twice the simulated sup. A sum-type set $V \\le R$ contains states in "
+                "which one node carries the whole level; the node sets inside it remove most of that, but their "
+                "budget argument is a worst case over the neighbours' states.")
+    return ("The proven box is more than twice the simulated sup: the worst case over all admissible inputs is far "
+            "from what the neighbours do along the run.")
+
+
+def _nodes(study: BoundsStudy) -> list[Block]:
+    b = study.bounds
+    if not b.proven:
+        return []
+    sims = study.node_simulated()
+    rows = []
+    for k, nb in enumerate(b.nodes):
+        s = nb.set
+        rows.append((str(nb.id),
+                     "–" if s is None else _form(s.q11, s.q12, s.q22),
+                     "–" if s is None else fmt(s.level, 5), _pair((nb.p_max, nb.v_max)),
+                     "–" if sims is None else _pair(sims[k]), _pair(nb.input_bound, 3),
+                     "–" if nb.check is None else f"{nb.check.cells} cells"))
+    blocks: list[Block] = [Heading("The proven set, node by node"), Table(
+        ("node", "$W_i(x_1, x_2)$", "level $r_i$", "box $p_i$, $v_i$", "simulated sup", "input bound $|w_1|, |w_2|$",
+         "arb check"), tuple(rows), caption="Node sets $\\{W_i \\le r_i\\}$ (floats printed to 4 digits; the JSON has "
+                                            "them exactly). Input bound: the neighbours' part of the coupling "
+                                            "(plus $A_\\zeta$) over their sets")]
+    if b.network_set is not None and b.certificate is not None:
+        ns, cert = b.network_set, b.certificate
+        p = ns.node_set
+        blocks.append(Paragraph(
+            f"Network set: $V(x) = \\sum_i N_i x_i^T P x_i \\le R$ with $P = [[{p.q11:.4g}, {p.q12:.4g}], "
+            f"[{p.q12:.4g}, {p.q22:.4g}]]$, $R$ = {fmt(ns.level, 6)}; the proven set is its intersection with the "
+            f"node sets $x_i^T P x_i \\le r_i$. Coupling: $\\lambda_2(L_N) \\ge$ {cert.lambda2:.6g}; "
+            f"{len(cert.multipliers)} multipliers cover the means."))
+    return blocks
+
+
+def _argument(study: BoundsStudy) -> list[Block]:
+    b = study.bounds
+    blocks: list[Block] = [Heading("Why the set is forward invariant"), Paragraph(MODEL)]
+    if b.method == NETWORK:
+        blocks += [Paragraph(THEOREM_NETWORK), Paragraph(
+            "Here $V = S \\bar x^T P \\bar x + \\sum_i N_i e_i^T P e_i$ ($\\bar x$ the $N_i$-weighted mean, "
+            "$e_i = x_i - \\bar x$): the mean and the disagreement in one function, closing the loop between them. "
+            "A product of node sets (the node-wise small gain) cannot close under this coupling: each node follows "
+            "its neighbours' average, the loop gain is 1.")]
+    else:
+        blocks.append(Paragraph(THEOREM_NODEWISE))
+        blocks.append(Paragraph(
+            "Each node's coupling is split into its own part ($-d_i \\Gamma x_i$, $d_i = \\sum_j a_{ij}/N_i$: it "
+            "stiffens and damps the node) and the neighbours' part (the input, bounded exactly by the support "
+            "functions of their ellipses); the HKB coupling is bounded edge by edge over the node's own cell and the "
+            "neighbour's box by interval arithmetic."))
+    return blocks
+
+
+def _checks(study: BoundsStudy) -> list[Block]:
+    b = study.bounds
+    blocks: list[Block] = [Heading("What was checked, and how")]
+    if b.checks:
+        blocks.append(Table(("claim", "passed", "detail"),
+                            tuple((c, "yes" if ok else "**NO**", d) for c, ok, d in b.checks),
+                            caption="Re-checked in interval arithmetic (python-flint arb), independent of the search"))
+    blocks.append(Bullets((
+        "Rigorous: every boundary inequality, over the whole level curve (a cover of the angle by intervals; cos, sin, "
+        "sqrt in arb) and over every admissible input; the model's numbers enter as balls containing the exact values.",
+        "Not part of the proof: the search that proposed the sets (floats, Nelder-Mead, sampled curves) and the "
+        "simulation, which only measures the tightness.",
+    )))
+    if b.attempts:
+        blocks.append(Table(("method tried", "why it did not prove the bounds"), tuple(b.attempts)))
+    if b.history:
+        blocks.append(Paragraph("Node-wise iteration, $(p_M, v_M)$ per step: "
+                                + "; ".join(_pair(h, 3) for h in b.history[:30])
+                                + (" …" if len(b.history) > 30 else "") + "."))
+    inside = study.stayed_inside()
+    if inside is not None:
+        blocks.append(Paragraph(f"The run from $x_0$ stayed inside the proven set: {'yes' if inside else '**NO**'}."))
+    return blocks
+
+
+def bounds_document(study: BoundsStudy, figs: Mapping[str, str]) -> Document:
+    blocks = [*_summary(study), *_nodes(study), *_argument(study), *_checks(study)]
+    names = [k for k in figs if k.startswith("bounds_node_")]
+    if names:
+        blocks.append(Heading("Figures"))
+        for name in names:
+            node = name.removeprefix("bounds_node_")
+            blocks.append(Figure(figs[name], f"Node {node}: the proven set (solid), the last third of the run from "
+                                             "$x_0$ (its limit set) and runs started on the boundary of the proven set "
+                                             "(they stay inside)."))
+    net = study.network
+    return Document(title=f"hkbproof bounds: {net.name or 'network'}, {net.coupling.describe()}", blocks=tuple(blocks))
+
+
+def bounds_figures(study: BoundsStudy) -> dict[str, Callable[[Path], None]]:
+    if not study.bounds.proven:
+        return {}
+    from ..bounds_study import boundary_runs
+    from . import figures
+
+    cache: dict[str, list] = {}
+
+    def runs() -> list:  # type: ignore[type-arg]
+        if "runs" not in cache:
+            cache["runs"] = boundary_runs(study.network, study.bounds)
+        return cache["runs"]
+
+    def draw(k: int) -> Callable[[Path], None]:
+        nb = study.bounds.nodes[k]
+
+        def plot(stem: Path) -> None:
+            fig, ax = figures.new_figure(6.0, 4.4)
+            theta = np.linspace(0, 2 * np.pi, 400)
+            if nb.set is not None:
+                c = nb.set.boundary(theta)
+                ax.plot(c[:, 0], c[:, 1], "-", color="k", lw=1.8, label="proven set")
+            ns = study.bounds.network_set
+            if ns is not None:
+                c = ns.node_set.with_level(ns.level / ns.counts[k]).boundary(theta)
+                ax.plot(c[:, 0], c[:, 1], ":", color="0.5", lw=1.2, label="network set alone")
+            if study.trajectory is not None:
+                x = study.trajectory.x[2 * study.trajectory.x.shape[0] // 3:, k]
+                ax.plot(x[:, 0], x[:, 1], "-", color="C3", lw=1.4, label="run from $x_0$ (last third)")
+            for j, run in enumerate(runs()):
+                ax.plot(run.x[:, k, 0], run.x[:, k, 1], "-", color="C0", lw=0.8, alpha=0.7,
+                        label="runs from the boundary" if j == 0 else None)
+            ax.set_xlabel("position $x_{i,1}$")
+            ax.set_ylabel("velocity $x_{i,2}$")
+            ax.set_title(f"node {nb.id}", fontsize=11)
+            ax.legend(fontsize=8, loc="center left", bbox_to_anchor=(1.0, 0.5), frameon=False)
+            figures.save(fig, stem)
+
+        return plot
+
+    return {f"bounds_node_{nb.id}": draw(k) for k, nb in enumerate(study.bounds.nodes)}
+
+
+
