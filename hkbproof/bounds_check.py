@@ -124,7 +124,8 @@ def worst_rate(network: Network, nb: NodeBalls, q: tuple[arb, arb, arb], x1: arb
     return total + (Interval(g2) * u2).v  # type: ignore[arg-type]
 
 
-def check_node(network: Network, i: int, sets: Sequence[Ellipse], *, max_depth: int = 14) -> NodeCheck:
+def check_node(network: Network, i: int, sets: Sequence[Ellipse], *, max_depth: int = 14,
+               max_cells: int = 50_000) -> NodeCheck:
     """Boundary condition (B_i) of `bounds_node` on the whole level curve of node i, in arb."""
     node = network.node_ids[i]
     ell = sets[i]
@@ -148,7 +149,7 @@ def check_node(network: Network, i: int, sets: Sequence[Ellipse], *, max_depth: 
             out[k] = bool(worst_rate(network, nb, q, x1, x2, nbr_data) < 0)
         return out
 
-    res: CoverResult = cover(Cells.grid([0.0], [two_pi_upper()], 64), check, max_depth=max_depth)
+    res: CoverResult = cover(Cells.grid([0.0], [two_pi_upper()], 64), check, max_depth=max_depth, max_cells=max_cells)
     detail = ("dW/dt < 0 on the whole level curve for every admissible input" if res.ok else
               f"not proven near theta in [{res.failed[0][0]:.6g}, {res.failed[1][0]:.6g}]" if res.failed else "failed")
     return NodeCheck(node=node, ok=res.ok, cells=res.cells, depth=res.depth, detail=detail)

@@ -67,59 +67,61 @@ def coupling_metric(network: Network, p: np.ndarray) -> np.ndarray | None:
 
 @dataclasses.dataclass(frozen=True)
 class _Problem:
-    """Everything the float bound needs for one (P, R): per node the sampled region, N_i phi_i
-    there and N_i x^T P x; M, lambda2, S.  Node maxima are refined around the best samples
-    (a coarse grid alone misses them, and the multipliers would exploit the holes)."""
+    """Everything the float bound needs for one (P, R), stacked over the nodes: the sampled
+    regions x (N, G, 2), N_i phi_i there, N_i x^T P x; M, lambda2, S.  Node maxima are refined
+    around the best samples (a coarse grid alone misses them, and the multipliers would
+    exploit the holes)."""
 
     ell: Ellipse
     level: float
     m: np.ndarray
     lam2: float
     s: float
-    x: tuple[np.ndarray, ...]
-    base: tuple[np.ndarray, ...]
-    w: tuple[np.ndarray, ...]
-    counts: tuple[float, ...]
-    nodes: tuple[NodeData, ...]
-    step: tuple[float, ...]
+    x: np.ndarray
+    base: np.ndarray
+    w: np.ndarray
+    counts: np.ndarray
+    params: tuple[np.ndarray, ...]  # alpha, beta, gamma, omega^2, amplitude, each (N, 1)
+    step: np.ndarray
 
-    def _g(self, k: int, x: np.ndarray, base: np.ndarray, w: np.ndarray, mean: np.ndarray,
-           mult: np.ndarray) -> np.ndarray:
+    def _g(self, x: np.ndarray, base: np.ndarray, w: np.ndarray, mean: np.ndarray, mult: np.ndarray) -> np.ndarray:
         d = x - mean
-        quad = np.einsum("ij,jk,ik->i", d, self.m, d)
-        n = self.counts[k]
+        quad = np.einsum("nij,jk,nik->ni", d, self.m, d)
+        n = self.counts[:, None]
         return base + n * (-2 * self.lam2 * quad + d @ mult[:2]) + mult[2] * (w - n * self.level / self.s)
 
-    def node_max(self, k: int, mean: np.ndarray, mult: np.ndarray) -> float:
-        """max of g_k(., mean) over node k's region: grid, then two local refinements of the best three."""
-        x = self.x[k]
-        vals = self._g(k, x, self.base[k], self.w[k], mean, mult)
-        best = float(vals.max())
+    def node_maxima(self, mean: np.ndarray, mult: np.ndarray) -> np.ndarray:
+        """max of g_i(., mean) over each node's region (N,): grid, then three local refinements."""
+        vals = self._g(self.x, self.base, self.w, mean, mult)
+        best = vals.max(axis=1)
+        top = np.argsort(vals, axis=1)[:, -4:]
         # the mean itself is a candidate (the synchronised state: near the boundary of the means it is
         # the only configuration, and without it the sampled dual is unbounded)
-        centres = np.vstack([x[np.argsort(vals)[-4:]], mean[None]])
-        step = self.step[k]
+        centres = np.concatenate([np.take_along_axis(self.x, top[..., None], axis=1),
+                                  np.broadcast_to(mean, (len(self.counts), 1, 2))], axis=1)
+        step = self.step
         offs = np.stack(np.meshgrid(np.linspace(-1, 1, 5), np.linspace(-1, 1, 5)), -1).reshape(-1, 2)
+        alpha, beta, gamma, om2, amp = self.params
+        zero = np.zeros_like(alpha)
         for _ in range(3):
-            pts = (centres[:, None, :] + step * offs[None]).reshape(-1, 2)
-            w = self.counts[k] * self.ell.value(pts)
-            pts, w = pts[w <= self.level], w[w <= self.level]
-            if pts.size == 0:
-                break
-            rate, _, g2 = own_rate(self.ell.shape, self.nodes[k], pts[:, 0], pts[:, 1], np.square)
-            base = self.counts[k] * (rate + self.nodes[k].amplitude * np.abs(g2))  # type: ignore[operator]
-            vals = self._g(k, pts, base, w, mean, mult)
-            best = max(best, float(vals.max()))
-            centres, step = pts[np.argsort(vals)[-4:]], step / 2.5
+            pts = (centres[:, :, None, :] + step[:, None, None, None] * offs[None, None]).reshape(len(step), -1, 2)
+            w = self.counts[:, None] * self.ell.value(pts)
+            rate, _, g2 = own_rate(self.ell.shape, (alpha, beta, gamma, om2, zero, zero, zero, zero),
+                                   pts[..., 0], pts[..., 1], np.square)
+            base = self.counts[:, None] * (rate + amp * np.abs(g2))  # type: ignore[operator]
+            vals = np.where(w <= self.level, self._g(pts, base, w, mean, mult), -np.inf)
+            best = np.maximum(best, vals.max(axis=1))
+            top = np.argsort(vals, axis=1)[:, -4:]
+            centres, step = np.take_along_axis(pts, top[..., None], axis=1), step / 2.5
         return best
 
     def bound(self, mean: np.ndarray, mult: np.ndarray) -> float:
         """sum_i max over node i's region of g_i(x, mean) for mult = (nu1, nu2, lam)."""
-        return sum(self.node_max(k, mean, mult) for k in range(len(self.x)))
+        return float(self.node_maxima(mean, mult).sum())
 
     def node_max_over(self, means: Sequence[np.ndarray], mult: np.ndarray) -> np.ndarray:
         """Per node, the max over its region and the given means of g_i (the float screen of a box)."""
-        return np.array([max(self.node_max(k, mean, mult) for mean in means) for k in range(len(self.x))])
+        return np.max([self.node_maxima(mean, mult) for mean in means], axis=0)
 
     def best(self, mean: np.ndarray, start: np.ndarray) -> tuple[float, np.ndarray]:
         """The multiplier minimising the bound at `mean` (Nelder-Mead from `start` and from 0)."""
@@ -142,21 +144,18 @@ def problem(network: Network, ell: Ellipse, lam2: float, level: float) -> _Probl
     assert m is not None
     inner = ell.with_level(1.0).boundary(np.linspace(0.0, 2 * np.pi, 48, endpoint=False))
     outer = ell.with_level(1.0).boundary(np.linspace(0.0, 2 * np.pi, 192, endpoint=False))
-    xs, bases, ws, nds, steps = [], [], [], [], []
-    for nd, n in zip(node_data(network), network.neighbour_counts, strict=True):
-        nd0 = dataclasses.replace(nd, own=np.zeros((2, 2)))
-        r = np.sqrt(level / n)
-        x = np.concatenate([(r * np.linspace(0.0, 0.9, 10))[:, None, None] * inner[None],
-                            (r * np.array([0.96, 1.0]))[:, None, None] * outer[None]], axis=None).reshape(-1, 2)
-        rate, _, g2 = own_rate(ell.shape, nd0, x[:, 0], x[:, 1], np.square)
-        xs.append(x)
-        bases.append(n * (rate + nd.amplitude * np.abs(g2)))  # type: ignore[operator]
-        ws.append(n * ell.value(x))
-        nds.append(nd0)
-        steps.append(float(np.sqrt(level / n) * min(ell.with_level(1.0).box())) / 12)
-    return _Problem(ell=ell, level=level, m=m, lam2=lam2, s=float(network.neighbour_counts.sum()), x=tuple(xs),
-                    base=tuple(bases), w=tuple(ws), counts=tuple(float(n) for n in network.neighbour_counts),
-                    nodes=tuple(nds), step=tuple(steps))
+    unit = np.concatenate([(np.linspace(0.0, 0.9, 10))[:, None, None] * inner[None],
+                           np.array([0.96, 1.0])[:, None, None] * outer[None]], axis=None).reshape(-1, 2)
+    counts = network.neighbour_counts.astype(float)
+    x = np.sqrt(level / counts)[:, None, None] * unit[None]
+    col = [getattr(network, k)[:, None] for k in ("alpha", "beta", "gamma", "omega_squared")]
+    amp = np.full_like(col[0], network.entrainment.amplitude if network.entrainment is not None else 0.0)
+    zero = np.zeros_like(col[0])
+    rate, _, g2 = own_rate(ell.shape, (*col, zero, zero, zero, zero), x[..., 0], x[..., 1], np.square)
+    base = counts[:, None] * (rate + amp * np.abs(g2))  # type: ignore[operator]
+    step = np.sqrt(level / counts) * min(ell.with_level(1.0).box()) / 12
+    return _Problem(ell=ell, level=level, m=m, lam2=lam2, s=float(counts.sum()), x=x, base=base,
+                    w=counts[:, None] * ell.value(x), counts=counts, params=(*col, amp), step=step)
 
 
 def mean_of(prob: _Problem, s: float, theta: float) -> np.ndarray:
@@ -182,7 +181,7 @@ def smallest_level(network: Network, ell: Ellipse, lam2: float, floor: float) ->
 
     guess = node_level(network, averaged_node(network), ell.shape, None, 1e-9)
     level = max(floor, float(network.neighbour_counts.sum()) * (guess or 1.0))
-    for _ in range(10):
+    for _ in range(8):
         if closes(problem(network, ell, lam2, level)):
             return level
         level *= 1.25
@@ -204,7 +203,7 @@ def multipliers(network: Network, prob: _Problem) -> tuple[list[tuple[float, flo
     mults: list[tuple[float, float, float]] = []
     targets: list[tuple[float, ...]] = []
 
-    def add(mean: np.ndarray, start: np.ndarray) -> np.ndarray:
+    def add(mean: np.ndarray, start: np.ndarray) -> tuple[float, np.ndarray]:
         val, mu = prob.best(mean, start)
         eta = mu[:2] + 4 * prob.lam2 * prob.m @ mean  # the node maxima then no longer depend on the mean
         mult = (float(eta[0]), float(eta[1]), float(mu[2]))
@@ -212,22 +211,27 @@ def multipliers(network: Network, prob: _Problem) -> tuple[list[tuple[float, flo
         ups = [node_maximum(network, i, cset, prob.lam2, p, m, mult, tol).upper for i in range(network.N)]  # type: ignore
         mults.append(mult)
         targets.append(tuple(float(np.nextafter(u, np.inf)) for u in ups))
-        return mu
+        return val, mu
 
     start = np.zeros(3)
     for mean in sample_means(prob):
-        start = add(mean, start)
+        start = add(mean, start)[1]
+    before = np.inf
     for _ in range(6):
         cert = NetworkCertificate(set=cset, lambda2=prob.lam2, multipliers=tuple(mults), targets=tuple(targets),
                                   node_levels=())
         res, bad = mean_cover(network, cert, p, m, max_depth=6)  # type: ignore[arg-type]
         if res.ok:
             return mults, targets
+        if len(bad) >= 0.7 * before:
+            return None  # the added multipliers stopped helping: too little slack at this R
+        before = len(bad)
         centres = 0.5 * (bad.lo + bad.hi)
         width = 4 * float(np.max(bad.hi[0] - bad.lo[0]))
         _, first = np.unique(np.round(centres / width), axis=0, return_index=True)
-        for k in first[:40]:
-            add(_inside(prob, centres[k]), np.zeros(3))
+        for k in first[:30]:
+            if add(_inside(prob, centres[k]), np.zeros(3))[0] >= 0:
+                return None  # even the float bound is not negative there: R is too small, not the multipliers
     return None
 
 
@@ -235,7 +239,7 @@ def sample_means(prob: _Problem) -> list[np.ndarray]:
     """The means the level search samples: the boundary of S m^T P m <= R densely, the inside coarsely
     (upper half: the lower half is the same problem with eta -> -eta)."""
     pts = []  # (not on the boundary itself: only the synchronised state has such a mean, and the samples miss it)
-    for s in (0.999, 0.97, 0.9, 0.6, 0.0):
+    for s in (0.999, 0.9, 0.5, 0.0):
         for theta in (np.linspace(0, np.pi, 9)[:-1] if s > 0 else [0.0]):
             pts.append(mean_of(prob, s, theta))
     return pts
@@ -258,7 +262,7 @@ def averaged_node(network: Network) -> NodeData:
 
 def shapes(network: Network) -> list[Ellipse]:
     """Candidate P: the averaged node's own best invariant ellipse (the worst case of V is the
-    synchronised state), then two energy-like ellipses around it."""
+    synchronised state), then an energy-like ellipse."""
     from .bounds_node import _starts, best_set
 
     nd = averaged_node(network)
@@ -268,8 +272,7 @@ def shapes(network: Network) -> list[Ellipse]:
         e = found[0]
         out.append(Ellipse(q11=e.q11 / e.q22, q12=e.q12 / e.q22, q22=1.0, level=1.0))
     w2 = nd.omega**2
-    out += [Ellipse(q11=4 * w2, q12=0.15 * np.sqrt(4 * w2), q22=1.0, level=1.0),
-            Ellipse(q11=2 * w2, q12=0.3 * np.sqrt(2 * w2), q22=1.0, level=1.0)]
+    out.append(Ellipse(q11=4 * w2, q12=0.15 * np.sqrt(4 * w2), q22=1.0, level=1.0))
     return out
 
 
@@ -305,7 +308,7 @@ def search_network(network: Network, *, contain_x0: bool = True) -> NetworkSearc
             "no network function sum_i N_i x_i^T P x_i closes: for every P tried (sym(P Gamma) positive definite), "
             "dV/dt is not negative on any level set up to the largest tried"))
     for _, ell, level in sorted(found, key=lambda f: f[0])[:2]:
-        for raise_ in (1.0, 1.25):
+        for raise_ in (1.15, 1.4):
             prob = problem(network, ell, lam2, level * raise_)
             found_mults = multipliers(network, prob)
             if found_mults is not None:

@@ -9,7 +9,9 @@ the search: every claim is proven again from the certificate's floats.
    region dropped), h bounded by the mean-value form h(c) + grad h(X) . (X - c).
 4. Every mean m of the set (S m^T P m <= R) has a multiplier, with eta or -eta, for which
    sum_i targets[k][i] + 2 lambda2 S m^T M m -/+ S eta . m - lam R < 0: a cover of the means'
-   bounding box (boxes certainly outside S m^T P m <= R dropped).  The sign: phi_i is even
+   bounding box (boxes certainly outside S m^T P m <= R dropped).  On a box that straddles the
+   boundary we prove the larger tau (R - S m^T P m) + (the bound) < 0 for some tau >= 0 of a
+   fixed list: it is >= the bound on the means and small outside them.  The sign: phi_i is even
    (f_i is odd, |.| is even), so h_i(-x; -eta) = h_i(x; eta) on the symmetric region and a
    target for eta is one for -eta.
 5. Every node set x_i^T P x_i <= r_i below the trivial R / N_i satisfies its boundary
@@ -115,14 +117,17 @@ def node_bound(network: Network, i: int, cset: NetworkQuadratic, lambda2: float,
             out[c] = upper(mean_value + entrain(x1, x2))
         return out
 
-    def centre_value(cells: Cells) -> np.ndarray:
-        mid = 0.5 * (cells.lo + cells.hi)
-        out = np.full(len(cells), -np.inf)
-        for c in range(len(cells)):
-            c1, c2 = arb(mid[c, 0]), arb(mid[c, 1])
-            if not _quad(p, c1, c2) > region:
-                out[c] = float((value(c1, c2) + entrain(c1, c2)).mid())
-        return out
+    pf = np.array([[float(p[0].mid()), float(p[1].mid())], [float(p[1].mid()), float(p[2].mid())]])
+    mf = np.array([[float(m[0].mid()), float(m[1].mid())], [float(m[1].mid()), float(m[2].mid())]])
+    fparams = tuple(float(v.mid()) for v in params)
+    amp, limit = float(nb.amplitude.mid()), float(region.mid())
+
+    def centre_value(cells: Cells) -> np.ndarray:  # floats: only to prune, never part of the bound
+        x = 0.5 * (cells.lo + cells.hi)
+        rate, _, g2 = own_rate((pf[0, 0], pf[0, 1], pf[1, 1]), fparams, x[:, 0], x[:, 1], np.square)
+        qp, qm = np.einsum("ij,jk,ik->i", x, pf, x), np.einsum("ij,jk,ik->i", x, mf, x)
+        val = count * (rate - 2 * lambda2 * qm + x @ np.asarray(mult[:2]) + mult[2] * qp + amp * np.abs(g2))  # type: ignore
+        return np.where(qp <= limit, val, -np.inf)
 
     return upper_of, centre_value
 
@@ -155,6 +160,8 @@ def mean_cover(network: Network, cert: NetworkCertificate, p: Q3, m: Q3, *,
     arb_mults = [tuple(arb(v) for v in mu) for mu in cert.multipliers]
     mf = np.array([[float(m[0].mid()), float(m[1].mid())], [float(m[1].mid()), float(m[2].mid())]])
     sf, lf = float(s.mid()), cert.lambda2
+    tau0 = 2 * lf * float(np.linalg.eigvals(np.linalg.solve(cert.set.node_set.Q, mf)).real.max())
+    taus = [arb(0)] + [arb(f * tau0) for f in (1.0, 3.0, 10.0)]
 
     def check(cells: Cells) -> np.ndarray:
         out = np.zeros(len(cells), dtype=bool)
@@ -167,10 +174,12 @@ def mean_cover(network: Network, cert: NetworkCertificate, p: Q3, m: Q3, *,
             lin = sf * (mults[:, :2] @ centre)
             est = sums + 2 * lf * sf * centre @ mf @ centre - np.abs(lin) - mults[:, 2] * cert.set.level
             common = 2 * lam2 * s * _quad(m, m1, m2)
+            slack = level - s * _quad(p, m1, m2)  # >= 0 on the means
             for k in np.argsort(est)[:4]:  # the most promising multipliers first
                 e1, e2, lam = arb_mults[k]
                 sign = 1 if lin[k] > 0 else -1
-                if arb_sums[k] + common - sign * s * (e1 * m1 + e2 * m2) - lam * level < 0:
+                value = arb_sums[k] + common - sign * s * (e1 * m1 + e2 * m2) - lam * level
+                if any(value + tau * slack < 0 for tau in (taus if slack.contains(0) or slack < 0 else taus[:1])):
                     out[c] = True
                     break
         return out
@@ -220,13 +229,14 @@ def check_node_in_network(network: Network, i: int, cert: NetworkCertificate) ->
             out[k] = bool(worst_rate(network, one, q, x1, x2, data) < 0)
         return out
 
-    res = cover(Cells.grid([0.0], [two_pi_upper()], 64), check, max_depth=14)
+    res = cover(Cells.grid([0.0], [two_pi_upper()], 64), check, max_depth=14, max_cells=50_000)
     return NodeCheck(node=node, ok=res.ok, cells=res.cells, depth=res.depth,
                      detail="dW/dt < 0 on the whole level curve (budget input bound)" if res.ok else "not proven")
 
 
 def check_network(network: Network, cert: NetworkCertificate) -> tuple[tuple[str, bool, str], ...]:
-    """Every claim re-proven in arb: rows (claim, passed, detail); the certificate holds iff all pass."""
+    """Every claim re-proven in arb: rows (claim, passed, detail), up to the first that fails;
+    the certificate holds iff all pass."""
     rows: list[tuple[str, bool, str]] = []
     p = tuple(arb(v) for v in cert.set.node_set.shape)
     lam_ok = check_lambda2(network, cert.lambda2)
@@ -245,11 +255,17 @@ def check_network(network: Network, cert: NetworkCertificate) -> tuple[tuple[str
             used += res.cells
             if not res.ok:
                 bad.append(f"multiplier {k}, node {network.node_ids[i]!r}")
+                break
+        if bad:
+            break
     rows.append(("node maxima below their targets", not bad,
-                 f"{used} cells" + (f"; not proven: {bad[0]}" + (f" and {len(bad) - 1} more" if len(bad) > 1 else "")
-                                    if bad else "")))
+                 f"{used} cells" + (f"; not proven: {bad[0]}" if bad else "")))
+    if bad:
+        return tuple(rows)  # the first claim that fails ends the check
     res, _ = mean_cover(network, cert, p, m)  # type: ignore[arg-type]
     rows.append(("a multiplier for every mean", res.ok, f"{res.cells} cells"))
+    if not res.ok:
+        return tuple(rows)
     for i in range(network.N):
         nc = check_node_in_network(network, i, cert)
         rows.append((f"node {nc.node!r} boundary in K", nc.ok, f"{nc.detail} ({nc.cells} cells)"))

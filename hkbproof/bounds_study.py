@@ -9,10 +9,11 @@ import time
 from typing import Any
 
 import numpy as np
+from scipy.integrate import solve_ivp
 
 from .bounds import ProvenBounds, prove_bounds
 from .errors import SimulationDiverged
-from .model import Network
+from .model import Network, vector_field
 from .simulate import Trajectory, simulate
 from .status import describe, is_certified
 
@@ -79,16 +80,38 @@ class BoundsStudy:
         }
 
 
+ESCAPE = 100.0  # a run from x0 whose |x| exceeds ESCAPE * max(1, |x0|) is declared escaped
+
+
+def run_from_x0(network: Network, *, T: float, dt: float, rtol: float, atol: float) -> tuple[Trajectory | None,
+                                                                                            str | None]:
+    """The run from x0 as `simulate` does it (DOP853, same tolerances), stopped as soon as |x|
+    exceeds ESCAPE max(1, |x0|): an unbounded network turns stiff long before `simulate`'s
+    divergence bound (its cubic damping), and then only the escape itself matters."""
+    if T <= 0 or not 0 < dt <= T / 10:
+        return simulate(network, T=T, dt=dt, rtol=rtol, atol=atol), None  # simulate says what is wrong
+    limit = ESCAPE * max(1.0, float(np.abs(network.x0).max()))
+
+    def escape(t: float, y: np.ndarray) -> float:
+        return limit - float(np.max(np.abs(y))) if np.all(np.isfinite(y)) else -1.0
+
+    escape.terminal = True  # type: ignore[attr-defined]
+    t_eval = np.arange(round(T / dt) + 1) * dt
+    with np.errstate(over="ignore", invalid="ignore"):
+        sol = solve_ivp(vector_field(network), (0.0, t_eval[-1]), network.x0.reshape(-1), method="DOP853",
+                        t_eval=t_eval, rtol=rtol, atol=atol, events=escape)
+    if sol.status != 0 or sol.t.size < t_eval.size:
+        return None, f"the run from x0 left |x| <= {limit:g} at t = {float(sol.t[-1]):.4g} s"
+    return Trajectory(t=t_eval, x=np.ascontiguousarray(sol.y.T.reshape(t_eval.size, network.N, 2))), None
+
+
 def bounds_study(network: Network, *, T: float = 200.0, dt: float = 0.01, rtol: float = 1e-10,
                  atol: float = 1e-12) -> BoundsStudy:
-    """Prove the bounds, then simulate from x0 (DOP853) for the tightness."""
+    """Prove the bounds, then integrate from x0 (DOP853) for the tightness."""
     start = time.perf_counter()
     proof = prove_bounds(network)
     seconds = time.perf_counter() - start
-    try:
-        traj, diverged = simulate(network, T=T, dt=dt, rtol=rtol, atol=atol), None
-    except SimulationDiverged as exc:
-        traj, diverged = None, str(exc)
+    traj, diverged = run_from_x0(network, T=T, dt=dt, rtol=rtol, atol=atol)
     return BoundsStudy(network=network, bounds=proof, T=T, trajectory=traj, diverged=diverged, seconds=seconds)
 
 

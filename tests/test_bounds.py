@@ -1,0 +1,190 @@
+"""prove_bounds and its re-checks: the paper's cases, random states inside the proven sets
+simulated (they never leave), tampered certificates rejected, the unbounded case, the JSON
+form, and the interval helpers the proofs rest on."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+import sympy
+
+from hkbproof.bounds import NETWORK, NODEWISE, ProvenBounds, prove_bounds
+from hkbproof.bounds_check import check_node, check_nodewise
+from hkbproof.bounds_network_check import check_network, passed
+from hkbproof.bounds_sets import Ellipse
+from hkbproof.couplings import FullState, HKBCoupling, PartialState
+from hkbproof.graphs import complete_graph
+from hkbproof.intervals import (
+    Cells,
+    Interval,
+    arb,
+    ball,
+    cholesky_2x2,
+    ellipse_point,
+    is_pos_definite,
+    maximise,
+    split_at_zero,
+    sqr,
+    upper,
+)
+from hkbproof.io import load_network
+from hkbproof.model import Network
+from hkbproof.simulate import simulate, trajectory_bounds
+
+
+@pytest.fixture(scope="module")
+def fsc6() -> tuple[Network, ProvenBounds]:
+    net = load_network("paper-6")  # its own coupling: FSC c = 0.15
+    return net, prove_bounds(net)
+
+
+def strong_three() -> Network:
+    """Three nodes of paper-5 on a triangle under strong FSC: the node-wise loop gain is 1."""
+    return Network(adjacency=complete_graph(3), alpha=[0.46, 0.37, 0.34], beta=[1.16, 1.2, 1.73], gamma=[0.58] * 3,
+                   omega=[0.16, 0.26, 0.18], x0=[[-1.4, 0.3], [1.0, 0.2], [-1.8, -0.3]], coupling=FullState(c=1.0),
+                   name="three")
+
+
+@pytest.fixture(scope="module")
+def strong3() -> tuple[Network, ProvenBounds]:
+    net = strong_three()
+    return net, prove_bounds(net, methods=(NETWORK,))
+
+
+def random_inside(proof: ProvenBounds, rng: np.random.Generator, shrink: float = 0.999) -> np.ndarray:
+    """A random state strictly inside the proven set: each node uniform in its ellipse, then
+    scaled into the network set when there is one."""
+    x = np.array([nb.set.boundary(rng.uniform(0, 2 * np.pi)) * np.sqrt(rng.uniform()) * shrink
+                  for nb in proof.nodes])
+    if proof.network_set is not None:
+        x *= min(1.0, np.sqrt(shrink * proof.network_set.level / float(proof.network_set.value(x))))
+    assert proof.contains(x)
+    return x
+
+
+def assert_stays_inside(net: Network, proof: ProvenBounds, n_runs: int, T: float) -> None:
+    rng = np.random.default_rng(7)
+    for _ in range(n_runs):
+        traj = simulate(net.replace(x0=random_inside(proof, rng)), T=T, dt=0.01, rtol=1e-10, atol=1e-12)
+        for k, nb in enumerate(proof.nodes):
+            w = nb.set.value(traj.x[:, k])
+            assert w.max() <= nb.set.level * (1 + 1e-9), (nb.id, w.max() / nb.set.level)
+        if proof.network_set is not None:
+            v = proof.network_set.value(traj.x)
+            assert v.max() <= proof.network_set.level * (1 + 1e-9)
+
+
+def test_paper6_fsc_proven_within_twice_the_simulation(fsc6) -> None:
+    net, proof = fsc6
+    assert proof.proven and proof.method == NODEWISE and proof.reason is None and proof.contains_x0
+    assert all(ok for _, ok, _ in proof.checks) and len(proof.checks) == net.N
+    p_sim, v_sim = trajectory_bounds(simulate(net, T=100.0))
+    p_m, v_m = proof.box
+    assert p_sim <= p_m <= 2 * p_sim and v_sim <= v_m <= 2 * v_sim
+    assert proof.contains(net.x0) and not proof.contains(net.x0 * 10)
+
+
+def test_random_states_inside_the_node_sets_never_leave(fsc6) -> None:
+    net, proof = fsc6
+    assert_stays_inside(net, proof, n_runs=6, T=40.0)
+
+
+def test_tampered_nodewise_certificate_is_rejected(fsc6) -> None:
+    net, proof = fsc6
+    sets = [nb.set for nb in proof.nodes]
+    assert all(c.ok for c in check_nodewise(net, sets))
+    shrunk = list(sets)
+    shrunk[3] = sets[3].with_level(sets[3].level * 0.8)  # node 4 below its limit cycle
+    checks = check_nodewise(net, shrunk)
+    assert not checks[3].ok and "not proven" in checks[3].detail
+    grown = list(sets)
+    grown[0] = sets[0].with_level(sets[0].level * 6.0)  # node 1 inflated: its neighbours' inputs grow
+    assert check_node(net, 0, grown).ok and not check_node(net, 1, grown).ok
+
+
+def test_strong_coupling_needs_the_network_function(strong3) -> None:
+    net, proof = strong3
+    assert proof.proven and proof.method == NETWORK and proof.network_set is not None
+    assert passed(proof.checks)
+    p_sim, v_sim = trajectory_bounds(simulate(net, T=100.0))
+    assert p_sim <= proof.box[0] <= 2 * p_sim and v_sim <= proof.box[1] <= 2 * v_sim
+
+
+def test_random_states_inside_the_network_set_never_leave(strong3) -> None:
+    net, proof = strong3
+    assert_stays_inside(net, proof, n_runs=4, T=40.0)
+
+
+def test_tampered_network_certificate_is_rejected(strong3) -> None:
+    net, proof = strong3
+    cert = proof.certificate
+    lowered = tuple(tuple(t - 1.0 for t in row) if k == 0 else row for k, row in enumerate(cert.targets))
+    rows = check_network(net, dataclasses.replace(cert, targets=lowered))
+    assert not passed(rows) and any("targets" in c and not ok for c, ok, _ in rows)
+    rows = check_network(net, dataclasses.replace(cert, lambda2=cert.lambda2 * 1.5))
+    assert not passed(rows) and not rows[0][1]
+    tighter = tuple(r * 0.7 for r in cert.node_levels)
+    assert not passed(check_network(net, dataclasses.replace(cert, node_levels=tighter)))
+
+
+def test_psc_proven_and_hkb_says_why_not() -> None:
+    net = load_network("paper-6")
+    psc = prove_bounds(net.replace(coupling=PartialState(c1=0.15, c2=0.15)))
+    assert psc.proven and psc.method == NODEWISE
+    hkb = prove_bounds(net.replace(coupling=HKBCoupling(a=-1.0, b=-1.0, c=0.15)))
+    assert not hkb.proven and "node 1" in hkb.reason and "linear coupling" in hkb.reason
+
+
+def test_json_form_and_formulas(fsc6, strong3) -> None:
+    net, proof = fsc6
+    d = proof.to_dict()
+    for key in ("proven", "method", "coupling", "nodes", "box", "reason", "network_set", "checks"):
+        assert key in d
+    assert d["coupling"] == net.coupling.to_dict() and d["box"]["p_M"] == proof.box[0]
+    x1, x2 = sympy.symbols("x1 x2")
+    for nd, nb in zip(d["nodes"], proof.nodes, strict=True):
+        assert nd["id"] == nb.id and nd["level"] == nb.set.level
+        w = sympy.sympify(nd["W"])
+        assert float(w.subs({x1: 0.3, x2: -1.1})) == pytest.approx(float(nb.set.value(np.array([0.3, -1.1]))), 1e-14)
+    _, proof3 = strong3
+    ns = proof3.to_dict()["network_set"]
+    x = np.array([[0.2, -0.1], [1.0, 0.4], [-0.5, 0.3]])
+    subs = {sympy.Symbol(f"x{i + 1}_{k + 1}"): x[i, k] for i in range(3) for k in range(2)}
+    assert float(sympy.sympify(ns["W"]).subs(subs)) == pytest.approx(float(proof3.network_set.value(x)), 1e-13)
+
+
+def test_interval_helpers() -> None:
+    lo, hi = (float(v) for v in (sqr(ball(-1.0, 2.0)).lower(), sqr(ball(-1.0, 2.0)).upper()))
+    assert -1e-8 < lo <= 0.0 and 4.0 <= hi < 4.0 + 1e-7  # not [-2, 4] as x * x gives
+    d = Interval(ball(1.0, 3.0))
+    prod = (d * Interval(ball(-1.0, 2.0))).v
+    assert float(prod.lower()) > -3.0 - 1e-7 and float(prod.upper()) < 6.0 + 1e-7
+    assert float((d * d).v.lower()) > 1.0 - 1e-7
+    halves = split_at_zero(ball(-2.0, 3.0))
+    assert len(halves) == 2 and halves[0].upper() >= 0 and halves[1].lower() <= 0
+    assert split_at_zero(ball(1.0, 2.0))[0].contains(1.5)
+    chol = cholesky_2x2(0.4, 0.1, 1.0)
+    for t in np.linspace(0.0, 6.3, 9):
+        x1, x2 = ellipse_point(chol, arb(2.0), arb(t))
+        q = 0.4 * x1 * x1 + 0.2 * x1 * x2 + x2 * x2
+        assert q.contains(4.0)
+    with pytest.raises(ValueError):
+        cholesky_2x2(1.0, 2.0, 1.0)
+    assert is_pos_definite(np.array([[2.0, -1.0, 0.0], [-1.0, 2.0, -1.0], [0.0, -1.0, 2.0]]))
+    assert not is_pos_definite(np.array([[1.0, 1.0], [1.0, 1.0]]))
+
+    def up(cells: Cells) -> np.ndarray:  # f(x) = -(x - 0.3)^2 on [-1, 1], true max 0
+        return np.array([upper(-sqr(ball(a, b) - 0.3)) for a, b in zip(cells.lo[:, 0], cells.hi[:, 0], strict=True)])
+
+    res = maximise(Cells.grid([-1.0], [1.0], 8), up, lambda c: -(0.5 * (c.lo[:, 0] + c.hi[:, 0]) - 0.3) ** 2,
+                   tol=1e-4)
+    assert res.converged and 0.0 <= res.upper < 2e-4
+
+
+def test_ellipse_rejects_indefinite_forms() -> None:
+    with pytest.raises(ValueError):
+        Ellipse(q11=1.0, q12=2.0, q22=1.0, level=1.0)
+    e = Ellipse(q11=0.25, q12=0.0, q22=1.0, level=4.0)
+    assert e.box() == pytest.approx((4.0, 2.0)) and e.value(e.boundary(np.array(1.0))) == pytest.approx(4.0)
