@@ -213,7 +213,8 @@ def prove_bounds(network: Network, *, contain_x0: bool = True, methods: tuple[st
         attempts.append((NODEWISE, res[0]))
         history = res[1]
     if NETWORK in methods:
-        if network.coupling.gamma() is None or not network.coupling.gamma().any():
+        gam = network.coupling.gamma()
+        if gam is None or not gam.any():
             attempts.append((NETWORK, "needs a linear coupling (the HKB coupling has no Gamma)" if is_hkb(network)
                              else "nothing to gain without coupling"))
         else:

@@ -104,10 +104,10 @@ def worst_rate(network: Network, nb: NodeBalls, q: tuple[arb, arb, arb], x1: arb
           nbr_data: list[tuple[Any, ...]]) -> arb:
     """A ball containing max over admissible inputs of dW/dt at every point of (x1, x2)."""
     own, g1, g2 = own_rate(q, nb.params, x1, x2, sqr)
-    total: arb = own + nb.amplitude * abs(g2)  # type: ignore[operator]
+    total: arb = own + nb.amplitude * abs(g2)
     if nb.gamma is not None:
         G11, G12, G21, G22 = nb.gamma
-        y1, y2 = G11 * g1 + G21 * g2, G12 * g1 + G22 * g2  # type: ignore[operator]
+        y1, y2 = G11 * g1 + G21 * g2, G12 * g1 + G22 * g2
         for w, (l11, l21, l22, sr) in zip(nb.weights, nbr_data, strict=True):
             z1 = y1 / l11
             z2 = (y2 - l21 * z1) / l22
@@ -121,7 +121,7 @@ def worst_rate(network: Network, nb: NodeBalls, q: tuple[arb, arb, arb], x1: arb
             piece = network.coupling.edge_response(Interval(half), d2)[1]
             psi = piece.v if psi is None else psi.union(piece.v)
         u2 = u2 - Interval(w) * Interval(psi)  # type: ignore[arg-type]
-    return total + (Interval(g2) * u2).v  # type: ignore[arg-type]
+    return total + (Interval(g2) * u2).v
 
 
 def check_node(network: Network, i: int, sets: Sequence[Ellipse], *, max_depth: int = 14,
@@ -137,6 +137,7 @@ def check_node(network: Network, i: int, sets: Sequence[Ellipse], *, max_depth: 
     nb = node_balls(network, i)
     q = (arb(ell.q11), arb(ell.q12), arb(ell.q22))
     radius = arb(ell.level).sqrt()
+    nbr_data: list[tuple[Any, ...]]
     if nb.gamma is not None:
         nbr_data = [(*c, arb(sets[j].level).sqrt()) for j, c in zip(nb.neighbours, nbr_chols, strict=True)]
     else:

@@ -108,7 +108,7 @@ class _Problem:
             w = self.counts[:, None] * self.ell.value(pts)
             rate, _, g2 = own_rate(self.ell.shape, (alpha, beta, gamma, om2, zero, zero, zero, zero),
                                    pts[..., 0], pts[..., 1], np.square)
-            base = self.counts[:, None] * (rate + amp * np.abs(g2))  # type: ignore[operator]
+            base = self.counts[:, None] * (rate + amp * np.abs(g2))
             vals = np.where(w <= self.level, self._g(pts, base, w, mean, mult), -np.inf)
             best = np.maximum(best, vals.max(axis=1))
             top = np.argsort(vals, axis=1)[:, -4:]
@@ -152,7 +152,7 @@ def problem(network: Network, ell: Ellipse, lam2: float, level: float) -> _Probl
     amp = np.full_like(col[0], network.entrainment.amplitude if network.entrainment is not None else 0.0)
     zero = np.zeros_like(col[0])
     rate, _, g2 = own_rate(ell.shape, (*col, zero, zero, zero, zero), x[..., 0], x[..., 1], np.square)
-    base = counts[:, None] * (rate + amp * np.abs(g2))  # type: ignore[operator]
+    base = counts[:, None] * (rate + amp * np.abs(g2))
     step = np.sqrt(level / counts) * min(ell.with_level(1.0).box()) / 12
     return _Problem(ell=ell, level=level, m=m, lam2=lam2, s=float(counts.sum()), x=x, base=base,
                     w=counts[:, None] * ell.value(x), counts=counts, params=(*col, amp), step=step)
@@ -196,8 +196,8 @@ def multipliers(network: Network, prob: _Problem) -> tuple[list[tuple[float, flo
     from .bounds_network_check import mean_cover, metric_balls, node_maximum
 
     cset = NetworkQuadratic(node_set=prob.ell.with_level(prob.level), counts=tuple(int(c) for c in prob.counts))
-    p = tuple(arb(v) for v in prob.ell.shape)
-    m = metric_balls(network, p)  # type: ignore[arg-type]
+    p = (arb(prob.ell.q11), arb(prob.ell.q12), arb(prob.ell.q22))
+    m = metric_balls(network, p)
     if m is None:
         return None
     mults: list[tuple[float, float, float]] = []
@@ -208,7 +208,7 @@ def multipliers(network: Network, prob: _Problem) -> tuple[list[tuple[float, flo
         eta = mu[:2] + 4 * prob.lam2 * prob.m @ mean  # the node maxima then no longer depend on the mean
         mult = (float(eta[0]), float(eta[1]), float(mu[2]))
         tol = max(-val, 1e-3 * prob.level) / (4 * network.N)
-        ups = [node_maximum(network, i, cset, prob.lam2, p, m, mult, tol).upper for i in range(network.N)]  # type: ignore
+        ups = [node_maximum(network, i, cset, prob.lam2, p, m, mult, tol).upper for i in range(network.N)]
         mults.append(mult)
         targets.append(tuple(float(np.nextafter(u, np.inf)) for u in ups))
         return val, mu
@@ -220,7 +220,7 @@ def multipliers(network: Network, prob: _Problem) -> tuple[list[tuple[float, flo
     for _ in range(6):
         cert = NetworkCertificate(set=cset, lambda2=prob.lam2, multipliers=tuple(mults), targets=tuple(targets),
                                   node_levels=())
-        res, bad = mean_cover(network, cert, p, m, max_depth=6)  # type: ignore[arg-type]
+        res, bad = mean_cover(network, cert, p, m, max_depth=6)
         if res.ok:
             return mults, targets
         if len(bad) >= 0.7 * before:
@@ -357,12 +357,13 @@ def budget_rate(network: Network, nd: object, ell: Ellipse, level: float, g_boun
     x = ell.with_level(level).boundary(THETA)
     rate, g1, g2 = own_rate(ell.shape, nd, x[:, 0], x[:, 1], np.square)  # type: ignore[arg-type]
     gam = network.coupling.gamma()
-    y1, y2 = gam[0, 0] * g1 + gam[1, 0] * g2, gam[0, 1] * g1 + gam[1, 1] * g2  # type: ignore[index,operator]
+    assert gam is not None
+    y1, y2 = gam[0, 0] * g1 + gam[1, 0] * g2, gam[0, 1] * g1 + gam[1, 1] * g2
     l11, l21, l22 = ell.cholesky()
     z1 = y1 / l11
     z2 = (y2 - l21 * z1) / l22
     amp = nd.amplitude  # type: ignore[attr-defined]
-    return float((rate + amp * np.abs(g2) + g_bound * np.sqrt(z1 * z1 + z2 * z2)).max())  # type: ignore[operator]
+    return float((rate + amp * np.abs(g2) + g_bound * np.sqrt(z1 * z1 + z2 * z2)).max())
 
 
 def node_levels(network: Network, cand: NetworkQuadratic, iterations: int = 25) -> tuple[float, ...]:

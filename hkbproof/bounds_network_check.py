@@ -22,6 +22,8 @@ within K, so K is forward invariant (`bounds.THEOREM_NETWORK`)."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from . import graphs
@@ -83,7 +85,7 @@ def _box(q: tuple[float, float, float], level: float) -> Cells:
 
 
 def node_bound(network: Network, i: int, cset: NetworkQuadratic, lambda2: float, p: Q3, m: Q3,
-               mult: tuple[float, float, float]):  # type: ignore[no-untyped-def]
+               mult: tuple[float, float, float]) -> tuple[Callable[[Cells], np.ndarray], Callable[[Cells], np.ndarray]]:
     """(upper_of, centre_value) of h_i over boxes of node i's region; boxes certainly outside
     the region get -inf (they hold no state)."""
     nb = node_balls(network, i)
@@ -94,12 +96,12 @@ def node_bound(network: Network, i: int, cset: NetworkQuadratic, lambda2: float,
 
     def value(x1: arb, x2: arb) -> arb:  # h_i without the entrainment term
         rate = own_rate(p, params, x1, x2, sqr)[0]
-        return count * (rate - 2 * lam2 * _quad(m, x1, x2) + eta1 * x1 + eta2 * x2 + lam * _quad(p, x1, x2))  # type: ignore
+        return count * (rate - 2 * lam2 * _quad(m, x1, x2) + eta1 * x1 + eta2 * x2 + lam * _quad(p, x1, x2))
 
     def grad(x1: arb, x2: arb) -> tuple[arb, arb]:
         d1, d2 = field_rate_gradient(p, params, x1, x2, sqr)
-        return (count * (d1 - 4 * lam2 * (m[0] * x1 + m[1] * x2) + eta1 + 2 * lam * (p[0] * x1 + p[1] * x2)),  # type: ignore
-                count * (d2 - 4 * lam2 * (m[1] * x1 + m[2] * x2) + eta2 + 2 * lam * (p[1] * x1 + p[2] * x2)))  # type: ignore
+        return (count * (d1 - 4 * lam2 * (m[0] * x1 + m[1] * x2) + eta1 + 2 * lam * (p[0] * x1 + p[1] * x2)),
+                count * (d2 - 4 * lam2 * (m[1] * x1 + m[2] * x2) + eta2 + 2 * lam * (p[1] * x1 + p[2] * x2)))
 
     def entrain(x1: arb, x2: arb) -> arb:
         return count * nb.amplitude * abs(2 * (p[1] * x1 + p[2] * x2))
@@ -126,7 +128,7 @@ def node_bound(network: Network, i: int, cset: NetworkQuadratic, lambda2: float,
         x = 0.5 * (cells.lo + cells.hi)
         rate, _, g2 = own_rate((pf[0, 0], pf[0, 1], pf[1, 1]), fparams, x[:, 0], x[:, 1], np.square)
         qp, qm = np.einsum("ij,jk,ik->i", x, pf, x), np.einsum("ij,jk,ik->i", x, mf, x)
-        val = count * (rate - 2 * lambda2 * qm + x @ np.asarray(mult[:2]) + mult[2] * qp + amp * np.abs(g2))  # type: ignore
+        val = count * (rate - 2 * lambda2 * qm + x @ np.asarray(mult[:2]) + mult[2] * qp + amp * np.abs(g2))
         return np.where(qp <= limit, val, -np.inf)
 
     return upper_of, centre_value
@@ -238,10 +240,10 @@ def check_network(network: Network, cert: NetworkCertificate) -> tuple[tuple[str
     """Every claim re-proven in arb: rows (claim, passed, detail), up to the first that fails;
     the certificate holds iff all pass."""
     rows: list[tuple[str, bool, str]] = []
-    p = tuple(arb(v) for v in cert.set.node_set.shape)
+    p: Q3 = (arb(cert.set.node_set.q11), arb(cert.set.node_set.q12), arb(cert.set.node_set.q22))
     lam_ok = check_lambda2(network, cert.lambda2)
     rows.append(("lambda_2(L_N) lower bound", lam_ok, f"{cert.lambda2:.8g} (LDL^T in arb)"))
-    m = metric_balls(network, p)  # type: ignore[arg-type]
+    m = metric_balls(network, p)
     rows.append(("sym(P Gamma) positive definite", m is not None, "Sylvester in arb"))
     shapes_ok = len(cert.targets) == len(cert.multipliers) > 0 and all(len(t) == network.N for t in cert.targets)
     rows.append(("one target per multiplier and node", shapes_ok, f"{len(cert.multipliers)} multipliers"))
@@ -251,7 +253,7 @@ def check_network(network: Network, cert: NetworkCertificate) -> tuple[tuple[str
     used = 0
     for k, mult in enumerate(cert.multipliers):
         for i in range(network.N):
-            res = target_holds(network, i, cert.set, cert.lambda2, p, m, mult, cert.targets[k][i])  # type: ignore
+            res = target_holds(network, i, cert.set, cert.lambda2, p, m, mult, cert.targets[k][i])
             used += res.cells
             if not res.ok:
                 bad.append(f"multiplier {k}, node {network.node_ids[i]!r}")
@@ -262,7 +264,7 @@ def check_network(network: Network, cert: NetworkCertificate) -> tuple[tuple[str
                  f"{used} cells" + (f"; not proven: {bad[0]}" if bad else "")))
     if bad:
         return tuple(rows)  # the first claim that fails ends the check
-    res, _ = mean_cover(network, cert, p, m)  # type: ignore[arg-type]
+    res, _ = mean_cover(network, cert, p, m)
     rows.append(("a multiplier for every mean", res.ok, f"{res.cells} cells"))
     if not res.ok:
         return tuple(rows)

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 from scipy.optimize import minimize
@@ -82,8 +83,8 @@ class FloatInterval:
     __rmul__ = __mul__
 
 
-def own_rate(q: Sequence[object], nd: NodeData | Sequence[object], x1: object, x2: object,
-             sq: Callable[[object], object]) -> tuple[object, object, object]:
+def own_rate(q: Sequence[Any], nd: NodeData | Sequence[Any], x1: Any, x2: Any,
+             sq: Callable[[Any], Any]) -> tuple[Any, Any, Any]:
     """(grad W . (f_i(x) - own x), dW/dx1, dW/dx2) for W = x^T Q x, eq. hkbInternalDynamics:
     written with +, -, * and `sq` only, so it evaluates numpy arrays and arb balls alike.
     `nd` is NodeData or the tuple (alpha, beta, gamma, omega^2, own11, own12, own21, own22)."""
@@ -91,28 +92,28 @@ def own_rate(q: Sequence[object], nd: NodeData | Sequence[object], x1: object, x
         nd = (nd.alpha, nd.beta, nd.gamma, nd.omega**2, *nd.own.ravel())
     alpha, beta, gamma, om2, o11, o12, o21, o22 = nd
     q11, q12, q22 = q
-    g1 = 2 * (q11 * x1 + q12 * x2)  # type: ignore[operator]
-    g2 = 2 * (q12 * x1 + q22 * x2)  # type: ignore[operator]
-    f1 = x2 - (o11 * x1 + o12 * x2)  # type: ignore[operator]
-    f2 = -(alpha * sq(x1) + beta * sq(x2) - gamma) * x2 - om2 * x1 - (o21 * x1 + o22 * x2)  # type: ignore[operator]
-    return g1 * f1 + g2 * f2, g1, g2  # type: ignore[operator]
+    g1 = 2 * (q11 * x1 + q12 * x2)
+    g2 = 2 * (q12 * x1 + q22 * x2)
+    f1 = x2 - (o11 * x1 + o12 * x2)
+    f2 = -(alpha * sq(x1) + beta * sq(x2) - gamma) * x2 - om2 * x1 - (o21 * x1 + o22 * x2)
+    return g1 * f1 + g2 * f2, g1, g2
 
 
-def field_rate_gradient(q: Sequence[object], nd: Sequence[object], x1: object, x2: object,
-                        sq: Callable[[object], object]) -> tuple[object, object]:
+def field_rate_gradient(q: Sequence[Any], nd: Sequence[Any], x1: Any, x2: Any,
+                        sq: Callable[[Any], Any]) -> tuple[Any, Any]:
     """grad of phi(x) = grad W . f_i(x) (W = x^T Q x, the uncoupled field of eq.
     hkbInternalDynamics): 2 Q f + J^T grad W, J the Jacobian of f_i (generic arithmetic, as
     `own_rate`; nd = (alpha, beta, gamma, omega^2, ...))."""
     alpha, beta, gamma, om2 = nd[:4]
     q11, q12, q22 = q
-    g1 = 2 * (q11 * x1 + q12 * x2)  # type: ignore[operator]
-    g2 = 2 * (q12 * x1 + q22 * x2)  # type: ignore[operator]
-    damp = alpha * sq(x1) + beta * sq(x2) - gamma  # type: ignore[operator]
-    f2 = -damp * x2 - om2 * x1  # type: ignore[operator]
-    j21 = -2 * alpha * x1 * x2 - om2  # type: ignore[operator]
-    j22 = -(damp + 2 * beta * sq(x2))  # type: ignore[operator]
-    d1 = 2 * (q11 * x2 + q12 * f2) + j21 * g2  # type: ignore[operator]
-    d2 = 2 * (q12 * x2 + q22 * f2) + g1 + j22 * g2  # type: ignore[operator]
+    g1 = 2 * (q11 * x1 + q12 * x2)
+    g2 = 2 * (q12 * x1 + q22 * x2)
+    damp = alpha * sq(x1) + beta * sq(x2) - gamma
+    f2 = -damp * x2 - om2 * x1
+    j21 = -2 * alpha * x1 * x2 - om2
+    j22 = -(damp + 2 * beta * sq(x2))
+    d1 = 2 * (q11 * x2 + q12 * f2) + j21 * g2
+    d2 = 2 * (q12 * x2 + q22 * f2) + g1 + j22 * g2
     return d1, d2
 
 
@@ -152,7 +153,7 @@ def rate_max(network: Network, nd: NodeData, q: Sequence[float], x: np.ndarray,
     """max over admissible inputs of dW/dt at the points x (..., 2), floats."""
     x1, x2 = x[..., 0], x[..., 1]
     own, g1, g2 = own_rate(q, nd, x1, x2, np.square)
-    return own + input_sup(network, nd, x1, x2, g1, g2, sets)  # type: ignore[operator]
+    return own + input_sup(network, nd, x1, x2, g1, g2, sets)
 
 
 def boundary_holds(network: Network, nd: NodeData, ell: Ellipse, sets: Sequence[Ellipse] | None) -> bool:

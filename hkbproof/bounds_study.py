@@ -121,7 +121,7 @@ def boundary_states(proof: ProvenBounds, count: int, seed: int = 0) -> list[np.n
     rng = np.random.default_rng(seed)
     out = []
     for _ in range(count):
-        x = np.array([nb.set.boundary(rng.uniform(0, 2 * np.pi)) for nb in proof.nodes if nb.set is not None])
+        x = np.array([nb.set.boundary(np.array(rng.uniform(0, 2 * np.pi))) for nb in proof.nodes if nb.set is not None])
         if proof.network_set is not None:
             v = float(proof.network_set.value(x))
             x = x * min(1.0, np.sqrt(proof.network_set.level / v))

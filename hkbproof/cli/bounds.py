@@ -19,7 +19,7 @@ def run(args: argparse.Namespace) -> int:
                               figures=bounds_figures(study), certified=study.bounds.proven), args)
 
 
-def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("bounds", help="prove trajectory bounds: a forward-invariant set and its box (p_M, v_M)",
                        description=__doc__)
     add_network_options(p)

@@ -11,6 +11,7 @@ import numpy as np
 
 from ..bounds import NETWORK, THEOREM_NETWORK, THEOREM_NODEWISE
 from ..bounds_study import BoundsStudy
+from ..simulate import Trajectory
 from ..status import describe
 from .document import Block, Bullets, Document, Figure, Heading, Paragraph, Table, fmt
 
@@ -154,9 +155,9 @@ def bounds_figures(study: BoundsStudy) -> dict[str, Callable[[Path], None]]:
     from ..bounds_study import boundary_runs
     from . import figures
 
-    cache: dict[str, list] = {}
+    cache: dict[str, list[Trajectory]] = {}
 
-    def runs() -> list:  # type: ignore[type-arg]
+    def runs() -> list[Trajectory]:
         if "runs" not in cache:
             cache["runs"] = boundary_runs(study.network, study.bounds)
         return cache["runs"]
