@@ -315,7 +315,7 @@ def search_network(network: Network, *, contain_x0: bool = True) -> NetworkSearc
                 cand = NetworkQuadratic(node_set=ell.with_level(prob.level), counts=tuple(int(c) for c in counts))
                 return NetworkSearch(certificate=NetworkCertificate(
                     set=cand, lambda2=lam2, multipliers=tuple(found_mults[0]), targets=tuple(found_mults[1]),
-                    node_levels=node_levels(network, cand)), reason=None)
+                    node_levels=node_levels(network, cand, contain_x0=contain_x0)), reason=None)
     return NetworkSearch(certificate=None, reason=(
         "the sampled network function closed, but its proof did not: some means kept a positive bound "
         "after six rounds of added multipliers"))
@@ -366,7 +366,8 @@ def budget_rate(network: Network, nd: object, ell: Ellipse, level: float, g_boun
     return float((rate + amp * np.abs(g2) + g_bound * np.sqrt(z1 * z1 + z2 * z2)).max())
 
 
-def node_levels(network: Network, cand: NetworkQuadratic, iterations: int = 25) -> tuple[float, ...]:
+def node_levels(network: Network, cand: NetworkQuadratic, iterations: int = 25,
+                contain_x0: bool = True) -> tuple[float, ...]:
     """Node levels r_i, from the trivial R / N_i (implied by V <= R) downwards: each update
     takes the smallest level (on a grid, ratio 1.02) at which node i's boundary condition
     holds with the budget input bound for the current caps.  Caps only decrease, so every
@@ -381,8 +382,11 @@ def node_levels(network: Network, cand: NetworkQuadratic, iterations: int = 25) 
             caps = [levels[j] for j in nd.neighbours]
             ncount = [counts[j] for j in nd.neighbours]
             r = levels[nd.index]
+            floor = float(ell.value(network.x0[nd.index])) * 1.001 if contain_x0 else 0.0
             while True:
                 trial = r / 1.02
+                if trial < floor:
+                    break
                 budget = big - counts[nd.index] * trial
                 mu = budget_mu(nd.weights, caps, ncount, budget)
                 g_bound = budget_dual(mu, nd.weights, caps, ncount, budget)

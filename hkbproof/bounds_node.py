@@ -36,10 +36,11 @@ from scipy.optimize import minimize
 from .bounds_sets import Ellipse, NodeData, is_hkb, node_data
 from .model import Network
 
-THETA = np.linspace(0.0, 2 * np.pi, 256, endpoint=False)
+THETA = np.linspace(0.0, 2 * np.pi, 256, endpoint=False)  # the coarse scan of levels
+THETA_FINE = np.linspace(0.0, 2 * np.pi, 2048, endpoint=False)  # bisection and consistency
 LEVEL_STEP = 1.25  # ratio of consecutive trial levels before bisection
 STRICT = 1e-3  # the search asks dW/dt < -STRICT * level: a margin for the rigorous check
-RAISE = (0.01, 0.03, 0.1)  # level raises tried at every iteration (boxes grow by at most 5 %)
+RAISE = (0.0, 0.01, 0.03, 0.1)  # level raises tried at every iteration (boxes grow by at most 5 %)
 RAISE_EARLY = (0.2, 0.35)  # ... and from iteration EARLY_AFTER on while it still creeps (at most 16 %)
 EARLY_AFTER = 15
 INFEASIBLE = 1e9  # objective of a shape without an invariant level (finite: Nelder-Mead compares values)
@@ -157,8 +158,8 @@ def rate_max(network: Network, nd: NodeData, q: Sequence[float], x: np.ndarray,
 
 
 def boundary_holds(network: Network, nd: NodeData, ell: Ellipse, sets: Sequence[Ellipse] | None) -> bool:
-    """(B_i) on the sampled level curve, with the search's margin."""
-    return bool(rate_max(network, nd, ell.shape, ell.boundary(THETA), sets).max() < -STRICT * ell.level)
+    """(B_i) on the finely sampled level curve, with the search's margin."""
+    return bool(rate_max(network, nd, ell.shape, ell.boundary(THETA_FINE), sets).max() < -STRICT * ell.level)
 
 
 def smallest_level(network: Network, nd: NodeData, shape: tuple[float, float, float],
@@ -249,9 +250,11 @@ def _box_of(sets: Sequence[Ellipse]) -> tuple[float, float]:
     return float(boxes[:, 0].max()), float(boxes[:, 1].max())
 
 
-def search_nodewise(network: Network, *, contain_x0: bool = True, max_iterations: int = 25, tol: float = 1e-3,
-                    growth_cap: float = 100.0) -> NodewiseSearch:
-    """Iterate sets -> input bounds -> smallest invariant sets until they stop growing."""
+def search_nodewise(network: Network, *, contain_x0: bool = True, shape_iterations: int = 8,
+                    level_iterations: int = 40, tol: float = 1e-3, growth_cap: float = 100.0) -> NodewiseSearch:
+    """Iterate sets -> input bounds -> smallest invariant sets until they stop growing: first
+    shapes and levels (Nelder-Mead per node), then, the shapes frozen, the levels alone (a
+    monotone iteration that settles instead of jittering with the shapes)."""
     nodes = node_data(network)
     ids = network.node_ids
     x0 = network.x0 if contain_x0 else None
@@ -268,13 +271,12 @@ def search_nodewise(network: Network, *, contain_x0: bool = True, max_iterations
         params.append(found[1])
     scale = [s.box() for s in sets]
     history = [_box_of(sets)]
-    for it in range(1, max_iterations + 1):
+    frozen = False
+    for it in range(1, shape_iterations + level_iterations + 1):
         new_sets, new_params = [], []
         for nd in nodes:
             x0_i = None if x0 is None else x0[nd.index]
-            found = best_set(network, nd, sets, x0_i, [params[nd.index]], scale[nd.index], 40)
-            if found is None:  # the previous shape has no invariant level any more: search afresh
-                found = best_set(network, nd, sets, x0_i, _starts(nd), scale[nd.index], 40)
+            found = _update(network, nd, sets, x0_i, params[nd.index], scale[nd.index], frozen)
             if found is None:
                 return NodewiseSearch(sets=None, history=tuple(history), reason=(
                     f"the small-gain iteration did not close: at iteration {it} node {ids[nd.index]!r} has no "
@@ -282,6 +284,7 @@ def search_nodewise(network: Network, *, contain_x0: bool = True, max_iterations
             new_sets.append(found[0])
             new_params.append(found[1])
         growth = max(max(n.box()[0] / o.box()[0], n.box()[1] / o.box()[1]) for n, o in zip(new_sets, sets, strict=True))
+        box_change = max(abs(a / b - 1) for a, b in zip(_box_of(new_sets), history[-1], strict=True))
         sets, params = new_sets, new_params
         history.append(_box_of(sets))
         if history[-1][0] > growth_cap * history[0][0] or history[-1][1] > growth_cap * history[0][1]:
@@ -294,9 +297,23 @@ def search_nodewise(network: Network, *, contain_x0: bool = True, max_iterations
         final = _consistent(network, nodes, sets, raises)
         if final is not None:
             return NodewiseSearch(sets=final, history=tuple(history), reason=None)
+        frozen = frozen or it >= shape_iterations or box_change < tol
     return NodewiseSearch(sets=None, history=tuple(history), last=tuple(sets), reason=(
-        f"the small-gain iteration did not close: the boxes still grew after {max_iterations} iterations "
+        f"the small-gain iteration did not close: the boxes still grew after {len(history) - 1} iterations "
         f"(p_M, v_M from {history[0][0]:.3g}, {history[0][1]:.3g} to {history[-1][0]:.3g}, {history[-1][1]:.3g})"))
+
+
+def _update(network: Network, nd: NodeData, sets: Sequence[Ellipse], x0: np.ndarray | None, params: np.ndarray,
+            scale: tuple[float, float], frozen: bool) -> tuple[Ellipse, np.ndarray] | None:
+    """Node i's next set: the best shape and level (from its last shape, else afresh), or with
+    the shape frozen the smallest level alone."""
+    if frozen:
+        shape = sets[nd.index].shape
+        need = 1e-300 if x0 is None else float(sets[nd.index].with_level(1.0).value(x0)) * 1.001
+        level = smallest_level(network, nd, shape, sets, need)
+        return None if level is None else (sets[nd.index].with_level(level), params)
+    found = best_set(network, nd, sets, x0, [params], scale, 40)
+    return found if found is not None else best_set(network, nd, sets, x0, _starts(nd), scale, 40)
 
 
 def _consistent(network: Network, nodes: Sequence[NodeData], sets: Sequence[Ellipse],

@@ -62,6 +62,41 @@ class BoundsStudy:
             return None
         return all(self.bounds.contains(x) for x in self.trajectory.x[:: max(1, self.trajectory.x.shape[0] // 2000)])
 
+    def product_obstruction(self) -> list[dict[str, Any]] | None:
+        """Why no product of node sets can be forward invariant under the HKB coupling (eq.
+        gshkbc), read off the run from x0 (an estimate: it trusts the simulated orbits).
+
+        A forward-invariant product set that contains x0 contains the whole run, so node i's
+        set reaches the positive x1-axis at some x1* >= X_i, the rightmost crossing of its
+        orbit.  At (x1*, 0) its velocity equation is x2' = -omega_i^2 x1* + zeta + u_i2 with
+        u_i2 = -(c/N_i) sum_j a_ij (a + b (x1* - y_j1)^2) y_j2 for the neighbours' states y_j
+        anywhere in their sets (so on their orbits).  If u_i2 can exceed omega_i^2 x1* + A for
+        every x1* >= X_i, x2' takes both signs there and the flow leaves the set through the
+        boundary near (x1*, 0) (Nagumo's condition fails), whatever the set's shape."""
+        cp = self.network.coupling
+        if self.trajectory is None or not hasattr(cp, "b") or self.bounds.proven:
+            return None
+        from .bounds_sets import node_data
+
+        half = self.trajectory.x[self.trajectory.x.shape[0] // 2:]
+        out = []
+        for nd in node_data(self.network):
+            orbit = half[:, nd.index]
+            near = orbit[(np.abs(orbit[:, 1]) < 0.02 * np.abs(orbit[:, 1]).max()) & (orbit[:, 0] > 0), 0]
+            if near.size == 0:
+                continue
+            start = float(near.max())
+            xs = np.linspace(start, start + 20 * max(1.0, start), 4000)
+            push = np.zeros_like(xs)
+            for j, w in zip(nd.neighbours, nd.weights, strict=True):
+                y = half[::4, j]
+                gain = -(cp.a + cp.b * (xs[:, None] - y[None, :, 0]) ** 2) * y[None, :, 1]  # type: ignore[attr-defined]
+                push += w * cp.c * np.maximum(gain.max(axis=1), 0.0)  # type: ignore[attr-defined]
+            gap = push - nd.omega**2 * xs - nd.amplitude
+            out.append({"node": self.network.node_ids[nd.index], "X": start, "min_gap": float(gap.min()),
+                        "at": float(xs[int(np.argmin(gap))])})
+        return out
+
     def to_dict(self) -> dict[str, Any]:
         sim, tight = self.simulated, self.tightness
         return {
@@ -76,6 +111,7 @@ class BoundsStudy:
             "simulation_diverged": self.diverged,
             "tightness": None if tight is None else {"p_M": tight[0], "v_M": tight[1]},
             "run_stayed_inside": self.stayed_inside(),
+            "product_obstruction": self.product_obstruction(),
             "seconds": self.seconds,
         }
 

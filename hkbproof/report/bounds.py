@@ -125,6 +125,7 @@ def _checks(study: BoundsStudy) -> list[Block]:
     )))
     if b.attempts:
         blocks.append(Table(("method tried", "why it did not prove the bounds"), tuple(b.attempts)))
+    blocks += _obstruction(study)
     if b.history:
         blocks.append(Paragraph("Node-wise iteration, $(p_M, v_M)$ per step: "
                                 + "; ".join(_pair(h, 3) for h in b.history[:30])
@@ -133,6 +134,24 @@ def _checks(study: BoundsStudy) -> list[Block]:
     if inside is not None:
         blocks.append(Paragraph(f"The run from $x_0$ stayed inside the proven set: {'yes' if inside else '**NO**'}."))
     return blocks
+
+
+def _obstruction(study: BoundsStudy) -> list[Block]:
+    rows = study.product_obstruction()
+    if not rows:
+        return []
+    blocked = [r for r in rows if r["min_gap"] > 0]
+    text = ("Why no product of node sets can work here (an estimate: it trusts the simulated orbits). A "
+            "forward-invariant product set containing $x_0$ contains the whole run, so node i's set reaches the "
+            r"positive $x_1$-axis at some $x_1^* \ge X_i$ (the rightmost crossing of its orbit). There "
+            r"$\dot x_{i2} = -\omega_i^2 x_1^* + \zeta + u_{i2}$, and the HKB coupling (eq. gshkbc) from neighbours "
+            r"anywhere on their orbits pushes $u_{i2}$ up to $\sum_j (c a_{ij}/N_i) \max (-(a + b(x_1^* - y_{j1})^2) "
+            r"y_{j2})$, growing like $(x_1^*)^2$. Where that exceeds $\omega_i^2 x_1^* + A_\zeta$ for every "
+            r"$x_1^* \ge X_i$ (gap > 0), $\dot x_{i2}$ takes both signs at the set's boundary and the flow leaves it, "
+            f"whatever the set's shape (Nagumo). This holds for {len(blocked)} of {len(rows)} nodes.")
+    return [Paragraph(text), Table(("node", "$X_i$", r"min gap over $x_1^* \ge X_i$", "at $x_1^*$"),
+                                   tuple((str(r["node"]), fmt(r["X"], 3), fmt(r["min_gap"], 3), fmt(r["at"], 3))
+                                         for r in rows))]
 
 
 def bounds_document(study: BoundsStudy, figs: Mapping[str, str]) -> Document:
