@@ -86,10 +86,10 @@ class BoundsStudy:
             if near.size == 0:
                 continue
             start = float(near.max())
-            xs = np.linspace(start, start + 20 * max(1.0, start), 4000)
+            xs = np.linspace(start, start + 20 * max(1.0, start), 1000)
             push = np.zeros_like(xs)
             for j, w in zip(nd.neighbours, nd.weights, strict=True):
-                y = half[::4, j]
+                y = half[::10, j]
                 gain = -(cp.a + cp.b * (xs[:, None] - y[None, :, 0]) ** 2) * y[None, :, 1]  # type: ignore[attr-defined]
                 push += w * cp.c * np.maximum(gain.max(axis=1), 0.0)  # type: ignore[attr-defined]
             gap = push - nd.omega**2 * xs - nd.amplitude
