@@ -27,6 +27,7 @@ import numpy as np
 import sympy as sp
 
 from . import norms, paper
+from .boxes import BoxChoice, BoxMode, choose_box
 from .errorbound import ErrorBound, error_bound
 from .errors import InputError
 from .model import PARAMETER_NAMES, Box, Network
@@ -113,9 +114,7 @@ class ContractionResult:
     rdb09: RdB09Result
     params: dict[str, float] | None
     network_name: str | None
-    box: Box | None
-    box_source: Source | None
-    box_detail: str | None
+    box_choice: BoxChoice | None  # the box z1max, z2max and where it comes from
     c: float | None
     theorem: TheoremCheck
     thresholds: tuple[NormThreshold, ...]
@@ -132,10 +131,24 @@ class ContractionResult:
     def certified(self) -> bool:
         return is_certified(self.status)
 
+    @property
+    def box(self) -> Box | None:
+        return None if self.box_choice is None else self.box_choice.box
+
+    @property
+    def box_source(self) -> Source | None:
+        return None if self.box_choice is None else self.box_choice.source
+
+    @property
+    def box_detail(self) -> str | None:
+        return None if self.box_choice is None else self.box_choice.detail
+
     def to_dict(self) -> dict[str, Any]:
         jac = self.virtual.jacobian
-        box = None if self.box is None else {"z1_max": self.box.x1_max, "z2_max": self.box.x2_max,
-                                             "source": self.box_source, "detail": self.box_detail}
+        box = None
+        if self.box_choice is not None:
+            b = self.box_choice.to_dict()
+            box = {"z1_max": b.pop("p_M"), "z2_max": b.pop("v_M"), **b}
         return {
             "N": self.N if isinstance(self.N, int) else str(self.N), "coupling": self.coupling,
             "jacobian": [[str(jac[i, j]) for j in range(2)] for i in range(2)],
@@ -162,7 +175,7 @@ def is_complete_unweighted(network: Network) -> bool:
 
 # ---------------------------------------------------------------- step 1: inputs
 
-def _inputs(N: int | None, coupling: CouplingKind, network: Network | None, zmax: tuple[float, float] | None,
+def _inputs(N: int | None, coupling: CouplingKind, network: Network | None, zmax: BoxMode,
             c: float | None, params: dict[str, float] | None) -> tuple[int | sp.Symbol, dict[str, float] | None]:
     """(N, averaged parameters), validated; errors name the parameter at fault."""
     if coupling not in VIRTUAL_COUPLINGS:
@@ -173,7 +186,7 @@ def _inputs(N: int | None, coupling: CouplingKind, network: Network | None, zmax
         N, params = network.N, network.averaged()
     if N is None or isinstance(N, bool) or N < 2:
         raise InputError(f"N: expected an integer >= 2, got {N}")
-    if params is None and (zmax is not None or c is not None):
+    if params is None and (zmax != "auto" or c is not None):
         raise InputError("zmax and c need the averaged parameters (params, or a network)")
     if c is not None and not (np.isfinite(c) and c >= 0):
         raise InputError(f"c: expected a finite non-negative coupling strength, got {c}")
@@ -182,20 +195,17 @@ def _inputs(N: int | None, coupling: CouplingKind, network: Network | None, zmax
 
 # ---------------------------------------------------------------- step 2: the box
 
-def _box(network: Network | None, zmax: tuple[float, float] | None, c_val: float | None, coupling: CouplingKind,
-         T: float) -> tuple[Box | None, Source | None, str | None, Trajectory | None]:
-    """The box and where it comes from, and the run at c (None without a network and c)."""
-    traj = None
-    if network is not None and c_val is not None:
-        traj = simulate(network.replace(coupling=paper.default_coupling(coupling).at_strength(c_val)), T=T)
-    if zmax is not None:
-        return Box(x1_max=zmax[0], x2_max=zmax[1]), "given", "given by the user", traj
-    if traj is not None:
-        pm, vm = trajectory_bounds(traj)
-        return (Box(x1_max=pm, x2_max=vm), "estimated",
-                f"read off a simulation at c = {c_val:g} (max |x_i1|, max |x_i2| over nodes and time): an estimate",
-                traj)
-    return None, None, None, traj
+def _box(network: Network | None, zmax: BoxMode, c_val: float | None, coupling: CouplingKind,
+         T: float) -> tuple[BoxChoice | None, Trajectory | None]:
+    """The box and where it comes from (`boxes.choose_box` for the network under the coupling
+    at c), and the run at c (None without a network and c)."""
+    if network is None or c_val is None:
+        if zmax == "proven":
+            raise InputError("zmax: a proven box needs a network and a coupling strength c")
+        return (choose_box(None, zmax, None) if isinstance(zmax, tuple) else None), None
+    at_c = network.replace(coupling=paper.default_coupling(coupling).at_strength(c_val))
+    traj = simulate(at_c, T=T)
+    return choose_box(at_c, zmax, traj), traj
 
 
 # ---------------------------------------------------------------- step 3: rigorous checks
@@ -274,7 +284,7 @@ def _simulation_check(traj: Trajectory | None, network: Network | None, box: Box
 
 
 def analyse_contraction(*, N: int | None = None, coupling: CouplingKind = "fsc", network: Network | None = None,
-                        zmax: tuple[float, float] | None = None, c: float | None = None, T: float = 200.0,
+                        zmax: BoxMode = "auto", c: float | None = None, T: float = 200.0,
                         assumptions: SignAssumptions | None = None,
                         params: dict[str, float] | None = None) -> ContractionResult:
     """The whole analysis (see the module docstring).  `network` (an unweighted complete graph)
@@ -288,7 +298,8 @@ def analyse_contraction(*, N: int | None = None, coupling: CouplingKind = "fsc",
     own = None if network is None or not network.coupling.scale else network.coupling.scale_value
     c_val = c if c is not None else own
     complete = network is None or is_complete_unweighted(network)
-    box, source, detail, traj = _box(network, zmax, c_val, coupling, T)
+    choice, traj = _box(network, zmax, c_val, coupling, T)
+    box, source, detail = (None, None, None) if choice is None else (choice.box, choice.source, choice.detail)
     theorem = evaluate_theorem(rd, params, None if box is None else (box.x1_max, box.x2_max), N, c_val)
     ths: tuple[NormThreshold, ...] = ()
     rates: tuple[NormRate, ...] = ()
@@ -307,7 +318,7 @@ def analyse_contraction(*, N: int | None = None, coupling: CouplingKind = "fsc",
                          network=network, spec=spec, error=eb, complete=complete, coupling=coupling, box=box)
     return ContractionResult(
         N=N, coupling=coupling, virtual=vs, rdb09=rd, params=params,
-        network_name=None if network is None else network.name, box=box, box_source=source, box_detail=detail,
+        network_name=None if network is None else network.name, box_choice=choice,
         c=c_val, theorem=theorem, thresholds=ths, interval_matrix_c_min=im, rates=rates,
         error_bound=eb if status != "none" else None, simulation=sim, spectral_abscissa=spec, hypotheses=hyps,
         status=status, findings=tuple(found))

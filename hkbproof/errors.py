@@ -36,6 +36,11 @@ class SimulationDiverged(RuntimeError):
         self.bound = bound
 
 
+class BoundsNotProven(RuntimeError):
+    """Proven trajectory bounds were asked for (`--bounds proven`) and none could be proven;
+    the message gives the reason of every method tried."""
+
+
 class WorkBudgetExceeded(RuntimeError):
     """An integration needed far more steps than the model's time scales justify (stiff or
     extreme inputs); the message says how far it got."""

@@ -153,6 +153,7 @@ RHO_DYADIC_ROCKING_EO = _upper([
 ])
 
 # Sec. Numerical validation (paper-5).
+QUAD_NETWORK = "paper-5"  # the preset of that section's network (Table 6)
 QUAD_EXAMPLE = {
     "lambda2": 0.4112, "p_M": 2.6, "v_M": 0.96, "M_bar": 7.6, "P11": 0.077, "P22": 0.077,
     "W11": 0.001, "W22": 0.045, "c_bar": 1.4211, "c_sync": 1.45, "c_small": 0.07, "eps_small": 2.0,

@@ -191,6 +191,7 @@ class QuadResult:
             "delta": cert and cert.delta,
             "box": {"p_M": self.box.x1_max, "v_M": self.box.x2_max, "source": self.box_source,
                     "detail": self.box_detail},
+            "bounds_source": self.box_source,
             "M": cert and cert.M.tolist(), "M_bar": self.m_bar_paper,
             "epsilon": self.epsilon, "epsilon_paper": self.epsilon_paper,
             "epsilon_paper_note": self.epsilon_paper_note,

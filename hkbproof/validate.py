@@ -1,7 +1,7 @@
 """Certificates against simulation: what `hkbproof quad` runs.
 
-`quad_study` picks the box of hypothesis 4 (given by the user, or read off a simulation at
-the analysed coupling: an estimate, labelled so), certifies with `quad.certify_quad` (the
+`quad_study` picks the box of hypothesis 4 (`boxes.choose_box`: proven, given by the user, or
+read off a simulation at the analysed coupling: an estimate, labelled so), certifies with `quad.certify_quad` (the
 tool's own runs may contradict a given box: then nothing is certified), and measures what the
 bound is about: the tail of eta at the analysed coupling (and at other couplings of
 interest), eta(t) against the transient bound, the other splits for comparison, and a scan
@@ -17,13 +17,16 @@ from typing import Any
 
 import numpy as np
 
-from . import graphs
+from . import graphs, paper
+from .boxes import BoxChoice, BoxMode, choose_box
 from .couplings import PartialState
 from .model import Box, Network
 from .quad import QuadResult, certify_quad
 from .quad_search import Region, certified_region, epsilon_curve
-from .simulate import Trajectory, eta, eta_tail_max, simulate, trajectory_bounds
+from .simulate import Trajectory, eta, eta_tail_max, simulate
 from .splits import Split, averaged_linear_split, averaged_node_split, default_split, paper_split, zero_split
+
+PUBLISHED_BOX = Box(x1_max=paper.QUAD_EXAMPLE["p_M"], x2_max=paper.QUAD_EXAMPLE["v_M"])
 
 
 def at_strength(network: Network, c: float) -> Network:
@@ -82,9 +85,17 @@ class QuadStudy:
     run: Trajectory | None = None
     region: Region | None = None  # psc: certificates on a (c1, c2) grid
     beyond: tuple[tuple[float, float], ...] = ()  # (scale, eta tail) beyond the upper end of a bounded range
+    box: BoxChoice | None = None
+    published_box: QuadResult | None = None  # the same certificate on the paper's box, beside a proven one
 
     def to_dict(self) -> dict[str, Any]:
-        return {**self.result.to_dict(), "simulation": self.simulation,
+        out = self.result.to_dict()
+        if self.box is not None:
+            out["box"] = {**out["box"], **self.box.to_dict()}
+        pub = self.published_box
+        out["published_box"] = None if pub is None else {
+            "p_M": pub.box.x1_max, "v_M": pub.box.x2_max, "epsilon": pub.epsilon, "status": pub.status}
+        return {**out, "simulation": self.simulation,
                 "simulations": [{"c": c, "eta_tail_max": e} for c, e in self.extra],
                 "splits": [s.to_dict() for s in self.splits], "scan": self.scan and self.scan.to_dict(),
                 "region": self.region and self.region.to_dict(),
@@ -127,25 +138,21 @@ def _threshold_text(r: QuadResult) -> str:
     return ", ".join(f"[{lo:.5g}, {'∞' if math.isinf(hi) else f'{hi:.5g}'})" for lo, hi in t.ranges)
 
 
-def quad_study(network: Network, *, c: float | None = None, bounds: tuple[float, float] | None = None,
+def quad_study(network: Network, *, c: float | None = None, bounds: BoxMode = "auto",
                split: Split | None = None, T: float = 200.0, extra_c: tuple[float, ...] = (),
                scan_points: int = 17, eps_points: int = 12, simulate_runs: bool = True,
                region_points: int = 12) -> QuadStudy:
     """Everything `hkbproof quad` reports (see the module docstring).  `c` sets the strength
     of the network's coupling (default: its own); `scan_points = 0` skips the scan;
-    `simulate_runs = False` skips every simulation (then bounds must be given); for psc the
-    certified region on a `region_points` x `region_points` grid of (c1, c2)."""
+    `simulate_runs = False` skips every simulation (then bounds must be given or proven); for
+    psc the certified region on a `region_points` x `region_points` grid of (c1, c2).  `bounds`
+    is a `boxes.BoxMode`; beside a proven box the paper's example is also certified on the
+    paper's box, for comparison."""
     net = at_strength(network, c) if c is not None else network
     split = split or default_split(net)
     run = _run(net, T) if simulate_runs else None
-    if bounds is not None:
-        box, source, detail = Box(x1_max=bounds[0], x2_max=bounds[1]), "given", "given by the user"
-    elif run is not None:
-        p, v = trajectory_bounds(run)
-        box, source = Box(x1_max=p, x2_max=v), "estimated"
-        detail = f"read off one simulation from x0 at {net.coupling.describe()} over [0, {T:g}] s: an estimate"
-    else:
-        raise ValueError("quad_study: without simulations the bounds must be given")
+    choice = choose_box(net, bounds, run)
+    box, source, detail = choice.box, choice.source, choice.detail
     runs = ((run.t, run.x),) if run is not None else ()
     result = certify_quad(net, box=box, box_source=source, box_detail=detail, split=split, runs=runs)
     simulation = None
@@ -189,5 +196,10 @@ def quad_study(network: Network, *, c: float | None = None, bounds: tuple[float,
         ends = [hi for _, hi in result.threshold.ranges if np.isfinite(hi)]
         beyond = tuple((1.5 * hi, eta_tail(net.replace(coupling=net.coupling.with_scale(1.5 * hi)), T=T))
                        for hi in ends[-1:] if 1.5 * hi <= 1e4)
+    published = None
+    if source == "proven" and net.name == paper.QUAD_NETWORK:
+        published = certify_quad(net, box=PUBLISHED_BOX, box_source="given", box_detail="the paper's p_M, v_M",
+                                 split=split, runs=runs)
     return QuadStudy(result=result, simulation=simulation, extra=extra, splits=tuple(rows), scan=scan,
-                     findings=findings(net, result), T=T, run=run, region=region, beyond=beyond)
+                     findings=findings(net, result), T=T, run=run, region=region, beyond=beyond, box=choice,
+                     published_box=published)

@@ -32,15 +32,15 @@ def test_json_contract(run_cli) -> None:
 
 
 def test_below_c_bar_and_simulated_bounds(run_cli) -> None:
-    res = run_cli("quad", "paper-5", "--c", "0.07", "--format", "json", *FAST)
+    res = run_cli("quad", "paper-5", "--c", "0.07", "--bounds", "simulated", "--format", "json", *FAST)
     assert res.returncode == 0, res.stderr
     d = res.json()
     assert d["epsilon"] is None and not d["certified"] and d["status"] == "none"
     assert "certified scales" in d["reason"] and d["box"]["source"] == "estimated"
-    req = run_cli("quad", "paper-5", "--c", "0.07", "--require-certificate", *FAST)
+    req = run_cli("quad", "paper-5", "--c", "0.07", "--bounds", "simulated", "--require-certificate", *FAST)
     assert req.returncode == 1 and "no certificate (status none)" in req.stderr
     # above c-bar on a simulated box: an estimate, and --require-certificate still exits 1
-    est = run_cli("quad", "paper-5", "--c", "1.45", "--format", "json", *FAST).json()
+    est = run_cli("quad", "paper-5", "--c", "1.45", "--bounds", "simulated", "--format", "json", *FAST).json()
     assert est["status"] == "estimate" and not est["certified"] and est["epsilon"] is not None
 
 

@@ -34,12 +34,12 @@ def paper6():
 @pytest.fixture(scope="module")
 def paper6_default(paper6):
     """paper-6 at its own c = 0.15, box read off that simulation."""
-    return analyse_contraction(network=paper6, T=100.0)
+    return analyse_contraction(network=paper6, zmax="simulated", T=100.0)
 
 
 @pytest.fixture(scope="module")
 def paper6_c2(paper6):
-    return analyse_contraction(network=paper6, c=2.0, T=100.0)
+    return analyse_contraction(network=paper6, c=2.0, zmax="simulated", T=100.0)
 
 
 def _aj(params, N=6):

@@ -58,7 +58,7 @@ def test_mu2_equals_lambda2_for_regular_graph() -> None:
 
 def test_simulated_box_is_labelled_an_estimate() -> None:
     net = load_network("paper-5")
-    st = quad_study(net, c=1.45, T=10.0, scan_points=0)
+    st = quad_study(net, c=1.45, bounds="simulated", T=10.0, scan_points=0)
     r = st.result
     assert r.box_source == "estimated" and r.box.x1_max >= 1.8  # x0 of node 3 is -1.8
     assert r.status == "estimate" and not r.certified and "estimate" in r.reason

@@ -12,11 +12,11 @@ import importlib
 import sys
 from typing import NoReturn
 
-from ..errors import InputError, SimulationDiverged, WorkBudgetExceeded
+from ..errors import BoundsNotProven, InputError, SimulationDiverged, WorkBudgetExceeded
 from ..io import check_writable_dir
 
 # subcommand modules, in the order `hkbproof --help` lists them
-_COMMANDS = ("simulate", "metrics", "fit", "contraction", "quad", "sweep", "reproduce")
+_COMMANDS = ("simulate", "metrics", "fit", "contraction", "quad", "bounds", "sweep", "reproduce")
 
 
 DESCRIPTION = """\
@@ -34,6 +34,7 @@ Examples:
   hkbproof simulate paper-6 --coupling hkb          the paper's HKB run (a = b = -1, c = 0.15)
   hkbproof quad paper-5 --c 1.45 --bounds 2.6,0.96  the paper's corollary, re-checked
   hkbproof contraction --N 6 --params paper-6       Theorem 1, and what contracts rigorously
+  hkbproof bounds paper-6 --c 0.15                  a proven box that no trajectory leaves
   hkbproof reproduce --quick                        every table and figure of the paper"""
 
 
@@ -66,7 +67,7 @@ def main(argv: list[str] | None = None) -> int:
     except InputError as exc:
         sys.stderr.write(f"hkbproof {args.command}: error: {exc}\n")
         return 2
-    except (SimulationDiverged, WorkBudgetExceeded) as exc:
+    except (SimulationDiverged, WorkBudgetExceeded, BoundsNotProven) as exc:
         sys.stderr.write(f"hkbproof {args.command}: {exc}\n")
         return 1
     except BrokenPipeError:

@@ -56,6 +56,13 @@ def emit(output: CommandOutput, args: argparse.Namespace) -> int:
     return 0
 
 
+def box_mode(text: str) -> str | tuple[float, float]:
+    """--bounds / --zmax: auto, proven, simulated (`boxes.MODES`) or two positive numbers."""
+    from ..boxes import MODES
+
+    return text if text in MODES else positive_pair(text)
+
+
 def _number(text: str, **kind: bool) -> float:
     """A command-line number through the one check every number passes (`errors.finite_number`)."""
     try:

@@ -7,7 +7,7 @@ from __future__ import annotations
 import argparse
 
 from ..io import load_network
-from .common import CommandOutput, add_output_options, emit, nonneg_float, positive_float, positive_pair
+from .common import CommandOutput, add_output_options, box_mode, emit, nonneg_float, positive_float
 
 
 def node_count(text: str) -> int:
@@ -37,8 +37,10 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--N", type=node_count, help="number of nodes of the complete graph (default: the network's)")
     p.add_argument("--coupling", choices=("fsc", "psc", "hkb"), default="fsc", help="coupling (default fsc)")
     p.add_argument("--params", metavar="NETWORK", help="graph.json or preset whose averaged parameters to use")
-    p.add_argument("--zmax", type=positive_pair, metavar="Z1,Z2",
-                   help="bounds of the virtual state (default: read off a simulation at c)")
+    p.add_argument("--zmax", type=box_mode, default="auto", metavar="auto|proven|simulated|Z1,Z2",
+                   help="the box of the virtual state: proven (the node sets of `hkbproof bounds` at c), simulated "
+                        "(read off a run at c: an estimate) or Z1,Z2 given; auto (default) tries proven, then "
+                        "simulated")
     p.add_argument("--c", type=nonneg_float, help="coupling strength to check (default: the network's)")
     p.add_argument("--T", type=positive_float, default=200.0, help="simulated duration in s (default 200)")
     add_output_options(p)
@@ -46,7 +48,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     def check(args: argparse.Namespace) -> int:
         if args.N is None and args.params is None:
             p.error("give --N or --params NETWORK")
-        if args.params is None and (args.zmax is not None or args.c is not None):
+        if args.params is None and (args.zmax != "auto" or args.c is not None):
             p.error("--zmax and --c need --params NETWORK (its averaged parameters)")
         return run(args)
 

@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from ..io import read_json
-from .common import CommandOutput, add_output_options, emit, positive_float, positive_pair
+from .common import CommandOutput, add_output_options, box_mode, emit, positive_float
 from .simulate import add_coupling_options, coupling_notes, resolve_network
 
 if TYPE_CHECKING:
@@ -42,9 +42,10 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
                        description=__doc__)
     p.add_argument("network", metavar="NETWORK", help="graph.json path or preset (paper-6, paper-5)")
     add_coupling_options(p)
-    p.add_argument("--bounds", type=positive_pair, metavar="PM,VM",
-                   help="trajectory bounds p_M,v_M for hypothesis 4 (default: read off a simulation at the "
-                        "coupling analysed: an estimate)")
+    p.add_argument("--bounds", type=box_mode, default="auto", metavar="auto|proven|simulated|PM,VM",
+                   help="the box of hypothesis 4: proven (an invariant set, as `hkbproof bounds`), simulated (read "
+                        "off a run at the coupling analysed: an estimate), or p_M,v_M given; auto (default) tries "
+                        "proven and falls back to simulated")
     p.add_argument("--split", type=Path, metavar="FILE",
                    help='JSON {"A": [[a11, a12], [a21, a22]]} for h(x) = A x, or {"kind": "averaged"}')
     p.add_argument("--T", type=positive_float, help="duration of each simulation in s (default: the network's, "

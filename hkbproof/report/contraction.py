@@ -13,6 +13,7 @@ from .. import paper
 from ..contraction import ContractionResult
 from ..couplings import COUPLINGS
 from ..virtual import latex
+from .boxes import box_blocks
 from .document import Block, Bullets, Document, Equation, Figure, Heading, Paragraph, Table, fmt, status_blocks
 
 NORM_NAMES = {
@@ -219,7 +220,8 @@ def contraction_document(res: ContractionResult, figs: Mapping[str, str]) -> Doc
     blocks: list[Block] = status_blocks(res.status, reason) if res.rates else []
     if res.findings:
         blocks += [Heading("Findings"), Bullets(res.findings)]
-    blocks += _derivation(res) + _numeric(res, figs) + _bound_and_simulation(res, figs)
+    blocks += _derivation(res) + _numeric(res, figs) + box_blocks(res.box_choice, ("z_{1_{max}}", "z_{2_{max}}")) \
+        + _bound_and_simulation(res, figs)
     return Document(title=title, blocks=tuple(blocks))
 
 

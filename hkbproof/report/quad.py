@@ -13,13 +13,14 @@ import numpy as np
 
 from .. import paper
 from ..validate import QuadStudy
+from .boxes import box_blocks
 from .document import Block, Bullets, Document, Equation, Figure, Heading, Paragraph, Table, fmt, status_blocks
 
 
 def paper_couplings(name: str) -> tuple[float, ...]:
     """Couplings at which the paper reports a simulation of this network (for the comparison)."""
     q = paper.QUAD_EXAMPLE
-    return (q["c_sync"], q["c_small"]) if name == "paper-5" else ()
+    return (q["c_sync"], q["c_small"]) if name == paper.QUAD_NETWORK else ()
 
 
 def _matrix(m: list[list[float]] | np.ndarray, digits: int = 4) -> str:
@@ -177,6 +178,19 @@ def _result(study: QuadStudy) -> list[Block]:
     return blocks
 
 
+def _published_box(study: QuadStudy) -> list[Block]:
+    pub, r = study.published_box, study.result
+    if pub is None:
+        return []
+    larger = r.box.x1_max >= pub.box.x1_max and r.box.x2_max >= pub.box.x2_max
+    return [Paragraph(f"On the paper's box ($p_M$ = {pub.box.x1_max:g}, $v_M$ = {pub.box.x2_max:g}, read off a "
+                      f"simulation in the paper) the same program gives $\\varepsilon$ = {fmt(pub.epsilon, 5)} "
+                      f"(status {pub.status}); on the proven box $\\varepsilon$ = {fmt(r.epsilon, 5)} (status "
+                      f"{r.status})."
+                      + (" The proven box contains the paper's, so its $M_i$ are larger: the price of a bound that "
+                         "no longer rests on one simulation." if larger else ""))]
+
+
 def _hypotheses(study: QuadStudy) -> list[Block]:
     r = study.result
     items = [f"{h.name}: **{h.source}** ({h.detail})" + (f"; **contradicted**: {h.contradicted}" if h.contradicted
@@ -198,16 +212,17 @@ def _splits(study: QuadStudy) -> list[Block]:
 
 def _paper(study: QuadStudy) -> list[Block]:
     r = study.result
-    if r.name != "paper-5":
+    if r.name != paper.QUAD_NETWORK:
         return []
     q = paper.QUAD_EXAMPLE
     tails = dict(study.extra)
-    given = r.box_source == "given"
+    on_paper_box = (r.box.x1_max, r.box.x2_max) == (q["p_M"], q["v_M"])
+    m_bar = r.m_bar_paper if on_paper_box else (study.published_box.m_bar_paper if study.published_box else None)
     w22 = q["W22"] / (r.lambda2 * q["P22"])
     rows = (
         ("$\\lambda_2(L_N)$", f"{q['lambda2']}", f"{r.lambda2:.4f}"),
-        ("$\\bar M$ ($p_M$ = 2.6, $v_M$ = 0.96)", f"{q['M_bar']}", fmt(r.m_bar_paper, 4) if given else
-         "– (box estimated)"),
+        ("$\\bar M$ ($p_M$ = 2.6, $v_M$ = 0.96)", f"{q['M_bar']}", fmt(m_bar, 4) if m_bar is not None
+         else "– (another box)"),
         ("$\\bar c$", f"{q['c_bar']}", fmt(r.c_bar, 6)),
         (f"$\\varepsilon$ at {r.coupling.describe()}", "not given",
          f"{fmt(r.epsilon, 4)} (paper's formula: {fmt(r.epsilon_paper, 4)})"),
@@ -277,7 +292,7 @@ def quad_document(study: QuadStudy, figs: Mapping[str, str], notes: tuple[str, .
     r = study.result
     blocks: list[Block] = [*status_blocks(r.status, r.reason), *([Bullets(notes)] if notes else []),
                            *_graph(study), *_theorem(), *_hkb_lemma(study), *_program(study), *_strengths(study),
-                           *_result(study), *_hypotheses(study),
+                           *_result(study), *box_blocks(study.box), *_published_box(study), *_hypotheses(study),
                            *_splits(study), *_paper(study), *_loose(study)]
     if "quad_validation" in figs and study.scan is not None:
         has_eps = any(e is not None for e in study.scan.epsilon)

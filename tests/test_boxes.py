@@ -1,0 +1,77 @@
+"""The box of states a certificate assumes, proven where possible (issue 11.4): `quad --bounds
+proven`, `contraction --zmax proven`, the `auto` default that falls back to the simulation
+with the reason, and the report that shows the proven box beside the simulated sup."""
+
+from __future__ import annotations
+
+import pytest
+
+from hkbproof import boxes
+from hkbproof.bounds import prove_bounds
+from hkbproof.contraction import analyse_contraction
+from hkbproof.couplings import FullState, HKBCoupling
+from hkbproof.io import load_network
+from hkbproof.validate import quad_study
+
+
+def test_quad_paper5_with_proven_bounds_is_proven_and_compared_with_the_papers_box(run_cli, tmp_path) -> None:
+    res = run_cli("quad", "paper-5", "--c", "1.45", "--bounds", "proven", "--T", "60", "--scan-points", "0",
+                  "--format", "json", "--out", str(tmp_path))
+    assert res.returncode == 0, res.stderr
+    d = res.json()
+    assert d["bounds_source"] == "proven" and d["box"]["source"] == "proven" and d["box"]["x0_inside"] is True
+    assert d["status"] == "proven" and d["certified"] is True and d["epsilon"] is not None
+    box, sim = d["box"], d["box"]["simulated"]
+    assert sim["p_M"] <= box["p_M"] and sim["v_M"] <= box["v_M"]  # the run from x0 stays in the proven box
+    assert d["simulation"]["inside_box"] is True
+    pub = d["published_box"]
+    assert (pub["p_M"], pub["v_M"]) == (2.6, 0.96) and pub["status"] == "conditional"
+    # the proven box contains the paper's, so its M_i and eps are larger
+    assert box["p_M"] > 2.6 and box["v_M"] > 0.96 and d["epsilon"] > pub["epsilon"]
+    md = (tmp_path / "quad.md").read_text()
+    assert "The box of states" in md and "every initial condition in the proven forward-invariant set" in md
+    assert "On the paper's box" in md and f"{pub['epsilon']:.5g}" in md
+
+
+def test_auto_falls_back_to_the_simulation_and_says_why() -> None:
+    net = load_network("paper-6").replace(coupling=HKBCoupling(a=-1.0, b=-1.0, c=0.15))
+    st = quad_study(net, T=20.0, scan_points=0, region_points=0)
+    assert st.box is not None and st.box.source == "estimated" and st.box.proof is None
+    assert st.result.status in ("estimate", "none") and not st.result.certified
+    assert st.box.proof_failed and "node-wise small gain" in st.box.proof_failed
+    assert "no proven box" in st.result.box_detail
+    d = st.to_dict()
+    assert d["bounds_source"] == "estimated" and d["box"]["proof_failed"] == st.box.proof_failed
+
+
+def test_auto_skips_the_proof_on_large_networks(monkeypatch) -> None:
+    monkeypatch.setattr(boxes, "AUTO_PROVE_MAX_NODES", 3)
+    st = quad_study(load_network("paper-5"), c=1.45, T=10.0, scan_points=0)
+    assert st.box is not None and st.box.source == "estimated" and "not attempted for N = 5" in st.box.proof_failed
+
+
+def test_proven_bounds_that_cannot_be_proven_exit_1_with_one_line(run_cli) -> None:
+    res = run_cli("quad", "paper-6", "--coupling", "hkb", "--bounds", "proven", "--T", "10", "--scan-points", "0")
+    assert res.returncode == 1 and "Traceback" not in res.stderr
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and "no trajectory bounds could be proven" in lines[0] and "--bounds" in lines[0]
+
+
+def test_contraction_takes_the_proven_box_of_the_network_at_c() -> None:
+    net = load_network("paper-6")
+    res = analyse_contraction(network=net, c=0.5, zmax="proven", T=30.0)
+    proof = prove_bounds(net.replace(coupling=FullState(c=0.5)))
+    assert res.box_source == "proven" and proof.box is not None
+    assert (res.box.x1_max, res.box.x2_max) == pytest.approx(proof.box)
+    assert res.box_choice is not None and res.box_choice.x0_inside
+    assert all(h.source == "proven" for h in res.hypotheses)
+    assert res.simulation is not None and res.simulation.inside_box
+    d = res.to_dict()["box"]
+    assert d["source"] == "proven" and d["z1_max"] == res.box.x1_max and d["simulated"]["p_M"] <= d["z1_max"]
+
+
+def test_contraction_proven_box_needs_a_network() -> None:
+    from hkbproof.errors import InputError
+
+    with pytest.raises(InputError, match="zmax"):
+        analyse_contraction(N=6, zmax="proven")
