@@ -23,7 +23,12 @@ def test_json_contract(run_cli) -> None:
         assert key in d, key
     assert round(d["lambda2"], 4) == 0.4112
     assert abs(d["c_bar"] - 0.58 / 0.41124) < 1e-4 and d["certified_range"][1] is None
-    assert d["box"] == {"p_M": 2.6, "v_M": 0.96, "source": "given", "detail": "given by the user"}
+    box = d["box"]
+    assert {k: box[k] for k in ("p_M", "v_M", "source", "detail")} == {
+        "p_M": 2.6, "v_M": 0.96, "source": "given", "detail": "given by the user"}
+    assert box["proof_failed"] is None and box["method"] is None  # nothing was proven: the box was given
+    sim = box["simulated"]  # the run's own sup, shown beside the given box; it lies inside it
+    assert 1.5 < sim["p_M"] < 2.6 and 0.1 < sim["v_M"] < 0.96
     assert d["status"] == "conditional" and d["certified"] and d["verified"]
     assert d["coupling"] == {"kind": "fsc", "c": 1.45, "Gamma": [1.0, 1.0]}
     assert len(d["P"]) == 2 and len(d["P"][0]) == 2 and d["P"][0][1] == 0  # fsc: diagonal P as a 2 x 2 matrix

@@ -1,4 +1,9 @@
-"""Sweep specs, the chunk store and the executors: identical arrays whatever runs them."""
+"""Sweep specs, the chunk store and the executors: the same arrays whatever runs them.
+
+"The same" is to a few units in the last place, not bit for bit: numpy's pairwise sums and
+numba's vectorised (fast-math) reductions peel a memory-alignment-dependent number of leading
+elements, so a worker process, whose arrays sit at other addresses, can round differently
+(CI saw a difference of 2.2e-16 in rho_g_mean).  Statuses must agree exactly."""
 
 from __future__ import annotations
 
@@ -27,7 +32,8 @@ def _spec(**changes: Any) -> dict[str, Any]:
 def _same(a: executors.SweepResult, b: executors.SweepResult) -> None:
     assert a.data.keys() == b.data.keys()
     for name in a.data:
-        assert np.array_equal(a.data[name], b.data[name], equal_nan=True), (
+        assert np.array_equal(np.isnan(a.data[name]), np.isnan(b.data[name])), name
+        assert np.allclose(a.data[name], b.data[name], rtol=1e-12, atol=1e-13, equal_nan=True), (
             name, float(np.nanmax(np.abs(a.data[name] - b.data[name]))), a.data[name], b.data[name])
     assert np.array_equal(a.status, b.status)
 
