@@ -47,3 +47,26 @@ def test_cli_writes_every_artefact_it_lists(run_cli, tmp_path):
 @pytest.mark.parametrize(("args", "fragment"), [(("--only", "nosuch"), "unknown recipe")])
 def test_bad_recipe_name(run_cli, tmp_path, args, fragment):
     assert_one_line_error(run_cli("reproduce", *args, "--out", str(tmp_path)), fragment)
+
+
+def test_beyond_the_paper_recipes_report_what_they_prove(tmp_path, monkeypatch):
+    """provenBounds and peopleCouplings on one case each: the proven box contains the run's sup,
+    and the certificate inside the first certified range sits inside that range, with its status
+    and box source stated (never 'proven' on a box read off a run)."""
+    from hkbproof.couplings import FullState, HKBCoupling
+    from hkbproof.reproduce import beyond
+
+    monkeypatch.setattr(beyond, "BOUNDS_CASES", (("paper-6", FullState(c=0.15)),))
+    monkeypatch.setattr(beyond, "PEOPLE_CASES", (("paper-5", HKBCoupling(a=-1.0, b=-1.0, c=0.1), "Fig. eta"),))
+    bounds, people = run(Context(out_dir=tmp_path, quick=True), ["provenBounds", "peopleCouplings"])
+    (case,) = bounds.data["cases"]
+    assert case["proven"] and case["x0_inside"]
+    assert case["box"][0] >= case["simulated"][0] and case["box"][1] >= case["simulated"][1]
+    assert "proven for 1 of 1 cases" in bounds.verdicts[0].ours
+    (case,) = people.data["cases"]
+    assert case["status_at_paper_strength"] == "none"  # c = 0.1 lies below the first certified range
+    lo, hi = case["ranges_on_run_box"][0]
+    inside = case["inside_first_range"]
+    assert lo < inside["scale"] < hi and inside["status"] in ("proven", "estimate")
+    assert (inside["status"] == "proven") == (inside["box_source"] == "proven")
+    assert inside["epsilon"] > inside["eta"]  # the certified bound holds on the run it was tested on

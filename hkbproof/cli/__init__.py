@@ -1,8 +1,9 @@
 """The `hkbproof` command line: a thin shell that parses arguments, calls one core function
 and hands its result to a renderer.  One module per subcommand, each with `register`.
 
-Exit status: 0 when the analysis ran (whatever its verdict), 1 when a simulation diverged or
---require-certificate found nothing certified, 2 for invalid input or usage.
+Exit status: 0 when the analysis ran (whatever its verdict); 1 when a simulation diverged, a
+work budget was exceeded, --bounds proven (--zmax proven) found no proof, or
+--require-certificate found nothing certified; 2 for invalid input or usage.
 """
 
 from __future__ import annotations
@@ -28,8 +29,9 @@ Every certificate has a status: proven (every hypothesis proven), conditional (o
 you stated, none contradicted by the tool's own runs), estimate (a hypothesis was read off a
 simulation) or none.  Every command takes --format md|json|tex and --out DIR.
 Exit status: 0 when the analysis ran (whatever its verdict); 1 when a simulation diverged, a
-work budget was exceeded, or --require-certificate found no proven or conditional result;
-2 for invalid input or usage (one line on stderr naming the field).
+work budget was exceeded, --bounds proven (--zmax proven) found no proof, or
+--require-certificate found no proven or conditional result; 2 for invalid input or usage
+(one line on stderr naming the field).
 Examples:
   hkbproof simulate paper-6 --coupling hkb          the paper's HKB run (a = b = -1, c = 0.15)
   hkbproof quad paper-5 --c 1.45 --bounds 2.6,0.96  the paper's corollary, re-checked
