@@ -138,6 +138,16 @@ def _threshold_text(r: QuadResult) -> str:
     return ", ".join(f"[{lo:.5g}, {'∞' if math.isinf(hi) else f'{hi:.5g}'})" for lo, hi in t.ranges)
 
 
+def certify_on_box(network: Network, bounds: BoxMode, run: Trajectory | None,
+                   split: Split | None = None) -> tuple[BoxChoice, QuadResult]:
+    """The box `boxes.choose_box` gives for `bounds` (with `run`, the tool's run from x0 at the
+    network's coupling), and QUAD on it; the run is also the check that a given box holds."""
+    choice = choose_box(network, bounds, run)
+    runs = ((run.t, run.x),) if run is not None else ()
+    return choice, certify_quad(network, box=choice.box, box_source=choice.source, box_detail=choice.detail,
+                                split=split or default_split(network), runs=runs)
+
+
 def quad_study(network: Network, *, c: float | None = None, bounds: BoxMode = "auto",
                split: Split | None = None, T: float = 200.0, extra_c: tuple[float, ...] = (),
                scan_points: int = 17, eps_points: int = 12, simulate_runs: bool = True,
@@ -151,10 +161,9 @@ def quad_study(network: Network, *, c: float | None = None, bounds: BoxMode = "a
     net = at_strength(network, c) if c is not None else network
     split = split or default_split(net)
     run = _run(net, T) if simulate_runs else None
-    choice = choose_box(net, bounds, run)
+    choice, result = certify_on_box(net, bounds, run, split)
     box, source, detail = choice.box, choice.source, choice.detail
     runs = ((run.t, run.x),) if run is not None else ()
-    result = certify_quad(net, box=box, box_source=source, box_detail=detail, split=split, runs=runs)
     simulation = None
     if run is not None:
         simulation = {"c": net.coupling.scale_value, "coupling": net.coupling.to_dict(),

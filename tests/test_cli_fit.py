@@ -43,6 +43,11 @@ def test_fit_json_contract_then_quad_runs_on_the_fitted_network_and_the_tex_comp
         assert 0 <= d[side]["rho_g_mean"] <= 1 and len(d[side]["rho_k"]) == 6
     assert d["network"]["graph"]["coupling"] == {"kind": "psc", **{k: d["coupling"][k] for k in ("c1", "c2")}}
     assert json.loads((out / "fitted.json").read_text()) == d["network"]
+    cert = d["certificate"]  # QUAD on the fitted network, as `hkbproof quad` reports it
+    assert cert["coupling"]["kind"] == "psc" and cert["status"] in ("proven", "estimate", "none")
+    assert cert["box"]["source"] in ("proven", "estimated") and cert["box"]["simulated"]["p_M"] > 0
+    if cert["status"] == "none":  # the fitted c1, c2 ~ 0.15 lie below paper-6's first certified scale (~0.9)
+        assert not cert["certified"] and "certified scales" in cert["reason"]
     for name in ("fit.md", "fit.tex", "fit.json", "fit_positions.png", "fit_rho_g.pdf", "fit_cv.png"):
         assert (out / name).stat().st_size > 0, name
     net = load_network(out / "fitted.json")
@@ -55,13 +60,17 @@ def test_fit_json_contract_then_quad_runs_on_the_fitted_network_and_the_tex_comp
         assert proc.returncode == 0, proc.stdout[-2000:]
 
 
-def test_fit_markdown_names_the_choice_and_leaves_room_for_certificates(run_cli, recording):
+def test_fit_markdown_names_the_choice_and_certifies_the_fitted_network(run_cli, recording):
     res = run_cli("fit", str(recording), "--resample", "100", "--coupling", "hkb")
     assert res.returncode == 0, res.stderr
     md = res.stdout
     assert md.startswith("# hkbproof fit: chairs.csv")
     assert "**HKB coupling (HKB)**, forced by --coupling" in md and "PSC | c1 = " in md
     assert "## Certificates for the fitted network" in md and "hkbproof quad DIR/fitted.json" in md
+    assert "for the fitted network under its fitted coupling, HKB" in md and "## The box of states" in md
+    skipped = run_cli("fit", str(recording), "--resample", "100", "--coupling", "hkb", "--no-certify",
+                      "--format", "json")
+    assert skipped.returncode == 0 and skipped.json()["certificate"] is None
 
 
 def test_jittered_times_without_resampling_name_the_step_and_the_option(run_cli, recording):

@@ -5,8 +5,9 @@ Savitzky-Golay velocities and accelerations (order 4, window a quarter of the sh
 movement period unless --sg-window); the coupling of every protocol positions alone identify
 (NC; FSC by profiling its strength, its velocity being hidden; PSC; HKB up to |a| = 1) on
 --graph or the complete graph; the protocol chosen by blocked cross-validation in time
-(--coupling forces one).  --out DIR also writes DIR/fitted.json, a graph.json that
-`simulate`, `quad`, `bounds` and `contraction` accept."""
+(--coupling forces one).  Then the QUAD theorem on the fitted network, on the box --bounds
+names (as `hkbproof quad`; --no-certify skips it).  --out DIR also writes DIR/fitted.json, a
+graph.json that `simulate`, `quad`, `bounds` and `contraction` accept."""
 
 from __future__ import annotations
 
@@ -21,8 +22,8 @@ from ..fit import FIT_KINDS, FitSettings, fit_recording
 from ..io import check_writable_dir, load_topology, write_atomic
 from ..recordings import Recording
 from ..report import to_json
-from ..report.fit import fit_document, fit_figures
-from .common import CommandOutput, add_output_options, emit, positive_float
+from ..report.fit import certificate_blocks, certificate_dict, fit_document, fit_figures
+from .common import CommandOutput, add_output_options, box_mode, emit, positive_float
 from .metrics import add_recording_options, load_recording
 
 
@@ -49,9 +50,16 @@ def run(args: argparse.Namespace) -> int:
     settings = FitSettings(coupling=args.coupling, window=args.sg_window, folds=args.folds,
                            metrics=MetricSettings(n_surrogates=args.surrogates, seed=args.seed, level=args.level))
     res = fit_recording(rec, adjacency=adjacency, graph_source=graph, settings=settings)
+    certified = None
+    if not args.no_certify and res.fitted is not None:
+        from ..validate import certify_on_box  # cvxpy loads only when a certificate is asked for
+
+        certified = certify_on_box(res.network, args.bounds, res.fitted.trajectory)
     if args.out is not None:
         write_atomic(Path(args.out) / "fitted.json", to_json(res.network_dict()))
-    return emit(CommandOutput(stem="fit", data=res.to_dict(), build=lambda figs: fit_document(res, figs),
+    data = {**res.to_dict(), "certificate": None if certified is None else certificate_dict(*certified)}
+    extra = () if certified is None else certificate_blocks(*certified)
+    return emit(CommandOutput(stem="fit", data=data, build=lambda figs: fit_document(res, figs, extra=extra),
                               figures=fit_figures(res)), args)
 
 
@@ -72,5 +80,11 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="K surrogates of each kind for the p-values of the measured rho_g and rho_k (default 0)")
     p.add_argument("--level", type=positive_float, default=0.05, help="significance level (default 0.05)")
     p.add_argument("--seed", type=int, default=0, help="seed for the surrogates")
+    p.add_argument("--bounds", type=box_mode, default="auto", metavar="auto|proven|simulated|PM,VM",
+                   help="the box for the QUAD certificate of the fitted network, as for `hkbproof quad` "
+                        "(default auto: proven if `hkbproof bounds` proves one, else read off the fitted "
+                        "network's run: an estimate)")
+    p.add_argument("--no-certify", action="store_true",
+                   help="skip the QUAD certificate of the fitted network")
     add_output_options(p)
     p.set_defaults(run=run)

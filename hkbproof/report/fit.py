@@ -1,25 +1,31 @@
 """The report of `hkbproof fit`, and the identifiability study's table.
 
-`fit_document(res, figs, extra=...)` builds the report; `extra` are further blocks (e.g. the
-certificates that hold for the fitted network, from `quad` or `bounds`) placed in the
-"Certificates for the fitted network" section, which otherwise says how to get them.
+`fit_document(res, figs, extra=...)` builds the report; `extra` are further blocks (the QUAD
+certificate of the fitted network, `certificate_blocks`) placed in the "Certificates for the
+fitted network" section, which otherwise says how to get them.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .. import preprocess
+from .. import paper, preprocess
 from ..couplings import COUPLINGS
 from ..fit import RSE_IDENTIFIABLE, Estimate, FitResult
 from ..fit_protocols import TIE
 from ..model import PARAMETER_NAMES
 from ..synthetic import Recovery
+from .boxes import box_blocks
 from .document import Block, Bullets, Document, Figure, Heading, Paragraph, Table, fmt
 from .simulation import recording_table
+
+if TYPE_CHECKING:
+    from ..boxes import BoxChoice
+    from ..quad import QuadResult
 
 FIT_CONVENTIONS = (
     "Model: eq. networkeq with the node dynamics of eq. hkbInternalDynamics; each coupling normalised by "
@@ -244,3 +250,27 @@ def identifiability_document(rows: Sequence[Recovery], settings: Mapping[str, ob
                      "suffer first. A quarter of the period, the default, keeps every strength within 10 %."),
            identifiability_table(windows)) if windows else ()),
     ))
+
+
+def certificate_dict(choice: BoxChoice, result: QuadResult) -> dict[str, Any]:
+    """The JSON of the fitted network's QUAD result, with its box as `hkbproof quad` gives it."""
+    out = result.to_dict()
+    out["box"] = {**out["box"], **choice.to_dict()}
+    return out
+
+
+def certificate_blocks(choice: BoxChoice, result: QuadResult) -> list[Block]:
+    """The fitted network's QUAD result in the words of `hkbproof quad`: the status and why,
+    the certified strengths along the coupling's ray on this box, epsilon, and the box."""
+    from ..quad_search import ranges_text
+
+    coupling = result.coupling.describe()
+    lines = [f"QUAD ({paper.thm('qvflcthm')}) for the fitted network under its fitted coupling, {coupling}: status "
+             f"**{result.status}**" + (f" ({result.reason})" if result.reason else "") + "."]
+    if result.reason is None and result.threshold is not None and result.threshold.ranges:
+        lines.append(f"On this box the coupling's ray is certified at the scales {ranges_text(result.threshold)} "
+                     f"(the fitted strength is scale {result.coupling.scale_value:.4g}).")
+    if result.epsilon is not None:
+        lines.append(f"Synchronization error bound ε = {fmt(result.epsilon, 4)}.")
+    lines.append("`hkbproof quad DIR/fitted.json` gives the full certificate, its re-check and the simulations.")
+    return [Paragraph(" ".join(lines)), *box_blocks(choice)]

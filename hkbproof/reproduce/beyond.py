@@ -12,11 +12,11 @@ import math
 import numpy as np
 
 from .. import paper
-from ..boxes import choose_box
 from ..couplings import Coupling, FullState, HKBCoupling, PartialState
 from ..io import load_network
 from ..model import Box
 from ..quad import DEFAULT_SCAN
+from ..quad_search import ranges_text
 from ..report.document import Block, Paragraph, Table, fmt
 from ..simulate import trajectory_bounds
 from . import Context, Section, Verdict, recipe
@@ -105,13 +105,6 @@ def proven_bounds(ctx: Context) -> Section:
                    verdicts=verdicts, data={"cases": data})
 
 
-def _ranges(ranges: tuple[tuple[float, float], ...]) -> str:
-    if not ranges:
-        return "none"
-    return ", ".join(f"[{lo:.3g}, {'∞' if math.isinf(hi) else f'{hi:.3g}'})" for lo, hi in ranges[:3]) \
-        + (f" and {len(ranges) - 3} more" if len(ranges) > 3 else "")
-
-
 @dataclasses.dataclass(frozen=True)
 class _AtScale:
     """QUAD at one scale inside a certified range, on the box `boxes.choose_box` gives there."""
@@ -132,8 +125,8 @@ def _inside_first_range(ctx: Context, name: str, coupling: Coupling,
                         ranges: tuple[tuple[float, float], ...]) -> _AtScale | None:
     """QUAD at the geometric middle of the first certified range (capped at 4x its start), on
     the box of a run at that strength: proven where `hkbproof bounds` proves one."""
-    from ..quad import certify_quad
     from ..simulate import eta_tail_max, simulate
+    from ..validate import certify_on_box
 
     if not ranges:
         return None
@@ -141,9 +134,7 @@ def _inside_first_range(ctx: Context, name: str, coupling: Coupling,
     scale = float(np.sqrt(lo * min(hi, 4 * lo)))
     net = load_network(name).replace(coupling=coupling.with_scale(scale))
     traj = simulate(net, T=ctx.T)
-    choice = choose_box(net, "auto", traj)
-    r = certify_quad(net, box=choice.box, box_source=choice.source, box_detail=choice.detail,
-                     runs=((traj.t, traj.x),))
+    choice, r = certify_on_box(net, "auto", traj)
     return _AtScale(coupling=net.coupling.describe(), scale=scale, box=(choice.box.x1_max, choice.box.x2_max),
                     box_source=choice.source, box_proof_failed=choice.proof_failed, status=r.status,
                     epsilon=r.epsilon, eta=eta_tail_max(traj))
@@ -154,21 +145,20 @@ def people_couplings(ctx: Context) -> Section:
     """At the paper's strength: the run, and QUAD on the run's box; then along the coupling's
     ray the certified ranges on that box, and a certificate inside the first range on the box
     of a run at that strength (proven when `boxes.choose_box` can prove it)."""
-    from ..quad import certify_quad
+    from ..validate import certify_on_box
 
     rows, verdicts, data, estimated = [], [], [], []
     for name, coupling, where in PEOPLE_CASES:
         run = ctx.simulate(name, coupling)
         net, traj = run.network, run.trajectory
-        runs = ((traj.t, traj.x),)
-        box = choose_box(net, "simulated", traj).box
-        at_paper = certify_quad(net, box=box, box_source="estimated", runs=runs)
+        _, at_paper = certify_on_box(net, "simulated", traj)
         ranges = at_paper.threshold.ranges if at_paper.threshold is not None else ()
+        ranges_str = ranges_text(at_paper.threshold) if at_paper.threshold is not None else "none"
         inside = _inside_first_range(ctx, name, coupling, ranges)
         case = f"{name}, {coupling.describe()}"
         if inside is not None and inside.box_source != "proven":
             estimated.append(f"{name}, {coupling.kind}")
-        rows.append((case, f"{run.eta_tail_max:.3g}", at_paper.status, _ranges(ranges),
+        rows.append((case, f"{run.eta_tail_max:.3g}", at_paper.status, ranges_str,
                      "–" if inside is None else inside.summary(), "–" if inside is None else f"{inside.eta:.3g}"))
         data.append({"network": name, "coupling": coupling.to_dict(), "eta_tail_max": run.eta_tail_max,
                      "status_at_paper_strength": at_paper.status, "reason": at_paper.reason,
@@ -178,7 +168,7 @@ def people_couplings(ctx: Context) -> Section:
             item=f"{where}: bounded synchronization under {coupling.describe()} on {name}",
             paper="shown by simulation only",
             ours=f"simulated max η (last half) {run.eta_tail_max:.3g}; QUAD at this strength: {at_paper.status}; "
-                 f"certified scales on the run's box {_ranges(ranges)}"
+                 f"certified scales on the run's box {ranges_str}"
                  + ("" if inside is None else f"; at {inside.summary()}, simulated max η {inside.eta:.3g}"),
             verdict="beyond the paper",
             reason="the paper proves nothing for psc or hkb; the certificates here are interval re-checked; "
