@@ -124,6 +124,21 @@ def worst_rate(network: Network, nb: NodeBalls, q: tuple[arb, arb, arb], x1: arb
     return total + (Interval(g2) * u2).v
 
 
+def cover_level_curve(network: Network, nb: NodeBalls, q: tuple[Any, Any, Any], chol: tuple[Any, ...], radius: Any,
+                      nbr_data: list[tuple[Any, ...]], *, max_depth: int = 14,
+                      max_cells: int = 50_000) -> CoverResult:
+    """dW/dt < 0 proven on the whole level curve x^T Q x = radius^2 of a node (parametrised by
+    theta over a full turn, cells of theta in arb), for every input `nbr_data` allows."""
+    def check(cells: Cells) -> np.ndarray:
+        out = np.zeros(len(cells), dtype=bool)
+        for k in range(len(cells)):
+            x1, x2 = ellipse_point(chol, radius, ball(cells.lo[k, 0], cells.hi[k, 0]))
+            out[k] = bool(worst_rate(network, nb, q, x1, x2, nbr_data) < 0)
+        return out
+
+    return cover(Cells.grid([0.0], [two_pi_upper()], 64), check, max_depth=max_depth, max_cells=max_cells)
+
+
 def check_node(network: Network, i: int, sets: Sequence[Ellipse], *, max_depth: int = 14,
                max_cells: int = 50_000) -> NodeCheck:
     """Boundary condition (B_i) of `bounds_node` on the whole level curve of node i, in arb."""
@@ -143,14 +158,7 @@ def check_node(network: Network, i: int, sets: Sequence[Ellipse], *, max_depth: 
     else:
         nbr_data = [_box_balls(sets[j]) for j in nb.neighbours]
 
-    def check(cells: Cells) -> np.ndarray:
-        out = np.zeros(len(cells), dtype=bool)
-        for k in range(len(cells)):
-            x1, x2 = ellipse_point(chol, radius, ball(cells.lo[k, 0], cells.hi[k, 0]))
-            out[k] = bool(worst_rate(network, nb, q, x1, x2, nbr_data) < 0)
-        return out
-
-    res: CoverResult = cover(Cells.grid([0.0], [two_pi_upper()], 64), check, max_depth=max_depth, max_cells=max_cells)
+    res = cover_level_curve(network, nb, q, chol, radius, nbr_data, max_depth=max_depth, max_cells=max_cells)
     detail = ("dW/dt < 0 on the whole level curve for every admissible input" if res.ok else
               f"not proven near theta in [{res.failed[0][0]:.6g}, {res.failed[1][0]:.6g}]" if res.failed else "failed")
     return NodeCheck(node=node, ok=res.ok, cells=res.cells, depth=res.depth, detail=detail)

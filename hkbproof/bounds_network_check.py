@@ -27,7 +27,7 @@ from collections.abc import Callable
 import numpy as np
 
 from . import graphs
-from .bounds_check import NodeBalls, NodeCheck, exact_ball, node_balls, worst_rate
+from .bounds_check import NodeBalls, NodeCheck, cover_level_curve, exact_ball, node_balls
 from .bounds_node import field_rate_gradient, own_rate
 from .bounds_sets import NetworkCertificate, NetworkQuadratic
 from .intervals import (
@@ -38,12 +38,10 @@ from .intervals import (
     ball,
     cholesky_2x2,
     cover,
-    ellipse_point,
     is_pos_definite,
     maximise,
     pos_definite_2x2,
     sqr,
-    two_pi_upper,
     uncovered,
     upper,
 )
@@ -224,14 +222,7 @@ def check_node_in_network(network: Network, i: int, cert: NetworkCertificate) ->
     data = [(*chol, g_bound)]
     q, radius = (arb(ell.q11), arb(ell.q12), arb(ell.q22)), arb(r_i).sqrt()
 
-    def check(cells: Cells) -> np.ndarray:
-        out = np.zeros(len(cells), dtype=bool)
-        for k in range(len(cells)):
-            x1, x2 = ellipse_point(chol, radius, ball(cells.lo[k, 0], cells.hi[k, 0]))
-            out[k] = bool(worst_rate(network, one, q, x1, x2, data) < 0)
-        return out
-
-    res = cover(Cells.grid([0.0], [two_pi_upper()], 64), check, max_depth=14, max_cells=50_000)
+    res = cover_level_curve(network, one, q, chol, radius, data)
     return NodeCheck(node=node, ok=res.ok, cells=res.cells, depth=res.depth,
                      detail="dW/dt < 0 on the whole level curve (budget input bound)" if res.ok else "not proven")
 

@@ -52,6 +52,10 @@ def findings_for(*, theorem: TheoremCheck, thresholds: tuple[NormThreshold, ...]
         top = min(verified, key=lambda x: x.c_min or np.inf)
         out.append(f"Rigorously (interval-checked on a cover of the box |z1| ≤ {box.x1_max:.4g}, |z2| ≤ "
                    f"{box.x2_max:.4g}), the virtual system contracts for every c > {top.c_min:.4g} ({top.norm}).")
+        if c_val is not None and top.c_min is not None and c_val < top.c_min:
+            out.append(f"That box belongs to the network at c = {c_val:g}: at a c above the threshold the "
+                       "trajectories must be shown to stay in it again before contraction there says anything "
+                       "about synchronization.")
         if network is not None and network.coupling.scale and network.coupling.scale_value < (top.c_min or 0) \
                 and c_val != network.coupling.scale_value:
             out.append(f"The network's own coupling c = {network.coupling.scale_value:g} lies below every verified "

@@ -119,18 +119,7 @@ def cover(cells: Cells, check: Callable[[Cells], np.ndarray], *, max_depth: int 
     """Branch and bound: `check(cells)` returns, per cell, True only when the property is
     proven on the whole cell (rigorously: arb, or exact); cells that fail are split and
     checked again, down to `max_depth` levels or until `max_cells` would be exceeded."""
-    used = 0
-    for depth in range(max_depth + 1):
-        used += len(cells)
-        ok = np.asarray(check(cells), dtype=bool)
-        cells = cells.select(~ok)
-        if len(cells) == 0:
-            return CoverResult(ok=True, cells=used, depth=depth)
-        if used + (2 ** cells.lo.shape[1]) * len(cells) > max_cells or depth == max_depth:
-            break
-        cells = cells.split()
-    worst = (tuple(cells.lo[0].tolist()), tuple(cells.hi[0].tolist()))
-    return CoverResult(ok=False, cells=used, depth=depth, failed=worst)
+    return uncovered(cells, check, max_depth=max_depth, max_cells=max_cells)[0]
 
 
 UNIT_ROUNDOFF = 2.0**-53

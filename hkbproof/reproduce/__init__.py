@@ -139,6 +139,18 @@ def verdict_table(verdicts: Iterable[Verdict]) -> Table:
     return Table(("item", "paper", "ours", "verdict"), rows)
 
 
+VERDICTS_DEFINED = (
+    "Verdicts. **reproduced**: a printed number agrees within 0.05 (the paper prints ρ to two digits and leaves "
+    "its phase conventions unstated) or to its last printed digit for a constant ($\\lambda_2$, $\\bar M$); a "
+    "trend holds in every case tested (at least 90 % of steps, 0.02 allowed for noise); an \"≈ x\" claim falls "
+    "in the band the row names (≈ 0.9: at least 0.85; ≈ 2: at most 2.5). **reproduced qualitatively**: the "
+    "direction or ordering holds but a number misses that tolerance, or the claim holds in some cases only. "
+    "**not reproduced**: our computation contradicts the claim. **paper is wrong**: a proof, an exact "
+    "computation or a counter-example shows the statement false. **beyond the paper**: a result the paper does "
+    "not state. Every threshold names the box it was computed on."
+)
+
+
 def reproduction_document(title: str, intro: str, sections: list[Section]) -> Document:
     """Summary of every verdict, then each section in full."""
     all_verdicts = [v for s in sections for v in s.verdicts]
@@ -149,6 +161,7 @@ def reproduction_document(title: str, intro: str, sections: list[Section]) -> Do
     if all_verdicts:
         blocks += [Heading("Summary"),
                    Paragraph("; ".join(f"{n} {k}" for k, n in counts.items()) + "."),
+                   Paragraph(VERDICTS_DEFINED),
                    verdict_table(all_verdicts)]
     for s in sections:
         blocks += [Heading(s.title), *s.blocks]

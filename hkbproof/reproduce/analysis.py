@@ -93,8 +93,16 @@ def contraction_theorem(ctx: Context) -> Section:
     abscissa = counter.spectral_abscissa
     eb = high.error_bound
     sim = high.simulation
+    # one box for every threshold below: the c = 3 run's (the theorem's interval is empty on any box)
+    hb = high.box
+    high_box = ("no box" if hb is None else
+                f"the box ($z_{{1,max}}$, $z_{{2,max}}$) = ({hb.x1_max:.3g}, {hb.x2_max:.3g}), {high.box_source}, "
+                "of the c = 3 run")
+    ob = own.box
+    own_box = "" if ob is None else f" ({ob.x1_max:.3g}, {ob.x2_max:.3g}, {own.box_source})"
     verdicts = (
-        Verdict(item=f"{paper.thm('ctheorythm')} ({paper.eq('coupStrenCT2')}) on paper-6, box from the run at c = 0.15",
+        Verdict(item=f"{paper.thm('ctheorythm')} ({paper.eq('coupStrenCT2')}) on paper-6, box of the run at c = 0.15"
+                     + own_box,
                 paper="bounded synchronization for c in the interval",
                 ours=f"{th.c_lower_value:.3f} < c < {th.c_upper_value:.3f}: empty", verdict="not reproduced",
                 reason=f"the theorem certifies nothing for the paper's own example: the interval is empty for any "
@@ -110,19 +118,19 @@ def contraction_theorem(ctx: Context) -> Section:
                 verdict="paper is wrong" if abscissa and abscissa[0] > 0 else "reproduced",
                 reason="the CFS are not equivalent to contraction: no norm contracts where J is not Hurwitz"),
         Verdict(item="Theorem 1: the upper limit c < (N-1)/N", paper="needed",
-                ours=f"contraction holds for c > {min(certs.values()):.3f} (full P), all above 5/6",
+                ours=f"contraction holds for c > {min(certs.values()):.3f} (full P, on {high_box}), all above 5/6",
                 verdict="paper is wrong", reason="the limit comes from the CFS |J(1,2)| > |J(1,1)|, not from "
                                                  "contraction; it excludes every contracting c here"),
-        Verdict(item="Verified contraction thresholds over the box of the c = 3 run", paper="(none)",
+        Verdict(item=f"Verified contraction thresholds over {high_box}", paper="(none)",
                 ours=", ".join(f"{k} {v:.4f}" for k, v in certs.items())
                      + f"; interval matrix {high.interval_matrix_c_min:.3f}", verdict="beyond the paper"),
         Verdict(item="Explicit error bound at c = 3", paper="(none)",
-                ours=f"η ≤ {eb.eta_bound:.3g} (status {high.status}: the box is read off the run), simulated max η = "
+                ours=f"η ≤ {eb.eta_bound:.3g} (status {high.status}, on {high_box}), simulated max η = "
                      f"{sim.eta_tail_max:.3g}" if eb and sim else "none",
                 verdict="beyond the paper"),
     )
     blocks = (Paragraph("Full report: [contraction.md](contraction.md) (the symbolic derivation, the RdB09 "
-                        "statements, the CFS, the rigorous checks at c = 3). " + " ".join(own.findings[:3])),)
+                        "statements, the CFS, the rigorous checks at c = 3). " + " ".join(own.findings[:4])),)
     return Section(name="theorem1", title="Theorem 1 (contraction) on the 6-node network", blocks=blocks,
                    verdicts=verdicts, files=files,
                    data={"interval": [th.c_lower_value, th.c_upper_value], "thresholds": certs})
