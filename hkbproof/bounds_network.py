@@ -352,17 +352,17 @@ def budget_mu(weights: Sequence[float], caps: Sequence[float], counts: Sequence[
         else 0.0
 
 
-def budget_rate(network: Network, nd: object, ell: Ellipse, level: float, g_bound: float) -> float:
+def budget_rate(network: Network, nd: NodeData, ell: Ellipse, level: float, g_bound: float) -> float:
     """max over node i's sampled level curve of dW/dt with the budget input bound."""
     x = ell.with_level(level).boundary(THETA)
-    rate, g1, g2 = own_rate(ell.shape, nd, x[:, 0], x[:, 1], np.square)  # type: ignore[arg-type]
+    rate, g1, g2 = own_rate(ell.shape, nd, x[:, 0], x[:, 1], np.square)
     gam = network.coupling.gamma()
     assert gam is not None
     y1, y2 = gam[0, 0] * g1 + gam[1, 0] * g2, gam[0, 1] * g1 + gam[1, 1] * g2
     l11, l21, l22 = ell.cholesky()
     z1 = y1 / l11
     z2 = (y2 - l21 * z1) / l22
-    amp = nd.amplitude  # type: ignore[attr-defined]
+    amp = nd.amplitude
     return float((rate + amp * np.abs(g2) + g_bound * np.sqrt(z1 * z1 + z2 * z2)).max())
 
 

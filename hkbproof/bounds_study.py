@@ -12,10 +12,11 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from .bounds import ProvenBounds, prove_bounds
+from .couplings import HKBCoupling
 from .errors import SimulationDiverged
 from .model import Network, vector_field
 from .simulate import Trajectory, simulate
-from .status import describe, is_certified
+from .status import Status, describe, is_certified
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True, eq=False)
@@ -31,7 +32,7 @@ class BoundsStudy:
     seconds: float
 
     @property
-    def status(self) -> str:
+    def status(self) -> Status:
         return "proven" if self.bounds.proven else "none"
 
     @property
@@ -74,7 +75,7 @@ class BoundsStudy:
         every x1* >= X_i, x2' takes both signs there and the flow leaves the set through the
         boundary near (x1*, 0) (Nagumo's condition fails), whatever the set's shape."""
         cp = self.network.coupling
-        if self.trajectory is None or not hasattr(cp, "b") or self.bounds.proven:
+        if self.trajectory is None or not isinstance(cp, HKBCoupling) or self.bounds.proven:
             return None
         from .bounds_sets import node_data
 
@@ -90,8 +91,8 @@ class BoundsStudy:
             push = np.zeros_like(xs)
             for j, w in zip(nd.neighbours, nd.weights, strict=True):
                 y = half[::10, j]
-                gain = -(cp.a + cp.b * (xs[:, None] - y[None, :, 0]) ** 2) * y[None, :, 1]  # type: ignore[attr-defined]
-                push += w * cp.c * np.maximum(gain.max(axis=1), 0.0)  # type: ignore[attr-defined]
+                gain = -(cp.a + cp.b * (xs[:, None] - y[None, :, 0]) ** 2) * y[None, :, 1]
+                push += w * cp.c * np.maximum(gain.max(axis=1), 0.0)
             gap = push - nd.omega**2 * xs - nd.amplitude
             out.append({"node": self.network.node_ids[nd.index], "X": start, "min_gap": float(gap.min()),
                         "at": float(xs[int(np.argmin(gap))])})
@@ -102,8 +103,8 @@ class BoundsStudy:
         return {
             **self.bounds.to_dict(),
             "status": self.status,
-            "status_meaning": describe(self.status),  # type: ignore[arg-type]
-            "certified": is_certified(self.status),  # type: ignore[arg-type]
+            "status_meaning": describe(self.status),
+            "certified": is_certified(self.status),
             "network": self.network.name,
             "N": self.network.N,
             "entrainment": None if self.network.entrainment is None else self.network.entrainment.to_dict(),

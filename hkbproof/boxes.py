@@ -90,6 +90,7 @@ def choose_box(network: Network | None, mode: BoxMode, run: Trajectory | None) -
         failed = f"not attempted for N = {network.N} > {AUTO_PROVE_MAX_NODES} nodes (ask for it with proven)"
     if simulated is None:
         raise ValueError("choose_box: a simulated box needs the run from x0")
+    assert run is not None  # simulated is None exactly when run is
     detail = (f"read off one simulation from x0 at {network.coupling.describe()} over [0, {run.t[-1]:g}] s "
               "(max |x_i1|, max |x_i2| over nodes and time): an estimate")
     if failed:

@@ -17,13 +17,13 @@ writes reports/SOUNDNESS.md.
 from __future__ import annotations
 
 import dataclasses
-from typing import Any
+from typing import Any, TypedDict
 
 import numpy as np
 import scipy.sparse.csgraph as csgraph
 
 from . import graphs, norms
-from .couplings import FullState, HKBCoupling, PartialState
+from .couplings import Coupling, FullState, HKBCoupling, PartialState
 from .errors import SimulationDiverged, WorkBudgetExceeded
 from .model import Box, Network
 from .quad import certify_quad
@@ -67,7 +67,17 @@ def random_graph(rng: np.random.Generator, n: int) -> np.ndarray:
             return a * target / graphs.lambda2(a)
 
 
-def random_nodes(rng: np.random.Generator, n: int) -> dict[str, np.ndarray]:
+class NodeArrays(TypedDict):
+    """The node parameters and initial state of a `Network`, as keyword arguments."""
+
+    alpha: np.ndarray
+    beta: np.ndarray
+    gamma: np.ndarray
+    omega: np.ndarray
+    x0: np.ndarray
+
+
+def random_nodes(rng: np.random.Generator, n: int) -> NodeArrays:
     return {"alpha": rng.uniform(0.05, 1.5, n), "beta": rng.uniform(0.05, 1.5, n), "gamma": rng.uniform(0.1, 1.5, n),
             "omega": rng.uniform(0.2, 1.5, n), "x0": rng.uniform(-1.0, 1.0, (n, 2))}
 
@@ -89,8 +99,10 @@ def quad_case(seed: int) -> Case:
     rng = np.random.default_rng(seed)
     n = int(rng.integers(3, 13))
     kind = str(rng.choice(["fsc", "fsc", "fsc", "psc", "hkb"]))
-    coupling = {"fsc": FullState(c=1.0), "psc": PartialState(c1=float(rng.uniform(0.2, 1)), c2=1.0),
-                "hkb": HKBCoupling(a=-1.0, b=-1.0, c=1.0)}[kind]
+    couplings: dict[str, Coupling] = {"fsc": FullState(c=1.0),
+                                      "psc": PartialState(c1=float(rng.uniform(0.2, 1)), c2=1.0),
+                                      "hkb": HKBCoupling(a=-1.0, b=-1.0, c=1.0)}
+    coupling = couplings[kind]
     net = Network(adjacency=random_graph(rng, n), coupling=coupling, **random_nodes(rng, n))
     split = None
     if kind == "fsc" and rng.random() < 0.5:

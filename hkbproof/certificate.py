@@ -15,7 +15,6 @@ import math
 from typing import Any
 
 import numpy as np
-import scipy.sparse as sp
 
 from . import graphs
 from .intervals import arb, prove_positive_definite, upper
@@ -44,7 +43,7 @@ class Spectrum:
 
 
 def _symmetric_dense(network: Network) -> tuple[np.ndarray, np.ndarray]:
-    a = network.adjacency.toarray() if sp.issparse(network.adjacency) else np.asarray(network.adjacency)
+    a = network.adjacency.toarray() if graphs.is_sparse(network.adjacency) else np.asarray(network.adjacency)
     counts = network.neighbour_counts.astype(float)
     s = 1.0 / np.sqrt(counts)
     lap = np.diag(a.sum(axis=1)) - a

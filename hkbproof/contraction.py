@@ -239,13 +239,14 @@ def rate_at(th: NormThreshold, aj: norms.AffineJacobian, c_val: float) -> NormRa
     s = aj.shift
     if th.c_min is None or s is None or c_val <= th.c_min:
         return NormRate(norm=th.norm, c=c_val, rate=None, weight=None)
-    best = NormRate(norm=th.norm, c=c_val, rate=s * (c_val - th.c_min), weight=th.weight)
+    shifted = s * (c_val - th.c_min)
+    best = NormRate(norm=th.norm, c=c_val, rate=shifted, weight=th.weight)
     cover = th.cover
     if cover is not None:
         corners = np.concatenate(norms.corner_features(cover, aj))
         k, w = norms.best_weight(th.norm, aj.at(0.0, norms._hull(corners)), aj.Ac, c_val)
         claim = norms.RATE_FRACTION * k
-        if w is not None and claim > best.rate and norms.verify_cells(th.norm, w, aj, cover, c_val, claim).all():
+        if w is not None and claim > shifted and norms.verify_cells(th.norm, w, aj, cover, c_val, claim).all():
             best = NormRate(norm=th.norm, c=c_val, rate=claim, weight=w)
     return best
 

@@ -38,6 +38,8 @@ import numpy as np
 from .errors import InputError, finite_number, unknown_key
 
 if TYPE_CHECKING:
+    from flint import arb
+
     from .model import Network
 
 
@@ -98,10 +100,11 @@ class _Coupling:
         """psi(D) for D = (d1, d2): floats, arrays or interval balls."""
         raise NotImplementedError
 
-    def secant_vertices(self, d1_max: float) -> tuple[np.ndarray, ...]:
+    def secant_vertices(self, d1_max: float | arb) -> tuple[np.ndarray, ...]:
         """Matrices G_k with psi(D) = G(D) D and G(D) in their convex hull for every edge
         mismatch |D1| <= d1_max: the coupling's "gain" as the QUAD programs use it.  A linear
-        coupling has the single vertex Gamma."""
+        coupling has the single vertex Gamma.  d1_max is a float or, for the
+        rigorous re-checks, an interval ball (arb)."""
         g = self.gamma()
         assert g is not None
         return (g,)
@@ -203,7 +206,7 @@ class FullState(_Coupling):
     def gamma(self) -> np.ndarray:
         return self.c * np.diag(self.Gamma)
 
-    def secant_vertices(self, d1_max: Any) -> tuple[np.ndarray, ...]:
+    def secant_vertices(self, d1_max: float | arb) -> tuple[np.ndarray, ...]:
         # c Gamma_jj as the products of d1_max's kind of number (exact with interval balls)
         one = d1_max * 0 + 1
         return (np.array([[one * self.c * self.Gamma[0], 0 * one], [0 * one, one * self.c * self.Gamma[1]]]),)
@@ -281,7 +284,7 @@ class HKBCoupling(_Coupling):
     def edge_response(self, d1: Any, d2: Any) -> tuple[Any, Any]:
         return 0 * d1, -self.c * (self.a + self.b * d1 * d1) * d2
 
-    def secant_vertices(self, d1_max: float) -> tuple[np.ndarray, ...]:
+    def secant_vertices(self, d1_max: float | arb) -> tuple[np.ndarray, ...]:
         # psi(D) = diag(0, -c (a + b D1^2)) D exactly; the gain a + b D1^2 is monotone in
         # D1^2 in [0, d1_max^2], so its two ends span it
         return tuple(np.diag([0.0, -self.c * (self.a + self.b * g)]) for g in (0.0, d1_max**2))

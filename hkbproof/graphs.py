@@ -9,7 +9,7 @@ spectrum is real; we always compute it from that symmetric form.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import TypeAlias
+from typing import TypeAlias, TypeGuard
 
 import numpy as np
 import scipy.sparse as sp
@@ -19,6 +19,11 @@ import scipy.sparse.linalg as spla
 from .errors import InputError
 
 Adjacency: TypeAlias = np.ndarray | sp.spmatrix | sp.sparray
+
+
+def is_sparse(x: object) -> TypeGuard[sp.spmatrix | sp.sparray]:
+    """`scipy.sparse.issparse` as a type guard: narrows a dense-or-sparse matrix to the sparse kind."""
+    return sp.issparse(x)
 
 
 def check_adjacency(adjacency: Adjacency, ids: Sequence[object] | None = None) -> None:
@@ -71,7 +76,7 @@ def neighbour_counts(adjacency: Adjacency) -> np.ndarray:
 
 def laplacian(adjacency: Adjacency) -> np.ndarray:
     """L = diag(sum_k a_ik) - A (dense)."""
-    a = np.asarray(adjacency.todense() if sp.issparse(adjacency) else adjacency, dtype=float)
+    a = np.asarray(adjacency.todense() if is_sparse(adjacency) else adjacency, dtype=float)
     return np.diag(a.sum(axis=1)) - a
 
 
@@ -94,7 +99,7 @@ def _symmetric_form(adjacency: Adjacency) -> np.ndarray | sp.csr_array:
 def spectrum_normalised(adjacency: Adjacency) -> np.ndarray:
     """All eigenvalues of L_N in ascending order (real, via the symmetric form)."""
     sym = _symmetric_form(adjacency)
-    dense = sym.toarray() if sp.issparse(sym) else sym
+    dense = sym.toarray() if is_sparse(sym) else sym
     return np.linalg.eigvalsh(dense)
 
 
@@ -149,6 +154,7 @@ def _extreme_eigenpair(sym: sp.csr_array, null: np.ndarray | None, *, largest: b
     def matvec(x: np.ndarray) -> np.ndarray:
         if largest:
             return sym @ x
+        assert null is not None  # the smallest eigenvalue is sought on the complement of a null vector
         # 2I - S with u deflated to the eigenvalue 0 (the bottom): its top is 2 - lambda_2,
         # near 2, where ARPACK's relative tolerance is an absolute one
         return 2.0 * x - sym @ x - 2.0 * null * (null @ x)

@@ -191,7 +191,7 @@ def quad_study(network: Network, *, c: float | None = None, bounds: BoxMode = "a
         top = 2.0 * max(net.coupling.c1, net.coupling.c2, lowest)
         grid = np.linspace(0.0, top, region_points)
         region = certified_region(net, grid, grid, box=box, split=split)
-    beyond = ()
+    beyond: tuple[tuple[float, float], ...] = ()
     if run is not None and result.threshold is not None:
         ends = [hi for _, hi in result.threshold.ranges if np.isfinite(hi)]
         beyond = tuple((1.5 * hi, eta_tail(net.replace(coupling=net.coupling.with_scale(1.5 * hi)), T=T))

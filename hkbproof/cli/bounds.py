@@ -20,7 +20,7 @@ def run(args: argparse.Namespace) -> int:
                               status="proven" if study.bounds.proven else "none"), args)
 
 
-def register(sub: argparse._SubParsersAction) -> None:
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser("bounds", help="prove trajectory bounds: a forward-invariant set and its box (p_M, v_M)",
                        description=__doc__)
     add_network_options(p)

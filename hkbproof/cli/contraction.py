@@ -32,7 +32,7 @@ def run(args: argparse.Namespace) -> int:
                               figures=contraction_figures(res), certified=res.certified, status=res.status), args)
 
 
-def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser("contraction", help="derive and check the contraction theorem", description=__doc__)
     p.add_argument("--N", type=node_count, help="number of nodes of the complete graph (default: the network's)")
     p.add_argument("--coupling", choices=("fsc", "psc", "hkb"), default="fsc", help="coupling (default fsc)")

@@ -55,7 +55,7 @@ def run(args: argparse.Namespace) -> int:
                               figures=fit_figures(res)), args)
 
 
-def register(sub: argparse._SubParsersAction) -> None:
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser("fit", help="fit an HKB network (parameters, coupling, protocol) to a recording",
                        description=__doc__)
     add_recording_options(p)

@@ -54,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
                               figures=record_figures(res)), args)
 
 
-def register(sub: argparse._SubParsersAction) -> None:
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser("metrics", help="metrics of measured movement data (CSV)", description=__doc__)
     add_recording_options(p)
     add_metric_options(p)

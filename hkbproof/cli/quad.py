@@ -37,7 +37,7 @@ def run(args: argparse.Namespace) -> int:
                               status=study.result.status), args)
 
 
-def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser("quad", help="QUAD theorem: certified coupling strengths and epsilon, re-checked",
                        description=__doc__)
     p.add_argument("network", metavar="NETWORK", help="graph.json path or preset (paper-6, paper-5)")

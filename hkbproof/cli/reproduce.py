@@ -69,7 +69,7 @@ def write_atomic_report(path: Path, doc: Document, data: dict[str, object]) -> P
     return path
 
 
-def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser("reproduce", help="regenerate the paper's tables and figures", description=__doc__)
     p.add_argument("--quick", action="store_true", help="coarser grids (about two minutes)")
     p.add_argument("--only", nargs="+", metavar="NAME", help="run only these recipes")

@@ -14,7 +14,7 @@ from ..couplings import COUPLING_KINDS, COUPLINGS, Coupling, coupling_from_dict
 from ..errors import InputError
 from ..experiment import PHASE_SOURCES, MetricSettings, SimulationResult, run_simulation
 from ..io import check_writable_dir, load_network_and_defaults, write_atomic
-from ..model import Entrainment
+from ..model import Entrainment, Network
 from ..report.simulation import simulation_document, simulation_figures
 from .common import CommandOutput, add_output_options, emit, finite_float, nonneg_float, positive_float
 
@@ -69,7 +69,7 @@ def coupling_notes(args: argparse.Namespace) -> tuple[str, ...]:
     return tuple(getattr(args, "notes", ()))
 
 
-def resolve_network(args: argparse.Namespace):  # type: ignore[no-untyped-def]
+def resolve_network(args: argparse.Namespace) -> tuple[Network, float]:
     """(network with the requested coupling and entrainment, duration T)."""
     net, defaults = load_network_and_defaults(args.network)
     coupling, note = resolve_coupling(args, net.coupling)
@@ -144,7 +144,7 @@ def metric_settings(args: argparse.Namespace) -> MetricSettings:
                           window=args.window, level=args.level)
 
 
-def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser("simulate", help="simulate a network and measure its synchronization",
                        description=__doc__)
     add_network_options(p)

@@ -54,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
     return emit(CommandOutput(stem="sweep", data=data, build=lambda f: sweep_document(res, f), figures=figs), args)
 
 
-def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     from ..sweep.spec import SPEC_FORMAT
 
     p = sub.add_parser("sweep", help="run a parameter sweep from a JSON spec (resumable)", description=__doc__,

@@ -44,7 +44,7 @@ def _summary(study: BoundsStudy) -> list[Block]:
             ("tightness (proven / simulated)", _pair(study.tightness, 3)),
             ("$x_0$ inside the proven set", "yes" if b.contains_x0 else "no" if b.proven else "–"),
             ("time of the proof", f"{study.seconds:.1f} s")]
-    blocks: list[Block] = [Paragraph(f"Status: **{describe(study.status)}**."),  # type: ignore[arg-type]
+    blocks: list[Block] = [Paragraph(f"Status: **{describe(study.status)}**."),
                            Table(("quantity", "value"), tuple(rows), caption="Result")]
     if b.reason:
         blocks.append(Paragraph(f"**Not proven.** {b.reason}."))

@@ -233,7 +233,9 @@ def contraction_figures(res: ContractionResult) -> dict[str, Callable[[Path], No
         def thresholds(stem: Path) -> None:
             fig, ax = figures.new_figure(7.5, 3.2)
             th = res.theorem
-            rows = [(f"paper, {paper.eq('coupStrenCT2')}", th.c_lower_value, th.c_upper_value)]
+            rows: list[tuple[str, float, float | None]] = []
+            if th.c_lower_value is not None:  # None when eq. coupStrenCT2 could not be evaluated
+                rows.append((f"paper, {paper.eq('coupStrenCT2')}", th.c_lower_value, th.c_upper_value))
             rows += [(f"{x.norm} (verified on the box)", x.c_min, None) for x in res.thresholds if x.c_min is not None]
             if res.interval_matrix_c_min is not None:
                 rows.append(("inf-diag, interval matrix", res.interval_matrix_c_min, None))

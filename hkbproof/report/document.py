@@ -9,6 +9,10 @@ disagree.
 from __future__ import annotations
 
 import dataclasses
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from ..status import Status
 
 
 @dataclasses.dataclass(frozen=True)
@@ -76,11 +80,11 @@ def fmt(x: float | None, digits: int = 4) -> str:
     return f"{x:.{digits}g}"
 
 
-def status_blocks(status: str, reason: str | None, what: str = "Certificate") -> list[Block]:
+def status_blocks(status: Status, reason: str | None, what: str = "Certificate") -> list[Block]:
     """The one way every report states how strong its result is (see `hkbproof.status`)."""
     from ..status import MEANING, is_certified
 
-    text = (f"**Status: {status}** ({MEANING[status]}; certified: {'yes' if is_certified(status) else 'no'})."  # type: ignore[index]
+    text = (f"**Status: {status}** ({MEANING[status]}; certified: {'yes' if is_certified(status) else 'no'})."
             + (f" {reason}" if reason else ""))
     return [Heading(what), Paragraph(text)]
 

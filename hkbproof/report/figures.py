@@ -8,6 +8,7 @@ from __future__ import annotations
 import io
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -20,7 +21,8 @@ from . import write_atomic
 plt.rcParams.update({"font.size": 11, "axes.grid": True, "grid.alpha": 0.3, "figure.dpi": 100,
                      "axes.spines.top": False, "axes.spines.right": False})
 
-NODE_COLOURS = plt.get_cmap("tab10").colors
+# tab10 is a ListedColormap, but the stubs type get_cmap as the base Colormap (no .colors)
+NODE_COLOURS: tuple[tuple[float, float, float], ...] = plt.get_cmap("tab10").colors  # type: ignore[attr-defined]
 
 
 def new_figure(width: float = 7.5, height: float = 3.8) -> tuple[plt.Figure, plt.Axes]:
@@ -30,7 +32,8 @@ def new_figure(width: float = 7.5, height: float = 3.8) -> tuple[plt.Figure, plt
 
 def save(fig: plt.Figure, stem: Path) -> None:
     """Write stem.png (150 dpi) and stem.pdf atomically, then close the figure."""
-    for ext, kw in (("png", {"dpi": 150}), ("pdf", {})):
+    formats: tuple[tuple[str, dict[str, Any]], ...] = (("png", {"dpi": 150}), ("pdf", {}))
+    for ext, kw in formats:
         buf = io.BytesIO()
         fig.savefig(buf, format=ext, **kw)
         write_atomic(stem.with_suffix(f".{ext}"), buf.getvalue())
@@ -78,8 +81,8 @@ def plot_series(t: np.ndarray, series: dict[str, np.ndarray], stem: Path, *, yla
     styles = ["-", "--", "-.", ":"]
     for k, (label, y) in enumerate(series.items()):
         ax.plot(t, y, styles[k % 4], lw=1.2, label=label)
-    for k, (label, y) in enumerate((hlines or {}).items()):
-        ax.axhline(y, color=f"C{len(series) + k}", ls=":", lw=1.5, label=label)
+    for k, (label, level) in enumerate((hlines or {}).items()):
+        ax.axhline(level, color=f"C{len(series) + k}", ls=":", lw=1.5, label=label)
     _finish(fig, ax, stem, xlabel="time t (s)", ylabel=ylabel, title=title, logy=logy, ylim=ylim)
 
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
+from typing import NotRequired, TypedDict
 
 import numpy as np
 
@@ -212,13 +213,24 @@ def identifiability_table(rows: Sequence[Recovery]) -> Table:
                          "fixed by |a| = 1)")
 
 
-def identifiability_document(rows: Sequence[Recovery], settings: Mapping[str, object],
+class IdentifiabilitySettings(TypedDict):
+    """The protocol of the identifiability study (`identifiability_document`)."""
+
+    network: str  # the preset recorded
+    rate: float  # sampling rate (Hz)
+    jitter: float  # timestamp jitter (s)
+    seed: int
+    lengths: NotRequired[list[float]]  # record lengths (s)
+    noises: NotRequired[list[float]]  # noise fractions of each person's amplitude
+
+
+def identifiability_document(rows: Sequence[Recovery], settings: IdentifiabilitySettings,
                              windows: Sequence[Recovery] = ()) -> Document:
     """The identifiability study (record length x noise; `windows`: the Savitzky-Golay window
     varied) as a report of its own."""
     intro = (f"What `hkbproof fit` recovers from synthetic recordings of {settings['network']} (Table 6nodesTable, "
              "complete graph) under each protocol with the paper's strengths (Table rhoKcomp: 0.15, HKB a = b = -1), "
-             f"sampled at {settings['rate']:g} Hz at times jittered by ±{1e3 * float(settings['jitter']):g} ms "  # type: ignore[arg-type]
+             f"sampled at {settings['rate']:g} Hz at times jittered by ±{1e3 * float(settings['jitter']):g} ms "
              "(uniform), with white noise of the stated fraction of each person's amplitude (√2 × rms), seeded "
              f"(seed {settings['seed']}). Each record is resampled onto 100 Hz by cubic spline and fitted with the "
              "defaults: Savitzky-Golay order 4 over a quarter of the shortest period, every protocol, the choice "

@@ -4,6 +4,7 @@ figures rhoG_coupStr_* and rhoEplotFSC."""
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Mapping
 from pathlib import Path
 
@@ -85,7 +86,7 @@ def sweep_figures(res: SweepResult) -> dict[str, Callable[[Path], None]]:
     banded = nd == 1 and "rho_g_mean" in res.data
     kept = [m for m in SCALAR_METRICS if m in res.data and not (banded and m == "rho_g_std")]
     draw = _heatmap if nd == 2 else _line
-    return {f"sweep_{m}": (lambda stem, m=m: draw(res, m, stem)) for m in kept}
+    return {f"sweep_{m}": functools.partial(draw, res, m) for m in kept}
 
 
 def _summary_rows(res: SweepResult) -> tuple[tuple[str, ...], ...]:

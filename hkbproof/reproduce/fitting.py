@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from ..couplings import COUPLINGS
 from ..report.document import Bullets, Paragraph
-from ..report.fit import identifiability_document, identifiability_table
+from ..report.fit import IdentifiabilitySettings, identifiability_document, identifiability_table
 from ..synthetic import Recovery, identifiability_study
 from . import Context, Section, Verdict, recipe
 
@@ -44,8 +44,8 @@ def fit_identifiability(ctx: Context) -> Section:
     lengths, noises = _grid(ctx.quick)
     rows = identifiability_study(lengths=lengths, noises=noises)
     windows = () if ctx.quick else identifiability_study(lengths=(120.0,), noises=(0.0, 0.02), fractions=WINDOWS)
-    settings = {"network": "paper-6", "rate": 100.0, "jitter": 1e-3, "lengths": list(lengths), "noises": list(noises),
-                "seed": 0}
+    settings: IdentifiabilitySettings = {"network": "paper-6", "rate": 100.0, "jitter": 1e-3, "lengths": list(lengths),
+                                         "noises": list(noises), "seed": 0}
     data = {**settings, "rows": [r.to_dict() for r in rows], "windows": [r.to_dict() for r in windows]}
     files = ctx.publish("fit_identifiability", lambda figs: identifiability_document(rows, settings, windows), data,
                         {})

@@ -98,14 +98,15 @@ def dyadic_table(ctx: Context) -> Section:
 def group_synchronization(ctx: Context) -> Section:
     ms = _metrics(ctx)
     names = list(paper.COUPLINGS)
+    nc, indep = ms["NC"].rho_g_mean, ms["NC"].rho_g_independent
+    assert indep is not None  # sync_metrics always sets it
     figures.plot_errorbars(names, [ms[n].rho_g_mean for n in names], [ms[n].rho_g_std for n in names],
                            ctx.figure("syncLev6a"), ylabel="group synchronization $\\rho_g$",
                            reference={"paper (text: ≈0.4 / ≈0.9)": [paper.RHO_G_MEAN_STATED[n] for n in names],
-                                      "independent phases": [ms["NC"].rho_g_independent] * 4})
+                                      "independent phases": [indep] * 4})
     t = ctx.simulate("paper-6", paper.COUPLINGS["NC"]).trajectory.t
     figures.plot_series(t, {"no coupling": ms["NC"].rho_g_t, "full state coupling (c = 0.15)": ms["FSC"].rho_g_t},
                         ctx.figure("syncLev6b"), ylabel="$\\rho_g(t)$", ylim=(0, 1.02))
-    nc, indep = ms["NC"].rho_g_mean, ms["NC"].rho_g_independent
     coupled_ok = min(ms[n].rho_g_mean for n in names[1:]) >= 0.85
     verdicts = (
         Verdict(item="Fig. syncLev6a: mean $\\rho_g$ uncoupled", paper="≈ 0.4", ours=f"{nc:.3f}",

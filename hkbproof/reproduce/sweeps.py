@@ -158,7 +158,7 @@ def entrainment_map(ctx: Context) -> Section:
                          title="FSC, c = 0.15")
     rising = float(np.mean(np.diff(e[1:], axis=0) >= -0.02))
     best_w = w[np.argmax(e[-1])]
-    verdicts = (
+    verdicts: tuple[Verdict, ...] = (
         Verdict(item="Fig. rhoEplotFSC: for each $\\omega_\\zeta$, $\\rho_E$ grows with $A_\\zeta$", paper="yes",
                 ours=f"{100 * rising:.0f}% of amplitude steps do not lower $\\rho_E$ by more than 0.02",
                 verdict="reproduced" if rising >= 0.9 else "reproduced qualitatively"),

@@ -6,14 +6,14 @@ from __future__ import annotations
 import numpy as np
 
 from .. import paper
-from ..couplings import FullState, HKBCoupling, PartialState
+from ..couplings import Coupling, FullState, HKBCoupling, PartialState
 from ..model import Entrainment
 from ..report import figures
 from ..report.document import Bullets, Figure, Paragraph, Table
 from . import Context, Section, Verdict, recipe, verdict_for
 
 # Fig. eta / gsCompNum: the three couplings at the small strengths of the paper
-SMALL = {
+SMALL: dict[str, Coupling] = {
     "FSC c = 0.07": FullState(c=0.07),
     "PSC c1 = c2 = 0.1": PartialState(c1=0.1, c2=0.1),
     "HKB a = b = -1, c = 0.1": HKBCoupling(a=-1.0, b=-1.0, c=0.1),

@@ -19,7 +19,7 @@ import multiprocessing
 import os
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any
@@ -74,7 +74,7 @@ def _chunk_path(store: Path, k: int) -> Path:
 
 def _npz_bytes(arrays: dict[str, np.ndarray]) -> bytes:
     buf = io.BytesIO()
-    np.savez(buf, **arrays)
+    np.savez(buf, **arrays)  # type: ignore[arg-type]  # the stubs match **kwargs against allow_pickle
     return buf.getvalue()
 
 
@@ -140,7 +140,8 @@ def _init_worker() -> None:
     numba.set_num_threads(1)
 
 
-def _dask_chunks(spec: dict[str, Any], missing: list[int], scheduler: str | None):  # type: ignore[no-untyped-def]
+def _dask_chunks(spec: dict[str, Any], missing: list[int], scheduler: str | None
+                 ) -> Iterator[tuple[int, dict[str, np.ndarray]]]:
     from distributed import Client, LocalCluster
     from distributed import as_completed as dask_completed
 
@@ -160,7 +161,7 @@ def _dask_chunks(spec: dict[str, Any], missing: list[int], scheduler: str | None
 
 
 def _chunks(spec: dict[str, Any], missing: list[int], executor: str, scheduler: str | None,
-            workers: int | None):  # type: ignore[no-untyped-def]
+            workers: int | None) -> Iterator[tuple[int, dict[str, np.ndarray]]]:
     """(k, arrays) for every missing chunk, in completion order."""
     if executor == "serial" or (executor == "processes" and len(missing) <= 1):
         for k in missing:

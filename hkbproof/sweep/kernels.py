@@ -447,7 +447,7 @@ def integrate_batch(batch: Batch, *, T: float, dt: float = 0.01, sample_every: i
     out = np.empty((sample_step.size, batch.N, 2, nb))
     diverged = np.zeros(nb, dtype=np.bool_)
     with numba.parallel_chunksize(1):  # blocks handed out one at a time: a busy core slows one thread only
-        _integrate_lanes(KIND_CODES[batch.kind], indptr, indices, wts, invn,
+        _integrate_lanes(KIND_CODES[batch.kind], indptr, indices, wts, invn,  # type: ignore[call-arg]
                          *(_pad(getattr(batch, p), nb) for p in ("alpha", "beta", "gamma", "omega", "x0",
                                                                  "coef1", "coef2", "amplitude", "frequency")),
                          float(dt), n_steps, sample_step, sample_theta, out, diverged)

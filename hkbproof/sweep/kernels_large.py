@@ -124,9 +124,9 @@ def integrate_large(network: Network, *, T: float, dt: float = 0.01, sample_ever
     indptr, indices, wts, deg, invn = _csr_parts(sp.csr_array(network.adjacency))
     ent = network.entrainment
     amp, freq = (0.0, 1.0) if ent is None else (ent.amplitude, ent.frequency)
-    out = np.empty((n_samples, network.N, 2), dtype=dtype)
+    out: np.ndarray = np.empty((n_samples, network.N, 2), dtype=dtype)
     y = np.array(network.x0, dtype=float)
-    bad_at = _integrate_nodes(bool(parallel), KIND_CODES[kind], indptr, indices, wts, deg, invn,
+    bad_at = _integrate_nodes(bool(parallel), KIND_CODES[kind], indptr, indices, wts, deg, invn,  # type: ignore[call-arg]
                               *(np.ascontiguousarray(getattr(network, p), dtype=float)
                                 for p in ("alpha", "beta", "gamma")),
                               np.ascontiguousarray(network.omega, dtype=float) ** 2, y,
