@@ -26,17 +26,15 @@ from typing import Any
 
 import numpy as np
 
-from .intervals import Cells, arb, upper
-from .model import Box
-from .norms import Norm, half_box_cells
-
-PARAMS = ("alpha", "beta", "gamma", "omega")
+from .intervals import Cells, arb, half_box_cells, upper
+from .model import PARAMETER_NAMES, Box
+from .norms import Norm
 
 
 def mismatch_bounds(node_params: dict[str, np.ndarray], box: Box, n: int = 48) -> np.ndarray:
     """D_i >= sup over the box of |d_i2(z)|, proven: d_i2 evaluated in arb on every cell of an
     n x n cover of the half box z2 >= 0 (d_i(-z) = -d_i(z)), rounded up."""
-    avg = {p: float(np.mean(node_params[p])) for p in PARAMS}
+    avg = {p: float(np.mean(node_params[p])) for p in PARAMETER_NAMES}
     cells: Cells = half_box_cells(box, n)
     z = [cells.balls(k) for k in range(len(cells))]
     feats = [(b1 * b1 * b2, b2 * b2 * b2, b2, b1) for b1, b2 in z]  # z1^2 z2, z2^3, z2, z1

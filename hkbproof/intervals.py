@@ -15,10 +15,14 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 import scipy.linalg as sla
 from flint import arb
+
+if TYPE_CHECKING:
+    from .model import Box
 
 __all__ = ["Cells", "Interval", "MaxResult", "arb", "ball", "cholesky_2x2", "cover", "ellipse_point", "is_negative",
            "is_pos_definite", "is_positive", "maximise", "neg_definite_2x2", "nonneg_sqrt", "pos_definite_2x2",
@@ -112,6 +116,12 @@ class CoverResult:
     cells: int
     depth: int
     failed: tuple[tuple[float, ...], tuple[float, ...]] | None = None
+
+
+def half_box_cells(box: Box, n: int) -> Cells:
+    """The half box [-x1_max, x1_max] x [0, x2_max] of `box` cut into n x n cells (the symmetry
+    J(-z) = J(z) of the virtual system's Jacobian makes the other half redundant)."""
+    return Cells.grid([-box.x1_max, 0.0], [box.x1_max, box.x2_max], n)
 
 
 def cover(cells: Cells, check: Callable[[Cells], np.ndarray], *, max_depth: int = 10,

@@ -28,7 +28,7 @@ from typing import Any, Literal
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
-from .intervals import Cells, arb, pos_definite_2x2
+from .intervals import Cells, arb, half_box_cells, pos_definite_2x2
 from .model import Box
 
 Norm = Literal["inf-diag", "2-diag", "2-full"]
@@ -59,11 +59,6 @@ class AffineJacobian:
 
 def features(z1: np.ndarray, z2: np.ndarray) -> np.ndarray:
     return np.stack([z1 * z2, z1**2, z2**2], axis=-1)
-
-
-def half_box_cells(box: Box, n: int) -> Cells:
-    """The half box [-z1_max, z1_max] x [0, z2_max] cut into n x n cells."""
-    return Cells.grid([-box.x1_max, 0.0], [box.x1_max, box.x2_max], n)
 
 
 def _ranges(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -68,7 +68,7 @@ def thm(label: str) -> str:
 
 
 _KINDS = r"eqs?\.|Tables?|Figs?\.|Theorem"
-_LIST = r"\(?[A-Za-z][\w.]*\)?(?:(?:, | and | or |/)(?!(?:" + _KINDS + r")\b)\(?[A-Za-z][\w.]*\)?)*"
+_LIST = r"\(?[A-Za-z0-9][\w.]*\)?(?:(?:, | and | or |/)(?!(?:" + _KINDS + r")\b)\(?[A-Za-z0-9][\w.]*\)?)*"
 _CITE = re.compile(r"\b(" + _KINDS + ") (" + _LIST + ")")
 
 

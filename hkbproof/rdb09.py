@@ -25,7 +25,6 @@ from typing import Any
 import sympy as sp
 
 from .virtual import (
-    N_sym,
     VirtualSystem,
     alpha_avg,
     beta_avg,
@@ -382,12 +381,5 @@ def run_rdb09(vs: VirtualSystem, assumptions: SignAssumptions | None = None) -> 
                        branches=tuple(branches), assumptions=assumptions)
 
 
-def paper_interval(N: int | sp.Symbol = N_sym) -> tuple[sp.Expr, sp.Expr]:
-    """Eq. coupStrenCT2 as printed (for comparison in reports; tests re-type it independently)."""
-    from .virtual import gamma_avg, omega_avg
-    k = (N - 1) / N
-    return k * (2 * alpha_avg * z1_max * z2_max + omega_avg**2 + gamma_avg), k
-
-
 __all__ = ["Branch", "Condition", "RdB09Result", "SignAssumptions", "Statement", "box_range", "latex",
-           "paper_interval", "run_rdb09", "solve_for_c", "statements"]
+           "run_rdb09", "solve_for_c", "statements"]

@@ -16,7 +16,7 @@ import numpy as np
 from .couplings import FullState
 from .errors import InputError, finite_number
 from .intervals import arb
-from .model import Box, Network
+from .model import PARAMETER_NAMES, Box, Network
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -51,7 +51,7 @@ class Split:
         av = network.averaged()
         num: Any = arb if balls else float
         p, v = num(box.x1_max), num(box.x2_max)
-        a, b, g, w = (num(av[k]) for k in ("alpha", "beta", "gamma", "omega"))
+        a, b, g, w = (num(av[k]) for k in PARAMETER_NAMES)
         # J = [[0, 1], [-2 a x1 x2 - w^2, -a x1^2 - 3 b x2^2 + g]] is affine in (x1 x2, x1^2, x2^2),
         # whose exact ranges on the box are [-p v, p v], [0, p^2], [0, v^2]
         out = []

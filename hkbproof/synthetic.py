@@ -21,7 +21,7 @@ import numpy as np
 from . import paper
 from .fit import FitResult, FitSettings, fit_recording
 from .io import load_network
-from .model import Network
+from .model import PARAMETER_NAMES, Network
 from .preprocess import resample
 from .recordings import Recording, from_samples
 from .simulate import simulate
@@ -98,7 +98,7 @@ def recovery(truth: Network, res: FitResult, noise: float) -> Recovery:
     """Compare the fit `res` of a recording of `truth` with the truth."""
     nodes = res.result.nodes
     errs = {p: np.array([_rel(n.params[p].value, float(getattr(truth, p)[i])) for i, n in enumerate(nodes)])
-            for p in ("alpha", "beta", "gamma", "omega")}
+            for p in PARAMETER_NAMES}
     strength = None
     if res.chosen == truth.coupling.kind and truth.coupling.parameters:
         true_s = truth.coupling.strengths()

@@ -127,3 +127,15 @@ def test_simulate_saves_its_trajectory(run_cli, tmp_path):
     lines = (tmp_path / "run.csv").read_text().splitlines()
     assert lines[0].startswith("t,x1_1,x2_1,x1_2") and len(lines) == 502
     assert_one_line_error(run_cli("simulate", "paper-6", "--save", str(tmp_path / "run.txt")), "--save", ".npz or .csv")
+
+
+def test_top_level_help_lists_the_commands_and_what_each_takes(run_cli):
+    res = run_cli("--help")
+    assert res.returncode == 0
+    text = " ".join(res.stdout.split())
+    for command in ("simulate", "metrics", "fit", "contraction", "quad", "bounds", "sweep", "reproduce"):
+        assert command in text
+    assert "Every analysis command takes --format md|json|tex" in text and "reproduce: --format md|json" in text
+    assert "--bounds proven (--zmax proven) found no proof" in text  # exit status 1, as the README says
+    reproduce = run_cli("reproduce", "--help").stdout
+    assert "{md,json}" in reproduce and "tex" not in reproduce.split("--format")[1].split("\n")[0]

@@ -47,6 +47,8 @@ def test_below_c_bar_and_simulated_bounds(run_cli) -> None:
     # above c-bar on a simulated box: an estimate, and --require-certificate still exits 1
     est = run_cli("quad", "paper-5", "--c", "1.45", "--bounds", "simulated", "--format", "json", *FAST).json()
     assert est["status"] == "estimate" and not est["certified"] and est["epsilon"] is not None
+    req = run_cli("quad", "paper-5", "--c", "1.45", "--bounds", "simulated", "--require-certificate", *FAST)
+    assert req.returncode == 1 and "no certificate (status estimate)" in req.stderr
 
 
 def test_given_box_that_the_run_leaves(run_cli) -> None:
@@ -83,6 +85,9 @@ def test_disconnected_graph(run_cli, tmp_path) -> None:
     d = res.json()
     assert not d["certified"] and d["status"] == "none"
     assert d["reason"] == "no certificate: the graph is disconnected (λ2 = 0)"
+    md = run_cli("quad", str(path), "--bounds", "2,1", *FAST).stdout
+    assert "No split certifies anything here: no certificate: the graph is disconnected" in md
+    assert "is certified at the price" not in md and "the certificate is conditional on them" not in md
 
 
 def test_invalid_inputs_exit_2(run_cli, tmp_path) -> None:

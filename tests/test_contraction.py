@@ -109,11 +109,15 @@ def test_wide_box_thresholds_are_sound():
     aj = _aj(WIDE, N=11)
     g1, g2 = np.meshgrid(np.linspace(-58.17, 58.17, 801), np.linspace(0, 0.0379, 21))
     dense = aj.at(0.0, norms._hull(norms.features(g1.ravel(), g2.ravel())))
+    verified = {}
     for norm in ("inf-diag", "2-diag"):
         grid_c, _ = norms.least_c(norm, dense, aj.Ac, rtol=1e-4)
         assert grid_c > 0.09
         th = norms.certify_threshold(norm, aj, WIDE_BOX)
         assert th.c_min is not None and th.c_min > grid_c
+        verified[norm] = th.c_min
+    full = norms.certify_threshold("2-full", aj, WIDE_BOX)  # a full P includes every diagonal one
+    assert full.c_min is not None and full.c_min <= verified["2-diag"] * (1 + 1e-6)
 
 
 def test_verification_rejects_a_weight_below_its_threshold():

@@ -108,4 +108,7 @@ def test_cite_numbers_labels_in_report_text():
     assert paper.cite("eqs. (r1), (r2), (r4)") == "eqs. (16) [r1], (17) [r2], (19) [r4]"
     assert paper.cite("(eq. gbseqdef).") == "(eq. (11) [gbseqdef])."
     assert paper.cite("Theorem ctheorythm") == "Theorem 1 [ctheorythm]"
+    # labels that start with a digit (the tables of node parameters)
+    assert paper.cite("Tables 6nodesTable and 5nodesTable") == "Tables 3 [6nodesTable] and 6 [5nodesTable]"
+    assert paper.cite("Table 3 [6nodesTable] and Fig. 10 [FSC]") == "Table 3 [6nodesTable] and Fig. 10 [FSC]"
     assert paper.cite("the Table of contents, eq. (37) [QUADthMinc]") == "the Table of contents, eq. (37) [QUADthMinc]"

@@ -37,6 +37,10 @@ def test_cli_writes_every_artefact_it_lists(run_cli, tmp_path):
         assert (tmp_path / path.split(str(tmp_path) + "/")[-1]).exists(), path
     readme = (tmp_path / "README.md").read_text()
     assert "| Table 4 [rhoKcomp], FSC |" in readme and "(0.95)" in readme
+    # the verdicts are defined, in numbers, above the summary table (issue 10, item 12)
+    summary = readme.split("## Summary")[1].split("| item |")[0]
+    assert "**reproduced**: a printed number agrees within 0.05" in summary
+    assert "**reproduced qualitatively**" in summary and "**paper is wrong**" in summary
     assert (tmp_path / "simulation.md").exists()
     if shutil.which("pdflatex"):
         proc = subprocess.run(["pdflatex", "-halt-on-error", "-interaction=nonstopmode", "reproduction.tex"],

@@ -27,7 +27,8 @@ the complete graph) or paper-5 (Table 6, the weighted graph of the numerical val
 EPILOG = """\
 Every certificate has a status: proven (every hypothesis proven), conditional (on hypotheses
 you stated, none contradicted by the tool's own runs), estimate (a hypothesis was read off a
-simulation) or none.  Every command takes --format md|json|tex and --out DIR.
+simulation) or none.  Every analysis command takes --format md|json|tex and --out DIR
+(reproduce: --format md|json, --out DIR).
 Exit status: 0 when the analysis ran (whatever its verdict); 1 when a simulation diverged, a
 work budget was exceeded, --bounds proven (--zmax proven) found no proof, or
 --require-certificate found no proven or conditional result; 2 for invalid input or usage

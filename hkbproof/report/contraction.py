@@ -12,6 +12,7 @@ import numpy as np
 from .. import paper
 from ..contraction import ContractionResult
 from ..couplings import COUPLINGS
+from ..model import PARAMETER_NAMES
 from ..virtual import latex
 from .boxes import box_blocks
 from .document import Block, Bullets, Document, Equation, Figure, Heading, Paragraph, Table, fmt, status_blocks
@@ -100,7 +101,7 @@ def _numeric(res: ContractionResult, figs: Mapping[str, str]) -> list[Block]:
         Table(("quantity", "value"), (
             ("parameters", f"averaged over the nodes of {res.network_name}" if res.network_name else "given"),
             ("$\\tilde\\alpha, \\tilde\\beta, \\tilde\\gamma, \\tilde\\omega$",
-             ", ".join(f"{p[k]:.5g}" for k in ("alpha", "beta", "gamma", "omega"))),
+             ", ".join(f"{p[k]:.5g}" for k in PARAMETER_NAMES)),
             ("box $z_{1_{max}}, z_{2_{max}}$", f"{box.x1_max:.4g}, {box.x2_max:.4g} ({res.box_source}: "
                                                f"{res.box_detail})"),
             (f"lower end of {paper.eq('coupStrenCT2')}", fmt(th.c_lower_value)),

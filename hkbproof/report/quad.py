@@ -205,9 +205,15 @@ def _splits(study: QuadStudy) -> list[Block]:
     return [Heading("Effect of the split (beyond the paper)"),
             Table(("split", "certified scales on $B$", f"$\\varepsilon$ at {study.result.coupling.describe()}",
                    "status"), rows),
-            Paragraph("The split decides both numbers: $A = 0$ puts all of $f_i$ into the bounded part, so every "
-                      "$c > 0$ is certified at the price of larger $M_i$. The threshold is a property of the proof, "
-                      "not of the network.")]
+            Paragraph(_splits_note(study))]
+
+
+def _splits_note(study: QuadStudy) -> str:
+    if study.result.threshold is None and not any(s.epsilon is not None for s in study.splits):
+        return "No split certifies anything here: " + (study.result.reason or "see the status above") + "."
+    return ("The split decides both numbers: $A = 0$ puts all of $f_i$ into the bounded part, which lowers the "
+            "threshold (no node dynamics to dominate) at the price of larger $M_i$. The threshold is a property of "
+            "the proof, not of the network.")
 
 
 def _paper(study: QuadStudy) -> list[Block]:
@@ -267,7 +273,8 @@ def _loose(study: QuadStudy) -> list[Block]:
         tail = study.simulation["eta_tail_max"]
         items.append(f"(iv) Conservatism: $\\varepsilon$ = {r.epsilon:.4g} against a simulated $\\eta$ tail of "
                      f"{tail:.3g} (a factor {r.epsilon / max(tail, 1e-300):.3g}).")
-    src = {"given": "are given by the user: the certificate is conditional on them",
+    src = {"given": "are given by the user: " + ("the certificate is conditional on them" if r.certified
+                                                  else "a certificate on them would be conditional on them"),
            "estimated": "are read off a simulation, as in the paper: hypothesis 4 is estimated, not proven",
            "proven": "are proven (an invariant set contains every trajectory from its initial states)"}
     items.append(f"(v) Here $p_M$, $v_M$ {src.get(r.box_source, r.box_source)}.")

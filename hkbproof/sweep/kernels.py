@@ -31,7 +31,7 @@ import scipy.sparse as sp
 
 from ..couplings import COUPLINGS
 from ..errors import DIVERGENCE_BOUND, InputError
-from ..model import Network
+from ..model import PARAMETER_NAMES, Network
 
 LANES = 64  # members per lane block: long enough to amortise loop set-up and alias checks, short
 # enough that a block's states stay in the L1 cache (measured at N = 6: 64 > 128 > 32 > 16)
@@ -64,7 +64,7 @@ class Batch:
         if self.kind not in KIND_CODES:
             raise InputError(f"coupling kind: unknown {self.kind!r}")
         n, b = self.alpha.shape
-        for name in ("alpha", "beta", "gamma", "omega"):
+        for name in PARAMETER_NAMES:
             if getattr(self, name).shape != (n, b):
                 raise ValueError(f"Batch.{name}: expected shape {(n, b)}")
         if self.x0.shape != (n, 2, b):
@@ -109,7 +109,7 @@ def batch_from_networks(networks: list[Network]) -> Batch:
     ents = [n.entrainment for n in networks]
     return Batch(
         adjacency=adj, kind=coefs[0][0],
-        **{p: np.stack([getattr(n, p) for n in networks], axis=-1) for p in ("alpha", "beta", "gamma", "omega")},
+        **{p: np.stack([getattr(n, p) for n in networks], axis=-1) for p in PARAMETER_NAMES},
         x0=np.stack([n.x0 for n in networks], axis=-1),
         coef1=np.array([c[1] for c in coefs]), coef2=np.array([c[2] for c in coefs]),
         amplitude=np.array([0.0 if e is None else e.amplitude for e in ents]),
@@ -448,7 +448,7 @@ def integrate_batch(batch: Batch, *, T: float, dt: float = 0.01, sample_every: i
     diverged = np.zeros(nb, dtype=np.bool_)
     with numba.parallel_chunksize(1):  # blocks handed out one at a time: a busy core slows one thread only
         _integrate_lanes(KIND_CODES[batch.kind], indptr, indices, wts, invn,  # type: ignore[call-arg]
-                         *(_pad(getattr(batch, p), nb) for p in ("alpha", "beta", "gamma", "omega", "x0",
+                         *(_pad(getattr(batch, p), nb) for p in (*PARAMETER_NAMES, "x0",
                                                                  "coef1", "coef2", "amplitude", "frequency")),
                          float(dt), n_steps, sample_step, sample_theta, out, diverged)
     t = np.linspace(0.0, n_steps * dt, sample_step.size)

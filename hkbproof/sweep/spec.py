@@ -48,7 +48,7 @@ METRICS = ("rho_g_mean", "rho_g_std", "rho_E", "rho_k", "eta_tail_max")
 
 # `hkbproof sweep --example` prints this; every field is explained by SPEC_FORMAT
 EXAMPLE_SPEC: dict[str, Any] = {
-    "name": "entrainment heatmap (Fig. rhoEplotFSC)",
+    "name": "entrainment heatmap (Fig. 7 [rhoEplotFSC])",
     "network": "paper-6",
     "coupling": {"kind": "fsc", "c": 0.15},
     "sweep": {"omega_zeta": {"start": 0.1, "stop": 1.0, "num": 10}, "A_zeta": [0.0, 0.25, 0.5, 1.0]},
@@ -218,7 +218,7 @@ def plan_sweep(raw: dict[str, Any]) -> SweepPlan:
     coords: dict[str, np.ndarray] = {}
     for name, g in sweep.items():
         if node_parameter(network, name) is None and name not in GLOBAL_PARAMS and name not in strengths:
-            allowed = (*strengths, *GLOBAL_PARAMS, "alpha", "beta", "gamma", "omega", "omega[ID]")
+            allowed = (*strengths, *GLOBAL_PARAMS, *PARAMETER_NAMES, "omega[ID]")
             raise unknown_key("parameter", name, allowed, f"sweep.{name}", of=f"coupling {kind!r}")
         values = _grid(name, g)
         if name in (*type(network.coupling).nonneg, "A_zeta") and np.any(values < 0):
