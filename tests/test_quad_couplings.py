@@ -135,3 +135,28 @@ def test_hkb_with_the_nonlinearity_kept_in_h_is_proven_impossible() -> None:
     assert not check_obstruction(same_sign, balls, gains).ok
     psc = PartialState(c1=0.15, c2=0.15).secant_vertices(2 * arb(box.x1_max))  # psc moves positions: G21 != 0
     assert not check_obstruction(ob, balls, psc).ok
+
+
+def test_hkb_lemma_bounds_the_coupling_below_on_every_edge_of_the_box() -> None:
+    """The lemma of the report (QUAD for HKB coupling): psi(D) = G(D) D with G affine in D1^2,
+    so S <= sym(P G) at the two ends of the gain a + b D1^2 over |D1| <= 2 p_M gives
+    D^T P psi(D) >= D^T S D for every edge difference D of the box.  Checked on a certified
+    hkb certificate at random differences, the corners of the edge box included."""
+    net0 = load_network("paper-5").replace(coupling=HKBCoupling(a=-1.0, b=-1.0, c=1.0))
+    box = Box(x1_max=2.6, x2_max=0.96)
+    lo, hi = certify_quad(net0, box=box).threshold.ranges[0]
+    r = certify_quad(net0.replace(coupling=net0.coupling.with_scale(float(np.sqrt(lo * hi)))), box=box)
+    cert = r.certificate
+    assert r.check.ok and cert is not None
+    rng = np.random.default_rng(11)
+    d = rng.uniform(-1, 1, size=(20000, 2)) * [2 * box.x1_max, 2 * box.x2_max]
+    corners = np.array([[sx * 2 * box.x1_max, sy * 2 * box.x2_max] for sx in (-1, 0, 1) for sy in (-1, 1)])
+    d = np.vstack([d, corners])
+    psi = np.stack(cert.coupling.edge_response(d[:, 0], d[:, 1]), axis=-1)
+    lhs = np.einsum("ki,ij,kj->k", d, cert.P, psi)
+    rhs = np.einsum("ki,ij,kj->k", d, cert.S, d)
+    assert np.all(lhs >= rhs - 1e-9 * np.maximum(1.0, np.abs(rhs)))
+    # and the check can fail: hkb acts on velocities only, so at D = (D1, 0) the left side is 0
+    # and any S with S11 > 0 is refuted
+    tampered = cert.S + (abs(cert.S[0, 0]) + 0.1) * np.eye(2)
+    assert not np.all(lhs >= np.einsum("ki,ij,kj->k", d, tampered, d) - 1e-9)
