@@ -60,14 +60,14 @@ def verified_spectrum(network: Network) -> Spectrum:
     with the rounding of forming Sym bounded entrywise ((N + 8) u |entries|)."""
     n = network.N
     if n > DENSE_LIMIT:
-        lam2 = graphs.lambda2(network.adjacency)
-        sym = graphs._symmetric_form(network.adjacency)
-        import scipy.sparse.linalg as spla
-
-        lamN = float(spla.eigsh(sym, k=1, which="LA", return_eigenvectors=False, tol=1e-10)[0])
+        # residual-checked Lanczos (`graphs.lambda_extremes`): each value lies within its
+        # residual of an eigenvalue, but nothing proves that no eigenvalue lies outside, so the
+        # enclosure is an estimate; the certificate's status says so
+        lam2, lamN = graphs.lambda_extremes(network.adjacency)
         tau = SPECTRUM_SLACK * lamN
         return Spectrum(lam2=lam2, lamN=lamN, lo=lam2 - tau, hi=lamN + tau, verified=False,
-                        method="sparse eigensolver (not interval-verified at this size)")
+                        method=f"sparse Lanczos, residual-checked (N = {n} > {DENSE_LIMIT}: not interval-verified, "
+                               "an estimate)")
     sym, root = _symmetric_dense(network)
     vals = np.linalg.eigvalsh(sym)
     lam2, lamN = float(vals[1]), float(vals[-1])
@@ -150,7 +150,9 @@ def check_certificate(cert: QuadCertificate, network: Network, spectrum: Spectru
                   f"{len(gains)} vertices of {cert.coupling.describe()}, |Δx1| ≤ {2 * box.x1_max:.6g}"))
     spec = spectrum or verified_spectrum(network)
     covers = cert.lam_lo <= spec.lo and cert.lam_hi >= spec.hi and cert.lam_lo > 0
-    items.append(("spectrum of L_N enclosed", covers and spec.verified,
+    # the enclosure's own proof (spec.verified) decides the status of the network condition
+    # (`quad.certify_quad`), not whether the certificate is consistent with it
+    items.append(("spectrum of L_N enclosed", covers,
                   f"[{cert.lam_lo:.10g}, {cert.lam_hi:.10g}] ⊇ [{spec.lo:.10g}, {spec.hi:.10g}] ({spec.method})"))
     ok3 = all(_pd(_lin((-1, W), (arb(lam), S), (-arb(cert.delta), P))) for lam in (cert.lam_lo, cert.lam_hi))
     items.append(("network: W − λ S + δ P ≺ 0 at both ends", ok3 and cert.delta > 0,

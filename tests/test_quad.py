@@ -226,3 +226,23 @@ def test_sparse_lambda2_against_closed_form() -> None:
     k = 80
     lam = graphs.lambda2(_torus(k))
     assert lam == pytest.approx((2 - 2 * np.cos(2 * np.pi / k)) / 4, rel=1e-7)
+
+
+def test_large_sparse_graph_gives_an_estimate_labelled_by_its_spectrum():
+    """Above certificate.DENSE_LIMIT nodes the spectrum of L_N comes from residual-checked
+    Lanczos, which proves no enclosure: the certificate re-checks everything else in arb and
+    comes out as an estimate naming that hypothesis (before, the re-check refused it, so no
+    graph of more than 3000 nodes ever got an answer).  Heterogeneous gamma, FSC above c-bar."""
+    from hkbproof.certificate import DENSE_LIMIT
+
+    n = DENSE_LIMIT + 1000
+    rng = np.random.default_rng(0)
+    net = Network(adjacency=graphs.random_sparse_graph(n, 10, seed=0), alpha=np.full(n, 0.46),
+                  beta=np.full(n, 1.16), gamma=rng.uniform(0.4, 0.7, n), omega=rng.uniform(0.4, 0.6, n),
+                  x0=np.zeros((n, 2)), coupling=FullState(c=5.0))
+    r = certify_quad(net, box=Box(x1_max=2.0, x2_max=1.0), box_source="given")
+    assert r.check.ok and r.epsilon is not None and r.status == "estimate" and not r.certified
+    assert "not interval-verified" in r.reason
+    assert {h.name: h.source for h in r.hypotheses}["network condition at λ2 and λN"] == "estimated"
+    assert r.spectrum.lo <= graphs.lambda2(net.adjacency) <= r.spectrum.lamN <= r.spectrum.hi
+    assert r.threshold is not None and 0 < r.threshold.scale_bar < 5.0  # c = 5 lies above the threshold
