@@ -131,8 +131,10 @@ def test_tampered_network_certificate_is_rejected(strong3) -> None:
 
 def test_psc_proven_and_hkb_says_why_not() -> None:
     net = load_network("paper-6")
-    psc = prove_bounds(net.replace(coupling=PartialState(c1=0.15, c2=0.15)))
+    psc_net = net.replace(coupling=PartialState(c1=0.15, c2=0.15))
+    psc = prove_bounds(psc_net)
     assert psc.proven and psc.method == NODEWISE
+    assert_stays_inside(psc_net, psc, n_runs=4, T=30.0)
     hkb = prove_bounds(net.replace(coupling=HKBCoupling(a=-1.0, b=-1.0, c=0.15)))
     assert not hkb.proven and "node 1" in hkb.reason and "linear coupling" in hkb.reason
 
