@@ -52,6 +52,7 @@ class NormThreshold:
     weight: Any
     cells: int
     cover: Any = None  # the intervals.Cells the check passed on (for the rate at c)
+    solver_statuses: tuple[str, ...] = ()  # solver answers other than optimal, counted as infeasible
 
     @property
     def verified(self) -> bool:
@@ -61,7 +62,7 @@ class NormThreshold:
         w = self.weight
         return {"norm": self.norm, "c_min": self.c_min, "c_candidate": self.c_candidate,
                 "c_sampled": self.c_sampled, "weight": None if w is None else np.asarray(w).tolist(),
-                "cells": self.cells, "verified": self.verified}
+                "cells": self.cells, "verified": self.verified, "solver_statuses": list(self.solver_statuses)}
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -226,7 +227,7 @@ def thresholds(aj: norms.AffineJacobian, box: Box, *, max_cells: int = 4000) -> 
         th = norms.certify_threshold(norm, aj, box, max_cells=max_cells)
         out[norm] = NormThreshold(norm=norm, c_min=th.c_min, c_candidate=th.c_candidate,
                                   c_sampled=sampled_threshold(norm, aj, th.cover), weight=th.weight, cells=th.cells,
-                                  cover=th.cover)
+                                  cover=th.cover, solver_statuses=th.solver_statuses)
     diag, full = out["2-diag"], out["2-full"]
     if diag.c_min is not None and (full.c_min is None or full.c_min > diag.c_min):
         out["2-full"] = dataclasses.replace(full, c_min=diag.c_min, weight=diag.weight, cover=diag.cover)

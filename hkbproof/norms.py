@@ -187,6 +187,7 @@ class LMI:
                 cp.SOC(q11 + q22, cp.vstack([2 * q12, q11 - q22]), axis=0)]
         self.problem = cp.Problem(cp.Maximize(t), cons)
         self.vars = (p11, p12, p22, t)
+        self.rejected: list[str] = []  # statuses other than optimal, each counted as infeasible
 
     def margin(self, c: float, k: float) -> tuple[float | None, np.ndarray | None]:
         """(t*, P) or (None, None) when the solver fails or is not 'optimal'."""
@@ -198,8 +199,10 @@ class LMI:
             try:
                 self.problem.solve(solver=cp.CLARABEL)
             except cp.error.SolverError:
+                self.rejected.append("solver error")
                 return None, None
         if self.problem.status != cp.OPTIMAL:
+            self.rejected.append(str(self.problem.status))
             return None, None
         p11, p12, p22, t = (float(np.asarray(v.value)) for v in self.vars)
         return t, np.array([[p11, p12], [p12, p22]])
@@ -231,11 +234,20 @@ def best_weight(norm: Norm, j0: np.ndarray, ac: np.ndarray, c: float) -> tuple[f
 
 
 def least_c(norm: Norm, j0: np.ndarray, ac: np.ndarray, c_max: float = 1e6,
-            rtol: float = 1e-6) -> tuple[float | None, Any]:
+            rtol: float = 1e-6, rejected: list[str] | None = None) -> tuple[float | None, Any]:
     """The least c >= 0 at which one weight makes every matrix j0 + c ac contract (rate > 0),
-    by bisection (monotone when ac = -s I), with that weight; (None, None) if c_max fails."""
+    by bisection (monotone when ac = -s I), with that weight; (None, None) if c_max fails.
+    Solver statuses other than optimal (counted as infeasible) are appended to `rejected`."""
     lmi = None if norm == "inf-diag" else LMI(j0, ac, norm == "2-diag")
+    try:
+        return _bisect_c(lmi, j0, ac, c_max, rtol)
+    finally:
+        if lmi is not None and rejected is not None:
+            rejected.extend(lmi.rejected)
 
+
+def _bisect_c(lmi: LMI | None, j0: np.ndarray, ac: np.ndarray, c_max: float, rtol: float) -> tuple[float | None, Any]:
+    """`least_c` with its LMI built (None: the inf-norm, measured directly)."""
     def ok(c: float) -> tuple[bool, Any]:
         if lmi is None:
             k, r = inf_rate(j0 + c * ac)
@@ -350,10 +362,15 @@ class Threshold:
     cells: int
     rounds: int
     cover: Cells | None
+    solver_statuses: tuple[str, ...] = ()  # answers other than optimal, counted as infeasible ("status x n")
 
     @property
     def verified(self) -> bool:
         return self.c_min is not None
+
+
+def _counted(statuses: list[str]) -> tuple[str, ...]:
+    return tuple(f"{s} ×{statuses.count(s)}" for s in dict.fromkeys(statuses))
 
 
 def _sample_points(cells: Cells) -> np.ndarray:
@@ -374,14 +391,15 @@ def certify_threshold(norm: Norm, aj: AffineJacobian, box: Box, *, n0: int = 16,
     if s is None:
         raise ValueError("certify_threshold: the coupling must shift every eigenvalue alike (fsc)")
     cells = half_box_cells(box, n0)
+    log: list[str] = []
     c_star: float | None = None
     w: Any = None
     for _ in range(rounds):
         corners = corner_features(cells, aj)
-        c_star, w = least_c(norm, aj.at(0.0, _hull(np.concatenate(corners))), aj.Ac, rtol=1e-3)
+        c_star, w = least_c(norm, aj.at(0.0, _hull(np.concatenate(corners))), aj.Ac, rtol=1e-3, rejected=log)
         if c_star is None:
             return Threshold(norm=norm, c_min=None, weight=None, c_candidate=None, cells=len(cells), rounds=0,
-                             cover=None)
+                             cover=None, solver_statuses=_counted(log))
         relaxed = np.stack([_components(norm, w, aj.at(c_star, f)).max(axis=0) for f in corners])  # (n, R)
         attained = _components(norm, w, aj.at(c_star, _sample_points(cells))).max(axis=1)  # (n, R)
         scale = np.abs(relaxed.max(axis=0)) + s * c_star + 1e-12
@@ -400,23 +418,23 @@ def certify_threshold(norm: Norm, aj: AffineJacobian, box: Box, *, n0: int = 16,
         pick[order[np.isfinite(score[order])]] = True
         cells = _split(cells, pick)
     assert c_star is not None
-    c_star, w = least_c(norm, aj.at(0.0, _hull(np.concatenate(corner_features(cells, aj)))), aj.Ac)
+    c_star, w = least_c(norm, aj.at(0.0, _hull(np.concatenate(corner_features(cells, aj)))), aj.Ac, rejected=log)
     if c_star is None:
         return Threshold(norm=norm, c_min=None, weight=None, c_candidate=None, cells=len(cells), rounds=0,
-                         cover=None)
+                         cover=None, solver_statuses=_counted(log))
     candidate = c_star
     for attempt in range(4):
         c_chk = c_star * (1 + CHECK_STEP) + 1e-9
         ok = verify_cells(norm, w, aj, cells, c_chk, 0.0)
         if ok.all():
             return Threshold(norm=norm, c_min=c_chk, weight=w, c_candidate=candidate, cells=len(cells),
-                             rounds=attempt + 1, cover=cells)
+                             rounds=attempt + 1, cover=cells, solver_statuses=_counted(log))
         cells = _split(cells, ~ok)
-        c_star, w = least_c(norm, aj.at(0.0, _hull(np.concatenate(corner_features(cells, aj)))), aj.Ac)
+        c_star, w = least_c(norm, aj.at(0.0, _hull(np.concatenate(corner_features(cells, aj)))), aj.Ac, rejected=log)
         if c_star is None:
             break
     return Threshold(norm=norm, c_min=None, weight=None, c_candidate=candidate, cells=len(cells), rounds=4,
-                     cover=None)
+                     cover=None, solver_statuses=_counted(log))
 
 
 def _components(norm: Norm, weight: Any, J: np.ndarray) -> np.ndarray:

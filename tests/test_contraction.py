@@ -239,3 +239,17 @@ def test_invalid_input():
                        omega=np.ones(3), x0=np.zeros((3, 2)))
     res = analyse_contraction(network=weighted, zmax=(1.0, 1.0), c=1.0, T=5.0)
     assert not res.thresholds and any("complete graph" in f for f in res.findings)
+
+
+def test_inaccurate_solver_answers_count_as_infeasible_and_are_reported(monkeypatch):
+    """`optimal_inaccurate` is not a proof: an LMI answered so is treated as infeasible, and the
+    threshold says how many answers were rejected (issue 9, finding 4)."""
+    import cvxpy as cp
+
+    def inaccurate(self, *args, **kwargs):
+        self._status = cp.OPTIMAL_INACCURATE
+        return None
+
+    monkeypatch.setattr(cp.Problem, "solve", inaccurate)
+    th = norms.certify_threshold("2-diag", _aj(PAPER6), Box(x1_max=2.0, x2_max=1.5))
+    assert th.c_min is None and th.solver_statuses and th.solver_statuses[0].startswith("optimal_inaccurate ×")

@@ -87,7 +87,8 @@ def _derivation(res: ContractionResult) -> list[Block]:
 
 def _threshold_rows(res: ContractionResult) -> tuple[tuple[str, ...], ...]:
     return tuple((NORM_NAMES[x.norm], x.norm, f"**{fmt(x.c_min)}**" if x.verified else "none (check failed)",
-                  fmt(x.c_candidate), fmt(x.c_sampled), str(x.cells)) for x in res.thresholds)
+                  fmt(x.c_candidate), fmt(x.c_sampled), str(x.cells), ", ".join(x.solver_statuses) or "none")
+                 for x in res.thresholds)
 
 
 def _numeric(res: ContractionResult, figs: Mapping[str, str]) -> list[Block]:
@@ -133,7 +134,8 @@ def _numeric(res: ContractionResult, figs: Mapping[str, str]) -> list[Block]:
                       "$s = N/(N-1)$ (eq. (27) [jacVS]), and for any fixed weight $\\mu(J - scI) = \\mu(J) - sc$. A "
                       "weight verified at $c_{min}$ therefore gives $\\mu(J(z, c)) \\le -s(c - c_{min}) < 0$ on the "
                       "box for every $c > c_{min}$. $\\square$"),
-            Table(("norm", "name", "verified $c_{min}$", "solver's proposal", "sampled (lower estimate)", "cells"),
+            Table(("norm", "name", "verified $c_{min}$", "solver's proposal", "sampled (lower estimate)", "cells",
+                   "solver answers not optimal (counted as infeasible)"),
                   _threshold_rows(res),
                   caption="Least coupling strength from which the virtual system provably contracts on the box; the "
                           "true threshold lies between the sampled lower estimate and the verified value"),
