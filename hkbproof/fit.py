@@ -60,15 +60,15 @@ class FitSettings:
 
     def __post_init__(self) -> None:
         if self.coupling not in FIT_KINDS:
-            raise InputError(f"--coupling {self.coupling!r}: expected one of {', '.join(FIT_KINDS)}")
+            raise InputError(f"`coupling` {self.coupling!r}: expected one of {', '.join(FIT_KINDS)}")
         if self.window is not None and not (np.isfinite(self.window) and self.window > 0):
-            raise InputError(f"--window {self.window!r}: expected a positive duration in s")
+            raise InputError(f"`window` {self.window!r}: expected a positive duration in s")
         if not 0 < self.period_fraction <= 1:
             raise InputError(f"period fraction {self.period_fraction!r}: expected a fraction in (0, 1]")
         if not 2 <= self.order <= 6:
             raise InputError(f"Savitzky-Golay order {self.order}: expected 2 to 6 (the acceleration needs >= 2)")
         if not 3 <= self.folds <= 20:
-            raise InputError(f"--folds {self.folds}: expected 3 to 20")
+            raise InputError(f"`folds` {self.folds}: expected 3 to 20")
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)

@@ -79,7 +79,7 @@ class Preprocessing:
         if self.band is not None:
             lo, hi = self.band
             if not (0 < lo < hi):
-                raise InputError(f"--band {lo:g},{hi:g}: expected 0 < LO < HI (Hz)")
+                raise InputError(f"`band` {lo:g},{hi:g}: expected 0 < LO < HI (Hz)")
         if not 1 <= self.order <= 8:
             raise InputError(f"band-pass order {self.order}: expected 1 to 8")
 
@@ -100,7 +100,7 @@ def bandpass(x: np.ndarray, rate: float, band: tuple[float, float], order: int =
 
     lo, hi = band
     if hi >= rate / 2:
-        raise InputError(f"--band {lo:g},{hi:g}: HI must be below the Nyquist frequency {rate / 2:g} Hz")
+        raise InputError(f"`band` {lo:g},{hi:g}: HI must be below the Nyquist frequency {rate / 2:g} Hz")
     sos = butter(order, [lo, hi], btype="bandpass", fs=rate, output="sos")
     padlen = min(x.shape[0] - 1, int(3 * rate / lo))  # three periods of the lowest frequency kept
     return np.asarray(sosfiltfilt(sos, x, axis=0, padlen=padlen))

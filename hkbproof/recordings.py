@@ -116,7 +116,7 @@ def _check_gaps(t: np.ndarray, rows: np.ndarray, label: str, column: str, max_ga
     if long.size:
         k = int(long[0])
         raise InputError(f"{label}line {rows[k + 1]}, column {column!r}: gap of {steps[k]:.4g} s "
-                         f"(t = {t[k]:g} to {t[k + 1]:g}), longer than --max-gap {max_gap:g} s")
+                         f"(t = {t[k]:g} to {t[k + 1]:g}), longer than `max_gap` = {max_gap:g} s")
 
 
 def _check_people(positions: np.ndarray, names: tuple[str, ...], label: str) -> None:
@@ -141,14 +141,14 @@ def _regularise(t: np.ndarray, rows: np.ndarray, label: str, column: str, tolera
         raise InputError(
             f"{label}line {rows[worst + 1]}, column {column!r}: step {steps[worst]:.6g} s differs from the "
             f"mean step {mean:.6g} s by {100 * dev[worst]:.3g} % (tolerance {100 * tolerance:g} %, "
-            f"--step-tolerance); resample onto a uniform grid with --resample HZ (e.g. --resample "
+            f"`step_tolerance`); resample onto a uniform grid with `resample_hz` = HZ (e.g. `resample_hz` = "
             f"{float(f'{1 / mean:.3g}'):g})")
     grid = t[0] + np.arange(t.size) * mean
     shift = np.abs(t - grid)
     if shift.max() > 0.5 * mean:
         k = int(np.argmax(shift))
         raise InputError(f"{label}line {rows[k]}, column {column!r}: t = {t[k]:g} is {shift[k]:.3g} s off the "
-                         "uniform grid (more than half a step); resample with --resample HZ")
+                         "uniform grid (more than half a step); resample with `resample_hz` = HZ")
     return grid, (f"time steps agree to {100 * float(dev.max()):.2g} % (tolerance {100 * tolerance:g} %): taken "
                   f"as the uniform grid dt = {mean:.6g} s (largest shift {float(shift.max()):.2g} s)")
 
@@ -185,7 +185,7 @@ def uniform_grid(start: float, stop: float, rate: float) -> np.ndarray:
     """start + k / rate for every k with start + k / rate <= stop."""
     grid = start + np.arange(int(np.floor((stop - start) * rate * (1 + 1e-12))) + 1) / rate
     if grid.size < MIN_SAMPLES:
-        raise InputError(f"--resample {rate:g}: only {grid.size} samples on the new grid")
+        raise InputError(f"`resample_hz` = {rate:g}: only {grid.size} samples on the new grid")
     return grid
 
 
@@ -230,7 +230,7 @@ def _looks_numeric(text: str) -> bool:
 def _number(cell: str, where: str) -> float:
     text = cell.strip()
     if not text:
-        raise InputError(f"{where}: empty cell (drop the row and use --resample HZ to bridge it)")
+        raise InputError(f"{where}: empty cell (drop the row and use `resample_hz` = HZ to bridge it)")
     try:
         v = float(text)
     except ValueError:
@@ -260,11 +260,11 @@ def read_recording(path: str | Path, *, time_column: str | None = None, time_uni
     """A Recording from a wide or long CSV file (see the module docstring)."""
     p = Path(path)
     if time_unit not in TIME_UNITS:
-        raise InputError(f"--time-unit {time_unit!r}: expected one of {', '.join(TIME_UNITS)}")
+        raise InputError(f"`time_unit` {time_unit!r}: expected one of {', '.join(TIME_UNITS)}")
     if not (0 < step_tolerance < 1):
-        raise InputError(f"--step-tolerance {step_tolerance:g}: expected a fraction in (0, 1)")
+        raise InputError(f"`step_tolerance` = {step_tolerance:g}: expected a fraction in (0, 1)")
     if resample_hz is not None and not (np.isfinite(resample_hz) and resample_hz > 0):
-        raise InputError(f"--resample {resample_hz!r}: expected a positive rate in Hz")
+        raise InputError(f"`resample_hz` = {resample_hz!r}: expected a positive rate in Hz")
     header, rows = _rows(p)
     if not rows:
         raise InputError(f"{p.name}: a header row but no data rows")
@@ -282,7 +282,7 @@ def read_recording(path: str | Path, *, time_column: str | None = None, time_uni
 
 def _column(path: Path, header: list[str], name: str) -> int:
     if name not in header:
-        raise InputError(f"{path.name}: --time-column {name!r} is not a column (columns: {', '.join(header)})")
+        raise InputError(f"{path.name}: `time_column` {name!r} is not a column (columns: {', '.join(header)})")
     return header.index(name)
 
 
@@ -313,7 +313,7 @@ def _long(path: Path, header: list[str], rows: list[tuple[int, list[str]]], scal
     if common["resample_hz"] is None:
         other = next(n for n in names if not same_times(n))
         raise InputError(f"{path.name}: person {other!r} is sampled at other times than {names[0]!r} (line "
-                         f"{series[other][2][0]}); put them on one grid with --resample HZ")
+                         f"{series[other][2][0]}); put them on one grid with `resample_hz` = HZ")
     # each person checked alone, then every one resampled onto the span that all of them cover
     for n in names:
         tn, _, ln = series[n]

@@ -139,3 +139,16 @@ def test_top_level_help_lists_the_commands_and_what_each_takes(run_cli):
     assert "--bounds proven (--zmax proven) found no proof" in text  # exit status 1, as the README says
     reproduce = run_cli("reproduce", "--help").stdout
     assert "{md,json}" in reproduce and "tex" not in reproduce.split("--format")[1].split("\n")[0]
+
+
+def test_core_errors_name_parameters_and_the_cli_names_flags():
+    """Core errors cite a parameter by its API name in backticks; the command line shows the
+    flag instead (one table, cli.common.FLAGS); unknown names stay as they are."""
+    from hkbproof.cli.common import in_cli_words
+
+    assert in_cli_words("use `resample_hz` = HZ (e.g. `resample_hz` = 100)") == (
+        "use --resample HZ (e.g. --resample 100)")
+    assert in_cli_words("`scheduler`: only meaningful with `executor` = dask") == (
+        "--scheduler: only meaningful with --executor dask")
+    assert in_cli_words("`window` 0.0: expected") == "--sg-window 0.0: expected"
+    assert in_cli_words("`box` stays") == "`box` stays"

@@ -90,7 +90,7 @@ def test_a_given_graph_is_used_and_the_network_round_trips(fitted):
 
 
 def test_settings_and_short_records_are_checked():
-    with pytest.raises(InputError, match="--coupling 'spring'"):
+    with pytest.raises(InputError, match="`coupling` 'spring'"):
         FitSettings(coupling="spring")
     rec = synthetic_recording(true_network("nc"), T=6.0, noise=0.0, jitter=0.0)
     with pytest.raises(InputError, match="too short to fit"):

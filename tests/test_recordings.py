@@ -54,7 +54,7 @@ def test_millisecond_jitter_needs_resampling_and_the_error_says_so(tmp_path):
     ts = np.round(t, 6)
     worst = int(np.argmax(np.abs(np.diff(ts) - (ts[-1] - ts[0]) / (ts.size - 1)))) + 3  # header: line 1
     msg = str(err.value)
-    assert f"line {worst}, column 'time'" in msg and "--resample HZ" in msg and "--resample 100" in msg
+    assert f"line {worst}, column 'time'" in msg and "`resample_hz` = HZ" in msg and "`resample_hz` = 100" in msg
     rec = read_recording(path, resample_hz=100)
     assert np.ptp(np.diff(rec.t)) < 1e-9 and "cubic spline" in rec.history[-1]
     np.testing.assert_allclose(rec.positions, _signals(rec.t), atol=2e-5)  # the spline's error, not the jitter's
@@ -87,7 +87,7 @@ def test_long_layout_with_own_clocks_is_resampled_onto_the_common_span(tmp_path)
     rows = ["person,time,position"] + [f"a,{v:.6f},{np.sin(v):.8f}" for v in ta] + \
         [f"b,{v:.6f},{np.cos(v):.8f}" for v in tb]
     (tmp_path / "l.csv").write_text("\n".join(rows))
-    with pytest.raises(InputError, match=r"person 'b' is sampled at other times than 'a'.*--resample"):
+    with pytest.raises(InputError, match=r"person 'b' is sampled at other times than 'a'.*`resample_hz`"):
         read_recording(tmp_path / "l.csv")
     rec = read_recording(tmp_path / "l.csv", resample_hz=50)
     assert rec.t[0] == pytest.approx(0.003) and rec.t[-1] <= ta[-1]
@@ -123,7 +123,7 @@ def test_bad_recordings_name_the_row_or_column(tmp_path, edit, fragment):
 def test_a_gap_is_refused_even_when_resampling(tmp_path):
     lines = _lines()
     (tmp_path / "gap.csv").write_text("\n".join([*lines[:9], *lines[15:]]))
-    with pytest.raises(InputError, match=r"gap of 0\.35 s.*--max-gap 0\.1"):
+    with pytest.raises(InputError, match=r"gap of 0\.35 s.*`max_gap` = 0\.1"):
         read_recording(tmp_path / "gap.csv", resample_hz=20)
     assert read_recording(tmp_path / "gap.csv", resample_hz=20, max_gap=0.5).t.size == 40
 

@@ -68,7 +68,9 @@ def main(argv: list[str] | None = None) -> int:
             check_writable_dir(args.out)
         return int(args.run(args))
     except InputError as exc:
-        sys.stderr.write(f"hkbproof {args.command}: error: {exc}\n")
+        from .common import in_cli_words
+
+        sys.stderr.write(f"hkbproof {args.command}: error: {in_cli_words(str(exc))}\n")
         return 2
     except (SimulationDiverged, WorkBudgetExceeded, BoundsNotProven) as exc:
         sys.stderr.write(f"hkbproof {args.command}: {exc}\n")

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import re
 import sys
 from collections.abc import Callable, Mapping
 from pathlib import Path
@@ -94,3 +95,21 @@ def positive_pair(text: str) -> tuple[float, float]:
         raise argparse.ArgumentTypeError(f"expected two numbers 'A,B', got {text[:40]!r}")
     a, b = (_number(p, positive=True) for p in parts)
     return a, b
+
+
+# Core errors name a parameter as the Python API spells it, in backticks (`resample_hz` = HZ);
+# the command line says the flag instead (--resample HZ).  Parameters without an entry keep
+# their API name.
+FLAGS = {"coupling": "--coupling", "window": "--sg-window", "folds": "--folds", "band": "--band",
+         "max_gap": "--max-gap", "step_tolerance": "--step-tolerance", "resample_hz": "--resample",
+         "time_unit": "--time-unit", "time_column": "--time-column", "executor": "--executor",
+         "workers": "--workers", "scheduler": "--scheduler", "only": "--only"}
+
+
+def in_cli_words(message: str) -> str:
+    """`name` = value -> --flag value and `name` -> --flag, for the parameters in FLAGS."""
+    def flag(m: re.Match[str]) -> str:
+        name = m.group(1)
+        return FLAGS[name] + (" " if m.group(2) else "") if name in FLAGS else m.group(0)
+
+    return re.sub(r"`(\w+)`( = )?", flag, message)

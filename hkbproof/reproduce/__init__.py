@@ -123,7 +123,7 @@ def run(ctx: Context, only: Iterable[str] | None = None,
     chosen = list(only) if only else names
     unknown = [n for n in chosen if n not in RECIPES]
     if unknown:
-        raise InputError(f"--only {unknown[0]}: unknown recipe (known: {', '.join(names)})")
+        raise InputError(f"`only` {unknown[0]}: unknown recipe (known: {', '.join(names)})")
     sections = []
     for k, name in enumerate(n for n in names if n in chosen):
         if progress:

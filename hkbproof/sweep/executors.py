@@ -177,7 +177,7 @@ def _chunks(spec: dict[str, Any], missing: list[int], executor: str, scheduler: 
     elif executor == "dask":
         yield from _dask_chunks(spec, missing, scheduler)
     else:
-        raise InputError(f"--executor: unknown {executor!r} (expected one of {', '.join(EXECUTORS)})")
+        raise InputError(f"`executor`: unknown {executor!r} (expected one of {', '.join(EXECUTORS)})")
 
 
 def run_sweep(plan: SweepPlan, out_dir: Path, *, executor: str = "processes", scheduler: str | None = None,
@@ -187,11 +187,11 @@ def run_sweep(plan: SweepPlan, out_dir: Path, *, executor: str = "processes", sc
 
     `progress(done, total)` is called after each chunk (the CLI draws a bar with it)."""
     if executor not in EXECUTORS:
-        raise InputError(f"--executor: unknown {executor!r} (expected one of {', '.join(EXECUTORS)})")
+        raise InputError(f"`executor`: unknown {executor!r} (expected one of {', '.join(EXECUTORS)})")
     if workers is not None and workers < 1:
-        raise InputError(f"--workers: must be at least 1, got {workers}")
+        raise InputError(f"`workers`: must be at least 1, got {workers}")
     if scheduler is not None and executor != "dask":
-        raise InputError("--scheduler: only meaningful with --executor dask")
+        raise InputError("`scheduler`: only meaningful with `executor` = dask")
     t0 = time.perf_counter()
     store = out_dir / "chunks"
     missing = open_store(plan, store)
