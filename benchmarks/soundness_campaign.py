@@ -13,6 +13,7 @@ import argparse
 import json
 import os
 import platform
+import subprocess
 import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -29,6 +30,8 @@ def main() -> None:
     ap.add_argument("--contraction", type=int, default=100)
     ap.add_argument("--out", type=Path, default=Path(__file__).resolve().parents[1] / "reports" / "SOUNDNESS.md")
     args = ap.parse_args()
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                            cwd=Path(__file__).parent).stdout.strip() or "unknown"
     t0 = time.perf_counter()
     with ProcessPoolExecutor(os.cpu_count() or 1) as pool:
         cases: list[Case] = list(pool.map(quad_case, range(SEED, SEED + args.quad), chunksize=4))
@@ -47,7 +50,7 @@ def main() -> None:
         "",
         f"`python benchmarks/soundness_campaign.py --quad {args.quad} --contraction {args.contraction}` "
         f"({seconds:.0f} s on {os.cpu_count()} cores, {platform.processor() or platform.machine()}, seeds from "
-        f"{SEED}). What a case does: `hkbproof/campaign.py`.",
+        f"{SEED}, code of commit {commit}). What a case does: `hkbproof/campaign.py`.",
         "",
         "| quantity | count |",
         "|---|---|",
