@@ -211,9 +211,10 @@ def _splits(study: QuadStudy) -> list[Block]:
 def _splits_note(study: QuadStudy) -> str:
     if study.result.threshold is None and not any(s.epsilon is not None for s in study.splits):
         return "No split certifies anything here: " + (study.result.reason or "see the status above") + "."
-    return ("The split decides both numbers: $A = 0$ puts all of $f_i$ into the bounded part, which lowers the "
-            "threshold (no node dynamics to dominate) at the price of larger $M_i$. The threshold is a property of "
-            "the proof, not of the network.")
+    return ("The split decides both numbers: $A = 0$ puts all of $f_i$ into the bounded part, so no node dynamics "
+            "is left to dominate (a lower threshold where the coupling is monotone, as for fsc) at the price of "
+            "larger $M_i$; the rows above compare them. The threshold is a property of the proof, not of the "
+            "network.")
 
 
 def _paper(study: QuadStudy) -> list[Block]:
