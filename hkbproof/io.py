@@ -180,8 +180,8 @@ def _adjacency_matrix(data: dict[str, Any], n: int, where: str) -> np.ndarray:
                      for i, row in enumerate(adj)])
 
 
-def network_from_dict(data: Any, where: str = "graph") -> Network:
-    """Build and validate a Network from graph.json data (either form)."""
+def _graph(data: Any, where: str) -> tuple[list[Any], list[NodeId], np.ndarray]:
+    """(nodes, ids, adjacency) of graph.json data in either form, its top-level keys checked."""
     if not isinstance(data, dict):
         raise InputError(f"{where}: expected a JSON object")
     matrix_form = "adjacency" in data
@@ -190,6 +190,12 @@ def network_from_dict(data: Any, where: str = "graph") -> Network:
         _check_flags(data, where)
     nodes, ids = _nodes(data, where, default_ids=matrix_form)
     a = _adjacency_matrix(data, len(nodes), where) if matrix_form else _adjacency_from_node_link(data, ids, where)
+    return nodes, ids, a
+
+
+def network_from_dict(data: Any, where: str = "graph") -> Network:
+    """Build and validate a Network from graph.json data (either form)."""
+    nodes, ids, a = _graph(data, where)
     params = _node_params(nodes, ids, where)
     graph = graph_attributes(data, where)
     coupling = coupling_from_dict(graph.get("coupling", {"kind": "nc"}), f"{where}: coupling")
@@ -301,16 +307,9 @@ def load_topology(source: str | Path) -> tuple[np.ndarray, list[NodeId], str]:
     """(adjacency, node ids, label) of a graph.json whose nodes may omit the HKB parameters
     (what `fit` needs: only who sees whom); checked like `network_from_dict`."""
     data, label = read_network_data(source)
-    if not isinstance(data, dict):
-        raise InputError(f"{label}: expected a JSON object")
-    matrix_form = "adjacency" in data
-    check_keys(data, ADJACENCY_KEYS if matrix_form else NODE_LINK_KEYS, "top-level key", label)
-    if not matrix_form:
-        _check_flags(data, label)
-    nodes, ids = _nodes(data, label, default_ids=matrix_form)
+    nodes, ids, a = _graph(data, label)
     for node, nid in zip(nodes, ids, strict=True):
         if isinstance(node, dict):
             check_keys(node, NODE_KEYS, "node key", f"{label} node {nid!r}")
-    a = _adjacency_matrix(data, len(nodes), label) if matrix_form else _adjacency_from_node_link(data, ids, label)
     graphs.check_adjacency(a, ids)
     return a, ids, label
