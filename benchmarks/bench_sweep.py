@@ -14,6 +14,11 @@ In one run:
   (e) the same sweep on a Dask LocalCluster with 2 worker processes, checked equal to serial
       to rounding (1e-12 relative: workers sum in another memory alignment);
   (f) lambda_2 and lambda_N of L_N for the 316 x 316 torus (graphs.lambda_extremes).
+Timings of a few seconds, (a), (b), the integration alone and the metrics alone, are the best
+of REPEATS = 3 runs each (the machine is shared; one run can take twice as long as the next),
+and the integration alone writes into memory it has touched before, as the sweep does
+(`spec.compute_chunk`); the first touch of that memory, with np.empty and with
+`kernels.sample_buffer`, is timed apart.
 It prints (b)/(a), the integration's useful flop rate as a fraction of (c), the metrics'
 share of (a), and times one network of N = 10^5 nodes (sparse random graph, mean degree 10,
 T = 200, float32 samples every 0.1 s) in a subprocess so that its peak memory is its own.
@@ -57,6 +62,7 @@ from hkbproof.model import Entrainment, Network
 from hkbproof.sweep import executors, kernels, kernels_large, metrics_batch
 from hkbproof.sweep import spec as sweep
 
+REPEATS = 3  # best of three for every timing of a few seconds (the machine is shared)
 SPEC = {
     "network": "paper-6", "coupling": {"kind": "fsc", "c": 0.15},
     "sweep": {"omega_zeta": {"start": 0.1, "stop": 1.0, "num": 50}, "A_zeta": {"start": 0.0, "stop": 1.0, "num": 50}},
@@ -75,6 +81,15 @@ def dgemm_gflops(n: int = 2000, repeats: int = 5) -> float:
     a @ b
     best = min(_timed(lambda: a @ b) for _ in range(repeats))
     return 2 * n**3 / best / 1e9
+
+
+def first_touch(shape: tuple[int, ...]) -> dict[str, float]:
+    """Seconds to allocate and first touch the samples of (a) (about 500 MB) with np.empty,
+    which asks for transparent huge pages, and with `kernels.sample_buffer` (ordinary pages)."""
+    def touch(alloc) -> None:  # type: ignore[no-untyped-def]
+        alloc(shape).fill(0.0)
+    return {"first_touch_np_empty_s": _timed(lambda: touch(np.empty)),
+            "first_touch_sample_buffer_s": _timed(lambda: touch(kernels.sample_buffer))}
 
 
 def _timed(f) -> float:  # type: ignore[no-untyped-def]
@@ -207,25 +222,31 @@ def main() -> None:
     out["jit_s"] = _timed(lambda: metrics_batch.batch_metrics(kernels.integrate_batch(tiny, T=1.0, dt=0.01),
                                                       tiny.frequency, ("rho_E", "rho_g_mean")))
 
-    # (a) the heatmap end to end, then the kernel alone for the flop rate
-    with tempfile.TemporaryDirectory() as tmp:
-        t0 = time.perf_counter()
-        res = executors.run_sweep(plan, Path(tmp), executor="serial")
-        out["kernel_s"] = time.perf_counter() - t0
+    # (a) the heatmap end to end, then the kernel alone for the flop rate; every short timing is
+    # the best of REPEATS runs (the machine is shared: one run can be twice as slow as the next)
+    sweeps = []
+    for _ in range(REPEATS):
+        with tempfile.TemporaryDirectory() as tmp:
+            t0 = time.perf_counter()
+            res = executors.run_sweep(plan, Path(tmp), executor="serial")
+            sweeps.append(time.perf_counter() - t0)
+    out["kernel_s"], out["kernel_runs_s"] = min(sweeps), sweeps
     out["serial_cells_per_s"] = plan.n_cells / out["kernel_s"]  # type: ignore[operator]
     assert res.status.sum() == 0 and np.isfinite(res.data["rho_E"]).all()
     vals = plan.cell_values(0, plan.n_cells)
     nets = [base.replace(entrainment=Entrainment(amplitude=a, frequency=w))
             for w, a in zip(vals["omega_zeta"], vals["A_zeta"], strict=True)]
     batch = kernels.batch_from_networks(nets)
-    t0 = time.perf_counter()
-    traj = kernels.integrate_batch(batch, T=200.0, dt=0.01, sample_every=5)
-    out["integration_only_s"] = time.perf_counter() - t0
+    memory = kernels.sample_buffer(kernels.sample_shape(batch, T=200.0))
+    runs = [_timed(lambda: kernels.integrate_batch(batch, T=200.0, dt=0.01, sample_every=5, buffer=memory))
+            for _ in range(REPEATS)]  # the first run also first-touches the memory; the sweep reuses its memory
+    out["integration_only_s"], out["integration_runs_s"] = min(runs), runs
+    traj = kernels.integrate_batch(batch, T=200.0, dt=0.01, sample_every=5, buffer=memory)
     # the metrics timed on their own (a difference of two runs of the integration is noise)
-    t0 = time.perf_counter()
-    metrics_batch.batch_metrics(traj, batch.frequency, tuple(SPEC["metrics"]))  # type: ignore[arg-type]
-    out["metrics_only_s"] = time.perf_counter() - t0
-    del traj
+    keep = tuple(SPEC["metrics"])  # type: ignore[arg-type]
+    out["metrics_only_s"] = min(_timed(lambda: metrics_batch.batch_metrics(traj, batch.frequency, keep))
+                                for _ in range(REPEATS))
+    out.update(first_touch(kernels.sample_shape(batch, T=200.0)))
     out["metrics_and_store_s"] = out["kernel_s"] - out["integration_only_s"]  # type: ignore[operator]
     fps = flops_per_step(base.adjacency, base.N)
     out["flops_per_member_step"] = fps
@@ -237,10 +258,10 @@ def main() -> None:
     # (b) the solve_ivp loop on a random sample of cells
     rng = np.random.default_rng(0)
     sample = rng.choice(plan.n_cells, size=args.cells, replace=False)
-    t0 = time.perf_counter()
-    for k in sample:
-        baseline_cell(base, float(vals["A_zeta"][k]), float(vals["omega_zeta"][k]), 200.0, 0.01)
-    out["baseline_sample_s"] = time.perf_counter() - t0
+    def loop() -> None:
+        for k in sample:
+            baseline_cell(base, float(vals["A_zeta"][k]), float(vals["omega_zeta"][k]), 200.0, 0.01)
+    out["baseline_sample_s"] = min(_timed(loop) for _ in range(REPEATS))
     out["baseline_cells"] = args.cells
     out["baseline_extrapolated_s"] = out["baseline_sample_s"] * plan.n_cells / args.cells  # type: ignore[operator]
 
@@ -270,6 +291,8 @@ def main() -> None:
     print(f"(b) solve_ivp RK45 loop: {out['baseline_sample_s']:.2f} s for {args.cells} cells -> "
           f"{out['baseline_extrapolated_s']:.1f} s for 2500")
     print(f"(c) dgemm 2000x2000: {out['dgemm_gflops']:.1f} GFLOP/s")
+    print(f"first touch of the {kernels.sample_shape(batch, T=200.0)} samples: np.empty "
+          f"{out['first_touch_np_empty_s']:.2f} s, kernels.sample_buffer {out['first_touch_sample_buffer_s']:.2f} s")
     print(f"(d) plain batch-innermost numba loop, integration only: {out['plain_loop_s']:.2f} s "
           f"(the kernel: {out['integration_only_s']:.2f} s)")
     print(f"(e) Dask LocalCluster, 2 workers: {out['dask_s']:.2f} s = {out['dask_cells_per_s']:.0f} cells/s "

@@ -72,6 +72,23 @@ def test_member_results_do_not_depend_on_the_batch() -> None:
     assert np.array_equal(alone.x[..., 0], batched.x[..., -1])
 
 
+def test_reused_sample_memory_gives_the_same_samples() -> None:
+    """A buffer that held another batch's samples (NaN where a member diverged) is overwritten
+    completely; one that is too small, or of another dtype, is refused."""
+    nets = _members("fsc")
+    batch = kernels.batch_from_networks(nets)
+    fresh = kernels.integrate_batch(batch, T=5.0, dt=0.01)
+    memory = kernels.sample_buffer((2 * int(np.prod(kernels.sample_shape(batch, T=5.0))),))
+    memory.fill(np.nan)
+    wild = nets[0].replace(gamma=np.full(nets[0].N, 50.0), x0=np.full((nets[0].N, 2), 30.0))
+    assert kernels.integrate_batch(kernels.batch_from_networks([wild] * 3), T=5.0, dt=0.01, buffer=memory).diverged.all()
+    again = kernels.integrate_batch(batch, T=5.0, dt=0.01, buffer=memory)
+    assert np.array_equal(fresh.x, again.x) and np.shares_memory(again.x, memory)
+    for bad in (memory[:10], memory.astype(np.float32)):
+        with pytest.raises(ValueError, match="buffer"):
+            kernels.integrate_batch(batch, T=5.0, dt=0.01, buffer=bad)
+
+
 def test_sparse_node_parallel_path_agrees_with_batch_kernel() -> None:
     adj = graphs.random_sparse_graph(40, 6, seed=3)
     deg = np.asarray(adj.sum(axis=1)).ravel()

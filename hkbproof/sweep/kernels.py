@@ -23,6 +23,7 @@ nodes.
 from __future__ import annotations
 
 import dataclasses
+import mmap
 
 import numba
 import numpy as np
@@ -290,7 +291,9 @@ def _check_and_park(yp, yv, ok, bad):
 def _emit(out, m, b0, theta, h, yp0, yv0, fp0, fv0, yp, yv, fp, fv, bad):
     """Sample m into out[m, :, :, b0:b0 + LANES] (contiguous across lanes): y_n itself when
     theta = 0, else the cubic Hermite interpolant at t_n + theta h through (y_n, f_n) and
-    (y_{n+1}, f_{n+1}) (the RK4 dense output, error O(h^4)); NaN for flagged lanes."""
+    (y_{n+1}, f_{n+1}) (the RK4 dense output, error O(h^4)); NaN for flagged lanes.  (Time
+    innermost instead, as the metrics read the records, made every store land on another
+    page: the integration took 0.5 s longer for the 2500 cells of the benchmark.)"""
     n = yp.shape[0]
     t2 = theta * theta
     t3 = t2 * theta
@@ -407,6 +410,18 @@ def _steps(T: float, dt: float, sample_every: int) -> tuple[int, int]:
     return n_steps, n_steps // sample_every + 1
 
 
+def sample_buffer(shape: tuple[int, ...]) -> np.ndarray:
+    """An uninitialised float array like np.empty, on ordinary pages of an anonymous mapping.
+
+    np.empty asks the kernel for transparent huge pages on large arrays (MADV_HUGEPAGE).
+    Where THP defrag is "madvise" (the common default), each first touch of such a page may
+    compact memory on the spot: on this project's benchmark machine, first-touching a 500 MB
+    np.empty took 3.4-3.8 s against 0.36 s on ordinary pages, and that dominated the sweep
+    kernel's time.  The mapping is released when the last view of the array goes."""
+    count = int(np.prod(shape))
+    return np.frombuffer(mmap.mmap(-1, max(8 * count, 8)), dtype=float, count=count).reshape(shape)
+
+
 def _pad(a: np.ndarray, nb: int) -> np.ndarray:
     """Pad the last axis to nb by repeating the last member (padding lanes are discarded)."""
     extra = nb - a.shape[-1]
@@ -426,7 +441,16 @@ def sample_grid(n_steps: int, sample_every: int) -> tuple[np.ndarray, np.ndarray
     return pos // (m - 1), (pos % (m - 1)) / (m - 1)
 
 
-def integrate_batch(batch: Batch, *, T: float, dt: float = 0.01, sample_every: int = 5) -> BatchTrajectory:
+def sample_shape(batch: Batch, *, T: float, dt: float = 0.01, sample_every: int = 5) -> tuple[int, int, int, int]:
+    """The array `integrate_batch` writes its samples into: (M, N, 2, B'), M samples
+    (`sample_grid`), B' = B rounded up to a multiple of LANES; time-major with the members
+    contiguous, so that every sample is one vector store per node and component."""
+    n_steps, _ = _steps(T, dt, sample_every)
+    return int(sample_grid(n_steps, sample_every)[0].size), batch.N, 2, -(-batch.size // LANES) * LANES
+
+
+def integrate_batch(batch: Batch, *, T: float, dt: float = 0.01, sample_every: int = 5,
+                    buffer: np.ndarray | None = None) -> BatchTrajectory:
     """RK4 with step dt over [0, T] for every member, sampled on the grid of `sample_grid`:
     M evenly spaced samples, at least one every `sample_every` steps (default 5, 0.05 s at
     dt = 0.01, which keeps the phase metrics within 1e-3), M a 5-smooth count (T = 200,
@@ -435,16 +459,27 @@ def integrate_batch(batch: Batch, *, T: float, dt: float = 0.01, sample_every: i
     ends and their slopes (local error O(dt^4), below the scheme's own error).
 
     A member whose state leaves |x| < 1e6 (or becomes non-finite) is flagged in `diverged`
-    and its samples are NaN from the first sample where that is seen."""
+    and its samples are NaN from the first sample where that is seen.
+
+    `buffer`: contiguous float64 memory of at least prod(`sample_shape`) elements to write
+    the samples into, for callers that integrate batch after
+    batch and drop each trajectory before the next (`spec.compute_chunk`): first touches of
+    new memory cost more than the arithmetic on some machines (see `sample_buffer`).  The
+    returned x is a view of it."""
     n_steps, _ = _steps(T, dt, sample_every)
     sample_step, sample_theta = sample_grid(n_steps, sample_every)
     b = batch.size
     nb = -(-b // LANES) * LANES
     indptr, indices, wts = _coupling_csr(batch.adjacency, batch.kind)
     invn = 1.0 / np.diff(sp.csr_array(batch.adjacency).indptr)
-    # time-major with the members contiguous: every sample is one vector store per node and
-    # component, and the metrics' FFTs run along axis 0 over contiguous groups of members
-    out = np.empty((sample_step.size, batch.N, 2, nb))
+    shape = sample_shape(batch, T=T, dt=dt, sample_every=sample_every)
+    count = int(np.prod(shape))
+    if buffer is None:
+        out = sample_buffer(shape)
+    elif buffer.dtype != np.float64 or buffer.size < count or not buffer.flags.c_contiguous:
+        raise ValueError(f"buffer: need a contiguous float64 array of at least {count} elements")
+    else:
+        out = buffer.reshape(-1)[:count].reshape(shape)
     diverged = np.zeros(nb, dtype=np.bool_)
     with numba.parallel_chunksize(1):  # blocks handed out one at a time: a busy core slows one thread only
         _integrate_lanes(KIND_CODES[batch.kind], indptr, indices, wts, invn,  # type: ignore[call-arg]

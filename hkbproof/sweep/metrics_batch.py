@@ -6,13 +6,14 @@ of mean-removed positions over the whole record), on the samples of the batched 
 so every FFT here has a fast length and the analytic signal is exactly scipy.signal.hilbert's,
 with no padding.
 
-Cells go in groups of GROUP: one real FFT and one inverse along time for the group's
-positions (a 5-smooth length), then one numba pass per group that reads each record once
-and computes the unit phasors, the cluster phase and every metric, the group's cells in the
-innermost, vectorised loop.  Groups run on a thread pool (the FFTs and the numba pass
-release the GIL) and stay in cache; a cell's numbers never depend on its group or its
-neighbours there (GROUP * N records make whole SIMD vectors for the FFT, and the numba
-loops run over exactly GROUP lanes).  tests/test_metrics_batch.py pins the results against
+Cells go in blocks of BLOCK (one lane block of the kernel): the block's positions are copied
+once into records with time innermost, then in groups of GROUP cells one real FFT and one
+inverse along time (a 5-smooth length), then one numba pass per cell that removes the mean
+and computes the unit phasors, the cluster phase and every metric, time in the innermost,
+vectorised loop.  Blocks run on a thread pool (the copies, the FFTs and the numba passes
+release the GIL).  A cell's numbers never depend on its block, its group or its neighbours
+there: GROUP * N records make whole SIMD vectors for the FFT, and the numba pass reads one
+cell at a time.  tests/test_metrics_batch.py pins the results against
 `metrics.sync_metrics` on the same samples.
 """
 
@@ -28,6 +29,7 @@ import scipy.fft
 from . import kernels
 
 GROUP = 8  # cells per FFT call and numba pass: 8 N records fill whole SIMD vectors in the FFT
+BLOCK = kernels.LANES  # cells per thread-pool task: a sample of a block is one kernel lane block
 RESEED = 32  # samples between exact evaluations of the entrainment phasor e^{j w t}
 
 
@@ -37,19 +39,24 @@ _FM = {"nsz", "arcp", "contract", "afn", "reassoc"}
 
 
 @numba.njit(fastmath=_FM, cache=True, nogil=True)
-def _cell_metrics(xc, xi, er, ei, zc, zs, want_e):
-    """The phase metrics of one cell from its mean-removed positions xc and their Hilbert
-    transform xi (N, M), time innermost: unit phasors u_k = z_k / |z_k| of the analytic
+def _cell_metrics(x, xi, er, ei, zc, zs, want_e):
+    """The phase metrics of one cell from its positions x and their Hilbert transform xi
+    (N, M), time innermost: xc = x minus its mean over the record, unit phasors u_k = z_k / |z_k| of the analytic
     signal z = xc + j xi (`metrics.phases` without the angle), cluster phasor q / |q| with
     q = sum_k u_k, e^{j phi_k} = u_k conj(q / |q|), rho_k = |<e^{j phi_k}>_t| (eq. r1),
     rho_g(t) = |(1/N) sum_k e^{j phi_k} conj(phibar_k)| (eq. r2) with its mean and population
     std (eq. r3), rho_E = mean_k |<u_k conj(zc + j zs)>_t| (eq. entrIndexHKB).
     Returns (rho_k, rho_g mean, rho_g std, rho_E)."""
-    n, m = xc.shape
+    n, m = x.shape
     for k in range(n):
+        mean = 0.0
         for j in range(m):
-            r = np.sqrt(xc[k, j] * xc[k, j] + xi[k, j] * xi[k, j])
-            er[k, j] = xc[k, j] / r
+            mean += x[k, j]
+        mean /= m
+        for j in range(m):
+            xc = x[k, j] - mean
+            r = np.sqrt(xc * xc + xi[k, j] * xi[k, j])
+            er[k, j] = xc / r
             ei[k, j] = xi[k, j] / r
     rho_e = 0.0
     if want_e:
@@ -121,9 +128,9 @@ def _zeta_phasor(freq, dt_sample, zc, zs):
 
 
 @numba.njit(cache=True, nogil=True)
-def _group_metrics(xc, xi, dt_sample, freq, want_e, rho_k, rg_mean, rg_std, rho_e):
-    """`_cell_metrics` for each cell of a group, xc and xi (cells, N, M)."""
-    g, n, m = xc.shape
+def _group_metrics(x, xi, dt_sample, freq, want_e, rho_k, rg_mean, rg_std, rho_e):
+    """`_cell_metrics` for each cell of a group, x and xi (cells, N, M)."""
+    g, n, m = x.shape
     er = np.empty((n, m))
     ei = np.empty((n, m))
     zc = np.empty(m)
@@ -131,28 +138,30 @@ def _group_metrics(xc, xi, dt_sample, freq, want_e, rho_k, rg_mean, rg_std, rho_
     for c in range(g):
         if want_e:
             _zeta_phasor(freq[c], dt_sample, zc, zs)
-        rho_k[c], rg_mean[c], rg_std[c], rho_e[c] = _cell_metrics(xc[c], xi[c], er, ei, zc, zs, want_e)
+        rho_k[c], rg_mean[c], rg_std[c], rho_e[c] = _cell_metrics(x[c], xi[c], er, ei, zc, zs, want_e)
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(fastmath=_FM, cache=True, nogil=True)
 def _eta_tail_max(pos, vel, eta_max):
-    """max over the second half of the samples of eta(t) = |x(t) - 1 (x) xbar(t)| (eq. gbseqdef)."""
-    m, n, _ = pos.shape
-    for w in range(GROUP):
-        eta_max[w] = -np.inf
-    for j in range(m // 2, m):
-        for w in range(GROUP):
-            mp = 0.0
-            mv = 0.0
-            for k in range(n):
-                mp += pos[j, k, w]
-                mv += vel[j, k, w]
-            mp /= n
-            mv /= n
-            e2 = 0.0
-            for k in range(n):
-                e2 += (pos[j, k, w] - mp) ** 2 + (vel[j, k, w] - mv) ** 2
-            eta_max[w] = max(eta_max[w], np.sqrt(e2))
+    """max over the second half of the samples of eta(t) = |x(t) - 1 (x) xbar(t)| (eq. gbseqdef),
+    for each cell of pos, vel (cells, N, M)."""
+    g, n, m = pos.shape
+    h = m // 2
+    mp = np.empty(m - h)
+    mv = np.empty(m - h)
+    e2 = np.empty(m - h)
+    for c in range(g):
+        mp[:] = 0.0
+        mv[:] = 0.0
+        e2[:] = 0.0
+        for k in range(n):
+            for j in range(m - h):
+                mp[j] += pos[c, k, h + j]
+                mv[j] += vel[c, k, h + j]
+        for k in range(n):
+            for j in range(m - h):
+                e2[j] += (pos[c, k, h + j] - mp[j] / n) ** 2 + (vel[c, k, h + j] - mv[j] / n) ** 2
+        eta_max[c] = np.sqrt(e2.max())
 
 
 def hilbert_along_time(x: np.ndarray) -> np.ndarray:
@@ -168,33 +177,50 @@ def hilbert_along_time(x: np.ndarray) -> np.ndarray:
     return scipy.fft.irfft(spec, n=m, axis=-1, workers=1, overwrite_x=True)
 
 
-def _group(x: np.ndarray, start: int, freq: np.ndarray, dt_sample: float, keep: tuple[str, ...],
-           out: dict[str, np.ndarray]) -> None:
-    """The metrics of cells start .. start + GROUP - 1 of x (M, N, 2, B), into out[...][start:].
+@numba.njit(cache=True, nogil=True)
+def _records(x, comp, start, count, dst):
+    """dst[c, k, j] = x[j, k, comp, start + c] for c < count (one component of a block's
+    records, time innermost), then the rows of the last cell copied into the rest of dst.
+    Eight samples at a time: each pass reads eight whole rows of the block (count members
+    each, contiguous in the kernel's output) and writes one cache line of every record."""
+    m, n = x.shape[0], x.shape[1]
+    for j0 in range(0, m, 8):
+        j1 = min(j0 + 8, m)
+        for k in range(n):
+            for c in range(count):
+                for j in range(j0, j1):
+                    dst[c, k, j] = x[j, k, comp, start + c]
+    for c in range(count, dst.shape[0]):
+        dst[c] = dst[count - 1]
 
-    The group's positions are read from the trajectory once, into a mean-removed copy that
-    stays in cache for the FFTs and the numba pass."""
-    b = x.shape[-1]
-    cells = slice(start, min(start + GROUP, b))
-    count = cells.stop - cells.start
-    sel = x[..., cells]
-    f = freq[cells]
-    if count < GROUP:  # the last group is padded with copies of its last cell
-        sel = np.concatenate([sel, np.repeat(sel[..., -1:], GROUP - count, axis=-1)], axis=-1)
-        f = np.concatenate([f, np.repeat(f[-1:], GROUP - count)])
-    pos = sel[:, :, 0, :]
-    xc = np.ascontiguousarray(pos.transpose(2, 1, 0))  # (cells, N, M): time innermost
-    xc -= xc.mean(axis=-1, keepdims=True)
-    n = pos.shape[1]
-    res = {"rho_k": np.empty((GROUP, n)), "rho_g_mean": np.empty(GROUP), "rho_g_std": np.empty(GROUP),
-           "rho_E": np.empty(GROUP), "eta_tail_max": np.empty(GROUP)}
+
+def _block(x: np.ndarray, start: int, freq: np.ndarray, dt_sample: float, keep: tuple[str, ...],
+           out: dict[str, np.ndarray]) -> None:
+    """The metrics of cells start .. start + BLOCK - 1 of x (M, N, 2, B), into out[...][start:].
+
+    The block's positions are read from the trajectory once, into records with time innermost
+    (`_records`); the last group of GROUP cells is padded with copies of the block's last
+    cell.  The FFT takes the positions as they are (the Hilbert transform drops the mean), and
+    the numba pass removes the mean as it reads them."""
+    m, n, _, b = x.shape
+    count = min(BLOCK, b - start)
+    padded = -(-count // GROUP) * GROUP
+    pos = np.empty((padded, n, m))
+    _records(x, 0, start, count, pos)
+    f = np.concatenate([freq[start:start + count], np.repeat(freq[start + count - 1], padded - count)])
+    res = {"rho_k": np.empty((padded, n)), "rho_g_mean": np.empty(padded), "rho_g_std": np.empty(padded),
+           "rho_E": np.empty(padded), "eta_tail_max": np.empty(padded)}
     if keep != ("eta_tail_max",):
-        _group_metrics(xc, hilbert_along_time(xc), dt_sample, np.ascontiguousarray(f, dtype=float),
-                       "rho_E" in keep, res["rho_k"], res["rho_g_mean"], res["rho_g_std"], res["rho_E"])
+        for s in range(0, padded, GROUP):
+            g = slice(s, s + GROUP)
+            _group_metrics(pos[g], hilbert_along_time(pos[g]), dt_sample, f[g], "rho_E" in keep,
+                           res["rho_k"][g], res["rho_g_mean"][g], res["rho_g_std"][g], res["rho_E"][g])
     if "eta_tail_max" in keep:
-        _eta_tail_max(np.ascontiguousarray(pos), np.ascontiguousarray(sel[:, :, 1, :]), res["eta_tail_max"])
+        vel = np.empty((padded, n, m))
+        _records(x, 1, start, count, vel)
+        _eta_tail_max(pos, vel, res["eta_tail_max"])
     for name in keep:
-        out[name][cells] = res[name][:count]
+        out[name][start:start + count] = res[name][:count]
 
 
 def batch_metrics(traj: kernels.BatchTrajectory, frequency: np.ndarray, keep: tuple[str, ...]) -> dict[str, np.ndarray]:
@@ -208,14 +234,14 @@ def batch_metrics(traj: kernels.BatchTrajectory, frequency: np.ndarray, keep: tu
     m, n, _, b = x.shape
     dt_sample = float(traj.t[-1] - traj.t[0]) / (m - 1)
     out = {name: np.empty((b, n) if name == "rho_k" else b) for name in keep}
-    workers = max(1, min(numba.get_num_threads(), os.cpu_count() or 1, -(-b // GROUP)))
+    workers = max(1, min(numba.get_num_threads(), os.cpu_count() or 1, -(-b // BLOCK)))
     with np.errstate(invalid="ignore", divide="ignore"):  # diverged members are all NaN
         if workers == 1:
-            for start in range(0, b, GROUP):
-                _group(x, start, frequency, dt_sample, keep, out)
+            for start in range(0, b, BLOCK):
+                _block(x, start, frequency, dt_sample, keep, out)
         else:
             with concurrent.futures.ThreadPoolExecutor(workers) as pool:
-                list(pool.map(lambda s: _group(x, s, frequency, dt_sample, keep, out), range(0, b, GROUP)))
+                list(pool.map(lambda s: _block(x, s, frequency, dt_sample, keep, out), range(0, b, BLOCK)))
     for arr in out.values():  # diverged members are NaN whatever the arithmetic gave
         arr[traj.diverged] = np.nan
     return out

@@ -30,6 +30,7 @@ import dataclasses
 import hashlib
 import json
 import re
+import threading
 from pathlib import Path
 from typing import Any
 
@@ -323,10 +324,27 @@ def _cells_batch(plan: SweepPlan, values: dict[str, np.ndarray], adjacency: Any)
                          frequency=freq)
 
 
+_SCRATCH = threading.local()  # per thread: the sample memory of its last chunk
+
+
+def _sample_memory(count: int) -> np.ndarray:
+    """Float64 memory of at least `count` elements for `kernels.integrate_batch` to write its
+    samples into, kept per thread and grown when too small.  compute_chunk drops every
+    trajectory before it returns, so reusing the memory of the previous chunk is safe, and it
+    spares a first touch of about 100 MB per chunk (on the benchmark machine that first touch
+    cost as much as the integration itself)."""
+    mem = getattr(_SCRATCH, "memory", None)
+    if mem is None or mem.size < count:
+        _SCRATCH.memory = mem = None  # release the old memory before mapping the new
+        _SCRATCH.memory = mem = kernels.sample_buffer((count,))
+    return mem
+
+
 def compute_chunk(spec: dict[str, Any], k: int) -> dict[str, np.ndarray]:
     """Simulate chunk k of a sweep and return {metric: (cells, ...) array, 'status': (cells,)}.
 
-    A pure function of (spec, k): this is what every executor runs."""
+    A pure function of (spec, k): this is what every executor runs.  The samples go to memory
+    reused between the chunks a thread computes (`_sample_memory`); nothing of it is returned."""
     plan = plan_from_normalised(spec)
     start, stop = k * plan.chunk_size, min((k + 1) * plan.chunk_size, plan.n_cells)
     values = plan.cell_values(start, stop)
@@ -346,9 +364,12 @@ def compute_chunk(spec: dict[str, Any], k: int) -> dict[str, np.ndarray]:
                 status[sel] = 2
                 continue
         batch = _cells_batch(plan, {d: v[sel] for d, v in values.items()}, adjacency)
-        traj = kernels.integrate_batch(batch, T=plan.T, dt=plan.dt, sample_every=plan.sample_every)
+        timing = {"T": plan.T, "dt": plan.dt, "sample_every": plan.sample_every}
+        memory = _sample_memory(int(np.prod(kernels.sample_shape(batch, **timing))))
+        traj = kernels.integrate_batch(batch, **timing, buffer=memory)
         for name, arr in batch_metrics(traj, batch.frequency, plan.metrics).items():
             out[name][sel] = arr
         status[sel] = np.where(traj.diverged, 1, 0)
+        del traj
     out["status"] = status
     return out
