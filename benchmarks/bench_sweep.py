@@ -41,6 +41,7 @@ import argparse
 import json
 import os
 import platform
+import re
 import resource
 import subprocess
 import sys
@@ -81,6 +82,17 @@ def dgemm_gflops(n: int = 2000, repeats: int = 5) -> float:
     a @ b
     best = min(_timed(lambda: a @ b) for _ in range(repeats))
     return 2 * n**3 / best / 1e9
+
+
+def vector_instructions() -> dict[str, int]:
+    """Floating-point arithmetic instructions of the compiled batch kernel, packed (pd: across
+    lanes, with their register widths) against scalar (sd), counted in numba's inspect_asm."""
+    asm = "\n".join(kernels._integrate_lanes.inspect_asm().values())  # type: ignore[attr-defined]
+    found = re.findall(r"\sv(?:fn?m(?:add|sub)\d{3}|mul|add|sub|div)(pd|sd)\s+[^\n]*?%([xyz]mm)", asm)
+    out = {"asm_scalar_sd": sum(1 for kind, _ in found if kind == "sd")}
+    for width in ("xmm", "ymm", "zmm"):
+        out[f"asm_packed_pd_{width}"] = sum(1 for kind, reg in found if kind == "pd" and reg == width)
+    return out
 
 
 def first_touch(shape: tuple[int, ...]) -> dict[str, float]:
@@ -222,6 +234,9 @@ def main() -> None:
     out["jit_s"] = _timed(lambda: metrics_batch.batch_metrics(kernels.integrate_batch(tiny, T=1.0, dt=0.01),
                                                       tiny.frequency, ("rho_E", "rho_g_mean")))
 
+    if not args.use_cache:  # inspection needs code compiled in this process
+        out.update(vector_instructions())
+
     # (a) the heatmap end to end, then the kernel alone for the flop rate; every short timing is
     # the best of REPEATS runs (the machine is shared: one run can be twice as slow as the next)
     sweeps = []
@@ -291,6 +306,9 @@ def main() -> None:
     print(f"(b) solve_ivp RK45 loop: {out['baseline_sample_s']:.2f} s for {args.cells} cells -> "
           f"{out['baseline_extrapolated_s']:.1f} s for 2500")
     print(f"(c) dgemm 2000x2000: {out['dgemm_gflops']:.1f} GFLOP/s")
+    if "asm_scalar_sd" in out:
+        print(f"kernel asm: packed double arithmetic xmm {out['asm_packed_pd_xmm']}, ymm {out['asm_packed_pd_ymm']}, "
+              f"zmm {out['asm_packed_pd_zmm']}; scalar {out['asm_scalar_sd']}")
     print(f"first touch of the {kernels.sample_shape(batch, T=200.0)} samples: np.empty "
           f"{out['first_touch_np_empty_s']:.2f} s, kernels.sample_buffer {out['first_touch_sample_buffer_s']:.2f} s")
     print(f"(d) plain batch-innermost numba loop, integration only: {out['plain_loop_s']:.2f} s "

@@ -137,164 +137,203 @@ def _coupling_csr(adjacency: sp.csr_array, kind: str) -> tuple[np.ndarray, np.nd
     return a.indptr.astype(np.int64), a.indices.astype(np.int64), a.data.astype(float)
 
 
+# Slots of a lane block's work array W (N + 1, NSLOT, LANES).  Every per-lane quantity of the
+# block lives in this one array, at offsets the compiler knows: node i's values in row i, the
+# block's per-lane values (the coupling sums, zeta, the coupling coefficients) in row N.  With
+# separate arrays the compiler could not rule out overlaps and guarded the lane loops with
+# run-time overlap checks (16 check blocks in the compiled kernel, 4 with one array); the
+# time did not change measurably on the benchmark machine, but a stage takes 13 arguments
+# where it took 26.
+# node rows: the state y, the RK4 accumulator, the two stage inputs, f(y) at the step start,
+# y and f at the start of a step that holds a sample, the node parameters, the coupling factors
+YP, YV, AP, AV, S1P, S1V, S2P, S2V, FP, FV, Y0P, Y0V, F0P, F0V, AL, BE, GA, OM2, G0, G1, G2 = range(21)
+NSLOT = 21
+# the shared row: coupling sums, zeta at t, t + h/2, t + h, the coupling coefficients, the
+# entrainment phasor (sin, cos of w t), its rotation by w h/2, the amplitude
+SUM1, SUM2, Z0, ZM, Z1, C1, C2, SIN, COS, ROTC, ROTS, AMP = range(12)
+
+
 @numba.njit(fastmath=_FM, cache=True, inline="always")
-def _laplacian_sums(i, xp, xv, indptr, indices, lw, a1, a2):
-    """a1 = (L p)_i, a2 = (L v)_i for every lane (L with its diagonal, so no separate
-    deg_i x_i term).  Four entries per pass: each pass loads and stores the accumulators once,
-    and those loads and stores, not the flops, bound this loop."""
+def _laplacian_sums(W, i, xp, xv, indptr, indices, lw):
+    """W[N, SUM1] = (L p)_i, W[N, SUM2] = (L v)_i for every lane, p, v the slots xp, xv (L with
+    its diagonal, so no separate deg_i x_i term).  Four entries per pass: each pass loads and
+    stores the sums once, and those loads and stores, not the flops, bound this loop."""
+    r = W.shape[0] - 1
     e = indptr[i]
     end = indptr[i + 1]
     if e + 4 <= end:  # the first four entries set the sums: no zeroing pass
         j0, j1, j2, j3 = indices[e], indices[e + 1], indices[e + 2], indices[e + 3]
         w0, w1, w2, w3 = lw[e], lw[e + 1], lw[e + 2], lw[e + 3]
         for w in range(LANES):
-            a1[w] = w0 * xp[j0, w] + w1 * xp[j1, w] + w2 * xp[j2, w] + w3 * xp[j3, w]
-            a2[w] = w0 * xv[j0, w] + w1 * xv[j1, w] + w2 * xv[j2, w] + w3 * xv[j3, w]
+            W[r, SUM1, w] = w0 * W[j0, xp, w] + w1 * W[j1, xp, w] + w2 * W[j2, xp, w] + w3 * W[j3, xp, w]
+            W[r, SUM2, w] = w0 * W[j0, xv, w] + w1 * W[j1, xv, w] + w2 * W[j2, xv, w] + w3 * W[j3, xv, w]
         e += 4
     else:
         for w in range(LANES):
-            a1[w] = 0.0
-            a2[w] = 0.0
+            W[r, SUM1, w] = 0.0
+            W[r, SUM2, w] = 0.0
     while e + 4 <= end:
         j0, j1, j2, j3 = indices[e], indices[e + 1], indices[e + 2], indices[e + 3]
         w0, w1, w2, w3 = lw[e], lw[e + 1], lw[e + 2], lw[e + 3]
         for w in range(LANES):
-            a1[w] += w0 * xp[j0, w] + w1 * xp[j1, w] + w2 * xp[j2, w] + w3 * xp[j3, w]
-            a2[w] += w0 * xv[j0, w] + w1 * xv[j1, w] + w2 * xv[j2, w] + w3 * xv[j3, w]
+            W[r, SUM1, w] += w0 * W[j0, xp, w] + w1 * W[j1, xp, w] + w2 * W[j2, xp, w] + w3 * W[j3, xp, w]
+            W[r, SUM2, w] += w0 * W[j0, xv, w] + w1 * W[j1, xv, w] + w2 * W[j2, xv, w] + w3 * W[j3, xv, w]
         e += 4
     if e + 2 <= end:
         j0, j1 = indices[e], indices[e + 1]
         w0, w1 = lw[e], lw[e + 1]
         for w in range(LANES):
-            a1[w] += w0 * xp[j0, w] + w1 * xp[j1, w]
-            a2[w] += w0 * xv[j0, w] + w1 * xv[j1, w]
+            W[r, SUM1, w] += w0 * W[j0, xp, w] + w1 * W[j1, xp, w]
+            W[r, SUM2, w] += w0 * W[j0, xv, w] + w1 * W[j1, xv, w]
         e += 2
     if e < end:
         j0 = indices[e]
         w0 = lw[e]
         for w in range(LANES):
-            a1[w] += w0 * xp[j0, w]
-            a2[w] += w0 * xv[j0, w]
+            W[r, SUM1, w] += w0 * W[j0, xp, w]
+            W[r, SUM2, w] += w0 * W[j0, xv, w]
 
 
 @numba.njit(fastmath=_FM, cache=True, inline="always")
-def _hkb_sums(i, xp, xv, indptr, indices, wts, c1, c2, a2):
-    """a2 = sum_j a_ij (c a + c b (p_i - p_j)^2)(v_i - v_j) for every lane (eq. gshkbc),
-    two neighbours per pass."""
+def _hkb_sums(W, i, xp, xv, indptr, indices, wts):
+    """W[N, SUM2] = sum_j a_ij (c a + c b (p_i - p_j)^2)(v_i - v_j) for every lane
+    (eq. gshkbc), two neighbours per pass."""
+    r = W.shape[0] - 1
     e = indptr[i]
     end = indptr[i + 1]
     for w in range(LANES):
-        a2[w] = 0.0
+        W[r, SUM2, w] = 0.0
     while e + 2 <= end:
         j0, j1 = indices[e], indices[e + 1]
         w0, w1 = wts[e], wts[e + 1]
         for w in range(LANES):
-            d0 = xp[i, w] - xp[j0, w]
-            d1 = xp[i, w] - xp[j1, w]
-            a2[w] += (w0 * (c1[w] + c2[w] * d0 * d0) * (xv[i, w] - xv[j0, w])
-                      + w1 * (c1[w] + c2[w] * d1 * d1) * (xv[i, w] - xv[j1, w]))
+            d0 = W[i, xp, w] - W[j0, xp, w]
+            d1 = W[i, xp, w] - W[j1, xp, w]
+            W[r, SUM2, w] += (w0 * (W[r, C1, w] + W[r, C2, w] * d0 * d0) * (W[i, xv, w] - W[j0, xv, w])
+                              + w1 * (W[r, C1, w] + W[r, C2, w] * d1 * d1) * (W[i, xv, w] - W[j1, xv, w]))
         e += 2
     if e < end:
         j0 = indices[e]
         w0 = wts[e]
         for w in range(LANES):
-            d0 = xp[i, w] - xp[j0, w]
-            a2[w] += w0 * (c1[w] + c2[w] * d0 * d0) * (xv[i, w] - xv[j0, w])
+            d0 = W[i, xp, w] - W[j0, xp, w]
+            W[r, SUM2, w] += w0 * (W[r, C1, w] + W[r, C2, w] * d0 * d0) * (W[i, xv, w] - W[j0, xv, w])
 
 
 @numba.njit(fastmath=_FM, cache=True, inline="always")
-def _stage(kind, mode, xp, xv, z, al, be, ga, om2, g, c1, c2, indptr, indices, wts, a1, a2,
-           yp, yv, ap, av, op, ov, fp, fv, h_acc, h_next):
-    """One RK4 stage for a lane block, k = f(t, x) of eq. networkeq fused with the update it
-    feeds:  mode 0: ap = y + h_acc k, out = y + h_next k;  mode 1: ap += h_acc k,
-    out = y + h_next k;  mode 2: out = ap + h_acc k (the new state);  mode 3: mode 0 and
-    f = k kept (the slope at a step start, for the dense output).  `out` never aliases the
-    input, because the other nodes' coupling terms still read it.
+def _stage(kind, mode, W, xp, xv, z, op, ov, h_acc, h_next, indptr, indices, wts):
+    """One RK4 stage for a lane block, k = f(t, x) of eq. networkeq at the slots x = (xp, xv)
+    with zeta in slot z of the shared row, fused with the update it feeds:  mode 0:
+    A = Y + h_acc k, O = Y + h_next k;  mode 1: A += h_acc k, O = Y + h_next k;  mode 2:
+    O = A + h_acc k (the new state);  mode 3: mode 0 and F = k kept (the slope at a step
+    start, for the dense output).  Y, A, F are the slots YP/YV, AP/AV, FP/FV, O = (op, ov);
+    O is never x, because the other nodes' coupling terms still read it.
 
     Every coupling enters as kp = v + g0 s1, kv = ... + g1 s1 + g2 s2 with per-node, per-lane
-    factors g (see `_coupling_factors`) and the sums s1 = (L p)_i, s2 = (L v)_i (FSC, PSC)
-    or s2 = sum_j a_ij (c a + c b d1^2) d2 (HKB); s1 = s2 = 0 without coupling."""
-    n = xp.shape[0]
+    factors g (see `_block_inputs`) and the sums s1 = (L p)_i, s2 = (L v)_i (FSC, PSC) or
+    s2 = sum_j a_ij (c a + c b d1^2) d2 (HKB); s1 = s2 = 0 without coupling."""
+    n = W.shape[0] - 1
     for i in range(n):
         if kind == 1 or kind == 2:
-            _laplacian_sums(i, xp, xv, indptr, indices, wts, a1, a2)
+            _laplacian_sums(W, i, xp, xv, indptr, indices, wts)
         elif kind == 3:
-            _hkb_sums(i, xp, xv, indptr, indices, wts, c1, c2, a2)
+            _hkb_sums(W, i, xp, xv, indptr, indices, wts)
         for w in range(LANES):  # mode is a constant where this is inlined: one branch is left
-            p = xp[i, w]
-            v = xv[i, w]
-            kp = v + g[0, i, w] * a1[w]
-            kv = (-(al[i, w] * p * p + be[i, w] * v * v - ga[i, w]) * v - om2[i, w] * p + z[w]
-                  + g[1, i, w] * a1[w] + g[2, i, w] * a2[w])
+            p = W[i, xp, w]
+            v = W[i, xv, w]
+            s1 = W[n, SUM1, w]
+            kp = v + W[i, G0, w] * s1
+            kv = (-(W[i, AL, w] * p * p + W[i, BE, w] * v * v - W[i, GA, w]) * v - W[i, OM2, w] * p + W[n, z, w]
+                  + W[i, G1, w] * s1 + W[i, G2, w] * W[n, SUM2, w])
             if mode == 1:
-                ap[i, w] += h_acc * kp
-                av[i, w] += h_acc * kv
-                op[i, w] = yp[i, w] + h_next * kp
-                ov[i, w] = yv[i, w] + h_next * kv
+                W[i, AP, w] += h_acc * kp
+                W[i, AV, w] += h_acc * kv
+                W[i, op, w] = W[i, YP, w] + h_next * kp
+                W[i, ov, w] = W[i, YV, w] + h_next * kv
             elif mode == 2:
-                op[i, w] = ap[i, w] + h_acc * kp
-                ov[i, w] = av[i, w] + h_acc * kv
+                W[i, op, w] = W[i, AP, w] + h_acc * kp
+                W[i, ov, w] = W[i, AV, w] + h_acc * kv
             else:
-                ap[i, w] = yp[i, w] + h_acc * kp
-                av[i, w] = yv[i, w] + h_acc * kv
-                op[i, w] = yp[i, w] + h_next * kp
-                ov[i, w] = yv[i, w] + h_next * kv
-                fp[i, w] = kp
-                fv[i, w] = kv
+                W[i, AP, w] = W[i, YP, w] + h_acc * kp
+                W[i, AV, w] = W[i, YV, w] + h_acc * kv
+                W[i, op, w] = W[i, YP, w] + h_next * kp
+                W[i, ov, w] = W[i, YV, w] + h_next * kv
+                if mode == 3:
+                    W[i, FP, w] = kp
+                    W[i, FV, w] = kv
 
 
 @numba.njit(fastmath=_FM, cache=True, inline="always")
-def _block_inputs(kind, alpha, beta, gamma, omega, x0, coef1, coef2, invn, b0):
-    """Copies of one lane block's inputs, (N, LANES) each, and the coupling factors g
-    (3, N, LANES) of `_stage`."""
+def _block_inputs(kind, alpha, beta, gamma, omega, x0, coef1, coef2, amp, freq, invn, b0, h2):
+    """The work array W of one lane block (see NSLOT): its states, node parameters, coupling
+    factors g (`_stage`), coupling coefficients and entrainment."""
     n = alpha.shape[0]
-    al = np.ascontiguousarray(alpha[:, b0:b0 + LANES])
-    be = np.ascontiguousarray(beta[:, b0:b0 + LANES])
-    ga = np.ascontiguousarray(gamma[:, b0:b0 + LANES])
-    om2 = np.ascontiguousarray(omega[:, b0:b0 + LANES]) ** 2
-    yp = np.ascontiguousarray(x0[:, 0, b0:b0 + LANES])
-    yv = np.ascontiguousarray(x0[:, 1, b0:b0 + LANES])
-    g = np.zeros((3, n, LANES))
+    W = np.zeros((n + 1, NSLOT, LANES))
     for i in range(n):
         for w in range(LANES):
+            b = b0 + w
+            W[i, YP, w] = x0[i, 0, b]
+            W[i, YV, w] = x0[i, 1, b]
+            W[i, AL, w] = alpha[i, b]
+            W[i, BE, w] = beta[i, b]
+            W[i, GA, w] = gamma[i, b]
+            W[i, OM2, w] = omega[i, b] ** 2
             if kind == 1:  # FSC, eq. gsldc: -(c Gamma_1 / N_i) (L p)_i, -(c Gamma_2 / N_i) (L v)_i
-                g[0, i, w] = -coef1[b0 + w] * invn[i]
-                g[2, i, w] = -coef2[b0 + w] * invn[i]
+                W[i, G0, w] = -coef1[b] * invn[i]
+                W[i, G2, w] = -coef2[b] * invn[i]
             elif kind == 2:  # PSC, eq. gsipvc: -(1/N_i) (c1 (L p)_i + c2 (L v)_i) on v only
-                g[1, i, w] = -coef1[b0 + w] * invn[i]
-                g[2, i, w] = -coef2[b0 + w] * invn[i]
+                W[i, G1, w] = -coef1[b] * invn[i]
+                W[i, G2, w] = -coef2[b] * invn[i]
             elif kind == 3:  # HKB, eq. gshkbc: (1/N_i) sum_j a_ij (c a + c b d1^2) d2
-                g[2, i, w] = invn[i]
-    return al, be, ga, om2, yp, yv, g
+                W[i, G2, w] = invn[i]
+    for w in range(LANES):
+        W[n, C1, w] = coef1[b0 + w]
+        W[n, C2, w] = coef2[b0 + w]
+        W[n, AMP, w] = amp[b0 + w]
+        W[n, ROTC, w] = np.cos(freq[b0 + w] * h2)
+        W[n, ROTS, w] = np.sin(freq[b0 + w] * h2)
+    return W
 
 
 @numba.njit(fastmath=_FM, cache=True, inline="always")
-def _check_and_park(yp, yv, ok, bad):
+def _check_and_park(W, ok, bad):
     """Flag lanes whose state left |x| < DIVERGENCE_BOUND (NaN and inf fail the test too)
     and park them at zero: NaN or inf would only slow the other lanes.  The test counts
     the passing states per lane without a branch, so that it vectorises."""
-    n = yp.shape[0]
+    n = W.shape[0] - 1
     for w in range(LANES):
         ok[w] = 0
     for i in range(n):
         for w in range(LANES):
-            ok[w] += (abs(yp[i, w]) < DIVERGENCE_BOUND) & (abs(yv[i, w]) < DIVERGENCE_BOUND)
+            ok[w] += (abs(W[i, YP, w]) < DIVERGENCE_BOUND) & (abs(W[i, YV, w]) < DIVERGENCE_BOUND)
     for w in range(LANES):
         if ok[w] < n or bad[w]:
             bad[w] = True
             for i in range(n):
-                yp[i, w] = 0.0
-                yv[i, w] = 0.0
+                W[i, YP, w] = 0.0
+                W[i, YV, w] = 0.0
 
 
 @numba.njit(fastmath=_FM, cache=True, inline="always")
-def _emit(out, m, b0, theta, h, yp0, yv0, fp0, fv0, yp, yv, fp, fv, bad):
+def _keep_step_start(W):
+    """Y0 = Y, F0 = F: the step that holds a sample, for its dense output."""
+    n = W.shape[0] - 1
+    for i in range(n):
+        for w in range(LANES):
+            W[i, Y0P, w] = W[i, YP, w]
+            W[i, Y0V, w] = W[i, YV, w]
+            W[i, F0P, w] = W[i, FP, w]
+            W[i, F0V, w] = W[i, FV, w]
+
+
+@numba.njit(fastmath=_FM, cache=True, inline="always")
+def _emit(out, m, b0, theta, h, W, bad):
     """Sample m into out[m, :, :, b0:b0 + LANES] (contiguous across lanes): y_n itself when
-    theta = 0, else the cubic Hermite interpolant at t_n + theta h through (y_n, f_n) and
-    (y_{n+1}, f_{n+1}) (the RK4 dense output, error O(h^4)); NaN for flagged lanes.  (Time
-    innermost instead, as the metrics read the records, made every store land on another
-    page: the integration took 0.5 s longer for the 2500 cells of the benchmark.)"""
-    n = yp.shape[0]
+    theta = 0, else the cubic Hermite interpolant at t_n + theta h through (y_n, f_n) = Y0, F0
+    and (y_{n+1}, f_{n+1}) = Y, F (the RK4 dense output, error O(h^4)); NaN for flagged lanes.
+    (Time innermost instead, as the metrics read the records, made every store land on
+    another page: the integration took 0.5 s longer for the 2500 cells of the benchmark.)"""
+    n = W.shape[0] - 1
     t2 = theta * theta
     t3 = t2 * theta
     h00 = 2 * t3 - 3 * t2 + 1
@@ -304,11 +343,13 @@ def _emit(out, m, b0, theta, h, yp0, yv0, fp0, fv0, yp, yv, fp, fv, bad):
     for i in range(n):
         for w in range(LANES):
             if theta == 0.0:
-                out[m, i, 0, b0 + w] = yp[i, w]
-                out[m, i, 1, b0 + w] = yv[i, w]
+                out[m, i, 0, b0 + w] = W[i, YP, w]
+                out[m, i, 1, b0 + w] = W[i, YV, w]
             else:
-                out[m, i, 0, b0 + w] = h00 * yp0[i, w] + h10 * fp0[i, w] + h01 * yp[i, w] + h11 * fp[i, w]
-                out[m, i, 1, b0 + w] = h00 * yv0[i, w] + h10 * fv0[i, w] + h01 * yv[i, w] + h11 * fv[i, w]
+                out[m, i, 0, b0 + w] = (h00 * W[i, Y0P, w] + h10 * W[i, F0P, w]
+                                        + h01 * W[i, YP, w] + h11 * W[i, FP, w])
+                out[m, i, 1, b0 + w] = (h00 * W[i, Y0V, w] + h10 * W[i, F0V, w]
+                                        + h01 * W[i, YV, w] + h11 * W[i, FV, w])
     for w in range(LANES):
         if bad[w]:
             for i in range(n):
@@ -317,17 +358,23 @@ def _emit(out, m, b0, theta, h, yp0, yv0, fp0, fv0, yp, yv, fp, fv, bad):
 
 
 @numba.njit(fastmath=_FM, cache=True, inline="always")
-def _zeta_step(amp, s, co, rc, rs, z0, zm, z1, b0):
+def _zeta_step(W):
     """zeta = A sin(w t) at t, t + h/2, t + h for every lane, by rotating (sin, cos) of w t
     by w h/2 (no sine in the stages)."""
+    r = W.shape[0] - 1
     for w in range(LANES):
-        z0[w] = amp[b0 + w] * s[w]
-        sm = s[w] * rc[w] + co[w] * rs[w]
-        cm = co[w] * rc[w] - s[w] * rs[w]
-        zm[w] = amp[b0 + w] * sm
-        s[w] = sm * rc[w] + cm * rs[w]
-        co[w] = cm * rc[w] - sm * rs[w]
-        z1[w] = amp[b0 + w] * s[w]
+        s = W[r, SIN, w]
+        co = W[r, COS, w]
+        rc = W[r, ROTC, w]
+        rs = W[r, ROTS, w]
+        W[r, Z0, w] = W[r, AMP, w] * s
+        sm = s * rc + co * rs
+        cm = co * rc - s * rs
+        W[r, ZM, w] = W[r, AMP, w] * sm
+        s = sm * rc + cm * rs
+        W[r, SIN, w] = s
+        W[r, COS, w] = cm * rc - sm * rs
+        W[r, Z1, w] = W[r, AMP, w] * s
 
 
 @numba.njit(fastmath=_FM, cache=True, parallel=True)
@@ -335,66 +382,44 @@ def _integrate_lanes(kind, indptr, indices, wts, invn, alpha, beta, gamma, omega
                      coef1, coef2, amp, freq, dt, n_steps, sample_step, sample_theta, out, diverged):
     """RK4 over n_steps for every lane block (one block per thread at a time); sample m is
     taken at step sample_step[m] + sample_theta[m] (steps, theta in [0, 1))."""
-    n, nb = alpha.shape
+    nb = alpha.shape[1]
     n_samples = sample_step.size
     h2, h3, h6 = dt / 2, dt / 3, dt / 6
     for blk in numba.prange(nb // LANES):
         b0 = blk * LANES
-        al, be, ga, om2, yp, yv, g = _block_inputs(kind, alpha, beta, gamma, omega, x0, coef1, coef2,
-                                                        invn, b0)
-        c1 = coef1[b0:b0 + LANES].copy()
-        c2 = coef2[b0:b0 + LANES].copy()
-        ap, av = np.empty((n, LANES)), np.empty((n, LANES))
-        sp1, sv1 = np.empty((n, LANES)), np.empty((n, LANES))
-        sp2, sv2 = np.empty((n, LANES)), np.empty((n, LANES))
-        fp, fv = np.empty((n, LANES)), np.empty((n, LANES))  # f(y) at this step's start
-        yp0, yv0 = np.empty((n, LANES)), np.empty((n, LANES))  # y, f at the start of the
-        fp0, fv0 = np.empty((n, LANES)), np.empty((n, LANES))  # step that holds a sample
-        a1, a2 = np.zeros(LANES), np.zeros(LANES)  # HKB and NC leave a1 at zero
-        s, co = np.empty(LANES), np.empty(LANES)
-        rc, rs = np.empty(LANES), np.empty(LANES)
-        z0, zm, z1 = np.empty(LANES), np.empty(LANES), np.empty(LANES)
+        W = _block_inputs(kind, alpha, beta, gamma, omega, x0, coef1, coef2, amp, freq, invn, b0, h2)
+        r = W.shape[0] - 1
         bad = np.zeros(LANES, dtype=np.bool_)
         ok = np.zeros(LANES, dtype=np.int64)
-        for w in range(LANES):
-            rc[w] = np.cos(freq[b0 + w] * h2)
-            rs[w] = np.sin(freq[b0 + w] * h2)
         m = 0
         pending = False  # samples inside the previous step wait for f at its end
         for step in range(n_steps + 1):
             if step % RESEED == 0:  # exact (sin, cos) now and then: rounding cannot accumulate
                 for w in range(LANES):
-                    s[w] = np.sin(freq[b0 + w] * (step * dt))
-                    co[w] = np.cos(freq[b0 + w] * (step * dt))
+                    W[r, SIN, w] = np.sin(freq[b0 + w] * (step * dt))
+                    W[r, COS, w] = np.cos(freq[b0 + w] * (step * dt))
             on_grid = m < n_samples and sample_step[m] == step and sample_theta[m] == 0.0
             if pending or on_grid:
-                _check_and_park(yp, yv, ok, bad)
-            _zeta_step(amp, s, co, rc, rs, z0, zm, z1, b0)
+                _check_and_park(W, ok, bad)
+            _zeta_step(W)
             # stage inputs y -> s1 -> s2 -> s1 -> y, so no stage overwrites what it reads;
             # the first stage also keeps f(y) for the dense output
-            _stage(kind, 3, yp, yv, z0, al, be, ga, om2, g, c1, c2, indptr, indices, wts, a1, a2,
-                   yp, yv, ap, av, sp1, sv1, fp, fv, h6, h2)
+            _stage(kind, 3, W, YP, YV, Z0, S1P, S1V, h6, h2, indptr, indices, wts)
             while pending and m < n_samples and sample_step[m] == step - 1:
-                _emit(out, m, b0, sample_theta[m], dt, yp0, yv0, fp0, fv0, yp, yv, fp, fv, bad)
+                _emit(out, m, b0, sample_theta[m], dt, W, bad)
                 m += 1
             pending = False
             if m < n_samples and sample_step[m] == step and sample_theta[m] == 0.0:
-                _emit(out, m, b0, 0.0, dt, yp0, yv0, fp0, fv0, yp, yv, fp, fv, bad)
+                _emit(out, m, b0, 0.0, dt, W, bad)
                 m += 1
             if step == n_steps:
                 break
             if m < n_samples and sample_step[m] == step:  # a sample inside this step
                 pending = True
-                yp0[:] = yp
-                yv0[:] = yv
-                fp0[:] = fp
-                fv0[:] = fv
-            _stage(kind, 1, sp1, sv1, zm, al, be, ga, om2, g, c1, c2, indptr, indices, wts, a1, a2,
-                   yp, yv, ap, av, sp2, sv2, fp, fv, h3, h2)
-            _stage(kind, 1, sp2, sv2, zm, al, be, ga, om2, g, c1, c2, indptr, indices, wts, a1, a2,
-                   yp, yv, ap, av, sp1, sv1, fp, fv, h3, dt)
-            _stage(kind, 2, sp1, sv1, z1, al, be, ga, om2, g, c1, c2, indptr, indices, wts, a1, a2,
-                   ap, av, ap, av, yp, yv, fp, fv, h6, 0.0)
+                _keep_step_start(W)
+            _stage(kind, 1, W, S1P, S1V, ZM, S2P, S2V, h3, h2, indptr, indices, wts)
+            _stage(kind, 1, W, S2P, S2V, ZM, S1P, S1V, h3, dt, indptr, indices, wts)
+            _stage(kind, 2, W, S1P, S1V, Z1, YP, YV, h6, 0.0, indptr, indices, wts)
         for w in range(LANES):
             diverged[b0 + w] = bad[w]
 
@@ -410,8 +435,8 @@ def _steps(T: float, dt: float, sample_every: int) -> tuple[int, int]:
     return n_steps, n_steps // sample_every + 1
 
 
-def sample_buffer(shape: tuple[int, ...]) -> np.ndarray:
-    """An uninitialised float array like np.empty, on ordinary pages of an anonymous mapping.
+def sample_buffer(shape: tuple[int, ...], dtype: type = np.float64) -> np.ndarray:
+    """An uninitialised array like np.empty, on ordinary pages of an anonymous mapping.
 
     np.empty asks the kernel for transparent huge pages on large arrays (MADV_HUGEPAGE).
     Where THP defrag is "madvise" (the common default), each first touch of such a page may
@@ -419,7 +444,8 @@ def sample_buffer(shape: tuple[int, ...]) -> np.ndarray:
     np.empty took 3.4-3.8 s against 0.36 s on ordinary pages, and that dominated the sweep
     kernel's time.  The mapping is released when the last view of the array goes."""
     count = int(np.prod(shape))
-    return np.frombuffer(mmap.mmap(-1, max(8 * count, 8)), dtype=float, count=count).reshape(shape)
+    size = np.dtype(dtype).itemsize
+    return np.frombuffer(mmap.mmap(-1, max(size * count, size)), dtype=dtype, count=count).reshape(shape)
 
 
 def _pad(a: np.ndarray, nb: int) -> np.ndarray:

@@ -12,7 +12,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..model import Network
-from .kernels import _FM, DIVERGENCE_BOUND, KIND_CODES, BatchTrajectory, _csr_parts, _steps, coefficients
+from .kernels import _FM, DIVERGENCE_BOUND, KIND_CODES, BatchTrajectory, _csr_parts, _steps, coefficients, sample_buffer
 
 
 def _stage_nodes(kind, mode, inp, z, al, be, ga, om2, c1, c2, indptr, indices, wts, deg, invn,
@@ -124,7 +124,7 @@ def integrate_large(network: Network, *, T: float, dt: float = 0.01, sample_ever
     indptr, indices, wts, deg, invn = _csr_parts(sp.csr_array(network.adjacency))
     ent = network.entrainment
     amp, freq = (0.0, 1.0) if ent is None else (ent.amplitude, ent.frequency)
-    out: np.ndarray = np.empty((n_samples, network.N, 2), dtype=dtype)
+    out = sample_buffer((n_samples, network.N, 2), dtype)
     y = np.array(network.x0, dtype=float)
     bad_at = _integrate_nodes(bool(parallel), KIND_CODES[kind], indptr, indices, wts, deg, invn,  # type: ignore[call-arg]
                               *(np.ascontiguousarray(getattr(network, p), dtype=float)

@@ -364,9 +364,9 @@ def compute_chunk(spec: dict[str, Any], k: int) -> dict[str, np.ndarray]:
                 status[sel] = 2
                 continue
         batch = _cells_batch(plan, {d: v[sel] for d, v in values.items()}, adjacency)
-        timing = {"T": plan.T, "dt": plan.dt, "sample_every": plan.sample_every}
-        memory = _sample_memory(int(np.prod(kernels.sample_shape(batch, **timing))))
-        traj = kernels.integrate_batch(batch, **timing, buffer=memory)
+        shape = kernels.sample_shape(batch, T=plan.T, dt=plan.dt, sample_every=plan.sample_every)
+        traj = kernels.integrate_batch(batch, T=plan.T, dt=plan.dt, sample_every=plan.sample_every,
+                                       buffer=_sample_memory(int(np.prod(shape))))
         for name, arr in batch_metrics(traj, batch.frequency, plan.metrics).items():
             out[name][sel] = arr
         status[sel] = np.where(traj.diverged, 1, 0)
