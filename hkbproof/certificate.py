@@ -11,13 +11,14 @@ is claimed only if every item passes.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from typing import Any
 
 import numpy as np
 
 from . import graphs
-from .intervals import arb, prove_positive_definite, upper
+from .intervals import arb, prove_positive_definite, upper, weighted_square_sum
 from .intervals import pos_definite_2x2 as _pd2
 from .model import Network
 from .quad import QuadCertificate
@@ -50,6 +51,7 @@ def _symmetric_dense(network: Network) -> tuple[np.ndarray, np.ndarray]:
     return lap * s[:, None] * s[None, :], np.sqrt(counts)
 
 
+@functools.lru_cache(maxsize=16)
 def verified_spectrum(network: Network) -> Spectrum:
     """Enclose lambda_2(L_N) ... lambda_N(L_N) for the symmetric form Sym = D^-1/2 L D^-1/2.
 
@@ -161,8 +163,7 @@ def check_certificate(cert: QuadCertificate, network: Network, spectrum: Spectru
     ok_m = bool(np.all(cert.M >= m_true))
     items.append(("M_i ≥ sup_box ‖g_i‖ (recomputed)", ok_m, f"max M_i = {float(np.max(m_true)):.6g}"))
     counts = network.neighbour_counts.astype(float)
-    k = (sum((arb(float(n)) * arb(float(m)) ** 2 for n, m in zip(counts, cert.M, strict=True)), arb(0))
-         / arb(float(counts.min()))).sqrt()
+    k = (weighted_square_sum(counts, np.asarray(cert.M, dtype=float)) / arb(float(counts.min()))).sqrt()
     eps = _cond_sqrt(P) * k / arb(cert.delta) if _pd(P) else None
     ok_eps = eps is not None and bool(eps <= arb(cert.epsilon))
     items.append(("ε recomputed (interval) ≤ claimed", ok_eps,

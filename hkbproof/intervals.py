@@ -14,6 +14,7 @@ the cover (`Cells`, refined by `cover`) and the few primitives the checks share.
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING
 
@@ -26,7 +27,10 @@ if TYPE_CHECKING:
 
 __all__ = ["Cells", "Interval", "MaxResult", "arb", "ball", "cholesky_2x2", "cover", "ellipse_point", "is_negative",
            "is_pos_definite", "is_positive", "maximise", "neg_definite_2x2", "nonneg_sqrt", "pos_definite_2x2",
-           "split_at_zero", "sqr", "two_pi_upper", "uncovered", "upper"]
+           "split_at_zero", "sqr", "two_pi_upper", "uncovered", "upper", "weighted_square_sum"]
+
+
+SUM_BALL_TERMS = 3000  # `weighted_square_sum` sums this many terms in arb, more in floats
 
 
 def ball(lo: float, hi: float) -> arb:
@@ -39,6 +43,33 @@ def upper(x: arb) -> float:
     top = x.upper()
     u = float(top)
     return u if bool(arb(u) >= top) else float(np.nextafter(u, np.inf))
+
+
+def weighted_square_sum(weights: np.ndarray, values: np.ndarray) -> arb:
+    """An arb whose upper end bounds sum_i w_i v_i^2 from above, for float weights w >= 0
+    and values v: for upper bounds only (+inf if a value is not finite, so that no check
+    passes on it).
+
+    Up to SUM_BALL_TERMS terms, summed in arb (a ball that contains the sum).  Beyond, in
+    floats with a proven margin (a sum of 10^5 arb products costs 0.1 s, and QUAD's
+    bisection asks for it a thousand times):
+    w and v are first raised to at least 2^-300, which can only increase the sum and keeps
+    every product a normal float; then each term fl(fl(w v) v) >= w v^2 (1 - u)^2
+    (u = 2^-53), math.fsum rounds the exact sum of the terms correctly (a factor >= 1 - u),
+    so S <= fsum / (1 - u)^3 < fsum (1 + 2^-49) (1 - u), the right side being what one more
+    rounding of fsum * (1 + 2^-49) can give at the least.  That float is returned, exactly."""
+    w = np.asarray(weights, dtype=float)
+    v = np.abs(np.asarray(values, dtype=float))
+    if not (np.all(np.isfinite(w)) and np.all(w >= 0)):
+        raise ValueError("weighted_square_sum: weights must be finite and non-negative")
+    if not np.all(np.isfinite(v)):
+        return arb("inf")
+    if w.size <= SUM_BALL_TERMS:
+        return sum((arb(float(a)) * arb(float(b)) ** 2 for a, b in zip(w, v, strict=True)), arb(0))
+    floor = 2.0**-300
+    w, v = np.maximum(w, floor), np.maximum(v, floor)
+    bound = math.fsum((w * v * v).tolist()) * (1 + 2.0**-49)
+    return arb(bound) if math.isfinite(bound) else arb("inf")
 
 
 def is_negative(x: arb) -> bool:

@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import scipy.sparse as sp
 
 from . import graphs
 from .couplings import coupling_from_dict
@@ -138,14 +139,16 @@ def _check_flags(data: dict[str, Any], where: str) -> None:
         raise InputError(f"{where}: multigraphs are not supported")
 
 
-def _adjacency_from_node_link(data: dict[str, Any], ids: list[NodeId], where: str) -> np.ndarray:
+def _adjacency_from_node_link(data: dict[str, Any], ids: list[NodeId], where: str) -> np.ndarray | sp.csr_array:
+    """The weighted adjacency of node-link data: dense up to graphs.SPARSE_MIN_NODES nodes,
+    sparse (CSR) above, so that no N x N array is ever built for a large graph."""
     if "edges" in data and "links" in data:
         raise InputError(f"{where}: give the edges under 'edges' or 'links', not both")
     edges = data.get("edges", data.get("links"))
     if not isinstance(edges, list):
         raise InputError(f"{where}: expected an 'edges' (or 'links') list")
     index = {(type(nid), nid): k for k, nid in enumerate(ids)}
-    a = np.zeros((len(ids), len(ids)))
+    weights: dict[tuple[int, int], float] = {}
     for e in edges:
         if not isinstance(e, dict) or "source" not in e or "target" not in e:
             raise InputError(f"{where}: every edge needs 'source' and 'target', got {str(e)[:60]}")
@@ -159,13 +162,17 @@ def _adjacency_from_node_link(data: dict[str, Any], ids: list[NodeId], where: st
                 raise InputError(f"{label} names unknown node {repr(end)[:40]}")
             ends.append(index[key])
         w = finite_number(e.get("weight", 1.0), f"{label} weight", positive=True)
-        i, j = ends
+        i, j = min(ends), max(ends)
         if i == j:
             raise InputError(f"{where}: node {s!r}: self-loop")
-        if a[i, j] and a[i, j] != w:
+        if weights.setdefault((i, j), w) != w:
             raise InputError(f"{label} given twice with different weights")
-        a[i, j] = a[j, i] = w
-    return a
+    n = len(ids)
+    rows = np.array([i for i, _ in weights], dtype=np.int64)
+    cols = np.array([j for _, j in weights], dtype=np.int64)
+    vals = np.array(list(weights.values()), dtype=float)
+    a = sp.coo_array((np.r_[vals, vals], (np.r_[rows, cols], np.r_[cols, rows])), shape=(n, n)).tocsr()
+    return a if n >= graphs.SPARSE_MIN_NODES else a.toarray()
 
 
 def _adjacency_matrix(data: dict[str, Any], n: int, where: str) -> np.ndarray:
@@ -180,7 +187,7 @@ def _adjacency_matrix(data: dict[str, Any], n: int, where: str) -> np.ndarray:
                      for i, row in enumerate(adj)])
 
 
-def _graph(data: Any, where: str) -> tuple[list[Any], list[NodeId], np.ndarray]:
+def _graph(data: Any, where: str) -> tuple[list[Any], list[NodeId], np.ndarray | sp.csr_array]:
     """(nodes, ids, adjacency) of graph.json data in either form, its top-level keys checked."""
     if not isinstance(data, dict):
         raise InputError(f"{where}: expected a JSON object")

@@ -4,8 +4,9 @@
   (exact or interval-arithmetic checks, never a sample, a simulation or a solver's status);
 * `conditional`: it follows from hypotheses the user stated (e.g. given trajectory bounds),
   none of which the tool's own runs contradict;
-* `estimate`: some hypothesis was estimated from a simulation (e.g. a box read off one run),
-  so the "bound" is an estimate of what a proof would give;
+* `estimate`: some hypothesis was estimated, not proven (a box read off one run, a spectrum
+  of a large graph from residual-checked Lanczos), so the "bound" is an estimate of what a
+  proof would give;
 * `none`: nothing is certified (the program failed, a re-check failed, or a hypothesis was
   contradicted by the tool's own simulation).
 
@@ -26,7 +27,8 @@ Source = Literal["proven", "given", "estimated"]
 MEANING: dict[Status, str] = {
     "proven": "every hypothesis is proven (theorem plus exact or interval-arithmetic checks)",
     "conditional": "valid under hypotheses the user stated, none contradicted by the tool's own runs",
-    "estimate": "some hypothesis was estimated from a simulation: an estimate, not a proof",
+    "estimate": "some hypothesis was estimated (a simulation, an unverified spectrum), not proven: an estimate, "
+                "not a proof",
     "none": "nothing is certified",
 }
 

@@ -19,13 +19,19 @@ import numpy as np
 
 from . import graphs, paper
 from .boxes import BoxChoice, BoxMode, choose_box
+from .certificate import DENSE_LIMIT
 from .couplings import PartialState
+from .errors import InputError
 from .model import Box, Network
 from .quad import QuadResult, certify_quad
 from .quad_search import Region, certified_region, epsilon_curve
 from .simulate import Trajectory, eta, eta_tail_max, simulate
 from .splits import Split, averaged_linear_split, averaged_node_split, default_split, paper_split, zero_split
 
+# above this many nodes a study runs no simulation: the QUAD certificate is an estimate there
+# anyway (certificate.DENSE_LIMIT), and one accurate run of the whole network would cost far
+# more than the certificate (10^5 nodes: about 30 GB of samples at the default grid)
+SIMULATED_MAX_NODES = DENSE_LIMIT
 PUBLISHED_BOX = Box(x1_max=paper.QUAD_EXAMPLE["p_M"], x2_max=paper.QUAD_EXAMPLE["v_M"])
 
 
@@ -150,16 +156,23 @@ def certify_on_box(network: Network, bounds: BoxMode, run: Trajectory | None,
 
 def quad_study(network: Network, *, c: float | None = None, bounds: BoxMode = "auto",
                split: Split | None = None, T: float = 200.0, extra_c: tuple[float, ...] = (),
-               scan_points: int = 17, eps_points: int = 12, simulate_runs: bool = True,
+               scan_points: int = 17, eps_points: int = 12, simulate_runs: bool | None = None,
                region_points: int = 12) -> QuadStudy:
     """Everything `hkbproof quad` reports (see the module docstring).  `c` sets the strength
     of the network's coupling (default: its own); `scan_points = 0` skips the scan;
-    `simulate_runs = False` skips every simulation (then bounds must be given or proven); for
+    `simulate_runs = False` skips every simulation (then bounds must be given or proven); None
+    (default) simulates networks of at most SIMULATED_MAX_NODES nodes; for
     psc the certified region on a `region_points` x `region_points` grid of (c1, c2).  `bounds`
     is a `boxes.BoxMode`; beside a proven box the paper's example is also certified on the
     paper's box, for comparison."""
     net = at_strength(network, c) if c is not None else network
     split = split or default_split(net)
+    if simulate_runs is None:
+        simulate_runs = net.N <= SIMULATED_MAX_NODES
+        if not simulate_runs and not isinstance(bounds, tuple) and bounds != "proven":
+            raise InputError(f"bounds: networks of more than {SIMULATED_MAX_NODES} nodes are not simulated "
+                             f"(N = {net.N}), so no box can be read off a run; give it, `bounds` = P,V, or ask "
+                             "for `bounds` = proven")
     run = _run(net, T) if simulate_runs else None
     choice, result = certify_on_box(net, bounds, run, split)
     box, source, detail = choice.box, choice.source, choice.detail

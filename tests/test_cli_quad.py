@@ -113,3 +113,37 @@ def test_split_file(run_cli, tmp_path) -> None:
     d = res.json()
     assert d["split"]["label"] == "all bounded" and d["c_bar"] < 1e-5 and d["certified"]
     assert d["epsilon"] < 100  # far smaller than with the paper's split (about 741)
+
+
+def test_large_node_link_graph_is_read_sparse_and_not_simulated(run_cli, tmp_path) -> None:
+    """A node-link graph above graphs.SPARSE_MIN_NODES is read into a sparse matrix (a dense
+    one of 10^5 nodes would need 75 GB; the reader built it and died with a traceback), and
+    `quad` above validate.SIMULATED_MAX_NODES runs no simulation: without a box it says so in
+    one line, with a box it answers (an estimate: the spectrum is not interval-verified) and
+    its report says that no run checked the box."""
+    import numpy as np
+
+    from hkbproof import graphs
+    from hkbproof.validate import SIMULATED_MAX_NODES
+
+    n = SIMULATED_MAX_NODES + 500
+    rng = np.random.default_rng(2)
+    adj = graphs.random_sparse_graph(n, 8, seed=1).tocoo()
+    nodes = [{"id": f"p{i}", "alpha": 0.46, "beta": 1.16, "gamma": float(g), "omega": 0.5, "x0": [0.1, 0.0]}
+             for i, g in enumerate(rng.uniform(0.4, 0.7, n))]
+    edges = [{"source": f"p{i}", "target": f"p{j}"} for i, j in zip(adj.row, adj.col, strict=True) if i < j]
+    path = tmp_path / "large.json"
+    path.write_text(json.dumps({"directed": False, "multigraph": False, "graph": {"coupling": {"kind": "fsc", "c": 5.0}},
+                                "nodes": nodes, "edges": edges}))
+    from hkbproof import io
+
+    assert graphs.is_sparse(io.network_from_dict(json.loads(path.read_text())).adjacency)
+    res = run_cli("quad", str(path), "--scan-points", "0")
+    assert_one_line_error(res, "not simulated")
+    assert "--bounds P,V" in res.stderr
+    res = run_cli("quad", str(path), "--bounds", "2,1", "--scan-points", "0", "--format", "json")
+    assert res.returncode == 0, res.stderr
+    d = res.json()
+    assert d["N"] == n and d["status"] == "estimate" and d["simulation"] is None and d["epsilon"] is not None
+    res = run_cli("quad", str(path), "--bounds", "2,1", "--scan-points", "0", "--format", "md")
+    assert "are not simulated by this command" in res.stdout and f"over the {n} nodes" in res.stdout

@@ -81,7 +81,9 @@ def test_reused_sample_memory_gives_the_same_samples() -> None:
     memory = kernels.sample_buffer((2 * int(np.prod(kernels.sample_shape(batch, T=5.0))),))
     memory.fill(np.nan)
     wild = nets[0].replace(gamma=np.full(nets[0].N, 50.0), x0=np.full((nets[0].N, 2), 30.0))
-    assert kernels.integrate_batch(kernels.batch_from_networks([wild] * 3), T=5.0, dt=0.01, buffer=memory).diverged.all()
+    wild_run = kernels.integrate_batch(kernels.batch_from_networks([wild] * 3), T=5.0, dt=0.01, buffer=memory)
+    assert wild_run.diverged.all()
+    del wild_run
     again = kernels.integrate_batch(batch, T=5.0, dt=0.01, buffer=memory)
     assert np.array_equal(fresh.x, again.x) and np.shares_memory(again.x, memory)
     for bad in (memory[:10], memory.astype(np.float32)):

@@ -103,7 +103,7 @@ def positive_pair(text: str) -> tuple[float, float]:
 FLAGS = {"coupling": "--coupling", "window": "--sg-window", "folds": "--folds", "band": "--band",
          "max_gap": "--max-gap", "step_tolerance": "--step-tolerance", "resample_hz": "--resample",
          "time_unit": "--time-unit", "time_column": "--time-column", "executor": "--executor",
-         "workers": "--workers", "scheduler": "--scheduler", "only": "--only"}
+         "workers": "--workers", "scheduler": "--scheduler", "only": "--only", "bounds": "--bounds"}
 
 
 def in_cli_words(message: str) -> str:

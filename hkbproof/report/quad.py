@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import paper
-from ..validate import QuadStudy
+from ..validate import SIMULATED_MAX_NODES, QuadStudy
 from .boxes import box_blocks
 from .document import Block, Bullets, Document, Equation, Figure, Heading, Paragraph, Table, fmt, status_blocks
 
@@ -26,6 +26,17 @@ def paper_couplings(name: str) -> tuple[float, ...]:
 def _matrix(m: list[list[float]] | np.ndarray, digits: int = 4) -> str:
     rows = " \\\\ ".join(" & ".join(f"{v:.{digits}g}" for v in r) for r in np.asarray(m))
     return f"\\begin{{pmatrix}} {rows} \\end{{pmatrix}}"
+
+
+LISTED_NODES = 12  # per-node values are listed up to this many nodes, summarised beyond
+
+
+def _per_node(values: np.ndarray) -> str:
+    """Per-node values, one by one for a small graph, as their range for a large one (the JSON
+    keeps every value)."""
+    if len(values) <= LISTED_NODES:
+        return ", ".join(f"{v:.4g}" for v in values)
+    return f"{np.min(values):.4g} to {np.max(values):.4g} over the {len(values)} nodes (each in the JSON)"
 
 
 def _ranges(study: QuadStudy) -> str:
@@ -155,8 +166,7 @@ def _result(study: QuadStudy) -> list[Block]:
             ("closed form $\\tilde\\gamma/(\\lambda_2\\Gamma_{22})$ (" + paper.eq("cbarQuad") + ")",
              fmt(t.closed_form if t else None, 8)),
             ("coupling analysed", r.coupling.describe()),
-            ("$M_i$ (per node, $\\ge \\sup_B \\lVert g_i\\rVert$)", "–" if cert is None else
-             ", ".join(f"{m:.4g}" for m in cert.M)),
+            ("$M_i$ (per node, $\\ge \\sup_B \\lVert g_i\\rVert$)", "–" if cert is None else _per_node(cert.M)),
             ("$\\bar M$ (" + paper.eq("boundM") + ")", fmt(r.m_bar_paper, 6))]
     if cert is not None:
         rows += [("$P$", f"${_matrix(cert.P, 6)}$"), ("$W$", f"${_matrix(cert.W, 6)}$"),
@@ -171,6 +181,9 @@ def _result(study: QuadStudy) -> list[Block]:
                      f"{sim['eta_tail_max']:.4g} (T = {study.T:g} s)"))
         if "max_eta_over_bound" in sim:
             rows.append(("max over t of $\\eta(t)$ / transient bound", f"{sim['max_eta_over_bound']:.3g} (≤ 1)"))
+    elif r.N > SIMULATED_MAX_NODES:
+        rows.append(("simulation from $x_0$", f"none: N = {r.N} > {SIMULATED_MAX_NODES} nodes are not simulated "
+                     "by this command (the box is not checked by a run)"))
     blocks: list[Block] = [Heading("Result"), Table(("quantity", "value"), tuple(rows))]
     if r.check is not None:
         blocks.append(Table(("interval re-check", "passed", "detail"),
