@@ -133,8 +133,8 @@ def test_large_node_link_graph_is_read_sparse_and_not_simulated(run_cli, tmp_pat
              for i, g in enumerate(rng.uniform(0.4, 0.7, n))]
     edges = [{"source": f"p{i}", "target": f"p{j}"} for i, j in zip(adj.row, adj.col, strict=True) if i < j]
     path = tmp_path / "large.json"
-    path.write_text(json.dumps({"directed": False, "multigraph": False, "graph": {"coupling": {"kind": "fsc", "c": 5.0}},
-                                "nodes": nodes, "edges": edges}))
+    doc = {"directed": False, "multigraph": False, "graph": {"coupling": {"kind": "fsc", "c": 5.0}}}
+    path.write_text(json.dumps({**doc, "nodes": nodes, "edges": edges}))
     from hkbproof import io
 
     assert graphs.is_sparse(io.network_from_dict(json.loads(path.read_text())).adjacency)
