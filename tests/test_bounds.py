@@ -117,6 +117,18 @@ def test_random_states_inside_the_network_set_never_leave(strong3) -> None:
     assert_stays_inside(net, proof, n_runs=4, T=40.0)
 
 
+def test_paper5_at_c_145_random_states_inside_the_network_set_never_leave() -> None:
+    """The case of issue 11 itself: paper-5 under FSC c = 1.45 (the paper's QUAD example), where
+    only the network function closes; six random states inside its proven set {V <= R}, and
+    inside every node set, are simulated with DOP853 at tight tolerances and never leave."""
+    net = load_network("paper-5").replace(coupling=FullState(c=1.45))
+    proof = prove_bounds(net)
+    assert proof.proven and proof.method == NETWORK and proof.network_set is not None and proof.contains_x0
+    p_sim, v_sim = trajectory_bounds(simulate(net, T=100.0))
+    assert p_sim <= proof.box[0] <= 2 * p_sim and v_sim <= proof.box[1] <= 2 * v_sim
+    assert_stays_inside(net, proof, n_runs=6, T=40.0)
+
+
 def test_tampered_network_certificate_is_rejected(strong3) -> None:
     net, proof = strong3
     cert = proof.certificate
