@@ -60,7 +60,7 @@ from scipy.integrate import solve_ivp
 from hkbproof import graphs, io, metrics
 from hkbproof.couplings import FullState
 from hkbproof.model import Entrainment, Network
-from hkbproof.sweep import executors, kernels, kernels_large, metrics_batch
+from hkbproof.sweep import executors, kernels, kernels_large, lanes, metrics_batch
 from hkbproof.sweep import spec as sweep
 
 REPEATS = 3  # best of three for every timing of a few seconds (the machine is shared)
@@ -87,7 +87,7 @@ def dgemm_gflops(n: int = 2000, repeats: int = 5) -> float:
 def vector_instructions() -> dict[str, int]:
     """Floating-point arithmetic instructions of the compiled batch kernel, packed (pd: across
     lanes, with their register widths) against scalar (sd), counted in numba's inspect_asm."""
-    asm = "\n".join(kernels._integrate_lanes.inspect_asm().values())  # type: ignore[attr-defined]
+    asm = "\n".join(lanes._integrate_lanes.inspect_asm().values())  # type: ignore[attr-defined]
     found = re.findall(r"\sv(?:fn?m(?:add|sub)\d{3}|mul|add|sub|div)(pd|sd)\s+[^\n]*?%([xyz]mm)", asm)
     out = {"asm_scalar_sd": sum(1 for kind, _ in found if kind == "sd")}
     for width in ("xmm", "ymm", "zmm"):

@@ -11,8 +11,10 @@ import numba
 import numpy as np
 import scipy.sparse as sp
 
+from ..errors import DIVERGENCE_BOUND
 from ..model import Network
-from .kernels import _FM, DIVERGENCE_BOUND, KIND_CODES, BatchTrajectory, _csr_parts, _steps, coefficients, sample_buffer
+from .kernels import KIND_CODES, BatchTrajectory, _csr_parts, _steps, coefficients, sample_buffer
+from .lanes import _FM
 
 
 def _stage_nodes(kind, mode, inp, z, al, be, ga, om2, c1, c2, indptr, indices, wts, deg, invn,
