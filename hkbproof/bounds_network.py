@@ -39,6 +39,10 @@ from .intervals import arb, is_pos_definite
 from .model import Network
 
 STRICT = 1e-2  # the search asks for dV/dt < -STRICT * R at the sampled means (slack for the proof)
+# levels tried for the proof, as multiples of the smallest level at which the sampled function
+# closes: a higher level leaves more slack at the cost of a larger set (paper-6 under FSC c = 1
+# closes at 2x, not at 1.15x or 1.4x)
+RAISES = (1.15, 1.4, 2.0, 3.0)
 
 
 def lambda2_lower(network: Network) -> float:
@@ -308,7 +312,7 @@ def search_network(network: Network, *, contain_x0: bool = True) -> NetworkSearc
             "no network function sum_i N_i x_i^T P x_i closes: for every P tried (sym(P Gamma) positive definite), "
             "dV/dt is not negative on any level set up to the largest tried"))
     for _, ell, level in sorted(found, key=lambda f: f[0])[:2]:
-        for raise_ in (1.15, 1.4):
+        for raise_ in RAISES:
             prob = problem(network, ell, lam2, level * raise_)
             found_mults = multipliers(network, prob)
             if found_mults is not None:
@@ -318,7 +322,8 @@ def search_network(network: Network, *, contain_x0: bool = True) -> NetworkSearc
                     node_levels=node_levels(network, cand, contain_x0=contain_x0)), reason=None)
     return NetworkSearch(certificate=None, reason=(
         "the sampled network function closed, but its proof did not: some means kept a positive bound "
-        "after six rounds of added multipliers"))
+        f"after six rounds of added multipliers, at every level tried ({', '.join(f'{r:g}' for r in RAISES)} "
+        "times the smallest that closes)"))
 
 
 # --- node sets inside the network set -------------------------------------------------------------
