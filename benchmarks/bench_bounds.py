@@ -2,7 +2,8 @@
 of a random 50-node graph, in process, each proof on its own (both cores available).
 
 Cases: paper-6 under FSC c = 0.15, PSC c1 = c2 = 0.15 and HKB a = b = -1, c = 0.15 (the
-paper's Table 4 couplings), paper-5 under FSC c = 1.45 (the QUAD example), and a random
+paper's Table 4 couplings), paper-5 under FSC c = 1.45 (the QUAD example), paper-6 under the
+strong FSC of the contraction analysis (c = 1, 1.5, 2, 3), and a random
 50-node graph (graphs.random_sparse_graph(50, 6, seed=5), weights uniform in (0.2, 2),
 node parameters uniform in alpha [0.2, 0.8], beta [0.5, 1.5], gamma [0.4, 1.2],
 omega [0.4, 0.9]) under FSC c = 0.15, PSC c1 = c2 = 0.15 and FSC c = 0.5.  For each: the
@@ -47,6 +48,7 @@ def cases() -> list[tuple[str, Network]]:
             ("paper-6 psc c1 = c2 = 0.15", six.replace(coupling=PartialState(c1=0.15, c2=0.15))),
             ("paper-6 hkb a = b = -1, c = 0.15", six.replace(coupling=HKBCoupling(a=-1.0, b=-1.0, c=0.15))),
             ("paper-5 fsc c = 1.45", five.replace(coupling=FullState(c=1.45))),
+            *((f"paper-6 fsc c = {c:g} (strong)", six.replace(coupling=FullState(c=c))) for c in (1.0, 1.5, 2.0, 3.0)),
             ("random-50 fsc c = 0.15", fifty),
             ("random-50 psc c1 = c2 = 0.15", fifty.replace(coupling=PartialState(c1=0.15, c2=0.15))),
             ("random-50 fsc c = 0.5", fifty.replace(coupling=FullState(c=0.5)))]
