@@ -189,7 +189,7 @@ def mean_cover(network: Network, cert: NetworkCertificate, p: Q3, m: Q3, *,
 
 
 def budget_bound(mu: float, weights: list[arb], caps: list[arb], counts: list[arb], budget: arb) -> arb:
-    """The water-filling dual bound of `bounds_network.budget_dual`, in arb."""
+    """The water-filling dual bound of `bounds_budget.budget_dual`, in arb."""
     if mu <= 0:
         return sum((w * r.sqrt() for w, r in zip(weights, caps, strict=True)), arb(0))
     a_mu = arb(mu)
@@ -202,7 +202,7 @@ def budget_bound(mu: float, weights: list[arb], caps: list[arb], counts: list[ar
 
 def check_node_in_network(network: Network, i: int, cert: NetworkCertificate) -> NodeCheck:
     """Claim 5 for node i."""
-    from .bounds_network import budget_mu
+    from .bounds_budget import budget_mu
 
     node = network.node_ids[i]
     count = int(network.neighbour_counts[i])

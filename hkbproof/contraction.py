@@ -35,6 +35,7 @@ from .rdb09 import RdB09Result, SignAssumptions, run_rdb09
 from .simulate import Trajectory, eta, eta_tail_max, simulate, trajectory_bounds
 from .status import Hypothesis, Source, Status, is_certified, status_of
 from .theorem1 import TheoremCheck, affine_jacobian, evaluate_theorem, spectral_abscissa
+from .thresholds import certify_threshold, sample_points
 from .virtual import VIRTUAL_COUPLINGS, CouplingKind, VirtualSystem, derive_virtual_system
 
 
@@ -216,7 +217,7 @@ def sampled_threshold(norm: norms.Norm, aj: norms.AffineJacobian, cover: Any) ->
     dense where the bound binds): only a LOWER estimate of the true threshold."""
     if cover is None:
         return None
-    return norms.least_c(norm, aj.at(0.0, norms._hull(norms._sample_points(cover))), aj.Ac, rtol=1e-4)[0]
+    return norms.least_c(norm, aj.at(0.0, norms._hull(sample_points(cover))), aj.Ac, rtol=1e-4)[0]
 
 
 def thresholds(aj: norms.AffineJacobian, box: Box, *, max_cells: int = 4000) -> tuple[NormThreshold, ...]:
@@ -224,7 +225,7 @@ def thresholds(aj: norms.AffineJacobian, box: Box, *, max_cells: int = 4000) -> 
     reported above 2-diag."""
     out: dict[str, NormThreshold] = {}
     for norm in norms.NORMS:
-        th = norms.certify_threshold(norm, aj, box, max_cells=max_cells)
+        th = certify_threshold(norm, aj, box, max_cells=max_cells)
         out[norm] = NormThreshold(norm=norm, c_min=th.c_min, c_candidate=th.c_candidate,
                                   c_sampled=sampled_threshold(norm, aj, th.cover), weight=th.weight, cells=th.cells,
                                   cover=th.cover, solver_statuses=th.solver_statuses)

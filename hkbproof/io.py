@@ -319,4 +319,4 @@ def load_topology(source: str | Path) -> tuple[np.ndarray, list[NodeId], str]:
         if isinstance(node, dict):
             check_keys(node, NODE_KEYS, "node key", f"{label} node {nid!r}")
     graphs.check_adjacency(a, ids)
-    return a, ids, label
+    return (a.toarray() if graphs.is_sparse(a) else a), ids, label  # fit works on dense matrices

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hkbproof import norms
+from hkbproof import norms, thresholds
 from hkbproof.contraction import analyse_contraction
 from hkbproof.errorbound import error_bound, mismatch_bounds
 from hkbproof.errors import InputError
@@ -85,7 +85,7 @@ def test_inf_threshold_matches_an_independent_ratio_computation():
     sup |J21| / |J22| < s: bisection on s with that criterion, on a plain grid (a lower estimate:
     the verified threshold lies above it, within the 1 % check step)."""
     box = Box(x1_max=2.0, x2_max=1.5)
-    th = norms.certify_threshold("inf-diag", _aj(PAPER6), box)
+    th = thresholds.certify_threshold("inf-diag", _aj(PAPER6), box)
     z1, z2 = np.meshgrid(np.linspace(-2, 2, 801), np.linspace(-1.5, 1.5, 601))
     a, b, g, w = (PAPER6[k] for k in ("alpha", "beta", "gamma", "omega"))
     j21 = -(2 * a * z1 * z2 + w**2)
@@ -113,10 +113,10 @@ def test_wide_box_thresholds_are_sound():
     for norm in ("inf-diag", "2-diag"):
         grid_c, _ = norms.least_c(norm, dense, aj.Ac, rtol=1e-4)
         assert grid_c > 0.09
-        th = norms.certify_threshold(norm, aj, WIDE_BOX)
+        th = thresholds.certify_threshold(norm, aj, WIDE_BOX)
         assert th.c_min is not None and th.c_min > grid_c
         verified[norm] = th.c_min
-    full = norms.certify_threshold("2-full", aj, WIDE_BOX)  # a full P includes every diagonal one
+    full = thresholds.certify_threshold("2-full", aj, WIDE_BOX)  # a full P includes every diagonal one
     assert full.c_min is not None and full.c_min <= verified["2-diag"] * (1 + 1e-6)
 
 
@@ -124,7 +124,7 @@ def test_verification_rejects_a_weight_below_its_threshold():
     """A weight that is verified at its threshold fails the interval check well below it."""
     box = Box(x1_max=2.0, x2_max=1.5)
     aj = _aj(PAPER6)
-    th = norms.certify_threshold("2-full", aj, box)
+    th = thresholds.certify_threshold("2-full", aj, box)
     assert norms.verify_cells("2-full", th.weight, aj, th.cover, th.c_min, 0.0).all()
     assert not norms.verify_cells("2-full", th.weight, aj, th.cover, 0.9 * th.c_min, 0.0).all()
     tampered = th.weight * np.array([[1.0, 5.0], [5.0, 1.0]])  # not positive definite
@@ -137,7 +137,7 @@ def test_verified_thresholds_hold_at_random_points():
     rng = np.random.default_rng(3)
     z = rng.uniform(-1, 1, size=(20000, 2)) * [2.0, 1.5]
     for norm in norms.NORMS:
-        th = norms.certify_threshold(norm, aj, box)
+        th = thresholds.certify_threshold(norm, aj, box)
         J = aj.at(th.c_min, norms.features(z[:, 0], z[:, 1]))
         assert norms.measure_on_points(norm, th.weight, J).max() <= 1e-12
 
@@ -251,5 +251,5 @@ def test_inaccurate_solver_answers_count_as_infeasible_and_are_reported(monkeypa
         return None
 
     monkeypatch.setattr(cp.Problem, "solve", inaccurate)
-    th = norms.certify_threshold("2-diag", _aj(PAPER6), Box(x1_max=2.0, x2_max=1.5))
+    th = thresholds.certify_threshold("2-diag", _aj(PAPER6), Box(x1_max=2.0, x2_max=1.5))
     assert th.c_min is None and th.solver_statuses and th.solver_statuses[0].startswith("optimal_inaccurate ×")
