@@ -11,6 +11,11 @@ it implies, so that no certificate has to read its box off a simulation.
    strong that each node follows its neighbours and the node-wise loop gain reaches 1
    (THEOREM_NETWORK).
 
+Beside them, for every coupling that aligns velocities (FSC, HKB with a, b <= 0), the velocity
+strip of `bounds_strip` (THEOREM_STRIP): a proven v_M on any graph, without position bounds.
+It tightens the box of a proven set (the intersection of forward-invariant sets is forward
+invariant) and stands on its own where no set is proven (HKB on `paper-6`).
+
 A box is returned only when every inequality the argument uses has been re-proven in
 interval arithmetic; otherwise `proven` is False, `box` None and `reason` says why.
 """
@@ -25,11 +30,13 @@ import numpy as np
 from .bounds_check import NodeCheck, check_nodewise
 from .bounds_node import search_nodewise
 from .bounds_sets import Ellipse, NetworkCertificate, NetworkQuadratic, is_hkb, node_data
+from .bounds_strip import VelocityStrip, prove_strip
 from .couplings import Coupling
 from .model import Network
 
 NODEWISE = "node-wise small gain"
 NETWORK = "network function with node sets"
+STRIP = "velocity strip"
 
 THEOREM_NODEWISE = (
     "Let every node i have a set K_i = {W_i <= r_i} (W_i continuously differentiable) such that dW_i/dt < 0 at "
@@ -80,8 +87,10 @@ class ProvenBounds:
     """A proven forward-invariant set of network states, or why there is none.
 
     The set is the product of the node sets (`nodes[i].set`), intersected with `network_set`
-    when there is one.  `box` = (p_M, v_M) = (max_i p_max, max_i v_max) bounds every
-    trajectory that starts in the set, for all t >= 0; it is None unless `proven`."""
+    when there is one and with the velocity strip `strip` when there is one.  `box` = (p_M, v_M)
+    = (max_i p_max, max_i v_max) bounds every trajectory that starts in the set, for all
+    t >= 0; it is None unless `proven`.  `strip` may be proven when the box is not: then it
+    bounds the velocities alone (`velocity_bound`)."""
 
     proven: bool
     method: str
@@ -95,6 +104,12 @@ class ProvenBounds:
     history: tuple[tuple[float, float], ...] = ()
     attempts: tuple[tuple[str, str], ...] = ()
     contains_x0: bool = False
+    strip: VelocityStrip | None = None
+
+    @property
+    def velocity_bound(self) -> float | None:
+        """A proven v_M: the box's, or the strip's when no box is proven."""
+        return self.box[1] if self.box is not None else None if self.strip is None else self.strip.bound
 
     def __post_init__(self) -> None:
         if self.proven != (self.box is not None) or self.proven == (self.reason is not None):
@@ -106,7 +121,8 @@ class ProvenBounds:
         if not self.proven or x.shape != (len(self.nodes), 2):
             return False
         inside = all(nb.set is None or float(nb.set.value(x[k])) <= nb.set.level for k, nb in enumerate(self.nodes))
-        return bool(inside and (self.network_set is None or float(self.network_set.value(x)) <= self.network_set.level))
+        return bool(inside and (self.network_set is None or float(self.network_set.value(x)) <= self.network_set.level)
+                    and (self.strip is None or self.strip.contains(x)))
 
     def to_dict(self) -> dict[str, Any]:
         ns = self.network_set
@@ -117,8 +133,8 @@ class ProvenBounds:
             "coupling": self.coupling.to_dict(),
             "box": None if self.box is None else {"p_M": self.box[0], "v_M": self.box[1]},
             "reason": self.reason,
-            "set": ("product of the node sets" if ns is None else "product of the node sets intersected with "
-                    "network_set") if self.proven else None,
+            "set": " intersected with ".join(["product of the node sets", *(["network_set"] if ns else []),
+                                              *(["velocity_strip"] if self.strip else [])]) if self.proven else None,
             "nodes": [n.to_dict() for n in self.nodes],
             "network_set": None if ns is None else {"W": ns.formula(), "level": ns.level,
                                                     "P": ns.node_set.Q.tolist(), "N_i": list(ns.counts)},
@@ -127,6 +143,7 @@ class ProvenBounds:
             "iteration_boxes": [list(h) for h in self.history],
             "attempts": [{"method": m, "reason": r} for m, r in self.attempts],
             "contains_x0": self.contains_x0,
+            "velocity_strip": None if self.strip is None else self.strip.to_dict(),
         }
 
 
@@ -206,10 +223,12 @@ def prove_bounds(network: Network, *, contain_x0: bool = True, methods: tuple[st
     or proven=False with the reason of every method tried.  Pure: no simulation, no I/O."""
     attempts: list[tuple[str, str]] = []
     history: tuple[tuple[float, float], ...] = ()
+    found_strip = prove_strip(network, contain_x0=contain_x0)
+    strip = None if isinstance(found_strip, str) else found_strip
     if NODEWISE in methods:
         res = _nodewise(network, contain_x0)
         if isinstance(res, ProvenBounds):
-            return res
+            return _with_strip(res, strip, network, attempts)
         attempts.append((NODEWISE, res[0]))
         history = res[1]
     if NETWORK in methods:
@@ -220,10 +239,21 @@ def prove_bounds(network: Network, *, contain_x0: bool = True, methods: tuple[st
         else:
             res2 = _network(network, contain_x0)
             if isinstance(res2, ProvenBounds):
-                return dataclasses.replace(res2, history=history, attempts=tuple(attempts))
+                return _with_strip(dataclasses.replace(res2, history=history), strip, network, attempts)
             attempts.append((NETWORK, res2))
     reason = "; ".join(f"{m}: {r}" for m, r in attempts) or "no method was tried"
     nodes = tuple(NodeBound(id=i, set=None, p_max=float("nan"), v_max=float("nan"), input_bound=None, check=None)
                   for i in network.node_ids)
     return ProvenBounds(proven=False, method="none", coupling=network.coupling, box=None, reason=reason, nodes=nodes,
-                        history=history, attempts=tuple(attempts))
+                        history=history, attempts=tuple(attempts), strip=strip)
+
+
+def _with_strip(res: ProvenBounds, strip: VelocityStrip | None, network: Network,
+                attempts: list[tuple[str, str]]) -> ProvenBounds:
+    """The proven set intersected with the strip: velocities capped at its bound."""
+    if strip is None:
+        return dataclasses.replace(res, attempts=tuple(attempts))
+    nodes = tuple(dataclasses.replace(n, v_max=min(n.v_max, strip.bound)) for n in res.nodes)
+    return dataclasses.replace(res, nodes=nodes, box=_box(nodes), strip=strip, attempts=tuple(attempts),
+                               checks=res.checks + strip.checks,
+                               contains_x0=res.contains_x0 and strip.contains(network.x0))

@@ -57,6 +57,12 @@ class BoundsStudy:
             return None
         return box[0] / sim[0], box[1] / sim[1]
 
+    @property
+    def velocity_tightness(self) -> float | None:
+        """The proven v_M (the box's, or the velocity strip's alone) over the simulated one."""
+        sim, v = self.simulated, self.bounds.velocity_bound
+        return None if sim is None or v is None else v / sim[1]
+
     def stayed_inside(self) -> bool | None:
         """Did the run from x0 stay in the proven set (a consistency check, not part of the proof)?"""
         if self.trajectory is None or not self.bounds.proven or not self.bounds.contains_x0:
@@ -111,6 +117,7 @@ class BoundsStudy:
             "simulated": None if sim is None else {"p_M": sim[0], "v_M": sim[1], "T": self.T, "from": "x0"},
             "simulation_diverged": self.diverged,
             "tightness": None if tight is None else {"p_M": tight[0], "v_M": tight[1]},
+            "velocity_tightness": self.velocity_tightness,
             "run_stayed_inside": self.stayed_inside(),
             "product_obstruction": self.product_obstruction(),
             "seconds": self.seconds,
@@ -154,7 +161,8 @@ def bounds_study(network: Network, *, T: float = 200.0, dt: float = 0.01, rtol: 
 
 def boundary_states(proof: ProvenBounds, count: int, seed: int = 0) -> list[np.ndarray]:
     """`count` network states on the boundary of the proven set (seeded): every node on its own
-    level curve at a random angle, scaled into the network set when there is one."""
+    level curve at a random angle, scaled into the network set and the velocity strip when
+    the proof has them (scaling towards 0 keeps every node in its ellipse)."""
     rng = np.random.default_rng(seed)
     out = []
     for _ in range(count):
@@ -162,6 +170,8 @@ def boundary_states(proof: ProvenBounds, count: int, seed: int = 0) -> list[np.n
         if proof.network_set is not None:
             v = float(proof.network_set.value(x))
             x = x * min(1.0, np.sqrt(proof.network_set.level / v))
+        if proof.strip is not None:
+            x = x * min(1.0, proof.strip.bound / float(np.abs(x[:, 1]).max()))
         out.append(x)
     return out
 

@@ -96,6 +96,11 @@ class _Coupling:
         """Gamma with psi(D) = Gamma D (strengths included) for a linear coupling, else None."""
         return None
 
+    def aligns_velocities(self) -> bool:
+        """Is the velocity part psi_2(D) = kappa(D1) D2 with kappa >= 0?  Then at the node with
+        the largest velocity the coupling can only slow it down (`bounds_strip`)."""
+        raise NotImplementedError
+
     def edge_response(self, d1: Any, d2: Any) -> tuple[Any, Any]:
         """psi(D) for D = (d1, d2): floats, arrays or interval balls."""
         raise NotImplementedError
@@ -160,6 +165,9 @@ class NoCoupling(_Coupling):
     def gamma(self) -> np.ndarray:
         return np.zeros((2, 2))
 
+    def aligns_velocities(self) -> bool:
+        return True
+
     def edge_response(self, d1: Any, d2: Any) -> tuple[Any, Any]:
         return 0 * d1, 0 * d2
 
@@ -206,6 +214,9 @@ class FullState(_Coupling):
     def gamma(self) -> np.ndarray:
         return self.c * np.diag(self.Gamma)
 
+    def aligns_velocities(self) -> bool:
+        return True  # psi_2 = c Gamma_2 D2, both >= 0 (the position part does not enter the velocity equation)
+
     def secant_vertices(self, d1_max: float | arb) -> tuple[np.ndarray, ...]:
         # c Gamma_jj as the products of d1_max's kind of number (exact with interval balls)
         one = d1_max * 0 + 1
@@ -245,6 +256,9 @@ class PartialState(_Coupling):
     def gamma(self) -> np.ndarray:
         return np.array([[0.0, 0.0], [self.c1, self.c2]])
 
+    def aligns_velocities(self) -> bool:
+        return self.c1 == 0  # psi_2 = c1 D1 + c2 D2: the position mismatch can push the fastest node on
+
     def edge_response(self, d1: Any, d2: Any) -> tuple[Any, Any]:
         return 0 * d1, self.c1 * d1 + self.c2 * d2
 
@@ -283,6 +297,9 @@ class HKBCoupling(_Coupling):
 
     def edge_response(self, d1: Any, d2: Any) -> tuple[Any, Any]:
         return 0 * d1, -self.c * (self.a + self.b * d1 * d1) * d2
+
+    def aligns_velocities(self) -> bool:
+        return self.a <= 0 and self.b <= 0  # kappa = -c (a + b D1^2) >= 0 for every D1: the attractive case
 
     def secant_vertices(self, d1_max: float | arb) -> tuple[np.ndarray, ...]:
         # psi(D) = diag(0, -c (a + b D1^2)) D exactly; the gain a + b D1^2 is monotone in

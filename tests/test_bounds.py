@@ -55,11 +55,13 @@ def strong3() -> tuple[Network, ProvenBounds]:
 
 def random_inside(proof: ProvenBounds, rng: np.random.Generator, shrink: float = 0.999) -> np.ndarray:
     """A random state strictly inside the proven set: each node uniform in its ellipse, then
-    scaled into the network set when there is one."""
+    scaled into the network set and the velocity strip when the proof has them."""
     x = np.array([nb.set.boundary(rng.uniform(0, 2 * np.pi)) * np.sqrt(rng.uniform()) * shrink
                   for nb in proof.nodes])
     if proof.network_set is not None:
         x *= min(1.0, np.sqrt(shrink * proof.network_set.level / float(proof.network_set.value(x))))
+    if proof.strip is not None:
+        x *= min(1.0, shrink * proof.strip.bound / float(np.abs(x[:, 1]).max()))
     assert proof.contains(x)
     return x
 
@@ -71,6 +73,8 @@ def assert_stays_inside(net: Network, proof: ProvenBounds, n_runs: int, T: float
         for k, nb in enumerate(proof.nodes):
             w = nb.set.value(traj.x[:, k])
             assert w.max() <= nb.set.level * (1 + 1e-9), (nb.id, w.max() / nb.set.level)
+        if proof.strip is not None:
+            assert np.abs(traj.x[..., 1]).max() <= proof.strip.bound * (1 + 1e-9)
         if proof.network_set is not None:
             v = proof.network_set.value(traj.x)
             assert v.max() <= proof.network_set.level * (1 + 1e-9)
@@ -79,7 +83,7 @@ def assert_stays_inside(net: Network, proof: ProvenBounds, n_runs: int, T: float
 def test_paper6_fsc_proven_within_twice_the_simulation(fsc6) -> None:
     net, proof = fsc6
     assert proof.proven and proof.method == NODEWISE and proof.reason is None and proof.contains_x0
-    assert all(ok for _, ok, _ in proof.checks) and len(proof.checks) == net.N
+    assert all(ok for _, ok, _ in proof.checks) and sum("boundary condition" in c for c, _, _ in proof.checks) == net.N
     p_sim, v_sim = trajectory_bounds(simulate(net, T=100.0))
     p_m, v_m = proof.box
     assert p_sim <= p_m <= 2 * p_sim and v_sim <= v_m <= 2 * v_sim

@@ -58,6 +58,21 @@ def test_unbounded_network_is_not_proven_and_exits_0(run_cli, tmp_path) -> None:
     assert "Status: **none" in md and "Not proven" in md and not list((tmp_path / "report").glob("*.png"))
 
 
+def test_hkb_proves_the_velocity_strip_alone(run_cli, tmp_path) -> None:
+    """HKB on paper-6: no set is proven (positions), the velocity strip is, and says so."""
+    res = run_cli("bounds", "paper-6", "--coupling", "hkb", "--T", "60", "--format", "json", "--out", str(tmp_path))
+    assert res.returncode == 0, res.stderr
+    d = res.json()
+    assert d["proven"] is False and d["box"] is None and d["reason"]
+    strip = d["velocity_strip"]
+    assert strip is not None and all(c["passed"] for c in strip["checks"]) and "first exit" in strip["theorem"]
+    assert d["simulated"]["v_M"] <= strip["v_M"] <= 1.2 * d["simulated"]["v_M"]
+    assert d["velocity_tightness"] == pytest.approx(strip["v_M"] / d["simulated"]["v_M"])
+    md = (tmp_path / "bounds.md").read_text()
+    assert "Proven nonetheless: the velocities" in md and "bounds_velocity_strip.png" in md
+    assert (tmp_path / "bounds_velocity_strip.png").stat().st_size > 10_000
+
+
 def test_bad_input_exits_2(run_cli, tmp_path) -> None:
     assert_one_line_error(run_cli("bounds", "nope.json"), "nope.json")
     assert_one_line_error(run_cli("bounds", "paper-6", "--coupling", "psc", "--c", "0.2"), "--c")

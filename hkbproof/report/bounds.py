@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from ..bounds import NETWORK, THEOREM_NETWORK, THEOREM_NODEWISE
+from ..bounds_strip import THEOREM_STRIP
 from ..bounds_study import BoundsStudy
 from ..simulate import Trajectory
 from ..status import describe
@@ -42,12 +43,20 @@ def _summary(study: BoundsStudy) -> list[Block]:
             (f"simulated sup from $x_0$ over [0, {study.T:g}] s", _pair(study.simulated) if study.diverged is None
              else f"– ({study.diverged})"),
             ("tightness (proven / simulated)", _pair(study.tightness, 3)),
+            ("proven velocity bound (velocity strip)", "–" if b.strip is None else
+             f"$|x_{{i2}}(t)| \\le$ {fmt(b.strip.bound, 5)} for all t, any positions"
+             + ("" if study.velocity_tightness is None else f" ({fmt(study.velocity_tightness, 3)} x the run's)")),
             ("$x_0$ inside the proven set", "yes" if b.contains_x0 else "no" if b.proven else "–"),
             ("time of the proof", f"{study.seconds:.1f} s")]
     blocks: list[Block] = [Paragraph(f"Status: **{describe(study.status)}**."),
                            Table(("quantity", "value"), tuple(rows), caption="Result")]
     if b.reason:
         blocks.append(Paragraph(f"**Not proven.** {b.reason}."))
+        if b.strip is not None:
+            blocks.append(Paragraph(
+                f"**Proven nonetheless: the velocities.** Every trajectory that starts with $|x_{{i2}}| \\le$ "
+                f"{fmt(b.strip.bound, 5)} at every node keeps it for all $t \\ge 0$, whatever the positions (the "
+                "velocity strip, below). The positions are not bounded by it, so no certificate can use it alone."))
     if study.tightness is not None and max(study.tightness) > 2:
         blocks.append(Paragraph(_why_loose(study)))
     return blocks
@@ -100,22 +109,28 @@ def _argument(study: BoundsStudy) -> list[Block]:
             "$e_i = x_i - \\bar x$): the mean and the disagreement in one function, closing the loop between them. "
             "A product of node sets (the node-wise small gain) cannot close under this coupling: each node follows "
             "its neighbours' average, the loop gain is 1.")]
-    else:
+    elif b.proven:
         blocks.append(Paragraph(THEOREM_NODEWISE))
         blocks.append(Paragraph(
             "Each node's coupling is split into its own part ($-d_i \\Gamma x_i$, $d_i = \\sum_j a_{ij}/N_i$: it "
             "stiffens and damps the node) and the neighbours' part (the input, bounded exactly by the support "
             "functions of their ellipses); the HKB coupling is bounded edge by edge over the node's own cell and the "
             "neighbour's box by interval arithmetic."))
+    if b.strip is not None:
+        blocks += [Paragraph("The velocity strip" + (" (intersected with the set above: it caps $v_M$)" if b.proven
+                                                     else "") + f". {THEOREM_STRIP}"),
+                   Table(("node", "smallest admissible $B$"), tuple(
+                       (str(i), fmt(t, 5)) for i, t in zip(study.network.node_ids, b.strip.thresholds, strict=True)))]
     return blocks
 
 
 def _checks(study: BoundsStudy) -> list[Block]:
     b = study.bounds
     blocks: list[Block] = [Heading("What was checked, and how")]
-    if b.checks:
+    checks = b.checks or (() if b.strip is None else b.strip.checks)  # a proven set's checks include the strip's
+    if checks:
         blocks.append(Table(("claim", "passed", "detail"),
-                            tuple((c, "yes" if ok else "**NO**", d) for c, ok, d in b.checks),
+                            tuple((c, "yes" if ok else "**NO**", d) for c, ok, d in checks),
                             caption="Re-checked in interval arithmetic (python-flint arb), independent of the search"))
     blocks.append(Bullets((
         "Rigorous: every boundary inequality, over the whole level curve (a cover of the angle by intervals; cos, sin, "
@@ -157,20 +172,43 @@ def _obstruction(study: BoundsStudy) -> list[Block]:
 def bounds_document(study: BoundsStudy, figs: Mapping[str, str]) -> Document:
     blocks = [*_summary(study), *_nodes(study), *_argument(study), *_checks(study)]
     names = [k for k in figs if k.startswith("bounds_node_")]
-    if names:
+    if names or "bounds_velocity_strip" in figs:
         blocks.append(Heading("Figures"))
-        for name in names:
-            node = name.removeprefix("bounds_node_")
-            blocks.append(Figure(figs[name], f"Node {node}: the proven set (solid), the last third of the run from "
-                                             "$x_0$ (its limit set) and runs started on the boundary of the proven set "
-                                             "(they stay inside)."))
+    if "bounds_velocity_strip" in figs:
+        blocks.append(Figure(figs["bounds_velocity_strip"], "The largest velocity over the nodes along the run from "
+                                                            "$x_0$, below the proven velocity strip."))
+    for name in names:
+        node = name.removeprefix("bounds_node_")
+        blocks.append(Figure(figs[name], f"Node {node}: the proven set (solid), the last third of the run from "
+                                         "$x_0$ (its limit set) and runs started on the boundary of the proven set "
+                                         "(they stay inside)."))
     net = study.network
     return Document(title=f"hkbproof bounds: {net.name or 'network'}, {net.coupling.describe()}", blocks=tuple(blocks))
 
 
+def _strip_figure(study: BoundsStudy) -> dict[str, Callable[[Path], None]]:
+    strip, traj = study.bounds.strip, study.trajectory
+    if strip is None or traj is None:
+        return {}
+    from . import figures
+
+    def plot(stem: Path) -> None:
+        fig, ax = figures.new_figure(6.0, 3.4)
+        ax.plot(traj.t, np.abs(traj.x[:, :, 1]).max(axis=1), "-", color="C3", lw=1.0,
+                label=r"run from $x_0$: $\max_i |x_{i2}(t)|$")
+        ax.axhline(strip.bound, color="k", lw=1.6, label="proven velocity strip $B$")
+        ax.set_xlabel("time $t$")
+        ax.set_ylabel("velocity")
+        ax.set_ylim(0, 1.15 * strip.bound)
+        ax.legend(fontsize=8, loc="lower right", frameon=False)
+        figures.save(fig, stem)
+
+    return {"bounds_velocity_strip": plot}
+
+
 def bounds_figures(study: BoundsStudy) -> dict[str, Callable[[Path], None]]:
     if not study.bounds.proven:
-        return {}
+        return _strip_figure(study)
     from ..bounds_study import boundary_runs
     from . import figures
 
@@ -194,6 +232,10 @@ def bounds_figures(study: BoundsStudy) -> dict[str, Callable[[Path], None]]:
             if ns is not None:
                 c = ns.node_set.with_level(ns.level / ns.counts[k]).boundary(theta)
                 ax.plot(c[:, 0], c[:, 1], ":", color="0.5", lw=1.2, label="network set alone")
+            if study.bounds.strip is not None:
+                for sign in (1, -1):
+                    ax.axhline(sign * study.bounds.strip.bound, color="0.3", lw=0.9, ls="--",
+                               label="velocity strip" if sign > 0 else None)
             if study.trajectory is not None:
                 x = study.trajectory.x[2 * study.trajectory.x.shape[0] // 3:, k]
                 ax.plot(x[:, 0], x[:, 1], "-", color="C3", lw=1.4, label="run from $x_0$ (last third)")
@@ -208,7 +250,7 @@ def bounds_figures(study: BoundsStudy) -> dict[str, Callable[[Path], None]]:
 
         return plot
 
-    return {f"bounds_node_{nb.id}": draw(k) for k, nb in enumerate(study.bounds.nodes)}
+    return {**{f"bounds_node_{nb.id}": draw(k) for k, nb in enumerate(study.bounds.nodes)}, **_strip_figure(study)}
 
 
 
