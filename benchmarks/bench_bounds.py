@@ -8,7 +8,8 @@ strong FSC of the contraction analysis (c = 1, 1.5, 2, 3), and a random
 node parameters uniform in alpha [0.2, 0.8], beta [0.5, 1.5], gamma [0.4, 1.2],
 omega [0.4, 0.9]) under FSC c = 0.15, PSC c1 = c2 = 0.15 and FSC c = 0.5.  For each: the
 seconds of `bounds.prove_bounds`, whether it proved a set, the method, the proven box and
-the sup of one DOP853 run from x0 (T = 200) beside it.
+the sup of one DOP853 run from x0 (T = 200) beside it, and the velocity strip's bound where
+the coupling aligns velocities (FSC, HKB).
 
 Usage: python benchmarks/bench_bounds.py [--json]
 """
@@ -66,8 +67,10 @@ def main() -> None:
         sim = trajectory_bounds(simulate(net, T=200.0))
         rows.append({"case": label, "N": net.N, "seconds": secs, "proven": proof.proven, "method": proof.method,
                      "box": list(proof.box) if proof.box is not None else None, "simulated": list(sim),
-                     "reason": proof.reason})
+                     "reason": proof.reason, "velocity_strip": None if proof.strip is None else proof.strip.bound})
         box = "no box" if proof.box is None else f"box ({proof.box[0]:.3f}, {proof.box[1]:.3f})"
+        if proof.strip is not None:
+            box += f", velocity strip {proof.strip.bound:.3f}"
         print(f"{label} (N = {net.N}): {secs:.1f} s, proven {proof.proven} ({proof.method}), {box} "
               f"against the run's ({sim[0]:.3f}, {sim[1]:.3f}){'' if proof.proven else ': ' + str(proof.reason)}")
     if args.json:

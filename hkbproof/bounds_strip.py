@@ -73,7 +73,9 @@ def threshold(alpha: float, beta: float, gamma: float, omega: float, amp: float)
     while margin(alpha, beta, gamma, omega, amp, hi) <= 0:
         hi *= 2
     lo = hi / 2
-    while lo > 1e-12 and margin(alpha, beta, gamma, omega, amp, lo) > 0:
+    while margin(alpha, beta, gamma, omega, amp, lo) > 0:
+        if lo < 1e-12:
+            return lo  # positive down to 0 (omega = A = 0, gamma <= 0): any B > 0 works
         lo /= 2  # F_i is increasing where it is positive (F_i' = 3 beta B^2 - gamma + ... > 0 there)
     return float(brentq(lambda b: margin(alpha, beta, gamma, omega, amp, b), lo, hi, xtol=1e-14, rtol=1e-14))
 

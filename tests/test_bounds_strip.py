@@ -94,6 +94,9 @@ def test_where_the_strip_does_not_apply() -> None:
     flat = net.replace(alpha=np.r_[0.0, net.alpha[1:]], coupling=HKB)
     assert "alpha <= 0" in str(prove_strip(flat))
     assert threshold(0.0, 1.0, 1.0, 1.0, 0.0) is None and threshold(1.0, 0.0, 1.0, 1.0, 0.0) is None
+    small = threshold(1.0, 1.0, -0.5, 0.0, 0.0)  # no oscillation, no forcing: F_i > 0 for every B > 0
+    assert small is not None and small < 1e-11
+    assert threshold(1.0, 1.0, 0.0, 0.0, 0.0) == pytest.approx(0.0, abs=1e-6)  # F_i = B^3
 
 
 def test_prove_bounds_reports_the_strip() -> None:

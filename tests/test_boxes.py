@@ -50,6 +50,14 @@ def test_auto_skips_the_proof_on_large_networks(monkeypatch) -> None:
     assert st.box is not None and st.box.source == "estimated" and "not attempted for N = 5" in st.box.proof_failed
 
 
+def test_proven_bounds_are_refused_beyond_the_node_limit(monkeypatch) -> None:
+    from hkbproof.errors import InputError
+
+    monkeypatch.setattr(boxes, "PROVE_MAX_NODES", 4)
+    with pytest.raises(InputError, match="attempted up to 4 nodes, this network has 5"):
+        boxes.choose_box(load_network("paper-5"), "proven", None)
+
+
 def test_proven_bounds_that_cannot_be_proven_exit_1_with_one_line(run_cli) -> None:
     res = run_cli("quad", "paper-6", "--coupling", "hkb", "--bounds", "proven", "--T", "10", "--scan-points", "0")
     assert res.returncode == 1 and "Traceback" not in res.stderr

@@ -119,6 +119,18 @@ def test_disconnected_graph_has_no_certificate() -> None:
     assert r.reason == "no certificate: the graph is disconnected (λ2 = 0)"
 
 
+def test_a_bridge_below_the_spectrum_slack_is_numerically_disconnected() -> None:
+    """Two triangles joined by one edge of weight 1e-14: connected, but lambda_2 (~1e-14) lies
+    within the enclosure's slack of 0 relative to lambda_N, so nothing is certified, and the
+    reason says which numbers."""
+    block = graphs.complete_graph(3)
+    adj = np.block([[block, np.zeros((3, 3))], [np.zeros((3, 3)), block]])
+    adj[2, 3] = adj[3, 2] = 1e-14
+    r = certify_quad(_network(adj), box=PAPER_BOX)
+    assert graphs.is_connected(adj) and not r.certified and r.status == "none"
+    assert r.reason is not None and "numerically disconnected" in r.reason and "λN = 1.5" in r.reason
+
+
 def test_tiny_weights_are_connected_and_margins_relative() -> None:
     # every weight 1e-4 and gamma = 1e-6: lambda_2 and gamma are tiny but the threshold is
     # gamma / lambda_2 to 1e-6, not inflated by an absolute hardening margin
