@@ -67,6 +67,7 @@ def test_beyond_the_paper_recipes_report_what_they_prove(tmp_path, monkeypatch):
     assert case["proven"] and case["x0_inside"]
     assert case["box"][0] >= case["simulated"][0] and case["box"][1] >= case["simulated"][1]
     assert "proven for 1 of 1 cases" in bounds.verdicts[0].ours
+    assert case["simulated"][1] <= case["velocity_strip"] <= 1.1 * case["simulated"][1]  # 2.454 against 2.315
     (case,) = people.data["cases"]
     assert case["status_at_paper_strength"] == "none"  # c = 0.1 lies below the first certified range
     lo, hi = case["ranges_on_run_box"][0]

@@ -58,12 +58,14 @@ def proven_bounds(ctx: Context) -> Section:
         ratio = None if proof.box is None else (proof.box[0] / sim[0], proof.box[1] / sim[1])
         if proof.proven and ratio is not None:
             proven_ratios.append(max(ratio))
+        strip = "–" if proof.strip is None else f"{proof.strip.bound:.4g} ({proof.strip.bound / sim[1]:.2f}×)"
         rows.append((f"{name}, {coupling.describe()}", "yes" if proof.proven else "**no**", proof.method,
-                     _pair(proof.box), _pair(sim), _pair(ratio) if ratio else "see below"))
+                     _pair(proof.box), strip, _pair(sim), _pair(ratio) if ratio else "see below"))
         if not proof.proven:
             why.append(f"{name}, {coupling.describe()}: {proof.reason}")
         data.append({"network": name, "coupling": coupling.to_dict(), "proven": proof.proven,
-                     "box": proof.box, "simulated": sim, "x0_inside": proof.contains_x0, "reason": proof.reason})
+                     "box": proof.box, "simulated": sim, "x0_inside": proof.contains_x0, "reason": proof.reason,
+                     "velocity_strip": None if proof.strip is None else proof.strip.bound})
         if name == paper.QUAD_NETWORK and proof.box is not None:
             q = paper.QUAD_EXAMPLE
             runs = ((run.trajectory.t, run.trajectory.x),)
@@ -92,14 +94,16 @@ def proven_bounds(ctx: Context) -> Section:
         *quad_rows,
     )
     blocks: tuple[Block, ...] = (
-        Table(("case", "proven", "method", "proven box $p_M$, $v_M$", "sup of the run from $x_0$",
-               "proven / simulated (or why not)"), tuple(rows),
+        Table(("case", "proven", "method", "proven box $p_M$, $v_M$", "velocity strip $B$ (over the run's $v_M$)",
+               "sup of the run from $x_0$", "proven / simulated (or why not)"), tuple(rows),
               caption="Forward-invariant sets containing $x_0$, their boxes, and the sup of the run (T = 200 s)"),
         *(Paragraph(f"Not proven, {w}") for w in why),
         Paragraph("Under the HKB coupling on paper-6 no product of node sets can be invariant: at the point where a "
                   "node's set crosses the position axis, the neighbours' HKB input exceeds the node's own restoring "
                   "force for every crossing point (`hkbproof bounds paper-6 --coupling hkb` gives the numbers, read "
-                  "off the simulated orbits: an estimate). The network method needs a linear coupling."),
+                  "off the simulated orbits: an estimate). The network method needs a linear coupling. The "
+                  "velocities are proven nonetheless: the HKB coupling with a, b ≤ 0 can only slow the fastest node, "
+                  "so the strip $|x_{i2}| \\le B$ is forward invariant whatever the positions (`bounds_strip`)."),
     )
     return Section(name="provenBounds", title="Proven trajectory boxes for the paper's examples", blocks=blocks,
                    verdicts=verdicts, data={"cases": data})
