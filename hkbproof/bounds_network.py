@@ -42,8 +42,8 @@ from .model import Network
 STRICT = 1e-2  # the search asks for dV/dt < -STRICT * R at the sampled means (slack for the proof)
 # levels tried for the proof, as multiples of the smallest level at which the sampled function
 # closes: a higher level leaves more slack at the cost of a larger set (paper-6 under FSC c = 1
-# closes at 2x, not at 1.15x or 1.4x)
-RAISES = (1.15, 1.4, 2.0, 3.0)
+# closes at 2x, not at 1.15x or 1.4x; under c = 3 at 4x, not below)
+RAISES = (1.15, 1.4, 2.0, 3.0, 4.0, 6.0)
 
 
 def lambda2_lower(network: Network) -> float:
