@@ -24,6 +24,11 @@ NORM_NAMES = {
 }
 
 
+def _box_word(res: ContractionResult) -> str:
+    """'proven box', 'given box' or 'estimated box': the figure and the text say where it came from."""
+    return f"{res.box_source or 'assumed'} box"
+
+
 def _tf(v: bool | None) -> str:
     return "undecidable" if v is None else ("true" if v else "false")
 
@@ -206,11 +211,12 @@ def _bound_and_simulation(res: ContractionResult, figs: Mapping[str, str]) -> li
         items.append("trajectories stayed inside the box" + (" (by construction: the box was read off this run)"
                                                              if res.box_source == "estimated" else "")
                      if sim.inside_box else
-                     f"**the trajectories LEFT the assumed box ({sim.exit}): the box hypothesis FAILED**")
+                     f"**the trajectories LEFT the {_box_word(res)} ({sim.exit}): the box hypothesis FAILED**")
         blocks.append(Bullets(tuple(items)))
         for name, cap in (("contraction_eta", "$\\eta(t)$ of the simulation" + (" and the asymptotic bound"
                                                                                 if eb is not None else "")),
-                          ("contraction_phase", "Node trajectories in the $(x_1, x_2)$ plane and the assumed box")):
+                          ("contraction_phase",
+                           f"Node trajectories in the $(x_1, x_2)$ plane and the {_box_word(res)}")):
             if name in figs:
                 blocks.append(Figure(figs[name], cap))
     return blocks
@@ -286,7 +292,7 @@ def contraction_figures(res: ContractionResult) -> dict[str, Callable[[Path], No
             b = res.box
             assert b is not None
             ax.plot([-b.x1_max, b.x1_max, b.x1_max, -b.x1_max, -b.x1_max],
-                    [-b.x2_max, -b.x2_max, b.x2_max, b.x2_max, -b.x2_max], "k--", lw=1.2, label="assumed box")
+                    [-b.x2_max, -b.x2_max, b.x2_max, b.x2_max, -b.x2_max], "k--", lw=1.2, label=_box_word(res))
             ax.set_xlabel("position $x_{i,1}$")
             ax.set_ylabel("velocity $x_{i,2}$")
             ax.set_title(f"Trajectories at c = {sim.c:g}", fontsize=10)
