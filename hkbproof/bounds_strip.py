@@ -25,7 +25,6 @@ from typing import Any
 import numpy as np
 from scipy.optimize import brentq
 
-from .bounds_check import node_balls
 from .intervals import arb, is_positive
 from .model import Network
 
@@ -81,8 +80,9 @@ def threshold(alpha: float, beta: float, gamma: float, omega: float, amp: float)
 
 
 def holds(network: Network, i: int, bound: float) -> bool:
-    """F_i(bound) > 0 for certain: arb, the model's numbers as balls (omega^2 from omega)."""
-    alpha, beta, gamma, om2 = node_balls(network, i).params[:4]
+    """F_i(bound) > 0 for certain: arb, the model's floats read exactly (omega^2 from omega)."""
+    alpha, beta, gamma, omega = (arb(float(getattr(network, k)[i])) for k in ("alpha", "beta", "gamma", "omega"))
+    om2 = omega * omega
     amp = arb(network.entrainment.amplitude) if network.entrainment is not None else arb(0)
     b = arb(bound)
     return bool(is_positive(alpha) and is_positive((beta * b * b - gamma) * b - om2 * om2 / (4 * alpha * b) - amp))
