@@ -36,7 +36,6 @@ from .model import Network
 
 NODEWISE = "node-wise small gain"
 NETWORK = "network function with node sets"
-STRIP = "velocity strip"
 
 THEOREM_NODEWISE = (
     "Let every node i have a set K_i = {W_i <= r_i} (W_i continuously differentiable) such that dW_i/dt < 0 at "
