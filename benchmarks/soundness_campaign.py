@@ -1,7 +1,7 @@
 """Run the soundness campaign at scale and write reports/SOUNDNESS.md.
 
-    python benchmarks/soundness_campaign.py            # 1000 QUAD cases, 100 contraction cases
-    python benchmarks/soundness_campaign.py --quad 200 --contraction 20
+    python benchmarks/soundness_campaign.py     # 1000 QUAD, 100 contraction and 200 bounds cases
+    python benchmarks/soundness_campaign.py --quad 200 --contraction 20 --bounds 40
 
 Cases run in parallel processes (one per core); every case is seeded, so the counts are
 reproducible.  See hkbproof/campaign.py for what a case does.
@@ -18,16 +18,27 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-from hkbproof.campaign import Case, Summary, contraction_case, quad_case
+from hkbproof.campaign import Case, Summary, bounds_case, contraction_case, quad_case
 from hkbproof.io import write_atomic
 
 SEED = 1_000_000
+
+
+def by_kind(cases: list[Case]) -> dict[str, dict[str, int]]:
+    """Bounds cases counted by coupling kind (the detail's first word) and status."""
+    out: dict[str, dict[str, int]] = {}
+    for c in cases:
+        if c.kind == "bounds":
+            row = out.setdefault(c.detail.split()[0], {"proven": 0, "strip": 0, "none": 0})
+            row[c.status] += 1
+    return out
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quad", type=int, default=1000)
     ap.add_argument("--contraction", type=int, default=100)
+    ap.add_argument("--bounds", type=int, default=200)
     ap.add_argument("--out", type=Path, default=Path(__file__).resolve().parents[1] / "reports" / "SOUNDNESS.md")
     args = ap.parse_args()
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
@@ -36,19 +47,21 @@ def main() -> None:
     with ProcessPoolExecutor(os.cpu_count() or 1) as pool:
         cases: list[Case] = list(pool.map(quad_case, range(SEED, SEED + args.quad), chunksize=4))
         cases += list(pool.map(contraction_case, range(SEED + 10**6, SEED + 10**6 + args.contraction)))
+        cases += list(pool.map(bounds_case, range(SEED + 2 * 10**6, SEED + 2 * 10**6 + args.bounds)))
     seconds = time.perf_counter() - t0
     summary = Summary(cases=tuple(cases))
     counts = summary.counts()
     skipped = {}
     for c in cases:
-        if not (c.runs_checked or c.runs_left_box) and c.kind != "contraction":
+        if not (c.runs_checked or c.runs_left_box) and c.kind in ("fsc", "psc", "hkb"):
             key = c.detail.split(" (")[0] if "skipped" in c.detail else c.detail
             key = "certified only at stiff strengths (skipped)" if "skipped" in c.detail else key
             skipped[key] = skipped.get(key, 0) + 1
     lines = [
         "# Soundness campaign",
         "",
-        f"`python benchmarks/soundness_campaign.py --quad {args.quad} --contraction {args.contraction}` "
+        f"`python benchmarks/soundness_campaign.py --quad {args.quad} --contraction {args.contraction} "
+        f"--bounds {args.bounds}` "
         f"({seconds:.0f} s on {os.cpu_count()} cores, {platform.processor() or platform.machine()}, seeds from "
         f"{SEED}, code of commit {commit}). What a case does: `hkbproof/campaign.py`.",
         "",
@@ -65,11 +78,23 @@ def main() -> None:
         f"| contraction cases (complete graphs, random boxes) | {counts['contraction_cases']} |",
         f"| ... with a verified threshold | {counts['contraction_certified']} |",
         f"| worst max_z mu(J(z, c)) + rate on 20,000 random points | {counts['worst_measure_plus_rate']} |",
+        f"| bounds cases (random graphs of 3-8 nodes; fsc, psc, hkb with b <= 0; 30 % forced) | "
+        f"{counts['bounds_cases']} |",
+        f"| ... a set proven (node-wise or network) / the velocity strip alone | {counts['bounds_proven']} / "
+        f"{counts['bounds_strip_only']} |",
+        f"| runs from random states of the proven set (half the nodes on its boundary), every sample checked | "
+        f"{counts['bounds_runs_checked']} |",
+        f"| worst max_t value / level over the proven constraints (starts at 0.999) | "
+        f"{counts['worst_level_ratio']} |",
         f"| **violations** | **{counts['violations']}** |",
         "",
-        "Cases without a certificate, by reason:",
+        "QUAD cases without a certificate, by reason:",
         "",
         *[f"- {k}: {v}" for k, v in sorted(skipped.items(), key=lambda kv: -kv[1])],
+        "",
+        "Bounds cases by coupling and outcome (set proven / strip alone / nothing):",
+        "",
+        *[f"- {k}: {' / '.join(str(v[s]) for s in ('proven', 'strip', 'none'))}" for k, v in by_kind(cases).items()],
         "",
         "```json",
         json.dumps(counts, indent=1),

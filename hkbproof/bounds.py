@@ -117,11 +117,20 @@ class ProvenBounds:
     def contains(self, x: np.ndarray) -> bool:
         """Is the network state x (N, 2) in the proven invariant set?  False when nothing is proven."""
         x = np.asarray(x, dtype=float)
-        if not self.proven or x.shape != (len(self.nodes), 2):
-            return False
-        inside = all(nb.set is None or float(nb.set.value(x[k])) <= nb.set.level for k, nb in enumerate(self.nodes))
-        return bool(inside and (self.network_set is None or float(self.network_set.value(x)) <= self.network_set.level)
-                    and (self.strip is None or self.strip.contains(x)))
+        return self.proven and x.shape == (len(self.nodes), 2) and self.level_ratio(x) <= 1.0
+
+    def level_ratio(self, x: np.ndarray) -> float:
+        """The largest value / level over the proven constraints (node sets, network set,
+        strip) at the states x (..., N, 2): at most 1 exactly where every state of x lies in
+        the proven set, or in the strip when only the strip is proven; nan when nothing is."""
+        x = np.asarray(x, dtype=float)
+        ratios = [float(np.max(nb.set.value(x[..., k, :]))) / nb.set.level
+                  for k, nb in enumerate(self.nodes) if nb.set is not None]
+        if self.network_set is not None:
+            ratios.append(float(np.max(self.network_set.value(x))) / self.network_set.level)
+        if self.strip is not None:
+            ratios.append(float(np.max(np.abs(x[..., 1]))) / self.strip.bound)
+        return max(ratios, default=float("nan"))
 
     def to_dict(self) -> dict[str, Any]:
         ns = self.network_set

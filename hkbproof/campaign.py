@@ -8,6 +8,10 @@ simulates from several random initial states inside the box: every run that stay
 must have eta(t) below the certificate's transient bound at every t, hence its tail below eps.
 Each contraction case draws a complete graph, certifies the virtual system on a box, and
 checks the weighted measure at random points of the box against the verified rate.
+Each bounds case draws such a graph and nodes, a coupling (fsc, psc, or hkb with random b <= 0,
+whose velocity strip alone is proven) at a random strength and sometimes a forcing, proves
+bounds (`prove_bounds`), and simulates from random states inside the proven set, half of the
+nodes on their set's boundary: every sample must stay in the set (`ProvenBounds.level_ratio`).
 
 A violation is a bug in a proof or in its checks: `tests/test_soundness.py` runs a few
 dozen cases in CI and asserts none; `benchmarks/soundness_campaign.py` runs a thousand and
@@ -23,9 +27,10 @@ import numpy as np
 import scipy.sparse.csgraph as csgraph
 
 from . import graphs, norms
+from .bounds import ProvenBounds, prove_bounds
 from .couplings import Coupling, FullState, HKBCoupling, PartialState
 from .errors import SimulationDiverged, WorkBudgetExceeded
-from .model import Box, Network
+from .model import Box, Entrainment, Network
 from .quad import certify_quad
 from .simulate import simulate, trajectory_bounds
 from .splits import Split
@@ -145,6 +150,64 @@ def quad_case(seed: int) -> Case:
                 worst_ratio=worst, violation=worst > 1.0 + 1e-9)
 
 
+def random_inside(proof: ProvenBounds, network: Network, rng: np.random.Generator, shrink: float = 0.999,
+                  spread: float = 6.0) -> np.ndarray:
+    """A random state in the proven set, biased to its boundary: each node uniform in its
+    ellipse or, with probability 1/2, on it (radius `shrink`), then scaled into the network set
+    and the strip when the proof has them.  With the strip alone: positions uniform in
+    [-spread, spread], velocities in the strip, and one node at the strip theorem's worst point
+    (p, v) = (-omega^2 / (2 alpha B), B), scaled by `shrink`."""
+    if proof.strip is not None and not proof.proven:
+        b = proof.strip.bound * shrink
+        x = np.c_[rng.uniform(-spread, spread, network.N), rng.uniform(-b, b, network.N)]
+        k = int(rng.integers(network.N))
+        x[k] = (-network.omega[k] ** 2 / (2 * network.alpha[k] * proof.strip.bound), b)
+        return x
+    radius = np.where(rng.random(network.N) < 0.5, 1.0, np.sqrt(rng.uniform(size=network.N))) * shrink
+    theta = rng.uniform(0, 2 * np.pi, network.N)
+    shapes = [nb.set if nb.set is not None else proof.network_set.node_set  # type: ignore[union-attr]
+              for nb in proof.nodes]
+    x = np.array([e.boundary(np.asarray(t)) * r for e, t, r in zip(shapes, theta, radius, strict=True)])
+    if proof.network_set is not None:
+        x *= min(1.0, np.sqrt(shrink * proof.network_set.level / float(proof.network_set.value(x))))
+    if proof.strip is not None:
+        x *= min(1.0, shrink * proof.strip.bound / float(np.abs(x[:, 1]).max()))
+    return x
+
+
+def bounds_case(seed: int) -> Case:
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(3, 9))
+    kind = str(rng.choice(["fsc", "fsc", "psc", "hkb"]))
+
+    def strength(lo: float, hi: float) -> float:
+        return float(np.exp(rng.uniform(np.log(lo), np.log(hi))))
+
+    coupling: Coupling = (FullState(c=strength(0.02, 1.0)) if kind == "fsc"
+                          else PartialState(c1=strength(0.02, 1.0), c2=strength(0.02, 1.0)) if kind == "psc"
+                          else HKBCoupling(a=-1.0, b=-float(rng.uniform(0.0, 2.0)), c=strength(0.02, 2.0)))
+    forcing = (Entrainment(amplitude=float(rng.uniform(0.0, 0.5)), frequency=float(rng.uniform(0.1, 1.5)))
+               if rng.random() < 0.3 else None)
+    net = Network(adjacency=random_graph(rng, n), coupling=coupling, entrainment=forcing, **random_nodes(rng, n))
+    proof = prove_bounds(net)
+    detail = f"{coupling.describe()}{', forced' if forcing else ''}: {proof.method}"
+    if not proof.proven and proof.strip is None:
+        return Case(seed=seed, kind="bounds", N=n, detail=f"{coupling.describe()}: nothing proven", status="none")
+    worst, checked = 0.0, 0
+    for _ in range(STARTS):
+        try:
+            traj = simulate(net.replace(x0=random_inside(proof, net, rng)), T=T_RUN)
+        except WorkBudgetExceeded:  # stiff: not a test of the set
+            continue
+        except SimulationDiverged:  # a run from inside a proven bounded set cannot diverge
+            worst = np.inf
+            break
+        checked += 1
+        worst = max(worst, proof.level_ratio(traj.x))
+    return Case(seed=seed, kind="bounds", N=n, detail=detail, status="proven" if proof.proven else "strip",
+                runs_checked=checked, worst_ratio=worst, violation=worst > 1.0 + 1e-9)
+
+
 def contraction_case(seed: int) -> Case:
     from .contraction import thresholds
     from .theorem1 import affine_jacobian
@@ -179,8 +242,9 @@ class Summary:
     cases: tuple[Case, ...]
 
     def counts(self) -> dict[str, Any]:
-        quad = [c for c in self.cases if c.kind != "contraction"]
+        quad = [c for c in self.cases if c.kind in ("fsc", "psc", "hkb")]
         con = [c for c in self.cases if c.kind == "contraction"]
+        bounds = [c for c in self.cases if c.kind == "bounds"]
         certified = [c for c in quad if c.runs_checked or c.runs_left_box]
         return {"quad_cases": len(quad), "quad_certified": len(certified),
                 "quad_by_coupling": {k: sum(c.kind == k for c in certified) for k in ("fsc", "psc", "hkb")},
@@ -188,12 +252,17 @@ class Summary:
                 "worst_eta_over_bound": max((c.worst_ratio for c in quad), default=0.0),
                 "contraction_cases": len(con), "contraction_certified": sum(c.runs_checked > 0 for c in con),
                 "worst_measure_plus_rate": max((c.worst_ratio for c in con if c.runs_checked), default=None),
+                "bounds_cases": len(bounds), "bounds_proven": sum(c.status == "proven" for c in bounds),
+                "bounds_strip_only": sum(c.status == "strip" for c in bounds),
+                "bounds_runs_checked": sum(c.runs_checked for c in bounds),
+                "worst_level_ratio": max((c.worst_ratio for c in bounds if c.runs_checked), default=None),
                 "violations": sum(c.violation for c in self.cases)}
 
 
-def run_campaign(n_quad: int, n_contraction: int, seed: int = 0) -> Summary:
+def run_campaign(n_quad: int, n_contraction: int, n_bounds: int = 0, seed: int = 0) -> Summary:
     cases = [quad_case(seed + k) for k in range(n_quad)]
     cases += [contraction_case(seed + 100_000 + k) for k in range(n_contraction)]
+    cases += [bounds_case(seed + 200_000 + k) for k in range(n_bounds)]
     return Summary(cases=tuple(cases))
 
 

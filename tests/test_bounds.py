@@ -14,6 +14,7 @@ from hkbproof.bounds import NETWORK, NODEWISE, ProvenBounds, prove_bounds
 from hkbproof.bounds_check import check_node, check_nodewise
 from hkbproof.bounds_network_check import check_network, passed
 from hkbproof.bounds_sets import Ellipse
+from hkbproof.campaign import random_inside
 from hkbproof.couplings import FullState, HKBCoupling, PartialState
 from hkbproof.graphs import complete_graph
 from hkbproof.intervals import (
@@ -53,31 +54,18 @@ def strong3() -> tuple[Network, ProvenBounds]:
     return net, prove_bounds(net, methods=(NETWORK,))
 
 
-def random_inside(proof: ProvenBounds, rng: np.random.Generator, shrink: float = 0.999) -> np.ndarray:
-    """A random state strictly inside the proven set: each node uniform in its ellipse, then
-    scaled into the network set and the velocity strip when the proof has them."""
-    x = np.array([nb.set.boundary(rng.uniform(0, 2 * np.pi)) * np.sqrt(rng.uniform()) * shrink
-                  for nb in proof.nodes])
-    if proof.network_set is not None:
-        x *= min(1.0, np.sqrt(shrink * proof.network_set.level / float(proof.network_set.value(x))))
-    if proof.strip is not None:
-        x *= min(1.0, shrink * proof.strip.bound / float(np.abs(x[:, 1]).max()))
-    assert proof.contains(x)
-    return x
-
-
 def assert_stays_inside(net: Network, proof: ProvenBounds, n_runs: int, T: float) -> None:
+    """Runs from random states of the proven set (`campaign.random_inside`, half the nodes on
+    their set's boundary) never leave it: every node set, the network set and the strip."""
     rng = np.random.default_rng(7)
     for _ in range(n_runs):
-        traj = simulate(net.replace(x0=random_inside(proof, rng)), T=T, dt=0.01, rtol=1e-10, atol=1e-12)
-        for k, nb in enumerate(proof.nodes):
+        x0 = random_inside(proof, net, rng)
+        assert proof.contains(x0)
+        traj = simulate(net.replace(x0=x0), T=T, dt=0.01, rtol=1e-10, atol=1e-12)
+        assert proof.level_ratio(traj.x) <= 1 + 1e-9
+        for k, nb in enumerate(proof.nodes):  # the same, node by node, with the node's name
             w = nb.set.value(traj.x[:, k])
             assert w.max() <= nb.set.level * (1 + 1e-9), (nb.id, w.max() / nb.set.level)
-        if proof.strip is not None:
-            assert np.abs(traj.x[..., 1]).max() <= proof.strip.bound * (1 + 1e-9)
-        if proof.network_set is not None:
-            v = proof.network_set.value(traj.x)
-            assert v.max() <= proof.network_set.level * (1 + 1e-9)
 
 
 def test_paper6_fsc_proven_within_twice_the_simulation(fsc6) -> None:

@@ -1,7 +1,7 @@
-"""The soundness campaign in CI (`hkbproof.campaign`): certify on random irregular weighted
-graphs, then try to break each certificate with runs from random states inside its box.  A
-single violation is a false certificate.  The 1,000-case run is benchmarks/soundness_campaign.py
-(counts in reports/SOUNDNESS.md)."""
+"""The soundness campaign in CI (`hkbproof.campaign`): certify (or prove bounds) on random
+irregular weighted graphs, then try to break each certificate with runs from random states
+inside its box (or proven set).  A single violation is a false certificate.  The large run is
+benchmarks/soundness_campaign.py (counts in reports/SOUNDNESS.md)."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from hkbproof.campaign import run_campaign
 
 @pytest.fixture(scope="module")
 def summary():
-    return run_campaign(30, 4, seed=20261212)  # 95 s here; 50 + 6 cases took 182 s
+    return run_campaign(30, 4, 6, seed=20261212)  # about 150 s here; 50 + 6 QUAD and contraction cases took 182 s
 
 
 def test_no_certificate_is_broken(summary) -> None:
@@ -21,6 +21,7 @@ def test_no_certificate_is_broken(summary) -> None:
     assert counts["violations"] == 0, bad
     assert counts["worst_eta_over_bound"] <= 1.0
     assert counts["worst_measure_plus_rate"] is None or counts["worst_measure_plus_rate"] <= 1e-9
+    assert counts["worst_level_ratio"] is None or counts["worst_level_ratio"] <= 1 + 1e-9
 
 
 def test_the_campaign_certifies_enough_to_mean_something(summary) -> None:
@@ -29,3 +30,4 @@ def test_the_campaign_certifies_enough_to_mean_something(summary) -> None:
     assert counts["quad_certified"] >= 20 and counts["runs_checked"] >= 50
     assert counts["quad_by_coupling"]["fsc"] >= 10
     assert counts["contraction_certified"] >= 3
+    assert counts["bounds_cases"] == 6 and counts["bounds_proven"] >= 2 and counts["bounds_runs_checked"] >= 9
