@@ -12,7 +12,9 @@ from hkbproof.campaign import run_campaign
 
 @pytest.fixture(scope="module")
 def summary():
-    return run_campaign(30, 4, 6, seed=20261212)  # about 150 s here; 50 + 6 QUAD and contraction cases took 182 s
+    # about 100 s here (15 QUAD: 9 fsc, 5 psc, 1 hkb; 2 contraction; 3 bounds: node-wise fsc twice, the hkb
+    # strip alone); the network-function sets are broken-tested in test_bounds, the large run is the benchmark
+    return run_campaign(15, 2, 3, seed=20261212)
 
 
 def test_no_certificate_is_broken(summary) -> None:
@@ -26,8 +28,9 @@ def test_no_certificate_is_broken(summary) -> None:
 
 def test_the_campaign_certifies_enough_to_mean_something(summary) -> None:
     counts = summary.counts()
-    assert counts["quad_cases"] == 30 and counts["contraction_cases"] == 4
-    assert counts["quad_certified"] >= 20 and counts["runs_checked"] >= 50
-    assert counts["quad_by_coupling"]["fsc"] >= 10
-    assert counts["contraction_certified"] >= 3
-    assert counts["bounds_cases"] == 6 and counts["bounds_proven"] >= 2 and counts["bounds_runs_checked"] >= 9
+    assert counts["quad_cases"] == 15 and counts["contraction_cases"] == 2
+    assert counts["quad_certified"] >= 12 and counts["runs_checked"] >= 30
+    assert counts["quad_by_coupling"]["fsc"] >= 6 and counts["quad_by_coupling"]["psc"] >= 3
+    assert counts["contraction_certified"] == 2
+    assert counts["bounds_cases"] == 3 and counts["bounds_proven"] >= 2 and counts["bounds_strip_only"] >= 1
+    assert counts["bounds_runs_checked"] >= 6
