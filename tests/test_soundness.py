@@ -12,8 +12,9 @@ from hkbproof.campaign import run_campaign
 
 @pytest.fixture(scope="module")
 def summary():
-    # about 100 s here (15 QUAD: 9 fsc, 5 psc, 1 hkb; 2 contraction; 3 bounds: node-wise fsc twice, the hkb
-    # strip alone); the network-function sets are broken-tested in test_bounds, the large run is the benchmark
+    # 118 s here beside other jobs (15 QUAD: 9 fsc, 5 psc, 1 hkb; 2 contraction; 3 bounds: node-wise fsc
+    # twice, the hkb strip alone); the network-function sets are broken-tested in test_bounds, the large
+    # run is the benchmark
     return run_campaign(15, 2, 3, seed=20261212)
 
 
