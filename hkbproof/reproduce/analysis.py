@@ -93,15 +93,16 @@ def contraction_theorem(ctx: Context) -> Section:
     abscissa = counter.spectral_abscissa
     eb = high.error_bound
     sim = high.simulation
-    # one box for every threshold below: the c = 3 run's (the theorem's interval is empty on any box)
+    # one box for every threshold below: the one at c = 3, proven or read off its run (the theorem's interval is
+    # empty on any box)
     hb = high.box
     high_box = ("no box" if hb is None else
                 f"the box ($z_{{1,max}}$, $z_{{2,max}}$) = ({hb.x1_max:.3g}, {hb.x2_max:.3g}), {high.box_source}, "
-                "of the c = 3 run")
+                "at c = 3")
     ob = own.box
     own_box = "" if ob is None else f" ({ob.x1_max:.3g}, {ob.x2_max:.3g}, {own.box_source})"
     verdicts = (
-        Verdict(item=f"{paper.thm('ctheorythm')} ({paper.eq('coupStrenCT2')}) on paper-6, box of the run at c = 0.15"
+        Verdict(item=f"{paper.thm('ctheorythm')} ({paper.eq('coupStrenCT2')}) on paper-6, box at c = 0.15"
                      + own_box,
                 paper="bounded synchronization for c in the interval",
                 ours=f"{th.c_lower_value:.3f} < c < {th.c_upper_value:.3f}: empty", verdict="not reproduced",
