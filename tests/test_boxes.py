@@ -67,11 +67,11 @@ def test_proven_bounds_that_cannot_be_proven_exit_1_with_one_line(run_cli) -> No
 def test_contraction_takes_the_proven_box_of_the_network_at_c() -> None:
     net = load_network("paper-6")
     res = analyse_contraction(network=net, c=0.5, zmax="proven", T=30.0)
-    proof = res.box_choice.proof if res.box_choice is not None else None
+    assert res.box_choice is not None and res.box_choice.x0_inside
+    proof = res.box_choice.proof
     assert res.box_source == "proven" and proof is not None and proof.box is not None
     assert proof.coupling == FullState(c=0.5)  # proven for the network at c, not at its preset c = 0.15
     assert (res.box.x1_max, res.box.x2_max) == pytest.approx(proof.box)
-    assert res.box_choice is not None and res.box_choice.x0_inside
     assert all(h.source == "proven" for h in res.hypotheses)
     assert res.simulation is not None and res.simulation.inside_box
     d = res.to_dict()["box"]
