@@ -9,7 +9,10 @@ it implies, so that no certificate has to read its box off a simulation.
 2. for a linear coupling, a network function of sum type with node sets inside it
    (`bounds_network`, re-checked by `bounds_network_check`): needed when the coupling is so
    strong that each node follows its neighbours and the node-wise loop gain reaches 1
-   (THEOREM_NETWORK).
+   (THEOREM_NETWORK);
+3. for a coupling of the velocities alone (HKB with a, b <= 0) on a symmetric graph of up to
+   six nodes, a network energy whose coupling only dissipates, inside the velocity strip, with
+   a sum-of-squares certificate checked exactly (`bounds_energy`, `sos`; THEOREM_ENERGY).
 
 Beside them, for every coupling that aligns velocities (FSC, HKB with a, b <= 0), the velocity
 strip of `bounds_strip` (THEOREM_STRIP): a proven v_M on any graph, without position bounds.
@@ -27,7 +30,9 @@ from typing import Any
 
 import numpy as np
 
+from . import bounds_energy
 from .bounds_check import NodeCheck, check_nodewise
+from .bounds_energy import EnergyCertificate, EnergySet
 from .bounds_node import search_nodewise
 from .bounds_sets import Ellipse, NetworkCertificate, NetworkQuadratic, is_hkb, node_data
 from .bounds_strip import VelocityStrip, prove_strip
@@ -36,6 +41,7 @@ from .model import Network
 
 NODEWISE = "node-wise small gain"
 NETWORK = "network function with node sets"
+ENERGY = bounds_energy.METHOD
 
 THEOREM_NODEWISE = (
     "Let every node i have a set K_i = {W_i <= r_i} (W_i continuously differentiable) such that dW_i/dt < 0 at "
@@ -97,8 +103,8 @@ class ProvenBounds:
     box: tuple[float, float] | None
     reason: str | None
     nodes: tuple[NodeBound, ...]
-    network_set: NetworkQuadratic | None = None
-    certificate: NetworkCertificate | None = None
+    network_set: NetworkQuadratic | EnergySet | None = None
+    certificate: NetworkCertificate | EnergyCertificate | None = None
     checks: tuple[tuple[str, bool, str], ...] = ()
     history: tuple[tuple[float, float], ...] = ()
     attempts: tuple[tuple[str, str], ...] = ()
@@ -144,8 +150,7 @@ class ProvenBounds:
             "set": " intersected with ".join(["product of the node sets", *(["network_set"] if ns else []),
                                               *(["velocity_strip"] if self.strip else [])]) if self.proven else None,
             "nodes": [n.to_dict() for n in self.nodes],
-            "network_set": None if ns is None else {"W": ns.formula(), "level": ns.level,
-                                                    "P": ns.node_set.Q.tolist(), "N_i": list(ns.counts)},
+            "network_set": None if ns is None else ns.to_dict(),
             "certificate": None if self.certificate is None else self.certificate.to_dict(),
             "checks": [{"claim": c, "passed": ok, "detail": d} for c, ok, d in self.checks],
             "iteration_boxes": [list(h) for h in self.history],
@@ -224,8 +229,27 @@ def _network(network: Network, contain_x0: bool) -> ProvenBounds | str:
                         nodes=nodes, network_set=cert.set, certificate=cert, checks=rows, contains_x0=inside)
 
 
-def prove_bounds(network: Network, *, contain_x0: bool = True, methods: tuple[str, ...] = (NODEWISE, NETWORK)
-                 ) -> ProvenBounds:
+def _energy(network: Network, strip: VelocityStrip | None, contain_x0: bool) -> ProvenBounds | str:
+    if strip is None:
+        return "needs the velocity strip (a coupling that aligns velocities, alpha_i > 0)"
+    cert = bounds_energy.prove_energy(network, strip.bound, contain_x0=contain_x0)
+    if isinstance(cert, str):
+        return cert
+    ok, detail = cert.check()  # prove_energy returned it checked; the result records its own re-check
+    pmax = bounds_energy.node_position_bounds(network, cert.set.level, cert.set.lam)
+    nodes = tuple(NodeBound(id=network.node_ids[k], set=None, p_max=pmax[k], v_max=strip.bound, input_bound=None,
+                            check=None) for k in range(network.N))
+    rows = ((f"dV/dt < 0 on {{V = R}} within the strip, R = {cert.set.level:.6g} (sum of squares, exact residual)",
+             ok, detail),
+            ("position bounds from V <= R (quartic per node, arb)", True, f"p_max = {max(pmax):.6g}"))
+    inside = float(cert.set.value(network.x0)) <= cert.set.level
+    return ProvenBounds(proven=ok, method=ENERGY, coupling=network.coupling, box=_box(nodes) if ok else None,
+                        reason=None if ok else detail, nodes=nodes, network_set=cert.set, certificate=cert,
+                        checks=rows, contains_x0=inside)
+
+
+def prove_bounds(network: Network, *, contain_x0: bool = True,
+                 methods: tuple[str, ...] = (NODEWISE, NETWORK, ENERGY)) -> ProvenBounds:
     """A proven forward-invariant set for `network` under `network.coupling` (and its
     entrainment, as a bounded input), containing network.x0 when `contain_x0`, and its box;
     or proven=False with the reason of every method tried.  Pure: no simulation, no I/O."""
@@ -249,6 +273,11 @@ def prove_bounds(network: Network, *, contain_x0: bool = True, methods: tuple[st
             if isinstance(res2, ProvenBounds):
                 return _with_strip(dataclasses.replace(res2, history=history), strip, network, attempts)
             attempts.append((NETWORK, res2))
+    if ENERGY in methods:
+        res3 = _energy(network, strip, contain_x0)
+        if isinstance(res3, ProvenBounds) and res3.proven:
+            return _with_strip(dataclasses.replace(res3, history=history), strip, network, attempts)
+        attempts.append((ENERGY, res3 if isinstance(res3, str) else str(res3.reason)))
     reason = "; ".join(f"{m}: {r}" for m, r in attempts) or "no method was tried"
     nodes = tuple(NodeBound(id=i, set=None, p_max=float("nan"), v_max=float("nan"), input_bound=None, check=None)
                   for i in network.node_ids)

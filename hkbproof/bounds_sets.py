@@ -103,6 +103,13 @@ class NetworkQuadratic:
         """Node i's box: the ellipse N_i x^T P x <= level (the others at 0)."""
         return [self.node_set.with_level(self.level / n).box() for n in self.counts]
 
+    def scale_into(self, x: np.ndarray, fraction: float) -> np.ndarray:
+        """x scaled towards 0 until V(x) <= fraction * level (V is quadratic: exact)."""
+        return np.asarray(x) * min(1.0, float(np.sqrt(fraction * self.level / float(self.value(x)))))
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"W": self.formula(), "level": self.level, "P": self.node_set.Q.tolist(), "N_i": list(self.counts)}
+
     def formula(self) -> str:
         """V in the states x1_1, x1_2, ..., xN_1, xN_2 (node i's position and velocity)."""
         return " + ".join(f"{n}*({self.node_set.formula(f'x{i + 1}_1', f'x{i + 1}_2')})"

@@ -166,12 +166,15 @@ def boundary_states(proof: ProvenBounds, count: int, seed: int = 0) -> list[np.n
     rng = np.random.default_rng(seed)
     out = []
     for _ in range(count):
-        x = np.array([nb.set.boundary(np.array(rng.uniform(0, 2 * np.pi))) for nb in proof.nodes if nb.set is not None])
-        if proof.network_set is not None:
-            v = float(proof.network_set.value(x))
-            x = x * min(1.0, np.sqrt(proof.network_set.level / v))
+        if all(nb.set is not None for nb in proof.nodes):
+            x = np.array([nb.set.boundary(np.array(rng.uniform(0, 2 * np.pi))) for nb in proof.nodes
+                          if nb.set is not None])
+        else:  # a network set alone: a random state of its box, scaled onto the set's boundary below
+            x = rng.uniform(-1, 1, (len(proof.nodes), 2)) * np.array([[nb.p_max, nb.v_max] for nb in proof.nodes])
         if proof.strip is not None:
             x = x * min(1.0, proof.strip.bound / float(np.abs(x[:, 1]).max()))
+        if proof.network_set is not None:
+            x = proof.network_set.scale_into(x, 1.0)
         out.append(x)
     return out
 

@@ -163,13 +163,19 @@ def random_inside(proof: ProvenBounds, network: Network, rng: np.random.Generato
         k = int(rng.integers(network.N))
         x[k] = (-network.omega[k] ** 2 / (2 * network.alpha[k] * proof.strip.bound), b)
         return x
+    if all(nb.set is None for nb in proof.nodes):  # a network set alone: a random ray, to its level curve or inside
+        box = np.array([[nb.p_max, nb.v_max] for nb in proof.nodes])
+        x = rng.uniform(-1, 1, (network.N, 2)) * box
+        x = x * min(1.0, shrink * proof.strip.bound / float(np.abs(x[:, 1]).max())) if proof.strip else x
+        assert proof.network_set is not None
+        return proof.network_set.scale_into(x, shrink * (1.0 if rng.random() < 0.5 else rng.uniform()))
     radius = np.where(rng.random(network.N) < 0.5, 1.0, np.sqrt(rng.uniform(size=network.N))) * shrink
     theta = rng.uniform(0, 2 * np.pi, network.N)
     shapes = [nb.set if nb.set is not None else proof.network_set.node_set  # type: ignore[union-attr]
               for nb in proof.nodes]
     x = np.array([e.boundary(np.asarray(t)) * r for e, t, r in zip(shapes, theta, radius, strict=True)])
     if proof.network_set is not None:
-        x *= min(1.0, np.sqrt(shrink * proof.network_set.level / float(proof.network_set.value(x))))
+        x = proof.network_set.scale_into(x, shrink)
     if proof.strip is not None:
         x *= min(1.0, shrink * proof.strip.bound / float(np.abs(x[:, 1]).max()))
     return x

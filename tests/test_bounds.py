@@ -139,7 +139,8 @@ def test_psc_proven_and_hkb_says_why_not() -> None:
     psc = prove_bounds(psc_net)
     assert psc.proven and psc.method == NODEWISE
     assert_stays_inside(psc_net, psc, n_runs=4, T=30.0)
-    hkb = prove_bounds(net.replace(coupling=HKBCoupling(a=-1.0, b=-1.0, c=0.15)))
+    # without the energy method (test_bounds_energy proves this case): why the other two fail
+    hkb = prove_bounds(net.replace(coupling=HKBCoupling(a=-1.0, b=-1.0, c=0.15)), methods=(NODEWISE, NETWORK))
     assert not hkb.proven and "node 1" in hkb.reason and "linear coupling" in hkb.reason
 
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from hkbproof.bounds import prove_bounds
+from hkbproof.bounds import NETWORK, NODEWISE, prove_bounds
 from hkbproof.bounds_strip import VelocityStrip, check_strip, margin, prove_strip, threshold
 from hkbproof.couplings import FullState, HKBCoupling, NoCoupling, PartialState
 from hkbproof.graphs import complete_graph
@@ -101,7 +101,7 @@ def test_where_the_strip_does_not_apply() -> None:
 
 def test_prove_bounds_reports_the_strip() -> None:
     net = load_network("paper-6")
-    hkb = prove_bounds(net.replace(coupling=HKB))
+    hkb = prove_bounds(net.replace(coupling=HKB), methods=(NODEWISE, NETWORK))  # the strip alone
     assert not hkb.proven and hkb.strip is not None and hkb.velocity_bound == hkb.strip.bound
     d = hkb.to_dict()
     assert d["box"] is None and d["velocity_strip"]["v_M"] == hkb.strip.bound

@@ -58,18 +58,21 @@ def test_unbounded_network_is_not_proven_and_exits_0(run_cli, tmp_path) -> None:
     assert "Status: **none" in md and "Not proven" in md and not list((tmp_path / "report").glob("*.png"))
 
 
-def test_hkb_proves_the_velocity_strip_alone(run_cli, tmp_path) -> None:
-    """HKB on paper-6: no set is proven (positions), the velocity strip is, and says so."""
+def test_hkb_proves_positions_by_the_network_energy(run_cli, tmp_path) -> None:
+    """HKB on paper-6: no product of node sets works; the network energy (an SOS certificate)
+    proves the positions, the velocity strip the velocities; the JSON carries the network set."""
     res = run_cli("bounds", "paper-6", "--coupling", "hkb", "--T", "60", "--format", "json", "--out", str(tmp_path))
     assert res.returncode == 0, res.stderr
     d = res.json()
-    assert d["proven"] is False and d["box"] is None and d["reason"]
+    assert d["proven"] is True and d["reason"] is None and "sum-of-squares" in d["method"]
     strip = d["velocity_strip"]
     assert strip is not None and all(c["passed"] for c in strip["checks"]) and "first exit" in strip["theorem"]
-    assert d["simulated"]["v_M"] <= strip["v_M"] <= 1.2 * d["simulated"]["v_M"]
-    assert d["velocity_tightness"] == pytest.approx(strip["v_M"] / d["simulated"]["v_M"])
+    assert d["box"]["v_M"] == strip["v_M"] and d["simulated"]["v_M"] <= strip["v_M"] <= 1.2 * d["simulated"]["v_M"]
+    assert d["simulated"]["p_M"] < d["box"]["p_M"] and all(n["W"] is None for n in d["nodes"])
+    assert d["network_set"]["W"].count("x6_2") > 0 and d["network_set"]["level"] > 0
+    assert d["certificate"]["margin"] > 0 and all(c["passed"] for c in d["checks"])
     md = (tmp_path / "bounds.md").read_text()
-    assert "Proven nonetheless: the velocities" in md and "bounds_velocity_strip.png" in md
+    assert "sum of squares" in md and "only dissipates" in md and "bounds_node_1.png" in md
     assert (tmp_path / "bounds_velocity_strip.png").stat().st_size > 10_000
 
 

@@ -9,7 +9,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..bounds import NETWORK, THEOREM_NETWORK, THEOREM_NODEWISE
+from ..bounds import ENERGY, NETWORK, THEOREM_NETWORK, THEOREM_NODEWISE
+from ..bounds_energy import THEOREM_ENERGY, EnergyCertificate, EnergySet
+from ..bounds_sets import NetworkCertificate, NetworkQuadratic
 from ..bounds_strip import THEOREM_STRIP
 from ..bounds_study import BoundsStudy
 from ..simulate import Trajectory
@@ -63,6 +65,11 @@ def _summary(study: BoundsStudy) -> list[Block]:
 
 
 def _why_loose(study: BoundsStudy) -> str:
+    if study.bounds.method == ENERGY:
+        return ("The proven box is more than twice the simulated sup. The level $R$ must exceed every state where "
+                "the energy can still grow, states far from the run (one node far out, the others near rest); and "
+                "each node's position is bounded as if it carried the whole level, its quartic weight "
+                "$\\lambda \\alpha_i / 4$ being small.")
     if study.bounds.method == NETWORK:
         return ("The proven box is more than twice the simulated sup. A sum-type set $V \\le R$ contains states in "
                 "which one node carries the whole level; the node sets inside it remove most of that, but their "
@@ -89,7 +96,18 @@ def _nodes(study: BoundsStudy) -> list[Block]:
          "arb check"), tuple(rows), caption="Node sets $\\{W_i \\le r_i\\}$ (floats printed to 4 digits; the JSON has "
                                             "them exactly). Input bound: the neighbours' part of the coupling "
                                             "(plus $A_\\zeta$) over their sets")]
-    if b.network_set is not None and b.certificate is not None:
+    if isinstance(b.certificate, EnergyCertificate):
+        ec = b.certificate
+        sizes = ", ".join(str(k) for k in sorted({len(blk.basis) for blk in ec.problem.blocks}, reverse=True))
+        blocks.append(Paragraph(
+            f"Network set: the energy $V(x) \\le R$ of the section below with $\\lambda$ = {float(ec.set.lam):g}, "
+            f"$R$ = {fmt(ec.set.level, 6)} ({fmt(ec.set.level / ec.estimated_level, 3)} x the level estimated "
+            f"as critical by a local search, {fmt(ec.estimated_level, 5)}), intersected with the velocity strip. "
+            f"Certificate: Gram matrices of sizes {sizes} in variables scaled by {ec.scale[0]:g} (positions) and "
+            f"{ec.scale[1]:g} (velocities), smallest eigenvalue margin {ec.solution.margin:.3g} from Clarabel "
+            f"({ec.solution.seconds:.0f} s), then checked exactly. The JSON has $V$ exactly; the positions are "
+            "bounded node by node from $V \\le R$."))
+    elif isinstance(b.network_set, NetworkQuadratic) and isinstance(b.certificate, NetworkCertificate):
         ns, cert = b.network_set, b.certificate
         p = ns.node_set
         blocks.append(Paragraph(
@@ -109,6 +127,15 @@ def _argument(study: BoundsStudy) -> list[Block]:
             "$e_i = x_i - \\bar x$): the mean and the disagreement in one function, closing the loop between them. "
             "A product of node sets (the node-wise small gain) cannot close under this coupling: each node follows "
             "its neighbours' average, the loop gain is 1.")]
+    elif b.method == ENERGY:
+        blocks += [Paragraph(THEOREM_ENERGY), Paragraph(
+            "Here $V = \\sum_i N_i W_i(x_i) + (\\lambda/2) \\sum_{ij} a_{ij} K(x_{i1} - x_{j1})$ with "
+            "$W_i = v^2/2 + \\lambda p v + \\omega_i^2 p^2/2 + \\lambda \\alpha_i p^4/4 - \\lambda \\gamma_i p^2/2$ "
+            "and "
+            "$K(d) = \\int_0^d s \\kappa(s) ds$, $\\kappa(d) = -c (a + b d^2) \\ge 0$: along the field "
+            "(derived by sympy, exact) $\\dot V = \\sum_i N_i h_i(x_i) - \\frac12 \\sum_{ij} a_{ij} \\kappa_{ij} "
+            "(v_i - v_j)^2$, the coupling only dissipates. A product of node sets cannot work under this coupling "
+            "(see below): the energy bounds the network as a whole.")]
     elif b.proven:
         blocks.append(Paragraph(THEOREM_NODEWISE))
         blocks.append(Paragraph(
@@ -131,13 +158,23 @@ def _checks(study: BoundsStudy) -> list[Block]:
     if checks:
         blocks.append(Table(("claim", "passed", "detail"),
                             tuple((c, "yes" if ok else "**NO**", d) for c, ok, d in checks),
-                            caption="Re-checked in interval arithmetic (python-flint arb), independent of the search"))
-    blocks.append(Bullets((
-        "Rigorous: every boundary inequality, over the whole level curve (a cover of the angle by intervals; cos, sin, "
-        "sqrt in arb) and over every admissible input; the model's numbers enter as balls containing the exact values.",
-        "Not part of the proof: the search that proposed the sets (floats, Nelder-Mead, sampled curves) and the "
-        "simulation, which only measures the tightness.",
-    )))
+                            caption="Re-checked in interval (python-flint arb) or exact arithmetic, independent of "
+                                    "the search"))
+    if b.method == ENERGY:
+        bullets = ("Rigorous: the identity of the certificate, with its residual computed in exact rationals (the "
+                   "model's floats and the solver's floats taken as the rationals they are) and absorbed into the Gram "
+                   "matrices, whose positive definiteness is proven by a float Cholesky with its rounding bounded in "
+                   "arb; the strip's margins and the position bounds in arb.",
+                   "Not part of the proof: the local search that proposed the level, the solver's status and margin, "
+                   "and the simulation, which only measures the tightness.")
+    else:
+        bullets = (
+            "Rigorous: every boundary inequality, over the whole level curve (a cover of the angle by intervals; cos, "
+            "sin, sqrt in arb) and over every admissible input; the model's numbers enter as balls containing the "
+            "exact values.",
+            "Not part of the proof: the search that proposed the sets (floats, Nelder-Mead, sampled curves) and the "
+            "simulation, which only measures the tightness.")
+    blocks.append(Bullets(bullets))
     if b.attempts:
         blocks.append(Table(("method tried", "why it did not prove the bounds"), tuple(b.attempts)))
     blocks += _obstruction(study)
@@ -229,7 +266,11 @@ def bounds_figures(study: BoundsStudy) -> dict[str, Callable[[Path], None]]:
                 c = nb.set.boundary(theta)
                 ax.plot(c[:, 0], c[:, 1], "-", color="k", lw=1.8, label="proven set")
             ns = study.bounds.network_set
-            if ns is not None:
+            if isinstance(ns, EnergySet):
+                pm, vm = nb.p_max, nb.v_max
+                ax.plot([-pm, pm, pm, -pm, -pm], [-vm, -vm, vm, vm, -vm], "-", color="k", lw=1.4,
+                        label="proven box (energy set)")
+            elif ns is not None:
                 c = ns.node_set.with_level(ns.level / ns.counts[k]).boundary(theta)
                 ax.plot(c[:, 0], c[:, 1], ":", color="0.5", lw=1.2, label="network set alone")
             if study.bounds.strip is not None:

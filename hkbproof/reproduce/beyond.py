@@ -83,6 +83,8 @@ def proven_bounds(ctx: Context) -> Section:
                 reason="the corollary's hypothesis 4 is proven here; the paper's box is a measurement with margin"))
     not_proven = [f"{name}, {coupling.kind}" for (name, coupling), r in zip(BOUNDS_CASES, data, strict=True)
                   if not r["proven"]]
+    hkb = [r for (_, coupling), r in zip(BOUNDS_CASES, data, strict=True) if coupling.kind == "hkb" and r["proven"]]
+    hkb_ratio = "" if not hkb else f" ({hkb[0]['box'][0] / hkb[0]['simulated'][0]:.2f}× the run's)"  # type: ignore
     verdicts = (
         Verdict(item="Trajectory bounds of the paper's examples (hypothesis 4 of the corollary, the box of "
                      "Theorem 1)", paper="read off simulations",
@@ -90,7 +92,7 @@ def proven_bounds(ctx: Context) -> Section:
                      f"{max(proven_ratios, default=math.nan):.2f}× of the simulated sup"
                      + (f"; not proven: {', '.join(not_proven)}" if not_proven else ""),
                 verdict="beyond the paper",
-                reason="forward-invariant sets re-checked in interval arithmetic (`hkbproof bounds`)"),
+                reason="forward-invariant sets re-checked in interval or exact arithmetic (`hkbproof bounds`)"),
         *quad_rows,
     )
     blocks: tuple[Block, ...] = (
@@ -101,9 +103,12 @@ def proven_bounds(ctx: Context) -> Section:
         Paragraph("Under the HKB coupling on paper-6 no product of node sets can be invariant: at the point where a "
                   "node's set crosses the position axis, the neighbours' HKB input exceeds the node's own restoring "
                   "force for every crossing point (`hkbproof bounds paper-6 --coupling hkb` gives the numbers, read "
-                  "off the simulated orbits: an estimate). The network method needs a linear coupling. The "
-                  "velocities are proven nonetheless: the HKB coupling with a, b ≤ 0 can only slow the fastest node, "
-                  "so the strip $|x_{i2}| \\le B$ is forward invariant whatever the positions (`bounds_strip`)."),
+                  "off the simulated orbits: an estimate). The velocities are proven by the strip: the HKB coupling "
+                  "with a, b ≤ 0 can only slow the fastest node, so $|x_{i2}| \\le B$ is forward invariant whatever "
+                  "the positions (`bounds_strip`). The positions are proven by a network energy whose coupling only "
+                  "dissipates, inside the strip, with a sum-of-squares certificate checked exactly (`bounds_energy`); "
+                  f"its box is loose in the positions{hkb_ratio}, because the level must exceed every state where the "
+                  "energy can still grow and each node is bounded as if it carried the whole level."),
     )
     return Section(name="provenBounds", title="Proven trajectory boxes for the paper's examples", blocks=blocks,
                    verdicts=verdicts, data={"cases": data})

@@ -1,0 +1,57 @@
+"""`sos`: the exact check of a sum-of-squares certificate accepts a true one and rejects
+tampered ones (changed multiplier, level, Gram entry, target)."""
+
+from __future__ import annotations
+
+import dataclasses
+from fractions import Fraction
+
+import numpy as np
+
+from hkbproof import sos
+
+
+def _circle_problem(level: float) -> sos.SosProblem:
+    """-(x^2 + y^2) + 2 > 0 on the circle x^2 + y^2 = level: true exactly when level < 2."""
+    one, x2, y2 = sos.monomial(2), sos.monomial(2, 0, 0), sos.monomial(2, 1, 1)
+    return sos.SosProblem(target={one: Fraction(2), x2: Fraction(-1), y2: Fraction(-1)}, free_basis=(one,),
+                          free_weight={x2: Fraction(1), y2: Fraction(1), one: Fraction(-level)},
+                          blocks=(sos.Block(basis=(one, sos.monomial(2, 0), sos.monomial(2, 1)),
+                                            weight=sos.constant(2, 1)),))
+
+
+def test_true_certificate_is_proven_and_tampered_ones_are_not() -> None:
+    prob = _circle_problem(1.5)
+    sol = sos.solve(prob)
+    assert sol.margin > 0
+    ok, detail = sos.check(prob, sol)
+    assert ok, detail
+    # the same certificate for another level, a changed multiplier, a changed Gram entry
+    assert not sos.check(_circle_problem(1.9), sol)[0]
+    assert not sos.check(prob, dataclasses.replace(sol, free=sol.free * 1.5))[0]
+    g = sol.grams[0].copy()
+    g[0, 0] -= 2 * sol.margin + 1.0
+    assert not sos.check(prob, dataclasses.replace(sol, grams=(g,)))[0]
+
+
+def test_false_claims_have_no_certificate() -> None:
+    prob = _circle_problem(2.5)  # -(x^2 + y^2) + 2 = -0.5 on that circle
+    sol = sos.solve(prob)
+    assert sol.margin <= 0 or not sos.check(prob, sol)[0]
+
+
+def test_a_residual_no_block_can_hold_is_rejected() -> None:
+    prob = _circle_problem(1.5)
+    sol = sos.solve(prob)
+    target = dict(prob.target)
+    target[sos.monomial(2, 0, 0, 0)] = Fraction(1, 10**6)  # x^3: outside the span of the basis {1, x, y}
+    ok, detail = sos.check(dataclasses.replace(prob, target=target), sol)
+    assert not ok and "no sum-of-squares block" in detail
+
+
+def test_polynomial_helpers_are_exact() -> None:
+    p = {sos.monomial(1, 0): Fraction(1, 3), sos.monomial(1): Fraction(1)}
+    sq = sos.times(p, p)
+    assert sq == {sos.monomial(1, 0, 0): Fraction(1, 9), sos.monomial(1, 0): Fraction(2, 3), sos.monomial(1): 1}
+    assert sos.plus(sq, sq, scale=(1, -1)) == {m: 0 for m in sq}
+    assert np.isclose(float(sum(sq.values())), 16 / 9)
