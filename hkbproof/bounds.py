@@ -232,16 +232,19 @@ def _network(network: Network, contain_x0: bool) -> ProvenBounds | str:
 def _energy(network: Network, strip: VelocityStrip | None, contain_x0: bool) -> ProvenBounds | str:
     if strip is None:
         return "needs the velocity strip (a coupling that aligns velocities, alpha_i > 0)"
-    cert = bounds_energy.prove_energy(network, strip.bound, contain_x0=contain_x0)
+    from .bounds_energy_search import prove_energy
+
+    cert = prove_energy(network, strip.bound, contain_x0=contain_x0)
     if isinstance(cert, str):
         return cert
     ok, detail = cert.check()  # prove_energy returned it checked; the result records its own re-check
-    pmax = bounds_energy.node_position_bounds(network, cert.set.level, cert.set.lam)
+    pmax = bounds_energy.position_bounds(network, cert.set.V, cert.set.level, strip.bound, cert.set.lam)
     nodes = tuple(NodeBound(id=network.node_ids[k], set=None, p_max=pmax[k], v_max=strip.bound, input_bound=None,
                             check=None) for k in range(network.N))
     rows = ((f"dV/dt < 0 on {{V = R}} within the strip, R = {cert.set.level:.6g} (sum of squares, exact residual)",
              ok, detail),
-            ("position bounds from V <= R (quartic per node, arb)", True, f"p_max = {max(pmax):.6g}"))
+            ("position bounds on the set (quartic per node in arb; the largest by SOS, exact check)", True,
+             f"p_max = {max(pmax):.6g}"))
     inside = float(cert.set.value(network.x0)) <= cert.set.level
     return ProvenBounds(proven=ok, method=ENERGY, coupling=network.coupling, box=_box(nodes) if ok else None,
                         reason=None if ok else detail, nodes=nodes, network_set=cert.set, certificate=cert,

@@ -30,9 +30,11 @@ computed exactly and absorbed (`sos.check`).  With the strip, the set {V <= R} a
 forward invariant (THEOREM_ENERGY), and each node's position is bounded on it by
 N_k W_k <= R - sum_{j != k} N_j min W_j (K >= 0), a quartic in p_k solved in arb.
 
-The level R is proposed by a float estimate (the largest level where a local search finds
-dV/dt >= 0 on {V = R} in the strip) and raised until the certificate is proven.  The program's
-size grows as N^3 (the cubic monomials), so the method is offered up to MAX_NODES nodes.
+The level R is proposed by a float estimate (`bounds_energy_search`: the largest level where
+a local search finds dV/dt >= 0 on {V = R} in the strip) and raised until the certificate is
+proven.  The program's size grows as N^3 (the cubic monomials), so the method is offered up to
+MAX_NODES nodes.  The largest position bounds are then tightened by a second, smaller SOS
+program each (max p_k^2 on the set, `position_problem`), checked the same way.
 """
 
 from __future__ import annotations
@@ -40,13 +42,11 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
-import time
 from fractions import Fraction
 from typing import Any
 
 import numpy as np
 import sympy as sp
-from scipy.optimize import minimize
 
 from . import sos
 from .intervals import arb, upper
@@ -196,88 +196,71 @@ def _exact(expr: sp.Expr, gens: tuple[sp.Symbol, ...], scale: tuple[Fraction, ..
     return {m: c * math.prod((s**e for s, e in zip(scale, m, strict=True)), start=Fraction(1)) for m, c in poly.items()}
 
 
+def _scaled(n: int, scale: tuple[float, float]) -> tuple[Fraction, ...]:
+    return (Fraction(scale[0]),) * n + (Fraction(scale[1]),) * n
+
+
+def _strip_blocks(n: int, strip: float, sc: tuple[Fraction, ...]) -> list[sos.Block]:
+    """sigma_j (B^2 - v_j^2) with sigma_j = q_j + x^T Q_j x, in the scaled variables."""
+    m = 2 * n
+    linear = tuple(sos.monomial(m, i) for i in range(m))
+    blocks = []
+    for j in range(n):
+        weight = {sos.monomial(m): (Fraction(strip) / sc[n + j]) ** 2, sos.monomial(m, n + j, n + j): Fraction(-1)}
+        blocks += [sos.Block(basis=(sos.monomial(m),), weight=weight), sos.Block(basis=linear, weight=weight)]
+    return blocks
+
+
 def sos_problem(V: sp.Expr, dV: sp.Expr, n: int, level: float, strip: float,
                 scale: tuple[float, float]) -> sos.SosProblem:
     """The identity of the module docstring in the scaled variables p = scale[0] y_p,
     v = scale[1] y_v (exact: the scales are powers of two)."""
     p, v = symbols(n)
-    gens = (*p, *v)
-    sc = tuple(Fraction(scale[0]) for _ in p) + tuple(Fraction(scale[1]) for _ in v)
+    sc = _scaled(n, scale)
     m = 2 * n
 
     def mono(*k: int) -> sos.Monomial:
         return sos.monomial(m, *k)
 
-    target = sos.plus(_exact(dV, gens, sc), scale=(-1,))
-    free_weight = sos.plus(_exact(V, gens, sc), sos.constant(m, Fraction(level)), scale=(1, -1))
+    target = sos.plus(_exact(dV, (*p, *v), sc), scale=(-1,))
+    free_weight = sos.plus(_exact(V, (*p, *v), sc), sos.constant(m, Fraction(level)), scale=(1, -1))
     free_basis = (mono(), *(mono(i, j) for i in range(n) for j in range(i, n)))
     even = (mono(), *(mono(i, j) for i in range(m) for j in range(i, m)))
     odd = (*(mono(i) for i in range(m)), *(mono(i, j, k) for i in range(n) for j in range(i, n) for k in range(j, n)))
-    linear = tuple(mono(i) for i in range(m))
-    blocks = [sos.Block(basis=even, weight=sos.constant(m, 1)), sos.Block(basis=odd, weight=sos.constant(m, 1))]
-    for j in range(n):
-        weight = {mono(): (Fraction(strip) / sc[n + j]) ** 2, mono(n + j, n + j): Fraction(-1)}
-        blocks += [sos.Block(basis=(mono(),), weight=weight), sos.Block(basis=linear, weight=weight)]
+    blocks = [sos.Block(basis=even, weight=sos.constant(m, 1)), sos.Block(basis=odd, weight=sos.constant(m, 1)),
+              *_strip_blocks(n, strip, sc)]
     return sos.SosProblem(target=target, free_basis=free_basis, free_weight=free_weight, blocks=tuple(blocks))
 
 
-class _Numeric:
-    """V, dV/dt and their gradients as numpy functions of the flat state (p_1..p_N, v_1..v_N)."""
-
-    def __init__(self, V: sp.Expr, dV: sp.Expr, n: int):
-        p, v = symbols(n)
-        gens = [*p, *v]
-        self.V = sp.lambdify([gens], V, "numpy")
-        self.dV = sp.lambdify([gens], dV, "numpy")
-        self.gV = sp.lambdify([gens], [sp.diff(V, g) for g in gens], "numpy")
-        self.gdV = sp.lambdify([gens], [sp.diff(dV, g) for g in gens], "numpy")
-        self.n = n
-
-
-def _worst_rate(num: _Numeric, level: float, strip: float, rng: np.random.Generator, starts: int = 8) -> float:
-    """max dV/dt on {V = level} within the strip, by SLSQP from the best of random points
-    scaled onto the level set (an estimate: a local search)."""
-    n = num.n
-    pts = rng.normal(size=(400, 2 * n))
-    best = []
-    for x in pts:
-        lo, hi = 0.0, 1.0
-        while num.V(hi * x) < level and hi < 1e6:
-            hi *= 2
-        for _ in range(40):
-            mid = 0.5 * (lo + hi)
-            lo, hi = (mid, hi) if num.V(mid * x) < level else (lo, mid)
-        y = hi * x
-        y[n:] = np.clip(y[n:], -strip, strip)
-        best.append((float(num.dV(y)), y))
-    best.sort(key=lambda t: -t[0])
-    worst = best[0][0]
-    cons = [{"type": "eq", "fun": lambda y: num.V(y) - level, "jac": lambda y: np.asarray(num.gV(y))}]
-    for _, y0 in best[:starts]:
-        r = minimize(lambda y: -num.dV(y), y0, jac=lambda y: -np.asarray(num.gdV(y)), method="SLSQP",
-                     constraints=cons, bounds=[(None, None)] * n + [(-strip, strip)] * n, options={"maxiter": 300})
-        if abs(num.V(r.x) - level) <= 1e-6 * level and np.all(np.abs(r.x[n:]) <= strip):
-            worst = max(worst, float(num.dV(r.x)))
-    return worst
+def position_problem(V: sp.Expr, n: int, k: int, level: float, strip: float,
+                     scale: tuple[float, float]) -> sos.SosProblem:
+    """P^2 - y_k^2 = tau (R - V) + sum_j sigma_j (B^2 - v_j^2) + sigma_0, tau >= 0, with y = P^2
+    the free coefficient (to be minimised): then |p_k| <= scale[0] P on {V <= R} and the strip."""
+    p, v = symbols(n)
+    sc = _scaled(n, scale)
+    m = 2 * n
+    one = sos.monomial(m)
+    even = (one, *(sos.monomial(m, i, j) for i in range(m) for j in range(i, m)))
+    below = sos.plus(sos.constant(m, Fraction(level)), _exact(V, (*p, *v), sc), scale=(1, -1))
+    blocks = [sos.Block(basis=even, weight=sos.constant(m, 1)),
+              sos.Block(basis=tuple(sos.monomial(m, i) for i in range(m)), weight=sos.constant(m, 1)),
+              sos.Block(basis=(one,), weight=below), *_strip_blocks(n, strip, sc)]
+    return sos.SosProblem(target={sos.monomial(m, k, k): Fraction(-1)}, free_basis=(one,),
+                          free_weight=sos.constant(m, -1), blocks=tuple(blocks))
 
 
-def critical_level(num: _Numeric, strip: float, floor: float, seed: int = 0) -> float:
-    """An estimate of the smallest R beyond which dV/dt < 0 on {V = R} in the strip: doubling
-    from `floor` until the local search finds no increase, then bisection (8 steps)."""
-    rng = np.random.default_rng(seed)
-    lo, hi = 0.0, max(floor, 1e-3)
-    while _worst_rate(num, hi, strip, rng) >= 0:
-        lo, hi = hi, 2 * hi
-        if hi > 1e8:
-            return math.inf
-    for _ in range(8):
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if _worst_rate(num, mid, strip, rng) >= 0 else (lo, mid)
-    return hi
-
-
-def _pow2(x: float) -> float:
-    return float(2.0 ** math.ceil(math.log2(max(x, 1e-3))))
+def sos_position_bound(V: sp.Expr, n: int, k: int, level: float, strip: float,
+                       scale: tuple[float, float]) -> float | None:
+    """A proven bound of |p_k| on {V <= level} and the strip by `position_problem` (the
+    solver's P^2 raised by 1e-6 relative for slack, then checked exactly), or None."""
+    prob = position_problem(V, n, k, level, strip, scale)
+    sol = sos.solve(prob, cost=[1.0])
+    if not math.isfinite(sol.margin) or not sol.free[0] > 0:
+        return None
+    sol = dataclasses.replace(sol, free=np.array([float(sol.free[0]) * (1 + 1e-6) + 1e-9]))
+    if not sos.check(prob, sol)[0]:
+        return None
+    return upper(arb(float(sol.free[0])).sqrt() * arb(scale[0]))
 
 
 def node_position_bounds(network: Network, level: float, lam: Fraction = LAMBDA) -> list[float]:
@@ -305,36 +288,24 @@ def node_position_bounds(network: Network, level: float, lam: Fraction = LAMBDA)
     return out
 
 
-def prove_energy(network: Network, strip: float, *, contain_x0: bool = True) -> EnergyCertificate | str:
-    """The certificate at the lowest level tried for which it is proven, or why there is none."""
-    t0 = time.perf_counter()
-    why = applies(network)
-    if why is not None:
-        return why
-    V, dV = energy(network)
-    num = _Numeric(V, dV, network.N)
-    flat0 = np.concatenate([network.x0[:, 0], network.x0[:, 1]])
-    v0 = float(num.V(flat0))
-    estimate = critical_level(num, strip, floor=max(v0, 1.0))
-    if not math.isfinite(estimate):
-        return "the local search finds dV/dt >= 0 on every level set tried (up to 1e8)"
-    tried = []
-    for raise_ in RAISES:
-        level = raise_ * estimate
-        if contain_x0:
-            level = max(level, 1.01 * v0)
-        pmax = max(node_position_bounds(network, level))
-        scale = (_pow2(pmax), _pow2(strip))
-        problem = sos_problem(V, dV, network.N, level, strip, scale)
-        sol = sos.solve(problem)
-        tried.append(f"R = {level:.4g}: margin {sol.margin:.2e} ({sol.status})")
-        if sol.margin <= 0:
-            continue
-        cert = EnergyCertificate(set=EnergySet(V=V, level=level, lam=LAMBDA, n=network.N), strip=strip, scale=scale,
-                                 problem=problem, solution=sol, estimated_level=estimate,
-                                 seconds=time.perf_counter() - t0)
-        ok, detail = cert.check()
-        if ok:
-            return cert
-        tried[-1] += f", not proven: {detail}"
-    return "no level closed the certificate (" + "; ".join(tried) + ")"
+def position_bounds(network: Network, V: sp.Expr, level: float, strip: float, lam: Fraction = LAMBDA
+                    ) -> list[float]:
+    """Per node a proven bound of |p_k| on the set: the quartic bound of `node_position_bounds`
+    for all, tightened by `sos_position_bound` for the largest ones in turn until the largest
+    tightened bound exceeds every untightened one (so the box's p_M is the SOS bound)."""
+    out = node_position_bounds(network, level, lam)
+    scale = (pow2_scale(max(out)), pow2_scale(strip))
+    done: set[int] = set()
+    while True:
+        k = max((i for i in range(network.N) if i not in done), key=lambda i: out[i], default=None)
+        if k is None or (done and max(out[i] for i in done) >= out[k]):
+            return out
+        tight = sos_position_bound(V, network.N, k, level, strip, scale)
+        if tight is not None:
+            out[k] = min(out[k], tight)
+        done.add(k)
+
+
+def pow2_scale(x: float) -> float:
+    """The power of two at or above x: exact scales for the SOS programs."""
+    return float(2.0 ** math.ceil(math.log2(max(x, 1e-3))))

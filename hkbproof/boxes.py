@@ -9,7 +9,9 @@ engine (QUAD's hypothesis 4, the contraction analysis's z1max, z2max).
   no method proves one;
 * `"simulated"`: the sup over nodes and time of one run from x0 (status estimate);
 * `"auto"` (the default): proven if a proof is found (tried for up to AUTO_PROVE_MAX_NODES
-  nodes), else simulated, saying why the proof was not used.
+  nodes), else simulated, saying why the proof was not used.  (QUAD's `validate.certify_on_box`
+  also falls back to the run's box when the proven box is too loose for a certificate and the
+  run's box gives one: an estimate, labelled as one.)
 
 The choice records the simulated sup beside the proven box, so that reports can show how
 tight the proof is."""

@@ -127,9 +127,10 @@ def _gram_map(basis: Sequence[Monomial], weight: Poly, row: dict[Monomial, int])
     return rows, cols, vals
 
 
-def solve(problem: SosProblem) -> SosSolution:
-    """Maximise the margin t (every G_m >= t I, t <= 1) subject to the identity, by Clarabel.
-    A positive margin is a proposal only: `check` decides."""
+def solve(problem: SosProblem, cost: Sequence[float] | None = None, floor: float = 1e-4) -> SosSolution:
+    """Maximise the margin t (every G_m >= t I, t <= 1) subject to the identity, by Clarabel;
+    with `cost`, minimise cost . y with every G_m >= floor I instead.  The result is a
+    proposal only: `check` decides."""
     row: dict[Monomial, int] = {}
     parts: list[tuple[tuple[list[int], list[int], list[float]], Any]] = []
     y = cp.Variable(len(problem.free_basis))
@@ -154,7 +155,10 @@ def solve(problem: SosProblem) -> SosSolution:
     for m, c in problem.target.items():
         rhs[row[m]] = float(c)
     expr = sum(sps.csr_array((v, (r, c)), shape=(len(row), var.shape[0])) @ var for (r, c, v), var in parts)
-    prob = cp.Problem(cp.Maximize(t), [*cons, expr == rhs])
+    if cost is not None:
+        cons.append(t == floor)
+    objective = cp.Maximize(t) if cost is None else cp.Minimize(np.asarray(cost, dtype=float) @ y)
+    prob = cp.Problem(objective, [*cons, expr == rhs])
     prob.solve(solver=cp.CLARABEL)
     ok = prob.status in ("optimal", "optimal_inaccurate") and t.value is not None
     return SosSolution(free=np.asarray(y.value if ok else np.zeros(y.shape), dtype=float),

@@ -150,8 +150,19 @@ def certify_on_box(network: Network, bounds: BoxMode, run: Trajectory | None,
     network's coupling), and QUAD on it; the run is also the check that a given box holds."""
     choice = choose_box(network, bounds, run)
     runs = ((run.t, run.x),) if run is not None else ()
-    return choice, certify_quad(network, box=choice.box, box_source=choice.source, box_detail=choice.detail,
-                                split=split or default_split(network), runs=runs)
+    split = split or default_split(network)
+    result = certify_quad(network, box=choice.box, box_source=choice.source, box_detail=choice.detail, split=split,
+                          runs=runs)
+    if bounds != "auto" or choice.source != "proven" or result.certified or run is None:
+        return choice, result
+    # auto: a proven box on which QUAD fails (a loose box has larger M_i) gives way to the run's box, if that
+    # certifies (an estimate, labelled as one); otherwise the proven box's verdict stands
+    pm, vm = choice.box.x1_max, choice.box.x2_max
+    fallback = dataclasses.replace(choose_box(network, "simulated", run), proof_failed=(
+        f"QUAD is not certified on the proven box ({pm:.4g}, {vm:.4g}); the run's box is used instead"))
+    on_run = certify_quad(network, box=fallback.box, box_source=fallback.source, box_detail=fallback.detail,
+                          split=split, runs=runs)
+    return (fallback, on_run) if on_run.certified else (choice, result)
 
 
 def quad_study(network: Network, *, c: float | None = None, bounds: BoxMode = "auto",

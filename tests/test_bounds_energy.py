@@ -60,7 +60,7 @@ def test_paper6_hkb_positions_proven(hkb6) -> None:
     assert all(ok for _, ok, _ in proof.checks)
     sim = trajectory_bounds(simulate(net, T=200.0))
     assert proof.box is not None and proof.strip is not None
-    assert sim[0] < proof.box[0] < 3.0 * sim[0]  # 10.48 against 3.74: loose in the positions (see RESULTS.md)
+    assert sim[0] < proof.box[0] < 2.7 * sim[0]  # 9.53 against 3.74: loose in the positions (see RESULTS.md)
     assert sim[1] < proof.box[1] == proof.strip.bound < 1.2 * sim[1]
     assert all(nb.set is None for nb in proof.nodes) and proof.network_set is not None
     assert proof.network_set.level > float(proof.network_set.value(net.x0))
@@ -87,6 +87,28 @@ def test_tampered_energy_certificates_are_rejected(hkb6) -> None:
     V2, dV2 = bounds_energy.energy(weak)  # another network's field
     other = bounds_energy.sos_problem(V2, dV2, net.N, cert.set.level, cert.strip, cert.scale)
     assert not sos.check(other, cert.solution)[0]
+
+
+def test_position_bounds_are_proven_and_hold_on_the_set(hkb6) -> None:
+    net, proof = hkb6
+    ns = proof.network_set
+    assert isinstance(ns, bounds_energy.EnergySet) and proof.box is not None and proof.strip is not None
+    quartic = bounds_energy.node_position_bounds(net, ns.level)
+    k = int(np.argmax(quartic))
+    assert proof.box[0] == proof.nodes[k].p_max < quartic[k]  # the SOS bound tightened the largest one
+    assert all(nb.p_max <= q for nb, q in zip(proof.nodes, quartic, strict=True))
+    # states of the set, pushed out to its boundary along random rays, stay inside every node's bound
+    rng = np.random.default_rng(5)
+    box = np.array([[nb.p_max, nb.v_max] for nb in proof.nodes])
+    for _ in range(300):
+        x = ns.scale_into(rng.uniform(-1, 1, (net.N, 2)) * box, 1.0)
+        assert np.all(np.abs(x[:, 0]) <= box[:, 0])
+    # the same certificate with a 10 % lower bound is rejected
+    scale = (bounds_energy.pow2_scale(max(quartic)), bounds_energy.pow2_scale(proof.strip.bound))
+    prob = bounds_energy.position_problem(ns.V, net.N, k, ns.level, proof.strip.bound, scale)
+    sol = sos.solve(prob, cost=[1.0])
+    assert sos.check(prob, dataclasses.replace(sol, free=sol.free * (1 + 1e-6) + 1e-9))[0]
+    assert not sos.check(prob, dataclasses.replace(sol, free=sol.free * 0.81))[0]
 
 
 def test_runs_from_the_proven_set_stay_inside(hkb6) -> None:

@@ -10,6 +10,7 @@ from hkbproof import boxes
 from hkbproof.contraction import analyse_contraction
 from hkbproof.couplings import FullState, HKBCoupling
 from hkbproof.io import load_network
+from hkbproof.model import Entrainment
 from hkbproof.validate import quad_study
 
 
@@ -32,12 +33,16 @@ def test_quad_paper5_with_proven_bounds_is_proven_and_compared_with_the_papers_b
     assert "On the paper's box" in md and f"{pub['epsilon']:.5g}" in md
 
 
+FORCED_HKB = dict(coupling=HKBCoupling(a=-1.0, b=-1.0, c=0.15), entrainment=Entrainment(amplitude=0.3, frequency=0.5))
+
+
 def test_auto_falls_back_to_the_simulation_and_says_why() -> None:
-    net = load_network("paper-6").replace(coupling=HKBCoupling(a=-1.0, b=-1.0, c=0.15))
+    net = load_network("paper-6").replace(**FORCED_HKB)  # the energy method does not take the entrainment
     st = quad_study(net, T=20.0, scan_points=0, region_points=0)
     assert st.box is not None and st.box.source == "estimated" and st.box.proof is None
     assert st.result.status in ("estimate", "none") and not st.result.certified
     assert st.box.proof_failed and "node-wise small gain" in st.box.proof_failed
+    assert "entrainment" in st.box.proof_failed
     assert "no proven box" in st.result.box_detail
     d = st.to_dict()
     assert d["bounds_source"] == "estimated" and d["box"]["proof_failed"] == st.box.proof_failed
@@ -58,7 +63,8 @@ def test_proven_bounds_are_refused_beyond_the_node_limit(monkeypatch) -> None:
 
 
 def test_proven_bounds_that_cannot_be_proven_exit_1_with_one_line(run_cli) -> None:
-    res = run_cli("quad", "paper-6", "--coupling", "hkb", "--bounds", "proven", "--T", "10", "--scan-points", "0")
+    res = run_cli("quad", "paper-6", "--coupling", "hkb", "--entrain-amplitude", "0.3", "--entrain-frequency", "0.5",
+                  "--bounds", "proven", "--T", "10", "--scan-points", "0")
     assert res.returncode == 1 and "Traceback" not in res.stderr
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1 and "no trajectory bounds could be proven" in lines[0] and "--bounds" in lines[0]

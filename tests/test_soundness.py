@@ -33,5 +33,7 @@ def test_the_campaign_certifies_enough_to_mean_something(summary) -> None:
     assert counts["quad_certified"] >= 12 and counts["runs_checked"] >= 30
     assert counts["quad_by_coupling"]["fsc"] >= 6 and counts["quad_by_coupling"]["psc"] >= 3
     assert counts["contraction_certified"] == 2
-    assert counts["bounds_cases"] == 3 and counts["bounds_proven"] >= 2 and counts["bounds_strip_only"] >= 1
+    # the HKB case is proven since the network energy (a strip alone before): every case proves something
+    assert counts["bounds_cases"] == 3 and counts["bounds_proven"] >= 2
+    assert counts["bounds_proven"] + counts["bounds_strip_only"] == 3
     assert counts["bounds_runs_checked"] >= 6
