@@ -153,7 +153,7 @@ def certify_on_box(network: Network, bounds: BoxMode, run: Trajectory | None,
     split = split or default_split(network)
     result = certify_quad(network, box=choice.box, box_source=choice.source, box_detail=choice.detail, split=split,
                           runs=runs)
-    if bounds != "auto" or choice.source != "proven" or result.certified or run is None:
+    if bounds != "auto" or choice.source != "proven" or result.status != "none" or run is None:
         return choice, result
     # auto: a proven box on which QUAD fails (a loose box has larger M_i) gives way to the run's box, if that
     # certifies (an estimate, labelled as one); otherwise the proven box's verdict stands
@@ -162,7 +162,7 @@ def certify_on_box(network: Network, bounds: BoxMode, run: Trajectory | None,
         f"QUAD is not certified on the proven box ({pm:.4g}, {vm:.4g}); the run's box is used instead"))
     on_run = certify_quad(network, box=fallback.box, box_source=fallback.source, box_detail=fallback.detail,
                           split=split, runs=runs)
-    return (fallback, on_run) if on_run.certified else (choice, result)
+    return (fallback, on_run) if on_run.status != "none" else (choice, result)
 
 
 def quad_study(network: Network, *, c: float | None = None, bounds: BoxMode = "auto",

@@ -10,7 +10,7 @@ from hkbproof import boxes
 from hkbproof.contraction import analyse_contraction
 from hkbproof.couplings import FullState, HKBCoupling
 from hkbproof.io import load_network
-from hkbproof.model import Entrainment
+from hkbproof.model import Box, Entrainment
 from hkbproof.validate import quad_study
 
 
@@ -46,6 +46,26 @@ def test_auto_falls_back_to_the_simulation_and_says_why() -> None:
     assert "no proven box" in st.result.box_detail
     d = st.to_dict()
     assert d["bounds_source"] == "estimated" and d["box"]["proof_failed"] == st.box.proof_failed
+
+
+def test_auto_gives_way_to_the_run_box_when_the_proven_box_is_too_loose(monkeypatch) -> None:
+    """A proven box on which QUAD fails (here a stand-in, 30x the run's) gives way to the run's
+    box when that one certifies: an estimate, saying why."""
+    from hkbproof import validate
+    from hkbproof.simulate import simulate
+
+    real = validate.choose_box
+    loose = boxes.BoxChoice(box=Box(x1_max=60.0, x2_max=20.0), source="proven", detail="a stand-in proof")
+    monkeypatch.setattr(validate, "choose_box",
+                        lambda net, mode, run: loose if mode == "auto" else real(net, mode, run))
+    net = load_network("paper-5").replace(coupling=HKBCoupling(a=-1.0, b=-1.0, c=2.0))
+    traj = simulate(net, T=30.0)
+    assert validate.certify_quad(net, box=loose.box, box_source="proven", box_detail="").status == "none"
+    choice, res = validate.certify_on_box(net, "auto", traj)
+    assert choice.source == "estimated" and res.status == "estimate"
+    assert "not certified on the proven box (60, 20)" in str(choice.proof_failed)
+    choice, res = validate.certify_on_box(net, "proven", traj)  # asked for proven: no fallback
+    assert choice is loose or choice.source == "proven"
 
 
 def test_auto_skips_the_proof_on_large_networks(monkeypatch) -> None:

@@ -183,9 +183,9 @@ def people_couplings(ctx: Context) -> Section:
             reason="the paper proves nothing for psc or hkb; the certificates here are interval re-checked; "
                    "a status below proven names the hypothesis that rests on a simulation (the box)"))
     estimated_note = ("" if not estimated else
-                      f" Inside the range the box is read off a run for {', '.join(estimated)}: `hkbproof bounds` "
-                      "proved none there (it proves boxes for these networks only at weaker coupling, see the "
-                      "section above), so those certificates are estimates.")
+                      f" Inside the range the box is read off a run for {', '.join(estimated)}: there `hkbproof "
+                      "bounds` proved no box, or one too loose for a certificate (`box_proof_failed` in the JSON says "
+                      "which), so those certificates are estimates.")
     blocks = (
         Table(("case", "simulated max η", "QUAD at the paper's strength", "certified scales along the ray (run's box)",
                "inside the first range (box of a run there)", "simulated max η there"), tuple(rows),
