@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..bounds import ENERGY, NETWORK, THEOREM_NETWORK, THEOREM_NODEWISE
+from ..bounds import ENERGY, NETWORK, THEOREM_NETWORK, THEOREM_NODEWISE, ProvenBounds
 from ..bounds_energy import THEOREM_ENERGY, EnergyCertificate, EnergySet
 from ..bounds_sets import NetworkCertificate, NetworkQuadratic
 from ..bounds_strip import THEOREM_STRIP
@@ -67,9 +67,10 @@ def _summary(study: BoundsStudy) -> list[Block]:
 def _why_loose(study: BoundsStudy) -> str:
     if study.bounds.method == ENERGY:
         return ("The proven box is more than twice the simulated sup. The level $R$ must exceed every state where "
-                "the energy can still grow, states far from the run (one node far out, the others near rest); and "
-                "each node's position is bounded as if it carried the whole level, its quartic weight "
-                "$\\lambda \\alpha_i / 4$ being small.")
+                "the energy can still grow, states far from the run (one node far out, the others near rest), and "
+                "the level set reaches far in one node's position: its quartic weight $\\lambda \\alpha_i / 4$ is "
+                "small, and the energy has one free parameter ($\\lambda$; the cancellation of the coupling's work "
+                "fixes the rest).")
     if study.bounds.method == NETWORK:
         return ("The proven box is more than twice the simulated sup. A sum-type set $V \\le R$ contains states in "
                 "which one node carries the whole level; the node sets inside it remove most of that, but their "
@@ -83,6 +84,13 @@ def _nodes(study: BoundsStudy) -> list[Block]:
     if not b.proven:
         return []
     sims = study.node_simulated()
+    if b.method == ENERGY:
+        table = Table(("node", "box $p_i$, $v_i$", "simulated sup"), tuple(
+            (str(nb.id), _pair((nb.p_max, nb.v_max)), "–" if sims is None else _pair(sims[k]))
+            for k, nb in enumerate(b.nodes)), caption="Each node's box on the network set: $|p_i|$ by a quartic bound "
+                                                      "from $V \\le R$ in arb (the largest tightened by a second SOS "
+                                                      "program), $|v_i|$ by the velocity strip")
+        return [Heading("The proven set, node by node"), table, *_energy_paragraph(b)]
     rows = []
     for k, nb in enumerate(b.nodes):
         s = nb.set
@@ -96,18 +104,7 @@ def _nodes(study: BoundsStudy) -> list[Block]:
          "arb check"), tuple(rows), caption="Node sets $\\{W_i \\le r_i\\}$ (floats printed to 4 digits; the JSON has "
                                             "them exactly). Input bound: the neighbours' part of the coupling "
                                             "(plus $A_\\zeta$) over their sets")]
-    if isinstance(b.certificate, EnergyCertificate):
-        ec = b.certificate
-        sizes = ", ".join(str(k) for k in sorted({len(blk.basis) for blk in ec.problem.blocks}, reverse=True))
-        blocks.append(Paragraph(
-            f"Network set: the energy $V(x) \\le R$ of the section below with $\\lambda$ = {float(ec.set.lam):g}, "
-            f"$R$ = {fmt(ec.set.level, 6)} ({fmt(ec.set.level / ec.estimated_level, 3)} x the level estimated "
-            f"as critical by a local search, {fmt(ec.estimated_level, 5)}), intersected with the velocity strip. "
-            f"Certificate: Gram matrices of sizes {sizes} in variables scaled by {ec.scale[0]:g} (positions) and "
-            f"{ec.scale[1]:g} (velocities), smallest eigenvalue margin {ec.solution.margin:.3g} from Clarabel "
-            f"({ec.solution.seconds:.0f} s), then checked exactly. The JSON has $V$ exactly; the positions are "
-            "bounded node by node from $V \\le R$."))
-    elif isinstance(b.network_set, NetworkQuadratic) and isinstance(b.certificate, NetworkCertificate):
+    if isinstance(b.network_set, NetworkQuadratic) and isinstance(b.certificate, NetworkCertificate):
         ns, cert = b.network_set, b.certificate
         p = ns.node_set
         blocks.append(Paragraph(
@@ -116,6 +113,20 @@ def _nodes(study: BoundsStudy) -> list[Block]:
             f"node sets $x_i^T P x_i \\le r_i$. Coupling: $\\lambda_2(L_N) \\ge$ {cert.lambda2:.6g}; "
             f"{len(cert.multipliers)} multipliers cover the means."))
     return blocks
+
+
+def _energy_paragraph(b: ProvenBounds) -> list[Block]:
+    if not isinstance(b.certificate, EnergyCertificate):
+        return []
+    ec = b.certificate
+    sizes = ", ".join(str(k) for k in sorted({len(blk.basis) for blk in ec.problem.blocks}, reverse=True))
+    return [Paragraph(
+        f"Network set: the energy $V(x) \\le R$ of the next section with $\\lambda$ = {float(ec.set.lam):g}, "
+        f"$R$ = {fmt(ec.set.level, 6)} ({fmt(ec.set.level / ec.estimated_level, 3)} x the level estimated "
+        f"as critical by a local search, {fmt(ec.estimated_level, 5)}), intersected with the velocity strip. "
+        f"Certificate: Gram matrices of sizes {sizes} in variables scaled by {ec.scale[0]:g} (positions) and "
+        f"{ec.scale[1]:g} (velocities), smallest eigenvalue margin {ec.solution.margin:.3g} from Clarabel "
+        f"({ec.solution.seconds:.0f} s), then checked exactly. The JSON has $V$ exactly.")]
 
 
 def _argument(study: BoundsStudy) -> list[Block]:
