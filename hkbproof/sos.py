@@ -199,6 +199,8 @@ def check(problem: SosProblem, sol: SosSolution) -> tuple[bool, str]:
         return False, "the certificate's shapes do not match the problem"
     if not all(np.all(np.isfinite(g)) for g in sol.grams) or not np.all(np.isfinite(sol.free)):
         return False, "the certificate has non-finite entries"
+    if not any(blk.plain and any(not any(m) for m in blk.basis) for blk in problem.blocks):
+        return False, "no sum-of-squares block holds the monomial 1, so positivity would not be strict"
     residual = plus(problem.target, _right_hand_side(problem, sol), scale=(1, -1))
     errors = [np.zeros(g.shape) for g in sol.grams]
     slots: dict[Monomial, tuple[int, int, int]] = {}

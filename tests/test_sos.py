@@ -55,3 +55,14 @@ def test_polynomial_helpers_are_exact() -> None:
     assert sq == {sos.monomial(1, 0, 0): Fraction(1, 9), sos.monomial(1, 0): Fraction(2, 3), sos.monomial(1): 1}
     assert sos.plus(sq, sq, scale=(1, -1)) == {m: 0 for m in sq}
     assert np.isclose(float(sum(sq.values())), 16 / 9)
+
+
+def test_positivity_without_the_constant_monomial_is_not_strict() -> None:
+    """x^2 + y^2 is a sum of squares over {x, y}, but zero at 0: no strict claim."""
+    x2, y2 = sos.monomial(2, 0, 0), sos.monomial(2, 1, 1)
+    prob = sos.SosProblem(target={x2: Fraction(1), y2: Fraction(1)}, free_basis=(), free_weight={},
+                          blocks=(sos.Block(basis=(sos.monomial(2, 0), sos.monomial(2, 1)),
+                                            weight=sos.constant(2, 1)),))
+    sol = sos.solve(prob)
+    ok, detail = sos.check(prob, sol)
+    assert not ok and "monomial 1" in detail
