@@ -177,6 +177,7 @@ class EnergyCertificate:
     solution: sos.SosSolution
     estimated_level: float
     seconds: float
+    check_detail: str = ""  # what `check` said when `prove_energy` proved it
 
     def check(self) -> tuple[bool, str]:
         return sos.check(self.problem, self.solution)

@@ -4,6 +4,7 @@ SOS program at each and returns the first certificate that `sos.check` proves.""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 
@@ -112,6 +113,6 @@ def prove_energy(network: Network, strip: float, *, contain_x0: bool = True) -> 
                                  seconds=time.perf_counter() - t0)
         ok, detail = cert.check()
         if ok:
-            return cert
+            return dataclasses.replace(cert, check_detail=detail)
         tried[-1] += f", not proven: {detail}"
     return "no level closed the certificate (" + "; ".join(tried) + ")"
