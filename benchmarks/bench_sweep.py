@@ -60,7 +60,7 @@ from scipy.integrate import solve_ivp
 from hkbproof import graphs, io, metrics
 from hkbproof.couplings import FullState
 from hkbproof.model import Entrainment, Network
-from hkbproof.sweep import executors, kernels, kernels_large, lanes, metrics_batch
+from hkbproof.sweep import executors, kernels, kernels_large, metrics_batch
 from hkbproof.sweep import spec as sweep
 
 REPEATS = 3  # best of three for every timing of a few seconds (the machine is shared)
@@ -84,10 +84,10 @@ def dgemm_gflops(n: int = 2000, repeats: int = 5) -> float:
     return 2 * n**3 / best / 1e9
 
 
-def vector_instructions() -> dict[str, int]:
-    """Floating-point arithmetic instructions of the compiled batch kernel, packed (pd: across
+def vector_instructions(kernel: object) -> dict[str, int]:
+    """Floating-point arithmetic instructions of a compiled batch kernel, packed (pd: across
     lanes, with their register widths) against scalar (sd), counted in numba's inspect_asm."""
-    asm = "\n".join(lanes._integrate_lanes.inspect_asm().values())  # type: ignore[attr-defined]
+    asm = "\n".join(kernel.inspect_asm().values())  # type: ignore[attr-defined]
     found = re.findall(r"\sv(?:fn?m(?:add|sub)\d{3}|mul|add|sub|div)(pd|sd)\s+[^\n]*?%([xyz]mm)", asm)
     out = {"asm_scalar_sd": sum(1 for kind, _ in found if kind == "sd")}
     for width in ("xmm", "ymm", "zmm"):
@@ -229,13 +229,16 @@ def main() -> None:
     plan = sweep.plan_sweep(SPEC)
     base = io.load_network("paper-6").replace(coupling=FullState(c=0.15))
 
-    # JIT: compile the kernel and the metrics on a tiny batch (a private cache folder unless --use-cache)
+    # JIT: compile the kernels and the metrics on a tiny batch (a private cache folder unless --use-cache)
     tiny = kernels.batch_from_networks([base.replace(entrainment=Entrainment(amplitude=0.5, frequency=0.5))])
     out["jit_s"] = _timed(lambda: metrics_batch.batch_metrics(kernels.integrate_batch(tiny, T=1.0, dt=0.01),
                                                       tiny.frequency, ("rho_E", "rho_g_mean")))
+    kernel = sweep.kernel_for(plan)  # the kernel the sweep runs: unrolled for this graph and work
+    out["sweep_kernel"] = kernel
+    out["jit_unrolled_s"] = _timed(lambda: kernels.integrate_batch(tiny, T=1.0, dt=0.01, kernel="unrolled"))
 
     if not args.use_cache:  # inspection needs code compiled in this process
-        out.update(vector_instructions())
+        out.update(vector_instructions(kernels.compiled_kernel(tiny.adjacency, tiny.kind, kernel)))
 
     # (a) the heatmap end to end, then the kernel alone for the flop rate; every short timing is
     # the best of REPEATS runs (the machine is shared: one run can be twice as slow as the next)
@@ -253,10 +256,14 @@ def main() -> None:
             for w, a in zip(vals["omega_zeta"], vals["A_zeta"], strict=True)]
     batch = kernels.batch_from_networks(nets)
     memory = kernels.sample_buffer(kernels.sample_shape(batch, T=200.0))
-    runs = [_timed(lambda: kernels.integrate_batch(batch, T=200.0, dt=0.01, sample_every=5, buffer=memory))
+    runs = [_timed(lambda: kernels.integrate_batch(batch, T=200.0, dt=0.01, sample_every=5, buffer=memory,
+                                                   kernel=kernel))
             for _ in range(REPEATS)]  # the first run also first-touches the memory; the sweep reuses its memory
     out["integration_only_s"], out["integration_runs_s"] = min(runs), runs
-    traj = kernels.integrate_batch(batch, T=200.0, dt=0.01, sample_every=5, buffer=memory)
+    traj = kernels.integrate_batch(batch, T=200.0, dt=0.01, sample_every=5, buffer=memory, kernel=kernel)
+    lanes_runs = [_timed(lambda: kernels.integrate_batch(batch, T=200.0, dt=0.01, sample_every=5, buffer=memory))
+                  for _ in range(REPEATS)]
+    out["integration_lanes_s"], out["integration_lanes_runs_s"] = min(lanes_runs), lanes_runs
     # the metrics timed on their own (a difference of two runs of the integration is noise)
     keep = tuple(SPEC["metrics"])  # type: ignore[arg-type]
     out["metrics_only_s"] = min(_timed(lambda: metrics_batch.batch_metrics(traj, batch.frequency, keep))
@@ -300,7 +307,8 @@ def main() -> None:
                       "numba_threads": numba.get_num_threads(), "load_avg_1min": os.getloadavg()[0],
                       "load_avg_at_start": load_at_start}
 
-    print(f"JIT compile (first call{'' if not args.use_cache else ', cache'}): {out['jit_s']:.1f} s")
+    print(f"JIT compile (first call{'' if not args.use_cache else ', cache'}): {out['jit_s']:.1f} s, "
+          f"the unrolled kernel for paper-6 {out['jit_unrolled_s']:.1f} s; the sweep runs {kernel}")
     print(f"(a) kernel heatmap 50x50, T = 200, dt = 0.01, rho_E + rho_g: {out['kernel_s']:.2f} s "
           f"(integration alone {out['integration_only_s']:.2f} s, metrics alone {out['metrics_only_s']:.2f} s)")
     print(f"(b) solve_ivp RK45 loop: {out['baseline_sample_s']:.2f} s for {args.cells} cells -> "
@@ -312,7 +320,7 @@ def main() -> None:
     print(f"first touch of the {kernels.sample_shape(batch, T=200.0)} samples: np.empty "
           f"{out['first_touch_np_empty_s']:.2f} s, kernels.sample_buffer {out['first_touch_sample_buffer_s']:.2f} s")
     print(f"(d) plain batch-innermost numba loop, integration only: {out['plain_loop_s']:.2f} s "
-          f"(the kernel: {out['integration_only_s']:.2f} s)")
+          f"(the kernel: {out['integration_only_s']:.2f} s; the lanes kernel: {out['integration_lanes_s']:.2f} s)")
     print(f"(e) Dask LocalCluster, 2 workers: {out['dask_s']:.2f} s = {out['dask_cells_per_s']:.0f} cells/s "
           f"(serial {out['serial_cells_per_s']:.0f} cells/s), equal to serial to 1e-12: {out['dask_equals_serial']} "
           f"(max difference {out['dask_max_abs_difference']:.2g})")

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import dataclasses
 import mmap
+from collections.abc import Callable
 
 import numba
 import numpy as np
@@ -33,6 +34,7 @@ import scipy.sparse as sp
 from ..couplings import COUPLINGS
 from ..errors import InputError
 from ..model import PARAMETER_NAMES, Network
+from . import unrolled
 from .lanes import LANES, _integrate_lanes
 
 # the integer each coupling's kernel branch is selected by (the registry's kernel_code)
@@ -184,8 +186,23 @@ def sample_shape(batch: Batch, *, T: float, dt: float = 0.01, sample_every: int 
     return int(sample_grid(n_steps, sample_every)[0].size), batch.N, 2, -(-batch.size // LANES) * LANES
 
 
+def compiled_kernel(adjacency: sp.csr_array, kind: str, kernel: str = "lanes") -> tuple[Callable[..., None], tuple]:
+    """(the numba function `integrate_batch` runs, the arguments it takes before the members'
+    inputs): `lanes._integrate_lanes` with the graph in CSR form, or the `unrolled` kernel
+    generated for this graph (which needs none)."""
+    if kernel not in ("lanes", "unrolled"):
+        raise ValueError(f"kernel: expected 'lanes' or 'unrolled', got {kernel!r}")
+    indptr, indices, wts = _coupling_csr(adjacency, kind)
+    invn = 1.0 / np.diff(sp.csr_array(adjacency).indptr)
+    if kernel == "lanes":
+        return _integrate_lanes, (KIND_CODES[kind], indptr, indices, wts, invn)
+    if not unrolled.applies(invn.size, indices.size):
+        raise ValueError(f"kernel 'unrolled': the graph is too large ({invn.size} nodes, {indices.size} entries)")
+    return unrolled.compiled(KIND_CODES[kind], indptr, indices, wts, invn), ()
+
+
 def integrate_batch(batch: Batch, *, T: float, dt: float = 0.01, sample_every: int = 5,
-                    buffer: np.ndarray | None = None) -> BatchTrajectory:
+                    buffer: np.ndarray | None = None, kernel: str = "lanes") -> BatchTrajectory:
     """RK4 with step dt over [0, T] for every member, sampled on the grid of `sample_grid`:
     M evenly spaced samples, at least one every `sample_every` steps (default 5, 0.05 s at
     dt = 0.01, which keeps the phase metrics within 1e-3), M a 5-smooth count (T = 200,
@@ -200,13 +217,15 @@ def integrate_batch(batch: Batch, *, T: float, dt: float = 0.01, sample_every: i
     the samples into, for callers that integrate batch after
     batch and drop each trajectory before the next (`spec.compute_chunk`): first touches of
     new memory cost more than the arithmetic on some machines (see `sample_buffer`).  The
-    returned x is a view of it."""
+    returned x is a view of it.
+
+    `kernel`: "lanes" (`lanes._integrate_lanes`, any graph) or "unrolled" (`unrolled`: the
+    network's right-hand side generated for this graph, about twice as fast on small graphs,
+    compiled once per graph and machine); the same scheme, equal to rounding."""
     n_steps, _ = _steps(T, dt, sample_every)
     sample_step, sample_theta = sample_grid(n_steps, sample_every)
     b = batch.size
     nb = -(-b // LANES) * LANES
-    indptr, indices, wts = _coupling_csr(batch.adjacency, batch.kind)
-    invn = 1.0 / np.diff(sp.csr_array(batch.adjacency).indptr)
     shape = sample_shape(batch, T=T, dt=dt, sample_every=sample_every)
     count = int(np.prod(shape))
     if buffer is None:
@@ -216,10 +235,10 @@ def integrate_batch(batch: Batch, *, T: float, dt: float = 0.01, sample_every: i
     else:
         out = buffer.reshape(-1)[:count].reshape(shape)
     diverged = np.zeros(nb, dtype=np.bool_)
+    members = [_pad(getattr(batch, p), nb)
+               for p in (*PARAMETER_NAMES, "x0", "coef1", "coef2", "amplitude", "frequency")]
+    run, lead = compiled_kernel(batch.adjacency, batch.kind, kernel)
     with numba.parallel_chunksize(1):  # blocks handed out one at a time: a busy core slows one thread only
-        _integrate_lanes(KIND_CODES[batch.kind], indptr, indices, wts, invn,  # type: ignore[call-arg]
-                         *(_pad(getattr(batch, p), nb) for p in (*PARAMETER_NAMES, "x0",
-                                                                 "coef1", "coef2", "amplitude", "frequency")),
-                         float(dt), n_steps, sample_step, sample_theta, out, diverged)
+        run(*lead, *members, float(dt), n_steps, sample_step, sample_theta, out, diverged)
     t = np.linspace(0.0, n_steps * dt, sample_step.size)
     return BatchTrajectory(t=t, x=out[..., :b], diverged=diverged[:b])

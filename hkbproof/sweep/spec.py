@@ -42,7 +42,7 @@ from ..couplings import COUPLINGS, Coupling, coupling_from_dict
 from ..errors import InputError, finite_number, unknown_key
 from ..io import MAX_T, network_from_dict, read_json, read_network_data
 from ..model import PARAMETER_NAMES, Network
-from . import kernels
+from . import kernels, unrolled
 from .metrics_batch import batch_metrics
 
 METRICS = ("rho_g_mean", "rho_g_std", "rho_E", "rho_k", "eta_tail_max")
@@ -340,6 +340,15 @@ def _sample_memory(count: int) -> np.ndarray:
     return mem
 
 
+def kernel_for(plan: SweepPlan) -> str:
+    """The batch kernel a sweep runs: `unrolled` for one small graph and enough work, else
+    `lanes`.  A function of the plan alone, so every chunk and executor runs the same one."""
+    if "graph_seed" in plan.coords:  # a graph per cell: one compile each would not pay back
+        return "lanes"
+    steps = round(plan.T / plan.dt)
+    return "unrolled" if unrolled.worthwhile(sp.csr_array(plan.network.adjacency), plan.n_cells * steps) else "lanes"
+
+
 def compute_chunk(spec: dict[str, Any], k: int) -> dict[str, np.ndarray]:
     """Simulate chunk k of a sweep and return {metric: (cells, ...) array, 'status': (cells,)}.
 
@@ -352,6 +361,7 @@ def compute_chunk(spec: dict[str, Any], k: int) -> dict[str, np.ndarray]:
     out = {m: np.full((n, plan.network.N) if m == "rho_k" else n, np.nan) for m in plan.metrics}
     status = np.zeros(n, dtype=np.int8)
     groups = np.zeros(n, dtype=int) if "graph_seed" not in values else values["graph_seed"].astype(int)
+    kernel = kernel_for(plan)
     for g in np.unique(groups):
         sel = np.flatnonzero(groups == g)
         adjacency = plan.network.adjacency
@@ -366,7 +376,7 @@ def compute_chunk(spec: dict[str, Any], k: int) -> dict[str, np.ndarray]:
         batch = _cells_batch(plan, {d: v[sel] for d, v in values.items()}, adjacency)
         shape = kernels.sample_shape(batch, T=plan.T, dt=plan.dt, sample_every=plan.sample_every)
         traj = kernels.integrate_batch(batch, T=plan.T, dt=plan.dt, sample_every=plan.sample_every,
-                                       buffer=_sample_memory(int(np.prod(shape))))
+                                       buffer=_sample_memory(int(np.prod(shape))), kernel=kernel)
         for name, arr in batch_metrics(traj, batch.frequency, plan.metrics).items():
             out[name][sel] = arr
         status[sel] = np.where(traj.diverged, 1, 0)
