@@ -16,8 +16,10 @@ which lane block it lands in (blocks are padded to full width), so results are i
 whatever the batch size or chunking.  Output is decimated on the fly (one sample every
 `sample_every` steps) so memory stays bounded.
 
-The numba core, one lane block at a time, is `lanes`; `kernels_large.integrate_large` is the
-same scheme node by node, for one network with many nodes.
+The numba core, one lane block at a time, is `lanes`; `unrolled` is the same scheme with the
+network's right-hand side generated for one small graph (what large sweeps run: about twice
+as fast, one compile per graph); `kernels_large.integrate_large` is the same scheme node by
+node, for one network with many nodes.
 """
 
 from __future__ import annotations
