@@ -91,8 +91,12 @@ def test_reused_sample_memory_gives_the_same_samples() -> None:
             kernels.integrate_batch(batch, T=5.0, dt=0.01, buffer=bad)
 
 
-def test_sparse_node_parallel_path_agrees_with_batch_kernel() -> None:
+@pytest.mark.parametrize("weighted", [False, True])  # unit weights take a path of their own
+def test_sparse_node_parallel_path_agrees_with_batch_kernel(weighted: bool) -> None:
     adj = graphs.random_sparse_graph(40, 6, seed=3)
+    if weighted:
+        w = np.random.default_rng(5).uniform(0.2, 2.0, (40, 40))
+        adj = type(adj)(adj.multiply(w + w.T))
     deg = np.asarray(adj.sum(axis=1)).ravel()
     assert deg.min() > 0
     rng = np.random.default_rng(0)

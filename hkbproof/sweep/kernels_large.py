@@ -17,7 +17,7 @@ from .kernels import KIND_CODES, BatchTrajectory, _csr_parts, _steps, coefficien
 from .lanes import _FM
 
 
-def _stage_nodes(kind, mode, inp, z, al, be, ga, om2, c1, c2, indptr, indices, wts, deg, invn,
+def _stage_nodes(kind, mode, inp, z, al, be, ga, om2, c1, c2, indptr, indices, wts, unit, deg, invn,
                  y, acc, out, h_acc, h_next):
     """One fused RK4 stage for a single network, node by node (modes as in `_stage`).
     States are (N, 2) so that a neighbour's position and velocity share a cache line: the
@@ -33,13 +33,15 @@ def _stage_nodes(kind, mode, inp, z, al, be, ga, om2, c1, c2, indptr, indices, w
             for e in range(indptr[i], indptr[i + 1]):
                 j = indices[e]
                 d1 = p - inp[j, 0]
-                s2 += wts[e] * (c1 + c2 * d1 * d1) * (v - inp[j, 1])
+                a = 1.0 if unit else wts[e]
+                s2 += a * (c1 + c2 * d1 * d1) * (v - inp[j, 1])
             kv += invn[i] * s2
         elif kind != 0:
             for e in range(indptr[i], indptr[i + 1]):
                 j = indices[e]
-                s1 += wts[e] * inp[j, 0]
-                s2 += wts[e] * inp[j, 1]
+                a = 1.0 if unit else wts[e]
+                s1 += a * inp[j, 0]
+                s2 += a * inp[j, 1]
             lp = deg[i] * p - s1
             lv = deg[i] * v - s2
             if kind == 1:
@@ -70,18 +72,18 @@ _stage_nodes_serial = numba.njit(fastmath=_FM, cache=True)(_stage_nodes)
 
 
 @numba.njit(cache=True)
-def _stage_any(par, kind, mode, inp, z, al, be, ga, om2, c1, c2, indptr, indices, wts, deg, invn,
+def _stage_any(par, kind, mode, inp, z, al, be, ga, om2, c1, c2, indptr, indices, wts, unit, deg, invn,
                y, acc, out, h_acc, h_next):
     if par:
-        _stage_nodes_parallel(kind, mode, inp, z, al, be, ga, om2, c1, c2, indptr, indices, wts, deg, invn,
+        _stage_nodes_parallel(kind, mode, inp, z, al, be, ga, om2, c1, c2, indptr, indices, wts, unit, deg, invn,
                               y, acc, out, h_acc, h_next)
     else:
-        _stage_nodes_serial(kind, mode, inp, z, al, be, ga, om2, c1, c2, indptr, indices, wts, deg, invn,
+        _stage_nodes_serial(kind, mode, inp, z, al, be, ga, om2, c1, c2, indptr, indices, wts, unit, deg, invn,
                             y, acc, out, h_acc, h_next)
 
 
 @numba.njit(cache=True)
-def _integrate_nodes(par, kind, indptr, indices, wts, deg, invn, al, be, ga, om2, y,
+def _integrate_nodes(par, kind, indptr, indices, wts, unit, deg, invn, al, be, ga, om2, y,
                      c1, c2, amp, freq, dt, n_steps, every, out):
     n = y.shape[0]
     acc = np.empty((n, 2))
@@ -98,13 +100,13 @@ def _integrate_nodes(par, kind, indptr, indices, wts, deg, invn, al, be, ga, om2
         z0 = amp * np.sin(freq * t)
         zm = amp * np.sin(freq * (t + dt / 2))
         z1 = amp * np.sin(freq * (t + dt))
-        _stage_any(par, kind, 0, y, z0, al, be, ga, om2, c1, c2, indptr, indices, wts, deg, invn,
+        _stage_any(par, kind, 0, y, z0, al, be, ga, om2, c1, c2, indptr, indices, wts, unit, deg, invn,
                    y, acc, s1, dt / 6, dt / 2)
-        _stage_any(par, kind, 1, s1, zm, al, be, ga, om2, c1, c2, indptr, indices, wts, deg, invn,
+        _stage_any(par, kind, 1, s1, zm, al, be, ga, om2, c1, c2, indptr, indices, wts, unit, deg, invn,
                    y, acc, s2, dt / 3, dt / 2)
-        _stage_any(par, kind, 1, s2, zm, al, be, ga, om2, c1, c2, indptr, indices, wts, deg, invn,
+        _stage_any(par, kind, 1, s2, zm, al, be, ga, om2, c1, c2, indptr, indices, wts, unit, deg, invn,
                    y, acc, s1, dt / 3, dt)
-        _stage_any(par, kind, 2, s1, z1, al, be, ga, om2, c1, c2, indptr, indices, wts, deg, invn,
+        _stage_any(par, kind, 2, s1, z1, al, be, ga, om2, c1, c2, indptr, indices, wts, unit, deg, invn,
                    acc, acc, y, dt / 6, 0.0)
     return -1
 
@@ -124,11 +126,15 @@ def integrate_large(network: Network, *, T: float, dt: float = 0.01, sample_ever
     n_steps, n_samples = _steps(T, dt, sample_every)
     kind, c1, c2 = coefficients(network)
     indptr, indices, wts, deg, invn = _csr_parts(sp.csr_array(network.adjacency))
+    # int32 neighbour indices and no weights on an unweighted graph: at N = 10^5 the stages
+    # stream these arrays once each, and halving them keeps the working set in the L3 cache
+    unit = bool(np.all(wts == 1.0))
+    indices = indices.astype(np.int32) if network.N < 2**31 else indices
     ent = network.entrainment
     amp, freq = (0.0, 1.0) if ent is None else (ent.amplitude, ent.frequency)
     out = sample_buffer((n_samples, network.N, 2), dtype)
     y = np.array(network.x0, dtype=float)
-    bad_at = _integrate_nodes(bool(parallel), KIND_CODES[kind], indptr, indices, wts, deg, invn,  # type: ignore[call-arg]
+    bad_at = _integrate_nodes(bool(parallel), KIND_CODES[kind], indptr, indices, wts, unit, deg, invn,  # type: ignore[call-arg]
                               *(np.ascontiguousarray(getattr(network, p), dtype=float)
                                 for p in ("alpha", "beta", "gamma")),
                               np.ascontiguousarray(network.omega, dtype=float) ** 2, y,
