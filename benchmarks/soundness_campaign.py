@@ -14,7 +14,9 @@ import json
 import os
 import platform
 import subprocess
+import sys
 import time
+from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
@@ -34,6 +36,18 @@ def by_kind(cases: list[Case]) -> dict[str, dict[str, int]]:
     return out
 
 
+def _run(pool: ProcessPoolExecutor, case: Callable[[int], Case], seeds: range, what: str,
+         chunksize: int = 1) -> list[Case]:
+    """The cases of these seeds, in seed order; progress to stderr every ten cases."""
+    out: list[Case] = []
+    t0 = time.perf_counter()
+    for k, result in enumerate(pool.map(case, seeds, chunksize=chunksize), start=1):
+        out.append(result)
+        if k % 10 == 0 or k == len(seeds):
+            print(f"{what}: {k}/{len(seeds)} cases, {time.perf_counter() - t0:.0f} s", file=sys.stderr, flush=True)
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quad", type=int, default=1000)
@@ -45,9 +59,9 @@ def main() -> None:
                             cwd=Path(__file__).parent).stdout.strip() or "unknown"
     t0 = time.perf_counter()
     with ProcessPoolExecutor(os.cpu_count() or 1) as pool:
-        cases: list[Case] = list(pool.map(quad_case, range(SEED, SEED + args.quad), chunksize=4))
-        cases += list(pool.map(contraction_case, range(SEED + 10**6, SEED + 10**6 + args.contraction)))
-        cases += list(pool.map(bounds_case, range(SEED + 2 * 10**6, SEED + 2 * 10**6 + args.bounds)))
+        cases = _run(pool, quad_case, range(SEED, SEED + args.quad), "quad", chunksize=4)
+        cases += _run(pool, contraction_case, range(SEED + 10**6, SEED + 10**6 + args.contraction), "contraction")
+        cases += _run(pool, bounds_case, range(SEED + 2 * 10**6, SEED + 2 * 10**6 + args.bounds), "bounds")
     seconds = time.perf_counter() - t0
     summary = Summary(cases=tuple(cases))
     counts = summary.counts()
