@@ -4,13 +4,16 @@ In one run:
   (a) the 50 x 50 entrainment heatmap of the paper (fig. rhoEplotFSC: omega_zeta in [0.1, 1],
       A_zeta in [0, 1], paper-6, FSC c = 0.15, T = 200, dt = 0.01), rho_E and rho_g for every
       cell, through `hkbproof.executors.run_sweep` (kernel + metrics + chunk store); the JIT
-      compile time is measured apart (a private numba cache folder forces a real compile);
+      compile time is measured apart (a private numba cache folder forces a real compile), the
+      unrolled kernel's compile for paper-6 too;
   (b) what a competent user writes: solve_ivp RK45 at default tolerances, a numpy right-hand
       side vectorised over nodes, t_eval on the 0.01 grid, the same metrics through
       `hkbproof.metrics.sync_metrics`, on 50 random cells, extrapolated to 2500;
   (c) numpy's dgemm throughput (2000 x 2000 matmul, best of 5);
   (d) a plain batch-innermost numba RK4 loop (state arrays [N, batch], batch innermost and
-      vectorised, fastmath, the sine in the stages) on the same 2500 cells, integration only;
+      vectorised, fastmath, the sine in the stages) on the same 2500 cells, integration only,
+      beside the kernel the sweep runs (`spec.kernel_for`: the unrolled one here) and the
+      general lanes kernel;
   (e) the same sweep on a Dask LocalCluster with 2 worker processes, checked equal to serial
       to rounding (1e-12 relative: workers sum in another memory alignment);
   (f) lambda_2 and lambda_N of L_N for the 316 x 316 torus (graphs.lambda_extremes).

@@ -105,6 +105,7 @@ def test_a_large_sweep_runs_unrolled_with_the_lanes_numbers(tmp_path: Path, monk
     monkeypatch.setattr(unrolled, "MIN_MEMBER_STEPS", 0)
     assert sweep.kernel_for(plan) == "unrolled"
     fast = executors.run_sweep(plan, tmp_path / "fast", executor="serial")
+    assert fast.to_dict()["kernel"] == "unrolled" and lanes.to_dict()["kernel"] == "lanes"
     assert np.array_equal(lanes.status, fast.status)
     for name in lanes.data:
         assert np.allclose(lanes.data[name], fast.data[name], rtol=1e-10, atol=1e-12), name

@@ -28,7 +28,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..io import write_atomic
-from .spec import STATUS, SweepPlan, compute_chunk
+from .spec import STATUS, SweepPlan, compute_chunk, kernel_for
 
 EXECUTORS = ("serial", "processes", "dask")
 Progress = Callable[[int, int], None]
@@ -61,6 +61,7 @@ class SweepResult:
             "n_cells": self.plan.n_cells,
             "status_counts": {STATUS[k]: int((self.status == k).sum()) for k in STATUS},
             "executor": self.executor,
+            "kernel": kernel_for(self.plan),
             "seconds": self.seconds,
             "chunks": {"total": self.plan.n_chunks, "computed": self.chunks_computed, "resumed": self.chunks_resumed},
             "chunks_dir": str(self.out_dir / "chunks"),
