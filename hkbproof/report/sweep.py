@@ -11,7 +11,6 @@ from pathlib import Path
 import numpy as np
 
 from ..sweep.executors import SweepResult
-from ..sweep.spec import kernel_for
 from . import figures
 from .document import Block, Bullets, Document, Figure, Heading, Paragraph, Table, fmt
 
@@ -144,7 +143,7 @@ def sweep_document(res: SweepResult, figs: Mapping[str, str]) -> Document:
         Heading("Method"),
         Bullets((
             f"Integration: classical RK4, fixed step dt = {plan.dt:g} s over [0, {plan.T:g}] s, all cells batched "
-            f"(hkbproof.sweep.kernels, the {kernel_for(plan)} kernel); output on {plan.samples} samples evenly "
+            f"(hkbproof.sweep.kernels, the {res.kernel} kernel); output on {plan.samples} samples evenly "
             f"over [0, {plan.T:g}] s (one every "
             f"{plan.sample_dt:.4g} s; a 5-smooth count, so the Hilbert FFTs are fast), read off the RK4 steps "
             "by their cubic Hermite interpolant.",

@@ -43,6 +43,7 @@ class SweepResult:
     status: np.ndarray
     out_dir: Path
     executor: str
+    kernel: str  # the batch kernel that ran (`spec.kernel_for`)
     seconds: float
     chunks_computed: int
     chunks_resumed: int
@@ -61,7 +62,7 @@ class SweepResult:
             "n_cells": self.plan.n_cells,
             "status_counts": {STATUS[k]: int((self.status == k).sum()) for k in STATUS},
             "executor": self.executor,
-            "kernel": kernel_for(self.plan),
+            "kernel": self.kernel,
             "seconds": self.seconds,
             "chunks": {"total": self.plan.n_chunks, "computed": self.chunks_computed, "resumed": self.chunks_resumed},
             "chunks_dir": str(self.out_dir / "chunks"),
@@ -206,6 +207,7 @@ def run_sweep(plan: SweepPlan, out_dir: Path, *, executor: str = "processes", sc
             progress(done, plan.n_chunks)
     data, status = assemble(plan, store, out_dir / "sweep.npz")
     return SweepResult(plan=plan, data=data, status=status, out_dir=out_dir, executor=executor,
+                       kernel=kernel_for(plan),
                        seconds=time.perf_counter() - t0, chunks_computed=len(missing),
                        chunks_resumed=plan.n_chunks - len(missing))
 
