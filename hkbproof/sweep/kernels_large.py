@@ -126,8 +126,8 @@ def integrate_large(network: Network, *, T: float, dt: float = 0.01, sample_ever
     n_steps, n_samples = _steps(T, dt, sample_every)
     kind, c1, c2 = coefficients(network)
     indptr, indices, wts, deg, invn = _csr_parts(sp.csr_array(network.adjacency))
-    # int32 neighbour indices and no weights on an unweighted graph: at N = 10^5 the stages
-    # stream these arrays once each, and halving them keeps the working set in the L3 cache
+    # int32 neighbour indices, and no weight loads on an unweighted graph: at N = 10^5 every
+    # stage streams these arrays once (16 MB, now 4 MB), and the working set then fits in L3
     unit = bool(np.all(wts == 1.0))
     indices = indices.astype(np.int32) if network.N < 2**31 else indices
     ent = network.entrainment
