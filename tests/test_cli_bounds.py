@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import shutil
 import subprocess
+from importlib.resources import files
 
 import numpy as np
 import pytest
@@ -59,9 +60,17 @@ def test_unbounded_network_is_not_proven_and_exits_0(run_cli, tmp_path) -> None:
 
 
 def test_hkb_proves_positions_by_the_network_energy(run_cli, tmp_path) -> None:
-    """HKB on paper-6: no product of node sets works; the network energy (an SOS certificate)
-    proves the positions, the velocity strip the velocities; the JSON carries the network set."""
-    res = run_cli("bounds", "paper-6", "--coupling", "hkb", "--T", "60", "--format", "json", "--out", str(tmp_path))
+    """HKB on paper-6's first four nodes (the complete graph on them; paper-6 itself is proven in
+    tests/test_bounds_energy.py, in three times the time): no product of node sets works; the
+    network energy (an SOS certificate) proves the positions, the velocity strip the velocities;
+    the JSON carries the network set."""
+    data = json.loads((files("hkbproof") / "presets" / "paper-6.json").read_text())
+    data["nodes"] = [n for n in data["nodes"] if n["id"] <= 4]
+    data["edges"] = [e for e in data["edges"] if e["source"] <= 4 and e["target"] <= 4]
+    graph = tmp_path / "four.json"
+    graph.write_text(json.dumps(data))
+    res = run_cli("bounds", str(graph), "--coupling", "hkb", "--T", "60", "--format", "json",
+                  "--out", str(tmp_path / "out"))
     assert res.returncode == 0, res.stderr
     d = res.json()
     assert d["proven"] is True and d["reason"] is None and "sum-of-squares" in d["method"]
@@ -69,11 +78,11 @@ def test_hkb_proves_positions_by_the_network_energy(run_cli, tmp_path) -> None:
     assert strip is not None and all(c["passed"] for c in strip["checks"]) and "first exit" in strip["theorem"]
     assert d["box"]["v_M"] == strip["v_M"] and d["simulated"]["v_M"] <= strip["v_M"] <= 1.2 * d["simulated"]["v_M"]
     assert d["simulated"]["p_M"] < d["box"]["p_M"] and all(n["W"] is None for n in d["nodes"])
-    assert d["network_set"]["W"].count("x6_2") > 0 and d["network_set"]["level"] > 0
+    assert d["network_set"]["W"].count("x4_2") > 0 and d["network_set"]["level"] > 0
     assert d["certificate"]["margin"] > 0 and all(c["passed"] for c in d["checks"])
-    md = (tmp_path / "bounds.md").read_text()
+    md = (tmp_path / "out" / "bounds.md").read_text()
     assert "sum of squares" in md and "only dissipates" in md and "bounds_node_1.png" in md
-    assert (tmp_path / "bounds_velocity_strip.png").stat().st_size > 10_000
+    assert (tmp_path / "out" / "bounds_velocity_strip.png").stat().st_size > 10_000
 
 
 def test_bad_input_exits_2(run_cli, tmp_path) -> None:
