@@ -68,5 +68,24 @@ def test_a_cell_does_not_depend_on_its_group(by_kind) -> None:  # type: ignore[n
     shifted = np.concatenate([traj.x[..., :1]] * (GROUP + 3) + [traj.x[..., 1:2]], axis=-1)
     crowd = batch_metrics(kernels.BatchTrajectory(t=traj.t, x=shifted, diverged=np.zeros(GROUP + 4, bool)),
                           np.r_[[freq[0]] * (GROUP + 3), freq[1]], keep)
+    first = batch_metrics(kernels.BatchTrajectory(t=traj.t, x=traj.x[..., :1], diverged=traj.diverged[:1]),
+                          freq[:1], keep)
     for name in keep:
         assert alone[name][0] == crowd[name][-1], name
+        # cells after the first of a group reuse its entrainment phasor (same frequency): equal bit for bit
+        assert np.all(crowd[name][:-1] == first[name][0]), name
+
+
+def test_a_node_at_rest_has_phase_zero_as_in_sync_metrics() -> None:
+    """A record of exact zeros (a node at rest at the origin) has the analytic signal 0, whose
+    angle np.angle takes as 0: the batched metrics give sync_metrics' numbers, where the first
+    version raised ZeroDivisionError (numba's Python error model) and the sweep died."""
+    t = np.arange(450) * 0.05
+    x = np.zeros((t.size, 3, 2, 2))
+    x[:, 0, 0, :] = np.sin(t)[:, None]
+    x[:, 1, 0, :] = np.cos(1.3 * t + 0.4)[:, None]
+    keep = ("rho_g_mean", "rho_g_std", "rho_k", "rho_E")
+    got = batch_metrics(kernels.BatchTrajectory(t=t, x=x, diverged=np.zeros(2, bool)), np.array([0.5, 0.5]), keep)
+    ref = metrics.sync_metrics(x[:, :, 0, 0], theta_zeta=0.5 * t - np.pi / 2)
+    assert abs(got["rho_g_mean"][0] - ref.rho_g_mean) <= 1e-12 and abs(got["rho_g_std"][0] - ref.rho_g_std) <= 1e-12
+    assert abs(got["rho_E"][0] - ref.rho_E) <= 1e-12 and np.abs(got["rho_k"][0] - ref.rho_k).max() <= 1e-12

@@ -34,18 +34,21 @@ RESEED = 32  # samples between exact evaluations of the entrainment phasor e^{j 
 
 
 # fast-math for the sums over time (vectorised reductions); every cell runs the same code,
-# so a cell's numbers still do not depend on its group
+# so a cell's numbers still do not depend on its group.  error_model="numpy": a float division
+# follows IEEE 754 (x / 0 is inf or NaN) instead of raising ZeroDivisionError, whose check
+# kept every loop with a division scalar (the unit phasors took 4x longer)
 _FM = {"nsz", "arcp", "contract", "afn", "reassoc"}
 
 
-@numba.njit(fastmath=_FM, cache=True, nogil=True)
+@numba.njit(fastmath=_FM, cache=True, nogil=True, error_model="numpy")
 def _cell_metrics(x, xi, er, ei, zc, zs, want_e):
     """The phase metrics of one cell from its positions x and their Hilbert transform xi
     (N, M), time innermost: xc = x minus its mean over the record, unit phasors u_k = z_k / |z_k| of the analytic
     signal z = xc + j xi (`metrics.phases` without the angle), cluster phasor q / |q| with
     q = sum_k u_k, e^{j phi_k} = u_k conj(q / |q|), rho_k = |<e^{j phi_k}>_t| (eq. r1),
     rho_g(t) = |(1/N) sum_k e^{j phi_k} conj(phibar_k)| (eq. r2) with its mean and population
-    std (eq. r3), rho_E = mean_k |<u_k conj(zc + j zs)>_t| (eq. entrIndexHKB).
+    std (eq. r3), rho_E = mean_k |<u_k conj(zc + j zs)>_t| (eq. entrIndexHKB).  A phasor of
+    zero (a node at rest, a cancelling sum) has angle 0 as in np.angle, so its unit phasor is 1.
     Returns (rho_k, rho_g mean, rho_g std, rho_E)."""
     n, m = x.shape
     for k in range(n):
@@ -56,8 +59,8 @@ def _cell_metrics(x, xi, er, ei, zc, zs, want_e):
         for j in range(m):
             xc = x[k, j] - mean
             r = np.sqrt(xc * xc + xi[k, j] * xi[k, j])
-            er[k, j] = xc / r
-            ei[k, j] = xi[k, j] / r
+            er[k, j] = xc / r if r > 0.0 else 1.0
+            ei[k, j] = xi[k, j] / r if r > 0.0 else 0.0
     rho_e = 0.0
     if want_e:
         for k in range(n):
@@ -76,8 +79,8 @@ def _cell_metrics(x, xi, er, ei, zc, zs, want_e):
             qi[j] += ei[k, j]
     for j in range(m):
         qa = np.sqrt(qr[j] * qr[j] + qi[j] * qi[j])
-        qr[j] /= qa
-        qi[j] /= qa
+        qr[j] = qr[j] / qa if qa > 0.0 else 1.0
+        qi[j] = qi[j] / qa if qa > 0.0 else 0.0
     rho_k = np.empty(n)
     pr = np.empty(n)
     pi_ = np.empty(n)
@@ -93,8 +96,8 @@ def _cell_metrics(x, xi, er, ei, zc, zs, want_e):
             si += ei[k, j]
         a = np.sqrt(sr * sr + si * si)
         rho_k[k] = a / m
-        pr[k] = sr / a
-        pi_[k] = si / a
+        pr[k] = sr / a if a > 0.0 else 1.0
+        pi_[k] = si / a if a > 0.0 else 0.0
     gr = np.zeros(m)
     gi = np.zeros(m)
     for k in range(n):
@@ -112,7 +115,7 @@ def _cell_metrics(x, xi, er, ei, zc, zs, want_e):
     return rho_k, mean, np.sqrt(var / m), rho_e
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, error_model="numpy")
 def _zeta_phasor(freq, dt_sample, zc, zs):
     """e^{j theta_zeta(t_j)} = sin(w t_j) - j cos(w t_j) (theta_zeta = w t - pi/2) on the
     samples t_j = j dt_sample, by rotation, re-seeded exactly every RESEED samples."""
@@ -127,21 +130,23 @@ def _zeta_phasor(freq, dt_sample, zc, zs):
             zs[j] = zs[j - 1] * rc + zc[j - 1] * rs
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, error_model="numpy")
 def _group_metrics(x, xi, dt_sample, freq, want_e, rho_k, rg_mean, rg_std, rho_e):
-    """`_cell_metrics` for each cell of a group, x and xi (cells, N, M)."""
+    """`_cell_metrics` for each cell of a group, x and xi (cells, N, M).  The entrainment
+    phasor is built again only when a cell's frequency differs from the previous cell's (the
+    phasor depends on nothing else, so a cell's numbers do not depend on its group)."""
     g, n, m = x.shape
     er = np.empty((n, m))
     ei = np.empty((n, m))
     zc = np.empty(m)
     zs = np.empty(m)
     for c in range(g):
-        if want_e:
+        if want_e and (c == 0 or freq[c] != freq[c - 1]):
             _zeta_phasor(freq[c], dt_sample, zc, zs)
         rho_k[c], rg_mean[c], rg_std[c], rho_e[c] = _cell_metrics(x[c], xi[c], er, ei, zc, zs, want_e)
 
 
-@numba.njit(fastmath=_FM, cache=True, nogil=True)
+@numba.njit(fastmath=_FM, cache=True, nogil=True, error_model="numpy")
 def _eta_tail_max(pos, vel, eta_max):
     """max over the second half of the samples of eta(t) = |x(t) - 1 (x) xbar(t)| (eq. gbseqdef),
     for each cell of pos, vel (cells, N, M)."""
@@ -177,7 +182,7 @@ def hilbert_along_time(x: np.ndarray) -> np.ndarray:
     return scipy.fft.irfft(spec, n=m, axis=-1, workers=1, overwrite_x=True)
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, error_model="numpy")
 def _records(x, comp, start, count, dst):
     """dst[c, k, j] = x[j, k, comp, start + c] for c < count (one component of a block's
     records, time innermost), then the rows of the last cell copied into the rest of dst.
