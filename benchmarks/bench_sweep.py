@@ -241,7 +241,7 @@ def main() -> None:
     out["jit_unrolled_s"] = _timed(lambda: kernels.integrate_batch(tiny, T=1.0, dt=0.01, kernel="unrolled"))
 
     if not args.use_cache:  # inspection needs code compiled in this process
-        out.update(vector_instructions(kernels.compiled_kernel(tiny.adjacency, tiny.kind, kernel)[0]))
+        out.update(vector_instructions(kernels.compiled_kernel(tiny.adjacency, tiny.kind, kernel)))
 
     # (a) the heatmap end to end, then the kernel alone for the flop rate; every short timing is
     # the best of REPEATS runs (the machine is shared: one run can be twice as slow as the next)

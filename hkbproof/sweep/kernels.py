@@ -26,9 +26,7 @@ from __future__ import annotations
 
 import dataclasses
 import mmap
-from collections.abc import Callable
 
-import numba
 import numpy as np
 import scipy.fft
 import scipy.sparse as sp
@@ -37,7 +35,7 @@ from ..couplings import COUPLINGS
 from ..errors import InputError
 from ..model import PARAMETER_NAMES, Network
 from . import unrolled
-from .lanes import LANES, _integrate_lanes
+from .lanes import LANES, Threaded, _integrate_lanes
 
 # the integer each coupling's kernel branch is selected by (the registry's kernel_code)
 KIND_CODES = {kind: cls.kernel_code for kind, cls in COUPLINGS.items()}
@@ -188,19 +186,19 @@ def sample_shape(batch: Batch, *, T: float, dt: float = 0.01, sample_every: int 
     return int(sample_grid(n_steps, sample_every)[0].size), batch.N, 2, -(-batch.size // LANES) * LANES
 
 
-def compiled_kernel(adjacency: sp.csr_array, kind: str, kernel: str = "lanes") -> tuple[Callable[..., None], tuple]:
-    """(the numba function `integrate_batch` runs, the arguments it takes before the members'
-    inputs): `lanes._integrate_lanes` with the graph in CSR form, or the `unrolled` kernel
-    generated for this graph (which needs none)."""
+def compiled_kernel(adjacency: sp.csr_array, kind: str, kernel: str = "lanes") -> Threaded:
+    """The integrator `integrate_batch` runs, over every lane block on a thread pool
+    (`lanes.Threaded`), taking the members' inputs: `lanes._integrate_lanes` with the graph in
+    CSR form, or the `unrolled` kernel generated for this graph (which needs none)."""
     if kernel not in ("lanes", "unrolled"):
         raise ValueError(f"kernel: expected 'lanes' or 'unrolled', got {kernel!r}")
     indptr, indices, wts = _coupling_csr(adjacency, kind)
     invn = 1.0 / np.diff(sp.csr_array(adjacency).indptr)
     if kernel == "lanes":
-        return _integrate_lanes, (KIND_CODES[kind], indptr, indices, wts, invn)
+        return Threaded(_integrate_lanes, (KIND_CODES[kind], indptr, indices, wts, invn))
     if not unrolled.applies(invn.size, indices.size):
         raise ValueError(f"kernel 'unrolled': the graph is too large ({invn.size} nodes, {indices.size} entries)")
-    return unrolled.compiled(KIND_CODES[kind], indptr, indices, wts, invn), ()
+    return unrolled.compiled(KIND_CODES[kind], indptr, indices, wts, invn)
 
 
 def integrate_batch(batch: Batch, *, T: float, dt: float = 0.01, sample_every: int = 5,
@@ -239,8 +237,7 @@ def integrate_batch(batch: Batch, *, T: float, dt: float = 0.01, sample_every: i
     diverged = np.zeros(nb, dtype=np.bool_)
     members = [_pad(getattr(batch, p), nb)
                for p in (*PARAMETER_NAMES, "x0", "coef1", "coef2", "amplitude", "frequency")]
-    run, lead = compiled_kernel(batch.adjacency, batch.kind, kernel)
-    with numba.parallel_chunksize(1):  # blocks handed out one at a time: a busy core slows one thread only
-        run(*lead, *members, float(dt), n_steps, sample_step, sample_theta, out, diverged)
+    run = compiled_kernel(batch.adjacency, batch.kind, kernel)
+    run(*members, float(dt), n_steps, sample_step, sample_theta, out, diverged)
     t = np.linspace(0.0, n_steps * dt, sample_step.size)
     return BatchTrajectory(t=t, x=out[..., :b], diverged=diverged[:b])

@@ -1,7 +1,8 @@
 """The numba core of `kernels.integrate_batch`: RK4 for one lane block of LANES members at a
 time, all members on one graph, the members in the innermost, vectorised loop.
 
-`_integrate_lanes` runs every block (one per thread at a time); a block's state lives in one
+`_integrate_lanes` runs a range of blocks; `Threaded` hands the blocks out to a thread pool
+(for this kernel and for the `unrolled` ones).  A block's state lives in one
 work array W (see the slots below), its stages are fused with the RK4 updates they feed
 (`_stage`), the entrainment sine is rotated rather than evaluated (`_zeta_step`), diverging
 members are parked (`_check_and_park`) and samples between steps come from the RK4 dense
@@ -10,6 +11,9 @@ output (`_emit`).  The couplings enter through per-node factors and two sums
 """
 
 from __future__ import annotations
+
+import concurrent.futures
+from typing import Any
 
 import numba
 import numpy as np
@@ -263,15 +267,14 @@ def _zeta_step(W):
         W[r, Z1, w] = W[r, AMP, w] * s
 
 
-@numba.njit(fastmath=_FM, cache=True, parallel=True)
-def _integrate_lanes(kind, indptr, indices, wts, invn, alpha, beta, gamma, omega, x0,
+@numba.njit(fastmath=_FM, cache=True, nogil=True)
+def _integrate_lanes(first, last, kind, indptr, indices, wts, invn, alpha, beta, gamma, omega, x0,
                      coef1, coef2, amp, freq, dt, n_steps, sample_step, sample_theta, out, diverged):
-    """RK4 over n_steps for every lane block (one block per thread at a time); sample m is
-    taken at step sample_step[m] + sample_theta[m] (steps, theta in [0, 1))."""
-    nb = alpha.shape[1]
+    """RK4 over n_steps for lane blocks first .. last - 1; sample m is taken at step
+    sample_step[m] + sample_theta[m] (steps, theta in [0, 1))."""
     n_samples = sample_step.size
     h2, h3, h6 = dt / 2, dt / 3, dt / 6
-    for blk in numba.prange(nb // LANES):
+    for blk in range(first, last):
         b0 = blk * LANES
         W = _block_inputs(kind, alpha, beta, gamma, omega, x0, coef1, coef2, amp, freq, invn, b0, h2)
         r = W.shape[0] - 1
@@ -308,3 +311,34 @@ def _integrate_lanes(kind, indptr, indices, wts, invn, alpha, beta, gamma, omega
             _stage(kind, 2, W, S1P, S1V, Z1, YP, YV, h6, 0.0, indptr, indices, wts)
         for w in range(LANES):
             diverged[b0 + w] = bad[w]
+
+
+class Threaded:
+    """A block kernel (a nogil numba function whose first two arguments are a range of lane
+    blocks, `_integrate_lanes` or an `unrolled` one) run over every block of a batch: called
+    with the arguments after the range and `lead` (alpha first), it hands the blocks out one
+    at a time to numba's thread count of threads, so a busy core slows one thread only.
+
+    Threads rather than numba's parallel loop: numba compiles a parallel loop differently when
+    fresh and when loaded from its cache (numba issue 10617), and the unrolled kernel then
+    rounded differently in a process that compiled it and in one that loaded it; the parallel
+    lanes kernel also took 52 s to compile, against 19 s for this one (same machine code for a
+    block: equal bit for bit)."""
+
+    def __init__(self, dispatcher: Any, lead: tuple = ()) -> None:
+        self.dispatcher = dispatcher
+        self.lead = lead
+
+    def __call__(self, alpha: np.ndarray, *rest: Any) -> None:
+        blocks = alpha.shape[1] // LANES
+        args = (*self.lead, alpha, *rest)
+        self.dispatcher(0, 0, *args)  # compiles (or loads) here, not in two threads at once
+        threads = min(numba.get_num_threads(), blocks)
+        if threads <= 1:
+            self.dispatcher(0, blocks, *args)
+            return
+        with concurrent.futures.ThreadPoolExecutor(threads) as pool:
+            list(pool.map(lambda b: self.dispatcher(b, b + 1, *args), range(blocks)))
+
+    def inspect_asm(self) -> dict[Any, str]:
+        return self.dispatcher.inspect_asm()

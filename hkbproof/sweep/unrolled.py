@@ -11,7 +11,7 @@ work array is read and written once per step.
 
 The price is a compile per graph (about 10 s at N = 6).  The generated module is written to
 a cache folder (`cache_dir`) and numba caches its machine code beside it, so a graph
-compiles once per machine.  Lane blocks run on a thread pool (`Kernel`).
+compiles once per machine.  Lane blocks run on a thread pool (`lanes.Threaded`).
 `kernels.integrate_batch(kernel="unrolled")` runs it; sweeps choose it by `worthwhile`.
 Same scheme, step, sample grid, dense output, entrainment phasor and divergence handling as
 `lanes` (tests check that both agree to rounding).
@@ -19,7 +19,6 @@ Same scheme, step, sample grid, dense output, entrainment phasor and divergence 
 
 from __future__ import annotations
 
-import concurrent.futures
 import functools
 import hashlib
 import importlib.util
@@ -27,15 +26,13 @@ import os
 import sys
 import tempfile
 from pathlib import Path
-from typing import Any
 
-import numba
 import numpy as np
 import scipy.sparse as sp
 
 from ..errors import DIVERGENCE_BOUND
 from ..io import write_atomic
-from .lanes import _FM, LANES, RESEED
+from .lanes import _FM, LANES, RESEED, Threaded
 
 MAX_NODES = 16  # graphs it is generated for: the code grows with the coupling matrix's entries,
 MAX_ENTRIES = 160  # and so does the compile (paper-6, 36 entries: about 10 s)
@@ -252,33 +249,8 @@ def cache_dir() -> Path:
     return Path(tempfile.mkdtemp(prefix="hkbproof-unrolled-"))
 
 
-class Kernel:
-    """The generated integrator of one graph.  Called with the arguments of
-    `lanes._integrate_lanes` after invn, it hands the lane blocks out one at a time to
-    numba's thread count of threads (the function releases the GIL).  Threads rather than
-    numba's parallel loop: numba compiles a parallel loop differently when fresh and when
-    loaded from its cache (numba issue 10617), and this kernel then rounded differently in a
-    process that compiled it and in one that loaded it."""
-
-    def __init__(self, dispatcher: Any) -> None:
-        self.dispatcher = dispatcher
-
-    def __call__(self, alpha: np.ndarray, *rest: Any) -> None:
-        blocks = alpha.shape[1] // LANES
-        self.dispatcher(0, 0, alpha, *rest)  # compiles (or loads) here, not in two threads at once
-        threads = min(numba.get_num_threads(), blocks)
-        if threads <= 1:
-            self.dispatcher(0, blocks, alpha, *rest)
-            return
-        with concurrent.futures.ThreadPoolExecutor(threads) as pool:
-            list(pool.map(lambda b: self.dispatcher(b, b + 1, alpha, *rest), range(blocks)))
-
-    def inspect_asm(self) -> dict[Any, str]:
-        return self.dispatcher.inspect_asm()
-
-
 @functools.lru_cache(maxsize=64)
-def _load(text: str) -> Kernel:
+def _load(text: str) -> Threaded:
     digest = hashlib.sha256(text.encode()).hexdigest()[:20]
     path = cache_dir() / f"rk4_{digest}.py"
     if not path.is_file() or path.read_text() != text:
@@ -288,11 +260,11 @@ def _load(text: str) -> Kernel:
     module = importlib.util.module_from_spec(spec)
     sys.modules[spec.name] = module  # numba's cache finds a function's globals by its module's name
     spec.loader.exec_module(module)
-    return Kernel(module.integrate)
+    return Threaded(module.integrate)
 
 
 def compiled(kind: int, indptr: np.ndarray, indices: np.ndarray, wts: np.ndarray,
-             invn: np.ndarray) -> Kernel:
+             invn: np.ndarray) -> Threaded:
     """The generated integrator for this kind and coupling matrix (compiled on first call,
     from numba's cache when this graph ran before).  It takes the arguments of
     `lanes._integrate_lanes` after invn."""
