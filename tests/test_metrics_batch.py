@@ -79,7 +79,7 @@ def test_a_cell_does_not_depend_on_its_group(by_kind) -> None:  # type: ignore[n
 def test_a_node_at_rest_has_phase_zero_as_in_sync_metrics() -> None:
     """A record of exact zeros (a node at rest at the origin) has the analytic signal 0, whose
     angle np.angle takes as 0: the batched metrics give sync_metrics' numbers, where the first
-    version raised ZeroDivisionError (numba's Python error model) and the sweep died."""
+    version raised ZeroDivisionError (numba's Python error model), so no sweep could hold such a cell."""
     t = np.arange(450) * 0.05
     x = np.zeros((t.size, 3, 2, 2))
     x[:, 0, 0, :] = np.sin(t)[:, None]
