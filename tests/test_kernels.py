@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import importlib
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -113,6 +115,18 @@ def test_sparse_node_parallel_path_agrees_with_batch_kernel(weighted: bool) -> N
     assert np.abs(big.x[..., 0] - ref.x).max() < 1e-6
     single = kernels_large.integrate_large(net, T=8.0, dt=0.01, sample_every=10, dtype=np.float32)
     assert single.x.dtype == np.float32 and np.abs(single.x - big.x).max() < 1e-6
+
+
+def test_large_path_runs_from_numbas_cache_in_a_fresh_process() -> None:
+    """A fresh interpreter whose first numba call is `integrate_large`, run twice so that the
+    second loads the compiled code from the cache: both exit cleanly (before the fix each one
+    that found the cache segfaulted, numba issue 8578)."""
+    code = ("import sys; from hkbproof import io; from hkbproof.sweep import kernels_large; "
+            "tr = kernels_large.integrate_large(io.load_network('paper-6'), T=1.0, parallel=sys.argv[1] == 'p'); "
+            "print(tr.x.shape)")
+    for mode in ("s", "p", "s", "p"):
+        run = subprocess.run([sys.executable, "-c", code, mode], capture_output=True, text=True, timeout=600)
+        assert run.returncode == 0 and run.stdout.strip() == "(11, 6, 2, 1)", (mode, run.returncode, run.stderr[-500:])
 
 
 def test_dense_output_grid_is_five_smooth_and_exact_on_steps() -> None:

@@ -134,6 +134,10 @@ def integrate_large(network: Network, *, T: float, dt: float = 0.01, sample_ever
     amp, freq = (0.0, 1.0) if ent is None else (ent.amplitude, ent.frequency)
     out = sample_buffer((n_samples, network.N, 2), dtype)
     y = np.array(network.x0, dtype=float)
+    # numba issue 8578: a cached function that calls a parallel one, loaded from the cache,
+    # runs without numba's threading layer and segfaults, in the serial path too; asking for
+    # the thread count starts the layer first
+    numba.get_num_threads()
     bad_at = _integrate_nodes(bool(parallel), KIND_CODES[kind], indptr, indices, wts, unit, deg, invn,  # type: ignore[call-arg]
                               *(np.ascontiguousarray(getattr(network, p), dtype=float)
                                 for p in ("alpha", "beta", "gamma")),
