@@ -49,7 +49,7 @@ def test_rk4_matches_dop853_and_accurate_metrics(kind: str) -> None:
     nets = _members(kind)
     traj = kernels.integrate_batch(kernels.batch_from_networks(nets), T=200.0, dt=0.01, sample_every=5)
     assert not traj.diverged.any()
-    assert traj.t.size == 4050 and traj.t[-1] == 200.0  # 5-smooth, over [0, T] (every fifth step: 4001)
+    assert traj.t.size == 4001 and traj.t[-1] == 200.0  # every fifth step, over [0, T]
     keep = ("rho_g_mean", "rho_g_std", "rho_k", "rho_E")
     got = batch_metrics(traj, kernels.batch_from_networks(nets).frequency, keep)
     for b, net in enumerate(nets):
@@ -57,7 +57,7 @@ def test_rk4_matches_dop853_and_accurate_metrics(kind: str) -> None:
         # state error on the samples, most between steps (dense output; measured: about 4e-8)
         err = np.abs(traj.x[:, :, :, b] - _dop853(net, traj.t)).max()
         assert err <= 1e-6, err
-        # metrics from the 0.0494 s samples against the accurate path on the 0.01 s grid
+        # metrics from the 0.05 s samples against the accurate path on the 0.01 s grid
         freq = net.entrainment.frequency if net.entrainment else 1.0
         m = metrics.sync_metrics(ref.positions, theta_zeta=freq * ref.t - np.pi / 2)
         assert abs(got["rho_g_mean"][b] - m.rho_g_mean) <= 1e-3
@@ -127,14 +127,6 @@ def test_large_path_runs_from_numbas_cache_in_a_fresh_process() -> None:
     for mode in ("s", "p", "s", "p"):
         run = subprocess.run([sys.executable, "-c", code, mode], capture_output=True, text=True, timeout=600)
         assert run.returncode == 0 and run.stdout.strip() == "(11, 6, 2, 1)", (mode, run.returncode, run.stderr[-500:])
-
-
-def test_dense_output_grid_is_five_smooth_and_exact_on_steps() -> None:
-    step, theta = kernels.sample_grid(20_000, 5)
-    assert step.size == 4050 and step[0] == 0 and step[-1] == 20_000 and theta[-1] == 0.0
-    assert np.all((theta >= 0) & (theta < 1))
-    step, theta = kernels.sample_grid(800, 10)  # 81 = 3^4 samples: every tenth step, no interpolation
-    assert np.array_equal(step, np.arange(0, 801, 10)) and not theta.any()
 
 
 def test_diverging_member_is_flagged_and_isolated() -> None:

@@ -14,7 +14,7 @@ from hkbproof.sweep import kernels
 from hkbproof.sweep.metrics_batch import GROUP, batch_metrics, hilbert_along_time
 
 
-@pytest.mark.parametrize("m", [4050, 4001, 4000, 81])
+@pytest.mark.parametrize("m", [4050, 4001, 4000, 4006, 1201, 97, 81, 2])  # 5-smooth lengths and others (embedded)
 def test_hilbert_is_scipy_signal_hilbert(m: int) -> None:
     x = np.random.default_rng(m).standard_normal((3, 5, m))
     x -= x.mean(axis=-1, keepdims=True)

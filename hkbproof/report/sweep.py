@@ -143,13 +143,12 @@ def sweep_document(res: SweepResult, figs: Mapping[str, str]) -> Document:
         Heading("Method"),
         Bullets((
             f"Integration: classical RK4, fixed step dt = {plan.dt:g} s over [0, {plan.T:g}] s, all cells batched "
-            f"(hkbproof.sweep.kernels, the {res.kernel} kernel); output on {plan.samples} samples evenly "
-            f"over [0, {plan.T:g}] s (one every "
-            f"{plan.sample_dt:.4g} s; a 5-smooth count, so the Hilbert FFTs are fast), read off the RK4 steps "
-            "by their cubic Hermite interpolant.",
+            f"(hkbproof.sweep.kernels, the {res.kernel} kernel); output on {plan.samples} samples over "
+            f"[0, {plan.T:g}] s, one every {plan.sample_every} step(s), {plan.sample_dt:.4g} s apart.",
             "Phases: angle of the analytic signal (Hilbert transform) of each mean-removed position over the whole "
-            "decimated record; $\\rho_k$, $\\rho_g(t)$ by eqs. (r1), (r2); mean and standard deviation of $\\rho_g(t)$ "
-            "over all samples; $\\rho_E$ by eq. (entrIndexHKB) with $\\theta_\\zeta = \\omega_\\zeta t - \\pi/2$.",
+            "decimated record, equal to scipy.signal.hilbert to rounding; $\\rho_k$, $\\rho_g(t)$ by eqs. (r1), "
+            "(r2); mean and standard deviation of $\\rho_g(t)$ over all samples; $\\rho_E$ by eq. (entrIndexHKB) "
+            "with $\\theta_\\zeta = \\omega_\\zeta t - \\pi/2$.",
             f"Run: executor {res.executor}, {res.seconds:.1f} s, {res.chunks_computed} chunk(s) computed, "
             f"{res.chunks_resumed} resumed from disk.",
             "Data: sweep.npz (one array per metric, dims and coordinates included).",

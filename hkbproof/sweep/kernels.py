@@ -28,7 +28,6 @@ import dataclasses
 import mmap
 
 import numpy as np
-import scipy.fft
 import scipy.sparse as sp
 
 from ..couplings import COUPLINGS
@@ -135,7 +134,8 @@ def _coupling_csr(adjacency: sp.csr_array, kind: str) -> tuple[np.ndarray, np.nd
     return a.indptr.astype(np.int64), a.indices.astype(np.int64), a.data.astype(float)
 
 
-def _steps(T: float, dt: float, sample_every: int) -> tuple[int, int]:
+def steps(T: float, dt: float, sample_every: int) -> tuple[int, int]:
+    """(steps of dt over [0, T], samples: every sample_every-th step), the inputs checked."""
     if not (np.isfinite(T) and T > 0):
         raise InputError(f"T: must be a positive finite duration, got {T}")
     if not (np.isfinite(dt) and 0 < dt <= T / 10):
@@ -144,6 +144,12 @@ def _steps(T: float, dt: float, sample_every: int) -> tuple[int, int]:
     if not (isinstance(sample_every, int) and sample_every >= 1 and n_steps % sample_every == 0):
         raise InputError(f"sample_every: must be a positive integer dividing T/dt = {n_steps}, got {sample_every}")
     return n_steps, n_steps // sample_every + 1
+
+
+def sample_times(n_samples: int, dt: float, sample_every: int) -> np.ndarray:
+    """The times of the samples, step m * sample_every at (m * sample_every) * dt: the kernels'
+    own time of that step."""
+    return (np.arange(n_samples) * sample_every) * dt
 
 
 def sample_buffer(shape: tuple[int, ...], dtype: type = np.float64) -> np.ndarray:
@@ -167,23 +173,11 @@ def _pad(a: np.ndarray, nb: int) -> np.ndarray:
     return np.ascontiguousarray(np.concatenate([a, np.repeat(a[..., -1:], extra, axis=-1)], axis=-1), dtype=float)
 
 
-def sample_grid(n_steps: int, sample_every: int) -> tuple[np.ndarray, np.ndarray]:
-    """The output grid of `integrate_batch`: M = next_fast_len(n_steps / sample_every + 1)
-    samples evenly over [0, T] (so the FFTs of the phase metrics have a 5-smooth length), as
-    (step index, fraction of the step) pairs from exact integer arithmetic; M equals
-    n_steps / sample_every + 1, and the samples fall on every sample_every-th step, when
-    that count is already 5-smooth."""
-    m = scipy.fft.next_fast_len(n_steps // sample_every + 1, real=True)
-    pos = np.arange(m, dtype=np.int64) * n_steps  # sample k lies at step k n_steps / (m - 1)
-    return pos // (m - 1), (pos % (m - 1)) / (m - 1)
-
-
 def sample_shape(batch: Batch, *, T: float, dt: float = 0.01, sample_every: int = 5) -> tuple[int, int, int, int]:
-    """The array `integrate_batch` writes its samples into: (M, N, 2, B'), M samples
-    (`sample_grid`), B' = B rounded up to a multiple of LANES; time-major with the members
+    """The array `integrate_batch` writes its samples into: (M, N, 2, B'), M = T / (dt
+    sample_every) + 1 samples, B' = B rounded up to a multiple of LANES; time-major with the members
     contiguous, so that every sample is one vector store per node and component."""
-    n_steps, _ = _steps(T, dt, sample_every)
-    return int(sample_grid(n_steps, sample_every)[0].size), batch.N, 2, -(-batch.size // LANES) * LANES
+    return steps(T, dt, sample_every)[1], batch.N, 2, -(-batch.size // LANES) * LANES
 
 
 def compiled_kernel(adjacency: sp.csr_array, kind: str, kernel: str = "lanes") -> Threaded:
@@ -203,12 +197,11 @@ def compiled_kernel(adjacency: sp.csr_array, kind: str, kernel: str = "lanes") -
 
 def integrate_batch(batch: Batch, *, T: float, dt: float = 0.01, sample_every: int = 5,
                     buffer: np.ndarray | None = None, kernel: str = "lanes") -> BatchTrajectory:
-    """RK4 with step dt over [0, T] for every member, sampled on the grid of `sample_grid`:
-    M evenly spaced samples, at least one every `sample_every` steps (default 5, 0.05 s at
-    dt = 0.01, which keeps the phase metrics within 1e-3), M a 5-smooth count (T = 200,
-    dt = 0.01: 4050 samples, one every 0.0494 s, where every fifth step would give 4001, a
-    prime).  Samples between steps come from the cubic Hermite interpolant of the two step
-    ends and their slopes (local error O(dt^4), below the scheme's own error).
+    """RK4 with step dt over [0, T] for every member, sampled every `sample_every`-th step
+    (default 5, 0.05 s at dt = 0.01, which keeps the phase metrics within 1e-3 of the
+    accurate path; T = 200: 4001 samples).  The record is not resampled to a length with a
+    fast FFT: `metrics_batch` computes the analytic signal of any length exactly, and a
+    resampled record moves the metrics by more than 1e-4 (measured there).
 
     A member whose state leaves |x| < 1e6 (or becomes non-finite) is flagged in `diverged`
     and its samples are NaN from the first sample where that is seen.
@@ -222,8 +215,7 @@ def integrate_batch(batch: Batch, *, T: float, dt: float = 0.01, sample_every: i
     `kernel`: "lanes" (`lanes._integrate_lanes`, any graph) or "unrolled" (`unrolled`: the
     network's right-hand side generated for this graph, about twice as fast on small graphs,
     compiled once per graph and machine); the same scheme, equal to rounding."""
-    n_steps, _ = _steps(T, dt, sample_every)
-    sample_step, sample_theta = sample_grid(n_steps, sample_every)
+    n_steps, n_samples = steps(T, dt, sample_every)
     b = batch.size
     nb = -(-b // LANES) * LANES
     shape = sample_shape(batch, T=T, dt=dt, sample_every=sample_every)
@@ -238,6 +230,5 @@ def integrate_batch(batch: Batch, *, T: float, dt: float = 0.01, sample_every: i
     members = [_pad(getattr(batch, p), nb)
                for p in (*PARAMETER_NAMES, "x0", "coef1", "coef2", "amplitude", "frequency")]
     run = compiled_kernel(batch.adjacency, batch.kind, kernel)
-    run(*members, float(dt), n_steps, sample_step, sample_theta, out, diverged)
-    t = np.linspace(0.0, n_steps * dt, sample_step.size)
-    return BatchTrajectory(t=t, x=out[..., :b], diverged=diverged[:b])
+    run(*members, float(dt), n_steps, sample_every, out, diverged)
+    return BatchTrajectory(t=sample_times(n_samples, dt, sample_every), x=out[..., :b], diverged=diverged[:b])

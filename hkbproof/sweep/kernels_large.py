@@ -13,7 +13,7 @@ import scipy.sparse as sp
 
 from ..errors import DIVERGENCE_BOUND
 from ..model import Network
-from .kernels import KIND_CODES, BatchTrajectory, _csr_parts, _steps, coefficients, sample_buffer
+from .kernels import KIND_CODES, BatchTrajectory, _csr_parts, coefficients, sample_buffer, sample_times, steps
 from .lanes import _FM
 
 
@@ -115,15 +115,15 @@ def integrate_large(network: Network, *, T: float, dt: float = 0.01, sample_ever
                     parallel: bool = False, dtype: type = np.float64) -> BatchTrajectory:
     """The RK4 scheme of `integrate_batch` for one network with many nodes, node by node
     with CSR coupling (memory O(N + edges) plus the decimated output); `parallel` splits
-    every stage over the cores.  Samples fall on every `sample_every`-th step (no dense
-    output: nothing here needs a 5-smooth record length).  `dtype` is that of the stored
+    every stage over the cores.  Samples fall on every `sample_every`-th step, as in
+    `integrate_batch`.  `dtype` is that of the stored
     samples only (the integration is in float64): np.float32 halves the output, which is
     most of the memory at N = 10^5 (2001 x 10^5 x 2 samples: 1.6 GB instead of 3.2 GB),
     at a relative rounding of 6e-8 per sample.
 
     Returns a BatchTrajectory with B = 1: x of shape (M, N, 2, 1).  The states of a
     diverged network are NaN from the first sample where that is seen."""
-    n_steps, n_samples = _steps(T, dt, sample_every)
+    n_steps, n_samples = steps(T, dt, sample_every)
     kind, c1, c2 = coefficients(network)
     indptr, indices, wts, deg, invn = _csr_parts(sp.csr_array(network.adjacency))
     # int32 neighbour indices, and no weight loads on an unweighted graph: at N = 10^5 every
@@ -145,5 +145,5 @@ def integrate_large(network: Network, *, T: float, dt: float = 0.01, sample_ever
                               float(c1), float(c2), float(amp), float(freq), float(dt), n_steps, sample_every, out)
     if bad_at >= 0:
         out[bad_at:] = np.nan  # the samples the run never reached, too
-    return BatchTrajectory(t=np.arange(n_samples) * (dt * sample_every), x=out[..., None],
+    return BatchTrajectory(t=sample_times(n_samples, dt, sample_every), x=out[..., None],
                            diverged=np.array([bad_at >= 0]))

@@ -5,8 +5,8 @@ time, all members on one graph, the members in the innermost, vectorised loop.
 (for this kernel and for the `unrolled` ones).  A block's state lives in one
 work array W (see the slots below), its stages are fused with the RK4 updates they feed
 (`_stage`), the entrainment sine is rotated rather than evaluated (`_zeta_step`), diverging
-members are parked (`_check_and_park`) and samples between steps come from the RK4 dense
-output (`_emit`).  The couplings enter through per-node factors and two sums
+members are parked (`_check_and_park`) and every sample_every-th step is written out
+(`_emit`).  The couplings enter through per-node factors and two sums
 (`_laplacian_sums` for FSC and PSC, `_hkb_sums` for HKB); see `_stage`.
 """
 
@@ -34,10 +34,10 @@ _FM = {"nsz", "arcp", "contract", "afn", "reassoc"}
 # run-time overlap checks (16 check blocks in the compiled kernel, 4 with one array); the
 # time did not change measurably on the benchmark machine, but a stage takes 13 arguments
 # where it took 26.
-# node rows: the state y, the RK4 accumulator, the two stage inputs, f(y) at the step start,
-# y and f at the start of a step that holds a sample, the node parameters, the coupling factors
-YP, YV, AP, AV, S1P, S1V, S2P, S2V, FP, FV, Y0P, Y0V, F0P, F0V, AL, BE, GA, OM2, G0, G1, G2 = range(21)
-NSLOT = 21
+# node rows: the state y, the RK4 accumulator, the two stage inputs, the node parameters, the
+# coupling factors
+YP, YV, AP, AV, S1P, S1V, S2P, S2V, AL, BE, GA, OM2, G0, G1, G2 = range(15)
+NSLOT = 15
 # the shared row: coupling sums, zeta at t, t + h/2, t + h, the coupling coefficients, the
 # entrainment phasor (sin, cos of w t), its rotation by w h/2, the amplitude
 SUM1, SUM2, Z0, ZM, Z1, C1, C2, SIN, COS, ROTC, ROTS, AMP = range(12)
@@ -115,8 +115,7 @@ def _stage(kind, mode, W, xp, xv, z, op, ov, h_acc, h_next, indptr, indices, wts
     """One RK4 stage for a lane block, k = f(t, x) of eq. networkeq at the slots x = (xp, xv)
     with zeta in slot z of the shared row, fused with the update it feeds:  mode 0:
     A = Y + h_acc k, O = Y + h_next k;  mode 1: A += h_acc k, O = Y + h_next k;  mode 2:
-    O = A + h_acc k (the new state);  mode 3: mode 0 and F = k kept (the slope at a step
-    start, for the dense output).  Y, A, F are the slots YP/YV, AP/AV, FP/FV, O = (op, ov);
+    O = A + h_acc k (the new state).  Y, A are the slots YP/YV, AP/AV, O = (op, ov);
     O is never x, because the other nodes' coupling terms still read it.
 
     Every coupling enters as kp = v + g0 s1, kv = ... + g1 s1 + g2 s2 with per-node, per-lane
@@ -148,9 +147,6 @@ def _stage(kind, mode, W, xp, xv, z, op, ov, h_acc, h_next, indptr, indices, wts
                 W[i, AV, w] = W[i, YV, w] + h_acc * kv
                 W[i, op, w] = W[i, YP, w] + h_next * kp
                 W[i, ov, w] = W[i, YV, w] + h_next * kv
-                if mode == 3:
-                    W[i, FP, w] = kp
-                    W[i, FV, w] = kv
 
 
 @numba.njit(fastmath=_FM, cache=True, inline="always")
@@ -205,46 +201,16 @@ def _check_and_park(W, ok, bad):
 
 
 @numba.njit(fastmath=_FM, cache=True, inline="always")
-def _keep_step_start(W):
-    """Y0 = Y, F0 = F: the step that holds a sample, for its dense output."""
+def _emit(out, m, b0, W, bad):
+    """Sample m, the state y, into out[m, :, :, b0:b0 + LANES] (contiguous across lanes); NaN
+    for flagged lanes.  (Time innermost instead, as the metrics read the records, made every
+    store land on another page: the integration took 0.5 s longer for the 2500 cells of the
+    benchmark.)"""
     n = W.shape[0] - 1
     for i in range(n):
         for w in range(LANES):
-            W[i, Y0P, w] = W[i, YP, w]
-            W[i, Y0V, w] = W[i, YV, w]
-            W[i, F0P, w] = W[i, FP, w]
-            W[i, F0V, w] = W[i, FV, w]
-
-
-@numba.njit(fastmath=_FM, cache=True, inline="always")
-def _emit(out, m, b0, theta, h, W, bad):
-    """Sample m into out[m, :, :, b0:b0 + LANES] (contiguous across lanes): y_n itself when
-    theta = 0, else the cubic Hermite interpolant at t_n + theta h through (y_n, f_n) = Y0, F0
-    and (y_{n+1}, f_{n+1}) = Y, F (the RK4 dense output, error O(h^4)); NaN for flagged lanes.
-    (Time innermost instead, as the metrics read the records, made every store land on
-    another page: the integration took 0.5 s longer for the 2500 cells of the benchmark.)"""
-    n = W.shape[0] - 1
-    t2 = theta * theta
-    t3 = t2 * theta
-    h00 = 2 * t3 - 3 * t2 + 1
-    h10 = (t3 - 2 * t2 + theta) * h
-    h01 = 3 * t2 - 2 * t3
-    h11 = (t3 - t2) * h
-    for i in range(n):
-        for w in range(LANES):
-            if theta == 0.0:
-                out[m, i, 0, b0 + w] = W[i, YP, w]
-                out[m, i, 1, b0 + w] = W[i, YV, w]
-            else:
-                out[m, i, 0, b0 + w] = (h00 * W[i, Y0P, w] + h10 * W[i, F0P, w]
-                                        + h01 * W[i, YP, w] + h11 * W[i, FP, w])
-                out[m, i, 1, b0 + w] = (h00 * W[i, Y0V, w] + h10 * W[i, F0V, w]
-                                        + h01 * W[i, YV, w] + h11 * W[i, FV, w])
-    for w in range(LANES):
-        if bad[w]:
-            for i in range(n):
-                out[m, i, 0, b0 + w] = np.nan
-                out[m, i, 1, b0 + w] = np.nan
+            out[m, i, 0, b0 + w] = np.nan if bad[w] else W[i, YP, w]
+            out[m, i, 1, b0 + w] = np.nan if bad[w] else W[i, YV, w]
 
 
 @numba.njit(fastmath=_FM, cache=True, inline="always")
@@ -269,10 +235,9 @@ def _zeta_step(W):
 
 @numba.njit(fastmath=_FM, cache=True, nogil=True)
 def _integrate_lanes(first, last, kind, indptr, indices, wts, invn, alpha, beta, gamma, omega, x0,
-                     coef1, coef2, amp, freq, dt, n_steps, sample_step, sample_theta, out, diverged):
-    """RK4 over n_steps for lane blocks first .. last - 1; sample m is taken at step
-    sample_step[m] + sample_theta[m] (steps, theta in [0, 1))."""
-    n_samples = sample_step.size
+                     coef1, coef2, amp, freq, dt, n_steps, every, out, diverged):
+    """RK4 over n_steps for lane blocks first .. last - 1; sample m is the state at step
+    m * every."""
     h2, h3, h6 = dt / 2, dt / 3, dt / 6
     for blk in range(first, last):
         b0 = blk * LANES
@@ -280,32 +245,19 @@ def _integrate_lanes(first, last, kind, indptr, indices, wts, invn, alpha, beta,
         r = W.shape[0] - 1
         bad = np.zeros(LANES, dtype=np.bool_)
         ok = np.zeros(LANES, dtype=np.int64)
-        m = 0
-        pending = False  # samples inside the previous step wait for f at its end
         for step in range(n_steps + 1):
+            if step % every == 0:
+                _check_and_park(W, ok, bad)
+                _emit(out, step // every, b0, W, bad)
+            if step == n_steps:
+                break
             if step % RESEED == 0:  # exact (sin, cos) now and then: rounding cannot accumulate
                 for w in range(LANES):
                     W[r, SIN, w] = np.sin(freq[b0 + w] * (step * dt))
                     W[r, COS, w] = np.cos(freq[b0 + w] * (step * dt))
-            on_grid = m < n_samples and sample_step[m] == step and sample_theta[m] == 0.0
-            if pending or on_grid:
-                _check_and_park(W, ok, bad)
             _zeta_step(W)
-            # stage inputs y -> s1 -> s2 -> s1 -> y, so no stage overwrites what it reads;
-            # the first stage also keeps f(y) for the dense output
-            _stage(kind, 3, W, YP, YV, Z0, S1P, S1V, h6, h2, indptr, indices, wts)
-            while pending and m < n_samples and sample_step[m] == step - 1:
-                _emit(out, m, b0, sample_theta[m], dt, W, bad)
-                m += 1
-            pending = False
-            if m < n_samples and sample_step[m] == step and sample_theta[m] == 0.0:
-                _emit(out, m, b0, 0.0, dt, W, bad)
-                m += 1
-            if step == n_steps:
-                break
-            if m < n_samples and sample_step[m] == step:  # a sample inside this step
-                pending = True
-                _keep_step_start(W)
+            # stage inputs y -> s1 -> s2 -> s1 -> y, so no stage overwrites what it reads
+            _stage(kind, 0, W, YP, YV, Z0, S1P, S1V, h6, h2, indptr, indices, wts)
             _stage(kind, 1, W, S1P, S1V, ZM, S2P, S2V, h3, h2, indptr, indices, wts)
             _stage(kind, 1, W, S2P, S2V, ZM, S1P, S1V, h3, dt, indptr, indices, wts)
             _stage(kind, 2, W, S1P, S1V, Z1, YP, YV, h6, 0.0, indptr, indices, wts)

@@ -1,25 +1,32 @@
 """The metrics of `metrics.sync_metrics` for every member of a batch at once (sweeps).
 
 The same conventions as `metrics` (eqs. r1-r3, entrIndexHKB; phases from the analytic signal
-of mean-removed positions over the whole record), on the samples of the batched kernel.
-`kernels.integrate_batch` samples on a 5-smooth number of points (`kernels.sample_grid`),
-so every FFT here has a fast length and the analytic signal is exactly scipy.signal.hilbert's,
-with no padding.
+of mean-removed positions over the whole record), on the samples of the batched kernel, which
+fall on every `sample_every`-th step: the record the rest of hkbproof analyses.  The analytic
+signal is exactly scipy.signal.hilbert's on that record (to rounding, 1e-14) without an FFT
+of its own length when that length is slow (T = 200, dt = 0.01, every fifth step: 4001
+samples, a prime): the Hilbert transform there is a circular convolution of length M, done
+exactly as a linear one through FFTs of a 5-smooth length L >= 2M - 1 (`hilbert_along_time`).
+Resampling the record to a fast length instead moves the metrics by more than the 1e-4 asked
+for: measured on 64 cells of three couplings, 4050 samples evenly over [0, T] moved rho_k by
+up to 2.6e-4 and the std of rho_g(t) by 2.0e-4, and 4003 samples rho_k by 1.2e-4; the
+analytic signal of a record whose ends do not meet is most sensitive to the sampling there.
 
 Cells go in blocks of BLOCK (one lane block of the kernel): the block's positions are copied
-once into records with time innermost, then in groups of GROUP cells one real FFT and one
-inverse along time (a 5-smooth length), then one numba pass per cell that removes the mean
+once into records with time innermost, then in groups of GROUP cells the Hilbert transform
+along time, then one numba pass per cell that removes the mean
 and computes the unit phasors, the cluster phase and every metric, time in the innermost,
 vectorised loop.  Blocks run on a thread pool (the copies, the FFTs and the numba passes
 release the GIL).  A cell's numbers never depend on its block, its group or its neighbours
-there: GROUP * N records make whole SIMD vectors for the FFT, and the numba pass reads one
-cell at a time.  tests/test_metrics_batch.py pins the results against
-`metrics.sync_metrics` on the same samples.
+there: the FFTs transform each record on its own, and the numba pass reads one cell at a
+time.  tests/test_metrics_batch.py pins the results against `metrics.sync_metrics` on the
+same samples.
 """
 
 from __future__ import annotations
 
 import concurrent.futures
+import functools
 import os
 
 import numba
@@ -28,7 +35,8 @@ import scipy.fft
 
 from . import kernels
 
-GROUP = 8  # cells per FFT call and numba pass: 8 N records fill whole SIMD vectors in the FFT
+GROUP = 8  # cells per numba pass and per FFT call at a fast length
+EMBED_ROWS = 8  # records per FFT call of the embedded transform (twice as long: fewer keep it in L2)
 BLOCK = kernels.LANES  # cells per thread-pool task: a sample of a block is one kernel lane block
 RESEED = 32  # samples between exact evaluations of the entrainment phasor e^{j w t}
 
@@ -170,16 +178,44 @@ def _eta_tail_max(pos, vel, eta_max):
 
 
 def hilbert_along_time(x: np.ndarray) -> np.ndarray:
-    """H[x] along the last axis as scipy.signal.hilbert builds it (the imaginary part of the
-    analytic signal): the real FFT, times -j on 0 < k < M/2, zero at k = 0 and at the Nyquist
-    bin, transformed back.  Exact for any length; fast for the 5-smooth lengths of the kernel."""
+    """H[x] along the last axis, exactly as scipy.signal.hilbert builds it (the imaginary part
+    of the analytic signal): the real FFT, times -j on 0 < k < M/2, zero at k = 0 and at the
+    Nyquist bin, transformed back.  At a 5-smooth length M that is what runs; at any other
+    length the same operator, a circular convolution with the response h to a unit impulse,
+    is computed as a linear convolution in FFTs of the 5-smooth length L >= 2M - 1 and folded
+    back (y[n] = (h * x)[n] + (h * x)[n + M]): no FFT of length M."""
     m = x.shape[-1]
-    spec = scipy.fft.rfft(x, axis=-1, workers=1)
-    spec[..., 0] = 0.0
+    if scipy.fft.next_fast_len(m, real=True) == m:
+        spec = scipy.fft.rfft(x, axis=-1, workers=1)
+        spec[..., 0] = 0.0
+        if m % 2 == 0:
+            spec[..., -1] = 0.0
+        spec *= -1j
+        return scipy.fft.irfft(spec, n=m, axis=-1, workers=1, overwrite_x=True)
+    big, kernel = _embedding(m)
+    rows = x.reshape(-1, m)
+    out = np.empty_like(rows)
+    for r in range(0, rows.shape[0], EMBED_ROWS):
+        spec = scipy.fft.rfft(rows[r:r + EMBED_ROWS], n=big, axis=-1, workers=1)
+        spec *= kernel
+        lin = scipy.fft.irfft(spec, n=big, axis=-1, workers=1, overwrite_x=True)
+        out[r:r + EMBED_ROWS] = lin[:, :m]
+        out[r:r + EMBED_ROWS, :m - 1] += lin[:, m:2 * m - 1]
+    return out.reshape(x.shape)
+
+
+@functools.lru_cache(maxsize=8)
+def _embedding(m: int) -> tuple[int, np.ndarray]:
+    """(L, the real FFT of length L of h), h the Hilbert transform of a unit impulse of length
+    m (its DFT is 1: h = irfft of -j on 0 < k < m/2, once per length)."""
+    spec = np.full(m // 2 + 1, -1j)
+    spec[0] = 0.0
     if m % 2 == 0:
-        spec[..., -1] = 0.0
-    spec *= -1j
-    return scipy.fft.irfft(spec, n=m, axis=-1, workers=1, overwrite_x=True)
+        spec[-1] = 0.0
+    big = scipy.fft.next_fast_len(2 * m - 1, real=True)
+    kernel = scipy.fft.rfft(scipy.fft.irfft(spec, n=m), n=big)
+    kernel.setflags(write=False)  # shared by every caller (lru_cache)
+    return big, kernel
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")

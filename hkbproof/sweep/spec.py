@@ -9,12 +9,11 @@ coupling eq. gsldc / gsipvc / gshkbc, entrainment eq. hkbExtSig) integrated by
 of `chunk_size` in C order of the grid; a chunk's numbers depend on its cells only, so
 results are identical whatever the executor or chunk size (see `executors`).
 
-Output is kept at least every `sample_every` = 5 steps (0.05 s at dt = 0.01) by default, on
-M evenly spaced samples with M 5-smooth (`kernels.sample_grid`; T = 200: 4050 samples, one
-every 0.0494 s) so that the FFTs of the phase metrics are fast: measured on
-16 random cells of all four couplings, decimating to 0.1 s moves rho_g_mean, rho_k, rho_E
-by at most 6.4e-4 but the standard deviation of rho_g(t) by 1.1e-3; at 0.05 s every metric
-stays within 7.4e-4 of the accurate path (simulate at dt = 0.01 + metrics.sync_metrics).
+Output is kept every `sample_every` = 5 steps (0.05 s at dt = 0.01) by default
+(T = 200: 4001 samples): measured on 16 random cells of all four
+couplings, decimating to 0.1 s moves rho_g_mean, rho_k, rho_E by at most 6.4e-4 but the
+standard deviation of rho_g(t) by 1.1e-3; at 0.05 s every metric stays within 7.4e-4 of the
+accurate path (simulate at dt = 0.01 + metrics.sync_metrics).
 
 Swept parameter names: c, c1, c2, a, b (of the coupling kind), A_zeta and omega_zeta (the
 entrainment), alpha, beta, gamma, omega (every node) or alpha[ID] ... (the node with that id
@@ -82,6 +81,11 @@ GLOBAL_PARAMS = ("A_zeta", "omega_zeta", "x0_seed", "graph_seed")
 MAX_CELLS = 10**7
 MAX_MEMBER_STEPS = 10**12
 MAX_CHUNK_BYTES = 4 * 2**30
+
+# the version of the numbers a chunk holds, part of every store's key, so that a store
+# written by a version that computed them differently is not resumed: 2 since the records
+# are sampled on steps and no longer resampled to a fast FFT length (moved rho_k by 2.6e-4)
+NUMBERS = 2
 
 
 def _grid(name: str, g: Any) -> np.ndarray:
@@ -157,9 +161,8 @@ class SweepPlan:
 
     @property
     def samples(self) -> int:
-        """M, the samples per record: evenly over [0, T], at least one every `sample_every`
-        steps, M a 5-smooth count (`kernels.sample_grid`)."""
-        return int(kernels.sample_grid(round(self.T / self.dt), self.sample_every)[0].size)
+        """M, the samples per record: every `sample_every`-th step over [0, T]."""
+        return kernels.steps(self.T, self.dt, self.sample_every)[1]
 
     @property
     def sample_dt(self) -> float:
@@ -171,8 +174,9 @@ class SweepPlan:
 
     @property
     def key(self) -> str:
-        """A digest of the normalised spec: a store belongs to exactly one sweep."""
-        return hashlib.sha256(json.dumps(self.spec, sort_keys=True).encode()).hexdigest()[:16]
+        """A digest of the normalised spec and of NUMBERS: a store belongs to exactly one sweep,
+        computed the way this version computes it."""
+        return hashlib.sha256(json.dumps([self.spec, NUMBERS], sort_keys=True).encode()).hexdigest()[:16]
 
     def cell_values(self, start: int, stop: int) -> dict[str, np.ndarray]:
         """The swept values of cells start..stop-1 (C order over `dims`)."""

@@ -13,7 +13,7 @@ The price is a compile per graph (about 10 s at N = 6).  The generated module is
 a cache folder (`cache_dir`) and numba caches its machine code beside it, so a graph
 compiles once per machine.  Lane blocks run on a thread pool (`lanes.Threaded`).
 `kernels.integrate_batch(kernel="unrolled")` runs it; sweeps choose it by `worthwhile`.
-Same scheme, step, sample grid, dense output, entrainment phasor and divergence handling as
+Same scheme, step, samples, entrainment phasor and divergence handling as
 `lanes` (tests check that both agree to rounding).
 """
 
@@ -60,8 +60,7 @@ class _Rows:
     def __init__(self, n: int) -> None:
         names = [f"{q}{i}" for i in range(n) for q in ("al", "be", "ga", "om2")]
         names += ["c1", "c2", "amp", "rotc", "rots", "sin", "cos"]
-        # y, f(y) at the step start, y kept at a step that samples, y and f at a sampled step's start
-        names += [f"{slot}{x}{i}" for slot in ("y", "f", "keep", "y0", "f0") for i in range(n) for x in "pv"]
+        names += [f"y{x}{i}" for i in range(n) for x in "pv"]  # the state
         self.index = {name: k for k, name in enumerate(names)}
 
     def __len__(self) -> int:
@@ -105,7 +104,7 @@ def _rhs(kind: int, csr: tuple[np.ndarray, np.ndarray, np.ndarray], invn: np.nda
 
 def _step_body(kind: int, csr: tuple[np.ndarray, np.ndarray, np.ndarray], invn: np.ndarray, rows: _Rows) -> list[str]:
     """One RK4 step of one member (lane w): load, rotate the entrainment phasor (as
-    `lanes._zeta_step`), four stages, store y_{n+1} and f(y_n)."""
+    `lanes._zeta_step`), four stages, store y_{n+1}."""
     n = len(invn)
     at = rows.at
     lines = [f"c1 = {at('c1')}", f"c2 = {at('c2')}"]
@@ -119,7 +118,6 @@ def _step_body(kind: int, csr: tuple[np.ndarray, np.ndarray, np.ndarray], invn: 
     p = [f"p{i}" for i in range(n)]
     v = [f"v{i}" for i in range(n)]
     lines += _rhs(kind, csr, invn, p, v, "z0", "k1")
-    lines += [f"{at(f'f{x}{i}')} = k1{x}{i}" for i in range(n) for x in "pv"]
     for stage, (h, z) in enumerate((("h2", "zm"), ("h2", "zm"), ("dt", "z1")), start=2):
         lines += [f"u{stage}{x}{i} = {x}{i} + {h} * k{stage - 1}{x}{i}" for i in range(n) for x in "pv"]
         lines += _rhs(kind, csr, invn, [f"u{stage}p{i}" for i in range(n)], [f"u{stage}v{i}" for i in range(n)],
@@ -138,9 +136,8 @@ import numpy as np
 
 
 @numba.njit(fastmath={fm}, cache=True, nogil=True)
-def integrate(first, last, alpha, beta, gamma, omega, x0, coef1, coef2, amp, freq, dt, n_steps, sample_step,
-              sample_theta, out, diverged):
-    n_samples = sample_step.size
+def integrate(first, last, alpha, beta, gamma, omega, x0, coef1, coef2, amp, freq, dt, n_steps, every, out,
+              diverged):
     h2, h6 = dt / 2, dt / 6
     for blk in range(first, last):
         b0 = blk * {lanes}
@@ -154,44 +151,24 @@ def integrate(first, last, alpha, beta, gamma, omega, x0, coef1, coef2, amp, fre
             W[{amp} + w] = amp[b]
             W[{rotc} + w] = np.cos(freq[b] * h2)
             W[{rots} + w] = np.sin(freq[b] * h2)
-        m = 0
         for step in range(n_steps + 1):
-            if step % {reseed} == 0:  # exact (sin, cos) of w t now and then, as lanes does
-                for w in range({lanes}):
-                    W[{sin} + w] = np.sin(freq[b0 + w] * (step * dt))
-                    W[{cos} + w] = np.cos(freq[b0 + w] * (step * dt))
-            pending = m < n_samples and sample_step[m] == step - 1
-            on_grid = m < n_samples and sample_step[m] == step and sample_theta[m] == 0.0
-            if pending or on_grid:  # flag and park diverging lanes (lanes._check_and_park)
+            if step % every == 0:  # flag and park diverging lanes (lanes._check_and_park), then the sample
                 for w in range({lanes}):
                     ok = 0
 {check}
                     if ok < {n2} or bad[w]:
                         bad[w] = True
 {park}
-            if m < n_samples and sample_step[m] <= step:  # y_n is needed after the step
                 for w in range({lanes}):
-{keep}
+{emit}
+            if step == n_steps:
+                break
+            if step % {reseed} == 0:  # exact (sin, cos) of w t now and then, as lanes does
+                for w in range({lanes}):
+                    W[{sin} + w] = np.sin(freq[b0 + w] * (step * dt))
+                    W[{cos} + w] = np.cos(freq[b0 + w] * (step * dt))
             for w in range({lanes}):
 {body}
-            while m < n_samples and (sample_step[m] == step - 1 or (sample_step[m] == step and sample_theta[m] == 0.0)):
-                if sample_step[m] == step:  # on a step: y_n itself
-                    for w in range({lanes}):
-{on_step}
-                else:  # inside the previous step: the cubic Hermite interpolant (lanes._emit)
-                    th = sample_theta[m]
-                    t2 = th * th
-                    t3 = t2 * th
-                    c00 = 2 * t3 - 3 * t2 + 1
-                    c10 = (t3 - 2 * t2 + th) * dt
-                    c01 = 3 * t2 - 2 * t3
-                    c11 = (t3 - t2) * dt
-                    for w in range({lanes}):
-{between}
-                m += 1
-            if m < n_samples and sample_step[m] == step:  # a sample inside this step: keep its start
-                for w in range({lanes}):
-{start}
         for w in range({lanes}):
             diverged[b0 + w] = bad[w]
 '''
@@ -215,23 +192,15 @@ def source(kind: int, indptr: np.ndarray, indices: np.ndarray, wts: np.ndarray, 
             for q, arr in (("al", "alpha"), ("be", "beta"), ("ga", "gamma"))]
     init += [f"{at(f'om2{i}')} = omega[{i}, b] ** 2" for i in range(n)]
     init += [f"{at(f'y{x}{i}')} = x0[{i}, {c}, b]" for i, c, x in states]
-    interp = "c00 * {y0} + c10 * {f0} + c01 * {keep} + c11 * {f}"
     return _TEMPLATE.format(
         fm=fastmath, lanes=LANES, size=len(rows) * LANES, n2=2 * n, reseed=RESEED,
         **{k: off[k] for k in ("c1", "c2", "amp", "rotc", "rots", "sin", "cos")},
         init=block(init, 12),
         check=block([f"ok += abs({at(f'y{x}{i}')}) < {_literal(DIVERGENCE_BOUND)}" for i, c, x in states], 20),
         park=block([f"{at(f'y{x}{i}')} = 0.0" for i, c, x in states], 24),
-        keep=block([f"{at(f'keep{x}{i}')} = {at(f'y{x}{i}')}" for i, c, x in states], 20),
-        body=block(body, 16),
-        on_step=block([f"out[m, {i}, {c}, b0 + w] = np.nan if bad[w] else {at(f'keep{x}{i}')}"
-                       for i, c, x in states], 24),
-        between=block([f"out[m, {i}, {c}, b0 + w] = np.nan if bad[w] else " + interp.format(
-            y0=at(f"y0{x}{i}"), f0=at(f"f0{x}{i}"), keep=at(f"keep{x}{i}"), f=at(f"f{x}{i}"))
-            for i, c, x in states], 24),
-        start=block([line for i, c, x in states for line in (f"{at(f'y0{x}{i}')} = {at(f'keep{x}{i}')}",
-                                                               f"{at(f'f0{x}{i}')} = {at(f'f{x}{i}')}")], 20))
-
+        emit=block([f"out[step // every, {i}, {c}, b0 + w] = np.nan if bad[w] else {at(f'y{x}{i}')}"
+                    for i, c, x in states], 20),
+        body=block(body, 16))
 
 def cache_dir() -> Path:
     """Where generated modules (and numba's cache of them) live: $HKBPROOF_CACHE_DIR, else

@@ -1,0 +1,96 @@
+"""How much the phase metrics depend on the sampling of the record (issue 14, item 2).
+
+Cells of every coupling (paper-6, node frequencies jittered by up to 10 %, entrainment with
+A in [0, 1], w in [0.1, 1]) are each solved once by DOP853 at rtol 1e-12 (dense output),
+and that one solution is read on several grids over [0, T]:
+
+* the accurate grid, every 0.01 s;
+* the sweeps' record, every fifth step of dt = 0.01 (0.05 s; T = 200: 4001 samples);
+* every 0.1 s;
+* the record resampled to M evenly spaced samples (4050 and 4000 are 5-smooth, 4003 is not);
+* the record without its last sample.
+
+The metrics of `metrics.sync_metrics` (phases from the analytic signal of the whole record)
+are computed on each grid; the table gives the largest difference over the cells, against
+the accurate grid and against the record.  The integration error is far below these
+differences (rtol 1e-12), so they are the sampling's alone.
+
+Usage: python benchmarks/bench_sampling.py [--json] [--per-coupling 4] [--T 200]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from hkbproof import io, metrics
+from hkbproof.couplings import FullState, HKBCoupling, NoCoupling, PartialState
+from hkbproof.model import Entrainment, Network, vector_field
+
+METRICS = ("rho_g_mean", "rho_g_std", "rho_k", "rho_E")
+COUPLINGS = (NoCoupling(), FullState(c=0.15), PartialState(c1=0.3, c2=0.15), HKBCoupling(a=-1.0, b=-1.0, c=0.3))
+
+
+def cells(per_coupling: int) -> list[Network]:
+    base = io.load_network("paper-6")
+    rng = np.random.default_rng(2026)
+    return [base.replace(coupling=cp, omega=base.omega * rng.uniform(0.9, 1.1, base.N),
+                         entrainment=Entrainment(amplitude=float(rng.uniform(0, 1)),
+                                                 frequency=float(rng.uniform(0.1, 1))))
+            for cp in COUPLINGS for _ in range(per_coupling)]
+
+
+def grids(T: float) -> dict[str, np.ndarray]:
+    record = np.arange(round(T / 0.05) + 1) * 0.05
+    out = {"accurate (0.01 s)": np.arange(round(T / 0.01) + 1) * 0.01, "record (0.05 s)": record,
+           "0.1 s": np.arange(round(T / 0.1) + 1) * 0.1}
+    for m in (4050, 4000, 4003):
+        out[f"{m} evenly"] = np.linspace(0.0, T, m)
+    out["record without its last sample"] = record[:-1]
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--json", action="store_true")
+    ap.add_argument("--per-coupling", type=int, default=4)
+    ap.add_argument("--T", type=float, default=200.0)
+    args = ap.parse_args()
+    t0 = time.perf_counter()
+    g = grids(args.T)
+    worst = {ref: {name: dict.fromkeys(METRICS, 0.0) for name in g} for ref in ("accurate (0.01 s)", "record (0.05 s)")}
+    nets = cells(args.per_coupling)
+    for net in nets:
+        assert net.entrainment is not None
+        sol = solve_ivp(vector_field(net), (0.0, args.T), net.x0.reshape(-1), method="DOP853", dense_output=True,
+                        rtol=1e-12, atol=1e-14)
+        got = {}
+        for name, t in g.items():
+            pos = sol.sol(t).T.reshape(t.size, net.N, 2)[:, :, 0]
+            got[name] = metrics.sync_metrics(pos, theta_zeta=net.entrainment.frequency * t - np.pi / 2)
+        for ref, table in worst.items():
+            for name, row in table.items():
+                for k in METRICS:
+                    d = float(np.max(np.abs(np.asarray(getattr(got[name], k)) - np.asarray(getattr(got[ref], k)))))
+                    row[k] = max(row[k], d)
+    out = {"cells": len(nets), "T": args.T, "seconds": time.perf_counter() - t0,
+           "samples": {name: int(t.size) for name, t in g.items()}, "max_abs_difference": worst}
+    for ref, table in worst.items():
+        print(f"\nagainst the {ref} grid, worst of {len(nets)} cells (four couplings), T = {args.T:g}:")
+        print("| grid | samples | " + " | ".join(METRICS) + " |")
+        print("|---|---|" + "---|" * len(METRICS))
+        for name, row in table.items():
+            if name != ref:
+                print(f"| {name} | {g[name].size} | " + " | ".join(f"{row[k]:.1e}" for k in METRICS) + " |")
+    print(f"\n{out['seconds']:.0f} s")
+    if args.json:
+        print(json.dumps(out))
+
+
+if __name__ == "__main__":
+    sys.exit(main())
