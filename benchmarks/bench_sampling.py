@@ -15,7 +15,7 @@ are computed on each grid; the table gives the largest difference over the cells
 the accurate grid and against the record.  The integration error is far below these
 differences (rtol 1e-12), so they are the sampling's alone.
 
-Usage: python benchmarks/bench_sampling.py [--json] [--per-coupling 4] [--T 200]
+Usage: python benchmarks/bench_sampling.py [--json] [--per-coupling 16] [--T 200]
 """
 
 from __future__ import annotations
@@ -58,7 +58,7 @@ def grids(T: float) -> dict[str, np.ndarray]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--json", action="store_true")
-    ap.add_argument("--per-coupling", type=int, default=4)
+    ap.add_argument("--per-coupling", type=int, default=16)
     ap.add_argument("--T", type=float, default=200.0)
     args = ap.parse_args()
     t0 = time.perf_counter()

@@ -8,9 +8,12 @@ of its own length when that length is slow (T = 200, dt = 0.01, every fifth step
 samples, a prime): the Hilbert transform there is a circular convolution of length M, done
 exactly as a linear one through FFTs of a 5-smooth length L >= 2M - 1 (`hilbert_along_time`).
 Resampling the record to a fast length instead moves the metrics by more than the 1e-4 asked
-for: measured on 64 cells of three couplings, 4050 samples evenly over [0, T] moved rho_k by
-up to 2.6e-4 and the std of rho_g(t) by 2.0e-4, and 4003 samples rho_k by 1.2e-4; the
-analytic signal of a record whose ends do not meet is most sensitive to the sampling there.
+for (benchmarks/bench_sampling.py, 64 cells of all four couplings): 4050 samples evenly over
+[0, T] moved rho_k by up to 2.6e-4 and the std of rho_g(t) by 2.8e-4, 4000 samples rho_k by
+2.1e-4, 4003 by 1.4e-4.  The analytic signal of a record whose ends do not meet is most
+sensitive to the sampling there; dropping the record's last sample moves rho_k by 1.2e-3.
+Exactness costs time: on the 2500 cells of the benchmark the metrics took 0.90 s, against
+0.52 s for the same code on records of 4050 samples (same process).
 
 Cells go in blocks of BLOCK (one lane block of the kernel): the block's positions are copied
 once into records with time innermost, then in groups of GROUP cells the Hilbert transform

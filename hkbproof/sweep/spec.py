@@ -9,11 +9,11 @@ coupling eq. gsldc / gsipvc / gshkbc, entrainment eq. hkbExtSig) integrated by
 of `chunk_size` in C order of the grid; a chunk's numbers depend on its cells only, so
 results are identical whatever the executor or chunk size (see `executors`).
 
-Output is kept every `sample_every` = 5 steps (0.05 s at dt = 0.01) by default
-(T = 200: 4001 samples): measured on 16 random cells of all four
-couplings, decimating to 0.1 s moves rho_g_mean, rho_k, rho_E by at most 6.4e-4 but the
-standard deviation of rho_g(t) by 1.1e-3; at 0.05 s every metric stays within 7.4e-4 of the
-accurate path (simulate at dt = 0.01 + metrics.sync_metrics).
+Output is kept every `sample_every` = 5 steps (0.05 s at dt = 0.01) by default (T = 200:
+4001 samples).  Measured by benchmarks/bench_sampling.py on 64 cells of all four couplings
+(one DOP853 solution at rtol 1e-12 read on each grid): against the accurate path's 0.01 s
+grid, the 0.05 s record moves rho_g_mean, rho_E by at most 1.5e-4, rho_k by 3.9e-4 and the
+std of rho_g(t) by 5.1e-4; a 0.1 s record moves that std by 1.5e-3.
 
 Swept parameter names: c, c1, c2, a, b (of the coupling kind), A_zeta and omega_zeta (the
 entrainment), alpha, beta, gamma, omega (every node) or alpha[ID] ... (the node with that id
