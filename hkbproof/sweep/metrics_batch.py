@@ -17,13 +17,13 @@ Exactness costs time: on the 2500 cells of the benchmark the metrics took 0.90 s
 
 Cells go in blocks of BLOCK (one lane block of the kernel): the block's positions are copied
 once into records with time innermost, then in groups of GROUP cells the Hilbert transform
-along time, then one numba pass per cell that removes the mean
-and computes the unit phasors, the cluster phase and every metric, time in the innermost,
-vectorised loop.  Blocks run on a thread pool (the copies, the FFTs and the numba passes
-release the GIL).  A cell's numbers never depend on its block, its group or its neighbours
-there: the FFTs transform each record on its own, and the numba pass reads one cell at a
-time.  tests/test_metrics_batch.py pins the results against `metrics.sync_metrics` on the
-same samples.
+along time, then one numba pass per cell that removes the mean and computes the unit
+phasors, the cluster phase and every metric, time in the innermost, vectorised loop.  Blocks
+run on a thread pool (the copies, the FFTs and the numba passes release the GIL).  A cell's
+numbers never depend on its block, its group or its neighbours there: a group's GROUP * N
+records (and the EMBED_ROWS records of an embedded FFT call) make whole SIMD vectors for the
+FFTs, and the numba pass reads one cell at a time.  tests/test_metrics_batch.py pins the
+results against `metrics.sync_metrics` on the same samples.
 """
 
 from __future__ import annotations
@@ -39,7 +39,9 @@ import scipy.fft
 from . import kernels
 
 GROUP = 8  # cells per numba pass and per FFT call at a fast length
-EMBED_ROWS = 8  # records per FFT call of the embedded transform (twice as long: fewer keep it in L2)
+EMBED_ROWS = 8  # records per FFT call of the embedded transform (twice as long); measured on the
+# benchmark's 2500 cells, 4 or 8 per call equally fast, 16 7 % and 48 25 % slower.  GROUP * N is a
+# multiple of 8, so every call holds 8 records
 BLOCK = kernels.LANES  # cells per thread-pool task: a sample of a block is one kernel lane block
 RESEED = 32  # samples between exact evaluations of the entrainment phasor e^{j w t}
 

@@ -202,6 +202,7 @@ def source(kind: int, indptr: np.ndarray, indices: np.ndarray, wts: np.ndarray, 
                     for i, c, x in states], 20),
         body=block(body, 16))
 
+
 def cache_dir() -> Path:
     """Where generated modules (and numba's cache of them) live: $HKBPROOF_CACHE_DIR, else
     $XDG_CACHE_HOME/hkbproof/unrolled (~/.cache by default); a temporary folder for this
