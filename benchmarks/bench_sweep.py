@@ -305,7 +305,8 @@ def main() -> None:
     child = subprocess.run([sys.executable, __file__, "--large-only", "--large-n", str(args.large_n)],
                            capture_output=True, text=True, check=True, env={**os.environ})
     out.update(json.loads(child.stdout.strip().splitlines()[-1]))
-    out["machine"] = {"cpu": _cpu_model(), "cores": os.cpu_count(), "numba": numba.__version__,
+    out["machine"] = {"cpu": _cpu_model(), "llvm_cpu": _llvm_cpu(), "avx512f": _has_flag("avx512f"),
+                      "cores": os.cpu_count(), "numba": numba.__version__,
                       "numpy": np.__version__, "python": platform.python_version(),
                       "numba_threads": numba.get_num_threads(), "load_avg_1min": os.getloadavg()[0],
                       "load_avg_at_start": load_at_start}
@@ -316,7 +317,8 @@ def main() -> None:
           f"(integration alone {out['integration_only_s']:.2f} s, metrics alone {out['metrics_only_s']:.2f} s)")
     print(f"(b) solve_ivp RK45 loop: {out['baseline_sample_s']:.2f} s for {args.cells} cells -> "
           f"{out['baseline_extrapolated_s']:.1f} s for 2500")
-    print(f"(c) dgemm 2000x2000: {out['dgemm_gflops']:.1f} GFLOP/s")
+    print(f"(c) dgemm 2000x2000: {out['dgemm_gflops']:.1f} GFLOP/s on {out['machine']['cpu']} "
+          f"({out['machine']['llvm_cpu']}, AVX-512 {'yes' if out['machine']['avx512f'] else 'no'})")
     if "asm_scalar_sd" in out:
         print(f"kernel asm: packed double arithmetic xmm {out['asm_packed_pd_xmm']}, ymm {out['asm_packed_pd_ymm']}, "
               f"zmm {out['asm_packed_pd_zmm']}; scalar {out['asm_scalar_sd']}")
@@ -347,6 +349,21 @@ def _cpu_model() -> str:
     except OSError:
         pass
     return platform.processor()
+
+
+def _llvm_cpu() -> str:
+    """The CPU generation numba compiles for (the model name of a VM often says only "AMD EPYC")."""
+    import llvmlite.binding
+
+    return str(llvmlite.binding.get_host_cpu_name())
+
+
+def _has_flag(flag: str) -> bool:
+    try:
+        return any(line.startswith("flags") and flag in line.split() for line in
+                   Path("/proc/cpuinfo").read_text().splitlines())
+    except OSError:
+        return False
 
 
 if __name__ == "__main__":
