@@ -54,7 +54,7 @@ def test_rk4_matches_dop853_and_accurate_metrics(kind: str) -> None:
     got = batch_metrics(traj, kernels.batch_from_networks(nets).frequency, keep)
     for b, net in enumerate(nets):
         ref = simulate.simulate(net, T=200.0, dt=0.01, rtol=1e-12, atol=1e-14)
-        # state error on the samples, most between steps (dense output; measured: about 4e-8)
+        # state error on the samples (RK4 against tight DOP853: about 1e-8, benchmarks/RESULTS.md)
         err = np.abs(traj.x[:, :, :, b] - _dop853(net, traj.t)).max()
         assert err <= 1e-6, err
         # metrics from the 0.05 s samples against the accurate path on the 0.01 s grid
