@@ -7,7 +7,8 @@ and that one solution is read on several grids over [0, T]:
 * the accurate grid, every 0.01 s;
 * the sweeps' record, every fifth step of dt = 0.01 (0.05 s; T = 200: 4001 samples);
 * every 0.1 s;
-* the record resampled to M evenly spaced samples (4050 and 4000 are 5-smooth, 4003 is not);
+* the record resampled to M evenly spaced samples, M its length + 49, - 1 and + 2 (T = 200: 4050
+  and 4000, both 5-smooth, and 4003);
 * the record without its last sample.
 
 The metrics of `metrics.sync_metrics` (phases from the analytic signal of the whole record)
@@ -49,8 +50,8 @@ def grids(T: float) -> dict[str, np.ndarray]:
     record = np.arange(round(T / 0.05) + 1) * 0.05
     out = {"accurate (0.01 s)": np.arange(round(T / 0.01) + 1) * 0.01, "record (0.05 s)": record,
            "0.1 s": np.arange(round(T / 0.1) + 1) * 0.1}
-    for m in (4050, 4000, 4003):
-        out[f"{m} evenly"] = np.linspace(0.0, T, m)
+    for extra in (49, -1, 2):  # T = 200: 4050 and 4000 (5-smooth), 4003
+        out[f"{record.size + extra} evenly"] = np.linspace(0.0, T, record.size + extra)
     out["record without its last sample"] = record[:-1]
     return out
 
@@ -63,7 +64,8 @@ def main() -> None:
     args = ap.parse_args()
     t0 = time.perf_counter()
     g = grids(args.T)
-    worst = {ref: {name: dict.fromkeys(METRICS, 0.0) for name in g} for ref in ("accurate (0.01 s)", "record (0.05 s)")}
+    worst = {ref: {name: dict.fromkeys(METRICS, 0.0) for name in g if name != ref}
+             for ref in ("accurate (0.01 s)", "record (0.05 s)")}
     nets = cells(args.per_coupling)
     for net in nets:
         assert net.entrainment is not None
@@ -85,8 +87,7 @@ def main() -> None:
         print("| grid | samples | " + " | ".join(METRICS) + " |")
         print("|---|---|" + "---|" * len(METRICS))
         for name, row in table.items():
-            if name != ref:
-                print(f"| {name} | {g[name].size} | " + " | ".join(f"{row[k]:.1e}" for k in METRICS) + " |")
+            print(f"| {name} | {g[name].size} | " + " | ".join(f"{row[k]:.1e}" for k in METRICS) + " |")
     print(f"\n{out['seconds']:.0f} s")
     if args.json:
         print(json.dumps(out))

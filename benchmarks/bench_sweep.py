@@ -305,7 +305,7 @@ def main() -> None:
     child = subprocess.run([sys.executable, __file__, "--large-only", "--large-n", str(args.large_n)],
                            capture_output=True, text=True, check=True, env={**os.environ})
     out.update(json.loads(child.stdout.strip().splitlines()[-1]))
-    out["machine"] = {"cpu": _cpu_model(), "llvm_cpu": _llvm_cpu(), "avx512f": _has_flag("avx512f"),
+    out["machine"] = {"cpu": _cpu_model(), "llvm_cpu": _llvm_cpu(), "avx512f": "avx512f" in _cpuinfo("flags").split(),
                       "cores": os.cpu_count(), "numba": numba.__version__,
                       "numpy": np.__version__, "python": platform.python_version(),
                       "numba_threads": numba.get_num_threads(), "load_avg_1min": os.getloadavg()[0],
@@ -341,14 +341,19 @@ def main() -> None:
         print(json.dumps(out))
 
 
-def _cpu_model() -> str:
+def _cpuinfo(field: str) -> str:
+    """The first value of `field` in /proc/cpuinfo ("" where there is none)."""
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
+            if line.startswith(field):
                 return line.split(":", 1)[1].strip()
     except OSError:
         pass
-    return platform.processor()
+    return ""
+
+
+def _cpu_model() -> str:
+    return _cpuinfo("model name") or platform.processor()
 
 
 def _llvm_cpu() -> str:
@@ -356,14 +361,6 @@ def _llvm_cpu() -> str:
     import llvmlite.binding
 
     return str(llvmlite.binding.get_host_cpu_name())
-
-
-def _has_flag(flag: str) -> bool:
-    try:
-        return any(line.startswith("flags") and flag in line.split() for line in
-                   Path("/proc/cpuinfo").read_text().splitlines())
-    except OSError:
-        return False
 
 
 if __name__ == "__main__":

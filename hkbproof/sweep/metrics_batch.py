@@ -192,10 +192,7 @@ def hilbert_along_time(x: np.ndarray) -> np.ndarray:
     m = x.shape[-1]
     if scipy.fft.next_fast_len(m, real=True) == m:
         spec = scipy.fft.rfft(x, axis=-1, workers=1)
-        spec[..., 0] = 0.0
-        if m % 2 == 0:
-            spec[..., -1] = 0.0
-        spec *= -1j
+        spec *= _multiplier(m)
         return scipy.fft.irfft(spec, n=m, axis=-1, workers=1, overwrite_x=True)
     big, kernel = _embedding(m)
     rows = x.reshape(-1, m)
@@ -210,15 +207,23 @@ def hilbert_along_time(x: np.ndarray) -> np.ndarray:
 
 
 @functools.lru_cache(maxsize=8)
+def _multiplier(m: int) -> np.ndarray:
+    """The Hilbert transform on the real FFT's bins of length m: -j on 0 < k < m/2, zero at
+    k = 0 and at the Nyquist bin (read-only: shared by every caller)."""
+    mult = np.full(m // 2 + 1, -1j)
+    mult[0] = 0.0
+    if m % 2 == 0:
+        mult[-1] = 0.0
+    mult.setflags(write=False)
+    return mult
+
+
+@functools.lru_cache(maxsize=8)
 def _embedding(m: int) -> tuple[int, np.ndarray]:
     """(L, the real FFT of length L of h), h the Hilbert transform of a unit impulse of length
-    m (its DFT is 1: h = irfft of -j on 0 < k < m/2, once per length)."""
-    spec = np.full(m // 2 + 1, -1j)
-    spec[0] = 0.0
-    if m % 2 == 0:
-        spec[-1] = 0.0
+    m (its DFT is 1, so h is the inverse transform of `_multiplier`; once per length)."""
     big = scipy.fft.next_fast_len(2 * m - 1, real=True)
-    kernel = scipy.fft.rfft(scipy.fft.irfft(spec, n=m), n=big)
+    kernel = scipy.fft.rfft(scipy.fft.irfft(_multiplier(m), n=m), n=big)
     kernel.setflags(write=False)  # shared by every caller (lru_cache)
     return big, kernel
 
