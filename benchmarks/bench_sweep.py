@@ -58,6 +58,7 @@ if __name__ == "__main__" and "--use-cache" not in sys.argv and "--large-only" n
 
 import numba
 import numpy as np
+import scipy.fft
 from scipy.integrate import solve_ivp
 
 from hkbproof import graphs, io, metrics
@@ -105,6 +106,25 @@ def first_touch(shape: tuple[int, ...]) -> dict[str, float]:
         alloc(shape).fill(0.0)
     return {"first_touch_np_empty_s": _timed(lambda: touch(np.empty)),
             "first_touch_sample_buffer_s": _timed(lambda: touch(kernels.sample_buffer))}
+
+
+def exactness_cost(traj: kernels.BatchTrajectory, freq: np.ndarray, keep: tuple[str, ...],
+                   cells: int = 512) -> dict[str, float]:
+    """What exact metrics cost: the metrics of the first `cells` records (M samples, a prime at
+    T = 200, so the embedded transform runs) against the same code on records of the next
+    5-smooth length (the old resampled grid: 4050 at T = 200), alternated, best of REPEATS."""
+    m = traj.t.size
+    fast = scipy.fft.next_fast_len(m, real=True)
+    x = np.ascontiguousarray(traj.x[..., :cells])
+    padded = np.ascontiguousarray(np.concatenate([x, x[: fast - m]], axis=0))  # timing only: any samples do
+    runs: dict[int, list[float]] = {m: [], fast: []}
+    for _ in range(REPEATS):
+        for length, arr in ((m, x), (fast, padded)):
+            one = kernels.BatchTrajectory(t=np.arange(length) * (traj.t[1] - traj.t[0]), x=arr,
+                                          diverged=traj.diverged[:cells])
+            runs[length].append(_timed(lambda: metrics_batch.batch_metrics(one, freq[:cells], keep)))  # noqa: B023
+    return {"exactness_cells": cells, "exactness_fast_length": fast, "metrics_exact_s": min(runs[m]),
+            "metrics_fast_length_s": min(runs[fast]), "exactness_cost_ratio": min(runs[m]) / min(runs[fast])}
 
 
 def _timed(f) -> float:  # type: ignore[no-untyped-def]
@@ -271,6 +291,7 @@ def main() -> None:
     keep = tuple(SPEC["metrics"])  # type: ignore[arg-type]
     out["metrics_only_s"] = min(_timed(lambda: metrics_batch.batch_metrics(traj, batch.frequency, keep))
                                 for _ in range(REPEATS))
+    out.update(exactness_cost(traj, batch.frequency, keep))
     out.update(first_touch(kernels.sample_shape(batch, T=200.0)))
     out["metrics_and_store_s"] = out["kernel_s"] - out["integration_only_s"]  # type: ignore[operator]
     fps = flops_per_step(base.adjacency, base.N)
@@ -335,6 +356,9 @@ def main() -> None:
     print(f"integration useful rate: {out['integration_gflops']:.2f} GFLOP/s ({fps} flops per member-step) = "
           f"{100 * out['fraction_of_dgemm_integration']:.0f} % of dgemm   (target >= 30 %)")  # type: ignore[operator]
     print(f"metrics (timed alone): {100 * out['metrics_share']:.0f} % of (a)   (target <= 25 %)")  # type: ignore[operator]
+    print(f"exact metrics on {out['exactness_cells']} cells: {out['metrics_exact_s']:.3f} s against "
+          f"{out['metrics_fast_length_s']:.3f} s on records of {out['exactness_fast_length']} samples "
+          f"({out['exactness_cost_ratio']:.2f}x)")
     print(f"N = {out['large_N']} ({out['large_edges']} edges), T = 200: {out['large_s']:.1f} s, "
           f"{out['large_gflops']:.2f} GFLOP/s, peak RSS {out['large_peak_rss_mb']:.0f} MB")
     if args.json:
