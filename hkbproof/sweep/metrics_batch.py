@@ -12,8 +12,8 @@ for (benchmarks/bench_sampling.py, 64 cells of all four couplings): 4050 samples
 [0, T] moved rho_k by up to 2.6e-4 and the std of rho_g(t) by 2.8e-4, 4000 samples rho_k by
 2.1e-4, 4003 by 1.4e-4.  The analytic signal of a record whose ends do not meet is most
 sensitive to the sampling there; dropping the record's last sample moves rho_k by 1.2e-3.
-Exactness costs time: on the 2500 cells of the benchmark the metrics took 0.90 s, against
-0.52 s for the same code on records of 4050 samples (same process).
+Exactness costs time: the metrics take about twice as long as the same code on records of
+4050 samples (benchmarks/bench_sweep.py, `exactness_cost`: 0.200 against 0.098 s for 512 cells).
 
 Cells go in blocks of BLOCK (one lane block of the kernel): the block's positions are copied
 once into records with time innermost, then in groups of GROUP cells the Hilbert transform
