@@ -2,14 +2,15 @@
 
 Cells of every coupling (paper-6, node frequencies jittered by up to 10 %, entrainment with
 A in [0, 1], w in [0.1, 1]) are each solved once by DOP853 at rtol 1e-12 (dense output),
-and that one solution is read on several grids over [0, T]:
+and that one solution is read on several grids:
 
-* the accurate grid, every 0.01 s;
-* the sweeps' record, every fifth step of dt = 0.01 (0.05 s; T = 200: 4001 samples);
-* every 0.1 s;
-* the record resampled to M evenly spaced samples, M its length + 49, - 1 and + 2 (T = 200: 4050
-  and 4000, both 5-smooth, and 4003);
-* the record without its last sample.
+* the accurate grid, every 0.01 s over [0, T) (`simulate.record_times`, as `simulate`);
+* the sweeps' record, every fifth step of dt = 0.01 (0.05 s over [0, T); T = 200: 4000
+  samples, the paper's N_T = T / Delta T);
+* every 0.1 s over [0, T);
+* the record with the sample at t = T added, [0, T] (N_T + 1 samples: hkbproof's record
+  until 2026-12-22);
+* the other reading of the paper's N_T samples, (0, T]: the record shifted by one sample.
 
 The metrics of `metrics.sync_metrics` (phases from the analytic signal of the whole record)
 are computed on each grid; the table gives the largest difference over the cells, against
@@ -32,6 +33,7 @@ from scipy.integrate import solve_ivp
 from hkbproof import io, metrics
 from hkbproof.couplings import FullState, HKBCoupling, NoCoupling, PartialState
 from hkbproof.model import Entrainment, Network, vector_field
+from hkbproof.simulate import record_times
 
 METRICS = ("rho_g_mean", "rho_g_std", "rho_k", "rho_E")
 COUPLINGS = (NoCoupling(), FullState(c=0.15), PartialState(c1=0.3, c2=0.15), HKBCoupling(a=-1.0, b=-1.0, c=0.3))
@@ -47,13 +49,9 @@ def cells(per_coupling: int) -> list[Network]:
 
 
 def grids(T: float) -> dict[str, np.ndarray]:
-    record = np.arange(round(T / 0.05) + 1) * 0.05
-    out = {"accurate (0.01 s)": np.arange(round(T / 0.01) + 1) * 0.01, "record (0.05 s)": record,
-           "0.1 s": np.arange(round(T / 0.1) + 1) * 0.1}
-    for extra in (49, -1, 2):  # T = 200: 4050 and 4000 (5-smooth), 4003
-        out[f"{record.size + extra} evenly"] = np.linspace(0.0, T, record.size + extra)
-    out["record without its last sample"] = record[:-1]
-    return out
+    record = record_times(T, 0.05)
+    return {"accurate (0.01 s)": record_times(T, 0.01), "record (0.05 s)": record, "0.1 s": record_times(T, 0.1),
+            "record on [0, T]": np.append(record, record.size * 0.05), "record on (0, T]": record + 0.05}
 
 
 def main() -> None:

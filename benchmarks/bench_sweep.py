@@ -58,10 +58,9 @@ if __name__ == "__main__" and "--use-cache" not in sys.argv and "--large-only" n
 
 import numba
 import numpy as np
-import scipy.fft
 from scipy.integrate import solve_ivp
 
-from hkbproof import graphs, io, metrics
+from hkbproof import graphs, io, metrics, simulate
 from hkbproof.couplings import FullState
 from hkbproof.model import Entrainment, Network
 from hkbproof.sweep import executors, kernels, kernels_large, metrics_batch
@@ -108,23 +107,25 @@ def first_touch(shape: tuple[int, ...]) -> dict[str, float]:
             "first_touch_sample_buffer_s": _timed(lambda: touch(kernels.sample_buffer))}
 
 
-def exactness_cost(traj: kernels.BatchTrajectory, freq: np.ndarray, keep: tuple[str, ...],
-                   cells: int = 512) -> dict[str, float]:
-    """What exact metrics cost: the metrics of the first `cells` records (M samples, a prime at
-    T = 200, so the embedded transform runs) against the same code on records of the next
-    5-smooth length (the old resampled grid: 4050 at T = 200), alternated, best of REPEATS."""
+def slow_length_cost(traj: kernels.BatchTrajectory, freq: np.ndarray, keep: tuple[str, ...],
+                     cells: int = 512) -> dict[str, float]:
+    """What a record length without a fast FFT costs: the metrics of the first `cells` records
+    at their length (4000 at T = 200, 5-smooth: FFTs of that length) against the same records
+    with one sample more (4001, a prime: the exact embedded transform of `hilbert_along_time`,
+    what the records of 4001 samples over [0, T] needed until 2026-12-22), alternated, best of
+    REPEATS."""
     m = traj.t.size
-    fast = scipy.fft.next_fast_len(m, real=True)
     x = np.ascontiguousarray(traj.x[..., :cells])
-    padded = np.ascontiguousarray(np.concatenate([x, x[: fast - m]], axis=0))  # timing only: any samples do
-    runs: dict[int, list[float]] = {m: [], fast: []}
+    longer = np.ascontiguousarray(traj.x[np.r_[np.arange(m), m - 1], ..., :cells])  # timing only: any sample does
+    runs: dict[int, list[float]] = {m: [], m + 1: []}
     for _ in range(REPEATS):
-        for length, arr in ((m, x), (fast, padded)):
+        for length, arr in ((m, x), (m + 1, longer)):
             one = kernels.BatchTrajectory(t=np.arange(length) * (traj.t[1] - traj.t[0]), x=arr,
                                           diverged=traj.diverged[:cells])
             runs[length].append(_timed(lambda: metrics_batch.batch_metrics(one, freq[:cells], keep)))  # noqa: B023
-    return {"exactness_cells": cells, "exactness_fast_length": fast, "metrics_exact_s": min(runs[m]),
-            "metrics_fast_length_s": min(runs[fast]), "exactness_cost_ratio": min(runs[m]) / min(runs[fast])}
+    return {"slow_length_cells": cells, "record_length": m, "slow_length": m + 1,
+            "metrics_record_length_s": min(runs[m]), "metrics_slow_length_s": min(runs[m + 1]),
+            "slow_length_cost_ratio": min(runs[m + 1]) / min(runs[m])}
 
 
 def _timed(f) -> float:  # type: ignore[no-untyped-def]
@@ -145,7 +146,7 @@ def baseline_cell(net: Network, amp: float, freq: float, T: float, dt: float) ->
         dv = -(al * p * p + be * v * v - ga) * v - om2 * p + amp * np.sin(freq * t) - c * (ln @ v)
         return np.concatenate([v - c * (ln @ p), dv])
 
-    t_eval = np.arange(round(T / dt) + 1) * dt
+    t_eval = simulate.record_times(T, dt)
     sol = solve_ivp(rhs, (0.0, T), np.concatenate([net.x0[:, 0], net.x0[:, 1]]), t_eval=t_eval)
     m = metrics.sync_metrics(sol.y[:n].T, theta_zeta=freq * t_eval - np.pi / 2)
     _ = (m.rho_g_mean, m.rho_g_std, m.rho_E)
@@ -229,7 +230,7 @@ def large_run(n: int) -> dict[str, float]:
     t0 = time.perf_counter()
     traj = kernels_large.integrate_large(net, T=200.0, dt=0.01, sample_every=10, parallel=True, dtype=np.float32)
     secs = time.perf_counter() - t0
-    flops = flops_per_step(adj, n) * 20_000
+    flops = flops_per_step(adj, n) * kernels.steps(200.0, 0.01, 10)[0]
     return {"large_N": n, "large_graph_seed": seed, "large_edges": int(adj.nnz // 2), "large_s": secs,
             "large_jit_s": jit, "large_gflops": flops / secs / 1e9, "large_diverged": bool(traj.diverged[0]),
             "large_output_mb": traj.x.nbytes / 2**20,
@@ -291,12 +292,12 @@ def main() -> None:
     keep = tuple(SPEC["metrics"])  # type: ignore[arg-type]
     out["metrics_only_s"] = min(_timed(lambda: metrics_batch.batch_metrics(traj, batch.frequency, keep))
                                 for _ in range(REPEATS))
-    out.update(exactness_cost(traj, batch.frequency, keep))
+    out.update(slow_length_cost(traj, batch.frequency, keep))
     out.update(first_touch(kernels.sample_shape(batch, T=200.0)))
     out["metrics_and_store_s"] = out["kernel_s"] - out["integration_only_s"]  # type: ignore[operator]
     fps = flops_per_step(base.adjacency, base.N)
     out["flops_per_member_step"] = fps
-    out["kernel_gflops"] = fps * 20_000 * plan.n_cells / out["integration_only_s"] / 1e9  # type: ignore[operator]
+    out["kernel_gflops"] = fps * kernels.steps(200.0, 0.01, 5)[0] * plan.n_cells / out["integration_only_s"] / 1e9  # type: ignore[operator]
     out["integration_gflops"] = out["kernel_gflops"]  # the same figure, under the name it is read by
     out["metrics_share"] = out["metrics_only_s"] / out["kernel_s"]  # type: ignore[operator]
     out["plain_loop_s"] = plain_loop_s(batch, np.asarray(base.coupling_matrix), 200.0, 0.01)
@@ -356,9 +357,9 @@ def main() -> None:
     print(f"integration useful rate: {out['integration_gflops']:.2f} GFLOP/s ({fps} flops per member-step) = "
           f"{100 * out['fraction_of_dgemm_integration']:.0f} % of dgemm   (target >= 30 %)")  # type: ignore[operator]
     print(f"metrics (timed alone): {100 * out['metrics_share']:.0f} % of (a)   (target <= 25 %)")  # type: ignore[operator]
-    print(f"exact metrics on {out['exactness_cells']} cells: {out['metrics_exact_s']:.3f} s against "
-          f"{out['metrics_fast_length_s']:.3f} s on records of {out['exactness_fast_length']} samples "
-          f"({out['exactness_cost_ratio']:.2f}x)")
+    print(f"metrics of {out['slow_length_cells']} cells: {out['metrics_record_length_s']:.3f} s on their "
+          f"{out['record_length']} samples, {out['metrics_slow_length_s']:.3f} s on {out['slow_length']} "
+          f"({out['slow_length_cost_ratio']:.2f}x)")
     print(f"N = {out['large_N']} ({out['large_edges']} edges), T = 200: {out['large_s']:.1f} s, "
           f"{out['large_gflops']:.2f} GFLOP/s, peak RSS {out['large_peak_rss_mb']:.0f} MB")
     if args.json:

@@ -15,14 +15,14 @@ from .bounds import ProvenBounds, prove_bounds
 from .couplings import HKBCoupling
 from .errors import SimulationDiverged
 from .model import Network, vector_field
-from .simulate import Trajectory, simulate
+from .simulate import Trajectory, record_times, simulate
 from .status import Status, describe, is_certified
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True, eq=False)
 class BoundsStudy:
-    """`bounds` and the run from x0 over [0, T] (`trajectory` None when it diverged, then
-    `diverged` says when); `seconds` is the wall time of the proof alone."""
+    """`bounds` and the run from x0 on `simulate`'s grid over [0, T) (`trajectory` None when it
+    diverged, then `diverged` says when); `seconds` is the wall time of the proof alone."""
 
     network: Network
     bounds: ProvenBounds
@@ -132,15 +132,13 @@ def run_from_x0(network: Network, *, T: float, dt: float, rtol: float, atol: flo
     """The run from x0 as `simulate` does it (DOP853, same tolerances), stopped as soon as |x|
     exceeds ESCAPE max(1, |x0|): an unbounded network turns stiff long before `simulate`'s
     divergence bound (its cubic damping), and then only the escape itself matters."""
-    if T <= 0 or not 0 < dt <= T / 10:
-        return simulate(network, T=T, dt=dt, rtol=rtol, atol=atol), None  # simulate says what is wrong
+    t_eval = record_times(T, dt)  # the grid of `simulate`; raises on a bad T or dt
     limit = ESCAPE * max(1.0, float(np.abs(network.x0).max()))
 
     def escape(t: float, y: np.ndarray) -> float:
         return limit - float(np.max(np.abs(y))) if np.all(np.isfinite(y)) else -1.0
 
     escape.terminal = True  # type: ignore[attr-defined]
-    t_eval = np.arange(round(T / dt) + 1) * dt
     with np.errstate(over="ignore", invalid="ignore"):
         sol = solve_ivp(vector_field(network), (0.0, t_eval[-1]), network.x0.reshape(-1), method="DOP853",
                         t_eval=t_eval, rtol=rtol, atol=atol, events=escape)

@@ -98,7 +98,7 @@ def choose_box(network: Network | None, mode: BoxMode, run: Trajectory | None) -
     if simulated is None:
         raise ValueError("choose_box: a simulated box needs the run from x0")
     assert run is not None  # simulated is None exactly when run is
-    detail = (f"read off one simulation from x0 at {network.coupling.describe()} over [0, {run.t[-1]:g}] s "
+    detail = (f"read off one simulation from x0 at {network.coupling.describe()} over [0, {run.duration:g}) s "
               "(max |x_i1|, max |x_i2| over nodes and time): an estimate")
     if failed:
         detail += f"; no proven box ({failed})"

@@ -116,7 +116,7 @@ class SimulationResult:
             "v_M": v_m,
             "coupling": self.network.coupling.to_dict(),
             "entrainment": None if ent is None else ent.to_dict(),
-            "T": float(self.trajectory.t[-1]),
+            "T": self.trajectory.duration,
             "dt": self.trajectory.dt,
             "integrator": {"method": "DOP853", "rtol": self.rtol, "atol": self.atol},
             "discard": self.settings.discard,

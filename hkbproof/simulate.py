@@ -19,6 +19,24 @@ BUDGET_PER_SECOND = 500
 MAX_OUTPUT_BYTES = 2 * 2**30
 
 
+def record_length(T: float, dt: float) -> int:
+    """N_T = T / dt, the samples of a record of duration T at sampling period dt, the paper's
+    convention (sec. metrics: N_T samples, Delta T := T / N_T), the inputs checked.  They fall
+    on t_i = i dt, i = 0 .. N_T - 1 (`record_times`), so the record covers [0, T) and t = T,
+    the first sample of the next period of its DFT, is not in it.  Every simulation in hkbproof
+    samples on this grid (`simulate`, the sweep kernels through `kernels.steps`)."""
+    if not (np.isfinite(T) and T > 0):
+        raise InputError(f"T: must be a positive finite duration, got {T}")
+    if not (np.isfinite(dt) and 0 < dt <= T / 10):
+        raise InputError(f"dt: must be positive and at most T/10, got {dt}")
+    return round(T / dt)
+
+
+def record_times(T: float, dt: float) -> np.ndarray:
+    """t_i = i dt, i = 0 .. N_T - 1: the sample times of `record_length`."""
+    return np.arange(record_length(T, dt)) * dt
+
+
 class _Budget(Exception):
     def __init__(self, t: float) -> None:
         self.t = t
@@ -42,6 +60,11 @@ class Trajectory:
         return float(self.t[1] - self.t[0])
 
     @property
+    def duration(self) -> float:
+        """T = N_T dt, the duration of the record (its last sample is at T - dt)."""
+        return self.t.size * self.dt
+
+    @property
     def positions(self) -> np.ndarray:
         """x_i1(t), shape (M, N): the signals the phase metrics are computed from."""
         return self.x[:, :, 0]
@@ -56,23 +79,20 @@ def simulate(
     atol: float = 1e-12,
     method: str = "DOP853",
 ) -> Trajectory:
-    """Integrate eq. networkeq from network.x0 over [0, T], output every dt.
+    """Integrate eq. networkeq from network.x0, output on the record's grid (`record_times`:
+    every dt over [0, T), N_T = T / dt samples).
 
     Raises SimulationDiverged if a state becomes non-finite or exceeds DIVERGENCE_BOUND in
     modulus, WorkBudgetExceeded when the integration needs more than BUDGET_BASE +
     BUDGET_PER_SECOND T evaluations of the field (stiff extreme inputs), InputError when the
     output grid would not fit in memory."""
-    if not (np.isfinite(T) and T > 0):
-        raise InputError(f"T: must be a positive finite duration, got {T}")
-    if not (np.isfinite(dt) and 0 < dt <= T / 10):
-        raise InputError(f"dt: must be positive and at most T/10, got {dt}")
+    n_samples = record_length(T, dt)
     if not (0 < rtol < 1 and 0 < atol < 1):
         raise InputError(f"rtol, atol: must lie in (0, 1), got {rtol}, {atol}")
-    n_steps = round(T / dt)
-    if (n_steps + 1) * network.N * 2 * 8 > MAX_OUTPUT_BYTES:
-        raise InputError(f"T, dt: {n_steps + 1:.3g} samples of {network.N} nodes would need "
-                         f"{(n_steps + 1) * network.N * 16 / 2**30:.3g} GB; shorten T or coarsen dt")
-    t_eval = np.arange(n_steps + 1) * dt
+    if n_samples * network.N * 2 * 8 > MAX_OUTPUT_BYTES:
+        raise InputError(f"T, dt: {n_samples:.3g} samples of {network.N} nodes would need "
+                         f"{n_samples * network.N * 16 / 2**30:.3g} GB; shorten T or coarsen dt")
+    t_eval = record_times(T, dt)
     budget = BUDGET_BASE + BUDGET_PER_SECOND * T
     field = vector_field(network)
     calls = [0]

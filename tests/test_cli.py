@@ -121,11 +121,11 @@ def test_simulate_saves_its_trajectory(run_cli, tmp_path):
     res = run_cli("simulate", "paper-6", "--T", "5", "--save", str(tmp_path / "run.npz"), "--format", "json")
     assert res.returncode == 0, res.stderr
     with np.load(tmp_path / "run.npz") as f:
-        assert f["x"].shape == (501, 6, 2) and f["t"][-1] == pytest.approx(5.0)
+        assert f["x"].shape == (500, 6, 2) and f["t"][-1] == pytest.approx(4.99)
         assert list(f["node_ids"]) == ["1", "2", "3", "4", "5", "6"]
     assert run_cli("simulate", "paper-6", "--T", "5", "--save", str(tmp_path / "run.csv")).returncode == 0
     lines = (tmp_path / "run.csv").read_text().splitlines()
-    assert lines[0].startswith("t,x1_1,x2_1,x1_2") and len(lines) == 502
+    assert lines[0].startswith("t,x1_1,x2_1,x1_2") and len(lines) == 501
     assert_one_line_error(run_cli("simulate", "paper-6", "--save", str(tmp_path / "run.txt")), "--save", ".npz or .csv")
 
 

@@ -49,7 +49,7 @@ def test_rk4_matches_dop853_and_accurate_metrics(kind: str) -> None:
     nets = _members(kind)
     traj = kernels.integrate_batch(kernels.batch_from_networks(nets), T=200.0, dt=0.01, sample_every=5)
     assert not traj.diverged.any()
-    assert traj.t.size == 4001 and traj.t[-1] == 200.0  # every fifth step, over [0, T]
+    assert traj.t.size == 4000 and traj.t[-1] == pytest.approx(199.95)  # every fifth step, over [0, T): N_T = T / 0.05
     keep = ("rho_g_mean", "rho_g_std", "rho_k", "rho_E")
     got = batch_metrics(traj, kernels.batch_from_networks(nets).frequency, keep)
     for b, net in enumerate(nets):
@@ -106,10 +106,10 @@ def test_sparse_node_parallel_path_agrees_with_batch_kernel(weighted: bool) -> N
                   gamma=rng.uniform(0.5, 1.9, 40), omega=rng.uniform(0.3, 0.9, 40),
                   x0=rng.uniform(-1, 1, (40, 2)), coupling=HKBCoupling(a=-1.0, b=-1.0, c=0.2),
                   entrainment=Entrainment(amplitude=0.3, frequency=0.5))
-    # 81 samples (every tenth step) is already 5-smooth: both paths sample the same steps
+    # 80 samples (every tenth step over [0, T)): both paths sample the same steps
     big = kernels_large.integrate_large(net, T=8.0, dt=0.01, sample_every=10)
     small = kernels.integrate_batch(kernels.batch_from_networks([net]), T=8.0, dt=0.01, sample_every=10)
-    assert big.x.shape == small.x.shape == (81, 40, 2, 1)
+    assert big.x.shape == small.x.shape == (80, 40, 2, 1)
     assert np.abs(big.x - small.x).max() < 1e-10
     ref = simulate.simulate(net, T=8.0, dt=0.1, rtol=1e-12, atol=1e-14)
     assert np.abs(big.x[..., 0] - ref.x).max() < 1e-6
@@ -126,7 +126,7 @@ def test_large_path_runs_from_numbas_cache_in_a_fresh_process() -> None:
             "print(tr.x.shape)")
     for mode in ("s", "p", "s", "p"):
         run = subprocess.run([sys.executable, "-c", code, mode], capture_output=True, text=True, timeout=600)
-        assert run.returncode == 0 and run.stdout.strip() == "(11, 6, 2, 1)", (mode, run.returncode, run.stderr[-500:])
+        assert run.returncode == 0 and run.stdout.strip() == "(10, 6, 2, 1)", (mode, run.returncode, run.stderr[-500:])
 
 
 def test_diverging_member_is_flagged_and_isolated() -> None:

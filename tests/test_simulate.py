@@ -35,7 +35,8 @@ def test_eta_is_the_euclidean_norm_of_the_stacked_error():
 def test_uniform_output_grid():
     traj = simulate(load_network("paper-6"), T=2.0, dt=0.05)
     np.testing.assert_allclose(np.diff(traj.t), 0.05)
-    assert traj.t[-1] == pytest.approx(2.0) and traj.x.shape == (41, 6, 2)
+    # the paper's N_T = T / dt samples on [0, T)
+    assert traj.t[-1] == pytest.approx(1.95) and traj.x.shape == (40, 6, 2) and traj.duration == pytest.approx(2.0)
 
 
 def test_divergence_is_reported_not_returned():

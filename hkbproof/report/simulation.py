@@ -94,7 +94,7 @@ def simulation_document(res: SimulationResult, figs: Mapping[str, str], notes: t
         ("nodes N", str(net.N)),
         ("coupling", coupling_text(net)),
         ("entrainment", "none" if ent is None else f"$\\zeta(t) = {ent.amplitude:g}\\sin({ent.frequency:g} t)$"),
-        ("duration T, output step dt", f"{res.trajectory.t[-1]:g} s, {res.trajectory.dt:g} s"),
+        ("duration T, output step dt", f"{res.trajectory.duration:g} s (samples on [0, T)), {res.trajectory.dt:g} s"),
         ("integrator", f"DOP853, rtol = {res.rtol:g}, atol = {res.atol:g}"),
     ]
     blocks: list[Block] = [

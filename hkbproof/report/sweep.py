@@ -142,9 +142,10 @@ def sweep_document(res: SweepResult, figs: Mapping[str, str]) -> Document:
     blocks += [
         Heading("Method"),
         Bullets((
-            f"Integration: classical RK4, fixed step dt = {plan.dt:g} s over [0, {plan.T:g}] s, all cells batched "
+            f"Integration: classical RK4, fixed step dt = {plan.dt:g} s, all cells batched "
             f"(hkbproof.sweep.kernels, the {res.kernel} kernel); output on {plan.samples} samples over "
-            f"[0, {plan.T:g}] s, one every {plan.sample_every} step(s), {plan.sample_dt:.4g} s apart.",
+            f"[0, {plan.T:g}) s, one every {plan.sample_every} step(s), {plan.sample_dt:.4g} s apart: the paper's "
+            f"$N_T = T / \\Delta T$ samples of a record of duration T.",
             "Phases: angle of the analytic signal (Hilbert transform) of each mean-removed position over the whole "
             "decimated record, equal to scipy.signal.hilbert to rounding; $\\rho_k$, $\\rho_g(t)$ by eqs. (r1), "
             "(r2); mean and standard deviation of $\\rho_g(t)$ over all samples; $\\rho_E$ by eq. (entrIndexHKB) "

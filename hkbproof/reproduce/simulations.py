@@ -13,6 +13,16 @@ from ..report.document import Block, Figure, Paragraph, Table
 from . import Context, Section, Verdict, recipe
 
 NODE5 = 4
+RECORD_CONVENTION = (
+    "Records: the paper samples each series at $N_T$ time steps with $\\Delta T := T / N_T$ (sec. metrics), so a "
+    "record has $N_T = T / \\Delta T$ samples, here $t_i = i \\Delta T$ on [0, T) (T = 200 s at "
+    "$\\Delta T$ = 0.01 s: 20 000); the sample at t = T would begin the next period of the record's DFT. Until "
+    "2026-12-22 hkbproof's records had $N_T + 1$ samples over [0, T]. That one sample is far below the paper's two "
+    "printed digits, not below 1e-4: on 64 cells of all four couplings (benchmarks/bench_sampling.py, "
+    "$\\Delta T$ = 0.05 s) it moved $\\rho_k$ by up to 1.2e-3 and the standard deviation of $\\rho_g(t)$ by up "
+    "to 8.5e-4, and the other reading of the paper's $N_T$ samples, (0, T], differs from ours by as much (1.2e-3, "
+    "2.0e-3): the analytic signal of a record whose ends do not meet is most sensitive there."
+)
 LOCKED = np.arange(6) != NODE5
 
 
@@ -51,6 +61,7 @@ def rho_k_table(ctx: Context) -> Section:
     blocks: list[Block] = [
         Paragraph("`paper-6` (Table 6nodesTable, complete unweighted graph), T = 200 s. Each cell: ours (paper). "
                   "Couplings: FSC c = 0.15, PSC c1 = c2 = 0.15, HKB a = b = -1, c = 0.15."),
+        Paragraph(RECORD_CONVENTION),
         Table(("node", *names), rows, caption="Table rhoKcomp: degree of synchronization $\\rho_k$"),
         Paragraph("The experimental counterpart (rocking chairs, Richardson et al. 2012, the paper's Table rhoKcompRC) "
                   "shows the same pattern: one participant (there number 6) does not join the group."),

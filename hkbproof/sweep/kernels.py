@@ -33,6 +33,7 @@ import scipy.sparse as sp
 from ..couplings import COUPLINGS
 from ..errors import InputError
 from ..model import PARAMETER_NAMES, Network
+from ..simulate import record_length
 from . import unrolled
 from .lanes import LANES, Threaded, _integrate_lanes
 
@@ -135,15 +136,15 @@ def _coupling_csr(adjacency: sp.csr_array, kind: str) -> tuple[np.ndarray, np.nd
 
 
 def steps(T: float, dt: float, sample_every: int) -> tuple[int, int]:
-    """(steps of dt over [0, T], samples: every sample_every-th step), the inputs checked."""
-    if not (np.isfinite(T) and T > 0):
-        raise InputError(f"T: must be a positive finite duration, got {T}")
-    if not (np.isfinite(dt) and 0 < dt <= T / 10):
-        raise InputError(f"dt: must be positive and at most T/10, got {dt}")
-    n_steps = round(T / dt)
-    if not (isinstance(sample_every, int) and sample_every >= 1 and n_steps % sample_every == 0):
-        raise InputError(f"sample_every: must be a positive integer dividing T/dt = {n_steps}, got {sample_every}")
-    return n_steps, n_steps // sample_every + 1
+    """(steps of dt to integrate, samples), the inputs checked: the record of `simulate`'s grid
+    (`simulate.record_times`) at sampling period dt * sample_every, N_T = T / (dt
+    sample_every) samples on [0, T), so the kernels stop at the last sample, step T / dt -
+    sample_every."""
+    n_steps = record_length(T, dt)
+    if not (isinstance(sample_every, int) and 1 <= sample_every <= n_steps // 2 and n_steps % sample_every == 0):
+        raise InputError(f"sample_every: must be a positive integer dividing T/dt = {n_steps}, at most half of it, "
+                         f"got {sample_every}")
+    return n_steps - sample_every, n_steps // sample_every
 
 
 def sample_times(n_samples: int, dt: float, sample_every: int) -> np.ndarray:
@@ -175,7 +176,7 @@ def _pad(a: np.ndarray, nb: int) -> np.ndarray:
 
 def sample_shape(batch: Batch, *, T: float, dt: float = 0.01, sample_every: int = 5) -> tuple[int, int, int, int]:
     """The array `integrate_batch` writes its samples into: (M, N, 2, B'), M = T / (dt
-    sample_every) + 1 samples, B' = B rounded up to a multiple of LANES; time-major with the members
+    sample_every) samples (`steps`), B' = B rounded up to a multiple of LANES; time-major with the members
     contiguous, so that every sample is one vector store per node and component."""
     return steps(T, dt, sample_every)[1], batch.N, 2, -(-batch.size // LANES) * LANES
 
@@ -197,11 +198,10 @@ def compiled_kernel(adjacency: sp.csr_array, kind: str, kernel: str = "lanes") -
 
 def integrate_batch(batch: Batch, *, T: float, dt: float = 0.01, sample_every: int = 5,
                     buffer: np.ndarray | None = None, kernel: str = "lanes") -> BatchTrajectory:
-    """RK4 with step dt over [0, T] for every member, sampled every `sample_every`-th step
-    (default 5, 0.05 s at dt = 0.01, which keeps the phase metrics within 1e-3 of the
-    accurate path; T = 200: 4001 samples).  The record is not resampled to a length with a
-    fast FFT: `metrics_batch` computes the analytic signal of any length exactly, and a
-    resampled record moves the metrics by more than 1e-4 (measured there).
+    """RK4 with step dt for every member, sampled every `sample_every`-th step on [0, T)
+    (`steps`: default 5, 0.05 s at dt = 0.01, which keeps the phase metrics within 1e-3 of
+    the accurate path; T = 200: 4000 samples, the paper's N_T = T / Delta T).  The record is
+    never resampled: `metrics_batch` computes the analytic signal of any length exactly.
 
     A member whose state leaves |x| < 1e6 (or becomes non-finite) is flagged in `diverged`
     and its samples are NaN from the first sample where that is seen.

@@ -2,18 +2,17 @@
 
 The same conventions as `metrics` (eqs. r1-r3, entrIndexHKB; phases from the analytic signal
 of mean-removed positions over the whole record), on the samples of the batched kernel, which
-fall on every `sample_every`-th step: the record the rest of hkbproof analyses.  The analytic
-signal is exactly scipy.signal.hilbert's on that record (to rounding, 1e-14) without an FFT
-of its own length when that length is slow (T = 200, dt = 0.01, every fifth step: 4001
-samples, a prime): the Hilbert transform there is a circular convolution of length M, done
-exactly as a linear one through FFTs of a 5-smooth length L >= 2M - 1 (`hilbert_along_time`).
-Resampling the record to a fast length instead moves the metrics by more than the 1e-4 asked
-for (benchmarks/bench_sampling.py, 64 cells of all four couplings): 4050 samples evenly over
-[0, T] moved rho_k by up to 2.6e-4 and the std of rho_g(t) by 2.8e-4, 4000 samples rho_k by
-2.1e-4, 4003 by 1.4e-4.  The analytic signal of a record whose ends do not meet is most
-sensitive to the sampling there; dropping the record's last sample moves rho_k by 1.2e-3.
-Exactness costs time: the metrics take about twice as long as the same code on records of
-4050 samples (benchmarks/bench_sweep.py, `exactness_cost`: 0.200 against 0.098 s for 512 cells).
+fall on every `sample_every`-th step: the record the rest of hkbproof analyses, the paper's
+N_T = T / Delta T samples on [0, T) (`simulate.record_times`; T = 200, dt = 0.01, every fifth
+step: 4000 samples).  The analytic signal is exactly scipy.signal.hilbert's on that record (to
+rounding, 1e-14).  At a 5-smooth length such as 4000 the FFTs have the record's own length; at
+any other (T = 201: 4020 = 2^2 3 5 67) the Hilbert transform, a circular convolution of length
+M, is done exactly as a linear one through FFTs of a 5-smooth length L >= 2M - 1
+(`hilbert_along_time`), which about doubles the time of the metrics (benchmarks/bench_sweep.py,
+`slow_length_cost`).  Resampling a record to a fast length instead moves the metrics by more than
+1e-4: on the old record of 4001 samples over [0, T], 4050 samples evenly over [0, T] moved
+rho_k by up to 2.6e-4 and the std of rho_g(t) by 2.8e-4 (benchmarks/bench_sampling.py at
+commit 766aa8c, 64 cells of all four couplings).
 
 Cells go in blocks of BLOCK (one lane block of the kernel): the block's positions are copied
 once into records with time innermost, then in groups of GROUP cells the Hilbert transform

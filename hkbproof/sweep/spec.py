@@ -9,11 +9,12 @@ coupling eq. gsldc / gsipvc / gshkbc, entrainment eq. hkbExtSig) integrated by
 of `chunk_size` in C order of the grid; a chunk's numbers depend on its cells only, so
 results are identical whatever the executor or chunk size (see `executors`).
 
-Output is kept every `sample_every` = 5 steps (0.05 s at dt = 0.01) by default (T = 200:
-4001 samples).  Measured by benchmarks/bench_sampling.py on 64 cells of all four couplings
-(one DOP853 solution at rtol 1e-12 read on each grid): against the accurate path's 0.01 s
-grid, the 0.05 s record moves rho_g_mean, rho_E by at most 1.5e-4, rho_k by 3.9e-4 and the
-std of rho_g(t) by 5.1e-4; a 0.1 s record moves that std by 1.5e-3.
+Output is kept every `sample_every` = 5 steps (0.05 s at dt = 0.01) by default, on the
+record of the paper's N_T = T / Delta T samples over [0, T) (`kernels.steps`; T = 200: 4000
+samples).  Measured by benchmarks/bench_sampling.py on 64 cells of all four couplings (one
+DOP853 solution at rtol 1e-12 read on each grid): against the accurate path's 0.01 s grid,
+the 0.05 s record moves rho_g_mean and rho_E by at most 1.9e-4, rho_k by 6.2e-4 and the std
+of rho_g(t) by 8.0e-4; a 0.1 s record moves that std by 3.3e-3.
 
 Swept parameter names: c, c1, c2, a, b (of the coupling kind), A_zeta and omega_zeta (the
 entrainment), alpha, beta, gamma, omega (every node) or alpha[ID] ... (the node with that id
@@ -84,8 +85,9 @@ MAX_CHUNK_BYTES = 4 * 2**30
 
 # the version of the numbers a chunk holds, part of every store's key, so that a store
 # written by a version that computed them differently is not resumed: 2 since the records
-# are sampled on steps and no longer resampled to a fast FFT length (moved rho_k by 2.6e-4)
-NUMBERS = 2
+# are sampled on steps and no longer resampled to a fast FFT length (moved rho_k by 2.6e-4),
+# 3 since the record is the paper's N_T = T / Delta T samples on [0, T), without t = T
+NUMBERS = 3
 
 
 def _grid(name: str, g: Any) -> np.ndarray:
@@ -161,12 +163,12 @@ class SweepPlan:
 
     @property
     def samples(self) -> int:
-        """M, the samples per record: every `sample_every`-th step over [0, T]."""
+        """M, the samples per record: every `sample_every`-th step over [0, T) (`kernels.steps`)."""
         return kernels.steps(self.T, self.dt, self.sample_every)[1]
 
     @property
     def sample_dt(self) -> float:
-        return self.T / (self.samples - 1)
+        return self.T / self.samples
 
     @property
     def n_chunks(self) -> int:
