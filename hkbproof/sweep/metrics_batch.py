@@ -59,40 +59,40 @@ def _cell_metrics(x, xi, er, ei, zc, zs, want_e):
     signal z = xc + j xi (`metrics.phases` without the angle), cluster phasor q / |q| with
     q = sum_k u_k, e^{j phi_k} = u_k conj(q / |q|), rho_k = |<e^{j phi_k}>_t| (eq. r1),
     rho_g(t) = |(1/N) sum_k e^{j phi_k} conj(phibar_k)| (eq. r2) with its mean and population
-    std (eq. r3), rho_E = mean_k |<u_k conj(zc + j zs)>_t| (eq. entrIndexHKB).  A phasor of
+    std (eq. r3), rho_E = mean_k |<u_k conj(zc + j zs)>_t| (eq. entrIndexHKB; zc, zs must be
+    finite even when want_e is False, since the sums run in the same pass).  A phasor of
     zero (a node at rest, a cancelling sum) has angle 0 as in np.angle, so its unit phasor is 1.
     Returns (rho_k, rho_g mean, rho_g std, rho_E)."""
     n, m = x.shape
-    for k in range(n):
+    qr = np.zeros(m)
+    qi = np.zeros(m)
+    rho_e = 0.0
+    for k in range(n):  # one pass per node: unit phasors, cluster sum and rho_E together
         mean = 0.0
         for j in range(m):
             mean += x[k, j]
         mean /= m
+        sr = 0.0
+        si = 0.0
         for j in range(m):
             xc = x[k, j] - mean
             r = np.sqrt(xc * xc + xi[k, j] * xi[k, j])
-            er[k, j] = xc / r if r > 0.0 else 1.0
-            ei[k, j] = xi[k, j] / r if r > 0.0 else 0.0
-    rho_e = 0.0
-    if want_e:
-        for k in range(n):
-            sr = 0.0
-            si = 0.0
-            for j in range(m):
-                sr += er[k, j] * zc[j] + ei[k, j] * zs[j]
-                si += ei[k, j] * zc[j] - er[k, j] * zs[j]
-            rho_e += np.sqrt(sr * sr + si * si) / m
-        rho_e /= n
-    qr = er[0].copy()
-    qi = ei[0].copy()
-    for k in range(1, n):
-        for j in range(m):
-            qr[j] += er[k, j]
-            qi[j] += ei[k, j]
+            ur = xc / r if r > 0.0 else 1.0
+            ui = xi[k, j] / r if r > 0.0 else 0.0
+            er[k, j] = ur
+            ei[k, j] = ui
+            qr[j] += ur
+            qi[j] += ui
+            sr += ur * zc[j] + ui * zs[j]
+            si += ui * zc[j] - ur * zs[j]
+        rho_e += np.sqrt(sr * sr + si * si) / m
+    rho_e = rho_e / n if want_e else 0.0
     for j in range(m):
         qa = np.sqrt(qr[j] * qr[j] + qi[j] * qi[j])
-        qr[j] = qr[j] / qa if qa > 0.0 else 1.0
-        qi[j] = qi[j] / qa if qa > 0.0 else 0.0
+        a = qr[j] / qa if qa > 0.0 else 1.0
+        b = qi[j] / qa if qa > 0.0 else 0.0
+        qr[j] = a
+        qi[j] = b
     rho_k = np.empty(n)
     pr = np.empty(n)
     pi_ = np.empty(n)
@@ -150,8 +150,8 @@ def _group_metrics(x, xi, dt_sample, freq, want_e, rho_k, rg_mean, rg_std, rho_e
     g, n, m = x.shape
     er = np.empty((n, m))
     ei = np.empty((n, m))
-    zc = np.empty(m)
-    zs = np.empty(m)
+    zc = np.zeros(m)  # finite when rho_E is not asked for (`_cell_metrics` sums it in its first pass)
+    zs = np.zeros(m)
     for c in range(g):
         if want_e and (c == 0 or freq[c] != freq[c - 1]):
             _zeta_phasor(freq[c], dt_sample, zc, zs)
