@@ -60,9 +60,10 @@ import numba
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from hkbproof import graphs, io, metrics, simulate
+from hkbproof import graphs, io, metrics
 from hkbproof.couplings import FullState
 from hkbproof.model import Entrainment, Network
+from hkbproof.simulate import record_times
 from hkbproof.sweep import executors, kernels, kernels_large, metrics_batch
 from hkbproof.sweep import spec as sweep
 
@@ -146,7 +147,7 @@ def baseline_cell(net: Network, amp: float, freq: float, T: float, dt: float) ->
         dv = -(al * p * p + be * v * v - ga) * v - om2 * p + amp * np.sin(freq * t) - c * (ln @ v)
         return np.concatenate([v - c * (ln @ p), dv])
 
-    t_eval = simulate.record_times(T, dt)
+    t_eval = record_times(T, dt)
     sol = solve_ivp(rhs, (0.0, T), np.concatenate([net.x0[:, 0], net.x0[:, 1]]), t_eval=t_eval)
     m = metrics.sync_metrics(sol.y[:n].T, theta_zeta=freq * t_eval - np.pi / 2)
     _ = (m.rho_g_mean, m.rho_g_std, m.rho_E)
