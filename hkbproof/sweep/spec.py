@@ -168,7 +168,8 @@ class SweepPlan:
 
     @property
     def sample_dt(self) -> float:
-        return self.T / self.samples
+        """The sampling period of the record, dt * sample_every."""
+        return self.dt * self.sample_every
 
     @property
     def n_chunks(self) -> int:
