@@ -3,6 +3,8 @@ transform against scipy.signal.hilbert (the paper's convention)."""
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
 import scipy.signal
@@ -10,7 +12,7 @@ import scipy.signal
 from hkbproof import io, metrics
 from hkbproof.couplings import FullState, HKBCoupling, PartialState
 from hkbproof.model import Entrainment, Network
-from hkbproof.sweep import kernels
+from hkbproof.sweep import kernels, metrics_batch
 from hkbproof.sweep.metrics_batch import GROUP, batch_metrics, hilbert_along_time
 
 
@@ -18,7 +20,12 @@ from hkbproof.sweep.metrics_batch import GROUP, batch_metrics, hilbert_along_tim
 def test_hilbert_is_scipy_signal_hilbert(m: int) -> None:
     x = np.random.default_rng(m).standard_normal((3, 5, m))
     x -= x.mean(axis=-1, keepdims=True)
-    np.testing.assert_allclose(hilbert_along_time(x), scipy.signal.hilbert(x, axis=-1).imag, rtol=0, atol=1e-12)
+    ref = scipy.signal.hilbert(x, axis=-1).imag
+    np.testing.assert_allclose(hilbert_along_time(x), ref, rtol=0, atol=1e-12)
+    out = np.full_like(x, np.nan)
+    spectrum = np.full((*x.shape[:-1], m // 2 + 1), np.nan, dtype=complex)  # what the sweep passes
+    assert hilbert_along_time(x, out=out, spectrum=spectrum) is out
+    np.testing.assert_allclose(out, ref, rtol=0, atol=1e-12)
 
 
 def _cells() -> list[Network]:
@@ -89,3 +96,27 @@ def test_a_node_at_rest_has_phase_zero_as_in_sync_metrics() -> None:
     ref = metrics.sync_metrics(x[:, :, 0, 0], theta_zeta=0.5 * t - np.pi / 2)
     assert abs(got["rho_g_mean"][0] - ref.rho_g_mean) <= 1e-12 and abs(got["rho_g_std"][0] - ref.rho_g_std) <= 1e-12
     assert abs(got["rho_E"][0] - ref.rho_E) <= 1e-12 and np.abs(got["rho_k"][0] - ref.rho_k).max() <= 1e-12
+
+
+def test_workspaces_are_reused_and_bounded(by_kind) -> None:  # type: ignore[no-untyped-def]
+    """The scratch arrays outlive a call (no page faults per group), their number stays at
+    most the blocks that ran at once, those of another shape are replaced, not added, and
+    workspaces larger than KEEP_BYTES are not kept; the numbers do not change."""
+    traj, freq, _ = by_kind[0]
+    keep = ("rho_g_mean", "rho_g_std", "rho_E", "rho_k")
+    first = batch_metrics(traj, freq, keep)
+    idle = metrics_batch._IDLE.qsize()
+    assert 1 <= idle <= (os.cpu_count() or 1)
+    for _ in range(3):
+        again = batch_metrics(traj, freq, keep)
+        assert metrics_batch._IDLE.qsize() == idle
+        for name in keep:
+            assert np.array_equal(again[name], first[name]), name
+    short = kernels.BatchTrajectory(t=traj.t[:300], x=np.ascontiguousarray(traj.x[:300]), diverged=traj.diverged)
+    batch_metrics(short, freq, keep)
+    assert metrics_batch._IDLE.qsize() == idle
+    big = metrics_batch.KEEP_BYTES // (8 * metrics_batch.BLOCK * 3) + 1  # samples of 3 nodes over KEEP_BYTES
+    t = np.arange(big) * 0.05
+    x = np.broadcast_to(np.sin(t)[:, None, None, None], (big, 3, 2, 1)).copy()
+    batch_metrics(kernels.BatchTrajectory(t=t, x=x, diverged=np.zeros(1, bool)), np.array([0.5]), ("rho_g_mean",))
+    assert metrics_batch._IDLE.qsize() == idle - 1  # the one taken was of another shape, the new one too big to keep

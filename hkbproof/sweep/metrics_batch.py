@@ -18,18 +18,23 @@ Cells go in blocks of BLOCK (one lane block of the kernel): the block's position
 once into records with time innermost, then in groups of GROUP cells the Hilbert transform
 along time, then one numba pass per cell that removes the mean and computes the unit
 phasors, the cluster phase and every metric, time in the innermost, vectorised loop.  Blocks
-run on a thread pool (the copies, the FFTs and the numba passes release the GIL).  A cell's
-numbers never depend on its block, its group or its neighbours there: a group's GROUP * N
-records (and the EMBED_ROWS records of an embedded FFT call) make whole SIMD vectors for the
-FFTs, and the numba pass reads one cell at a time.  tests/test_metrics_batch.py pins the
-results against `metrics.sync_metrics` on the same samples.
+run on a thread pool (the copies, the FFTs and the numba passes release the GIL), each in a
+workspace of scratch arrays kept between calls (`_workspace`), so that no group allocates.
+A cell's numbers never depend on its block, its group or its neighbours there: numpy.fft
+transforms each record on its own, the EMBED_ROWS records of an embedded FFT call make whole
+SIMD vectors for scipy.fft, and the numba pass reads one cell at a time.
+tests/test_metrics_batch.py pins the results against `metrics.sync_metrics` on the same samples.
 """
 
 from __future__ import annotations
 
 import concurrent.futures
+import contextlib
+import dataclasses
 import functools
 import os
+import queue
+from collections.abc import Iterator
 
 import numba
 import numpy as np
@@ -181,28 +186,50 @@ def _eta_tail_max(pos, vel, eta_max):
         eta_max[c] = np.sqrt(e2.max())
 
 
-def hilbert_along_time(x: np.ndarray) -> np.ndarray:
+def hilbert_along_time(x: np.ndarray, out: np.ndarray | None = None, spectrum: np.ndarray | None = None) -> np.ndarray:
     """H[x] along the last axis, exactly as scipy.signal.hilbert builds it (the imaginary part
     of the analytic signal): the real FFT, times -j on 0 < k < M/2, zero at k = 0 and at the
-    Nyquist bin, transformed back.  At a 5-smooth length M that is what runs; at any other
-    length the same operator, a circular convolution with the response h to a unit impulse,
-    is computed as a linear convolution in FFTs of the 5-smooth length L >= 2M - 1 and folded
-    back (y[n] = (h * x)[n] + (h * x)[n + M]): no FFT of length M."""
+    Nyquist bin, transformed back.  At a 5-smooth length M that is what runs, in numpy.fft
+    (the same pocketfft as scipy.fft) into `out` and `spectrum` when given (x.shape, and
+    x.shape[:-1] + (M // 2 + 1,) complex), so that the sweep's metrics allocate nothing per
+    group.  At any other length the same operator, a circular convolution with the response h
+    to a unit impulse, is computed as a linear convolution in FFTs of the 5-smooth length
+    L >= 2M - 1 and folded back (y[n] = (h * x)[n] + (h * x)[n + M]): no FFT of length M."""
     m = x.shape[-1]
+    out = np.empty(x.shape) if out is None else out
     if scipy.fft.next_fast_len(m, real=True) == m:
-        spec = scipy.fft.rfft(x, axis=-1, workers=1)
-        spec *= _multiplier(m)
-        return scipy.fft.irfft(spec, n=m, axis=-1, workers=1, overwrite_x=True)
+        spec = np.fft.rfft(x, axis=-1, out=spectrum)
+        _times_multiplier(spec.reshape(-1, spec.shape[-1]).view(np.float64), m)
+        return np.fft.irfft(spec, n=m, axis=-1, out=out)
     big, kernel = _embedding(m)
     rows = x.reshape(-1, m)
-    out = np.empty_like(rows)
+    dst = out.reshape(-1, m)
     for r in range(0, rows.shape[0], EMBED_ROWS):
         spec = scipy.fft.rfft(rows[r:r + EMBED_ROWS], n=big, axis=-1, workers=1)
         spec *= kernel
         lin = scipy.fft.irfft(spec, n=big, axis=-1, workers=1, overwrite_x=True)
-        out[r:r + EMBED_ROWS] = lin[:, :m]
-        out[r:r + EMBED_ROWS, :m - 1] += lin[:, m:2 * m - 1]
-    return out.reshape(x.shape)
+        dst[r:r + EMBED_ROWS] = lin[:, :m]
+        dst[r:r + EMBED_ROWS, :m - 1] += lin[:, m:2 * m - 1]
+    return out
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _times_multiplier(spec, m):
+    """spec *= `_multiplier`(m) in place, spec the real FFTs of length m as rows of (real,
+    imaginary) pairs: bin k becomes (Im, -Re) for 0 < k < m/2, zero at k = 0 and at the Nyquist
+    bin.  A swap and a sign, so three times faster than numpy's complex product, and equal to it."""
+    rows, width = spec.shape
+    last = width // 2 - (1 if m % 2 == 0 else 0)  # the Nyquist bin of an even length is zeroed
+    for r in range(rows):
+        spec[r, 0] = 0.0
+        spec[r, 1] = 0.0
+        for k in range(1, last):
+            re = spec[r, 2 * k]
+            spec[r, 2 * k] = spec[r, 2 * k + 1]
+            spec[r, 2 * k + 1] = -re
+        for k in range(last, width // 2):
+            spec[r, 2 * k] = 0.0
+            spec[r, 2 * k + 1] = 0.0
 
 
 @functools.lru_cache(maxsize=8)
@@ -244,6 +271,51 @@ def _records(x, comp, start, count, dst):
         dst[c] = dst[count - 1]
 
 
+@dataclasses.dataclass(frozen=True)
+class _Workspace:
+    """The scratch arrays of one `_block` call, for records of N nodes and M samples: a
+    block's positions and velocities with time innermost, and one group's spectrum and Hilbert
+    transform.  On ordinary pages (`kernels.sample_buffer`), touched only where used: the
+    velocities only when eta is asked for."""
+
+    pos: np.ndarray  # (BLOCK, N, M)
+    vel: np.ndarray  # (BLOCK, N, M)
+    spectrum: np.ndarray  # (GROUP, N, M // 2 + 1), complex
+    hilbert: np.ndarray  # (GROUP, N, M)
+
+    @classmethod
+    def new(cls, n: int, m: int) -> _Workspace:
+        return cls(pos=kernels.sample_buffer((BLOCK, n, m)), vel=kernels.sample_buffer((BLOCK, n, m)),
+                   spectrum=kernels.sample_buffer((GROUP, n, m // 2 + 1), np.complex128),
+                   hilbert=kernels.sample_buffer((GROUP, n, m)))
+
+
+_IDLE: queue.SimpleQueue[_Workspace] = queue.SimpleQueue()  # workspaces between `_block` calls
+KEEP_BYTES = 64 * 2**20  # a workspace is kept idle only if its records take at most this (N <= 32 at M = 4000)
+
+
+@contextlib.contextmanager
+def _workspace(n: int, m: int) -> Iterator[_Workspace]:
+    """An idle workspace of this shape (one of another shape is dropped), else a new one; idle
+    again afterwards unless larger than KEEP_BYTES.  So the metrics allocate nothing in steady
+    state, and as many workspaces are kept as blocks ever ran at once (one per thread, about
+    15 MB each at N = 6, M = 4000).  Fresh multi-megabyte arrays per group, as scipy.fft returns
+    them, cost page faults whenever the allocator had handed that memory back to the system: in
+    a loop on one thread, 47 907 faults per 512 cells doubled the time (96 against 51 us per
+    record, on this project's benchmark machine)."""
+    try:
+        ws = _IDLE.get_nowait()
+    except queue.Empty:
+        ws = None
+    if ws is None or ws.pos.shape[1:] != (n, m):
+        ws = _Workspace.new(n, m)
+    try:
+        yield ws
+    finally:
+        if ws.pos.nbytes <= KEEP_BYTES:
+            _IDLE.put(ws)
+
+
 def _block(x: np.ndarray, start: int, freq: np.ndarray, dt_sample: float, keep: tuple[str, ...],
            out: dict[str, np.ndarray]) -> None:
     """The metrics of cells start .. start + BLOCK - 1 of x (M, N, 2, B), into out[...][start:].
@@ -255,27 +327,29 @@ def _block(x: np.ndarray, start: int, freq: np.ndarray, dt_sample: float, keep: 
     m, n, _, b = x.shape
     count = min(BLOCK, b - start)
     padded = -(-count // GROUP) * GROUP
-    pos = np.empty((padded, n, m))
-    _records(x, 0, start, count, pos)
     f = np.concatenate([freq[start:start + count], np.repeat(freq[start + count - 1], padded - count)])
     res = {"rho_k": np.empty((padded, n)), "rho_g_mean": np.empty(padded), "rho_g_std": np.empty(padded),
            "rho_E": np.empty(padded), "eta_tail_max": np.empty(padded)}
-    if keep != ("eta_tail_max",):
-        for s in range(0, padded, GROUP):
-            g = slice(s, s + GROUP)
-            _group_metrics(pos[g], hilbert_along_time(pos[g]), dt_sample, f[g], "rho_E" in keep,
-                           res["rho_k"][g], res["rho_g_mean"][g], res["rho_g_std"][g], res["rho_E"][g])
-    if "eta_tail_max" in keep:
-        vel = np.empty((padded, n, m))
-        _records(x, 1, start, count, vel)
-        _eta_tail_max(pos, vel, res["eta_tail_max"])
+    with _workspace(n, m) as ws:
+        pos = ws.pos[:padded]
+        _records(x, 0, start, count, pos)
+        if keep != ("eta_tail_max",):
+            for s in range(0, padded, GROUP):
+                g = slice(s, s + GROUP)
+                xi = hilbert_along_time(pos[g], out=ws.hilbert, spectrum=ws.spectrum)
+                _group_metrics(pos[g], xi, dt_sample, f[g], "rho_E" in keep,
+                               res["rho_k"][g], res["rho_g_mean"][g], res["rho_g_std"][g], res["rho_E"][g])
+        if "eta_tail_max" in keep:
+            vel = ws.vel[:padded]
+            _records(x, 1, start, count, vel)
+            _eta_tail_max(pos, vel, res["eta_tail_max"])
     for name in keep:
         out[name][start:start + count] = res[name][:count]
 
 
 def batch_metrics(traj: kernels.BatchTrajectory, frequency: np.ndarray, keep: tuple[str, ...]) -> dict[str, np.ndarray]:
     """The metrics of `metrics.sync_metrics` for every member of a batch, on its samples
-    (uniform over [0, T]): phases from the analytic signal of the mean-removed positions
+    (the record on [0, T)): phases from the analytic signal of the mean-removed positions
     (unit phasors z/|z| instead of exp(j angle z), equal up to rounding), rho_k eq. r1,
     rho_g(t) eq. r2 with its mean and standard deviation eq. r3, rho_E eq. entrIndexHKB with
     theta_zeta = w t - pi/2, eta_tail_max = max of eta (eq. gbseqdef) over the second half of
