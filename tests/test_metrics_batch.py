@@ -120,3 +120,32 @@ def test_workspaces_are_reused_and_bounded(by_kind) -> None:  # type: ignore[no-
     x = np.broadcast_to(np.sin(t)[:, None, None, None], (big, 3, 2, 1)).copy()
     batch_metrics(kernels.BatchTrajectory(t=t, x=x, diverged=np.zeros(1, bool)), np.array([0.5]), ("rho_g_mean",))
     assert metrics_batch._IDLE.qsize() == idle - 1  # the one taken was of another shape, the new one too big to keep
+
+
+_FRESH_OR_CACHED = """
+import sys
+import numpy as np
+from hkbproof.sweep import kernels, metrics_batch
+rng = np.random.default_rng(3)
+t = np.arange(800) * 0.05
+w = rng.uniform(0.8, 1.2, (1, 4, 1, 16))
+x = np.sin(w * t[:, None, None, None] + rng.uniform(0, 6, (1, 4, 2, 16))) + 0.1 * rng.standard_normal((800, 4, 2, 16))
+traj = kernels.BatchTrajectory(t=t, x=x, diverged=np.zeros(16, bool))
+got = metrics_batch.batch_metrics(traj, rng.uniform(0.1, 1, 16), ("rho_k", "rho_g_mean", "rho_g_std", "rho_E"))
+np.savez(sys.argv[1], **got)
+"""
+
+
+def test_a_fresh_compile_gives_the_cached_numbers(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """The process that compiles the metrics (an empty numba cache) and one that loads them from
+    the cache give the same numbers bit for bit, so that a sweep split over processes equals
+    the serial one.  (With `_cell_metrics` a separate callee, they differed by 1 ulp.)"""
+    import subprocess
+    import sys
+
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+    for name in ("fresh", "cached"):
+        subprocess.run([sys.executable, "-c", _FRESH_OR_CACHED, str(tmp_path / name)], env=env, check=True, timeout=600)
+    fresh, cached = np.load(tmp_path / "fresh.npz"), np.load(tmp_path / "cached.npz")
+    for key in fresh.files:
+        assert np.array_equal(fresh[key], cached[key]), (key, np.abs(fresh[key] - cached[key]).max())

@@ -33,7 +33,7 @@ def _same(a: executors.SweepResult, b: executors.SweepResult) -> None:
     assert a.data.keys() == b.data.keys()
     for name in a.data:
         assert np.array_equal(np.isnan(a.data[name]), np.isnan(b.data[name])), name
-        assert np.allclose(a.data[name], b.data[name], rtol=1e-12, atol=1e-13, equal_nan=True), (
+        assert np.array_equal(a.data[name], b.data[name], equal_nan=True), (
             name, float(np.nanmax(np.abs(a.data[name] - b.data[name]))), a.data[name], b.data[name])
     assert np.array_equal(a.status, b.status)
 

@@ -55,9 +55,14 @@ RESEED = 32  # samples between exact evaluations of the entrainment phasor e^{j 
 # follows IEEE 754 (x / 0 is inf or NaN) instead of raising ZeroDivisionError, whose check
 # kept every loop with a division scalar (the unit phasors took 4x longer)
 _FM = {"nsz", "arcp", "contract", "afn", "reassoc"}
+# `_cell_metrics` is inlined into `_group_metrics` (inline="always", in numba's own IR, so it is
+# compiled with the caller's flags, fast-math too): as a callee compiled on its own it rounded
+# its sums differently in the process that compiled it than in the processes that loaded it
+# from numba's cache (1 ulp), so a process pool's sweep was not bit for bit the serial one.
+# One function compiles to the same code in both.
 
 
-@numba.njit(fastmath=_FM, cache=True, nogil=True, error_model="numpy")
+@numba.njit(fastmath=_FM, cache=True, nogil=True, error_model="numpy", inline="always")
 def _cell_metrics(x, xi, er, ei, zc, zs, want_e):
     """The phase metrics of one cell from its positions x and their Hilbert transform xi
     (N, M), time innermost: xc = x minus its mean over the record, unit phasors u_k = z_k / |z_k| of the analytic
@@ -147,7 +152,7 @@ def _zeta_phasor(freq, dt_sample, zc, zs):
             zs[j] = zs[j - 1] * rc + zc[j - 1] * rs
 
 
-@numba.njit(cache=True, nogil=True, error_model="numpy")
+@numba.njit(fastmath=_FM, cache=True, nogil=True, error_model="numpy")
 def _group_metrics(x, xi, dt_sample, freq, want_e, rho_k, rg_mean, rg_std, rho_e):
     """`_cell_metrics` for each cell of a group, x and xi (cells, N, M).  The entrainment
     phasor is built again only when a cell's frequency differs from the previous cell's (the
