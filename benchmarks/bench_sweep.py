@@ -15,7 +15,7 @@ In one run:
       beside the kernel the sweep runs (`spec.kernel_for`: the unrolled one here) and the
       general lanes kernel;
   (e) the same sweep on a Dask LocalCluster with 2 worker processes, checked equal to serial
-      to rounding (1e-12 relative: workers sum in another memory alignment);
+      bit for bit;
   (f) lambda_2 and lambda_N of L_N for the 316 x 316 torus (graphs.lambda_extremes).
 Timings of a few seconds, (a), (b), the integration alone and the metrics alone, are the best
 of REPEATS = 3 runs each (the machine is shared; one run can take twice as long as the next),
@@ -208,9 +208,8 @@ def dask_run(plan: sweep.SweepPlan, serial: executors.SweepResult) -> dict[str, 
         t0 = time.perf_counter()
         res = executors.run_sweep(plan, Path(tmp), executor="dask", scheduler=cluster.scheduler_address)
         secs = time.perf_counter() - t0
-    # equal to rounding: worker processes sum in another memory alignment (see tests/test_sweep.py)
     diff = max(float(np.nanmax(np.abs(res.data[k] - serial.data[k]))) for k in serial.data)
-    same = all(np.allclose(res.data[k], serial.data[k], rtol=1e-12, atol=1e-13, equal_nan=True) for k in serial.data)
+    same = all(np.array_equal(res.data[k], serial.data[k], equal_nan=True) for k in serial.data)
     return {"dask_s": secs, "dask_cells_per_s": plan.n_cells / secs, "dask_equals_serial": bool(same),
             "dask_max_abs_difference": diff}
 
@@ -350,7 +349,7 @@ def main() -> None:
     print(f"(d) plain batch-innermost numba loop, integration only: {out['plain_loop_s']:.2f} s "
           f"(the kernel: {out['integration_only_s']:.2f} s; the lanes kernel: {out['integration_lanes_s']:.2f} s)")
     print(f"(e) Dask LocalCluster, 2 workers: {out['dask_s']:.2f} s = {out['dask_cells_per_s']:.0f} cells/s "
-          f"(serial {out['serial_cells_per_s']:.0f} cells/s), equal to serial to 1e-12: {out['dask_equals_serial']} "
+          f"(serial {out['serial_cells_per_s']:.0f} cells/s), equal to serial bit for bit: {out['dask_equals_serial']} "
           f"(max difference {out['dask_max_abs_difference']:.2g})")
     print(f"(f) 316 x 316 torus: lambda_2 = {out['torus316_lambda2']:.10g}, lambda_N = {out['torus316_lambdaN']:.10g} "
           f"in {out['torus316_lambda_s']:.1f} s")

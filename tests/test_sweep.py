@@ -1,9 +1,7 @@
-"""Sweep specs, the chunk store and the executors: the same arrays whatever runs them.
-
-"The same" is to a few units in the last place, not bit for bit: numpy's pairwise sums and
-numba's vectorised (fast-math) reductions peel a memory-alignment-dependent number of leading
-elements, so a worker process, whose arrays sit at other addresses, can round differently
-(CI saw a difference of 2.2e-16 in rho_g_mean).  Statuses must agree exactly."""
+"""Sweep specs, the chunk store and the executors: the same arrays whatever runs them, bit for
+bit, statuses included.  (A worker process that loads the metrics from numba's cache once
+rounded them 1 ulp away from the process that compiled them, which CI saw as 2.2e-16 in
+rho_g_mean; see the note above `_cell_metrics` in hkbproof/sweep/metrics_batch.py.)"""
 
 from __future__ import annotations
 
