@@ -26,6 +26,8 @@ def test_hilbert_is_scipy_signal_hilbert(m: int) -> None:
     spectrum = np.full((*x.shape[:-1], m // 2 + 1), np.nan, dtype=complex)  # what the sweep passes
     assert hilbert_along_time(x, out=out, spectrum=spectrum) is out
     np.testing.assert_allclose(out, ref, rtol=0, atol=1e-12)
+    with pytest.raises(ValueError, match="C-contiguous"):  # written through reshaped views, so never a strided one
+        hilbert_along_time(x, out=np.empty((*x.shape[:-1], 2 * m))[..., ::2])
 
 
 def _cells() -> list[Network]:

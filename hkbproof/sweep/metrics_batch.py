@@ -195,13 +195,15 @@ def hilbert_along_time(x: np.ndarray, out: np.ndarray | None = None, spectrum: n
     """H[x] along the last axis, exactly as scipy.signal.hilbert builds it (the imaginary part
     of the analytic signal): the real FFT, times -j on 0 < k < M/2, zero at k = 0 and at the
     Nyquist bin, transformed back.  At a 5-smooth length M that is what runs, in numpy.fft
-    (the same pocketfft as scipy.fft) into `out` and `spectrum` when given (x.shape, and
-    x.shape[:-1] + (M // 2 + 1,) complex), so that the sweep's metrics allocate nothing per
+    (the same pocketfft as scipy.fft) into `out` and `spectrum` when given (C-contiguous,
+    x.shape and x.shape[:-1] + (M // 2 + 1,) complex), so that the sweep's metrics allocate nothing per
     group.  At any other length the same operator, a circular convolution with the response h
     to a unit impulse, is computed as a linear convolution in FFTs of the 5-smooth length
     L >= 2M - 1 and folded back (y[n] = (h * x)[n] + (h * x)[n + M]): no FFT of length M."""
     m = x.shape[-1]
     out = np.empty(x.shape) if out is None else out
+    if not (out.flags.c_contiguous and (spectrum is None or spectrum.flags.c_contiguous)):
+        raise ValueError("hilbert_along_time: out and spectrum must be C-contiguous")  # written through reshaped views
     if scipy.fft.next_fast_len(m, real=True) == m:
         spec = np.fft.rfft(x, axis=-1, out=spectrum)
         _times_multiplier(spec.reshape(-1, spec.shape[-1]).view(np.float64), m)
@@ -222,7 +224,8 @@ def hilbert_along_time(x: np.ndarray, out: np.ndarray | None = None, spectrum: n
 def _times_multiplier(spec, m):
     """spec *= `_multiplier`(m) in place, spec the real FFTs of length m as rows of (real,
     imaginary) pairs: bin k becomes (Im, -Re) for 0 < k < m/2, zero at k = 0 and at the Nyquist
-    bin.  A swap and a sign, so three times faster than numpy's complex product, and equal to it."""
+    bin.  A swap and a sign, equal to numpy's complex product and 2.7 times faster (0.65-0.7
+    against 1.8 us per record of 4000 samples)."""
     rows, width = spec.shape
     last = width // 2 - (1 if m % 2 == 0 else 0)  # the Nyquist bin of an even length is zeroed
     for r in range(rows):
