@@ -51,6 +51,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 if __name__ == "__main__" and "--use-cache" not in sys.argv and "--large-only" not in sys.argv:
     # a fresh cache folder, so that the first call really compiles (the JIT time reported)
@@ -279,13 +280,13 @@ def main() -> None:
     nets = [base.replace(entrainment=Entrainment(amplitude=a, frequency=w))
             for w, a in zip(vals["omega_zeta"], vals["A_zeta"], strict=True)]
     batch = kernels.batch_from_networks(nets)
-    memory = kernels.sample_buffer(kernels.sample_shape(batch, T=200.0))
-    runs = [_timed(lambda: kernels.integrate_batch(batch, T=200.0, dt=0.01, sample_every=5, buffer=memory,
-                                                   kernel=kernel))
+    grid: dict[str, Any] = {"T": plan.T, "dt": plan.dt, "sample_every": plan.sample_every}  # the record of SPEC
+    memory = kernels.sample_buffer(kernels.sample_shape(batch, **grid))
+    runs = [_timed(lambda: kernels.integrate_batch(batch, **grid, buffer=memory, kernel=kernel))
             for _ in range(REPEATS)]  # the first run also first-touches the memory; the sweep reuses its memory
     out["integration_only_s"], out["integration_runs_s"] = min(runs), runs
-    traj = kernels.integrate_batch(batch, T=200.0, dt=0.01, sample_every=5, buffer=memory, kernel=kernel)
-    lanes_runs = [_timed(lambda: kernels.integrate_batch(batch, T=200.0, dt=0.01, sample_every=5, buffer=memory))
+    traj = kernels.integrate_batch(batch, **grid, buffer=memory, kernel=kernel)
+    lanes_runs = [_timed(lambda: kernels.integrate_batch(batch, **grid, buffer=memory))
                   for _ in range(REPEATS)]
     out["integration_lanes_s"], out["integration_lanes_runs_s"] = min(lanes_runs), lanes_runs
     # the metrics timed on their own (a difference of two runs of the integration is noise)
@@ -293,21 +294,21 @@ def main() -> None:
     out["metrics_only_s"] = min(_timed(lambda: metrics_batch.batch_metrics(traj, batch.frequency, keep))
                                 for _ in range(REPEATS))
     out.update(slow_length_cost(traj, batch.frequency, keep))
-    out.update(first_touch(kernels.sample_shape(batch, T=200.0)))
+    out.update(first_touch(kernels.sample_shape(batch, **grid)))
     out["metrics_and_store_s"] = out["kernel_s"] - out["integration_only_s"]  # type: ignore[operator]
     fps = flops_per_step(base.adjacency, base.N)
     out["flops_per_member_step"] = fps
-    out["kernel_gflops"] = fps * kernels.steps(200.0, 0.01, 5)[0] * plan.n_cells / out["integration_only_s"] / 1e9  # type: ignore[operator]
+    out["kernel_gflops"] = fps * kernels.steps(**grid)[0] * plan.n_cells / out["integration_only_s"] / 1e9  # type: ignore[operator]
     out["integration_gflops"] = out["kernel_gflops"]  # the same figure, under the name it is read by
     out["metrics_share"] = out["metrics_only_s"] / out["kernel_s"]  # type: ignore[operator]
-    out["plain_loop_s"] = plain_loop_s(batch, np.asarray(base.coupling_matrix), 200.0, 0.01)
+    out["plain_loop_s"] = plain_loop_s(batch, np.asarray(base.coupling_matrix), plan.T, plan.dt)
 
     # (b) the solve_ivp loop on a random sample of cells
     rng = np.random.default_rng(0)
     sample = rng.choice(plan.n_cells, size=args.cells, replace=False)
     def loop() -> None:
         for k in sample:
-            baseline_cell(base, float(vals["A_zeta"][k]), float(vals["omega_zeta"][k]), 200.0, 0.01)
+            baseline_cell(base, float(vals["A_zeta"][k]), float(vals["omega_zeta"][k]), plan.T, plan.dt)
     out["baseline_sample_s"] = min(_timed(loop) for _ in range(REPEATS))
     out["baseline_cells"] = args.cells
     out["baseline_extrapolated_s"] = out["baseline_sample_s"] * plan.n_cells / args.cells  # type: ignore[operator]
@@ -344,7 +345,7 @@ def main() -> None:
     if "asm_scalar_sd" in out:
         print(f"kernel asm: packed double arithmetic xmm {out['asm_packed_pd_xmm']}, ymm {out['asm_packed_pd_ymm']}, "
               f"zmm {out['asm_packed_pd_zmm']}; scalar {out['asm_scalar_sd']}")
-    print(f"first touch of the {kernels.sample_shape(batch, T=200.0)} samples: np.empty "
+    print(f"first touch of the {kernels.sample_shape(batch, **grid)} samples: np.empty "
           f"{out['first_touch_np_empty_s']:.2f} s, kernels.sample_buffer {out['first_touch_sample_buffer_s']:.2f} s")
     print(f"(d) plain batch-innermost numba loop, integration only: {out['plain_loop_s']:.2f} s "
           f"(the kernel: {out['integration_only_s']:.2f} s; the lanes kernel: {out['integration_lanes_s']:.2f} s)")
