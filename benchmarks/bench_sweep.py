@@ -117,12 +117,12 @@ def slow_length_cost(traj: kernels.BatchTrajectory, freq: np.ndarray, keep: tupl
     what the records of 4001 samples over [0, T] needed until 2026-12-22), alternated, best of
     REPEATS."""
     m = traj.t.size
-    x = np.ascontiguousarray(traj.x[..., :cells])
-    longer = np.ascontiguousarray(traj.x[np.r_[np.arange(m), m - 1], ..., :cells])  # timing only: any sample does
+    rec = traj.records[:cells]  # record-major, as the kernels write them
+    longer = np.concatenate([rec, rec[..., -1:]], axis=-1)  # timing only: any sample does
     runs: dict[int, list[float]] = {m: [], m + 1: []}
     for _ in range(REPEATS):
-        for length, arr in ((m, x), (m + 1, longer)):
-            one = kernels.BatchTrajectory(t=np.arange(length) * (traj.t[1] - traj.t[0]), x=arr,
+        for length, arr in ((m, rec), (m + 1, longer)):
+            one = kernels.BatchTrajectory(t=np.arange(length) * (traj.t[1] - traj.t[0]), x=arr.transpose(3, 1, 2, 0),
                                           diverged=traj.diverged[:cells])
             runs[length].append(_timed(lambda: metrics_batch.batch_metrics(one, freq[:cells], keep)))  # noqa: B023
     return {"slow_length_cells": cells, "record_length": m, "slow_length": m + 1,

@@ -74,6 +74,23 @@ def test_member_results_do_not_depend_on_the_batch() -> None:
     assert np.array_equal(alone.x[..., 0], batched.x[..., -1])
 
 
+@pytest.mark.parametrize("kernel", ["lanes", "unrolled"])
+@pytest.mark.parametrize("T", [0.4, 0.45, 0.75])  # 8, 9 and 15 samples: a full, a one-sample and a 7-sample last stage
+def test_samples_are_written_record_major_up_to_the_last(kernel: str, T: float) -> None:
+    """Each member's node and component is one contiguous record (`records`, what the metrics
+    read), every sample of it written, the last STAGE-full too: the samples into memory full of
+    NaN equal the step-by-step RK4 of `simulate` (the same scheme, one network at a time)."""
+    nets = _members("psc")
+    batch = kernels.batch_from_networks(nets)
+    memory = kernels.sample_buffer(kernels.sample_shape(batch, T=T, dt=0.01))
+    memory.fill(np.nan)
+    traj = kernels.integrate_batch(batch, T=T, dt=0.01, buffer=memory, kernel=kernel)
+    assert traj.records.flags.c_contiguous and np.shares_memory(traj.records, memory)
+    assert traj.records.shape == (2, 6, 2, round(T / 0.05)) and not np.isnan(traj.records).any()
+    for b, net in enumerate(nets):
+        assert np.abs(traj.x[..., b] - _dop853(net, traj.t)).max() <= 1e-9
+
+
 def test_reused_sample_memory_gives_the_same_samples() -> None:
     """A buffer that held another batch's samples (NaN where a member diverged) is overwritten
     completely; one that is too small, or of another dtype, is refused."""

@@ -117,7 +117,7 @@ def test_workspaces_are_reused_and_bounded(by_kind) -> None:  # type: ignore[no-
     short = kernels.BatchTrajectory(t=traj.t[:300], x=np.ascontiguousarray(traj.x[:300]), diverged=traj.diverged)
     batch_metrics(short, freq, keep)
     assert metrics_batch._IDLE.qsize() == idle
-    big = metrics_batch.KEEP_BYTES // (8 * metrics_batch.BLOCK * 3) + 1  # samples of 3 nodes over KEEP_BYTES
+    big = metrics_batch.KEEP_BYTES // (8 * metrics_batch.GROUP * 3) + 1  # Hilbert transforms of 3 nodes > KEEP_BYTES
     t = np.arange(big) * 0.05
     x = np.broadcast_to(np.sin(t)[:, None, None, None], (big, 3, 2, 1)).copy()
     batch_metrics(kernels.BatchTrajectory(t=t, x=x, diverged=np.zeros(1, bool)), np.array([0.5]), ("rho_g_mean",))

@@ -14,7 +14,7 @@ members are processed in lanes of LANES, each lane block on its own thread, so t
 lanes has a compile-time trip count and vectorises.  A member's arithmetic never depends on
 which lane block it lands in (blocks are padded to full width), so results are identical
 whatever the batch size or chunking.  Output is decimated on the fly (one sample every
-`sample_every` steps) so memory stays bounded.
+`sample_every` steps) so memory stays bounded, and written record-major (`sample_shape`).
 
 The numba core, one lane block at a time, is `lanes`; `unrolled` is the same scheme with the
 network's right-hand side generated for one small graph (what large sweeps run: about twice
@@ -84,11 +84,18 @@ class Batch:
 @dataclasses.dataclass(frozen=True, kw_only=True, eq=False)
 class BatchTrajectory:
     """t (M,) decimated; x (M, N, 2, B); diverged (B,) True where a state left the bound
-    (those members' samples from then on are NaN)."""
+    (those members' samples from then on are NaN).  From `integrate_batch`, x is a view of
+    record-major memory (`records`, C-contiguous): each member's node and component is one
+    contiguous row of samples, as the sweep's metrics read them."""
 
     t: np.ndarray
     x: np.ndarray
     diverged: np.ndarray
+
+    @property
+    def records(self) -> np.ndarray:
+        """x as records (B, N, 2, M): a view, C-contiguous for `integrate_batch`'s output."""
+        return self.x.transpose(3, 1, 2, 0)
 
 
 def coefficients(network: Network) -> tuple[str, float, float]:
@@ -175,10 +182,11 @@ def _pad(a: np.ndarray, nb: int) -> np.ndarray:
 
 
 def sample_shape(batch: Batch, *, T: float, dt: float = 0.01, sample_every: int = 5) -> tuple[int, int, int, int]:
-    """The array `integrate_batch` writes its samples into: (M, N, 2, B'), M = T / (dt
-    sample_every) samples (`steps`), B' = B rounded up to a multiple of LANES; time-major with the members
-    contiguous, so that every sample is one vector store per node and component."""
-    return steps(T, dt, sample_every)[1], batch.N, 2, -(-batch.size // LANES) * LANES
+    """The array `integrate_batch` writes its samples into: (B', N, 2, M), B' = B rounded up to
+    a multiple of LANES, M = T / (dt sample_every) samples (`steps`); record-major, so that
+    the metrics read every record as it lies (the kernels stage a few samples and write each
+    record a cache line at a time: `lanes._emit`)."""
+    return -(-batch.size // LANES) * LANES, batch.N, 2, steps(T, dt, sample_every)[1]
 
 
 def compiled_kernel(adjacency: sp.csr_array, kind: str, kernel: str = "lanes") -> Threaded:
@@ -231,4 +239,5 @@ def integrate_batch(batch: Batch, *, T: float, dt: float = 0.01, sample_every: i
                for p in (*PARAMETER_NAMES, "x0", "coef1", "coef2", "amplitude", "frequency")]
     run = compiled_kernel(batch.adjacency, batch.kind, kernel)
     run(*members, float(dt), n_steps, sample_every, out, diverged)
-    return BatchTrajectory(t=sample_times(n_samples, dt, sample_every), x=out[..., :b], diverged=diverged[:b])
+    return BatchTrajectory(t=sample_times(n_samples, dt, sample_every), x=out[:b].transpose(3, 1, 2, 0),
+                           diverged=diverged[:b])

@@ -24,6 +24,7 @@ LANES = 64  # members per lane block.  Measured at N = 6: in the first round 64 
 # in the second 128 and 256 came out faster (256 by 20-30 %), but every batch is padded to a
 # multiple of LANES, so a sweep of 50 cells would do the work of 256
 RESEED = 64  # steps between exact evaluations of sin(w t), cos(w t) for the entrainment
+STAGE = 8  # samples of a lane block staged before they go to its records (a 64-byte line when M % 8 == 0)
 # fastmath without nnan/ninf: the divergence test must still see NaN and inf
 _FM = {"nsz", "arcp", "contract", "afn", "reassoc"}
 
@@ -201,16 +202,32 @@ def _check_and_park(W, ok, bad):
 
 
 @numba.njit(fastmath=_FM, cache=True, inline="always")
-def _emit(out, m, b0, W, bad):
-    """Sample m, the state y, into out[m, :, :, b0:b0 + LANES] (contiguous across lanes); NaN
-    for flagged lanes.  (Time innermost instead, as the metrics read the records, made every
-    store land on another page: the integration took 0.5 s longer for the 2500 cells of the
-    benchmark.)"""
+def _emit(out, m, b0, W, bad, staged):
+    """Sample m, the state y, into the records out[b0:b0 + LANES, :, :, m] (record-major: each
+    member's node and component a row of samples, as the metrics read them; NaN for flagged
+    lanes).  Staged STAGE samples at a time in `staged` (LANES, 2N, STAGE), then written out
+    a cache line per record (`_flush`): stored into the records one sample at a time, every
+    store of the kernel landed on another page and the integration took 0.5 s longer for the
+    2500 cells of the benchmark."""
     n = W.shape[0] - 1
+    s = m % STAGE
     for i in range(n):
         for w in range(LANES):
-            out[m, i, 0, b0 + w] = np.nan if bad[w] else W[i, YP, w]
-            out[m, i, 1, b0 + w] = np.nan if bad[w] else W[i, YV, w]
+            staged[w, 2 * i, s] = np.nan if bad[w] else W[i, YP, w]
+            staged[w, 2 * i + 1, s] = np.nan if bad[w] else W[i, YV, w]
+    if s == STAGE - 1 or m == out.shape[3] - 1:
+        _flush(out, m, b0, staged)
+
+
+@numba.njit(fastmath=_FM, cache=True, inline="always")
+def _flush(out, m, b0, staged):
+    """The staged samples m - m % STAGE .. m of a lane block into its records (also the
+    generated `unrolled` kernels' flush; their template writes it out again)."""
+    first = m - m % STAGE
+    for w in range(staged.shape[0]):
+        for q in range(staged.shape[1]):
+            for s in range(m + 1 - first):
+                out[b0 + w, q // 2, q % 2, first + s] = staged[w, q, s]
 
 
 @numba.njit(fastmath=_FM, cache=True, inline="always")
@@ -245,10 +262,11 @@ def _integrate_lanes(first, last, kind, indptr, indices, wts, invn, alpha, beta,
         r = W.shape[0] - 1
         bad = np.zeros(LANES, dtype=np.bool_)
         ok = np.zeros(LANES, dtype=np.int64)
+        staged = np.empty((LANES, 2 * (W.shape[0] - 1), STAGE))
         for step in range(n_steps + 1):
             if step % every == 0:
                 _check_and_park(W, ok, bad)
-                _emit(out, step // every, b0, W, bad)
+                _emit(out, step // every, b0, W, bad, staged)
             if step == n_steps:
                 break
             if step % RESEED == 0:  # exact (sin, cos) now and then: rounding cannot accumulate

@@ -14,12 +14,15 @@ M, is done exactly as a linear one through FFTs of a 5-smooth length L >= 2M - 1
 rho_k by up to 2.6e-4 and the std of rho_g(t) by 2.8e-4 (benchmarks/bench_sampling.py at
 commit 766aa8c, 64 cells of all four couplings).
 
-Cells go in blocks of BLOCK (one lane block of the kernel): the block's positions are copied
-once into records with time innermost, then in groups of GROUP cells the Hilbert transform
-along time, then one numba pass per cell that removes the mean and computes the unit
-phasors, the cluster phase and every metric, time in the innermost, vectorised loop.  Blocks
-run on a thread pool (the copies, the FFTs and the numba passes release the GIL), each in a
-workspace of scratch arrays kept between calls (`_workspace`), so that no group allocates.
+Cells go in blocks of BLOCK (one lane block of the kernel).  The kernels write their samples
+record-major (`kernels.sample_shape`: each member's node and component one contiguous row of
+samples), so a block's records are read where they lie: in groups of GROUP cells the Hilbert
+transform along time, then one numba pass per cell that removes the mean and computes the
+unit phasors, the cluster phase and every metric, time in the innermost, vectorised loop.
+(Until the kernels staged their samples, the records were first copied out of time-major
+samples: 14 of the 54 us per record on two threads, read from main memory.)  Blocks run on a
+thread pool (the FFTs and the numba passes release the GIL), each in a workspace of scratch
+arrays kept between calls (`_workspace`), so that no group allocates.
 A cell's numbers never depend on its block, its group or its neighbours there: numpy.fft
 transforms each record on its own, the EMBED_ROWS records of an embedded FFT call make whole
 SIMD vectors for scipy.fft, and the numba pass reads one cell at a time.
@@ -64,28 +67,29 @@ _FM = {"nsz", "arcp", "contract", "afn", "reassoc"}
 
 @numba.njit(fastmath=_FM, cache=True, nogil=True, error_model="numpy", inline="always")
 def _cell_metrics(x, xi, er, ei, zc, zs, want_e):
-    """The phase metrics of one cell from its positions x and their Hilbert transform xi
-    (N, M), time innermost: xc = x minus its mean over the record, unit phasors u_k = z_k / |z_k| of the analytic
-    signal z = xc + j xi (`metrics.phases` without the angle), cluster phasor q / |q| with
-    q = sum_k u_k, e^{j phi_k} = u_k conj(q / |q|), rho_k = |<e^{j phi_k}>_t| (eq. r1),
+    """The phase metrics of one cell from its records x (N, 2, M), positions x[:, 0], and
+    their Hilbert transform xi (N, M), time innermost: xc = x minus its mean over the record,
+    unit phasors u_k = z_k / |z_k| of the analytic signal z = xc + j xi (`metrics.phases`
+    without the angle), cluster phasor q / |q| with q = sum_k u_k, e^{j phi_k} = u_k conj(q / |q|),
+    rho_k = |<e^{j phi_k}>_t| (eq. r1),
     rho_g(t) = |(1/N) sum_k e^{j phi_k} conj(phibar_k)| (eq. r2) with its mean and population
     std (eq. r3), rho_E = mean_k |<u_k conj(zc + j zs)>_t| (eq. entrIndexHKB; zc, zs must be
     finite even when want_e is False, since the sums run in the same pass).  A phasor of
     zero (a node at rest, a cancelling sum) has angle 0 as in np.angle, so its unit phasor is 1.
     Returns (rho_k, rho_g mean, rho_g std, rho_E)."""
-    n, m = x.shape
+    n, m = xi.shape
     qr = np.zeros(m)
     qi = np.zeros(m)
     rho_e = 0.0
     for k in range(n):  # one pass per node: unit phasors, cluster sum and rho_E together
         mean = 0.0
         for j in range(m):
-            mean += x[k, j]
+            mean += x[k, 0, j]
         mean /= m
         sr = 0.0
         si = 0.0
         for j in range(m):
-            xc = x[k, j] - mean
+            xc = x[k, 0, j] - mean
             r = np.sqrt(xc * xc + xi[k, j] * xi[k, j])
             ur = xc / r if r > 0.0 else 1.0
             ui = xi[k, j] / r if r > 0.0 else 0.0
@@ -154,10 +158,10 @@ def _zeta_phasor(freq, dt_sample, zc, zs):
 
 @numba.njit(fastmath=_FM, cache=True, nogil=True, error_model="numpy")
 def _group_metrics(x, xi, dt_sample, freq, want_e, rho_k, rg_mean, rg_std, rho_e):
-    """`_cell_metrics` for each cell of a group, x and xi (cells, N, M).  The entrainment
+    """`_cell_metrics` for each cell of a group, records x (cells, N, 2, M), xi (cells, N, M).  The entrainment
     phasor is built again only when a cell's frequency differs from the previous cell's (the
     phasor depends on nothing else, so a cell's numbers do not depend on its group)."""
-    g, n, m = x.shape
+    g, n, m = xi.shape
     er = np.empty((n, m))
     ei = np.empty((n, m))
     zc = np.zeros(m)  # finite when rho_E is not asked for (`_cell_metrics` sums it in its first pass)
@@ -169,10 +173,10 @@ def _group_metrics(x, xi, dt_sample, freq, want_e, rho_k, rg_mean, rg_std, rho_e
 
 
 @numba.njit(fastmath=_FM, cache=True, nogil=True, error_model="numpy")
-def _eta_tail_max(pos, vel, eta_max):
+def _eta_tail_max(x, eta_max):
     """max over the second half of the samples of eta(t) = |x(t) - 1 (x) xbar(t)| (eq. gbseqdef),
-    for each cell of pos, vel (cells, N, M)."""
-    g, n, m = pos.shape
+    for each cell of the records x (cells, N, 2, M)."""
+    g, n, _, m = x.shape
     h = m // 2
     mp = np.empty(m - h)
     mv = np.empty(m - h)
@@ -183,11 +187,11 @@ def _eta_tail_max(pos, vel, eta_max):
         e2[:] = 0.0
         for k in range(n):
             for j in range(m - h):
-                mp[j] += pos[c, k, h + j]
-                mv[j] += vel[c, k, h + j]
+                mp[j] += x[c, k, 0, h + j]
+                mv[j] += x[c, k, 1, h + j]
         for k in range(n):
             for j in range(m - h):
-                e2[j] += (pos[c, k, h + j] - mp[j] / n) ** 2 + (vel[c, k, h + j] - mv[j] / n) ** 2
+                e2[j] += (x[c, k, 0, h + j] - mp[j] / n) ** 2 + (x[c, k, 1, h + j] - mv[j] / n) ** 2
         eta_max[c] = np.sqrt(e2.max())
 
 
@@ -262,44 +266,23 @@ def _embedding(m: int) -> tuple[int, np.ndarray]:
     return big, kernel
 
 
-@numba.njit(cache=True, nogil=True, error_model="numpy")
-def _records(x, comp, start, count, dst):
-    """dst[c, k, j] = x[j, k, comp, start + c] for c < count (one component of a block's
-    records, time innermost), then the rows of the last cell copied into the rest of dst.
-    Eight samples at a time: each pass reads eight whole rows of the block (count members
-    each, contiguous in the kernel's output) and writes one cache line of every record."""
-    m, n = x.shape[0], x.shape[1]
-    for j0 in range(0, m, 8):
-        j1 = min(j0 + 8, m)
-        for k in range(n):
-            for c in range(count):
-                for j in range(j0, j1):
-                    dst[c, k, j] = x[j, k, comp, start + c]
-    for c in range(count, dst.shape[0]):
-        dst[c] = dst[count - 1]
-
-
 @dataclasses.dataclass(frozen=True)
 class _Workspace:
-    """The scratch arrays of one `_block` call, for records of N nodes and M samples: a
-    block's positions and velocities with time innermost, and one group's spectrum and Hilbert
-    transform.  On ordinary pages (`kernels.sample_buffer`), touched only where used: the
-    velocities only when eta is asked for."""
+    """The scratch arrays of one `_block` call, for records of N nodes and M samples: one
+    group's spectrum and Hilbert transform, on ordinary pages (`kernels.sample_buffer`)."""
 
-    pos: np.ndarray  # (BLOCK, N, M)
-    vel: np.ndarray  # (BLOCK, N, M)
     spectrum: np.ndarray  # (GROUP, N, M // 2 + 1), complex
     hilbert: np.ndarray  # (GROUP, N, M)
 
     @classmethod
     def new(cls, n: int, m: int) -> _Workspace:
-        return cls(pos=kernels.sample_buffer((BLOCK, n, m)), vel=kernels.sample_buffer((BLOCK, n, m)),
-                   spectrum=kernels.sample_buffer((GROUP, n, m // 2 + 1), np.complex128),
+        return cls(spectrum=kernels.sample_buffer((GROUP, n, m // 2 + 1), np.complex128),
                    hilbert=kernels.sample_buffer((GROUP, n, m)))
 
 
 _IDLE: queue.SimpleQueue[_Workspace] = queue.SimpleQueue()  # workspaces between `_block` calls
-KEEP_BYTES = 64 * 2**20  # a workspace is kept idle only if its records take at most this (N <= 32 at M = 4000)
+KEEP_BYTES = 64 * 2**20  # a workspace is kept idle only if its Hilbert transforms take at most this
+# (N <= 262 at M = 4000)
 
 
 @contextlib.contextmanager
@@ -307,7 +290,7 @@ def _workspace(n: int, m: int) -> Iterator[_Workspace]:
     """An idle workspace of this shape (one of another shape is dropped), else a new one; idle
     again afterwards unless larger than KEEP_BYTES.  So the metrics allocate nothing in steady
     state, and as many workspaces are kept as blocks ever ran at once (one per thread, about
-    15 MB each at N = 6, M = 4000).  Fresh multi-megabyte arrays per group, as scipy.fft returns
+    3 MB each at N = 6, M = 4000).  Fresh multi-megabyte arrays per group, as scipy.fft returns
     them, cost page faults whenever the allocator had handed that memory back to the system: in
     a loop on one thread, 47 907 faults per 512 cells doubled the time (96 against 51 us per
     record, on this project's benchmark machine)."""
@@ -315,44 +298,41 @@ def _workspace(n: int, m: int) -> Iterator[_Workspace]:
         ws = _IDLE.get_nowait()
     except queue.Empty:
         ws = None
-    if ws is None or ws.pos.shape[1:] != (n, m):
+    if ws is None or ws.hilbert.shape[1:] != (n, m):
         ws = _Workspace.new(n, m)
     try:
         yield ws
     finally:
-        if ws.pos.nbytes <= KEEP_BYTES:
+        if ws.hilbert.nbytes <= KEEP_BYTES:
             _IDLE.put(ws)
 
 
-def _block(x: np.ndarray, start: int, freq: np.ndarray, dt_sample: float, keep: tuple[str, ...],
+def _block(rec: np.ndarray, start: int, freq: np.ndarray, dt_sample: float, keep: tuple[str, ...],
            out: dict[str, np.ndarray]) -> None:
-    """The metrics of cells start .. start + BLOCK - 1 of x (M, N, 2, B), into out[...][start:].
+    """The metrics of cells start .. start + BLOCK - 1 of the records rec (B, N, 2, M), into
+    out[...][start:].
 
-    The block's positions are read from the trajectory once, into records with time innermost
-    (`_records`); the last group of GROUP cells is padded with copies of the block's last
-    cell.  The FFT takes the positions as they are (the Hilbert transform drops the mean), and
-    the numba pass removes the mean as it reads them."""
-    m, n, _, b = x.shape
+    The records are read as they lie when record-major (`kernels.integrate_batch`'s output),
+    else copied so once per block.  The FFT takes the positions as they are (the Hilbert
+    transform drops the mean), and the numba pass removes the mean as it reads them."""
+    b, n, _, m = rec.shape
     count = min(BLOCK, b - start)
-    padded = -(-count // GROUP) * GROUP
-    f = np.concatenate([freq[start:start + count], np.repeat(freq[start + count - 1], padded - count)])
-    res = {"rho_k": np.empty((padded, n)), "rho_g_mean": np.empty(padded), "rho_g_std": np.empty(padded),
-           "rho_E": np.empty(padded), "eta_tail_max": np.empty(padded)}
-    with _workspace(n, m) as ws:
-        pos = ws.pos[:padded]
-        _records(x, 0, start, count, pos)
-        if keep != ("eta_tail_max",):
-            for s in range(0, padded, GROUP):
-                g = slice(s, s + GROUP)
-                xi = hilbert_along_time(pos[g], out=ws.hilbert, spectrum=ws.spectrum)
-                _group_metrics(pos[g], xi, dt_sample, f[g], "rho_E" in keep,
+    blk = np.ascontiguousarray(rec[start:start + count], dtype=np.float64)
+    f = freq[start:start + count]
+    res = {"rho_k": np.empty((count, n)), "rho_g_mean": np.empty(count), "rho_g_std": np.empty(count),
+           "rho_E": np.empty(count), "eta_tail_max": np.empty(count)}
+    if keep != ("eta_tail_max",):
+        with _workspace(n, m) as ws:
+            for s in range(0, count, GROUP):
+                g = slice(s, min(s + GROUP, count))
+                size = g.stop - g.start
+                xi = hilbert_along_time(blk[g, :, 0], out=ws.hilbert[:size], spectrum=ws.spectrum[:size])
+                _group_metrics(blk[g], xi, dt_sample, f[g], "rho_E" in keep,
                                res["rho_k"][g], res["rho_g_mean"][g], res["rho_g_std"][g], res["rho_E"][g])
-        if "eta_tail_max" in keep:
-            vel = ws.vel[:padded]
-            _records(x, 1, start, count, vel)
-            _eta_tail_max(pos, vel, res["eta_tail_max"])
+    if "eta_tail_max" in keep:
+        _eta_tail_max(blk, res["eta_tail_max"])
     for name in keep:
-        out[name][start:start + count] = res[name][:count]
+        out[name][start:start + count] = res[name]
 
 
 def batch_metrics(traj: kernels.BatchTrajectory, frequency: np.ndarray, keep: tuple[str, ...]) -> dict[str, np.ndarray]:
@@ -362,18 +342,18 @@ def batch_metrics(traj: kernels.BatchTrajectory, frequency: np.ndarray, keep: tu
     rho_g(t) eq. r2 with its mean and standard deviation eq. r3, rho_E eq. entrIndexHKB with
     theta_zeta = w t - pi/2, eta_tail_max = max of eta (eq. gbseqdef) over the second half of
     the samples.  Diverged members are NaN."""
-    x = traj.x
-    m, n, _, b = x.shape
+    rec = traj.records
+    b, n, _, m = rec.shape
     dt_sample = float(traj.t[-1] - traj.t[0]) / (m - 1)
     out = {name: np.empty((b, n) if name == "rho_k" else b) for name in keep}
     workers = max(1, min(numba.get_num_threads(), os.cpu_count() or 1, -(-b // BLOCK)))
     with np.errstate(invalid="ignore", divide="ignore"):  # diverged members are all NaN
         if workers == 1:
             for start in range(0, b, BLOCK):
-                _block(x, start, frequency, dt_sample, keep, out)
+                _block(rec, start, frequency, dt_sample, keep, out)
         else:
             with concurrent.futures.ThreadPoolExecutor(workers) as pool:
-                list(pool.map(lambda s: _block(x, s, frequency, dt_sample, keep, out), range(0, b, BLOCK)))
+                list(pool.map(lambda s: _block(rec, s, frequency, dt_sample, keep, out), range(0, b, BLOCK)))
     for arr in out.values():  # diverged members are NaN whatever the arithmetic gave
         arr[traj.diverged] = np.nan
     return out

@@ -32,7 +32,7 @@ import scipy.sparse as sp
 
 from ..errors import DIVERGENCE_BOUND
 from ..io import write_atomic
-from .lanes import _FM, LANES, RESEED, Threaded
+from .lanes import _FM, LANES, RESEED, STAGE, Threaded
 
 MAX_NODES = 16  # graphs it is generated for: the code grows with the coupling matrix's entries,
 MAX_ENTRIES = 160  # and so does the compile (paper-6, 36 entries: about 10 s)
@@ -143,6 +143,7 @@ def integrate(first, last, alpha, beta, gamma, omega, x0, coef1, coef2, amp, fre
         b0 = blk * {lanes}
         W = np.zeros({size})
         bad = np.zeros({lanes}, dtype=np.bool_)
+        staged = np.empty(({lanes}, {n2}, {stage}))
         for w in range({lanes}):
             b = b0 + w
 {init}
@@ -159,8 +160,15 @@ def integrate(first, last, alpha, beta, gamma, omega, x0, coef1, coef2, amp, fre
                     if ok < {n2} or bad[w]:
                         bad[w] = True
 {park}
+                m = step // every  # staged, then a cache line per record (lanes._emit, lanes._flush)
+                ms = m % {stage}
                 for w in range({lanes}):
 {emit}
+                if ms == {stage} - 1 or m == out.shape[3] - 1:
+                    for w in range({lanes}):
+                        for q in range({n2}):
+                            for jr in range(ms + 1):
+                                out[b0 + w, q // 2, q % 2, m - ms + jr] = staged[w, q, jr]
             if step == n_steps:
                 break
             if step % {reseed} == 0:  # exact (sin, cos) of w t now and then, as lanes does
@@ -193,12 +201,12 @@ def source(kind: int, indptr: np.ndarray, indices: np.ndarray, wts: np.ndarray, 
     init += [f"{at(f'om2{i}')} = omega[{i}, b] ** 2" for i in range(n)]
     init += [f"{at(f'y{x}{i}')} = x0[{i}, {c}, b]" for i, c, x in states]
     return _TEMPLATE.format(
-        fm=fastmath, lanes=LANES, size=len(rows) * LANES, n2=2 * n, reseed=RESEED,
+        fm=fastmath, lanes=LANES, stage=STAGE, size=len(rows) * LANES, n2=2 * n, reseed=RESEED,
         **{k: off[k] for k in ("c1", "c2", "amp", "rotc", "rots", "sin", "cos")},
         init=block(init, 12),
         check=block([f"ok += abs({at(f'y{x}{i}')}) < {_literal(DIVERGENCE_BOUND)}" for i, c, x in states], 20),
         park=block([f"{at(f'y{x}{i}')} = 0.0" for i, c, x in states], 24),
-        emit=block([f"out[step // every, {i}, {c}, b0 + w] = np.nan if bad[w] else {at(f'y{x}{i}')}"
+        emit=block([f"staged[w, {2 * i + c}, ms] = np.nan if bad[w] else {at(f'y{x}{i}')}"
                     for i, c, x in states], 20),
         body=block(body, 16))
 
