@@ -158,9 +158,10 @@ def _zeta_phasor(freq, dt_sample, zc, zs):
 
 @numba.njit(fastmath=_FM, cache=True, nogil=True, error_model="numpy")
 def _group_metrics(x, xi, dt_sample, freq, want_e, rho_k, rg_mean, rg_std, rho_e):
-    """`_cell_metrics` for each cell of a group, records x (cells, N, 2, M), xi (cells, N, M).  The entrainment
-    phasor is built again only when a cell's frequency differs from the previous cell's (the
-    phasor depends on nothing else, so a cell's numbers do not depend on its group)."""
+    """`_cell_metrics` for each cell of a group, records x (cells, N, 2, M), xi (cells, N, M).
+    The entrainment phasor is built again only when a cell's frequency differs from the
+    previous cell's (the phasor depends on nothing else, so a cell's numbers do not depend on
+    its group)."""
     g, n, m = xi.shape
     er = np.empty((n, m))
     ei = np.empty((n, m))
@@ -312,9 +313,10 @@ def _block(rec: np.ndarray, start: int, freq: np.ndarray, dt_sample: float, keep
     """The metrics of cells start .. start + BLOCK - 1 of the records rec (B, N, 2, M), into
     out[...][start:].
 
-    The records are read as they lie when record-major (`kernels.integrate_batch`'s output),
-    else copied so once per block.  The FFT takes the positions as they are (the Hilbert
-    transform drops the mean), and the numba pass removes the mean as it reads them."""
+    The records are read where they lie when record-major (`kernels.integrate_batch`'s
+    output); records of any other layout are copied into that one, a block at a time.  The
+    FFT takes the positions as they are (the Hilbert transform drops the mean), and the numba
+    pass removes the mean as it reads them."""
     b, n, _, m = rec.shape
     count = min(BLOCK, b - start)
     blk = np.ascontiguousarray(rec[start:start + count], dtype=np.float64)
