@@ -18,14 +18,18 @@ from hkbproof.sweep.metrics_batch import GROUP, batch_metrics, hilbert_along_tim
 
 @pytest.mark.parametrize("m", [4050, 4001, 4000, 4006, 1201, 97, 81, 2])  # 5-smooth lengths and others (embedded)
 def test_hilbert_is_scipy_signal_hilbert(m: int) -> None:
-    x = np.random.default_rng(m).standard_normal((3, 5, m))
-    x -= x.mean(axis=-1, keepdims=True)
+    """The imaginary part of scipy.signal.hilbert's analytic signal, which does not depend on
+    the record's mean (the sweep transforms the raw positions), and that mean as a by-product."""
+    x = np.random.default_rng(m).standard_normal((3, 5, m)) + np.arange(5)[:, None] - 1.7
     ref = scipy.signal.hilbert(x, axis=-1).imag
     np.testing.assert_allclose(hilbert_along_time(x), ref, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(hilbert_along_time(x - x.mean(axis=-1, keepdims=True)), ref, rtol=0, atol=1e-12)
     out = np.full_like(x, np.nan)
     spectrum = np.full((*x.shape[:-1], m // 2 + 1), np.nan, dtype=complex)  # what the sweep passes
-    assert hilbert_along_time(x, out=out, spectrum=spectrum) is out
+    mean = np.full(x.shape[:-1], np.nan)
+    assert hilbert_along_time(x, out=out, spectrum=spectrum, mean=mean) is out
     np.testing.assert_allclose(out, ref, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(mean, x.mean(axis=-1), rtol=0, atol=1e-14)
     with pytest.raises(ValueError, match="C-contiguous"):  # written through reshaped views, so never a strided one
         hilbert_along_time(x, out=np.empty((*x.shape[:-1], 2 * m))[..., ::2])
 

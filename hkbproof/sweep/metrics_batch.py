@@ -17,8 +17,9 @@ commit 766aa8c, 64 cells of all four couplings).
 Cells go in blocks of BLOCK (one lane block of the kernel).  The kernels write their samples
 record-major (`kernels.sample_shape`: each member's node and component one contiguous row of
 samples), so a block's records are read where they lie: in groups of GROUP cells the Hilbert
-transform along time, then one numba pass per cell that removes the mean and computes the
-unit phasors, the cluster phase and every metric, time in the innermost, vectorised loop.
+transform along time (whose DC bins give the records' means), then one numba pass per cell
+that removes the mean and computes the unit phasors, the cluster phase and every metric, time
+in the innermost, vectorised loop.
 (Until the kernels staged their samples, the records were first copied out of time-major
 samples: 14 of the 54 us per record on two threads, read from main memory.)  Blocks run on a
 thread pool (the FFTs and the numba passes release the GIL), each in a workspace of scratch
@@ -66,15 +67,17 @@ _FM = {"nsz", "arcp", "contract", "afn", "reassoc"}
 
 
 @numba.njit(fastmath=_FM, cache=True, nogil=True, error_model="numpy", inline="always")
-def _cell_metrics(x, xi, er, ei, zc, zs, want_e):
-    """The phase metrics of one cell from its records x (N, 2, M), positions x[:, 0], and
-    their Hilbert transform xi (N, M), time innermost: xc = x minus its mean over the record,
-    unit phasors u_k = z_k / |z_k| of the analytic signal z = xc + j xi (`metrics.phases`
-    without the angle), cluster phasor q / |q| with q = sum_k u_k, e^{j phi_k} = u_k conj(q / |q|),
-    rho_k = |<e^{j phi_k}>_t| (eq. r1),
-    rho_g(t) = |(1/N) sum_k e^{j phi_k} conj(phibar_k)| (eq. r2) with its mean and population
-    std (eq. r3), rho_E = mean_k |<u_k conj(zc + j zs)>_t| (eq. entrIndexHKB; zc, zs must be
-    finite even when want_e is False, since the sums run in the same pass).  A phasor of
+def _cell_metrics(x, xi, mean, er, ei, zc, zs, want_e):
+    """The phase metrics of one cell from its records x (N, 2, M), positions x[:, 0], their
+    means over the record `mean` (N,) and their Hilbert transform xi (N, M), time innermost:
+    xc = x - mean, unit phasors u_k = z_k / |z_k| of the analytic signal z = xc + j xi
+    (`metrics.phases` without the angle), cluster phasor qhat = q / |q| with q = sum_k u_k,
+    e^{j phi_k} = u_k conj(qhat), rho_k = |<e^{j phi_k}>_t| (eq. r1) and
+    phibar_k = <e^{j phi_k}>_t / rho_k, rho_g(t) = |(1/N) sum_k e^{j phi_k} conj(phibar_k)|
+    (eq. r2) with its mean and population std (eq. r3), rho_E = mean_k |<u_k conj(zc + j zs)>_t|
+    (eq. entrIndexHKB; zc, zs must be finite even when want_e is False, since the sums run in
+    the same pass).  The rotated phasors are never stored: the sum in rho_g(t) is
+    conj(qhat(t)) sum_k u_k conj(phibar_k), of the same modulus since |qhat| = 1.  A phasor of
     zero (a node at rest, a cancelling sum) has angle 0 as in np.angle, so its unit phasor is 1.
     Returns (rho_k, rho_g mean, rho_g std, rho_E)."""
     n, m = xi.shape
@@ -82,14 +85,11 @@ def _cell_metrics(x, xi, er, ei, zc, zs, want_e):
     qi = np.zeros(m)
     rho_e = 0.0
     for k in range(n):  # one pass per node: unit phasors, cluster sum and rho_E together
-        mean = 0.0
-        for j in range(m):
-            mean += x[k, 0, j]
-        mean /= m
+        mk = mean[k]
         sr = 0.0
         si = 0.0
         for j in range(m):
-            xc = x[k, 0, j] - mean
+            xc = x[k, 0, j] - mk
             r = np.sqrt(xc * xc + xi[k, j] * xi[k, j])
             ur = xc / r if r > 0.0 else 1.0
             ui = xi[k, j] / r if r > 0.0 else 0.0
@@ -110,23 +110,19 @@ def _cell_metrics(x, xi, er, ei, zc, zs, want_e):
     rho_k = np.empty(n)
     pr = np.empty(n)
     pi_ = np.empty(n)
-    for k in range(n):
+    for k in range(n):  # sum_t e^{j phi_k} = sum_t u_k conj(qhat)
         sr = 0.0
         si = 0.0
         for j in range(m):
-            ur = er[k, j]
-            ui = ei[k, j]
-            er[k, j] = ur * qr[j] + ui * qi[j]
-            ei[k, j] = ui * qr[j] - ur * qi[j]
-            sr += er[k, j]
-            si += ei[k, j]
+            sr += er[k, j] * qr[j] + ei[k, j] * qi[j]
+            si += ei[k, j] * qr[j] - er[k, j] * qi[j]
         a = np.sqrt(sr * sr + si * si)
         rho_k[k] = a / m
         pr[k] = sr / a if a > 0.0 else 1.0
         pi_[k] = si / a if a > 0.0 else 0.0
     gr = np.zeros(m)
     gi = np.zeros(m)
-    for k in range(n):
+    for k in range(n):  # sum_k u_k conj(phibar_k)
         for j in range(m):
             gr[j] += er[k, j] * pr[k] + ei[k, j] * pi_[k]
             gi[j] += ei[k, j] * pr[k] - er[k, j] * pi_[k]
@@ -134,11 +130,11 @@ def _cell_metrics(x, xi, er, ei, zc, zs, want_e):
     for j in range(m):
         gr[j] = np.sqrt(gr[j] * gr[j] + gi[j] * gi[j]) / n
         acc += gr[j]
-    mean = acc / m
+    mean_g = acc / m
     var = 0.0
     for j in range(m):
-        var += (gr[j] - mean) ** 2
-    return rho_k, mean, np.sqrt(var / m), rho_e
+        var += (gr[j] - mean_g) ** 2
+    return rho_k, mean_g, np.sqrt(var / m), rho_e
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
@@ -157,8 +153,9 @@ def _zeta_phasor(freq, dt_sample, zc, zs):
 
 
 @numba.njit(fastmath=_FM, cache=True, nogil=True, error_model="numpy")
-def _group_metrics(x, xi, dt_sample, freq, want_e, rho_k, rg_mean, rg_std, rho_e):
-    """`_cell_metrics` for each cell of a group, records x (cells, N, 2, M), xi (cells, N, M).
+def _group_metrics(x, xi, mean, dt_sample, freq, want_e, rho_k, rg_mean, rg_std, rho_e):
+    """`_cell_metrics` for each cell of a group, records x (cells, N, 2, M), xi (cells, N, M),
+    mean (cells, N).
     The entrainment phasor is built again only when a cell's frequency differs from the
     previous cell's (the phasor depends on nothing else, so a cell's numbers do not depend on
     its group)."""
@@ -170,7 +167,7 @@ def _group_metrics(x, xi, dt_sample, freq, want_e, rho_k, rg_mean, rg_std, rho_e
     for c in range(g):
         if want_e and (c == 0 or freq[c] != freq[c - 1]):
             _zeta_phasor(freq[c], dt_sample, zc, zs)
-        rho_k[c], rg_mean[c], rg_std[c], rho_e[c] = _cell_metrics(x[c], xi[c], er, ei, zc, zs, want_e)
+        rho_k[c], rg_mean[c], rg_std[c], rho_e[c] = _cell_metrics(x[c], xi[c], mean[c], er, ei, zc, zs, want_e)
 
 
 @numba.njit(fastmath=_FM, cache=True, nogil=True, error_model="numpy")
@@ -196,7 +193,8 @@ def _eta_tail_max(x, eta_max):
         eta_max[c] = np.sqrt(e2.max())
 
 
-def hilbert_along_time(x: np.ndarray, out: np.ndarray | None = None, spectrum: np.ndarray | None = None) -> np.ndarray:
+def hilbert_along_time(x: np.ndarray, out: np.ndarray | None = None, spectrum: np.ndarray | None = None,
+                       mean: np.ndarray | None = None) -> np.ndarray:
     """H[x] along the last axis, exactly as scipy.signal.hilbert builds it (the imaginary part
     of the analytic signal): the real FFT, times -j on 0 < k < M/2, zero at k = 0 and at the
     Nyquist bin, transformed back.  At a 5-smooth length M that is what runs, in numpy.fft
@@ -204,15 +202,19 @@ def hilbert_along_time(x: np.ndarray, out: np.ndarray | None = None, spectrum: n
     x.shape and x.shape[:-1] + (M // 2 + 1,) complex), so that the sweep's metrics allocate nothing per
     group.  At any other length the same operator, a circular convolution with the response h
     to a unit impulse, is computed as a linear convolution in FFTs of the 5-smooth length
-    L >= 2M - 1 and folded back (y[n] = (h * x)[n] + (h * x)[n + M]): no FFT of length M."""
+    L >= 2M - 1 and folded back (y[n] = (h * x)[n] + (h * x)[n + M]): no FFT of length M.
+    `mean` (x.shape[:-1]), when given, receives each record's mean: at a 5-smooth length the DC
+    bin over M, read before it is zeroed, which spares the metrics a pass over the positions."""
     m = x.shape[-1]
     out = np.empty(x.shape) if out is None else out
-    if not (out.flags.c_contiguous and (spectrum is None or spectrum.flags.c_contiguous)):
-        raise ValueError("hilbert_along_time: out and spectrum must be C-contiguous")  # written through reshaped views
+    if not all(a is None or a.flags.c_contiguous for a in (out, spectrum, mean)):  # written through reshaped views
+        raise ValueError("hilbert_along_time: out, spectrum and mean must be C-contiguous")
+    means = np.empty(x.shape[:-1]) if mean is None else mean
     if scipy.fft.next_fast_len(m, real=True) == m:
         spec = np.fft.rfft(x, axis=-1, out=spectrum)
-        _times_multiplier(spec.reshape(-1, spec.shape[-1]).view(np.float64), m)
+        _times_multiplier(spec.reshape(-1, spec.shape[-1]).view(np.float64), m, means.reshape(-1))
         return np.fft.irfft(spec, n=m, axis=-1, out=out)
+    np.mean(x, axis=-1, out=means)
     big, kernel = _embedding(m)
     rows = x.reshape(-1, m)
     dst = out.reshape(-1, m)
@@ -226,14 +228,16 @@ def hilbert_along_time(x: np.ndarray, out: np.ndarray | None = None, spectrum: n
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def _times_multiplier(spec, m):
+def _times_multiplier(spec, m, mean):
     """spec *= `_multiplier`(m) in place, spec the real FFTs of length m as rows of (real,
     imaginary) pairs: bin k becomes (Im, -Re) for 0 < k < m/2, zero at k = 0 and at the Nyquist
     bin.  A swap and a sign, equal to numpy's complex product and 2.7 times faster (0.65-0.7
-    against 1.8 us per record of 4000 samples)."""
+    against 1.8 us per record of 4000 samples).  mean[r] = the DC bin of row r over m (the
+    record's mean), read before it is zeroed."""
     rows, width = spec.shape
     last = width // 2 - (1 if m % 2 == 0 else 0)  # the Nyquist bin of an even length is zeroed
     for r in range(rows):
+        mean[r] = spec[r, 0] / m
         spec[r, 0] = 0.0
         spec[r, 1] = 0.0
         for k in range(1, last):
@@ -270,15 +274,16 @@ def _embedding(m: int) -> tuple[int, np.ndarray]:
 @dataclasses.dataclass(frozen=True)
 class _Workspace:
     """The scratch arrays of one `_block` call, for records of N nodes and M samples: one
-    group's spectrum and Hilbert transform, on ordinary pages (`kernels.sample_buffer`)."""
+    group's spectrum, Hilbert transform and means, on ordinary pages (`kernels.sample_buffer`)."""
 
     spectrum: np.ndarray  # (GROUP, N, M // 2 + 1), complex
     hilbert: np.ndarray  # (GROUP, N, M)
+    mean: np.ndarray  # (GROUP, N)
 
     @classmethod
     def new(cls, n: int, m: int) -> _Workspace:
         return cls(spectrum=kernels.sample_buffer((GROUP, n, m // 2 + 1), np.complex128),
-                   hilbert=kernels.sample_buffer((GROUP, n, m)))
+                   hilbert=kernels.sample_buffer((GROUP, n, m)), mean=np.empty((GROUP, n)))
 
 
 _IDLE: queue.SimpleQueue[_Workspace] = queue.SimpleQueue()  # workspaces between `_block` calls
@@ -315,8 +320,8 @@ def _block(rec: np.ndarray, start: int, freq: np.ndarray, dt_sample: float, keep
 
     The records are read where they lie when record-major (`kernels.integrate_batch`'s
     output); records of any other layout are copied into that one, a block at a time.  The
-    FFT takes the positions as they are (the Hilbert transform drops the mean), and the numba
-    pass removes the mean as it reads them."""
+    FFT takes the positions as they are (the Hilbert transform drops the mean) and gives their
+    means, which the numba pass subtracts as it reads them."""
     b, n, _, m = rec.shape
     count = min(BLOCK, b - start)
     blk = np.ascontiguousarray(rec[start:start + count], dtype=np.float64)
@@ -328,8 +333,9 @@ def _block(rec: np.ndarray, start: int, freq: np.ndarray, dt_sample: float, keep
             for s in range(0, count, GROUP):
                 g = slice(s, min(s + GROUP, count))
                 size = g.stop - g.start
-                xi = hilbert_along_time(blk[g, :, 0], out=ws.hilbert[:size], spectrum=ws.spectrum[:size])
-                _group_metrics(blk[g], xi, dt_sample, f[g], "rho_E" in keep,
+                xi = hilbert_along_time(blk[g, :, 0], out=ws.hilbert[:size], spectrum=ws.spectrum[:size],
+                                        mean=ws.mean[:size])
+                _group_metrics(blk[g], xi, ws.mean[:size], dt_sample, f[g], "rho_E" in keep,
                                res["rho_k"][g], res["rho_g_mean"][g], res["rho_g_std"][g], res["rho_E"][g])
     if "eta_tail_max" in keep:
         _eta_tail_max(blk, res["eta_tail_max"])
