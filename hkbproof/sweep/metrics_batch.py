@@ -214,7 +214,8 @@ def hilbert_along_time(x: np.ndarray, out: np.ndarray | None = None, spectrum: n
         spec = np.fft.rfft(x, axis=-1, out=spectrum)
         _times_multiplier(spec.reshape(-1, spec.shape[-1]).view(np.float64), m, means.reshape(-1))
         return np.fft.irfft(spec, n=m, axis=-1, out=out)
-    np.mean(x, axis=-1, out=means)
+    if mean is not None:
+        np.mean(x, axis=-1, out=mean)
     big, kernel = _embedding(m)
     rows = x.reshape(-1, m)
     dst = out.reshape(-1, m)
