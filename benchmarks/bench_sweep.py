@@ -332,7 +332,7 @@ def main() -> None:
                       "cores": os.cpu_count(), "numba": numba.__version__,
                       "numpy": np.__version__, "python": platform.python_version(),
                       "numba_threads": numba.get_num_threads(), "load_avg_1min": os.getloadavg()[0],
-                      "load_avg_at_start": load_at_start}
+                      "load_avg_at_start": load_at_start, "fft": _fft_build()}
 
     print(f"JIT compile (first call{'' if not args.use_cache else ', cache'}): {out['jit_s']:.1f} s, "
           f"the unrolled kernel for paper-6 {out['jit_unrolled_s']:.1f} s; the sweep runs {kernel}")
@@ -341,7 +341,8 @@ def main() -> None:
     print(f"(b) solve_ivp RK45 loop: {out['baseline_sample_s']:.2f} s for {args.cells} cells -> "
           f"{out['baseline_extrapolated_s']:.1f} s for 2500")
     print(f"(c) dgemm 2000x2000: {out['dgemm_gflops']:.1f} GFLOP/s on {out['machine']['cpu']} "
-          f"({out['machine']['llvm_cpu']}, AVX-512 {'yes' if out['machine']['avx512f'] else 'no'})")
+          f"({out['machine']['llvm_cpu']}, AVX-512 {'yes' if out['machine']['avx512f'] else 'no'}); "
+          f"FFTs: {out['machine']['fft']}")
     if "asm_scalar_sd" in out:
         print(f"kernel asm: packed double arithmetic xmm {out['asm_packed_pd_xmm']}, ymm {out['asm_packed_pd_ymm']}, "
               f"zmm {out['asm_packed_pd_zmm']}; scalar {out['asm_scalar_sd']}")
@@ -380,6 +381,15 @@ def _cpuinfo(field: str) -> str:
 
 def _cpu_model() -> str:
     return _cpuinfo("model name") or platform.processor()
+
+
+def _fft_build() -> str:
+    """The FFT build the metrics run: rocket-fft's version and its native library (avx2 or generic)."""
+    import importlib.metadata
+
+    from rocket_fft import _native  # the build it loaded is named only there
+
+    return f"rocket-fft {importlib.metadata.version('rocket-fft')} {_native.SIMD}"
 
 
 def _llvm_cpu() -> str:

@@ -24,9 +24,10 @@ in the innermost, vectorised loop.
 samples: 14 of the 54 us per record on two threads, read from main memory.)  Blocks run on a
 thread pool (the FFTs and the numba passes release the GIL), each in a workspace of scratch
 arrays kept between calls (`_workspace`), so that no group allocates.
-A cell's numbers never depend on its block, its group or its neighbours there: numpy.fft
-transforms each record on its own, the EMBED_ROWS records of an embedded FFT call make whole
-SIMD vectors for scipy.fft, and the numba pass reads one cell at a time.
+A cell's numbers never depend on its block, its group or its neighbours there: DUCC0 gives a
+record the same bits whatever records share its call (`_hilbert_fast`), the EMBED_ROWS records
+of an embedded FFT call make whole SIMD vectors for scipy.fft, and the numba pass reads one
+cell at a time.
 tests/test_metrics_batch.py pins the results against `metrics.sync_metrics` on the same samples.
 """
 
@@ -43,6 +44,7 @@ from collections.abc import Iterator
 import numba
 import numpy as np
 import scipy.fft
+from rocket_fft import lowlevel as fft_lowlevel
 
 from . import kernels
 
@@ -197,23 +199,24 @@ def hilbert_along_time(x: np.ndarray, out: np.ndarray | None = None, spectrum: n
                        mean: np.ndarray | None = None) -> np.ndarray:
     """H[x] along the last axis, exactly as scipy.signal.hilbert builds it (the imaginary part
     of the analytic signal): the real FFT, times -j on 0 < k < M/2, zero at k = 0 and at the
-    Nyquist bin, transformed back.  At a 5-smooth length M that is what runs, in numpy.fft
-    (the same pocketfft as scipy.fft) into `out` and `spectrum` when given (C-contiguous,
-    x.shape and x.shape[:-1] + (M // 2 + 1,) complex), so that the sweep's metrics allocate nothing per
-    group.  At any other length the same operator, a circular convolution with the response h
-    to a unit impulse, is computed as a linear convolution in FFTs of the 5-smooth length
-    L >= 2M - 1 and folded back (y[n] = (h * x)[n] + (h * x)[n + M]): no FFT of length M.
+    Nyquist bin, transformed back.  At a 5-smooth length M that is what runs (`_hilbert_fast`,
+    DUCC0's transforms through rocket-fft) into `out` and `spectrum` when given (C-contiguous,
+    x.shape and x.shape[:-1] + (M // 2 + 1,) complex), so that the sweep's metrics allocate
+    nothing per group.  At any other length the same operator, a circular convolution with the
+    response h to a unit impulse, is computed as a linear convolution in FFTs of the 5-smooth
+    length L >= 2M - 1 and folded back (y[n] = (h * x)[n] + (h * x)[n + M]): no FFT of length M.
     `mean` (x.shape[:-1]), when given, receives each record's mean: at a 5-smooth length the DC
     bin over M, read before it is zeroed, which spares the metrics a pass over the positions."""
     m = x.shape[-1]
     out = np.empty(x.shape) if out is None else out
     if not all(a is None or a.flags.c_contiguous for a in (out, spectrum, mean)):  # written through reshaped views
         raise ValueError("hilbert_along_time: out, spectrum and mean must be C-contiguous")
-    means = np.empty(x.shape[:-1]) if mean is None else mean
     if scipy.fft.next_fast_len(m, real=True) == m:
-        spec = np.fft.rfft(x, axis=-1, out=spectrum)
-        _times_multiplier(spec.reshape(-1, spec.shape[-1]).view(np.float64), m, means.reshape(-1))
-        return np.fft.irfft(spec, n=m, axis=-1, out=out)
+        spec = np.empty((*x.shape[:-1], m // 2 + 1), np.complex128) if spectrum is None else spectrum
+        means = np.empty(x.shape[:-1]) if mean is None else mean
+        _hilbert_fast(np.asarray(x, dtype=np.float64), spec, out, spec.reshape(-1, spec.shape[-1]).view(np.float64),
+                      means.reshape(-1))
+        return out
     if mean is not None:
         np.mean(x, axis=-1, out=mean)
     big, kernel = _embedding(m)
@@ -226,6 +229,22 @@ def hilbert_along_time(x: np.ndarray, out: np.ndarray | None = None, spectrum: n
         dst[r:r + EMBED_ROWS] = lin[:, :m]
         dst[r:r + EMBED_ROWS, :m - 1] += lin[:, m:2 * m - 1]
     return out
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _hilbert_fast(x, spec, out, pairs, mean):
+    """H[x] along the last axis at a 5-smooth length, without the GIL: DUCC0's real FFT of
+    each record into spec, `_times_multiplier` on the same memory seen as rows of (real,
+    imaginary) pairs (which also gives the means), and the inverse real FFT into out.
+    DUCC0 runs four records at a time in AVX2 where the CPU has it (rocket_fft._native.SIMD)
+    and gives a record the same bits whatever records share its call: tests/test_metrics_batch.py
+    compares a cell alone with the same cell in a crowd, bit for bit.  On the benchmark machine
+    the pair took 15.5 us per record of 4000 samples, against 22.9 us for numpy.fft's (SSE2)."""
+    axis = np.array([x.ndim - 1])
+    m = x.shape[-1]
+    fft_lowlevel.r2c(x, spec, axis, True, 1.0, 1)
+    _times_multiplier(pairs, m, mean)
+    fft_lowlevel.c2r(spec, out, axis, False, 1.0 / m, 1)
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
