@@ -23,8 +23,9 @@ and the integration alone writes into memory it has touched before, as the sweep
 (`spec.compute_chunk`); the first touch of that memory, with np.empty and with
 `kernels.sample_buffer`, is timed apart.
 It prints (b)/(a), the integration's useful flop rate as a fraction of (c), the metrics'
-share of (a), and times one network of N = 10^5 nodes (sparse random graph, mean degree 10,
-T = 200, float32 samples every 0.1 s) in a subprocess so that its peak memory is its own.
+share of (a) (timed alone, and timed with the store's writes inside the fastest run of (a)),
+and times one network of N = 10^5 nodes (sparse random graph, mean degree 10, T = 200, float32
+samples every 0.1 s) in a subprocess so that its peak memory is its own.
 
 Useful flops are counted from the formulas, per member and RK4 step, with N nodes of degree
 d_i: each right-hand side costs 10 per node for eq. hkbInternalDynamics + zeta
@@ -134,6 +135,38 @@ def _timed(f) -> float:  # type: ignore[no-untyped-def]
     t0 = time.perf_counter()
     f()
     return time.perf_counter() - t0
+
+
+def sweep_in_parts(plan: sweep.SweepPlan) -> tuple[float, dict[str, float], executors.SweepResult]:
+    """One serial `run_sweep` of `plan` into a temporary folder: (its time, the time it spent in
+    its parts, the result).  The parts are timed inside that same run by wrapping, for its
+    duration, the functions the sweep calls for them: "metrics" every `batch_metrics` call of
+    `spec.compute_chunk`, "store" every file the store writes and the assembly of sweep.npz."""
+    parts = {"metrics": 0.0, "store": 0.0}
+
+    def timed(f: Any, part: str) -> Any:
+        def wrapper(*args: Any, **kwargs: Any) -> Any:
+            t0 = time.perf_counter()
+            try:
+                return f(*args, **kwargs)
+            finally:
+                parts[part] += time.perf_counter() - t0
+        return wrapper
+
+    wrapped = [(sweep, "batch_metrics", "metrics"), (executors, "write_atomic", "store"),
+               (executors, "_npz_bytes", "store"), (executors, "assemble", "store")]
+    originals = [getattr(module, name) for module, name, _ in wrapped]
+    try:
+        for module, name, part in wrapped:
+            setattr(module, name, timed(getattr(module, name), part))
+        with tempfile.TemporaryDirectory() as tmp:
+            t0 = time.perf_counter()
+            res = executors.run_sweep(plan, Path(tmp), executor="serial")
+            total = time.perf_counter() - t0
+    finally:
+        for (module, name, _), f in zip(wrapped, originals, strict=True):
+            setattr(module, name, f)
+    return total, parts, res
 
 
 def baseline_cell(net: Network, amp: float, freq: float, T: float, dt: float) -> None:
@@ -267,13 +300,12 @@ def main() -> None:
 
     # (a) the heatmap end to end, then the kernel alone for the flop rate; every short timing is
     # the best of REPEATS runs (the machine is shared: one run can be twice as slow as the next)
-    sweeps = []
-    for _ in range(REPEATS):
-        with tempfile.TemporaryDirectory() as tmp:
-            t0 = time.perf_counter()
-            res = executors.run_sweep(plan, Path(tmp), executor="serial")
-            sweeps.append(time.perf_counter() - t0)
-    out["kernel_s"], out["kernel_runs_s"] = min(sweeps), sweeps
+    sweeps = [sweep_in_parts(plan) for _ in range(REPEATS)]
+    res = sweeps[-1][2]
+    fastest = min(sweeps, key=lambda run: run[0])
+    out["kernel_s"], out["kernel_runs_s"] = fastest[0], [run[0] for run in sweeps]
+    out["metrics_in_sweep_s"], out["store_in_sweep_s"] = fastest[1]["metrics"], fastest[1]["store"]
+    out["metrics_and_store_share_in_sweep"] = (fastest[1]["metrics"] + fastest[1]["store"]) / fastest[0]
     out["serial_cells_per_s"] = plan.n_cells / out["kernel_s"]  # type: ignore[operator]
     assert res.status.sum() == 0 and np.isfinite(res.data["rho_E"]).all()
     vals = plan.cell_values(0, plan.n_cells)
@@ -359,6 +391,8 @@ def main() -> None:
     print(f"integration useful rate: {out['integration_gflops']:.2f} GFLOP/s ({fps} flops per member-step) = "
           f"{100 * out['fraction_of_dgemm_integration']:.0f} % of dgemm   (target >= 30 %)")  # type: ignore[operator]
     print(f"metrics (timed alone): {100 * out['metrics_share']:.0f} % of (a)   (target <= 25 %)")  # type: ignore[operator]
+    print(f"metrics and store inside (a): {out['metrics_in_sweep_s']:.3f} s + {out['store_in_sweep_s']:.3f} s = "
+          f"{100 * out['metrics_and_store_share_in_sweep']:.1f} % of (a)   (target <= 25 %)")  # type: ignore[operator]
     print(f"metrics of {out['slow_length_cells']} cells: {out['metrics_record_length_s']:.3f} s on their "
           f"{out['record_length']} samples, {out['metrics_slow_length_s']:.3f} s on {out['slow_length']} "
           f"({out['slow_length_cost_ratio']:.2f}x)")
