@@ -8,7 +8,7 @@ step: 4000 samples).  The analytic signal is exactly scipy.signal.hilbert's on t
 rounding, 1e-14).  At a 5-smooth length such as 4000 the FFTs have the record's own length; at
 any other (T = 201: 4020 = 2^2 3 5 67) the Hilbert transform, a circular convolution of length
 M, is done exactly as a linear one through FFTs of a 5-smooth length L >= 2M - 1
-(`hilbert_along_time`), which takes the metrics 2.2-2.7 times as long (benchmarks/bench_sweep.py,
+(`hilbert_along_time`), which takes the metrics about three times as long (benchmarks/bench_sweep.py,
 `slow_length_cost`).  Resampling a record to a fast length instead moves the metrics by more than
 1e-4: on the old record of 4001 samples over [0, T], 4050 samples evenly over [0, T] moved
 rho_k by up to 2.6e-4 and the std of rho_g(t) by 2.8e-4 (benchmarks/bench_sampling.py at
