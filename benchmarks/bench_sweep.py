@@ -141,16 +141,21 @@ def sweep_in_parts(plan: sweep.SweepPlan) -> tuple[float, dict[str, float], exec
     """One serial `run_sweep` of `plan` into a temporary folder: (its time, the time it spent in
     its parts, the result).  The parts are timed inside that same run by wrapping, for its
     duration, the functions the sweep calls for them: "metrics" every `batch_metrics` call of
-    `spec.compute_chunk`, "store" every file the store writes and the assembly of sweep.npz."""
+    `spec.compute_chunk`, "store" every file the store writes and the assembly of sweep.npz.
+    Only the outermost call of a part counts (`assemble` writes through the other two)."""
     parts = {"metrics": 0.0, "store": 0.0}
+    depth = {"metrics": 0, "store": 0}
 
     def timed(f: Any, part: str) -> Any:
         def wrapper(*args: Any, **kwargs: Any) -> Any:
+            depth[part] += 1
             t0 = time.perf_counter()
             try:
                 return f(*args, **kwargs)
             finally:
-                parts[part] += time.perf_counter() - t0
+                depth[part] -= 1
+                if depth[part] == 0:
+                    parts[part] += time.perf_counter() - t0
         return wrapper
 
     wrapped = [(sweep, "batch_metrics", "metrics"), (executors, "write_atomic", "store"),
