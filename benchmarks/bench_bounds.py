@@ -23,12 +23,12 @@ import time
 import numpy as np
 import scipy.sparse as sp
 
-from hkbproof import graphs
-from hkbproof.bounds import prove_bounds
-from hkbproof.couplings import FullState, HKBCoupling, PartialState
+from hkbproof.bounds.prove import prove_bounds
 from hkbproof.io import load_network
-from hkbproof.model import Network
-from hkbproof.simulate import simulate, trajectory_bounds
+from hkbproof.model import graphs
+from hkbproof.model.couplings import FullState, HKBCoupling, PartialState
+from hkbproof.model.network import Network
+from hkbproof.simulation.integrate import simulate, trajectory_bounds
 
 
 def random_fifty(seed: int = 5) -> Network:

@@ -30,10 +30,11 @@ import time
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from hkbproof import io, metrics
-from hkbproof.couplings import FullState, HKBCoupling, NoCoupling, PartialState
-from hkbproof.model import Entrainment, Network, vector_field
-from hkbproof.simulate import record_times
+from hkbproof import io
+from hkbproof.model.couplings import FullState, HKBCoupling, NoCoupling, PartialState
+from hkbproof.model.network import Entrainment, Network, vector_field
+from hkbproof.simulation import metrics
+from hkbproof.simulation.integrate import record_times
 
 METRICS = ("rho_g_mean", "rho_g_std", "rho_k", "rho_E")
 COUPLINGS = (NoCoupling(), FullState(c=0.15), PartialState(c1=0.3, c2=0.15), HKBCoupling(a=-1.0, b=-1.0, c=0.3))

@@ -8,7 +8,7 @@ In one run:
       unrolled kernel's compile for paper-6 too;
   (b) what a competent user writes: solve_ivp RK45 at default tolerances, a numpy right-hand
       side vectorised over nodes, t_eval on the 0.01 grid, the same metrics through
-      `hkbproof.metrics.sync_metrics`, on 50 random cells, extrapolated to 2500;
+      `hkbproof.simulation.metrics.sync_metrics`, on 50 random cells, extrapolated to 2500;
   (c) numpy's dgemm throughput (2000 x 2000 matmul, best of 5);
   (d) a plain batch-innermost numba RK4 loop (state arrays [N, batch], batch innermost and
       vectorised, fastmath, the sine in the stages) on the same 2500 cells, integration only,
@@ -62,10 +62,12 @@ import numba
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from hkbproof import graphs, io, metrics
-from hkbproof.couplings import FullState
-from hkbproof.model import Entrainment, Network
-from hkbproof.simulate import record_times
+from hkbproof import io
+from hkbproof.model import graphs
+from hkbproof.model.couplings import FullState
+from hkbproof.model.network import Entrainment, Network
+from hkbproof.simulation import metrics
+from hkbproof.simulation.integrate import record_times
 from hkbproof.sweep import executors, kernels, kernels_large, metrics_batch
 from hkbproof.sweep import spec as sweep
 

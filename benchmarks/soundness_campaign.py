@@ -20,8 +20,8 @@ from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-from hkbproof.campaign import Case, Summary, bounds_case, contraction_case, quad_case
 from hkbproof.io import write_atomic
+from hkbproof.soundness.campaign import Case, Summary, bounds_case, contraction_case, quad_case
 
 SEED = 1_000_000
 

@@ -22,10 +22,10 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
-from . import graphs
-from .couplings import coupling_from_dict
-from .errors import InputError, finite_number, unknown_key
-from .model import PARAMETER_NAMES, Entrainment, Network, NodeId
+from hkbproof.errors import InputError, finite_number, unknown_key
+from hkbproof.model import graphs
+from hkbproof.model.couplings import coupling_from_dict
+from hkbproof.model.network import PARAMETER_NAMES, Entrainment, Network, NodeId
 
 PRESETS = ("paper-6", "paper-5")
 NODE_KEYS = frozenset({"id", *PARAMETER_NAMES, "x0"})

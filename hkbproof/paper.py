@@ -14,7 +14,7 @@ import re
 
 import numpy as np
 
-from .couplings import Coupling, FullState, HKBCoupling, NoCoupling, PartialState
+from hkbproof.model.couplings import Coupling, FullState, HKBCoupling, NoCoupling, PartialState
 
 # Table rhoKcomp: rho_k on paper-6 (complete graph, T = 200 s), per coupling.
 RHO_K = {

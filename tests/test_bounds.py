@@ -10,14 +10,17 @@ import numpy as np
 import pytest
 import sympy
 
-from hkbproof.bounds import NETWORK, NODEWISE, ProvenBounds, prove_bounds
-from hkbproof.bounds_check import check_node, check_nodewise
-from hkbproof.bounds_network_check import check_network, passed
-from hkbproof.bounds_sets import Ellipse
-from hkbproof.campaign import random_inside
-from hkbproof.couplings import FullState, HKBCoupling, PartialState
-from hkbproof.graphs import complete_graph
-from hkbproof.intervals import (
+from hkbproof.bounds.check import check_node, check_nodewise
+from hkbproof.bounds.network_check import check_network, passed
+from hkbproof.bounds.prove import NETWORK, NODEWISE, ProvenBounds, prove_bounds
+from hkbproof.bounds.sets import Ellipse
+from hkbproof.io import load_network
+from hkbproof.model.couplings import FullState, HKBCoupling, PartialState
+from hkbproof.model.graphs import complete_graph
+from hkbproof.model.network import Network
+from hkbproof.simulation.integrate import simulate, trajectory_bounds
+from hkbproof.soundness.campaign import random_inside
+from hkbproof.verified.intervals import (
     Cells,
     Interval,
     arb,
@@ -30,9 +33,6 @@ from hkbproof.intervals import (
     sqr,
     upper,
 )
-from hkbproof.io import load_network
-from hkbproof.model import Network
-from hkbproof.simulate import simulate, trajectory_bounds
 
 
 @pytest.fixture(scope="module")

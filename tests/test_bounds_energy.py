@@ -9,14 +9,15 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from hkbproof import bounds_energy, sos
-from hkbproof.bounds import ENERGY, prove_bounds
-from hkbproof.campaign import random_inside
-from hkbproof.couplings import FullState, HKBCoupling, PartialState
-from hkbproof.graphs import complete_graph
+from hkbproof.bounds import energy as bounds_energy
+from hkbproof.bounds.prove import ENERGY, prove_bounds
 from hkbproof.io import load_network
-from hkbproof.model import Entrainment, Network, vector_field
-from hkbproof.simulate import simulate, trajectory_bounds
+from hkbproof.model.couplings import FullState, HKBCoupling, PartialState
+from hkbproof.model.graphs import complete_graph
+from hkbproof.model.network import Entrainment, Network, vector_field
+from hkbproof.simulation.integrate import simulate, trajectory_bounds
+from hkbproof.soundness.campaign import random_inside
+from hkbproof.verified import sos
 
 HKB = HKBCoupling(a=-1.0, b=-1.0, c=0.15)
 

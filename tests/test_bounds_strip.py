@@ -8,13 +8,13 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from hkbproof.bounds import NETWORK, NODEWISE, prove_bounds
-from hkbproof.bounds_strip import VelocityStrip, check_strip, margin, prove_strip, threshold
-from hkbproof.couplings import FullState, HKBCoupling, NoCoupling, PartialState
-from hkbproof.graphs import complete_graph
+from hkbproof.bounds.prove import NETWORK, NODEWISE, prove_bounds
+from hkbproof.bounds.strip import VelocityStrip, check_strip, margin, prove_strip, threshold
 from hkbproof.io import load_network
-from hkbproof.model import Entrainment, Network, vector_field
-from hkbproof.simulate import simulate, trajectory_bounds
+from hkbproof.model.couplings import FullState, HKBCoupling, NoCoupling, PartialState
+from hkbproof.model.graphs import complete_graph
+from hkbproof.model.network import Entrainment, Network, vector_field
+from hkbproof.simulation.integrate import simulate, trajectory_bounds
 
 HKB = HKBCoupling(a=-1.0, b=-1.0, c=0.15)
 

@@ -6,12 +6,12 @@ from __future__ import annotations
 
 import pytest
 
-from hkbproof import boxes
-from hkbproof.contraction import analyse_contraction
-from hkbproof.couplings import FullState, HKBCoupling
+from hkbproof.bounds import boxes
+from hkbproof.contraction.analysis import analyse_contraction
 from hkbproof.io import load_network
-from hkbproof.model import Box, Entrainment
-from hkbproof.validate import quad_study
+from hkbproof.model.couplings import FullState, HKBCoupling
+from hkbproof.model.network import Box, Entrainment
+from hkbproof.quad.study import quad_study
 
 
 def test_quad_paper5_with_proven_bounds_is_proven_and_compared_with_the_papers_box(run_cli, tmp_path) -> None:
@@ -51,8 +51,8 @@ def test_auto_falls_back_to_the_simulation_and_says_why() -> None:
 def test_auto_gives_way_to_the_run_box_when_the_proven_box_is_too_loose(monkeypatch) -> None:
     """A proven box on which QUAD fails (here a stand-in, 30x the run's) gives way to the run's
     box when that one certifies: an estimate, saying why."""
-    from hkbproof import validate
-    from hkbproof.simulate import simulate
+    from hkbproof.quad import study as validate
+    from hkbproof.simulation.integrate import simulate
 
     real = validate.choose_box
     loose = boxes.BoxChoice(box=Box(x1_max=60.0, x2_max=20.0), source="proven", detail="a stand-in proof")

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from conftest import assert_one_line_error
+from hkbproof.fit.synthetic import csv_text, person_names, synthetic_samples, true_network
 from hkbproof.io import load_network
-from hkbproof.synthetic import csv_text, person_names, synthetic_samples, true_network
 
 
 @pytest.fixture(scope="module")

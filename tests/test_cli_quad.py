@@ -123,8 +123,8 @@ def test_large_node_link_graph_is_read_sparse_and_not_simulated(run_cli, tmp_pat
     its report says that no run checked the box."""
     import numpy as np
 
-    from hkbproof import graphs
-    from hkbproof.validate import SIMULATED_MAX_NODES
+    from hkbproof.model import graphs
+    from hkbproof.quad.study import SIMULATED_MAX_NODES
 
     n = SIMULATED_MAX_NODES + 500
     rng = np.random.default_rng(2)

@@ -6,15 +6,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hkbproof import norms, thresholds
-from hkbproof.contraction import analyse_contraction
-from hkbproof.errorbound import error_bound, mismatch_bounds
+from hkbproof.contraction import norms
+from hkbproof.contraction.analysis import analyse_contraction, thresholds
+from hkbproof.contraction.errorbound import error_bound, mismatch_bounds
+from hkbproof.contraction.theorem1 import affine_jacobian, evaluate_theorem
+from hkbproof.contraction.virtual import derive_virtual_system
 from hkbproof.errors import InputError
-from hkbproof.graphs import complete_graph
 from hkbproof.io import load_network
-from hkbproof.model import Box, Network
-from hkbproof.theorem1 import affine_jacobian, evaluate_theorem
-from hkbproof.virtual import derive_virtual_system
+from hkbproof.model.graphs import complete_graph
+from hkbproof.model.network import Box, Network
 
 PAPER6 = {"alpha": 0.39166666666666666, "beta": 1.0033333333333332, "gamma": 1.1433333333333335,
           "omega": 0.5133333333333333}

@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from hkbproof import InputError, PartialState
-from hkbproof.experiment import MetricSettings
-from hkbproof.fit import FitSettings, fit_recording
+from hkbproof.fit.estimate import FitSettings, fit_recording
+from hkbproof.fit.synthetic import synthetic_recording, true_network
 from hkbproof.io import network_from_dict
-from hkbproof.synthetic import synthetic_recording, true_network
+from hkbproof.simulation.experiment import MetricSettings
 
 REQUIRED = {"T": 120.0, "rate": 100.0, "noise": 0.02, "jitter": 1e-3}
 
@@ -98,10 +98,10 @@ def test_settings_and_short_records_are_checked():
 
 
 def test_identifiability_study_tabulates_recovery():
+    from hkbproof.fit.synthetic import identifiability_study
     from hkbproof.report import render
     from hkbproof.report.fit import identifiability_document
     from hkbproof.reproduce import recipe_names
-    from hkbproof.synthetic import identifiability_study
 
     (row,) = identifiability_study(kinds=("psc",), lengths=(30.0,), noises=(0.02,))
     assert (row.kind, row.chosen, row.noise, row.window_fraction) == ("psc", "psc", 0.02, 0.25)

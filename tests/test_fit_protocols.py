@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from hkbproof import FullState, HKBCoupling, Network, NoCoupling, PartialState
-from hkbproof import fit_protocols as fp
-from hkbproof.graphs import random_weighted_graph
-from hkbproof.model import node_field, vector_field
+from hkbproof.fit import protocols as fp
+from hkbproof.model.graphs import random_weighted_graph
+from hkbproof.model.network import node_field, vector_field
 
 N = 5
 

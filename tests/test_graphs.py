@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from hkbproof import InputError, load_network
-from hkbproof.graphs import (
+from hkbproof.model.graphs import (
     check_adjacency,
     complete_graph,
     is_connected,
@@ -77,7 +77,7 @@ def test_sparse_extremes_of_torus_and_path_match_closed_forms():
 
 
 def test_sparse_eigenvalues_are_residual_checked(monkeypatch):
-    from hkbproof import graphs
+    from hkbproof.model import graphs
 
     monkeypatch.setattr(graphs, "RESIDUAL_TOL", 1e-30)  # no floating-point residual passes this
     with pytest.raises(ArithmeticError, match="residual"):

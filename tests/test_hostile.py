@@ -15,10 +15,10 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from hkbproof import cli
-from hkbproof.couplings import coupling_from_dict
 from hkbproof.errors import InputError
 from hkbproof.io import network_from_dict, parse_json
-from hkbproof.splits import split_from_dict
+from hkbproof.model.couplings import coupling_from_dict
+from hkbproof.quad.splits import split_from_dict
 from hkbproof.sweep.spec import plan_sweep
 
 NODE = {"alpha": 0.4, "beta": 1.0, "gamma": 0.6, "omega": 0.5, "x0": [0.1, 0.0]}

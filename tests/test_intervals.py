@@ -7,7 +7,7 @@ from fractions import Fraction
 import numpy as np
 import pytest
 
-from hkbproof.intervals import SUM_BALL_TERMS, weighted_square_sum
+from hkbproof.verified.intervals import SUM_BALL_TERMS, weighted_square_sum
 
 
 @pytest.mark.parametrize("n", [7, SUM_BALL_TERMS + 1, 40_000])

@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 from hkbproof import FullState, InputError, load_network
-from hkbproof.graphs import lambda2
+from hkbproof.data.recordings import read_recording
 from hkbproof.io import network_from_dict
-from hkbproof.recordings import read_recording
+from hkbproof.model.graphs import lambda2
 
 NODE = {"alpha": 0.4, "beta": 1.0, "gamma": 0.6, "omega": 0.5, "x0": [0.1, 0.0]}
 

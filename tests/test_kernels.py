@@ -10,14 +10,16 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from hkbproof import graphs, io, metrics
-from hkbproof.couplings import FullState, HKBCoupling, NoCoupling, PartialState
+from hkbproof import io
 from hkbproof.errors import InputError
-from hkbproof.model import Entrainment, Network, vector_field
+from hkbproof.model import graphs
+from hkbproof.model.couplings import FullState, HKBCoupling, NoCoupling, PartialState
+from hkbproof.model.network import Entrainment, Network, vector_field
+from hkbproof.simulation import metrics
 from hkbproof.sweep import kernels, kernels_large
 from hkbproof.sweep.metrics_batch import batch_metrics
 
-simulate = importlib.import_module("hkbproof.simulate")
+simulate = importlib.import_module("hkbproof.simulation.integrate")
 
 COUPLINGS = {
     "nc": NoCoupling(),

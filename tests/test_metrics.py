@@ -8,7 +8,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from hkbproof.metrics import (
+from hkbproof.simulation.metrics import (
     cluster_phase,
     phases,
     rho_dyadic,
@@ -105,7 +105,7 @@ def test_surrogates_are_seeded_and_near_the_independent_level_for_detuned_nodes(
 def test_analytic_signal_matches_scipy():
     from scipy.signal import hilbert
 
-    from hkbproof.metrics import analytic_signal
+    from hkbproof.simulation.metrics import analytic_signal
 
     x = np.random.default_rng(0).normal(size=(101, 3))
     for m in (101, 100):
@@ -127,7 +127,7 @@ def _common_drive(n: int, m: int, seed: int, independent: bool) -> np.ndarray:
 
 
 def test_surrogate_p_values_separate_shared_from_independent_rhythms():
-    from hkbproof.metrics import surrogate_test
+    from hkbproof.simulation.metrics import surrogate_test
 
     for independent, significant in ((False, True), (True, False)):
         x = _common_drive(5, 6000, seed=3, independent=independent)
@@ -152,14 +152,14 @@ def test_shift_surrogates_draw_the_chance_level_lags():
 
 
 def test_p_value_counts_ties_as_extreme():
-    from hkbproof.metrics import p_value
+    from hkbproof.simulation.metrics import p_value
 
     assert p_value(0.5, np.array([0.1, 0.5, 0.7])) == pytest.approx(3 / 4)
     assert p_value(0.9, np.array([0.1, 0.5, 0.7])) == pytest.approx(1 / 4)
 
 
 def test_windowed_rho_g_forgives_a_slow_drift_of_relative_phase():
-    from hkbproof.metrics import rho_g_windowed
+    from hkbproof.simulation.metrics import rho_g_windowed
 
     t = np.arange(0, 200, 0.05)
     theta = np.column_stack([0.6 * t, 0.6 * t + 2 * np.pi * t / 200, 0.6 * t - 1])

@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 import scipy.signal
 
-from hkbproof import io, metrics
-from hkbproof.couplings import FullState, HKBCoupling, PartialState
-from hkbproof.model import Entrainment, Network
+from hkbproof import io
+from hkbproof.model.couplings import FullState, HKBCoupling, PartialState
+from hkbproof.model.network import Entrainment, Network
+from hkbproof.simulation import metrics
 from hkbproof.sweep import kernels, metrics_batch
 from hkbproof.sweep.metrics_batch import GROUP, batch_metrics, hilbert_along_time
 

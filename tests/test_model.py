@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from hkbproof import FullState, HKBCoupling, InputError, Network, NoCoupling, PartialState
-from hkbproof.couplings import coupling_from_dict
-from hkbproof.graphs import random_weighted_graph
-from hkbproof.model import Entrainment, vector_field
+from hkbproof.model.couplings import coupling_from_dict
+from hkbproof.model.graphs import random_weighted_graph
+from hkbproof.model.network import Entrainment, vector_field
 
 
 def _network(coupling, seed=1, n=5, entrainment=None):

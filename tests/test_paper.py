@@ -19,8 +19,8 @@ import numpy as np
 import pytest
 
 from hkbproof import load_network, paper
-from hkbproof.experiment import run_simulation
 from hkbproof.paper import COUPLINGS, RHO_DYADIC_FSC, RHO_G_MEAN_STATED, RHO_K
+from hkbproof.simulation.experiment import run_simulation
 
 NODE5 = 4  # 0-based
 

@@ -6,8 +6,7 @@ import numpy as np
 import pytest
 
 from hkbproof import InputError
-from hkbproof.metrics import phases
-from hkbproof.preprocess import (
+from hkbproof.data.preprocess import (
     Preprocessing,
     bandpass,
     derivatives,
@@ -18,7 +17,8 @@ from hkbproof.preprocess import (
     savgol_window,
     suggest_band,
 )
-from hkbproof.recordings import Recording
+from hkbproof.data.recordings import Recording
+from hkbproof.simulation.metrics import phases
 
 
 def test_cubic_spline_resampling_is_exact_for_cubics():

@@ -14,16 +14,17 @@ import scipy.sparse as sp
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hkbproof import graphs, paper
-from hkbproof.certificate import check_certificate, verified_spectrum
-from hkbproof.couplings import FullState
+from hkbproof import paper
 from hkbproof.errors import InputError
 from hkbproof.io import load_network
-from hkbproof.model import Box, Network
-from hkbproof.quad import certify_quad
-from hkbproof.quad_paper import closed_form_c_bar, paper_m_bar
-from hkbproof.simulate import eta_tail_max, simulate, trajectory_bounds
-from hkbproof.splits import Split, paper_split, split_from_dict, zero_split
+from hkbproof.model import graphs
+from hkbproof.model.couplings import FullState
+from hkbproof.model.network import Box, Network
+from hkbproof.quad.paper_formulas import closed_form_c_bar, paper_m_bar
+from hkbproof.quad.recheck import check_certificate, verified_spectrum
+from hkbproof.quad.splits import Split, paper_split, split_from_dict, zero_split
+from hkbproof.quad.theorem import certify_quad
+from hkbproof.simulation.integrate import eta_tail_max, simulate, trajectory_bounds
 
 DATA = Path(__file__).parent / "data"
 PAPER_BOX = Box(x1_max=2.6, x2_max=0.96)
@@ -245,7 +246,7 @@ def test_large_sparse_graph_gives_an_estimate_labelled_by_its_spectrum():
     Lanczos, which proves no enclosure: the certificate re-checks everything else in arb and
     comes out as an estimate naming that hypothesis (before, the re-check refused it, so no
     graph of more than 3000 nodes ever got an answer).  Heterogeneous gamma, FSC above c-bar."""
-    from hkbproof.certificate import DENSE_LIMIT
+    from hkbproof.quad.recheck import DENSE_LIMIT
 
     n = DENSE_LIMIT + 1000
     rng = np.random.default_rng(0)

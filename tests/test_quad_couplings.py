@@ -10,17 +10,17 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
-from hkbproof import graphs
-from hkbproof.certificate import check_obstruction, verified_spectrum
-from hkbproof.couplings import FullState, HKBCoupling, PartialState
-from hkbproof.intervals import arb
 from hkbproof.io import load_network
-from hkbproof.model import Box, Network
-from hkbproof.quad import certify_quad
-from hkbproof.quad_paper import closed_form_c_bar
-from hkbproof.quad_search import position_obstruction, setting
-from hkbproof.simulate import simulate, trajectory_bounds
-from hkbproof.splits import averaged_linear_split, averaged_node_split
+from hkbproof.model import graphs
+from hkbproof.model.couplings import FullState, HKBCoupling, PartialState
+from hkbproof.model.network import Box, Network
+from hkbproof.quad.paper_formulas import closed_form_c_bar
+from hkbproof.quad.recheck import check_obstruction, verified_spectrum
+from hkbproof.quad.search import position_obstruction, setting
+from hkbproof.quad.splits import averaged_linear_split, averaged_node_split
+from hkbproof.quad.theorem import certify_quad
+from hkbproof.simulation.integrate import simulate, trajectory_bounds
+from hkbproof.verified.intervals import arb
 
 
 def _box_for(net: Network, T: float = 100.0, margin: float = 1.2) -> Box:
@@ -70,7 +70,7 @@ def test_ranges_are_sane_and_bounded_ranges_report_what_lies_beyond() -> None:
     lo = t.ranges[0][0]
     assert certify_quad(net.replace(coupling=net.coupling.with_scale(0.5 * lo)), box=box).certificate is None
     assert np.isfinite(t.ranges[-1][1])  # bounded above: the true analogue of the paper's (N-1)/N
-    from hkbproof.validate import quad_study
+    from hkbproof.quad.study import quad_study
 
     st = quad_study(net.replace(coupling=net.coupling.with_scale(float(np.sqrt(lo * t.ranges[0][1])))),
                     bounds=(2.6, 0.96), T=20.0, scan_points=0)

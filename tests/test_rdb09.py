@@ -5,8 +5,8 @@ from __future__ import annotations
 import pytest
 import sympy as sp
 
-from hkbproof.rdb09 import SignAssumptions, box_range, run_rdb09, statements
-from hkbproof.virtual import (
+from hkbproof.contraction.rdb09 import SignAssumptions, box_range, run_rdb09, statements
+from hkbproof.contraction.virtual import (
     N_sym,
     VirtualSystem,
     alpha_avg,

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from hkbproof import InputError
-from hkbproof.recordings import STEP_TOLERANCE, Recording, from_samples, read_recording
+from hkbproof.data.recordings import STEP_TOLERANCE, Recording, from_samples, read_recording
 
 
 def _wide(path, t, x, names=("anna", "ben"), digits=6, sep=","):
@@ -140,7 +140,7 @@ def test_tolerance_and_records_are_checked():
 
 def test_a_file_without_header_row_is_refused(tmp_path):
     """Issue 10, item 10: the first sample must not silently become the names."""
-    from hkbproof.recordings import read_recording
+    from hkbproof.data.recordings import read_recording
 
     path = tmp_path / "noheader.csv"
     path.write_text("\n".join(f"{k * 0.01:.2f},{0.1 * k:.3f},{0.2 * k:.3f}" for k in range(50)))

@@ -57,7 +57,7 @@ def test_beyond_the_paper_recipes_report_what_they_prove(tmp_path, monkeypatch):
     """provenBounds and peopleCouplings on one case each: the proven box contains the run's sup,
     and the certificate inside the first certified range sits inside that range, with its status
     and box source stated (never 'proven' on a box read off a run)."""
-    from hkbproof.couplings import FullState, HKBCoupling
+    from hkbproof.model.couplings import FullState, HKBCoupling
     from hkbproof.reproduce import beyond
 
     monkeypatch.setattr(beyond, "BOUNDS_CASES", (("paper-6", FullState(c=0.15)),))

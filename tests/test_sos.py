@@ -8,7 +8,7 @@ from fractions import Fraction
 
 import numpy as np
 
-from hkbproof import sos
+from hkbproof.verified import sos
 
 
 def _circle_problem(level: float) -> sos.SosProblem:

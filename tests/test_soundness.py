@@ -1,4 +1,4 @@
-"""The soundness campaign in CI (`hkbproof.campaign`): certify (or prove bounds) on random
+"""The soundness campaign in CI (`hkbproof.soundness.campaign`): certify (or prove bounds) on random
 irregular weighted graphs, then try to break each certificate with runs from random states
 inside its box (or proven set).  A single violation is a false certificate.  The large run is
 benchmarks/soundness_campaign.py (counts in reports/SOUNDNESS.md)."""
@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import pytest
 
-from hkbproof.campaign import run_campaign
+from hkbproof.soundness.campaign import run_campaign
 
 
 @pytest.fixture(scope="module")

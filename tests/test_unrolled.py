@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from hkbproof.couplings import FullState, HKBCoupling, NoCoupling, PartialState
-from hkbproof.model import Entrainment, Network
+from hkbproof.model.couplings import FullState, HKBCoupling, NoCoupling, PartialState
+from hkbproof.model.network import Entrainment, Network
 from hkbproof.sweep import executors, kernels, unrolled
 from hkbproof.sweep import spec as sweep
 

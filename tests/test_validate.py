@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from hkbproof.io import load_network
-from hkbproof.validate import at_strength, findings, quad_study
+from hkbproof.quad.study import at_strength, findings, quad_study
 
 
 @pytest.fixture(scope="module")

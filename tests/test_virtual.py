@@ -8,10 +8,7 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from hkbproof.couplings import FullState, HKBCoupling, PartialState
-from hkbproof.graphs import complete_graph
-from hkbproof.model import Network, vector_field
-from hkbproof.virtual import (
+from hkbproof.contraction.virtual import (
     N_sym,
     alpha_avg,
     beta_avg,
@@ -30,8 +27,11 @@ from hkbproof.virtual import (
     z1,
     z2,
 )
-from hkbproof.virtual import a as a_sym
-from hkbproof.virtual import b as b_sym
+from hkbproof.contraction.virtual import a as a_sym
+from hkbproof.contraction.virtual import b as b_sym
+from hkbproof.model.couplings import FullState, HKBCoupling, PartialState
+from hkbproof.model.graphs import complete_graph
+from hkbproof.model.network import Network, vector_field
 
 
 def jac_vs(N):

@@ -13,8 +13,8 @@ import importlib
 import sys
 from typing import NoReturn
 
-from ..errors import BoundsNotProven, InputError, SimulationDiverged, WorkBudgetExceeded
-from ..io import check_writable_dir
+from hkbproof.errors import BoundsNotProven, InputError, SimulationDiverged, WorkBudgetExceeded
+from hkbproof.io import check_writable_dir
 
 # subcommand modules, in the order `hkbproof --help` lists them
 _COMMANDS = ("simulate", "metrics", "fit", "contraction", "quad", "bounds", "sweep", "reproduce")
@@ -52,7 +52,7 @@ class _Parser(argparse.ArgumentParser):
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="hkbproof", description=DESCRIPTION, epilog=EPILOG,
                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    from .. import __version__
+    from hkbproof import __version__
 
     parser.add_argument("--version", action="version", version=f"hkbproof {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -68,7 +68,7 @@ def main(argv: list[str] | None = None) -> int:
             check_writable_dir(args.out)
         return int(args.run(args))
     except InputError as exc:
-        from .common import in_cli_words
+        from hkbproof.cli.common import in_cli_words
 
         sys.stderr.write(f"hkbproof {args.command}: error: {in_cli_words(str(exc))}\n")
         return 2

@@ -1,5 +1,5 @@
 """`python -m hkbproof.cli`: the same as the `hkbproof` command."""
 
-from . import main
+from hkbproof.cli import main
 
 raise SystemExit(main())

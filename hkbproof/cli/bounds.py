@@ -5,13 +5,13 @@ from __future__ import annotations
 
 import argparse
 
-from .common import CommandOutput, add_output_options, emit
-from .simulate import add_network_options, resolve_network
+from hkbproof.cli.common import CommandOutput, add_output_options, emit
+from hkbproof.cli.simulate import add_network_options, resolve_network
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..bounds_study import bounds_study
-    from ..report.bounds import bounds_document, bounds_figures
+    from hkbproof.bounds.study import bounds_study
+    from hkbproof.report.bounds import bounds_document, bounds_figures
 
     net, T = resolve_network(args)
     study = bounds_study(net, T=T, dt=args.dt, rtol=args.rtol, atol=args.atol)

@@ -11,9 +11,9 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
-from ..errors import InputError, finite_number
-from ..io import check_writable_dir
-from ..report import FORMATS, Document, publish, render
+from hkbproof.errors import InputError, finite_number
+from hkbproof.io import check_writable_dir
+from hkbproof.report import FORMATS, Document, publish, render
 
 
 @dataclasses.dataclass(frozen=True)
@@ -59,7 +59,7 @@ def emit(output: CommandOutput, args: argparse.Namespace) -> int:
 
 def box_mode(text: str) -> str | tuple[float, float]:
     """--bounds / --zmax: auto, proven, simulated (`boxes.MODES`) or two positive numbers."""
-    from ..boxes import MODES
+    from hkbproof.bounds.boxes import MODES
 
     return text if text in MODES else positive_pair(text)
 

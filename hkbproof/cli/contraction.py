@@ -6,8 +6,8 @@ from __future__ import annotations
 
 import argparse
 
-from ..io import load_network
-from .common import CommandOutput, add_output_options, box_mode, emit, nonneg_float, positive_float
+from hkbproof.cli.common import CommandOutput, add_output_options, box_mode, emit, nonneg_float, positive_float
+from hkbproof.io import load_network
 
 
 def node_count(text: str) -> int:
@@ -22,8 +22,8 @@ def node_count(text: str) -> int:
 
 def run(args: argparse.Namespace) -> int:
     # sympy and cvxpy load only when this command runs
-    from ..contraction import analyse_contraction
-    from ..report.contraction import contraction_document, contraction_figures
+    from hkbproof.contraction.analysis import analyse_contraction
+    from hkbproof.report.contraction import contraction_document, contraction_figures
 
     network = load_network(args.params) if args.params is not None else None
     res = analyse_contraction(N=args.N, coupling=args.coupling, network=network, zmax=args.zmax, c=args.c, T=args.T)

@@ -16,15 +16,15 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
-from ..experiment import MetricSettings
-from ..fit import FIT_KINDS, FitSettings, fit_recording
-from ..io import check_writable_dir, load_topology, write_atomic
-from ..recordings import Recording
-from ..report import to_json
-from ..report.fit import certificate_blocks, certificate_dict, fit_document, fit_figures
-from .common import CommandOutput, add_output_options, box_mode, emit, positive_float
-from .metrics import add_recording_options, load_recording
+from hkbproof.cli.common import CommandOutput, add_output_options, box_mode, emit, positive_float
+from hkbproof.cli.metrics import add_recording_options, load_recording
+from hkbproof.data.recordings import Recording
+from hkbproof.errors import InputError
+from hkbproof.fit.estimate import FIT_KINDS, FitSettings, fit_recording
+from hkbproof.io import check_writable_dir, load_topology, write_atomic
+from hkbproof.report import to_json
+from hkbproof.report.fit import certificate_blocks, certificate_dict, fit_document, fit_figures
+from hkbproof.simulation.experiment import MetricSettings
 
 
 def graph_for(path: str, rec: Recording) -> tuple[np.ndarray, str]:
@@ -52,7 +52,7 @@ def run(args: argparse.Namespace) -> int:
     res = fit_recording(rec, adjacency=adjacency, graph_source=graph, settings=settings)
     certified = None
     if not args.no_certify and res.fitted is not None:
-        from ..validate import certify_on_box  # cvxpy loads only when a certificate is asked for
+        from hkbproof.quad.study import certify_on_box  # cvxpy loads only when a certificate is asked for
 
         certified = certify_on_box(res.network, args.bounds, res.fitted.trajectory)
     if args.out is not None:

@@ -10,12 +10,12 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ..experiment import analyse_record
-from ..preprocess import Preprocessing, preprocess
-from ..recordings import MAX_GAP, STEP_TOLERANCE, TIME_UNITS, Recording, read_recording
-from ..report.simulation import record_document, record_figures
-from .common import CommandOutput, add_output_options, emit, positive_float, positive_pair
-from .simulate import add_metric_options, metric_settings
+from hkbproof.cli.common import CommandOutput, add_output_options, emit, positive_float, positive_pair
+from hkbproof.cli.simulate import add_metric_options, metric_settings
+from hkbproof.data.preprocess import Preprocessing, preprocess
+from hkbproof.data.recordings import MAX_GAP, STEP_TOLERANCE, TIME_UNITS, Recording, read_recording
+from hkbproof.report.simulation import record_document, record_figures
+from hkbproof.simulation.experiment import analyse_record
 
 
 def add_recording_options(p: argparse.ArgumentParser) -> None:

@@ -7,24 +7,24 @@ import argparse
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from ..io import read_json
-from .common import CommandOutput, add_output_options, box_mode, emit, positive_float
-from .simulate import add_coupling_options, coupling_notes, resolve_network
+from hkbproof.cli.common import CommandOutput, add_output_options, box_mode, emit, positive_float
+from hkbproof.cli.simulate import add_coupling_options, coupling_notes, resolve_network
+from hkbproof.io import read_json
 
 if TYPE_CHECKING:
-    from ..splits import Split
+    from hkbproof.quad.splits import Split
 
 
 def read_split(path: Path) -> Split:
-    from ..splits import split_from_dict
+    from hkbproof.quad.splits import split_from_dict
 
     return split_from_dict(read_json(path, "--split"), where=f"--split {path.name}")
 
 
 def run(args: argparse.Namespace) -> int:
     # cvxpy loads only when this command runs, not for every `hkbproof` invocation
-    from ..report.quad import paper_couplings, quad_document, quad_figures
-    from ..validate import quad_study
+    from hkbproof.quad.study import quad_study
+    from hkbproof.report.quad import paper_couplings, quad_document, quad_figures
 
     net, T = resolve_network(args)
     split = read_split(args.split) if args.split is not None else None

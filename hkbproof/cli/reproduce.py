@@ -11,8 +11,8 @@ import sys
 import time
 from pathlib import Path
 
-from ..report import render, write_atomic
-from ..report.document import Document
+from hkbproof.report import render, write_atomic
+from hkbproof.report.document import Document
 
 SIMULATION_SECTIONS = ("rhoKcomp", "dyadSynch", "syncLev6", "node5_scan")
 
@@ -33,7 +33,7 @@ def _progress(k: int, n: int, name: str) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from .. import reproduce  # sympy, cvxpy and numba load only when this command runs
+    from hkbproof import reproduce  # sympy, cvxpy and numba load only when this command runs
 
     out: Path = args.out or Path("reports-quick" if args.quick else "reports")
     out.mkdir(parents=True, exist_ok=True)

@@ -9,14 +9,14 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import paper
-from ..couplings import COUPLING_KINDS, COUPLINGS, Coupling, coupling_from_dict
-from ..errors import InputError
-from ..experiment import PHASE_SOURCES, MetricSettings, SimulationResult, run_simulation
-from ..io import check_writable_dir, load_network_and_defaults, write_atomic
-from ..model import Entrainment, Network
-from ..report.simulation import simulation_document, simulation_figures
-from .common import CommandOutput, add_output_options, emit, finite_float, nonneg_float, positive_float
+from hkbproof import paper
+from hkbproof.cli.common import CommandOutput, add_output_options, emit, finite_float, nonneg_float, positive_float
+from hkbproof.errors import InputError
+from hkbproof.io import check_writable_dir, load_network_and_defaults, write_atomic
+from hkbproof.model.couplings import COUPLING_KINDS, COUPLINGS, Coupling, coupling_from_dict
+from hkbproof.model.network import Entrainment, Network
+from hkbproof.report.simulation import simulation_document, simulation_figures
+from hkbproof.simulation.experiment import PHASE_SOURCES, MetricSettings, SimulationResult, run_simulation
 
 # every strength any coupling has, as a command-line option
 STRENGTH_OPTIONS = tuple(dict.fromkeys(name for cls in COUPLINGS.values() for name in cls.parameters))

@@ -6,9 +6,9 @@ import argparse
 import sys
 from pathlib import Path
 
-from ..errors import InputError
-from ..report import FORMATS
-from .common import CommandOutput, add_output_options, emit
+from hkbproof.cli.common import CommandOutput, add_output_options, emit
+from hkbproof.errors import InputError
+from hkbproof.report import FORMATS
 
 # the sweep machinery (numba, matplotlib, dask) is imported in `run`, so that building the
 # parser for other subcommands stays fast
@@ -26,16 +26,16 @@ def _progress_bar(done: int, total: int) -> None:
 
 def run(args: argparse.Namespace) -> int:
     if args.example:
-        from ..report import to_json
-        from ..sweep.spec import EXAMPLE_SPEC
+        from hkbproof.report import to_json
+        from hkbproof.sweep.spec import EXAMPLE_SPEC
 
         sys.stdout.write(to_json(EXAMPLE_SPEC))
         return 0
     if args.spec is None:
         raise InputError("give a SPEC.json (or --example to print one)")
-    from ..report.sweep import sweep_document, sweep_figures
-    from ..sweep.executors import run_sweep
-    from ..sweep.spec import load_spec, plan_sweep
+    from hkbproof.report.sweep import sweep_document, sweep_figures
+    from hkbproof.sweep.executors import run_sweep
+    from hkbproof.sweep.spec import load_spec, plan_sweep
 
     plan = plan_sweep(load_spec(args.spec))
     if args.out is None:  # the data has to live somewhere: a folder named after the spec
@@ -55,7 +55,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
-    from ..sweep.spec import SPEC_FORMAT
+    from hkbproof.sweep.spec import SPEC_FORMAT
 
     p = sub.add_parser("sweep", help="run a parameter sweep from a JSON spec (resumable)", description=__doc__,
                        epilog=SPEC_FORMAT, formatter_class=argparse.RawDescriptionHelpFormatter)

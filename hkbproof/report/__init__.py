@@ -15,9 +15,9 @@ from typing import Any
 
 import numpy as np
 
-from ..io import write_atomic
-from . import latex, markdown
-from .document import Bullets, Code, Document, Equation, Figure, Heading, Paragraph, Table, fmt
+from hkbproof.io import write_atomic
+from hkbproof.report import latex, markdown
+from hkbproof.report.document import Bullets, Code, Document, Equation, Figure, Heading, Paragraph, Table, fmt
 
 FORMATS = ("md", "json", "tex")
 

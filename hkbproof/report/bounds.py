@@ -9,14 +9,14 @@ from pathlib import Path
 
 import numpy as np
 
-from ..bounds import ENERGY, NETWORK, THEOREM_NETWORK, THEOREM_NODEWISE, ProvenBounds
-from ..bounds_energy import THEOREM_ENERGY, EnergyCertificate, EnergySet
-from ..bounds_sets import NetworkCertificate, NetworkQuadratic
-from ..bounds_strip import THEOREM_STRIP
-from ..bounds_study import BoundsStudy
-from ..simulate import Trajectory
-from ..status import describe
-from .document import Block, Bullets, Document, Figure, Heading, Paragraph, Table, fmt
+from hkbproof.bounds.energy import THEOREM_ENERGY, EnergyCertificate, EnergySet
+from hkbproof.bounds.prove import ENERGY, NETWORK, THEOREM_NETWORK, THEOREM_NODEWISE, ProvenBounds
+from hkbproof.bounds.sets import NetworkCertificate, NetworkQuadratic
+from hkbproof.bounds.strip import THEOREM_STRIP
+from hkbproof.bounds.study import BoundsStudy
+from hkbproof.report.document import Block, Bullets, Document, Figure, Heading, Paragraph, Table, fmt
+from hkbproof.simulation.integrate import Trajectory
+from hkbproof.status import describe
 
 MODEL = ("Node dynamics eq. hkbInternalDynamics with the entrainment of eq. hkbExtSig as a bounded input "
          "$|\\zeta(t)| \\le A_\\zeta$; couplings eq. gsldc (FSC), eq. gsipvc (PSC), eq. gshkbc (HKB), each normalised "
@@ -238,7 +238,7 @@ def _strip_figure(study: BoundsStudy) -> dict[str, Callable[[Path], None]]:
     strip, traj = study.bounds.strip, study.trajectory
     if strip is None or traj is None:
         return {}
-    from . import figures
+    from hkbproof.report import figures
 
     def plot(stem: Path) -> None:
         fig, ax = figures.new_figure(6.0, 3.4)
@@ -257,8 +257,8 @@ def _strip_figure(study: BoundsStudy) -> dict[str, Callable[[Path], None]]:
 def bounds_figures(study: BoundsStudy) -> dict[str, Callable[[Path], None]]:
     if not study.bounds.proven:
         return _strip_figure(study)
-    from ..bounds_study import boundary_runs
-    from . import figures
+    from hkbproof.bounds.study import boundary_runs
+    from hkbproof.report import figures
 
     cache: dict[str, list[Trajectory]] = {}
 

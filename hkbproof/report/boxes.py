@@ -4,8 +4,8 @@ the run from x0, and whether x0 lies in the proven set."""
 
 from __future__ import annotations
 
-from ..boxes import BoxChoice
-from .document import Block, Heading, Paragraph, Table, fmt
+from hkbproof.bounds.boxes import BoxChoice
+from hkbproof.report.document import Block, Heading, Paragraph, Table, fmt
 
 SOURCE_TEXT = {
     "proven": "proven: the conclusion holds for every initial condition in the proven forward-invariant set",

@@ -9,13 +9,24 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import paper
-from ..contraction import ContractionResult
-from ..couplings import COUPLINGS
-from ..model import PARAMETER_NAMES
-from ..virtual import latex
-from .boxes import box_blocks
-from .document import Block, Bullets, Document, Equation, Figure, Heading, Paragraph, Table, fmt, status_blocks
+from hkbproof import paper
+from hkbproof.contraction.analysis import ContractionResult
+from hkbproof.contraction.virtual import latex
+from hkbproof.model.couplings import COUPLINGS
+from hkbproof.model.network import PARAMETER_NAMES
+from hkbproof.report.boxes import box_blocks
+from hkbproof.report.document import (
+    Block,
+    Bullets,
+    Document,
+    Equation,
+    Figure,
+    Heading,
+    Paragraph,
+    Table,
+    fmt,
+    status_blocks,
+)
 
 NORM_NAMES = {
     "inf-diag": "$\\lVert Dx \\rVert_\\infty$, $D$ diagonal",
@@ -236,7 +247,7 @@ def contraction_document(res: ContractionResult, figs: Mapping[str, str]) -> Doc
 
 def contraction_figures(res: ContractionResult) -> dict[str, Callable[[Path], None]]:
     out: dict[str, Callable[[Path], None]] = {}
-    from . import figures
+    from hkbproof.report import figures
 
     if res.thresholds:
         def thresholds(stem: Path) -> None:

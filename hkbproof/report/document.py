@@ -12,7 +12,7 @@ import dataclasses
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
-    from ..status import Status
+    from hkbproof.status import Status
 
 
 @dataclasses.dataclass(frozen=True)
@@ -82,7 +82,7 @@ def fmt(x: float | None, digits: int = 4) -> str:
 
 def status_blocks(status: Status, reason: str | None, what: str = "Certificate") -> list[Block]:
     """The one way every report states how strong its result is (see `hkbproof.status`)."""
-    from ..status import MEANING, is_certified
+    from hkbproof.status import MEANING, is_certified
 
     text = (f"**Status: {status}** ({MEANING[status]}; certified: {'yes' if is_certified(status) else 'no'})."
             + (f" {reason}" if reason else ""))
@@ -92,7 +92,7 @@ def status_blocks(status: Status, reason: str | None, what: str = "Certificate")
 def cited(doc: Document) -> Document:
     """The document with every citation of the paper by LaTeX label in the published numbering
     ("eq. QUADthMinc" -> "eq. (37) [QUADthMinc]", see `paper.cite`): both renderers show it so."""
-    from ..paper import cite
+    from hkbproof.paper import cite
 
     def block(b: Block) -> Block:
         if isinstance(b, (Heading, Paragraph)):

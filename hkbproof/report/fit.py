@@ -13,19 +13,20 @@ from typing import TYPE_CHECKING, Any, NotRequired, TypedDict
 
 import numpy as np
 
-from .. import paper, preprocess
-from ..couplings import COUPLINGS
-from ..fit import RSE_IDENTIFIABLE, Estimate, FitResult
-from ..fit_protocols import TIE
-from ..model import PARAMETER_NAMES
-from ..synthetic import Recovery
-from .boxes import box_blocks
-from .document import Block, Bullets, Document, Figure, Heading, Paragraph, Table, fmt
-from .simulation import recording_table
+from hkbproof import paper
+from hkbproof.data import preprocess
+from hkbproof.fit.estimate import RSE_IDENTIFIABLE, Estimate, FitResult
+from hkbproof.fit.protocols import TIE
+from hkbproof.fit.synthetic import Recovery
+from hkbproof.model.couplings import COUPLINGS
+from hkbproof.model.network import PARAMETER_NAMES
+from hkbproof.report.boxes import box_blocks
+from hkbproof.report.document import Block, Bullets, Document, Figure, Heading, Paragraph, Table, fmt
+from hkbproof.report.simulation import recording_table
 
 if TYPE_CHECKING:
-    from ..boxes import BoxChoice
-    from ..quad import QuadResult
+    from hkbproof.bounds.boxes import BoxChoice
+    from hkbproof.quad.records import QuadResult
 
 FIT_CONVENTIONS = (
     "Model: eq. networkeq with the node dynamics of eq. hkbInternalDynamics; each coupling normalised by "
@@ -159,7 +160,7 @@ def fit_document(res: FitResult, figs: Mapping[str, str], extra: Sequence[Block]
 
 
 def fit_figures(res: FitResult) -> dict[str, Callable[[Path], None]]:
-    from . import figures
+    from hkbproof.report import figures
 
     rec = res.recording
     t = rec.t - rec.t[0]
@@ -273,7 +274,7 @@ def certificate_dict(choice: BoxChoice, result: QuadResult) -> dict[str, Any]:
 def certificate_blocks(choice: BoxChoice, result: QuadResult) -> list[Block]:
     """The fitted network's QUAD result in the words of `hkbproof quad`: the status and why,
     the certified strengths along the coupling's ray on this box, epsilon, and the box."""
-    from ..quad_search import ranges_text
+    from hkbproof.quad.search import ranges_text
 
     coupling = result.coupling.describe()
     lines = [f"QUAD ({paper.thm('qvflcthm')}) for the fitted network under its fitted coupling, {coupling}: status "

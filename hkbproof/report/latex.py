@@ -5,7 +5,7 @@ from __future__ import annotations
 import re
 from pathlib import PurePosixPath
 
-from .document import Bullets, Code, Document, Equation, Figure, Heading, Paragraph, Table, cited
+from hkbproof.report.document import Bullets, Code, Document, Equation, Figure, Heading, Paragraph, Table, cited
 
 # Unicode that reports use in prose, mapped to LaTeX (pdflatex cannot typeset it raw).
 _UNICODE = {

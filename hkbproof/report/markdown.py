@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from .document import Bullets, Code, Document, Equation, Figure, Heading, Paragraph, Table, cited
+from hkbproof.report.document import Bullets, Code, Document, Equation, Figure, Heading, Paragraph, Table, cited
 
 
 def _cell(text: str) -> str:

@@ -11,10 +11,21 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import paper
-from ..validate import SIMULATED_MAX_NODES, QuadStudy
-from .boxes import box_blocks
-from .document import Block, Bullets, Document, Equation, Figure, Heading, Paragraph, Table, fmt, status_blocks
+from hkbproof import paper
+from hkbproof.quad.study import SIMULATED_MAX_NODES, QuadStudy
+from hkbproof.report.boxes import box_blocks
+from hkbproof.report.document import (
+    Block,
+    Bullets,
+    Document,
+    Equation,
+    Figure,
+    Heading,
+    Paragraph,
+    Table,
+    fmt,
+    status_blocks,
+)
 
 
 def paper_couplings(name: str) -> tuple[float, ...]:
@@ -336,7 +347,7 @@ def quad_document(study: QuadStudy, figs: Mapping[str, str], notes: tuple[str, .
 def quad_figures(study: QuadStudy) -> dict[str, Callable[[Path], None]]:
     if study.scan is None:
         return {}
-    from . import figures
+    from hkbproof.report import figures
 
     scan, r = study.scan, study.result
 

@@ -7,12 +7,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import preprocess
-from ..experiment import RecordResult, SimulationResult
-from ..metrics import SyncMetrics
-from ..model import Network
-from ..recordings import Recording
-from .document import Block, Bullets, Document, Figure, Heading, Paragraph, Table, fmt
+from hkbproof.data import preprocess
+from hkbproof.data.recordings import Recording
+from hkbproof.model.network import Network
+from hkbproof.report.document import Block, Bullets, Document, Figure, Heading, Paragraph, Table, fmt
+from hkbproof.simulation.experiment import RecordResult, SimulationResult
+from hkbproof.simulation.metrics import SyncMetrics
 
 CONVENTIONS = (
     "Phases are the angle of the analytic signal (Hilbert transform) of each mean-removed "
@@ -118,7 +118,7 @@ def simulation_document(res: SimulationResult, figs: Mapping[str, str], notes: t
 
 
 def simulation_figures(res: SimulationResult) -> dict[str, Callable[[Path], None]]:
-    from . import figures  # matplotlib only when a figure is drawn
+    from hkbproof.report import figures  # matplotlib only when a figure is drawn
 
     t = res.trajectory.t
     m = res.metrics
@@ -163,7 +163,7 @@ def record_document(res: RecordResult, source: str, figs: Mapping[str, str]) -> 
 
 
 def record_figures(res: RecordResult) -> dict[str, Callable[[Path], None]]:
-    from . import figures
+    from hkbproof.report import figures
 
     skip = res.t.size - res.metrics.rho_g_t.size
 

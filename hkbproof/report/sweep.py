@@ -10,9 +10,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..sweep.executors import SweepResult
-from . import figures
-from .document import Block, Bullets, Document, Figure, Heading, Paragraph, Table, fmt
+from hkbproof.report import figures
+from hkbproof.report.document import Block, Bullets, Document, Figure, Heading, Paragraph, Table, fmt
+from hkbproof.sweep.executors import SweepResult
 
 PARAM_LABELS = {
     "c": "coupling strength $c$", "c1": "position coupling $c_1$", "c2": "velocity coupling $c_2$",

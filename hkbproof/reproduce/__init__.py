@@ -13,13 +13,13 @@ from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from typing import Any, Literal
 
-from ..couplings import Coupling
-from ..errors import InputError
-from ..experiment import SimulationResult, run_simulation
-from ..io import load_network
-from ..model import Entrainment
-from ..report import FORMATS, publish
-from ..report.document import Block, Document, Heading, Paragraph, Table
+from hkbproof.errors import InputError
+from hkbproof.io import load_network
+from hkbproof.model.couplings import Coupling
+from hkbproof.model.network import Entrainment
+from hkbproof.report import FORMATS, publish
+from hkbproof.report.document import Block, Document, Heading, Paragraph, Table
+from hkbproof.simulation.experiment import SimulationResult, run_simulation
 
 VerdictKind = Literal["reproduced", "reproduced qualitatively", "not reproduced", "paper is wrong", "beyond the paper"]
 
@@ -108,7 +108,7 @@ def recipe(name: str) -> Callable[[Recipe], Recipe]:
 
 def _load_recipes() -> None:
     # importing the modules registers their recipes, in the paper's order
-    from . import analysis, beyond, fitting, simulations, sweeps, validation  # noqa: F401
+    from hkbproof.reproduce import analysis, beyond, fitting, simulations, sweeps, validation  # noqa: F401
 
 
 def recipe_names() -> list[str]:

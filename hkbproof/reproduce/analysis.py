@@ -4,16 +4,16 @@ beside the reproduction report and states the paper's claims against ours."""
 
 from __future__ import annotations
 
-from .. import paper
-from ..io import load_network
-from ..report.document import Paragraph
-from . import Context, Section, Verdict, recipe
+from hkbproof import paper
+from hkbproof.io import load_network
+from hkbproof.report.document import Paragraph
+from hkbproof.reproduce import Context, Section, Verdict, recipe
 
 
 @recipe("corollary")
 def quad_corollary(ctx: Context) -> Section:
-    from ..report.quad import quad_document, quad_figures
-    from ..validate import quad_study
+    from hkbproof.quad.study import quad_study
+    from hkbproof.report.quad import quad_document, quad_figures
 
     q = paper.QUAD_EXAMPLE
     net = load_network("paper-5")
@@ -77,9 +77,9 @@ CFS_COUNTER_EXAMPLE = {"alpha": 0.25, "beta": 0.001, "gamma": 0.0, "omega": 0.1}
 def contraction_theorem(ctx: Context) -> Section:
     """Theorem ctheorythm on paper-6: at the paper's c = 0.15 (box read off that run), and the
     full report at c = 3, where every norm certifies contraction."""
-    from ..contraction import analyse_contraction
-    from ..report.contraction import contraction_document, contraction_figures
-    from ..theorem1 import evaluate_theorem
+    from hkbproof.contraction.analysis import analyse_contraction
+    from hkbproof.contraction.theorem1 import evaluate_theorem
+    from hkbproof.report.contraction import contraction_document, contraction_figures
 
     net = load_network("paper-6")
     own = analyse_contraction(network=net, c=0.15, T=ctx.T)

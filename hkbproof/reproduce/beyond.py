@@ -11,15 +11,15 @@ import math
 
 import numpy as np
 
-from .. import paper
-from ..couplings import Coupling, FullState, HKBCoupling, PartialState
-from ..io import load_network
-from ..model import Box
-from ..quad import DEFAULT_SCAN
-from ..quad_search import ranges_text
-from ..report.document import Block, Paragraph, Table, fmt
-from ..simulate import trajectory_bounds
-from . import Context, Section, Verdict, recipe
+from hkbproof import paper
+from hkbproof.io import load_network
+from hkbproof.model.couplings import Coupling, FullState, HKBCoupling, PartialState
+from hkbproof.model.network import Box
+from hkbproof.quad.records import DEFAULT_SCAN
+from hkbproof.quad.search import ranges_text
+from hkbproof.report.document import Block, Paragraph, Table, fmt
+from hkbproof.reproduce import Context, Section, Verdict, recipe
+from hkbproof.simulation.integrate import trajectory_bounds
 
 # issue 11's cases: the paper's three couplings on paper-6 and the corollary's c on paper-5
 BOUNDS_CASES: tuple[tuple[str, Coupling], ...] = (
@@ -44,8 +44,8 @@ def _pair(p: tuple[float, float] | None) -> str:
 
 @recipe("provenBounds")
 def proven_bounds(ctx: Context) -> Section:
-    from ..bounds import prove_bounds
-    from ..quad import certify_quad
+    from hkbproof.bounds.prove import prove_bounds
+    from hkbproof.quad.theorem import certify_quad
 
     rows, data, why = [], [], []
     proven_ratios: list[float] = []
@@ -134,8 +134,8 @@ def _inside_first_range(ctx: Context, name: str, coupling: Coupling,
                         ranges: tuple[tuple[float, float], ...]) -> _AtScale | None:
     """QUAD at the geometric middle of the first certified range (capped at 4x its start), on
     the box of a run at that strength: proven where `hkbproof bounds` proves one."""
-    from ..simulate import eta_tail_max, simulate
-    from ..validate import certify_on_box
+    from hkbproof.quad.study import certify_on_box
+    from hkbproof.simulation.integrate import eta_tail_max, simulate
 
     if not ranges:
         return None
@@ -154,7 +154,7 @@ def people_couplings(ctx: Context) -> Section:
     """At the paper's strength: the run, and QUAD on the run's box; then along the coupling's
     ray the certified ranges on that box, and a certificate inside the first range on the box
     of a run at that strength (proven when `boxes.choose_box` can prove it)."""
-    from ..validate import certify_on_box
+    from hkbproof.quad.study import certify_on_box
 
     rows, verdicts, data, estimated = [], [], [], []
     for name, coupling, where in PEOPLE_CASES:

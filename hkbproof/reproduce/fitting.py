@@ -4,11 +4,11 @@ function of record length and measurement noise?"""
 
 from __future__ import annotations
 
-from ..couplings import COUPLINGS
-from ..report.document import Bullets, Paragraph
-from ..report.fit import IdentifiabilitySettings, identifiability_document, identifiability_table
-from ..synthetic import Recovery, identifiability_study
-from . import Context, Section, Verdict, recipe
+from hkbproof.fit.synthetic import Recovery, identifiability_study
+from hkbproof.model.couplings import COUPLINGS
+from hkbproof.report.document import Bullets, Paragraph
+from hkbproof.report.fit import IdentifiabilitySettings, identifiability_document, identifiability_table
+from hkbproof.reproduce import Context, Section, Verdict, recipe
 
 REQUIRED = (120.0, 0.02)  # the issue's case: 120 s at 100 Hz, noise 2 % of the amplitude, +-1 ms jitter
 WINDOWS = (0.25, 0.33, 0.4)  # Savitzky-Golay windows compared, as fractions of the shortest period

@@ -5,12 +5,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import paper
-from ..couplings import FullState
-from ..metrics import SyncMetrics, sync_metrics
-from ..report import figures
-from ..report.document import Block, Figure, Paragraph, Table
-from . import Context, Section, Verdict, recipe
+from hkbproof import paper
+from hkbproof.model.couplings import FullState
+from hkbproof.report import figures
+from hkbproof.report.document import Block, Figure, Paragraph, Table
+from hkbproof.reproduce import Context, Section, Verdict, recipe
+from hkbproof.simulation.metrics import SyncMetrics, sync_metrics
 
 NODE5 = 4
 RECORD_CONVENTION = (

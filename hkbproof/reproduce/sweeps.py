@@ -9,11 +9,11 @@ from typing import Any
 
 import numpy as np
 
-from ..report import figures, write_atomic
-from ..report.document import Figure, Paragraph
-from ..sweep.executors import run_sweep
-from ..sweep.spec import plan_sweep
-from . import Context, Section, Verdict, recipe, verdict_for
+from hkbproof.report import figures, write_atomic
+from hkbproof.report.document import Figure, Paragraph
+from hkbproof.reproduce import Context, Section, Verdict, recipe, verdict_for
+from hkbproof.sweep.executors import run_sweep
+from hkbproof.sweep.spec import plan_sweep
 
 OMEGA_MEAN = 0.5133  # mean natural frequency of paper-6 (Table 6nodesTable); the paper says "Omega ≈ 0.5"
 

@@ -5,12 +5,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import paper
-from ..couplings import Coupling, FullState, HKBCoupling, PartialState
-from ..model import Entrainment
-from ..report import figures
-from ..report.document import Bullets, Figure, Paragraph, Table
-from . import Context, Section, Verdict, recipe, verdict_for
+from hkbproof import paper
+from hkbproof.model.couplings import Coupling, FullState, HKBCoupling, PartialState
+from hkbproof.model.network import Entrainment
+from hkbproof.report import figures
+from hkbproof.report.document import Bullets, Figure, Paragraph, Table
+from hkbproof.reproduce import Context, Section, Verdict, recipe, verdict_for
 
 # Fig. eta / gsCompNum: the three couplings at the small strengths of the paper
 SMALL: dict[str, Coupling] = {

@@ -8,9 +8,9 @@
   `SweepResult`.
 """
 
-from .executors import SweepResult as SweepResult
-from .executors import load_result as load_result
-from .executors import run_sweep as run_sweep
-from .spec import SweepPlan as SweepPlan
-from .spec import load_spec as load_spec
-from .spec import plan_sweep as plan_sweep
+from hkbproof.sweep.executors import SweepResult as SweepResult
+from hkbproof.sweep.executors import load_result as load_result
+from hkbproof.sweep.executors import run_sweep as run_sweep
+from hkbproof.sweep.spec import SweepPlan as SweepPlan
+from hkbproof.sweep.spec import load_spec as load_spec
+from hkbproof.sweep.spec import plan_sweep as plan_sweep

@@ -26,9 +26,9 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import InputError
-from ..io import write_atomic
-from .spec import STATUS, SweepPlan, compute_chunk, kernel_for
+from hkbproof.errors import InputError
+from hkbproof.io import write_atomic
+from hkbproof.sweep.spec import STATUS, SweepPlan, compute_chunk, kernel_for
 
 EXECUTORS = ("serial", "processes", "dask")
 Progress = Callable[[int, int], None]

@@ -30,12 +30,12 @@ import mmap
 import numpy as np
 import scipy.sparse as sp
 
-from ..couplings import COUPLINGS
-from ..errors import InputError
-from ..model import PARAMETER_NAMES, Network
-from ..simulate import record_length
-from . import unrolled
-from .lanes import LANES, Threaded, _integrate_lanes
+from hkbproof.errors import InputError
+from hkbproof.model.couplings import COUPLINGS
+from hkbproof.model.network import PARAMETER_NAMES, Network
+from hkbproof.simulation.integrate import record_length
+from hkbproof.sweep import unrolled
+from hkbproof.sweep.lanes import LANES, Threaded, _integrate_lanes
 
 # the integer each coupling's kernel branch is selected by (the registry's kernel_code)
 KIND_CODES = {kind: cls.kernel_code for kind, cls in COUPLINGS.items()}

@@ -11,10 +11,18 @@ import numba
 import numpy as np
 import scipy.sparse as sp
 
-from ..errors import DIVERGENCE_BOUND
-from ..model import Network
-from .kernels import KIND_CODES, BatchTrajectory, _csr_parts, coefficients, sample_buffer, sample_times, steps
-from .lanes import _FM
+from hkbproof.errors import DIVERGENCE_BOUND
+from hkbproof.model.network import Network
+from hkbproof.sweep.kernels import (
+    KIND_CODES,
+    BatchTrajectory,
+    _csr_parts,
+    coefficients,
+    sample_buffer,
+    sample_times,
+    steps,
+)
+from hkbproof.sweep.lanes import _FM
 
 
 def _stage_nodes(kind, mode, inp, z, al, be, ga, om2, c1, c2, indptr, indices, wts, unit, deg, invn,

@@ -18,7 +18,7 @@ from typing import Any
 import numba
 import numpy as np
 
-from ..errors import DIVERGENCE_BOUND
+from hkbproof.errors import DIVERGENCE_BOUND
 
 LANES = 64  # members per lane block.  Measured at N = 6: in the first round 64 > 128 > 32 > 16;
 # in the second 128 and 256 came out faster (256 by 20-30 %), but every batch is padded to a

@@ -46,7 +46,7 @@ import numpy as np
 import scipy.fft
 from rocket_fft import lowlevel as fft_lowlevel
 
-from . import kernels
+from hkbproof.sweep import kernels
 
 GROUP = 8  # cells per numba pass and per FFT call at a fast length
 EMBED_ROWS = 8  # records per FFT call of the embedded transform (twice as long); measured on the

@@ -37,13 +37,13 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
-from .. import graphs
-from ..couplings import COUPLINGS, Coupling, coupling_from_dict
-from ..errors import InputError, finite_number, unknown_key
-from ..io import MAX_T, network_from_dict, read_json, read_network_data
-from ..model import PARAMETER_NAMES, Network
-from . import kernels, unrolled
-from .metrics_batch import batch_metrics
+from hkbproof.errors import InputError, finite_number, unknown_key
+from hkbproof.io import MAX_T, network_from_dict, read_json, read_network_data
+from hkbproof.model import graphs
+from hkbproof.model.couplings import COUPLINGS, Coupling, coupling_from_dict
+from hkbproof.model.network import PARAMETER_NAMES, Network
+from hkbproof.sweep import kernels, unrolled
+from hkbproof.sweep.metrics_batch import batch_metrics
 
 METRICS = ("rho_g_mean", "rho_g_std", "rho_E", "rho_k", "eta_tail_max")
 

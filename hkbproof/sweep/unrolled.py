@@ -30,9 +30,9 @@ from pathlib import Path
 import numpy as np
 import scipy.sparse as sp
 
-from ..errors import DIVERGENCE_BOUND
-from ..io import write_atomic
-from .lanes import _FM, LANES, RESEED, STAGE, Threaded
+from hkbproof.errors import DIVERGENCE_BOUND
+from hkbproof.io import write_atomic
+from hkbproof.sweep.lanes import _FM, LANES, RESEED, STAGE, Threaded
 
 MAX_NODES = 16  # graphs it is generated for: the code grows with the coupling matrix's entries,
 MAX_ENTRIES = 160  # and so does the compile (paper-6, 36 entries: about 10 s)

@@ -1,0 +1,327 @@
+"""A network function of sum type for strong linear coupling, where the node-wise small gain
+cannot close (each node follows its neighbours: loop gain 1): the search, in floats.  The
+proof is `bounds_network_check.check_network`.
+
+    V(x) = sum_i N_i x_i^T P x_i = S xbar^T P xbar + sum_i N_i e_i^T P e_i,
+
+S = sum_i N_i, xbar the N_i-weighted mean and e_i = x_i - xbar: the mean (the averaged node)
+and the disagreement in one function, their exchange terms closing inside it.  Along
+eq. qvflc, with M = sym(P Gamma) positive definite,
+
+    dV/dt = sum_i N_i phi_i(x_i) - 2 x^T (L (x) M) x
+          <= sum_i N_i phi_i(x_i) - 2 lambda2 sum_i N_i (x_i - m)^T M (x_i - m),   m = xbar,
+
+phi_i(x) = 2 x^T P f_i(x) + 2 A |(P x)_2|, lambda2 <= lambda_2(L_N), the generalised
+eigenvalue of (L, D), D = diag(N_i) (x^T L x >= lambda2 sum_i N_i (x_i - xbar)^2).  On {V = R}
+we may add nu . sum_i N_i (x_i - m) = 0 and lam (V - R) = 0 for any nu, lam, so
+
+    dV/dt <= sum_i max over {N_i x^T P x <= R} of g_i(x, m),
+    g_i(x, m) = N_i [phi_i(x) - 2 lambda2 (x - m)^T M (x - m) + nu . (x - m) + lam (x^T P x - R / S)],
+
+separable in the nodes.  The means lie in {S m^T P m <= R} (convexity); we cut that set into
+cells, give each its own (nu, lam) (Nelder-Mead at its centre; a multiplier fixed in m would
+lose first order), and prove the node maxima with the cell's means as balls.  If every cell's
+maxima sum to < 0, dV/dt < 0 on {V = R}.  Node sets inside {V <= R} (`bounds_budget`) then make the box
+tight."""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+
+import numpy as np
+from scipy.optimize import minimize
+
+from hkbproof.bounds.budget import node_levels
+from hkbproof.bounds.node import own_rate
+from hkbproof.bounds.sets import Ellipse, NetworkCertificate, NetworkQuadratic, NodeData, node_data
+from hkbproof.model import graphs
+from hkbproof.model.network import Network
+from hkbproof.verified.intervals import arb, is_pos_definite
+
+STRICT = 1e-2  # the search asks for dV/dt < -STRICT * R at the sampled means (slack for the proof)
+# levels tried for the proof, as multiples of the smallest level at which the sampled function
+# closes: a higher level leaves more slack at the cost of a larger set (paper-6 under FSC c = 1
+# closes at 2x, not at 1.15x or 1.4x; under c = 3 at 4x, not below)
+RAISES = (1.15, 1.4, 2.0, 3.0, 4.0, 6.0)
+
+
+def lambda2_lower(network: Network) -> float:
+    """A lower bound of lambda_2(L_N), proven: L - l (D - d d^T / S) with its last row and
+    column removed is positive definite (arb LDL^T), hence x^T L x >= l sum_i N_i (x_i - xbar)^2
+    for all x (both sides are invariant under x -> x + t 1).  0 when none is proven."""
+    lam = graphs.lambda2(network.adjacency)
+    d = network.neighbour_counts.astype(float)
+    lap = graphs.laplacian(network.adjacency)
+    for shrink in (1e-6, 1e-4, 1e-2, 1e-1):
+        low = lam * (1 - shrink)
+        m = lap - low * (np.diag(d) - np.outer(d, d) / d.sum())
+        if low > 0 and is_pos_definite(m[:-1, :-1]):
+            return float(low)
+    return 0.0
+
+
+def coupling_metric(network: Network, p: np.ndarray) -> np.ndarray | None:
+    """M = sym(P Gamma) when it is positive definite (floats; re-proven by the check), else None."""
+    g = network.coupling.gamma()
+    if g is None or not g.any():
+        return None
+    m = 0.5 * (p @ g + (p @ g).T)
+    return m if np.linalg.eigvalsh(m).min() > 1e-9 * np.abs(m).max() else None
+
+
+@dataclasses.dataclass(frozen=True)
+class _Problem:
+    """Everything the float bound needs for one (P, R), stacked over the nodes: the sampled
+    regions x (N, G, 2), N_i phi_i there, N_i x^T P x; M, lambda2, S.  Node maxima are refined
+    around the best samples (a coarse grid alone misses them, and the multipliers would
+    exploit the holes)."""
+
+    ell: Ellipse
+    level: float
+    m: np.ndarray
+    lam2: float
+    s: float
+    x: np.ndarray
+    base: np.ndarray
+    w: np.ndarray
+    counts: np.ndarray
+    params: tuple[np.ndarray, ...]  # alpha, beta, gamma, omega^2, amplitude, each (N, 1)
+    step: np.ndarray
+
+    def _g(self, x: np.ndarray, base: np.ndarray, w: np.ndarray, mean: np.ndarray, mult: np.ndarray) -> np.ndarray:
+        d = x - mean
+        quad = np.einsum("nij,jk,nik->ni", d, self.m, d)
+        n = self.counts[:, None]
+        return base + n * (-2 * self.lam2 * quad + d @ mult[:2]) + mult[2] * (w - n * self.level / self.s)
+
+    def node_maxima(self, mean: np.ndarray, mult: np.ndarray) -> np.ndarray:
+        """max of g_i(., mean) over each node's region (N,): grid, then three local refinements."""
+        vals = self._g(self.x, self.base, self.w, mean, mult)
+        best = vals.max(axis=1)
+        top = np.argsort(vals, axis=1)[:, -4:]
+        # the mean itself is a candidate (the synchronised state: near the boundary of the means it is
+        # the only configuration, and without it the sampled dual is unbounded)
+        centres = np.concatenate([np.take_along_axis(self.x, top[..., None], axis=1),
+                                  np.broadcast_to(mean, (len(self.counts), 1, 2))], axis=1)
+        step = self.step
+        offs = np.stack(np.meshgrid(np.linspace(-1, 1, 5), np.linspace(-1, 1, 5)), -1).reshape(-1, 2)
+        alpha, beta, gamma, om2, amp = self.params
+        zero = np.zeros_like(alpha)
+        for _ in range(3):
+            pts = (centres[:, :, None, :] + step[:, None, None, None] * offs[None, None]).reshape(len(step), -1, 2)
+            w = self.counts[:, None] * self.ell.value(pts)
+            rate, _, g2 = own_rate(self.ell.shape, (alpha, beta, gamma, om2, zero, zero, zero, zero),
+                                   pts[..., 0], pts[..., 1], np.square)
+            base = self.counts[:, None] * (rate + amp * np.abs(g2))
+            vals = np.where(w <= self.level, self._g(pts, base, w, mean, mult), -np.inf)
+            best = np.maximum(best, vals.max(axis=1))
+            top = np.argsort(vals, axis=1)[:, -4:]
+            centres, step = np.take_along_axis(pts, top[..., None], axis=1), step / 2.5
+        return best
+
+    def bound(self, mean: np.ndarray, mult: np.ndarray) -> float:
+        """sum_i max over node i's region of g_i(x, mean) for mult = (nu1, nu2, lam)."""
+        return float(self.node_maxima(mean, mult).sum())
+
+    def node_max_over(self, means: Sequence[np.ndarray], mult: np.ndarray) -> np.ndarray:
+        """Per node, the max over its region and the given means of g_i (the float screen of a box)."""
+        return np.max([self.node_maxima(mean, mult) for mean in means], axis=0)
+
+    def best(self, mean: np.ndarray, start: np.ndarray) -> tuple[float, np.ndarray]:
+        """The multiplier minimising the bound at `mean` (Nelder-Mead from `start` and from 0)."""
+        out: tuple[float, np.ndarray] | None = None
+        for s0 in (start, np.zeros(3)) if np.any(start) else (start,):
+            simplex = s0 + np.vstack([np.zeros(3), np.diag([1.0, 1.0, 0.3])])
+            res = minimize(lambda v: self.bound(mean, v), s0, method="Nelder-Mead",
+                           options={"maxfev": 150, "xatol": 1e-7, "fatol": 1e-7 * self.level,
+                                    "initial_simplex": simplex})
+            if out is None or res.fun < out[0]:
+                out = (float(res.fun), np.asarray(res.x))
+            if out[0] < -STRICT * self.level:
+                break
+        assert out is not None
+        return out
+
+
+def problem(network: Network, ell: Ellipse, lam2: float, level: float) -> _Problem:
+    m = coupling_metric(network, ell.Q)
+    assert m is not None
+    inner = ell.with_level(1.0).boundary(np.linspace(0.0, 2 * np.pi, 48, endpoint=False))
+    outer = ell.with_level(1.0).boundary(np.linspace(0.0, 2 * np.pi, 192, endpoint=False))
+    unit = np.concatenate([(np.linspace(0.0, 0.9, 10))[:, None, None] * inner[None],
+                           np.array([0.96, 1.0])[:, None, None] * outer[None]], axis=None).reshape(-1, 2)
+    counts = network.neighbour_counts.astype(float)
+    x = np.sqrt(level / counts)[:, None, None] * unit[None]
+    col = [getattr(network, k)[:, None] for k in ("alpha", "beta", "gamma", "omega_squared")]
+    amp = np.full_like(col[0], network.entrainment.amplitude if network.entrainment is not None else 0.0)
+    zero = np.zeros_like(col[0])
+    rate, _, g2 = own_rate(ell.shape, (*col, zero, zero, zero, zero), x[..., 0], x[..., 1], np.square)
+    base = counts[:, None] * (rate + amp * np.abs(g2))
+    step = np.sqrt(level / counts) * min(ell.with_level(1.0).box()) / 12
+    return _Problem(ell=ell, level=level, m=m, lam2=lam2, s=float(counts.sum()), x=x, base=base,
+                    w=counts[:, None] * ell.value(x), counts=counts, params=(*col, amp), step=step)
+
+
+def mean_of(prob: _Problem, s: float, theta: float) -> np.ndarray:
+    """The mean at polar coordinates (s, theta) of {S m^T P m <= R}."""
+    return s * prob.ell.with_level(prob.level / prob.s).boundary(np.array(theta))
+
+
+def closes(prob: _Problem) -> bool:
+    """The sampled bound is < -STRICT R at sampled means (the boundary densely, the inside coarsely)."""
+    start = np.zeros(3)
+    for mean in sample_means(prob):
+        val, start = prob.best(mean, start)
+        if val >= -STRICT * prob.level:
+            return False
+    return True
+
+
+def smallest_level(network: Network, ell: Ellipse, lam2: float, floor: float) -> float | None:
+    """The smallest R >= floor, in steps of 1.25 from S times the averaged node's own smallest
+    invariant level in this shape (the worst case of V is the synchronised state), at which
+    the sampled bound closes."""
+    from hkbproof.bounds.node import smallest_level as node_level
+
+    guess = node_level(network, averaged_node(network), ell.shape, None, 1e-9)
+    level = max(floor, float(network.neighbour_counts.sum()) * (guess or 1.0))
+    for _ in range(8):
+        if closes(problem(network, ell, lam2, level)):
+            return level
+        level *= 1.25
+    return None
+
+
+def multipliers(network: Network, prob: _Problem) -> tuple[list[tuple[float, float, float]],
+                                                          list[tuple[float, ...]]] | None:
+    """Multipliers and proven node bounds such that every mean is covered (claim 4 of
+    `bounds_network_check`): start at the sampled means, then add one at the centre of each
+    cluster of boxes the cover could not prove, a few rounds.  None if it does not close."""
+    from hkbproof.bounds.network_check import mean_cover, metric_balls, node_maximum
+
+    cset = NetworkQuadratic(node_set=prob.ell.with_level(prob.level), counts=tuple(int(c) for c in prob.counts))
+    p = (arb(prob.ell.q11), arb(prob.ell.q12), arb(prob.ell.q22))
+    m = metric_balls(network, p)
+    if m is None:
+        return None
+    mults: list[tuple[float, float, float]] = []
+    targets: list[tuple[float, ...]] = []
+
+    def add(mean: np.ndarray, start: np.ndarray) -> tuple[float, np.ndarray]:
+        val, mu = prob.best(mean, start)
+        eta = mu[:2] + 4 * prob.lam2 * prob.m @ mean  # the node maxima then no longer depend on the mean
+        mult = (float(eta[0]), float(eta[1]), float(mu[2]))
+        tol = max(-val, 1e-3 * prob.level) / (4 * network.N)
+        ups = [node_maximum(network, i, cset, prob.lam2, p, m, mult, tol).upper for i in range(network.N)]
+        mults.append(mult)
+        targets.append(tuple(float(np.nextafter(u, np.inf)) for u in ups))
+        return val, mu
+
+    start = np.zeros(3)
+    for mean in sample_means(prob):
+        start = add(mean, start)[1]
+    before = np.inf
+    for _ in range(6):
+        cert = NetworkCertificate(set=cset, lambda2=prob.lam2, multipliers=tuple(mults), targets=tuple(targets),
+                                  node_levels=())
+        res, bad = mean_cover(network, cert, p, m, max_depth=6)
+        if res.ok:
+            return mults, targets
+        if len(bad) >= 0.7 * before:
+            return None  # the added multipliers stopped helping: too little slack at this R
+        before = len(bad)
+        centres = 0.5 * (bad.lo + bad.hi)
+        width = 4 * float(np.max(bad.hi[0] - bad.lo[0]))
+        _, first = np.unique(np.round(centres / width), axis=0, return_index=True)
+        for k in first[:30]:
+            if add(_inside(prob, centres[k]), np.zeros(3))[0] >= 0:
+                return None  # even the float bound is not negative there: R is too small, not the multipliers
+    return None
+
+
+def sample_means(prob: _Problem) -> list[np.ndarray]:
+    """The means the level search samples: the boundary of S m^T P m <= R densely, the inside coarsely
+    (upper half: the lower half is the same problem with eta -> -eta)."""
+    pts = []  # (not on the boundary itself: only the synchronised state has such a mean, and the samples miss it)
+    for s in (0.999, 0.9, 0.5, 0.0):
+        for theta in (np.linspace(0, np.pi, 9)[:-1] if s > 0 else [0.0]):
+            pts.append(mean_of(prob, s, theta))
+    return pts
+
+
+def _inside(prob: _Problem, mean: np.ndarray) -> np.ndarray:
+    """`mean` pulled radially into {S m^T P m <= R} when it lies outside."""
+    ratio = prob.s * float(prob.ell.value(mean)) / (0.999 * prob.level)
+    return mean / np.sqrt(ratio) if ratio > 1 else mean
+
+
+def averaged_node(network: Network) -> NodeData:
+    """The N_i-weighted averaged node (the mean's own dynamics when the nodes agree), uncoupled."""
+    w = network.neighbour_counts / network.neighbour_counts.sum()
+    nd = node_data(network)[0]
+    return dataclasses.replace(nd, alpha=float(w @ network.alpha), beta=float(w @ network.beta),
+                               gamma=float(w @ network.gamma), omega=float(np.sqrt(w @ network.omega_squared)),
+                               own=np.zeros((2, 2)), neighbours=(), weights=())
+
+
+def shapes(network: Network) -> list[Ellipse]:
+    """Candidate P: the averaged node's own best invariant ellipse (the worst case of V is the
+    synchronised state), then an energy-like ellipse."""
+    from hkbproof.bounds.node import _starts, best_set
+
+    nd = averaged_node(network)
+    out = []
+    found = best_set(network, nd, None, None, _starts(nd), (1.0, 1.0), 80)
+    if found is not None:
+        e = found[0]
+        out.append(Ellipse(q11=e.q11 / e.q22, q12=e.q12 / e.q22, q22=1.0, level=1.0))
+    w2 = nd.omega**2
+    out.append(Ellipse(q11=4 * w2, q12=0.15 * np.sqrt(4 * w2), q22=1.0, level=1.0))
+    return out
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class NetworkSearch:
+    certificate: NetworkCertificate | None
+    reason: str | None
+
+
+def search_network(network: Network, *, contain_x0: bool = True) -> NetworkSearch:
+    """Search P = [[k, rho sqrt(k)], [rho sqrt(k), 1]] on a grid and the smallest R for each;
+    certify the one whose box (max over nodes) has the smallest area."""
+    g = network.coupling.gamma()
+    if g is None or not g.any():
+        return NetworkSearch(certificate=None, reason="the network function needs a linear coupling")
+    lam2 = lambda2_lower(network)
+    if lam2 <= 0:
+        return NetworkSearch(certificate=None, reason="lambda_2(L_N) is not proven positive (disconnected graph?)")
+    counts = network.neighbour_counts
+    found: list[tuple[float, Ellipse, float]] = []
+    for ell in shapes(network):
+        if found:
+            break  # the first shape that closes (the averaged node's own) is kept
+        if coupling_metric(network, ell.Q) is None:
+            continue
+        floor = float(counts @ ell.value(network.x0)) * 1.001 if contain_x0 else 1e-6
+        level = smallest_level(network, ell, lam2, max(floor, 1e-6))
+        if level is not None:
+            boxes = np.array(NetworkQuadratic(node_set=ell.with_level(level), counts=tuple(counts)).node_boxes())
+            found.append((float(boxes[:, 0].max() * boxes[:, 1].max()), ell, level))
+    if not found:
+        return NetworkSearch(certificate=None, reason=(
+            "no network function sum_i N_i x_i^T P x_i closes: for every P tried (sym(P Gamma) positive definite), "
+            "dV/dt is not negative on any level set up to the largest tried"))
+    for _, ell, level in sorted(found, key=lambda f: f[0])[:2]:
+        for raise_ in RAISES:
+            prob = problem(network, ell, lam2, level * raise_)
+            found_mults = multipliers(network, prob)
+            if found_mults is not None:
+                cand = NetworkQuadratic(node_set=ell.with_level(prob.level), counts=tuple(int(c) for c in counts))
+                return NetworkSearch(certificate=NetworkCertificate(
+                    set=cand, lambda2=lam2, multipliers=tuple(found_mults[0]), targets=tuple(found_mults[1]),
+                    node_levels=node_levels(network, cand, strict=STRICT, contain_x0=contain_x0)), reason=None)
+    return NetworkSearch(certificate=None, reason=(
+        "the sampled network function closed, but its proof did not: some means kept a positive bound "
+        f"after six rounds of added multipliers, at every level tried ({', '.join(f'{r:g}' for r in RAISES)} "
+        "times the smallest that closes)"))

@@ -1,0 +1,269 @@
+"""The rigorous re-check of a `NetworkCertificate` (bounds_network), in arb, independent of
+the search: every claim is proven again from the certificate's floats.
+
+1. lambda2 <= lambda_2(L_N): L - lambda2 (D - d d^T / S), last row and column removed, is
+   positive definite (LDL^T in arb).
+2. M = sym(P Gamma) is positive definite (Sylvester in arb, Gamma as balls).
+3. For every multiplier k and node i, h_i < targets[k][i] on the whole region
+   {N_i x^T P x <= R}: a cover of its bounding box by boxes (those certainly outside the
+   region dropped), h bounded by the mean-value form h(c) + grad h(X) . (X - c).
+4. Every mean m of the set (S m^T P m <= R) has a multiplier, with eta or -eta, for which
+   sum_i targets[k][i] + 2 lambda2 S m^T M m -/+ S eta . m - lam R < 0: a cover of the means'
+   bounding box (boxes certainly outside S m^T P m <= R dropped).  On a box that straddles the
+   boundary we prove the larger tau (R - S m^T P m) + (the bound) < 0 for some tau >= 0 of a
+   fixed list: it is >= the bound on the means and small outside them.  The sign: phi_i is even
+   (f_i is odd, |.| is even), so h_i(-x; -eta) = h_i(x; eta) on the symmetric region and a
+   target for eta is one for -eta.
+5. Every node set x_i^T P x_i <= r_i below the trivial R / N_i satisfies its boundary
+   condition with the budget input bound (a cover of its level curve).
+
+3 and 4 give dV/dt < 0 on {V = R} (`bounds_network`), 5 gives dW_i/dt < 0 on {W_i = r_i}
+within K, so K is forward invariant (`bounds.THEOREM_NETWORK`)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from hkbproof.bounds.check import NodeBalls, NodeCheck, cover_level_curve, exact_ball, node_balls
+from hkbproof.bounds.node import field_rate_gradient, own_rate
+from hkbproof.bounds.sets import NetworkCertificate, NetworkQuadratic
+from hkbproof.model import graphs
+from hkbproof.model.network import Network
+from hkbproof.verified.intervals import (
+    Cells,
+    CoverResult,
+    MaxResult,
+    arb,
+    ball,
+    cholesky_2x2,
+    cover,
+    is_pos_definite,
+    maximise,
+    pos_definite_2x2,
+    sqr,
+    uncovered,
+    upper,
+)
+
+Q3 = tuple[arb, arb, arb]
+GRID = 16  # first boxes per axis of a node's region and of the means
+
+
+def check_lambda2(network: Network, low: float) -> bool:
+    """Claim 1: x^T L x >= low sum_i N_i (x_i - xbar)^2 for all x."""
+    d = network.neighbour_counts.astype(float)
+    m = graphs.laplacian(network.adjacency) - low * (np.diag(d) - np.outer(d, d) / d.sum())
+    return bool(low >= 0 and is_pos_definite(m[:-1, :-1]))
+
+
+def metric_balls(network: Network, p: Q3) -> Q3 | None:
+    """Claim 2: M = sym(P Gamma) as balls, or None unless it is positive definite for certain."""
+    g = network.coupling.gamma()
+    if g is None:
+        return None
+    g11, g12, g21, g22 = (exact_ball(float(v)) for v in g.ravel())
+    p11, p12, p22 = p
+    a12, a21 = p11 * g12 + p12 * g22, p12 * g11 + p22 * g21
+    m = (p11 * g11 + p12 * g21, (a12 + a21) / 2, p12 * g12 + p22 * g22)
+    return m if pos_definite_2x2(*m) else None
+
+
+def _quad(q: Q3, x1: arb, x2: arb) -> arb:
+    return q[0] * sqr(x1) + 2 * q[1] * x1 * x2 + q[2] * sqr(x2)
+
+
+def _box(q: tuple[float, float, float], level: float) -> Cells:
+    """The bounding box of {x^T Q x <= level} (half-widths rounded up, from arb), in GRID^2 boxes."""
+    q11, q12, q22, r = (arb(v) for v in (*q, level))
+    det = q11 * q22 - q12 * q12
+    p, v = upper((r * q22 / det).sqrt()), upper((r * q11 / det).sqrt())
+    return Cells.grid([-p, -v], [p, v], GRID)
+
+
+def node_bound(network: Network, i: int, cset: NetworkQuadratic, lambda2: float, p: Q3, m: Q3,
+               mult: tuple[float, float, float]) -> tuple[Callable[[Cells], np.ndarray], Callable[[Cells], np.ndarray]]:
+    """(upper_of, centre_value) of h_i over boxes of node i's region; boxes certainly outside
+    the region get -inf (they hold no state)."""
+    nb = node_balls(network, i)
+    params = (*nb.params[:4], arb(0), arb(0), arb(0), arb(0))  # the coupling is in the -2 lambda2 M term
+    count = int(network.neighbour_counts[i])
+    eta1, eta2, lam = (arb(v) for v in mult)
+    lam2, region = arb(lambda2), arb(cset.level) / count
+
+    def value(x1: arb, x2: arb) -> arb:  # h_i without the entrainment term
+        rate = own_rate(p, params, x1, x2, sqr)[0]
+        return count * (rate - 2 * lam2 * _quad(m, x1, x2) + eta1 * x1 + eta2 * x2 + lam * _quad(p, x1, x2))
+
+    def grad(x1: arb, x2: arb) -> tuple[arb, arb]:
+        d1, d2 = field_rate_gradient(p, params, x1, x2, sqr)
+        return (count * (d1 - 4 * lam2 * (m[0] * x1 + m[1] * x2) + eta1 + 2 * lam * (p[0] * x1 + p[1] * x2)),
+                count * (d2 - 4 * lam2 * (m[1] * x1 + m[2] * x2) + eta2 + 2 * lam * (p[1] * x1 + p[2] * x2)))
+
+    def entrain(x1: arb, x2: arb) -> arb:
+        return count * nb.amplitude * abs(2 * (p[1] * x1 + p[2] * x2))
+
+    def upper_of(cells: Cells) -> np.ndarray:
+        out = np.empty(len(cells))
+        for c in range(len(cells)):
+            x1, x2 = ball(cells.lo[c, 0], cells.hi[c, 0]), ball(cells.lo[c, 1], cells.hi[c, 1])
+            if _quad(p, x1, x2) > region:
+                out[c] = -np.inf
+                continue
+            c1, c2 = arb(float(x1.mid())), arb(float(x2.mid()))
+            g1, g2 = grad(x1, x2)
+            mean_value = value(c1, c2) + g1 * (x1 - c1) + g2 * (x2 - c2)
+            out[c] = upper(mean_value + entrain(x1, x2))
+        return out
+
+    pf = np.array([[float(p[0].mid()), float(p[1].mid())], [float(p[1].mid()), float(p[2].mid())]])
+    mf = np.array([[float(m[0].mid()), float(m[1].mid())], [float(m[1].mid()), float(m[2].mid())]])
+    fparams = tuple(float(v.mid()) for v in params)
+    amp, limit = float(nb.amplitude.mid()), float(region.mid())
+
+    def centre_value(cells: Cells) -> np.ndarray:  # floats: only to prune, never part of the bound
+        x = 0.5 * (cells.lo + cells.hi)
+        rate, _, g2 = own_rate((pf[0, 0], pf[0, 1], pf[1, 1]), fparams, x[:, 0], x[:, 1], np.square)
+        qp, qm = np.einsum("ij,jk,ik->i", x, pf, x), np.einsum("ij,jk,ik->i", x, mf, x)
+        val = count * (rate - 2 * lambda2 * qm + x @ np.asarray(mult[:2]) + mult[2] * qp + amp * np.abs(g2))
+        return np.where(qp <= limit, val, -np.inf)
+
+    return upper_of, centre_value
+
+
+def node_maximum(network: Network, i: int, cset: NetworkQuadratic, lambda2: float, p: Q3, m: Q3,
+                 mult: tuple[float, float, float], tol: float) -> MaxResult:
+    """A rigorous upper bound of max h_i (what the search proposes as target)."""
+    up, centre = node_bound(network, i, cset, lambda2, p, m, mult)
+    return maximise(_box(cset.node_set.shape, cset.level / cset.counts[i]), up, centre, tol=tol, max_depth=9,
+                    max_cells=20_000)
+
+
+def target_holds(network: Network, i: int, cset: NetworkQuadratic, lambda2: float, p: Q3, m: Q3,
+                 mult: tuple[float, float, float], target: float) -> CoverResult:
+    """Claim 3 for one multiplier and node."""
+    up, _ = node_bound(network, i, cset, lambda2, p, m, mult)
+    return cover(_box(cset.node_set.shape, cset.level / cset.counts[i]), lambda cells: up(cells) < target,
+                 max_depth=9, max_cells=40_000)
+
+
+def mean_cover(network: Network, cert: NetworkCertificate, p: Q3, m: Q3, *,
+               max_depth: int = 7) -> tuple[CoverResult, Cells]:
+    """Claim 4; also returns the boxes of means left unproven (where the search adds a multiplier)."""
+    s = arb(int(network.neighbour_counts.sum()))
+    level, lam2 = arb(cert.set.level), arb(cert.lambda2)
+    share = level / s
+    sums = np.array([float(sum(row)) for row in cert.targets])
+    mults = np.array(cert.multipliers)
+    arb_sums = [sum((arb(t) for t in row), arb(0)) for row in cert.targets]
+    arb_mults = [tuple(arb(v) for v in mu) for mu in cert.multipliers]
+    mf = np.array([[float(m[0].mid()), float(m[1].mid())], [float(m[1].mid()), float(m[2].mid())]])
+    sf, lf = float(s.mid()), cert.lambda2
+    tau0 = 2 * lf * float(np.linalg.eigvals(np.linalg.solve(cert.set.node_set.Q, mf)).real.max())
+    taus = [arb(0)] + [arb(f * tau0) for f in (1.0, 3.0, 10.0)]
+
+    def check(cells: Cells) -> np.ndarray:
+        out = np.zeros(len(cells), dtype=bool)
+        for c in range(len(cells)):
+            m1, m2 = ball(cells.lo[c, 0], cells.hi[c, 0]), ball(cells.lo[c, 1], cells.hi[c, 1])
+            if _quad(p, m1, m2) > share:
+                out[c] = True  # no mean here
+                continue
+            centre = 0.5 * (cells.lo[c] + cells.hi[c])
+            lin = sf * (mults[:, :2] @ centre)
+            est = sums + 2 * lf * sf * centre @ mf @ centre - np.abs(lin) - mults[:, 2] * cert.set.level
+            common = 2 * lam2 * s * _quad(m, m1, m2)
+            slack = level - s * _quad(p, m1, m2)  # >= 0 on the means
+            for k in np.argsort(est)[:4]:  # the most promising multipliers first
+                e1, e2, lam = arb_mults[k]
+                sign = 1 if lin[k] > 0 else -1
+                value = arb_sums[k] + common - sign * s * (e1 * m1 + e2 * m2) - lam * level
+                if any(value + tau * slack < 0 for tau in (taus if slack.contains(0) or slack < 0 else taus[:1])):
+                    out[c] = True
+                    break
+        return out
+
+    return uncovered(_box(cert.set.node_set.shape, cert.set.level / float(s.mid())), check, max_depth=max_depth,
+                     max_cells=400_000)
+
+
+def budget_bound(mu: float, weights: list[arb], caps: list[arb], counts: list[arb], budget: arb) -> arb:
+    """The water-filling dual bound of `bounds_budget.budget_dual`, in arb."""
+    if mu <= 0:
+        return sum((w * r.sqrt() for w, r in zip(weights, caps, strict=True)), arb(0))
+    a_mu = arb(mu)
+    total = a_mu * budget
+    for w, r, n in zip(weights, caps, counts, strict=True):
+        clamped = w >= 2 * a_mu * n * r.sqrt()  # the maximiser sqrt(t) = w / (2 mu n) lies beyond sqrt(r)
+        total += w * r.sqrt() - a_mu * n * r if clamped else w * w / (4 * a_mu * n)
+    return total
+
+
+def check_node_in_network(network: Network, i: int, cert: NetworkCertificate) -> NodeCheck:
+    """Claim 5 for node i."""
+    from hkbproof.bounds.budget import budget_mu
+
+    node = network.node_ids[i]
+    count = int(network.neighbour_counts[i])
+    r_i = cert.node_levels[i]
+    if r_i * count >= cert.set.level:
+        return NodeCheck(node=node, ok=True, cells=0, depth=0, detail="level R / N_i: implied by V <= R")
+    nb = node_balls(network, i)
+    caps = [arb(cert.node_levels[j]) for j in nb.neighbours]
+    ncounts = [arb(int(network.neighbour_counts[j])) for j in nb.neighbours]
+    budget = arb(cert.set.level) - count * arb(r_i)
+    mu = budget_mu([float(w.mid()) for w in nb.weights], [cert.node_levels[j] for j in nb.neighbours],
+                   [float(network.neighbour_counts[j]) for j in nb.neighbours], float(budget.mid()))
+    g_bound = budget_bound(mu, nb.weights, caps, ncounts, budget)
+    ell = cert.set.node_set
+    chol = cholesky_2x2(*ell.shape)
+    one = NodeBalls(nb.params, [0], [arb(1)], nb.gamma, nb.amplitude)  # one "neighbour": P at radius G_i
+    data = [(*chol, g_bound)]
+    q, radius = (arb(ell.q11), arb(ell.q12), arb(ell.q22)), arb(r_i).sqrt()
+
+    res = cover_level_curve(network, one, q, chol, radius, data)
+    return NodeCheck(node=node, ok=res.ok, cells=res.cells, depth=res.depth,
+                     detail="dW/dt < 0 on the whole level curve (budget input bound)" if res.ok else "not proven")
+
+
+def check_network(network: Network, cert: NetworkCertificate) -> tuple[tuple[str, bool, str], ...]:
+    """Every claim re-proven in arb: rows (claim, passed, detail), up to the first that fails;
+    the certificate holds iff all pass."""
+    rows: list[tuple[str, bool, str]] = []
+    p: Q3 = (arb(cert.set.node_set.q11), arb(cert.set.node_set.q12), arb(cert.set.node_set.q22))
+    lam_ok = check_lambda2(network, cert.lambda2)
+    rows.append(("lambda_2(L_N) lower bound", lam_ok, f"{cert.lambda2:.8g} (LDL^T in arb)"))
+    m = metric_balls(network, p)
+    rows.append(("sym(P Gamma) positive definite", m is not None, "Sylvester in arb"))
+    shapes_ok = len(cert.targets) == len(cert.multipliers) > 0 and all(len(t) == network.N for t in cert.targets)
+    rows.append(("one target per multiplier and node", shapes_ok, f"{len(cert.multipliers)} multipliers"))
+    if m is None or not lam_ok or not shapes_ok:
+        return tuple(rows)
+    bad: list[str] = []
+    used = 0
+    for k, mult in enumerate(cert.multipliers):
+        for i in range(network.N):
+            res = target_holds(network, i, cert.set, cert.lambda2, p, m, mult, cert.targets[k][i])
+            used += res.cells
+            if not res.ok:
+                bad.append(f"multiplier {k}, node {network.node_ids[i]!r}")
+                break
+        if bad:
+            break
+    rows.append(("node maxima below their targets", not bad,
+                 f"{used} cells" + (f"; not proven: {bad[0]}" if bad else "")))
+    if bad:
+        return tuple(rows)  # the first claim that fails ends the check
+    res, _ = mean_cover(network, cert, p, m)
+    rows.append(("a multiplier for every mean", res.ok, f"{res.cells} cells"))
+    if not res.ok:
+        return tuple(rows)
+    for i in range(network.N):
+        nc = check_node_in_network(network, i, cert)
+        rows.append((f"node {nc.node!r} boundary in K", nc.ok, f"{nc.detail} ({nc.cells} cells)"))
+    return tuple(rows)
+
+
+def passed(rows: tuple[tuple[str, bool, str], ...]) -> bool:
+    return bool(rows) and all(ok for _, ok, _ in rows)

@@ -1,0 +1,2 @@
+"""Recordings of people moving: reading them (`recordings`) and preparing them for the
+metrics (`preprocess`)."""

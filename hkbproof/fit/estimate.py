@@ -1,0 +1,298 @@
+"""From a recording to an HKB network: per-person parameters, the coupling, the protocol.
+
+`fit_recording` takes a `Recording` (uniform grid) and, on the given graph or the complete
+graph, fits every protocol that positions alone can identify (`fit_protocols`):
+
+* NC, PSC (eq. gsipvc) and HKB (eq. gshkbc) act on the acceleration only, so the velocity is
+  the derivative of the position and eq. networkeq is linear in (alpha_i, beta_i, gamma_i,
+  omega_i^2) and in the coupling's coefficients: weighted least squares;
+* FSC (eq. gsldc) moves the position too: its velocity state is hidden, and its strength c
+  is found by profiling (for each c the rest is linear), Gamma = (1, 1);
+* HKB's a, b, c enter only as c a and c b: the fit normalises |a| = 1 and says that a is
+  set by the normalisation, not by the data.
+
+Velocity and acceleration come from a Savitzky-Golay filter (`preprocess.derivatives`, order
+4, window a quarter of the shortest movement period; the samples within half a window of
+either end, where the filter extrapolates, are not fitted).  The protocol is chosen by
+blocked cross-validation in time (`fit_protocols.choose`); all are reported.
+
+A parameter is *identifiable* when its 95 % interval is tighter than +-50 % of its value
+(relative standard error <= 1/4: `RSE_IDENTIFIABLE`); one that is not is reported as such,
+not as a number, though the fitted network needs a value and keeps the estimate.  The
+fitted network is then simulated (DOP853) from the record's first state over the record's
+duration and its metrics set beside the measured ones.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import numpy as np
+
+from hkbproof.data import preprocess
+from hkbproof.data.recordings import Recording
+from hkbproof.errors import InputError, SimulationDiverged
+from hkbproof.fit import protocols as fp
+from hkbproof.model.couplings import COUPLING_KINDS, COUPLINGS, Coupling
+from hkbproof.model.network import PARAMETER_NAMES, Network
+from hkbproof.simulation.experiment import MetricSettings, SimulationResult, run_simulation
+from hkbproof.simulation.metrics import SyncMetrics, sync_metrics
+
+RSE_IDENTIFIABLE = 0.25
+FIT_KINDS = ("auto", *COUPLING_KINDS)
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class FitSettings:
+    """`coupling`: 'auto' (chosen by cross-validation) or a kind to use whatever the scores;
+    `window` (s) and `order` of the Savitzky-Golay derivatives (None: `period_fraction`, a
+    quarter, of the shortest period); `folds` of the blocked cross-validation; `metrics` for the measured and
+    simulated metrics (surrogates, seed, level); `simulate` the fitted network or not."""
+
+    coupling: str = "auto"
+    window: float | None = None
+    period_fraction: float = preprocess.SG_PERIOD_FRACTION
+    order: int = preprocess.SG_ORDER
+    folds: int = 5
+    metrics: MetricSettings = dataclasses.field(default_factory=MetricSettings)
+    simulate: bool = True
+
+    def __post_init__(self) -> None:
+        if self.coupling not in FIT_KINDS:
+            raise InputError(f"`coupling` {self.coupling!r}: expected one of {', '.join(FIT_KINDS)}")
+        if self.window is not None and not (np.isfinite(self.window) and self.window > 0):
+            raise InputError(f"`window` {self.window!r}: expected a positive duration in s")
+        if not 0 < self.period_fraction <= 1:
+            raise InputError(f"period fraction {self.period_fraction!r}: expected a fraction in (0, 1]")
+        if not 2 <= self.order <= 6:
+            raise InputError(f"Savitzky-Golay order {self.order}: expected 2 to 6 (the acceleration needs >= 2)")
+        if not 3 <= self.folds <= 20:
+            raise InputError(f"`folds` {self.folds}: expected 3 to 20")
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Estimate:
+    """A fitted number with its standard error and whether the data identify it."""
+
+    value: float
+    stderr: float | None
+    identifiable: bool
+    note: str = ""
+
+
+def _estimate(value: float, se: float | None, note: str = "", fixed: bool = False) -> Estimate:
+    ok = (not fixed and se is not None and np.isfinite(se) and value != 0
+          and se <= RSE_IDENTIFIABLE * abs(value))
+    return Estimate(value=float(value), stderr=None if se is None or not np.isfinite(se) else float(se),
+                    identifiable=bool(ok), note=note)
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True, eq=False)
+class NodeFit:
+    """One person's parameters; `residual` is the rms acceleration residual over the rms
+    acceleration (0 a perfect fit)."""
+
+    id: str
+    params: dict[str, Estimate]
+    residual: float
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"id": self.id, **{k: e.value for k, e in self.params.items()},
+                "stderr": {k: e.stderr for k, e in self.params.items()},
+                "identifiable": {k: e.identifiable for k, e in self.params.items()},
+                "notes": {k: e.note for k, e in self.params.items() if e.note},
+                "residual": self.residual}
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True, eq=False)
+class ProtocolResult:
+    """One protocol as fitted: its coupling (strengths, each an Estimate), nodes, CV score."""
+
+    fit: fp.ProtocolFit
+    strengths: dict[str, Estimate]
+    nodes: tuple[NodeFit, ...]
+
+    @property
+    def kind(self) -> str:
+        return self.fit.kind
+
+    @property
+    def coupling(self) -> Coupling:
+        return self.fit.coupling
+
+    def to_dict(self) -> dict[str, Any]:
+        cls = COUPLINGS[self.kind]
+        se = np.sqrt(np.maximum(np.diag(self.fit.coupling_cov()), 0))
+        return {"kind": self.kind, "cv_error": self.fit.cv_error, "cv_folds": self.fit.cv_folds.tolist(),
+                **{k: e.value for k, e in self.strengths.items()},
+                "stderr": {k: e.stderr for k, e in self.strengths.items()},
+                "identifiable": {k: e.identifiable for k, e in self.strengths.items()},
+                "coefficients": {name: {"value": float(v), "stderr": float(s)}
+                                 for name, v, s in zip(cls.coefficients, self.fit.theta, se, strict=True)},
+                "normalisation": cls.normalisation}
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True, eq=False)
+class FitResult:
+    """Everything `hkbproof fit` reports."""
+
+    recording: Recording
+    adjacency: np.ndarray
+    graph_source: str
+    settings: FitSettings
+    window: float  # s, of the derivatives
+    frequencies: np.ndarray  # Hz, each person's movement frequency
+    protocols: tuple[ProtocolResult, ...]
+    chosen: str
+    network: Network
+    measured: SyncMetrics
+    fitted: SimulationResult | None
+    fitted_note: str = ""
+
+    @property
+    def result(self) -> ProtocolResult:
+        return next(p for p in self.protocols if p.kind == self.chosen)
+
+    def network_dict(self) -> dict[str, Any]:
+        """The fitted graph.json: what `simulate`, `quad`, `bounds` and `contraction` load."""
+        data = self.network.to_dict()
+        data["graph"]["T"] = self.recording.duration
+        data["graph"]["description"] = (f"fitted by hkbproof fit to {self.recording.source or 'a recording'} "
+                                        f"({self.chosen} chosen; graph: {self.graph_source})")
+        return data
+
+    def to_dict(self) -> dict[str, Any]:
+        res = self.result
+        fitted = None
+        if self.fitted is not None:
+            fm = self.fitted.metrics
+            fitted = {"rho_g_mean": fm.rho_g_mean, "rho_g_std": fm.rho_g_std, "rho_k": fm.rho_k.tolist()}
+        return {
+            "source": self.recording.source, "recording": self.recording.to_dict(),
+            "graph": self.graph_source,
+            "derivatives": {"method": "Savitzky-Golay", "order": self.settings.order, "window": self.window},
+            "frequencies": self.frequencies.tolist(),
+            "coupling": {"kind": self.chosen, **{k: e.value for k, e in res.strengths.items()}},
+            "chosen_by": "cross-validation" if self.settings.coupling == "auto" else "--coupling",
+            "nodes": [n.to_dict() for n in res.nodes],
+            "protocols": [p.to_dict() for p in self.protocols],
+            "measured": {"rho_g_mean": self.measured.rho_g_mean, "rho_g_std": self.measured.rho_g_std,
+                         "rho_k": self.measured.rho_k.tolist(), "rho_g_p_value": self.measured.rho_g_p_value,
+                         "rho_k_p_value": None if self.measured.rho_k_p_value is None
+                         else self.measured.rho_k_p_value.tolist()},
+            "fitted": fitted, "fitted_note": self.fitted_note,
+            "network": self.network_dict(),
+        }
+
+
+# ---------------------------------------------------------------- the fit
+
+def _data(rec: Recording, adjacency: np.ndarray, der: preprocess.Derivatives, folds: int) -> fp.FitData:
+    rows = slice(der.half, rec.t.size - der.half)
+    m = rec.t.size - 2 * der.half
+    if m < folds * (der.samples + 4):
+        raise InputError(f"{rec.source or 'recording'}: {rec.duration:g} s is too short to fit with a derivative "
+                         f"window of {der.window:g} s and {folds} folds (needs about "
+                         f"{(folds + 1) * der.window:g} s)")
+    idx = np.arange(m)
+    return fp.FitData(p=der.position[rows], v=der.velocity[rows], a=der.acceleration[rows], adjacency=adjacency,
+                      blocks=idx // der.samples, folds=np.minimum(idx * folds // m, folds - 1), margin=der.half)
+
+
+def _strengths(fit: fp.ProtocolFit) -> dict[str, Estimate]:
+    """The coupling's strengths with standard errors by the delta method (numerical
+    Jacobian of `from_coefficients`); strengths set by the normalisation are marked."""
+    cls = COUPLINGS[fit.kind]
+    theta, cov = fit.theta, fit.coupling_cov()
+    base = fit.coupling.strengths()
+    names = list(cls.parameters)
+    if not names:
+        return {}
+    jac = np.zeros((len(names), theta.size))
+    for j in range(theta.size):
+        h = 1e-6 * max(abs(theta[j]), 1e-3)
+        up, down = theta.copy(), theta.copy()
+        up[j] += h
+        down[j] -= h
+        s_up, s_down = cls.from_coefficients(up).strengths(), cls.from_coefficients(down).strengths()
+        jac[:, j] = [(s_up[n] - s_down[n]) / (2 * h) for n in names]
+    se = np.sqrt(np.maximum(np.diag(jac @ cov @ jac.T), 0))
+    out = {}
+    for k, name in enumerate(names):
+        fixed = name in cls.fixed
+        note = f"set by the normalisation {cls.normalisation.split(':')[0]}" if fixed else ""
+        if name in cls.nonneg and base[name] == 0.0 and theta.size:
+            note = "at 0, the bound of its admissible range (the unconstrained fit is not positive)"
+        out[name] = _estimate(base[name], None if fixed else float(se[k]), note, fixed=fixed)
+    return out
+
+
+def _nodes(fit: fp.ProtocolFit, names: tuple[str, ...], scale: np.ndarray) -> tuple[NodeFit, ...]:
+    se = fit.node_stderr()
+    out = []
+    for i, name in enumerate(names):
+        alpha, beta, gamma, w2 = fit.nodes[i]
+        params = {"alpha": _estimate(alpha, se[i, 0]), "beta": _estimate(beta, se[i, 1]),
+                  "gamma": _estimate(gamma, se[i, 2])}
+        if w2 > 0:
+            omega = float(np.sqrt(w2))
+            params["omega"] = _estimate(omega, se[i, 3] / (2 * omega))
+        else:
+            params["omega"] = Estimate(value=0.0, stderr=None, identifiable=False,
+                                       note=f"omega^2 fitted as {w2:.3g} <= 0: no natural frequency")
+        resid = float(np.sqrt((fit.residuals[:, i] ** 2).mean() / scale[i]))
+        out.append(NodeFit(id=name, params=params, residual=resid))
+    return tuple(out)
+
+
+def complete_graph(n: int) -> np.ndarray:
+    return np.ones((n, n)) - np.eye(n)
+
+
+def fit_recording(recording: Recording, *, adjacency: np.ndarray | None = None, graph_source: str = "",
+                  settings: FitSettings | None = None) -> FitResult:
+    """Fit an HKB network to `recording` on `adjacency` (column order; default the complete
+    graph): every protocol, the chosen one as a Network, and its simulation beside the record."""
+    settings = settings or FitSettings()
+    rec = recording
+    a = complete_graph(rec.N) if adjacency is None else np.asarray(adjacency, dtype=float)
+    if a.shape != (rec.N, rec.N):
+        raise InputError(f"graph: {a.shape[0]} nodes for {rec.N} people")
+    freqs = preprocess.movement_frequencies(rec.positions, rec.dt)
+    window = settings.window or preprocess.savgol_window(freqs, rec.dt, settings.order, settings.period_fraction)
+    der = preprocess.derivatives(rec.positions, rec.dt, window, settings.order)
+    data = _data(rec, a, der, settings.folds)
+    fits = [fp.fit_protocol(kind, data) for kind in COUPLING_KINDS]
+    chosen = fp.choose(fits) if settings.coupling == "auto" else next(f for f in fits if f.kind == settings.coupling)
+    protocols = tuple(ProtocolResult(fit=f, strengths=_strengths(f), nodes=_nodes(f, rec.names, data.scale))
+                      for f in fits)
+    network = _network(rec, a, der, next(p for p in protocols if p.kind == chosen.kind))
+    sm = settings.metrics
+    measured = sync_metrics(rec.positions, n_surrogates=sm.n_surrogates, seed=sm.seed)
+    fitted, note = None, "not simulated"
+    if settings.simulate:
+        try:
+            fitted = run_simulation(network, T=rec.duration, dt=rec.dt,
+                                    settings=MetricSettings(seed=sm.seed, level=sm.level))
+            note = ""
+        except SimulationDiverged as exc:
+            note = f"the fitted network diverges: {exc}"
+    return FitResult(recording=rec, adjacency=a, graph_source=graph_source or "complete graph", settings=settings,
+                     window=der.window, frequencies=freqs, protocols=protocols, chosen=chosen.kind, network=network,
+                     measured=measured, fitted=fitted, fitted_note=note)
+
+
+def _network(rec: Recording, a: np.ndarray, der: preprocess.Derivatives, res: ProtocolResult) -> Network:
+    """The fitted network, started from the record's first smoothed state."""
+    alpha, beta, gamma, omega = (np.array([n.params[name].value for n in res.nodes]) for name in PARAMETER_NAMES)
+    p0, v0 = der.position[0], der.velocity[0]
+    if res.fit.coupling.moves_position:  # x2 = x1' + Gamma_11 L_N x1 (FSC)
+        from hkbproof.model.graphs import normalised_laplacian
+
+        gam = res.fit.coupling.gamma()
+        assert gam is not None
+        v0 = v0 + gam[0, 0] * normalised_laplacian(a) @ p0
+    return Network(adjacency=a, x0=np.column_stack([p0, v0]), coupling=res.coupling,
+                   name=f"fitted to {rec.source}" if rec.source else "fitted", node_ids=rec.names, alpha=alpha,
+                   beta=beta, gamma=gamma, omega=omega)

@@ -1,0 +1,167 @@
+"""Independent re-check of a QUAD certificate before it is reported as a proof.
+
+Nothing here trusts the solver or the code that built the certificate: the node and secant
+vertices are recomputed from the network, the split, the coupling and the box; the spectrum
+of L_N is enclosed afresh (`verified_spectrum`); every matrix inequality is decided in
+interval arithmetic (python-flint arb, `intervals`) on the float entries of P, W, S, delta;
+the bounds M_i and eps are recomputed and must not exceed what is claimed.  A certificate
+is claimed only if every item passes.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from typing import Any
+
+import numpy as np
+
+from hkbproof.model import graphs
+from hkbproof.model.network import Network
+from hkbproof.quad.records import Check, QuadCertificate, Spectrum
+from hkbproof.verified.intervals import arb, prove_positive_definite, upper, weighted_square_sum
+from hkbproof.verified.intervals import pos_definite_2x2 as _pd2
+
+DENSE_LIMIT = 3000  # spectra of larger graphs are computed by sparse solvers and not verified
+SPECTRUM_SLACK = 1e-9  # relative: the enclosure [lam2 (1 - .), lamN (1 + .)] that is proven
+
+
+def _symmetric_dense(network: Network) -> tuple[np.ndarray, np.ndarray]:
+    a = network.adjacency.toarray() if graphs.is_sparse(network.adjacency) else np.asarray(network.adjacency)
+    counts = network.neighbour_counts.astype(float)
+    s = 1.0 / np.sqrt(counts)
+    lap = np.diag(a.sum(axis=1)) - a
+    return lap * s[:, None] * s[None, :], np.sqrt(counts)
+
+
+@functools.lru_cache(maxsize=16)
+def verified_spectrum(network: Network) -> Spectrum:
+    """Enclose lambda_2(L_N) ... lambda_N(L_N) for the symmetric form Sym = D^-1/2 L D^-1/2.
+
+    lambda_2 >= lo: Sym + mu u u^T - lo I is positive definite for the float unit vector u
+    along D^{1/2} 1 and mu = lamN (a rank-one update lowers no eigenvalue but the first by
+    more than it, so lambda_2(Sym) >= lambda_1(Sym + mu u u^T) > lo; u need not be exact).
+    lambda_N <= hi: hi I - Sym is positive definite.  Both by `prove_positive_definite`,
+    with the rounding of forming Sym bounded entrywise ((N + 8) u |entries|)."""
+    n = network.N
+    if n > DENSE_LIMIT:
+        # residual-checked Lanczos (`graphs.lambda_extremes`): each value lies within its
+        # residual of an eigenvalue, but nothing proves that no eigenvalue lies outside, so the
+        # enclosure is an estimate; the certificate's status says so
+        lam2, lamN = graphs.lambda_extremes(network.adjacency)
+        tau = SPECTRUM_SLACK * lamN
+        return Spectrum(lam2=lam2, lamN=lamN, lo=lam2 - tau, hi=lamN + tau, verified=False,
+                        method=f"sparse Lanczos, residual-checked (N = {n} > {DENSE_LIMIT}: not interval-verified, "
+                               "an estimate)")
+    sym, root = _symmetric_dense(network)
+    vals = np.linalg.eigvalsh(sym)
+    lam2, lamN = float(vals[1]), float(vals[-1])
+    tau = SPECTRUM_SLACK * lamN
+    lo, hi = lam2 - tau, lamN + tau
+    u = root / np.linalg.norm(root)
+    err = (n + 8) * 2.0**-53 * (np.abs(sym) + lamN * np.abs(np.outer(u, u)) + hi * np.eye(n))
+    ok_lo = lo > 0 and prove_positive_definite(sym + lamN * np.outer(u, u) - lo * np.eye(n), entry_error=err)
+    ok_hi = prove_positive_definite(hi * np.eye(n) - sym, entry_error=err)
+    return Spectrum(lam2=lam2, lamN=lamN, lo=lo, hi=hi, verified=bool(ok_lo and ok_hi),
+                    method="dense eigvalsh, enclosure proven by verified Cholesky")
+
+
+def _arb_matrix(m: np.ndarray) -> list[list[arb]]:
+    """The 2 x 2 matrix as arb balls: floats enter exactly, balls as they are."""
+    return [[m[i, j] if isinstance(m[i, j], arb) else arb(float(m[i, j])) for j in range(2)] for i in range(2)]
+
+
+def _pd(m: list[list[arb]]) -> bool:
+    """Symmetric part of the 2 x 2 arb matrix m positive definite."""
+    off = (m[0][1] + m[1][0]) / 2
+    return _pd2(m[0][0], off, m[1][1])
+
+
+def _lin(*terms: tuple[float | arb, list[list[arb]]]) -> list[list[arb]]:
+    """sum of coef * matrix over arb 2 x 2 matrices."""
+    return [[sum((c * m[i][j] for c, m in terms), arb(0)) for j in range(2)] for i in range(2)]
+
+
+def _mul(a: list[list[arb]], b: list[list[arb]]) -> list[list[arb]]:
+    return [[a[i][0] * b[0][j] + a[i][1] * b[1][j] for j in range(2)] for i in range(2)]
+
+
+def _sym(m: list[list[arb]]) -> list[list[arb]]:
+    return [[(m[i][j] + m[j][i]) / 2 for j in range(2)] for i in range(2)]
+
+
+def _cond_sqrt(P: list[list[arb]]) -> arb:
+    """sqrt(lambda_max / lambda_min) of the symmetric positive definite 2 x 2 P."""
+    tr = P[0][0] + P[1][1]
+    disc = ((P[0][0] - P[1][1]) ** 2 + 4 * P[0][1] * P[1][0]).sqrt()
+    return ((tr + disc) / (tr - disc)).sqrt()
+
+
+def check_certificate(cert: QuadCertificate, network: Network, spectrum: Spectrum | None = None) -> Check:
+    """Re-verify every condition of `quad` and every claimed number of `cert` for `network`."""
+    items: list[tuple[str, bool, str]] = []
+    mats = (cert.P, cert.W, cert.S)
+    finite = all(np.all(np.isfinite(m)) and m.shape == (2, 2) for m in mats) and math.isfinite(cert.delta)
+    items.append(("finite", finite, f"delta = {cert.delta:.6g}"))
+    if not finite:
+        return Check(ok=False, items=tuple(items))
+    P, W, S = (_arb_matrix(m) for m in mats)
+    items.append(("P ≻ 0, symmetric", _pd(P) and cert.P[0, 1] == cert.P[1, 0],
+                  "P = " + np.array2string(cert.P, precision=6)))
+    box = cert.box
+    ok1 = all(_pd(_lin((1, W), (-1, _sym(_mul(P, _arb_matrix(a)))))) or _psd_equal(cert.W, cert.P, a)
+              for a in cert.split.vertices(network, box, balls=True))
+    items.append(("hypothesis 1: W − sym(P A_v) ⪰ 0 at every node vertex", ok1,
+                  f"{len(cert.split.vertices(network, box))} vertices ({cert.split.label}) on the box "
+                  f"|x1| ≤ {box.x1_max:.6g}, |x2| ≤ {box.x2_max:.6g}"))
+    gains = cert.coupling.secant_vertices(2 * arb(box.x1_max))
+    ok2 = all(_pd(_lin((1, _sym(_mul(P, _arb_matrix(g)))), (-1, S))) for g in gains)
+    items.append(("lemma: sym(P G_k) − S ⪰ 0 at the secant vertices", ok2,
+                  f"{len(gains)} vertices of {cert.coupling.describe()}, |Δx1| ≤ {2 * box.x1_max:.6g}"))
+    spec = spectrum or verified_spectrum(network)
+    covers = cert.lam_lo <= spec.lo and cert.lam_hi >= spec.hi and cert.lam_lo > 0
+    # the enclosure's own proof (spec.verified) decides the status of the network condition
+    # (`quad.certify_quad`), not whether the certificate is consistent with it
+    items.append(("spectrum of L_N enclosed", covers,
+                  f"[{cert.lam_lo:.10g}, {cert.lam_hi:.10g}] ⊇ [{spec.lo:.10g}, {spec.hi:.10g}] ({spec.method})"))
+    ok3 = all(_pd(_lin((-1, W), (arb(lam), S), (-arb(cert.delta), P))) for lam in (cert.lam_lo, cert.lam_hi))
+    items.append(("network: W − λ S + δ P ≺ 0 at both ends", ok3 and cert.delta > 0,
+                  f"δ = {cert.delta:.6g}, λ ∈ {{{cert.lam_lo:.6g}, {cert.lam_hi:.6g}}}"))
+    m_true = cert.split.g_bounds(network, box)
+    ok_m = bool(np.all(cert.M >= m_true))
+    items.append(("M_i ≥ sup_box ‖g_i‖ (recomputed)", ok_m, f"max M_i = {float(np.max(m_true)):.6g}"))
+    counts = network.neighbour_counts.astype(float)
+    k = (weighted_square_sum(counts, np.asarray(cert.M, dtype=float)) / arb(float(counts.min()))).sqrt()
+    eps = _cond_sqrt(P) * k / arb(cert.delta) if _pd(P) else None
+    ok_eps = eps is not None and bool(eps <= arb(cert.epsilon))
+    items.append(("ε recomputed (interval) ≤ claimed", ok_eps,
+                  f"ε ≤ {upper(eps):.8g} (claimed {cert.epsilon:.8g})" if eps is not None else "P not ≻ 0"))
+    return Check(ok=all(p for _, p, _ in items), items=tuple(items))
+
+
+def _psd_equal(W: np.ndarray, P: np.ndarray, a: np.ndarray) -> bool:
+    """W - sym(PA) is exactly zero in a coordinate the node does not act on (e.g. the paper's
+    split has sym(PA)_11 = 0 = W_11): positive semidefinite, checked exactly in arb."""
+    Wa, Pa, Aa = _arb_matrix(W), _arb_matrix(P), _arb_matrix(a)
+    d = _lin((1, Wa), (-1, _sym(_mul(Pa, Aa))))
+    off = d[0][1]
+    return bool(d[0][0] >= 0 and d[1][1] >= 0 and d[0][0] * d[1][1] - off * off >= 0)
+
+
+def check_obstruction(ob: Any, node_vertices: tuple[np.ndarray, ...], secant_vertices: tuple[np.ndarray, ...]) -> Check:
+    """Re-verify a position obstruction (`quad_program.position_obstruction`) on vertices the
+    caller recomputed as arb balls (`Split.vertices(balls=True)`, `secant_vertices(arb)`): the
+    signs and zeros it rests on must hold for the exact vertices, decided in arb."""
+    A = [_arb_matrix(node_vertices[i]) for i in ob.vertices]
+    G = _arb_matrix(secant_vertices[ob.secant])
+    zero = [bool(a[0][0] == 0) for a in A]  # arb: an exact zero ball
+    if len(A) == 1:
+        node_ok = zero[0] and bool(A[0][1][0] == 0)
+        node_detail = "one vertex with A21 = 0 and A11 = 0: h does not move positions"
+    else:
+        node_ok = all(zero) and bool(A[0][1][0] > 0) and bool(A[1][1][0] < 0)
+        node_detail = "two vertices with A11 = 0 and A21 > 0, A21 < 0: J21 changes sign over the box"
+    items = (("node part: z_v weights cancel A21, A11 = 0", node_ok, node_detail),
+             ("coupling part: G21 = 0 and G11 ≤ 0", bool(G[1][0] == 0) and bool(G[0][0] <= 0),
+              "the coupling does not act on the position difference"))
+    return Check(ok=all(p for _, p, _ in items), items=items)

@@ -1,0 +1,330 @@
+"""Searches over coupling strengths that return only verified results: the certificate with the
+least eps at a scale, the certified scales (bisection where feasibility is proven monotone, a
+scan with gap filling otherwise), eps along a curve, the certified region of psc in the
+(c1, c2) plane, and the proven obstruction when nothing exists.  The programs are in
+`quad_program`, the re-checks in `certificate`."""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from hkbproof.model.couplings import FullState
+from hkbproof.model.network import Box, Network
+from hkbproof.quad import recheck
+from hkbproof.quad.paper_formulas import closed_form_c_bar
+from hkbproof.quad.programs import GAP_PROBES, MAX_SCALE, Candidate, Programs, best_epsilon, max_rate, scale_range
+from hkbproof.quad.recheck import check_certificate
+from hkbproof.quad.records import (
+    DEFAULT_SCAN,
+    SCAN_POINTS,
+    QuadCertificate,
+    QuadResult,
+    Spectrum,
+    Threshold,
+    sound_epsilon,
+)
+from hkbproof.quad.splits import Split
+from hkbproof.verified.intervals import arb, pos_definite_2x2
+
+
+def obstructed(network: Network, split: Split, box: Box, spec: Any, progs: Any, base: QuadResult) -> QuadResult:
+    """When nothing was found: a proven obstruction if there is one (re-checked), where in the box
+    it sits, and what removing it would take (a smaller box)."""
+
+    ob = position_obstruction(progs.node_vertices, progs.secant_vertices)
+    if ob is None:
+        return base
+    balls = split.vertices(network, box, balls=True)
+    gains = network.coupling.with_scale(1.0).secant_vertices(2 * arb(box.x1_max))
+    check = recheck.check_obstruction(ob, balls, gains)
+    if split.kind == "linear":
+        where = "h(x) = A x has no position dynamics (A11 = A21 = 0) and the coupling none either"
+    else:
+        feats = [split.vertex_features(box)[i] for i in ob.vertices]
+        where = ("J21 = -2 α~ x1 x2 - ω~² changes sign over the box: it is positive at x1 x2 = "
+                 f"{feats[0][0]:.4g} and negative at x1 x2 = {feats[1][0]:.4g} (the box corners (±{box.x1_max:.4g}, "
+                 f"∓{box.x2_max:.4g}) against (±{box.x1_max:.4g}, ±{box.x2_max:.4g}))")
+    relief = None
+    av = network.averaged()
+    if split.kind == "averaged" and av["alpha"] > 0:
+        rho = math.sqrt(av["omega"] ** 2 / (2 * av["alpha"] * box.x1_max * box.x2_max))
+        if rho < 1:
+            small = Box(x1_max=0.9 * rho * box.x1_max, x2_max=0.9 * rho * box.x2_max)
+            p2, m2 = setting(network, split, small, spec)
+            th = find_threshold(network, p2, split, small, spec, m2, DEFAULT_SCAN)
+            got = f"certified there for scales {ranges_text(th)}" if th.ranges else "still none on the scanned scales"
+            relief = (f"J21 keeps its sign on boxes ρ·B with ρ < {rho:.3g} (2 α~ ρ² p_M v_M < ω~²); on 0.9 ρ·B = "
+                      f"({small.x1_max:.3g}, {small.x2_max:.3g}) the obstruction is gone and the program is {got}. "
+                      "The trajectories need the larger box, so this does not certify the network; a state-dependent "
+                      "metric P(x) was not tried.")
+    reason = ("proven: no certificate of this form exists on this box at any strength" if check.ok
+              else base.reason)
+    return dataclasses.replace(base, obstruction=check, obstruction_where=where, relief=relief, reason=reason)
+
+
+def setting(network: Network, split: Split, box: Box, spec: Any) -> tuple[Any, np.ndarray]:
+    """The compiled programs and the bounds M_i for one network, split and box."""
+
+    coupling = network.coupling
+    progs = Programs(split.vertices(network, box), coupling.with_scale(1.0).secant_vertices(2 * box.x1_max),
+                     spec.lo, spec.hi, diagonal=isinstance(coupling, FullState) and split.kind == "linear")
+    return progs, split.g_bounds(network, box)
+
+
+def epsilon_curve(network: Network, scales: tuple[float, ...], *, box: Box, split: Split) -> list[float | None]:
+    """The re-checked eps at each scale of the network's coupling (None where none is found):
+    the programs are compiled once for all scales."""
+
+    spec = recheck.verified_spectrum(network)
+    if network.coupling.kind == "nc" or not spec.lo > 0:
+        return [None] * len(scales)
+    progs, M = setting(network, split, box, spec)
+    out: list[float | None] = []
+    for s in scales:
+        cert = certificate_at(network, progs, s, split, box, spec, M) if s > 0 else None
+        ok = cert is not None and check_certificate(cert, network, spec).ok
+        out.append(cert.epsilon if ok and cert is not None else None)
+    return out
+
+
+def ranges_text(t: Threshold, most: int = 3) -> str:
+    """The certified ranges, the first `most` in full and the rest summarised."""
+    def one(lo: float, hi: float) -> str:
+        return f"[{lo:.4g}, {'∞' if math.isinf(hi) else f'{hi:.4g}'})"
+
+    if not t.ranges:
+        return "none"
+    if len(t.ranges) <= most:
+        return ", ".join(one(lo, hi) for lo, hi in t.ranges)
+    hi_end = t.ranges[-1][1]
+    return (", ".join(one(lo, hi) for lo, hi in t.ranges[:most]) + f" and {len(t.ranges) - most} more intervals up to "
+            + ("∞" if math.isinf(hi_end) else f"{hi_end:.4g}"))
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True, eq=False)
+class Region:
+    """Where in the (c1, c2) plane a psc certificate exists on the box: `certified[i, j]` for
+    (c1[i], c2[j]), each True cell an interval-checked certificate (nothing between cells)."""
+
+    c1: np.ndarray
+    c2: np.ndarray
+    certified: np.ndarray
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"c1": self.c1.tolist(), "c2": self.c2.tolist(), "certified": self.certified.tolist()}
+
+
+def certified_region(network: Network, c1: np.ndarray, c2: np.ndarray, *, box: Box, split: Split) -> Region:
+    """The psc certificates on a grid of (c1, c2), each re-checked (no eps is optimised)."""
+    from hkbproof.model.couplings import PartialState
+
+    spec = recheck.verified_spectrum(network)
+    M = split.g_bounds(network, box)
+    ok = np.zeros((c1.size, c2.size), dtype=bool)
+    for j, b in enumerate(c2):
+        for i, a in enumerate(c1):
+            if (a == 0 and b == 0) or not spec.lo > 0:
+                continue
+            cp_ = PartialState(c1=float(a), c2=float(b))
+            progs = Programs(split.vertices(network, box), cp_.secant_vertices(2 * box.x1_max), spec.lo, spec.hi,
+                             diagonal=False)
+            cand = progs.candidate(1.0)
+            if cand is None:
+                continue
+            cert = QuadCertificate(P=cand.P, W=cand.W, S=cand.S, delta=cand.delta, coupling=cp_, split=split, box=box,
+                                   lam_lo=spec.lo, lam_hi=spec.hi, M=M,
+                                   epsilon=sound_epsilon(cand.P, cand.delta, M, network.neighbour_counts) * 1.01)
+            ok[i, j] = check_certificate(cert, network.replace(coupling=cp_), spec).ok
+
+    return Region(c1=np.asarray(c1, dtype=float), c2=np.asarray(c2, dtype=float), certified=ok)
+
+def certificate_at(network: Network, progs: Programs, s: float, split: Split, box: Box, spec: Spectrum,
+                   M: np.ndarray) -> QuadCertificate | None:
+    """The best certificate at scale s (least eps), or None when no certificate exists there."""
+    cand = progs.candidate(s)
+    if cand is None:
+        return None
+    counts = network.neighbour_counts.astype(float)
+    k = math.sqrt(float(np.sum(counts * M**2)) / float(counts.min()))
+    dmax = max_rate(progs, s, cand.delta)
+    best = (best_epsilon(progs, s, dmax, k) if dmax > 0 else None) or cand
+    eps = sound_epsilon(best.P, best.delta, M, counts) * (1 + 1e-9)
+    return QuadCertificate(P=best.P, W=best.W, S=best.S, delta=best.delta,
+                           coupling=network.coupling.with_scale(s), split=split, box=box, lam_lo=spec.lo,
+                           lam_hi=spec.hi, M=M, epsilon=eps)
+
+
+def _verified(network: Network, progs: Programs, s: float, split: Split, box: Box, spec: Spectrum,
+              M: np.ndarray) -> Candidate | None:
+    """A candidate at s that passes the interval re-check (with its rate), else None."""
+    cand = progs.candidate(s)
+    if cand is None:
+        return None
+    cert = QuadCertificate(P=cand.P, W=cand.W, S=cand.S, delta=cand.delta, coupling=network.coupling.with_scale(s),
+                           split=split, box=box, lam_lo=spec.lo, lam_hi=spec.hi, M=M,
+                           epsilon=sound_epsilon(cand.P, cand.delta, M, network.neighbour_counts) * 1.01)
+    return cand if check_certificate(cert, network, spec).ok else None
+
+
+def find_threshold(network: Network, progs: Programs, split: Split, box: Box, spec: Spectrum, M: np.ndarray,
+                   scan: tuple[float, float]) -> Threshold:
+    """The certified scales (see `quad.Threshold`).  fsc: P, Gamma diagonal make S = P Gamma >= 0,
+    so a certificate at s serves every s' > s (scale S by s'/s: W - lam S' + delta P only
+    decreases); the threshold is then found by bisection, and checked S >= 0.  Otherwise a scan,
+    each verified certificate contributing the interval of scales it covers (`scale_range`)."""
+    closed = None
+    if isinstance(network.coupling, FullState) and split.kind == "linear" and _paper_like(split):
+        closed = closed_form_c_bar(split.matrix[1, 1], network.coupling.Gamma, spec.lam2)
+    if isinstance(network.coupling, FullState):
+        return _bisect(network, progs, split, box, spec, M, closed)
+    tried = [float(v) for v in np.geomspace(scan[0], scan[1], SCAN_POINTS)]
+    ranges: list[tuple[float, float]] = []
+    failed: list[float] = []
+
+    def probe(s: float) -> None:
+        cand = _verified(network, progs, s, split, box, spec, M)
+        if cand is None:
+            failed.append(s)
+            return
+        lo, hi = scale_range(cand, progs.lams, 0.5 * cand.delta)
+        lo, hi = max(lo * (1 + 1e-6), 0.0), hi * (1 - 1e-6)
+        ok = lo <= s <= hi and check_scale_range(cand, progs.lams, 0.5 * cand.delta, lo, hi)
+        ranges.append((lo, hi) if ok else (s, s))
+
+    for s in tried:
+        probe(s)
+    # fill the gaps next to certified ranges with a few more probes (the widest gap first; a
+    # failed probe splits its gap, so no gap is tried twice)
+    for _ in range(GAP_PROBES):
+        merged = _merge(ranges)
+        if not merged:
+            break
+        marks = sorted({*failed, *(v for r in merged for v in r if math.isfinite(v)), scan[0]})
+        gaps = [(a, b) for a, b in itertools.pairwise(marks)
+                if b > a * 1.02 and not any(lo <= a and b <= hi for lo, hi in merged)
+                and any(abs(a - v) < 1e-12 * v or abs(b - v) < 1e-12 * v for r in merged for v in r)]
+        if not gaps:
+            break
+        a, b = max(gaps, key=lambda g: g[1] / max(g[0], 1e-300))
+        mid = math.sqrt(max(a, 1e-300) * b)
+        tried.append(mid)
+        probe(mid)
+    merged = _merge(ranges)
+    return Threshold(monotone=False, scale_bar=merged[0][0] if merged else None, ranges=tuple(merged),
+                     closed_form=None, tried=tuple(sorted(tried)),
+                     method=f"scan of {SCAN_POINTS} scales in [{scan[0]:g}, {scan[1]:g}] and "
+                            f"{len(tried) - SCAN_POINTS} more in the gaps; each verified certificate covers the "
+                            "interval of scales it proves "
+                            "(interval-checked ends); nothing between them is claimed")
+
+
+def _bisect(network: Network, progs: Programs, split: Split, box: Box, spec: Spectrum, M: np.ndarray,
+            closed: float | None) -> Threshold:
+    hi = closed * 1.001 if closed else 1.0
+    if hi > MAX_SCALE:
+        return Threshold(monotone=True, scale_bar=None, ranges=(), closed_form=closed, tried=(),
+                         method=f"the closed form exceeds c = {MAX_SCALE:g}, the largest strength searched")
+    while _verified(network, progs, hi, split, box, spec, M) is None:
+        if 2 * hi > MAX_SCALE:
+            return Threshold(monotone=True, scale_bar=None, ranges=(), closed_form=closed, tried=(hi,),
+                             method=f"bisection (S ⪰ 0); no certificate up to c = {hi:.3g}")
+        hi *= 2
+    lo = 0.0
+    while hi - lo > 1e-7 * hi:
+        mid = 0.5 * (lo + hi)
+        if _verified(network, progs, mid, split, box, spec, M) is not None:
+            hi = mid
+        else:
+            lo = mid
+    cand = _verified(network, progs, hi, split, box, spec, M)
+    ok = cand is not None and _psd(cand.S)
+    return Threshold(monotone=True, scale_bar=hi if ok else None, ranges=((hi, math.inf),) if ok else (),
+                     closed_form=closed, tried=(hi,),
+                     method="bisection; a certificate at c serves every larger c since S = P Γ ⪰ 0 "
+                            "(interval-checked)")
+
+
+def _psd(S: np.ndarray) -> bool:
+    a = [[arb(float(S[i, j])) for j in range(2)] for i in range(2)]
+    return bool(a[0][0] >= 0 and a[1][1] >= 0 and a[0][0] * a[1][1] - a[0][1] * a[1][0] >= 0)
+
+
+def check_scale_range(c: Candidate, lams: Sequence[float], delta: float, lo: float, hi: float) -> bool:
+    """Interval check that c certifies every scale in [lo, hi] with rate delta: the network
+    condition at the two extreme mu (convexity in mu), and S >= 0 when hi is infinite."""
+    lam_lo, lam_hi = min(lams), max(lams)
+    mus = [lam_lo * lo / c.scale]
+    if math.isinf(hi):
+        if not _psd(c.S):
+            return False
+    else:
+        mus.append(lam_hi * hi / c.scale)
+    P, W, S = ([[arb(float(m[i, j])) for j in range(2)] for i in range(2)] for m in (c.P, c.W, c.S))
+    for mu in mus:
+        m = [[-W[i][j] + arb(mu) * S[i][j] - arb(delta) * P[i][j] for j in range(2)] for i in range(2)]
+        if not pos_definite_2x2(m[0][0], (m[0][1] + m[1][0]) / 2, m[1][1]):
+            return False
+    return True
+
+
+def _merge(ranges: list[tuple[float, float]]) -> list[tuple[float, float]]:
+    out: list[tuple[float, float]] = []
+    for lo, hi in sorted(ranges):
+        if out and lo <= out[-1][1]:
+            out[-1] = (out[-1][0], max(out[-1][1], hi))
+        else:
+            out.append((lo, hi))
+    return out
+
+
+def _paper_like(split: Split) -> bool:
+    a = split.matrix
+    return bool(a[0, 0] == 0 and a[0, 1] == 0 and a[1, 0] == 0 and a[1, 1] >= 0)
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Obstruction:
+    """A Farkas certificate, supported on the position coordinate, that the three conditions
+    have no solution at any scale s >= 0 (see `position_obstruction`): the node vertices it
+    uses (one with A21 = 0, or two with A21 of opposite signs; A11 = 0 at each) and a secant
+    vertex with G11 <= 0 and G21 = 0."""
+
+    vertices: tuple[int, ...]
+    secant: int
+
+
+def position_obstruction(node_vertices: Sequence[np.ndarray], secant_vertices: Sequence[np.ndarray]
+                         ) -> Obstruction | None:
+    """The certificate of `Obstruction` if one exists among the (float) vertices.
+
+    Why it proves infeasibility.  Take weights z_v >= 0 (sum 1) on the chosen node vertices with
+    sum z_v A_v21 = 0 (possible: A21 = 0 at one vertex, or of opposite signs at two), and the
+    multipliers Z_v = z_v E11, Y_k = lam_lo E11 at the chosen secant vertex, X_lo = E11, X_hi = 0
+    (E11 = e1 e1^T).  Pairing each condition with its multiplier and adding, W and S cancel
+    (sum Z = X_lo + X_hi, sum Y = lam_lo X_lo + lam_hi X_hi) and <P, C(s)> remains, with
+    sym(M E11) = [[M11, M21/2], [M21/2, 0]]: C(s) = diag(-sum z_v A_v11 + s lam_lo G_k11, 0)
+    <= 0 for every s >= 0 when A11 = 0 and G11 <= 0, G21 = 0; a feasible point would make the
+    sum positive (the network condition is strict, X_lo != 0) while P > 0 makes <P, C> <= 0.
+    In words: the coupling does not act on the position difference (HKB; psc with c1 = 0), so
+    the node part alone must contract positions, which it cannot where J21 = -2 alpha~ x1 x2 -
+    omega~^2 changes sign over the box, or where h has no position dynamics at all (the paper's
+    split)."""
+    ks = [k for k, g in enumerate(secant_vertices) if g[1, 0] == 0 and g[0, 0] <= 0]
+    if not ks:
+        return None
+    a21 = [float(a[1, 0]) for a in node_vertices]
+    zero11 = [float(a[0, 0]) == 0 for a in node_vertices]
+    for i, v in enumerate(a21):
+        if v == 0 and zero11[i]:
+            return Obstruction(vertices=(i,), secant=ks[0])
+    pos = [i for i, v in enumerate(a21) if v > 0 and zero11[i]]
+    neg = [i for i, v in enumerate(a21) if v < 0 and zero11[i]]
+    if pos and neg:
+        return Obstruction(vertices=(pos[0], neg[0]), secant=ks[0])
+    return None

@@ -1,0 +1,137 @@
+"""Splits f_i = h + g_i of the node field for the QUAD theorem (Theorem qvflcthm): h common to
+all nodes (QUAD(P, W), hypothesis 1), g_i bounded on a box (hypothesis 4).
+
+`vertices` gives matrices whose convex hull contains every Jacobian of h on the box (one
+matrix A for h(x) = A x); `g_bounds` the per-node bounds M_i of ||g_i|| on the box.  The
+paper's corollary uses h(x) = [0, gamma~ x2] (`paper_split`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import numpy as np
+
+from hkbproof.errors import InputError, finite_number
+from hkbproof.model.couplings import FullState
+from hkbproof.model.network import PARAMETER_NAMES, Box, Network
+from hkbproof.verified.intervals import arb
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Split:
+    """f_i = h + g_i.  kind "linear": h(x) = A x; kind "averaged": h is the averaged node
+    f~ (parameters averaged over the nodes), so g_i is only the heterogeneity f_i - f~ and
+    the whole nonlinearity is kept in hypothesis 1."""
+
+    label: str
+    A: tuple[tuple[float, float], tuple[float, float]] = ((0.0, 0.0), (0.0, 0.0))
+    kind: str = "linear"
+
+    def __post_init__(self) -> None:
+        if self.kind not in ("linear", "averaged"):
+            raise InputError(f"split.kind: expected 'linear' or 'averaged', got {self.kind!r}")
+        a = np.asarray(self.A, dtype=float)
+        if a.shape != (2, 2):
+            raise InputError(f"split.A: expected a 2 x 2 matrix, got {self.A!r}")
+        vals = [finite_number(v, f"split.A[{i}][{j}]") for (i, j), v in np.ndenumerate(a)]
+        object.__setattr__(self, "A", ((vals[0], vals[1]), (vals[2], vals[3])))
+
+    @property
+    def matrix(self) -> np.ndarray:
+        return np.array(self.A)
+
+    def vertices(self, network: Network, box: Box, *, balls: bool = False) -> tuple[np.ndarray, ...]:
+        """Matrices whose convex hull contains every Jacobian of h on the box (hypothesis 1):
+        floats for the solver, or (balls=True) arb balls that provably enclose the exact
+        vertices, for the interval re-check."""
+        if self.kind == "linear":
+            return (self.matrix,)
+        av = network.averaged()
+        num: Any = arb if balls else float
+        p, v = num(box.x1_max), num(box.x2_max)
+        a, b, g, w = (num(av[k]) for k in PARAMETER_NAMES)
+        # J = [[0, 1], [-2 a x1 x2 - w^2, -a x1^2 - 3 b x2^2 + g]] is affine in (x1 x2, x1^2, x2^2),
+        # whose exact ranges on the box are [-p v, p v], [0, p^2], [0, v^2]
+        out = []
+        for f12 in (-p * v, p * v):
+            for f11 in (0 * p, p * p):
+                for f22 in (0 * v, v * v):
+                    out.append(np.array([[num(0), num(1)], [-2 * a * f12 - w * w, -a * f11 - 3 * b * f22 + g]],
+                                        dtype=object if balls else float))
+        return tuple(out)
+
+    def vertex_features(self, box: Box) -> tuple[tuple[float, float, float], ...]:
+        """(x1 x2, x1^2, x2^2) at each vertex of `vertices` (averaged split): where in the box."""
+        p, v = box.x1_max, box.x2_max
+        return tuple((f12, f11, f22) for f12 in (-p * v, p * v) for f11 in (0.0, p * p) for f22 in (0.0, v * v))
+
+    def g_bounds(self, network: Network, box: Box) -> np.ndarray:
+        """M_i >= sup over the box of ||g_i||_2, per node (triangle inequality on each term,
+        the paper's eq. boundM generalised; inflated by 1e-12 to cover float rounding)."""
+        p, v = box.x1_max, box.x2_max
+        al, be, ga, om2 = (np.abs(network.alpha), np.abs(network.beta), network.gamma, network.omega**2)
+        if self.kind == "averaged":
+            av = network.averaged()
+            first = np.zeros(network.N)
+            second = (np.abs(network.alpha - av["alpha"]) * p * p * v + np.abs(network.beta - av["beta"]) * v**3
+                      + np.abs(ga - av["gamma"]) * v + np.abs(om2 - av["omega"] ** 2) * p)
+        else:
+            a = self.matrix
+            first = np.full(network.N, abs(a[0, 0]) * p + abs(1 - a[0, 1]) * v)
+            second = (al * p * p + be * v * v) * v + np.abs(ga - a[1, 1]) * v + np.abs(om2 + a[1, 0]) * p
+        return (first + second) * (1 + 1e-12)
+
+    def to_dict(self) -> dict[str, Any]:
+        a = [list(r) for r in self.A] if self.kind == "linear" else None
+        return {"label": self.label, "kind": self.kind, "A": a}
+
+
+def paper_split(network: Network) -> Split:
+    """The corollary's h(x) = [0, gamma~ x_2], gamma~ the mean of gamma_i; for unequal gamma_i the
+    rest (gamma_i - gamma~) x_i2 goes into g_i (beyond the paper)."""
+    return Split(A=((0.0, 0.0), (0.0, float(np.mean(network.gamma)))), label="paper: A = diag(0, γ~)")
+
+
+def zero_split() -> Split:
+    """h = 0: the whole field is the bounded part."""
+    return Split(label="A = 0 (all of f_i bounded)")
+
+
+def averaged_linear_split(network: Network) -> Split:
+    """h = the linearisation at 0 of the averaged node, A = [[0, 1], [-omega~^2, gamma~]]."""
+    av = network.averaged()
+    return Split(A=((0.0, 1.0), (-av["omega"] ** 2, av["gamma"])), label="averaged linear part")
+
+
+def averaged_node_split() -> Split:
+    """h = the averaged node itself (nonlinear): g_i is only the heterogeneity."""
+    return Split(label="averaged node (nonlinear h)", kind="averaged")
+
+
+def split_from_dict(data: Any, where: str = "split") -> Split:
+    """{"A": [[a11, a12], [a21, a22]], "label": "..."} or {"kind": "averaged"} (the --split file)."""
+    if not isinstance(data, dict):
+        raise InputError(f"{where}: expected an object {{\"A\": [[a11, a12], [a21, a22]]}}")
+    for key in data:
+        if key not in ("A", "label", "kind"):
+            raise InputError(f"{where}: unknown key {key!r} (expected A, label, kind)")
+    label = data.get("label", "user split")
+    if not isinstance(label, str):
+        raise InputError(f"{where}: label must be a string")
+    if data.get("kind") == "averaged":
+        return Split(label=label, kind="averaged")
+    a = data.get("A")
+    if not (isinstance(a, list) and len(a) == 2 and all(isinstance(r, list) and len(r) == 2 for r in a)):
+        raise InputError(f"{where}: A must be a 2 x 2 list of numbers, got {str(a)[:40]}")
+    return Split(A=((a[0][0], a[0][1]), (a[1][0], a[1][1])), label=label)
+
+
+def default_split(network: Network) -> Split:
+    """The paper's split for fsc (its corollary).  For psc and hkb, whose coupling acts on the
+    velocity only, the averaged linear part h(x) = [[0, 1], [-omega~^2, gamma~]] x: the
+    position dynamics x1' = x2 stays in h (the paper's split would put it in g_i and leave the
+    position difference uncontracted: no certificate at any strength), the nonlinearity goes
+    into the bounded part."""
+    return paper_split(network) if isinstance(network.coupling, FullState) else averaged_linear_split(network)

@@ -1,0 +1,247 @@
+"""Certificates against simulation: what `hkbproof quad` runs.
+
+`quad_study` picks the box of hypothesis 4 (`boxes.choose_box`: proven, given by the user, or
+read off a simulation at the analysed coupling: an estimate, labelled so), certifies with `quad.certify_quad` (the
+tool's own runs may contradict a given box: then nothing is certified), and measures what the
+bound is about: the tail of eta at the analysed coupling (and at other couplings of
+interest), eta(t) against the transient bound, the other splits for comparison, and a scan
+of the measured eta tail against the coupling beside the certified eps(c).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+from typing import Any
+
+import numpy as np
+
+from hkbproof import paper
+from hkbproof.bounds.boxes import BoxChoice, BoxMode, choose_box
+from hkbproof.errors import InputError
+from hkbproof.model import graphs
+from hkbproof.model.couplings import PartialState
+from hkbproof.model.network import Box, Network
+from hkbproof.quad.recheck import DENSE_LIMIT
+from hkbproof.quad.records import QuadResult
+from hkbproof.quad.search import Region, certified_region, epsilon_curve
+from hkbproof.quad.splits import (
+    Split,
+    averaged_linear_split,
+    averaged_node_split,
+    default_split,
+    paper_split,
+    zero_split,
+)
+from hkbproof.quad.theorem import certify_quad
+from hkbproof.simulation.integrate import Trajectory, eta, eta_tail_max, simulate
+
+# above this many nodes a study runs no simulation: the QUAD certificate is an estimate there
+# anyway (certificate.DENSE_LIMIT), and one accurate run of the whole network would cost far
+# more than the certificate (10^5 nodes: about 30 GB of samples at the default grid)
+SIMULATED_MAX_NODES = DENSE_LIMIT
+PUBLISHED_BOX = Box(x1_max=paper.QUAD_EXAMPLE["p_M"], x2_max=paper.QUAD_EXAMPLE["v_M"])
+
+
+def at_strength(network: Network, c: float) -> Network:
+    """The network under its own coupling kind at strength c (psc: c1 = c2 = c)."""
+    return network.replace(coupling=network.coupling.at_strength(c))
+
+
+@functools.lru_cache(maxsize=64)
+def _run(network: Network, T: float) -> Trajectory:
+    """One accurate run from x0; a study asks for the box, the eta tail and a scan point of the
+    same network, and one run serves all (Network hashes by identity)."""
+    return simulate(network, T=T)
+
+
+def eta_tail(network: Network, *, T: float) -> float:
+    """max eta(t) over the last half of a run (the measured lim eta)."""
+    return eta_tail_max(_run(network, T))
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Scan:
+    """Measured eta tail on a grid of scales, and the certified eps on a finer grid."""
+
+    c: tuple[float, ...]
+    eta_tail: tuple[float, ...]
+    c_eps: tuple[float, ...]
+    epsilon: tuple[float | None, ...]
+    T: float
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class SplitRow:
+    label: str
+    split: dict[str, Any]
+    threshold: str
+    epsilon: float | None
+    status: str
+    reason: str | None
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True, eq=False)
+class QuadStudy:
+    result: QuadResult
+    simulation: dict[str, Any] | None
+    extra: tuple[tuple[float, float], ...]
+    splits: tuple[SplitRow, ...]
+    scan: Scan | None
+    findings: dict[str, Any]
+    T: float
+    run: Trajectory | None = None
+    region: Region | None = None  # psc: certificates on a (c1, c2) grid
+    beyond: tuple[tuple[float, float], ...] = ()  # (scale, eta tail) beyond the upper end of a bounded range
+    box: BoxChoice | None = None
+    published_box: QuadResult | None = None  # the same certificate on the paper's box, beside a proven one
+
+    def to_dict(self) -> dict[str, Any]:
+        out = self.result.to_dict()
+        if self.box is not None:
+            out["box"] = {**out["box"], **self.box.to_dict()}
+        pub = self.published_box
+        out["published_box"] = None if pub is None else {
+            "p_M": pub.box.x1_max, "v_M": pub.box.x2_max, "epsilon": pub.epsilon, "status": pub.status}
+        return {**out, "simulation": self.simulation,
+                "simulations": [{"c": c, "eta_tail_max": e} for c, e in self.extra],
+                "splits": [s.to_dict() for s in self.splits], "scan": self.scan and self.scan.to_dict(),
+                "region": self.region and self.region.to_dict(),
+                "beyond_range": [{"scale": s, "eta_tail_max": e} for s, e in self.beyond],
+                "findings": self.findings, "T": self.T}
+
+
+def findings(network: Network, result: QuadResult) -> dict[str, Any]:
+    """Numbers behind the points where the paper is loose (small graphs only: dense algebra).
+
+    * `lambda2_literal`: the second smallest eigenvalue of L_N (x) P Gamma taken literally
+      (0 for n = 2: L_N's zero eigenvalue appears once per state component);
+    * `mu2_unweighted`: min of e^T sym(L_N) e / e^T e over e perpendicular to 1, the rate that
+      the paper's V = sum e_i^T P e_i actually gets (L_N is not symmetric for weighted graphs);
+    * `count_factor`: sqrt(sum N_i / (N min N_i)), what going back from the N_i-weighted
+      proof to the paper's eta costs at most."""
+    if network.N > 400:
+        return {}
+    a = network.adjacency.toarray() if hasattr(network.adjacency, "toarray") else np.asarray(network.adjacency)
+    ln = graphs.normalised_laplacian(a)
+    out: dict[str, Any] = {"L_N": ln.tolist() if network.N <= 12 else None,
+                           "spectrum": graphs.spectrum_normalised(a).tolist(),
+                           "L_N_symmetric": bool(np.allclose(ln, ln.T))}
+    g = network.coupling.gamma()
+    if result.certificate is not None and g is not None:
+        vals = np.sort(np.linalg.eigvals(np.kron(ln, result.certificate.P @ g)).real)
+        out["lambda2_literal"] = float(vals[1])
+    q, _ = np.linalg.qr(np.c_[np.ones(network.N), np.eye(network.N)[:, :-1]])
+    basis = q[:, 1:]  # orthonormal basis of the complement of 1
+    out["mu2_unweighted"] = float(np.linalg.eigvalsh(basis.T @ ((ln + ln.T) / 2) @ basis).min())
+    counts = network.neighbour_counts.astype(float)
+    out["count_factor"] = math.sqrt(counts.sum() / (network.N * counts.min()))
+    return out
+
+
+def _threshold_text(r: QuadResult) -> str:
+    t = r.threshold
+    if t is None or not t.ranges:
+        return "none"
+    return ", ".join(f"[{lo:.5g}, {'∞' if math.isinf(hi) else f'{hi:.5g}'})" for lo, hi in t.ranges)
+
+
+def certify_on_box(network: Network, bounds: BoxMode, run: Trajectory | None,
+                   split: Split | None = None) -> tuple[BoxChoice, QuadResult]:
+    """The box `boxes.choose_box` gives for `bounds` (with `run`, the tool's run from x0 at the
+    network's coupling), and QUAD on it; the run is also the check that a given box holds."""
+    choice = choose_box(network, bounds, run)
+    runs = ((run.t, run.x),) if run is not None else ()
+    split = split or default_split(network)
+    result = certify_quad(network, box=choice.box, box_source=choice.source, box_detail=choice.detail, split=split,
+                          runs=runs)
+    if bounds != "auto" or choice.source != "proven" or result.status != "none" or run is None:
+        return choice, result
+    # auto: a proven box on which QUAD fails (a loose box has larger M_i) gives way to the run's box, if that
+    # certifies (an estimate, labelled as one); otherwise the proven box's verdict stands
+    pm, vm = choice.box.x1_max, choice.box.x2_max
+    fallback = dataclasses.replace(choose_box(network, "simulated", run), proof_failed=(
+        f"QUAD is not certified on the proven box ({pm:.4g}, {vm:.4g}); the run's box is used instead"))
+    on_run = certify_quad(network, box=fallback.box, box_source=fallback.source, box_detail=fallback.detail,
+                          split=split, runs=runs)
+    return (fallback, on_run) if on_run.status != "none" else (choice, result)
+
+
+def quad_study(network: Network, *, c: float | None = None, bounds: BoxMode = "auto",
+               split: Split | None = None, T: float = 200.0, extra_c: tuple[float, ...] = (),
+               scan_points: int = 17, eps_points: int = 12, simulate_runs: bool | None = None,
+               region_points: int = 12) -> QuadStudy:
+    """Everything `hkbproof quad` reports (see the module docstring).  `c` sets the strength
+    of the network's coupling (default: its own); `scan_points = 0` skips the scan;
+    `simulate_runs = False` skips every simulation (then bounds must be given or proven); None
+    (default) simulates networks of at most SIMULATED_MAX_NODES nodes; for
+    psc the certified region on a `region_points` x `region_points` grid of (c1, c2).  `bounds`
+    is a `boxes.BoxMode`; beside a proven box the paper's example is also certified on the
+    paper's box, for comparison."""
+    net = at_strength(network, c) if c is not None else network
+    split = split or default_split(net)
+    if simulate_runs is None:
+        simulate_runs = net.N <= SIMULATED_MAX_NODES
+        if not simulate_runs and not isinstance(bounds, tuple) and bounds != "proven":
+            raise InputError(f"bounds: networks of more than {SIMULATED_MAX_NODES} nodes are not simulated "
+                             f"(N = {net.N}), so no box can be read off a run; give it, `bounds` = P,V, or ask "
+                             "for `bounds` = proven")
+    run = _run(net, T) if simulate_runs else None
+    choice, result = certify_on_box(net, bounds, run, split)
+    box, source, detail = choice.box, choice.source, choice.detail
+    runs = ((run.t, run.x),) if run is not None else ()
+    simulation = None
+    if run is not None:
+        simulation = {"c": net.coupling.scale_value, "coupling": net.coupling.to_dict(),
+                      "eta_tail_max": eta_tail_max(run), "inside_box": box.first_exit(run.t, run.x) is None}
+        if result.certificate is not None:
+            bound = result.certificate.eta_bound(run.t, net.x0, net.neighbour_counts.astype(float))
+            simulation["max_eta_over_bound"] = float(np.max(eta(run) / bound))
+    extra = tuple((float(x), eta_tail(at_strength(net, float(x)), T=T)) for x in extra_c) if run is not None else ()
+    rows = []
+    candidates = [default_split(net), paper_split(net), zero_split(), averaged_linear_split(net),
+                  averaged_node_split()]
+    seen: list[dict[str, Any]] = []
+    for s in [split, *candidates]:
+        if s.to_dict() in seen:
+            continue
+        seen.append(s.to_dict())
+        r = result if s is split else certify_quad(net, box=box, box_source=source, box_detail=detail, split=s,
+                                                   runs=runs)
+        rows.append(SplitRow(label=s.label, split=s.to_dict(), threshold=_threshold_text(r), epsilon=r.epsilon,
+                             status=r.status, reason=r.reason))
+    scan = None
+    if run is not None and scan_points > 0 and result.threshold is not None:
+        s0 = net.coupling.scale_value
+        lo = result.threshold.scale_bar or 0.0
+        top = max(1.5 * lo, 1.1 * s0, 0.1)
+        grid = np.unique(np.r_[np.linspace(0.0, top, scan_points), s0, extra_c])
+        tails = tuple(eta_tail(at_strength(net, float(x)), T=T) for x in grid)
+        c_eps = tuple(float(x) for x in lo + (top - lo) * np.geomspace(1e-3, 1.0, eps_points))
+        eps = epsilon_curve(net, c_eps, box=box, split=split)
+        scan = Scan(c=tuple(float(x) for x in grid), eta_tail=tails, c_eps=c_eps, epsilon=tuple(eps), T=T)
+    region = None
+    if isinstance(net.coupling, PartialState) and region_points > 0:
+        lowest = (result.threshold.scale_bar or 0.0) if result.threshold is not None else 0.0
+        top = 2.0 * max(net.coupling.c1, net.coupling.c2, lowest)
+        grid = np.linspace(0.0, top, region_points)
+        region = certified_region(net, grid, grid, box=box, split=split)
+    beyond: tuple[tuple[float, float], ...] = ()
+    if run is not None and result.threshold is not None:
+        ends = [hi for _, hi in result.threshold.ranges if np.isfinite(hi)]
+        beyond = tuple((1.5 * hi, eta_tail(net.replace(coupling=net.coupling.with_scale(1.5 * hi)), T=T))
+                       for hi in ends[-1:] if 1.5 * hi <= 1e4)
+    published = None
+    if source == "proven" and net.name == paper.QUAD_NETWORK:
+        published = certify_quad(net, box=PUBLISHED_BOX, box_source="given", box_detail="the paper's p_M, v_M",
+                                 split=split, runs=runs)
+    return QuadStudy(result=result, simulation=simulation, extra=extra, splits=tuple(rows), scan=scan,
+                     findings=findings(net, result), T=T, run=run, region=region, beyond=beyond, box=choice,
+                     published_box=published)

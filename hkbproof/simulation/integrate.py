@@ -1,0 +1,147 @@
+"""Accurate integration of a network (scipy solve_ivp, DOP853) and what is read off a run:
+the error norm eta(t) of eq. gbseqdef, the average trajectory and the trajectory bounds
+p_M, v_M used by the QUAD corollary (eq. boundM)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from hkbproof.errors import DIVERGENCE_BOUND, InputError, SimulationDiverged, WorkBudgetExceeded
+from hkbproof.model.network import Network, vector_field
+
+# right-hand-side evaluations allowed per run: the paper's networks need about 100 per second of
+# simulated time, strongly coupled ones a few thousand; stiff extreme inputs stop within seconds
+BUDGET_BASE = 500_000
+BUDGET_PER_SECOND = 500
+MAX_OUTPUT_BYTES = 2 * 2**30
+
+
+def record_length(T: float, dt: float) -> int:
+    """N_T = T / dt, the samples of a record of duration T at sampling period dt, the paper's
+    convention (sec. metrics: N_T samples, Delta T := T / N_T), the inputs checked.  They fall
+    on t_i = i dt, i = 0 .. N_T - 1 (`record_times`), so the record covers [0, T) and t = T,
+    the first sample of the next period of its DFT, is not in it.  Every simulation in hkbproof
+    samples on this grid (`simulate`, the sweep kernels through `kernels.steps`)."""
+    if not (np.isfinite(T) and T > 0):
+        raise InputError(f"T: must be a positive finite duration, got {T}")
+    if not (np.isfinite(dt) and 0 < dt <= T / 10):
+        raise InputError(f"dt: must be positive and at most T/10, got {dt}")
+    return round(T / dt)
+
+
+def record_times(T: float, dt: float) -> np.ndarray:
+    """t_i = i dt, i = 0 .. N_T - 1: the sample times of `record_length`."""
+    return np.arange(record_length(T, dt)) * dt
+
+
+class _Budget(Exception):
+    def __init__(self, t: float) -> None:
+        self.t = t
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True, eq=False)
+class Trajectory:
+    """t of shape (M,) on a uniform grid; x of shape (M, N, 2) (position, velocity)."""
+
+    t: np.ndarray
+    x: np.ndarray
+
+    def __post_init__(self) -> None:
+        if self.t.ndim != 1 or self.x.ndim != 3 or self.x.shape[0] != self.t.size or self.x.shape[2] != 2:
+            raise ValueError(f"Trajectory: t {self.t.shape} and x {self.x.shape} do not match (M,), (M, N, 2)")
+        for arr in (self.t, self.x):
+            arr.setflags(write=False)
+
+    @property
+    def dt(self) -> float:
+        return float(self.t[1] - self.t[0])
+
+    @property
+    def duration(self) -> float:
+        """T = N_T dt, the duration of the record (its last sample is at T - dt)."""
+        return self.t.size * self.dt
+
+    @property
+    def positions(self) -> np.ndarray:
+        """x_i1(t), shape (M, N): the signals the phase metrics are computed from."""
+        return self.x[:, :, 0]
+
+
+def simulate(
+    network: Network,
+    *,
+    T: float = 200.0,
+    dt: float = 0.01,
+    rtol: float = 1e-10,
+    atol: float = 1e-12,
+    method: str = "DOP853",
+) -> Trajectory:
+    """Integrate eq. networkeq from network.x0, output on the record's grid (`record_times`:
+    every dt over [0, T), N_T = T / dt samples).
+
+    Raises SimulationDiverged if a state becomes non-finite or exceeds DIVERGENCE_BOUND in
+    modulus, WorkBudgetExceeded when the integration needs more than BUDGET_BASE +
+    BUDGET_PER_SECOND T evaluations of the field (stiff extreme inputs), InputError when the
+    output grid would not fit in memory."""
+    n_samples = record_length(T, dt)
+    if not (0 < rtol < 1 and 0 < atol < 1):
+        raise InputError(f"rtol, atol: must lie in (0, 1), got {rtol}, {atol}")
+    if n_samples * network.N * 2 * 8 > MAX_OUTPUT_BYTES:
+        raise InputError(f"T, dt: {n_samples:.3g} samples of {network.N} nodes would need "
+                         f"{n_samples * network.N * 16 / 2**30:.3g} GB; shorten T or coarsen dt")
+    t_eval = record_times(T, dt)
+    budget = BUDGET_BASE + BUDGET_PER_SECOND * T
+    field = vector_field(network)
+    calls = [0]
+
+    def rhs(t: float, y: np.ndarray) -> np.ndarray:
+        calls[0] += 1
+        if calls[0] > budget:
+            raise _Budget(t)
+        return field(t, y)
+
+    def blowup(t: float, y: np.ndarray) -> float:
+        return DIVERGENCE_BOUND - float(np.max(np.abs(y))) if np.all(np.isfinite(y)) else -1.0
+
+    blowup.terminal = True  # type: ignore[attr-defined]
+    with np.errstate(over="ignore", invalid="ignore"):
+        try:
+            sol = solve_ivp(rhs, (0.0, t_eval[-1]), network.x0.reshape(-1),
+                            method=method, t_eval=t_eval, rtol=rtol, atol=atol, events=blowup)
+        except _Budget as stop:
+            raise WorkBudgetExceeded(
+                f"integration stopped at t = {stop.t:.4g} s of {T:g} s after {budget:.3g} evaluations (the work "
+                "budget): the network is too stiff for these parameters (very large alpha, beta, omega or "
+                "coupling)") from None
+    if sol.status == 1 or (sol.status == -1 and sol.t.size < t_eval.size):
+        t_bad = float(sol.t_events[0][0]) if sol.t_events and sol.t_events[0].size else float(sol.t[-1])
+        raise SimulationDiverged(t_bad, DIVERGENCE_BOUND)
+    if sol.status != 0:
+        raise SimulationDiverged(float(sol.t[-1]), DIVERGENCE_BOUND)
+    x = sol.y.T.reshape(t_eval.size, network.N, 2)
+    return Trajectory(t=t_eval, x=np.ascontiguousarray(x))
+
+
+def average_trajectory(traj: Trajectory) -> np.ndarray:
+    """x_bar(t) = (1/N) sum_j x_j(t), shape (M, 2)."""
+    return traj.x.mean(axis=1)
+
+
+def eta(traj: Trajectory) -> np.ndarray:
+    """eta(t) = ||e(t)||_2 with e_i = x_i - x_bar (eq. gbseqdef), shape (M,)."""
+    e = traj.x - traj.x.mean(axis=1, keepdims=True)
+    return np.sqrt((e**2).sum(axis=(1, 2)))
+
+
+def eta_tail_max(traj: Trajectory) -> float:
+    """max of eta over the last half of the record: the measured 'lim eta'."""
+    e = eta(traj)
+    return float(e[e.size // 2:].max())
+
+
+def trajectory_bounds(traj: Trajectory) -> tuple[float, float]:
+    """(p_M, v_M) = (max_i sup_t |x_i1|, max_i sup_t |x_i2|) over the record."""
+    return float(np.abs(traj.x[:, :, 0]).max()), float(np.abs(traj.x[:, :, 1]).max())

@@ -1,0 +1,276 @@
+"""A seeded soundness campaign: try to break the certificates on random networks.
+
+Each QUAD case draws a connected graph of 3-12 nodes with weights log-uniform over three
+decades (irregular, so L_N is far from normal), heterogeneous node parameters, a coupling
+(fsc, psc or hkb) at a certified strength and a split (the default, or a random linear one
+for fsc), takes the box from a run from x0 (enlarged by 30 %, given), certifies, and then
+simulates from several random initial states inside the box: every run that stays in the box
+must have eta(t) below the certificate's transient bound at every t, hence its tail below eps.
+Each contraction case draws a complete graph, certifies the virtual system on a box, and
+checks the weighted measure at random points of the box against the verified rate.
+Each bounds case draws such a graph and nodes, a coupling (fsc, psc, or hkb with random b <= 0,
+whose velocity strip alone is proven) at a random strength and sometimes a forcing, proves
+bounds (`prove_bounds`), and simulates from random states inside the proven set, half of the
+nodes on their set's boundary: every sample must stay in the set (`ProvenBounds.level_ratio`).
+
+A violation is a bug in a proof or in its checks: `tests/test_soundness.py` runs a few
+dozen cases in CI and asserts none; `benchmarks/soundness_campaign.py` runs a thousand and
+writes reports/SOUNDNESS.md.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, TypedDict
+
+import numpy as np
+import scipy.sparse.csgraph as csgraph
+
+from hkbproof.bounds.prove import ProvenBounds, prove_bounds
+from hkbproof.contraction import norms
+from hkbproof.errors import SimulationDiverged, WorkBudgetExceeded
+from hkbproof.model import graphs
+from hkbproof.model.couplings import Coupling, FullState, HKBCoupling, PartialState
+from hkbproof.model.network import Box, Entrainment, Network
+from hkbproof.quad.splits import Split
+from hkbproof.quad.theorem import certify_quad
+from hkbproof.simulation.integrate import simulate, trajectory_bounds
+
+T_RUN = 40.0  # the transient bound is checked at every t, so a short run tests it fully
+MAX_SCALE = 30.0  # stronger couplings make stiff runs; such cases count as skipped
+MAX_STIFFNESS = 2000.0  # scale x lambda_N beyond which a case is skipped (the run would be stiff)
+STARTS = 3
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Case:
+    """One campaign case: what was certified and what the runs inside the box showed."""
+
+    seed: int
+    kind: str
+    N: int
+    detail: str
+    status: str
+    runs_checked: int = 0
+    runs_left_box: int = 0
+    worst_ratio: float = 0.0  # max over runs and t of eta(t) / bound(t) (or measure / -rate)
+    violation: bool = False
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+def random_graph(rng: np.random.Generator, n: int) -> np.ndarray:
+    """A connected weighted graph, weights log-uniform over three decades, edge probability
+    random, then scaled so that lambda_2(L_N) is log-uniform in [0.05, 0.5] (the ratios of the
+    weights, and so the non-normality of L_N, are kept; the thresholds stay simulable)."""
+    while True:
+        upper = np.triu(rng.random((n, n)) < rng.uniform(0.25, 0.9), 1)
+        w = np.exp(rng.uniform(np.log(1e-3), 0.0, (n, n))) * upper
+        a = w + w.T
+        if (a > 0).sum(1).min() > 0 and csgraph.connected_components(a > 0)[0] == 1:
+            target = float(np.exp(rng.uniform(np.log(0.05), np.log(0.5))))
+            return a * target / graphs.lambda2(a)
+
+
+class NodeArrays(TypedDict):
+    """The node parameters and initial state of a `Network`, as keyword arguments."""
+
+    alpha: np.ndarray
+    beta: np.ndarray
+    gamma: np.ndarray
+    omega: np.ndarray
+    x0: np.ndarray
+
+
+def random_nodes(rng: np.random.Generator, n: int) -> NodeArrays:
+    return {"alpha": rng.uniform(0.05, 1.5, n), "beta": rng.uniform(0.05, 1.5, n), "gamma": rng.uniform(0.1, 1.5, n),
+            "omega": rng.uniform(0.2, 1.5, n), "x0": rng.uniform(-1.0, 1.0, (n, 2))}
+
+
+def _runs_inside(net: Network, box: Box, rng: np.random.Generator) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """(t, x, x0) of runs from random states inside the box (half its size)."""
+    out = []
+    for _ in range(STARTS):
+        x0 = rng.uniform(-0.5, 0.5, (net.N, 2)) * box.corner
+        try:
+            traj = simulate(net.replace(x0=x0), T=T_RUN)
+        except (SimulationDiverged, WorkBudgetExceeded):
+            continue
+        out.append((traj.t, traj.x, x0))
+    return out
+
+
+def quad_case(seed: int) -> Case:
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(3, 13))
+    kind = str(rng.choice(["fsc", "fsc", "fsc", "psc", "hkb"]))
+    couplings: dict[str, Coupling] = {"fsc": FullState(c=1.0),
+                                      "psc": PartialState(c1=float(rng.uniform(0.2, 1)), c2=1.0),
+                                      "hkb": HKBCoupling(a=-1.0, b=-1.0, c=1.0)}
+    coupling = couplings[kind]
+    net = Network(adjacency=random_graph(rng, n), coupling=coupling, **random_nodes(rng, n))
+    split = None
+    if kind == "fsc" and rng.random() < 0.5:
+        g = float(np.mean(net.gamma))
+        split = Split(A=((0.0, float(rng.uniform(0, 1))), (float(-rng.uniform(0, 1)), g)), label="random user split")
+    try:
+        p, v = trajectory_bounds(simulate(net.replace(coupling=coupling.with_scale(2.0)), T=T_RUN))
+    except (SimulationDiverged, WorkBudgetExceeded):
+        return Case(seed=seed, kind=kind, N=n, detail="the first run diverged", status="none")
+    box = Box(x1_max=1.3 * p, x2_max=1.3 * v)
+    first = certify_quad(net, box=box, split=split)
+    if first.threshold is None or not first.threshold.ranges:
+        return Case(seed=seed, kind=kind, N=n, detail="no certified strength on the box", status="none")
+    lo, hi = first.threshold.ranges[0]
+    if lo * first.spectrum.lamN > MAX_STIFFNESS or lo > MAX_SCALE:
+        return Case(seed=seed, kind=kind, N=n, detail=f"certified only from s = {lo:.3g} (skipped: stiff)",
+                    status="none")
+    s = min(lo * float(rng.uniform(1.02, 3.0)), 0.5 * (lo + hi) if np.isfinite(hi) else np.inf, MAX_SCALE,
+            MAX_STIFFNESS / first.spectrum.lamN)
+    net_s = net.replace(coupling=coupling.with_scale(s))
+    try:
+        own = simulate(net_s, T=T_RUN)
+    except (SimulationDiverged, WorkBudgetExceeded):
+        return Case(seed=seed, kind=kind, N=n, detail="the run at s diverged", status="none")
+    r = certify_quad(net_s, box=box, split=split, runs=((own.t, own.x),))
+    detail = f"{net_s.coupling.describe()}, split {r.split.label}"
+    if r.certificate is None or r.check is None or not r.check.ok:
+        return Case(seed=seed, kind=kind, N=n, detail=detail, status=r.status)
+    checked = left = 0
+    worst = 0.0
+    for t, x, x0 in _runs_inside(net_s, box, rng):
+        if box.first_exit(t, x) is not None:
+            left += 1
+            continue
+        checked += 1
+        e = np.sqrt(((x - x.mean(axis=1, keepdims=True)) ** 2).sum(axis=(1, 2)))
+        bound = r.certificate.eta_bound(t, x0, net_s.neighbour_counts.astype(float))
+        worst = max(worst, float(np.max(e / bound)))
+    return Case(seed=seed, kind=kind, N=n, detail=detail, status=r.status, runs_checked=checked, runs_left_box=left,
+                worst_ratio=worst, violation=worst > 1.0 + 1e-9)
+
+
+def random_inside(proof: ProvenBounds, network: Network, rng: np.random.Generator, shrink: float = 0.999,
+                  spread: float = 6.0) -> np.ndarray:
+    """A random state in the proven set, biased to its boundary: each node uniform in its
+    ellipse or, with probability 1/2, on it (radius `shrink`), then scaled into the network set
+    and the strip when the proof has them.  With the strip alone: positions uniform in
+    [-spread, spread], velocities in the strip, and one node at the strip theorem's worst point
+    (p, v) = (-omega^2 / (2 alpha B), B), scaled by `shrink`."""
+    if proof.strip is not None and not proof.proven:
+        b = proof.strip.bound * shrink
+        x = np.c_[rng.uniform(-spread, spread, network.N), rng.uniform(-b, b, network.N)]
+        k = int(rng.integers(network.N))
+        x[k] = (-network.omega[k] ** 2 / (2 * network.alpha[k] * proof.strip.bound), b)
+        return x
+    if all(nb.set is None for nb in proof.nodes):  # a network set alone: a random ray, to its level curve or inside
+        box = np.array([[nb.p_max, nb.v_max] for nb in proof.nodes])
+        x = rng.uniform(-1, 1, (network.N, 2)) * box
+        x = x * min(1.0, shrink * proof.strip.bound / float(np.abs(x[:, 1]).max())) if proof.strip else x
+        assert proof.network_set is not None
+        return proof.network_set.scale_into(x, shrink * (1.0 if rng.random() < 0.5 else rng.uniform()))
+    radius = np.where(rng.random(network.N) < 0.5, 1.0, np.sqrt(rng.uniform(size=network.N))) * shrink
+    theta = rng.uniform(0, 2 * np.pi, network.N)
+    shapes = [nb.set if nb.set is not None else proof.network_set.node_set  # type: ignore[union-attr]
+              for nb in proof.nodes]
+    x = np.array([e.boundary(np.asarray(t)) * r for e, t, r in zip(shapes, theta, radius, strict=True)])
+    if proof.network_set is not None:
+        x = proof.network_set.scale_into(x, shrink)
+    if proof.strip is not None:
+        x *= min(1.0, shrink * proof.strip.bound / float(np.abs(x[:, 1]).max()))
+    return x
+
+
+def bounds_case(seed: int) -> Case:
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(3, 9))
+    kind = str(rng.choice(["fsc", "fsc", "psc", "hkb"]))
+
+    def strength(lo: float, hi: float) -> float:
+        return float(np.exp(rng.uniform(np.log(lo), np.log(hi))))
+
+    coupling: Coupling = (FullState(c=strength(0.02, 1.0)) if kind == "fsc"
+                          else PartialState(c1=strength(0.02, 1.0), c2=strength(0.02, 1.0)) if kind == "psc"
+                          else HKBCoupling(a=-1.0, b=-float(rng.uniform(0.0, 2.0)), c=strength(0.02, 2.0)))
+    forcing = (Entrainment(amplitude=float(rng.uniform(0.0, 0.5)), frequency=float(rng.uniform(0.1, 1.5)))
+               if rng.random() < 0.3 else None)
+    net = Network(adjacency=random_graph(rng, n), coupling=coupling, entrainment=forcing, **random_nodes(rng, n))
+    proof = prove_bounds(net)
+    detail = f"{coupling.describe()}{', forced' if forcing else ''}: {proof.method}"
+    if not proof.proven and proof.strip is None:
+        return Case(seed=seed, kind="bounds", N=n, detail=f"{coupling.describe()}: nothing proven", status="none")
+    worst, checked = 0.0, 0
+    for _ in range(STARTS):
+        try:
+            traj = simulate(net.replace(x0=random_inside(proof, net, rng)), T=T_RUN)
+        except WorkBudgetExceeded:  # stiff: not a test of the set
+            continue
+        except SimulationDiverged:  # a run from inside a proven bounded set cannot diverge
+            worst = np.inf
+            break
+        checked += 1
+        worst = max(worst, proof.level_ratio(traj.x))
+    return Case(seed=seed, kind="bounds", N=n, detail=detail, status="proven" if proof.proven else "strip",
+                runs_checked=checked, worst_ratio=worst, violation=worst > 1.0 + 1e-9)
+
+
+def contraction_case(seed: int) -> Case:
+    from hkbproof.contraction.analysis import thresholds
+    from hkbproof.contraction.theorem1 import affine_jacobian
+    from hkbproof.contraction.virtual import derive_virtual_system
+
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(3, 13))
+    params = {"alpha": float(rng.uniform(0.05, 2)), "beta": float(rng.uniform(0.05, 2)),
+              "gamma": float(rng.uniform(-0.5, 1.5)), "omega": float(rng.uniform(0.1, 1.5))}
+    box = Box(x1_max=float(np.exp(rng.uniform(np.log(0.2), np.log(20)))),
+              x2_max=float(np.exp(rng.uniform(np.log(0.05), np.log(5)))))
+    aj = affine_jacobian(derive_virtual_system(n), params)
+    ths = thresholds(aj, box, max_cells=600)
+    z = rng.uniform(-1, 1, (20000, 2)) * box.corner
+    feats = norms.features(z[:, 0], z[:, 1])
+    worst, checked = -np.inf, 0
+    for th in ths:
+        if th.c_min is None:
+            continue
+        c = th.c_min * float(rng.uniform(1.0, 3.0))
+        rate = (aj.shift or 0.0) * (c - th.c_min)
+        mu = norms.measure_on_points(th.norm, th.weight, aj.at(c, feats))
+        worst = max(worst, float(np.max(mu + rate)))
+        checked += 1
+    return Case(seed=seed, kind="contraction", N=n, detail=f"box {box.x1_max:.3g} x {box.x2_max:.3g}",
+                status="proven" if checked else "none", runs_checked=checked, worst_ratio=float(worst),
+                violation=checked > 0 and worst > 1e-9)
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Summary:
+    cases: tuple[Case, ...]
+
+    def counts(self) -> dict[str, Any]:
+        quad = [c for c in self.cases if c.kind in ("fsc", "psc", "hkb")]
+        con = [c for c in self.cases if c.kind == "contraction"]
+        bounds = [c for c in self.cases if c.kind == "bounds"]
+        certified = [c for c in quad if c.runs_checked or c.runs_left_box]
+        return {"quad_cases": len(quad), "quad_certified": len(certified),
+                "quad_by_coupling": {k: sum(c.kind == k for c in certified) for k in ("fsc", "psc", "hkb")},
+                "runs_checked": sum(c.runs_checked for c in quad), "runs_left_box": sum(c.runs_left_box for c in quad),
+                "worst_eta_over_bound": max((c.worst_ratio for c in quad), default=0.0),
+                "contraction_cases": len(con), "contraction_certified": sum(c.runs_checked > 0 for c in con),
+                "worst_measure_plus_rate": max((c.worst_ratio for c in con if c.runs_checked), default=None),
+                "bounds_cases": len(bounds), "bounds_proven": sum(c.status == "proven" for c in bounds),
+                "bounds_strip_only": sum(c.status == "strip" for c in bounds),
+                "bounds_runs_checked": sum(c.runs_checked for c in bounds),
+                "worst_level_ratio": max((c.worst_ratio for c in bounds if c.runs_checked), default=None),
+                "violations": sum(c.violation for c in self.cases)}
+
+
+def run_campaign(n_quad: int, n_contraction: int, n_bounds: int = 0, seed: int = 0) -> Summary:
+    cases = [quad_case(seed + k) for k in range(n_quad)]
+    cases += [contraction_case(seed + 100_000 + k) for k in range(n_contraction)]
+    cases += [bounds_case(seed + 200_000 + k) for k in range(n_bounds)]
+    return Summary(cases=tuple(cases))
+
+
+
