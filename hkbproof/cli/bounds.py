@@ -5,16 +5,15 @@ from __future__ import annotations
 
 import argparse
 
-from hkbproof.cli.common import CommandOutput, add_output_options, emit
-from hkbproof.cli.simulate import add_network_options, resolve_network
+from hkbproof.cli.common import CommandOutput, add_network_options, add_output_options, emit, resolve_network
 
 
 def run(args: argparse.Namespace) -> int:
     from hkbproof.bounds.study import bounds_study
     from hkbproof.report.bounds import bounds_document, bounds_figures
 
-    net, T = resolve_network(args)
-    study = bounds_study(net, T=T, dt=args.dt, rtol=args.rtol, atol=args.atol)
+    req = resolve_network(args)
+    study = bounds_study(req.network, T=req.T, dt=args.dt, rtol=args.rtol, atol=args.atol)
     return emit(CommandOutput(stem="bounds", data=study.to_dict(), build=lambda figs: bounds_document(study, figs),
                               figures=bounds_figures(study), certified=study.bounds.proven,
                               status="proven" if study.bounds.proven else "none"), args)

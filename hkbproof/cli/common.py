@@ -1,5 +1,6 @@
-"""What every subcommand shares: the output options, argument parsers for common values,
-and `emit`, which renders a command's result to stdout and, with --out, to a folder."""
+"""What every subcommand shares: the output options, argument parsers for common values, the
+network, coupling, metric and recording options and their resolution, and `emit`, which renders
+a command's result to stdout and, with --out, to a folder."""
 
 from __future__ import annotations
 
@@ -11,9 +12,15 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
+from hkbproof import paper
+from hkbproof.data.preprocess import Preprocessing, preprocess
+from hkbproof.data.recordings import MAX_GAP, STEP_TOLERANCE, TIME_UNITS, Recording, read_recording
 from hkbproof.errors import InputError, finite_number
-from hkbproof.io import check_writable_dir
+from hkbproof.io import check_writable_dir, load_network_and_defaults
+from hkbproof.model.couplings import COUPLING_KINDS, COUPLINGS, Coupling, coupling_from_dict
+from hkbproof.model.network import Entrainment, Network
 from hkbproof.report import FORMATS, Document, publish, render
+from hkbproof.simulation.experiment import PHASE_SOURCES, MetricSettings
 
 
 @dataclasses.dataclass(frozen=True)
@@ -95,6 +102,125 @@ def positive_pair(text: str) -> tuple[float, float]:
         raise argparse.ArgumentTypeError(f"expected two numbers 'A,B', got {text[:40]!r}")
     a, b = (_number(p, positive=True) for p in parts)
     return a, b
+
+
+# every strength any coupling has, as a command-line option
+STRENGTH_OPTIONS = tuple(dict.fromkeys(name for cls in COUPLINGS.values() for name in cls.parameters))
+
+
+def add_coupling_options(p: argparse.ArgumentParser) -> None:
+    """The coupling and entrainment options every command that analyses a network shares."""
+    defaults = "; ".join(paper.default_coupling(k).describe() for k in COUPLING_KINDS if k != "nc")
+    p.add_argument("--coupling", choices=COUPLING_KINDS,
+                   help="coupling kind (default: the network's own); a kind without strengths takes the paper's "
+                        f"({paper.table('rhoKcomp')}: {defaults})")
+    for name in STRENGTH_OPTIONS:
+        owners = [cls for cls in COUPLINGS.values() if name in cls.parameters]
+        p.add_argument(f"--{name}", type=nonneg_float if all(name in cls.nonneg for cls in owners) else finite_float,
+                       help=f"strength {name} of the {' and '.join(cls.short for cls in owners)} coupling")
+    p.add_argument("--entrain-amplitude", type=nonneg_float, metavar="A", help="entrainment amplitude A_zeta")
+    p.add_argument("--entrain-frequency", type=positive_float, metavar="W", help="entrainment frequency omega_zeta")
+
+
+def add_network_options(p: argparse.ArgumentParser) -> None:
+    """The network, its coupling and entrainment, and the integration options of `simulate`."""
+    p.add_argument("network", metavar="NETWORK", help="graph.json path or preset (paper-6, paper-5)")
+    add_coupling_options(p)
+    p.add_argument("--T", type=positive_float, help="duration in s (default: the network's, else 200)")
+    p.add_argument("--dt", type=positive_float, default=0.01, help="output step in s (default 0.01)")
+    p.add_argument("--rtol", type=positive_float, default=1e-10, help="DOP853 relative tolerance")
+    p.add_argument("--atol", type=positive_float, default=1e-12, help="DOP853 absolute tolerance")
+
+
+def resolve_coupling(args: argparse.Namespace, current: Coupling) -> tuple[Coupling, str | None]:
+    """The coupling the options ask for: --coupling picks the kind (paper strengths by
+    default), --c/--c1/--c2/--a/--b override strengths of that kind; and a note for the
+    report when strengths were taken from the paper rather than given."""
+    kind = args.coupling or current.kind
+    from_paper = kind != current.kind
+    base = (paper.default_coupling(kind) if from_paper else current).strengths()
+    given = {k: getattr(args, k) for k in STRENGTH_OPTIONS if getattr(args, k) is not None}
+    unused = set(given) - set(COUPLINGS[kind].parameters)
+    if unused:
+        raise InputError(f"--{sorted(unused)[0]}: not a parameter of coupling {kind!r}")
+    defaulted = [k for k in COUPLINGS[kind].parameters if k not in given] if from_paper else []
+    note = (f"--coupling {kind} without " + ", ".join(f"--{k}" for k in defaulted) + ": "
+            + ", ".join(f"{k} = {base[k]:g}" for k in defaulted) + f" taken from the paper ({paper.table('rhoKcomp')})"
+            if defaulted else None)
+    return coupling_from_dict({"kind": kind, **base, **given}), note
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class ResolvedNetwork:
+    """The network the options ask for, its duration T, and the notes for the report (which
+    strengths were taken from the paper rather than given)."""
+
+    network: Network
+    T: float
+    notes: tuple[str, ...]
+
+
+def resolve_network(args: argparse.Namespace) -> ResolvedNetwork:
+    """The network of NETWORK with the requested coupling and entrainment, and its duration."""
+    net, defaults = load_network_and_defaults(args.network)
+    coupling, note = resolve_coupling(args, net.coupling)
+    net = net.replace(coupling=coupling)
+    amp, freq = args.entrain_amplitude, args.entrain_frequency
+    if (amp is None) != (freq is None):
+        raise InputError("--entrain-amplitude and --entrain-frequency go together")
+    if amp is not None:
+        net = net.replace(entrainment=Entrainment(amplitude=amp, frequency=freq))
+    T = args.T if getattr(args, "T", None) is not None else float(defaults.get("T", 200.0))
+    return ResolvedNetwork(network=net, T=T, notes=(note,) if note else ())
+
+
+def add_metric_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--discard", type=nonneg_float, default=0.0, metavar="T0",
+                   help="drop the first T0 seconds after the Hilbert transform (default 0)")
+    p.add_argument("--phase", choices=PHASE_SOURCES, default="position",
+                   help="phases of the positions (default, as the paper) or of the velocities")
+    p.add_argument("--window", type=nonneg_float, default=0.0, metavar="S",
+                   help="also rho_g(t) with mean relative phases over a sliding window of S seconds (default 0: "
+                        "only the paper's whole-record rho_g)")
+    p.add_argument("--surrogates", type=int, default=0, metavar="K",
+                   help="K surrogates of each kind (circular shifts, phase randomisation) for the chance level "
+                        "and p-values of rho_g and rho_k (default 0: none)")
+    p.add_argument("--level", type=positive_float, default=0.05,
+                   help="significance level for the surrogate tests (default 0.05)")
+    p.add_argument("--seed", type=int, default=0, help="seed for the surrogates")
+
+
+def metric_settings(args: argparse.Namespace) -> MetricSettings:
+    """The MetricSettings the options of `add_metric_options` ask for."""
+    return MetricSettings(discard=args.discard, n_surrogates=args.surrogates, seed=args.seed, phase=args.phase,
+                          window=args.window, level=args.level)
+
+
+def add_recording_options(p: argparse.ArgumentParser) -> None:
+    """How a recording is read and prepared (shared by `metrics` and `fit`)."""
+    p.add_argument("data", metavar="DATA.csv",
+                   help="CSV: a time column then one position column per person, or long person,time,position")
+    p.add_argument("--time-column", metavar="NAME", help="the time column of a wide file (default: the first)")
+    p.add_argument("--time-unit", choices=tuple(TIME_UNITS), default="s", help="unit of the times (default s)")
+    p.add_argument("--units", default="", help="unit of the positions, for the reports (e.g. deg, m)")
+    p.add_argument("--resample", type=positive_float, metavar="HZ",
+                   help="resample onto a uniform grid at HZ by a cubic spline (needed for jittered or irregular "
+                        "times)")
+    p.add_argument("--step-tolerance", type=positive_float, default=STEP_TOLERANCE, metavar="REL",
+                   help=f"relative spread of time steps accepted as uniform (default {STEP_TOLERANCE:g})")
+    p.add_argument("--max-gap", type=positive_float, default=MAX_GAP, metavar="S",
+                   help=f"refuse gaps: steps longer than S seconds and than twice the median step (default "
+                        f"{MAX_GAP:g})")
+    p.add_argument("--detrend", action="store_true", help="remove a linear trend from each position (default: off, "
+                                                          "the paper removes only the mean)")
+    p.add_argument("--band", type=positive_pair, metavar="LO,HI",
+                   help="zero-phase Butterworth band-pass LO-HI Hz (default: none; the report suggests a band)")
+
+
+def load_recording(args: argparse.Namespace) -> Recording:
+    rec = read_recording(args.data, time_column=args.time_column, time_unit=args.time_unit, units=args.units,
+                         resample_hz=args.resample, step_tolerance=args.step_tolerance, max_gap=args.max_gap)
+    return preprocess(rec, Preprocessing(detrend=args.detrend, band=args.band))
 
 
 # Core errors name a parameter as the Python API spells it, in backticks (`resample_hz` = HZ);

@@ -16,8 +16,15 @@ from pathlib import Path
 
 import numpy as np
 
-from hkbproof.cli.common import CommandOutput, add_output_options, box_mode, emit, positive_float
-from hkbproof.cli.metrics import add_recording_options, load_recording
+from hkbproof.cli.common import (
+    CommandOutput,
+    add_output_options,
+    add_recording_options,
+    box_mode,
+    emit,
+    load_recording,
+    positive_float,
+)
 from hkbproof.data.recordings import Recording
 from hkbproof.errors import InputError
 from hkbproof.fit.estimate import FIT_KINDS, FitSettings, fit_recording

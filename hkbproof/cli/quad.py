@@ -7,8 +7,15 @@ import argparse
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from hkbproof.cli.common import CommandOutput, add_output_options, box_mode, emit, positive_float
-from hkbproof.cli.simulate import add_coupling_options, coupling_notes, resolve_network
+from hkbproof.cli.common import (
+    CommandOutput,
+    add_coupling_options,
+    add_output_options,
+    box_mode,
+    emit,
+    positive_float,
+    resolve_network,
+)
 from hkbproof.io import read_json
 
 if TYPE_CHECKING:
@@ -26,11 +33,12 @@ def run(args: argparse.Namespace) -> int:
     from hkbproof.quad.study import quad_study
     from hkbproof.report.quad import paper_couplings, quad_document, quad_figures
 
-    net, T = resolve_network(args)
+    req = resolve_network(args)
+    net = req.network
     split = read_split(args.split) if args.split is not None else None
-    study = quad_study(net, bounds=args.bounds, split=split, T=T, extra_c=paper_couplings(net.name),
+    study = quad_study(net, bounds=args.bounds, split=split, T=req.T, extra_c=paper_couplings(net.name),
                        scan_points=args.scan_points)
-    notes = coupling_notes(args)
+    notes = req.notes
     return emit(CommandOutput(stem="quad", data={**study.to_dict(), "notes": list(notes)},
                               build=lambda figs: quad_document(study, figs, notes),
                               figures=quad_figures(study), certified=study.result.certified,
