@@ -259,3 +259,35 @@ def test_large_sparse_graph_gives_an_estimate_labelled_by_its_spectrum():
     assert {h.name: h.source for h in r.hypotheses}["network condition at λ2 and λN"] == "estimated"
     assert r.spectrum.lo <= graphs.lambda2(net.adjacency) <= r.spectrum.lamN <= r.spectrum.hi
     assert r.threshold is not None and 0 < r.threshold.scale_bar < 5.0  # c = 5 lies above the threshold
+
+
+def test_a_dissipative_split_is_certified_for_every_scale_without_a_runaway_bisection(paper5, monkeypatch) -> None:
+    """h = 0: W = 0 serves every strength, so the answer is 'every scale > 0', found in a few
+    programs (the bisection towards 0 used to run to 1e-309, 1,051 solver calls)."""
+    from hkbproof.quad import programs
+
+    calls = []
+    real = programs.Programs.candidate
+    monkeypatch.setattr(programs.Programs, "candidate", lambda self, s: calls.append(s) or real(self, s))
+    r = certify_quad(paper5, box=PAPER_BOX, split=zero_split())
+    t = r.threshold
+    assert t.every_scale and t.scale_bar == 0.0 and t.ranges == ((0.0, math.inf),)
+    assert t.text() == "every scale > 0" and r.to_dict()["threshold"]["every_scale"] is True
+    assert len(calls) < 10 and min(calls) > 1e-12
+
+
+def test_the_paper_split_bisects_to_the_closed_form_with_a_floor(paper5_result) -> None:
+    t = paper5_result.threshold
+    assert not t.every_scale and t.scale_bar == pytest.approx(t.closed_form, rel=1e-6)
+    assert t.text().startswith("[") and "e-3" not in t.text()
+
+
+@pytest.mark.parametrize(("lo", "hi", "text"), [
+    (1.421140001, math.inf, "[1.422, ∞)"),  # a lower end rounds up
+    (0.5, 2.99999, "[0.5, 2.999)"),  # an upper end rounds down
+    (1e-6, 123456.0, "[1e-06, 1.234e+05)"),
+])
+def test_printed_ranges_lie_inside_the_proven_ones(lo: float, hi: float, text: str) -> None:
+    from hkbproof.quad.records import interval_text
+
+    assert interval_text(lo, hi) == text

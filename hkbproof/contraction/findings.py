@@ -25,8 +25,8 @@ def _quad_pointer(network: Network, coupling: str, box: Box | None) -> str:
     r = certify_quad(net, box=box, box_source="estimated") if box is not None else None
     if r is None or r.threshold is None or not r.threshold.ranges:
         return "the QUAD program finds no certificate of that form on this box either (see `hkbproof quad`)"
-    ranges = ", ".join(f"[{lo:.4g}, {'∞' if np.isinf(hi) else f'{hi:.4g}'})" for lo, hi in r.threshold.ranges)
-    return (f"on the same box the QUAD certificate holds for strengths {ranges} of {net.coupling.short} "
+    return (f"on the same box the QUAD certificate holds for strengths {r.threshold.text(most=99)} of "
+            f"{net.coupling.short} "
             f"(`hkbproof quad {network.name or 'NETWORK'} --coupling {coupling}`)")
 
 

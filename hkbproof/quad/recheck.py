@@ -17,8 +17,9 @@ from typing import Any
 import numpy as np
 
 from hkbproof.model import graphs
-from hkbproof.model.network import Network
+from hkbproof.model.network import Box, Network
 from hkbproof.quad.records import Check, QuadCertificate, Spectrum
+from hkbproof.quad.splits import Split
 from hkbproof.verified.intervals import arb, prove_positive_definite, upper, weighted_square_sum
 from hkbproof.verified.intervals import pos_definite_2x2 as _pd2
 
@@ -146,6 +147,18 @@ def _psd_equal(W: np.ndarray, P: np.ndarray, a: np.ndarray) -> bool:
     d = _lin((1, Wa), (-1, _sym(_mul(Pa, Aa))))
     off = d[0][1]
     return bool(d[0][0] >= 0 and d[1][1] >= 0 and d[0][0] * d[1][1] - off * off >= 0)
+
+
+def dissipative(P: np.ndarray, split: Split, network: Network, box: Box) -> bool:
+    """sym(P A_v) ⪯ 0 at every node vertex of the split on the box, decided in arb: then W = 0
+    satisfies hypothesis 1 for this P, so a certificate at one fsc strength scales down to every
+    smaller one (`search._bisect`)."""
+    Pa = _arb_matrix(P)
+    for a in split.vertices(network, box, balls=True):
+        m = _lin((-1, _sym(_mul(Pa, _arb_matrix(a)))))
+        if not (m[0][0] >= 0 and m[1][1] >= 0 and m[0][0] * m[1][1] - m[0][1] * m[1][0] >= 0):
+            return False
+    return True
 
 
 def check_obstruction(ob: Any, node_vertices: tuple[np.ndarray, ...], secant_vertices: tuple[np.ndarray, ...]) -> Check:

@@ -92,6 +92,24 @@ SCAN_POINTS = 25  # scales tried (log-spaced) where feasibility is not proven mo
 DEFAULT_SCAN = (1e-3, 1e3)
 
 
+RANGE_DIGITS = 4  # significant digits of a printed range end
+
+
+def _rounded(x: float, *, up: bool, digits: int = RANGE_DIGITS) -> str:
+    """x to `digits` significant digits, rounded up (a lower end) or down (an upper end)."""
+    if x == 0 or not math.isfinite(x):
+        return f"{x:g}"
+    unit = 10.0 ** (math.floor(math.log10(abs(x))) - digits + 1)
+    q = (math.ceil if up else math.floor)(x / unit) * unit
+    return f"{q:.{digits}g}"
+
+
+def interval_text(lo: float, hi: float) -> str:
+    """[lo, hi) as printed everywhere: the lower end rounded up and the upper end down, so the
+    printed interval lies inside the proven one."""
+    return f"[{_rounded(lo, up=True)}, {'∞' if math.isinf(hi) else _rounded(hi, up=False)})"
+
+
 @dataclasses.dataclass(frozen=True, kw_only=True, eq=False)
 class Threshold:
     """The certified scales s of the coupling along its ray, on the result's box.
@@ -108,8 +126,28 @@ class Threshold:
     tried: tuple[float, ...]
     method: str
 
+    @property
+    def every_scale(self) -> bool:
+        """Proven for every scale > 0 (`scale_bar` is 0: the certificate scales down, W ⪯ 0)."""
+        return self.scale_bar == 0.0 and bool(self.ranges) and self.ranges[0][0] == 0.0
+
+    def text(self, most: int = 3) -> str:
+        """The certified ranges for a reader: the first `most` in full, the rest summarised;
+        every end rounded inwards (`interval_text`), so no printed digit claims more than the
+        proof."""
+        if not self.ranges:
+            return "none"
+        if self.every_scale and math.isinf(self.ranges[0][1]):
+            return "every scale > 0"
+        shown = ", ".join(interval_text(lo, hi) for lo, hi in self.ranges[:most])
+        if len(self.ranges) <= most:
+            return shown
+        end = self.ranges[-1][1]
+        return (f"{shown} and {len(self.ranges) - most} more intervals up to "
+                + ("∞" if math.isinf(end) else _rounded(end, up=False)))
+
     def to_dict(self) -> dict[str, Any]:
-        return {"monotone": self.monotone, "scale_bar": self.scale_bar,
+        return {"monotone": self.monotone, "scale_bar": self.scale_bar, "every_scale": self.every_scale,
                 "ranges": [[lo, None if math.isinf(hi) else hi] for lo, hi in self.ranges],
                 "closed_form": self.closed_form, "scales_tried": list(self.tried), "method": self.method}
 

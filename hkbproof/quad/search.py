@@ -32,6 +32,9 @@ from hkbproof.quad.records import (
 from hkbproof.quad.splits import Split
 from hkbproof.verified.intervals import arb, pos_definite_2x2
 
+SCALE_FLOOR = 1e-6  # fsc bisection: the least strength tried, relative to a certified one
+BISECTION_TOL = 1e-7  # fsc bisection: relative width at which it stops
+
 
 def obstructed(network: Network, split: Split, box: Box, spec: Any, progs: Any, base: QuadResult) -> QuadResult:
     """When nothing was found: a proven obstruction if there is one (re-checked), where in the box
@@ -58,7 +61,7 @@ def obstructed(network: Network, split: Split, box: Box, spec: Any, progs: Any, 
             small = Box(x1_max=0.9 * rho * box.x1_max, x2_max=0.9 * rho * box.x2_max)
             p2, m2 = setting(network, split, small, spec)
             th = find_threshold(network, p2, split, small, spec, m2, DEFAULT_SCAN)
-            got = f"certified there for scales {ranges_text(th)}" if th.ranges else "still none on the scanned scales"
+            got = f"certified there for scales {th.text()}" if th.ranges else "still none on the scanned scales"
             relief = (f"J21 keeps its sign on boxes ρ·B with ρ < {rho:.3g} (2 α~ ρ² p_M v_M < ω~²); on 0.9 ρ·B = "
                       f"({small.x1_max:.3g}, {small.x2_max:.3g}) the obstruction is gone and the program is {got}. "
                       "The trajectories need the larger box, so this does not certify the network; a state-dependent "
@@ -91,20 +94,6 @@ def epsilon_curve(network: Network, scales: tuple[float, ...], *, box: Box, spli
         ok = cert is not None and check_certificate(cert, network, spec).ok
         out.append(cert.epsilon if ok and cert is not None else None)
     return out
-
-
-def ranges_text(t: Threshold, most: int = 3) -> str:
-    """The certified ranges, the first `most` in full and the rest summarised."""
-    def one(lo: float, hi: float) -> str:
-        return f"[{lo:.4g}, {'∞' if math.isinf(hi) else f'{hi:.4g}'})"
-
-    if not t.ranges:
-        return "none"
-    if len(t.ranges) <= most:
-        return ", ".join(one(lo, hi) for lo, hi in t.ranges)
-    hi_end = t.ranges[-1][1]
-    return (", ".join(one(lo, hi) for lo, hi in t.ranges[:most]) + f" and {len(t.ranges) - most} more intervals up to "
-            + ("∞" if math.isinf(hi_end) else f"{hi_end:.4g}"))
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True, eq=False)
@@ -226,6 +215,13 @@ def find_threshold(network: Network, progs: Programs, split: Split, box: Box, sp
 
 def _bisect(network: Network, progs: Programs, split: Split, box: Box, spec: Spectrum, M: np.ndarray,
             closed: float | None) -> Threshold:
+    """The least certified strength of a monotone (fsc) ray by bisection between a certified
+    strength and a floor SCALE_FLOOR below it.  Certified at the floor, with S ⪰ 0 and
+    sym(P A_v) ⪯ 0 at every node vertex (`recheck.dissipative`): W = 0 then satisfies hypothesis
+    1, it is below the certificate's W, and (P, 0, (c'/c) S, (c'/c) delta) certifies every
+    c' < c (the network condition is (c'/c) times one that holds), so the answer is every scale
+    > 0 (scale_bar 0).  Certified at the floor otherwise: from the floor on, nothing below it
+    claimed."""
     hi = closed * 1.001 if closed else 1.0
     if hi > MAX_SCALE:
         return Threshold(monotone=True, scale_bar=None, ranges=(), closed_form=closed, tried=(),
@@ -235,8 +231,24 @@ def _bisect(network: Network, progs: Programs, split: Split, box: Box, spec: Spe
             return Threshold(monotone=True, scale_bar=None, ranges=(), closed_form=closed, tried=(hi,),
                              method=f"bisection (S ⪰ 0); no certificate up to c = {hi:.3g}")
         hi *= 2
-    lo = 0.0
-    while hi - lo > 1e-7 * hi:
+    floor = hi * SCALE_FLOOR
+    low = _verified(network, progs, floor, split, box, spec, M)
+    if low is not None:
+        if not _psd(low.S):
+            return Threshold(monotone=True, scale_bar=None, ranges=(), closed_form=closed, tried=(hi, floor),
+                             method="S ⪰ 0 failed its interval check: no range is claimed")
+        if recheck.dissipative(low.P, split, network, box):
+            return Threshold(monotone=True, scale_bar=0.0, ranges=((0.0, math.inf),), closed_form=closed,
+                             tried=(hi, floor),
+                             method=f"every scale > 0: at c = {floor:.3g} S = P Γ ⪰ 0 and sym(P A_v) ⪯ 0 at every node "
+                                    "vertex (interval-checked), so the certificate scales to every smaller and "
+                                    "larger c")
+        return Threshold(monotone=True, scale_bar=floor, ranges=((floor, math.inf),), closed_form=closed,
+                         tried=(hi, floor),
+                         method=f"certified down to the search's floor c = {floor:.3g} (S = P Γ ⪰ 0, "
+                                "interval-checked); nothing is claimed below it")
+    lo = floor
+    while hi - lo > BISECTION_TOL * hi:
         mid = 0.5 * (lo + hi)
         if _verified(network, progs, mid, split, box, spec, M) is not None:
             hi = mid

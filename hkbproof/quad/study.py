@@ -146,13 +146,6 @@ def findings(network: Network, result: QuadResult) -> dict[str, Any]:
     return out
 
 
-def _threshold_text(r: QuadResult) -> str:
-    t = r.threshold
-    if t is None or not t.ranges:
-        return "none"
-    return ", ".join(f"[{lo:.5g}, {'∞' if math.isinf(hi) else f'{hi:.5g}'})" for lo, hi in t.ranges)
-
-
 def certify_on_box(network: Network, bounds: BoxMode, run: Trajectory | None,
                    split: Split | None = None) -> tuple[BoxChoice, QuadResult]:
     """The box `boxes.choose_box` gives for `bounds` (with `run`, the tool's run from x0 at the
@@ -215,7 +208,8 @@ def quad_study(network: Network, *, c: float | None = None, bounds: BoxMode = "a
         seen.append(s.to_dict())
         r = result if s is split else certify_quad(net, box=box, box_source=source, box_detail=detail, split=s,
                                                    runs=runs)
-        rows.append(SplitRow(label=s.label, split=s.to_dict(), threshold=_threshold_text(r), epsilon=r.epsilon,
+        text = r.threshold.text(most=99) if r.threshold is not None else "none"
+        rows.append(SplitRow(label=s.label, split=s.to_dict(), threshold=text, epsilon=r.epsilon,
                              status=r.status, reason=r.reason))
     scan = None
     if run is not None and scan_points > 0 and result.threshold is not None:

@@ -54,7 +54,7 @@ from hkbproof.model.network import Box, Network
 from hkbproof.quad import recheck as rc
 from hkbproof.quad.paper_formulas import paper_epsilon, paper_m_bar, paper_note
 from hkbproof.quad.records import DEFAULT_SCAN, QuadResult, Threshold
-from hkbproof.quad.search import certificate_at, find_threshold, obstructed, ranges_text, setting
+from hkbproof.quad.search import certificate_at, find_threshold, obstructed, setting
 from hkbproof.quad.splits import Split, default_split
 from hkbproof.status import Hypothesis, Source, status_of
 
@@ -114,7 +114,7 @@ def certify_quad(network: Network, *, box: Box, box_source: Source = "given", bo
             return obstructed(network, split, box, spec, progs, nothing(
                 f"no certificate at {coupling.describe()} on this box (none on the scanned scales)", threshold,
                 statuses))
-        where = "" if threshold.scale_bar is None else f"; certified scales: {ranges_text(threshold)}"
+        where = "" if threshold.scale_bar is None else f"; certified scales: {threshold.text()}"
         return nothing(f"no certificate at {coupling.describe()} on this box{where}", threshold, statuses)
     check = rc.check_certificate(cert, network, spec)
     hyps = (

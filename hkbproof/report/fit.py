@@ -274,13 +274,12 @@ def certificate_dict(choice: BoxChoice, result: QuadResult) -> dict[str, Any]:
 def certificate_blocks(choice: BoxChoice, result: QuadResult) -> list[Block]:
     """The fitted network's QUAD result in the words of `hkbproof quad`: the status and why,
     the certified strengths along the coupling's ray on this box, epsilon, and the box."""
-    from hkbproof.quad.search import ranges_text
 
     coupling = result.coupling.describe()
     lines = [f"QUAD ({paper.thm('qvflcthm')}) for the fitted network under its fitted coupling, {coupling}: status "
              f"**{result.status}**" + (f" ({result.reason})" if result.reason else "") + "."]
     if result.reason is None and result.threshold is not None and result.threshold.ranges:
-        lines.append(f"On this box the coupling's ray is certified at the scales {ranges_text(result.threshold)} "
+        lines.append(f"On this box the coupling's ray is certified at the scales {result.threshold.text()} "
                      f"(the fitted strength is scale {result.coupling.scale_value:.4g}).")
     if result.epsilon is not None:
         lines.append(f"Synchronization error bound ε = {fmt(result.epsilon, 4)}.")

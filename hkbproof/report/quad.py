@@ -52,9 +52,7 @@ def _per_node(values: np.ndarray) -> str:
 
 def _ranges(study: QuadStudy) -> str:
     t = study.result.threshold
-    if t is None or not t.ranges:
-        return "none found"
-    return ", ".join(f"[{lo:.6g}, {'∞' if math.isinf(hi) else f'{hi:.6g}'})" for lo, hi in t.ranges)
+    return "none found" if t is None or not t.ranges else t.text(most=99)
 
 
 def _theorem() -> list[Block]:

@@ -16,7 +16,6 @@ from hkbproof.io import load_network
 from hkbproof.model.couplings import Coupling, FullState, HKBCoupling, PartialState
 from hkbproof.model.network import Box
 from hkbproof.quad.records import DEFAULT_SCAN
-from hkbproof.quad.search import ranges_text
 from hkbproof.report.document import Block, Paragraph, Table, fmt
 from hkbproof.reproduce import Context, Section, Verdict, recipe
 from hkbproof.simulation.integrate import trajectory_bounds
@@ -162,7 +161,7 @@ def people_couplings(ctx: Context) -> Section:
         net, traj = run.network, run.trajectory
         _, at_paper = certify_on_box(net, "simulated", traj)
         ranges = at_paper.threshold.ranges if at_paper.threshold is not None else ()
-        ranges_str = ranges_text(at_paper.threshold) if at_paper.threshold is not None else "none"
+        ranges_str = at_paper.threshold.text() if at_paper.threshold is not None else "none"
         inside = _inside_first_range(ctx, name, coupling, ranges)
         case = f"{name}, {coupling.describe()}"
         if inside is not None and inside.box_source != "proven":
