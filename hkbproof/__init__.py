@@ -51,10 +51,14 @@ _API = {
     "derive_virtual_system": "hkbproof.contraction.virtual",
     "run_rdb09": "hkbproof.contraction.rdb09",
     "certify_quad": "hkbproof.quad.theorem",
+    "closed_form_c_bar": "hkbproof.quad.paper_formulas",
     "quad_study": "hkbproof.quad.study",
     # fitting and sweeps
     "fit_recording": "hkbproof.fit.estimate",
     "FitSettings": "hkbproof.fit.estimate",
+    "true_network": "hkbproof.fit.synthetic",
+    "synthetic_samples": "hkbproof.fit.synthetic",
+    "csv_text": "hkbproof.fit.synthetic",
     "plan_sweep": "hkbproof.sweep.spec",
     "run_sweep": "hkbproof.sweep.executors",
 }
@@ -77,6 +81,8 @@ __all__ = [  # the curated API; `tests/test_api.py` checks that it matches _API
     "analyse_contraction",
     "certify_quad",
     "choose_box",
+    "closed_form_c_bar",
+    "csv_text",
     "derive_virtual_system",
     "eta",
     "fit_recording",
@@ -94,7 +100,9 @@ __all__ = [  # the curated API; `tests/test_api.py` checks that it matches _API
     "run_sweep",
     "simulate",
     "sync_metrics",
+    "synthetic_samples",
     "trajectory_bounds",
+    "true_network",
 ]
 
 if TYPE_CHECKING:
@@ -107,10 +115,12 @@ if TYPE_CHECKING:
     from hkbproof.data.recordings import Recording, read_recording
     from hkbproof.errors import InputError, SimulationDiverged
     from hkbproof.fit.estimate import FitSettings, fit_recording
+    from hkbproof.fit.synthetic import csv_text, synthetic_samples, true_network
     from hkbproof.io import load_network
     from hkbproof.model.couplings import FullState, HKBCoupling, NoCoupling, PartialState
     from hkbproof.model.graphs import lambda2, normalised_laplacian
     from hkbproof.model.network import Box, Entrainment, Network
+    from hkbproof.quad.paper_formulas import closed_form_c_bar
     from hkbproof.quad.study import quad_study
     from hkbproof.quad.theorem import certify_quad
     from hkbproof.simulation.experiment import MetricSettings, run_simulation

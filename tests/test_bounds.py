@@ -73,7 +73,7 @@ def test_paper6_fsc_proven_within_twice_the_simulation(fsc6) -> None:
     assert proof.proven and proof.method == NODEWISE and proof.reason is None and proof.contains_x0
     assert all(ok for _, ok, _ in proof.checks) and sum("boundary condition" in c for c, _, _ in proof.checks) == net.N
     p_sim, v_sim = trajectory_bounds(simulate(net, T=100.0))
-    p_m, v_m = proof.box
+    p_m, v_m = proof.box.pair
     assert p_sim <= p_m <= 2 * p_sim and v_sim <= v_m <= 2 * v_sim
     assert proof.contains(net.x0) and not proof.contains(net.x0 * 10)
 
@@ -101,7 +101,7 @@ def test_strong_coupling_needs_the_network_function(strong3) -> None:
     assert proof.proven and proof.method == NETWORK and proof.network_set is not None
     assert passed(proof.checks)
     p_sim, v_sim = trajectory_bounds(simulate(net, T=100.0))
-    assert p_sim <= proof.box[0] <= 2 * p_sim and v_sim <= proof.box[1] <= 2 * v_sim
+    assert p_sim <= proof.box.x1_max <= 2 * p_sim and v_sim <= proof.box.x2_max <= 2 * v_sim
 
 
 def test_random_states_inside_the_network_set_never_leave(strong3) -> None:
@@ -117,7 +117,7 @@ def test_paper5_at_c_145_random_states_inside_the_network_set_never_leave() -> N
     proof = prove_bounds(net)
     assert proof.proven and proof.method == NETWORK and proof.network_set is not None and proof.contains_x0
     p_sim, v_sim = trajectory_bounds(simulate(net, T=100.0))
-    assert p_sim <= proof.box[0] <= 2 * p_sim and v_sim <= proof.box[1] <= 2 * v_sim
+    assert p_sim <= proof.box.x1_max <= 2 * p_sim and v_sim <= proof.box.x2_max <= 2 * v_sim
     assert_stays_inside(net, proof, n_runs=6, T=40.0)
 
 
@@ -149,7 +149,7 @@ def test_json_form_and_formulas(fsc6, strong3) -> None:
     d = proof.to_dict()
     for key in ("proven", "method", "coupling", "nodes", "box", "reason", "network_set", "checks"):
         assert key in d
-    assert d["coupling"] == net.coupling.to_dict() and d["box"]["p_M"] == proof.box[0]
+    assert d["coupling"] == net.coupling.to_dict() and d["box"]["p_M"] == proof.box.x1_max
     x1, x2 = sympy.symbols("x1 x2")
     for nd, nb in zip(d["nodes"], proof.nodes, strict=True):
         assert nd["id"] == nb.id and nd["level"] == nb.set.level

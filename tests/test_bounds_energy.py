@@ -61,8 +61,8 @@ def test_paper6_hkb_positions_proven(hkb6) -> None:
     assert all(ok for _, ok, _ in proof.checks)
     sim = trajectory_bounds(simulate(net, T=200.0))
     assert proof.box is not None and proof.strip is not None
-    assert sim[0] < proof.box[0] < 2.7 * sim[0]  # 9.53 against 3.74: loose in the positions (see RESULTS.md)
-    assert sim[1] < proof.box[1] == proof.strip.bound < 1.2 * sim[1]
+    assert sim[0] < proof.box.x1_max < 2.7 * sim[0]  # 9.53 against 3.74: loose in the positions (see RESULTS.md)
+    assert sim[1] < proof.box.x2_max == proof.strip.bound < 1.2 * sim[1]
     assert all(nb.set is None for nb in proof.nodes) and proof.network_set is not None
     assert proof.network_set.level > float(proof.network_set.value(net.x0))
     d = proof.to_dict()
@@ -96,11 +96,11 @@ def test_position_bounds_are_proven_and_hold_on_the_set(hkb6) -> None:
     assert isinstance(ns, bounds_energy.EnergySet) and proof.box is not None and proof.strip is not None
     quartic = bounds_energy.node_position_bounds(net, ns.level)
     k = int(np.argmax(quartic))
-    assert proof.box[0] == proof.nodes[k].p_max < quartic[k]  # the SOS bound tightened the largest one
-    assert all(nb.p_max <= q for nb, q in zip(proof.nodes, quartic, strict=True))
+    assert proof.box.x1_max == proof.nodes[k].box.x1_max < quartic[k]  # the SOS bound tightened the largest one
+    assert all(nb.box.x1_max <= q for nb, q in zip(proof.nodes, quartic, strict=True))
     # states of the set, pushed out to its boundary along random rays, stay inside every node's bound
     rng = np.random.default_rng(5)
-    box = np.array([[nb.p_max, nb.v_max] for nb in proof.nodes])
+    box = proof.node_corners()
     for _ in range(300):
         x = ns.scale_into(rng.uniform(-1, 1, (net.N, 2)) * box, 1.0)
         assert np.all(np.abs(x[:, 0]) <= box[:, 0])

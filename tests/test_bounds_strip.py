@@ -106,5 +106,5 @@ def test_prove_bounds_reports_the_strip() -> None:
     d = hkb.to_dict()
     assert d["box"] is None and d["velocity_strip"]["v_M"] == hkb.strip.bound
     fsc = prove_bounds(net)  # FSC c = 0.15: node-wise sets, their v capped by the strip
-    assert fsc.proven and fsc.strip is not None and fsc.box is not None and fsc.box[1] <= fsc.strip.bound
+    assert fsc.proven and fsc.strip is not None and fsc.box is not None and fsc.box.x2_max <= fsc.strip.bound
     assert fsc.contains(net.x0) and not fsc.contains(np.c_[net.x0[:, 0], np.full(net.N, 1.01 * fsc.strip.bound)])

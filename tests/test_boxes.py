@@ -60,17 +60,18 @@ def test_auto_gives_way_to_the_run_box_when_the_proven_box_is_too_loose(monkeypa
                         lambda net, mode, run: loose if mode == "auto" else real(net, mode, run))
     net = load_network("paper-5").replace(coupling=HKBCoupling(a=-1.0, b=-1.0, c=2.0))
     traj = simulate(net, T=30.0)
-    assert validate.certify_quad(net, box=loose.box, box_source="proven", box_detail="").status == "none"
-    choice, res = validate.certify_on_box(net, "auto", traj)
+    assert validate.certify_quad(net, box=loose).status == "none"
+    st = validate.quad_study(net, bounds="auto", run=traj, extras=False, scan_points=0)
+    choice, res = st.box, st.result
     assert choice.source == "estimated" and res.status == "estimate"
     assert "not certified on the proven box (60, 20)" in str(choice.proof_failed)
-    choice, res = validate.certify_on_box(net, "proven", traj)  # asked for proven: no fallback
+    choice = validate.quad_study(net, bounds="proven", run=traj, extras=False, scan_points=0).box  # no fallback
     assert choice is loose or choice.source == "proven"
 
 
 def test_auto_skips_the_proof_on_large_networks(monkeypatch) -> None:
     monkeypatch.setattr(boxes, "AUTO_PROVE_MAX_NODES", 3)
-    st = quad_study(load_network("paper-5"), c=1.45, T=10.0, scan_points=0)
+    st = quad_study(load_network("paper-5"), scale=1.45, T=10.0, scan_points=0)
     assert st.box is not None and st.box.source == "estimated" and "not attempted for N = 5" in st.box.proof_failed
 
 

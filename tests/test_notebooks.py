@@ -41,6 +41,26 @@ def test_notebook_is_stored_without_outputs(path):
         assert cell.execution_count is None, f"{path.name} cell {k} has an execution count (clear it)"
 
 
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=_ids(NOTEBOOKS))
+def test_notebook_uses_only_the_public_api(path):
+    """A notebook imports hkbproof as hk (and the paper's numbers); every hk.NAME is in __all__."""
+    import ast
+
+    import hkbproof
+
+    nb = nbformat.read(path, as_version=4)
+    code = "\n".join(c.source for c in nb.cells if c.cell_type == "code")
+    tree = ast.parse(code)
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom) and (node.module or "").startswith("hkbproof"):
+            assert node.module == "hkbproof" and all(a.name in hkbproof.__all__ for a in node.names), ast.unparse(node)
+        if isinstance(node, ast.Import):
+            assert all(a.name == "hkbproof" or not a.name.startswith("hkbproof") for a in node.names), ast.unparse(node)
+    used = {n.attr for n in ast.walk(tree)
+            if isinstance(n, ast.Attribute) and isinstance(n.value, ast.Name) and n.value.id == "hk"}
+    assert used and used <= set(hkbproof.__all__), sorted(used - set(hkbproof.__all__))
+
+
 def _resolves_to_this_interpreter(argv: list[str]) -> bool:
     # jupyter_client launches a spec whose argv[0] is a bare "python"/"python3" with sys.executable
     bare = {"python", f"python{sys.version_info[0]}", "python{}.{}".format(*sys.version_info[:2])}

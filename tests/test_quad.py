@@ -15,6 +15,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from hkbproof import paper
+from hkbproof.bounds.boxes import BoxChoice
 from hkbproof.errors import InputError
 from hkbproof.io import load_network
 from hkbproof.model import graphs
@@ -37,7 +38,7 @@ def paper5() -> Network:
 
 @pytest.fixture(scope="module")
 def paper5_result(paper5: Network):
-    return certify_quad(paper5, box=PAPER_BOX, box_source="given")
+    return certify_quad(paper5, box=PAPER_BOX)
 
 
 def _network(adj: np.ndarray, gamma: float = 0.58, Gamma: tuple[float, float] = (1.0, 1.0), c: float = 1.0) -> Network:
@@ -209,7 +210,8 @@ def test_given_box_contradicted_by_the_tools_own_run(paper5) -> None:
 def test_simulated_box_is_an_estimate(paper5) -> None:
     traj = simulate(paper5, T=20.0)
     p, v = trajectory_bounds(traj)
-    r = certify_quad(paper5, box=Box(x1_max=p, x2_max=v), box_source="estimated", runs=((traj.t, traj.x),))
+    r = certify_quad(paper5, box=BoxChoice(box=Box(x1_max=p, x2_max=v), source="estimated", detail="a run"),
+                     runs=((traj.t, traj.x),))
     assert r.status == "estimate" and not r.certified and r.epsilon is not None
     assert r.to_dict()["status"] == "estimate" and r.to_dict()["certified"] is False
 
@@ -253,7 +255,7 @@ def test_large_sparse_graph_gives_an_estimate_labelled_by_its_spectrum():
     net = Network(adjacency=graphs.random_sparse_graph(n, 10, seed=0), alpha=np.full(n, 0.46),
                   beta=np.full(n, 1.16), gamma=rng.uniform(0.4, 0.7, n), omega=rng.uniform(0.4, 0.6, n),
                   x0=np.zeros((n, 2)), coupling=FullState(c=5.0))
-    r = certify_quad(net, box=Box(x1_max=2.0, x2_max=1.0), box_source="given")
+    r = certify_quad(net, box=Box(x1_max=2.0, x2_max=1.0))
     assert r.check.ok and r.epsilon is not None and r.status == "estimate" and not r.certified
     assert "not interval-verified" in r.reason
     assert {h.name: h.source for h in r.hypotheses}["network condition at λ2 and λN"] == "estimated"

@@ -126,7 +126,7 @@ def test_hkb_with_the_nonlinearity_kept_in_h_is_proven_impossible() -> None:
     assert r.relief is not None and "ρ < 0.197" in r.relief
     # the same obstruction, tampered: a vertex pair with A21 of the same sign is rejected
     spec = verified_spectrum(net)
-    progs, _ = setting(net, averaged_node_split(), box, spec)
+    progs = setting(net, averaged_node_split(), box, spec).progs
     ob = position_obstruction(progs.node_vertices, progs.secant_vertices)
     balls = averaged_node_split().vertices(net, box, balls=True)
     gains = net.coupling.with_scale(1.0).secant_vertices(2 * arb(box.x1_max))

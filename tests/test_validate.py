@@ -6,13 +6,13 @@ import numpy as np
 import pytest
 
 from hkbproof.io import load_network
-from hkbproof.quad.study import at_strength, findings, quad_study
+from hkbproof.quad.study import at_scale, findings, quad_study
 
 
 @pytest.fixture(scope="module")
 def study():
     net = load_network("paper-5")
-    return quad_study(net, c=1.45, bounds=(2.6, 0.96), T=20.0, extra_c=(0.07,), scan_points=3, eps_points=3)
+    return quad_study(net, scale=1.45, bounds=(2.6, 0.96), T=20.0, extra_scales=(0.07,), scan_points=3, eps_points=3)
 
 
 def test_simulated_eta_is_far_below_epsilon(study) -> None:
@@ -50,7 +50,7 @@ def test_findings_on_paper5(study) -> None:
 
 def test_mu2_equals_lambda2_for_regular_graph() -> None:
     net = load_network("paper-6")  # complete graph: L_N symmetric
-    r = quad_study(net, c=1.5, bounds=(2.6, 2.1), simulate_runs=False).result
+    r = quad_study(net, scale=1.5, bounds=(2.6, 2.1), simulate_runs=False).result
     f = findings(net, r)
     assert f["L_N_symmetric"] and f["mu2_unweighted"] == pytest.approx(r.lambda2)
     assert f["count_factor"] == pytest.approx(1.0)
@@ -58,8 +58,8 @@ def test_mu2_equals_lambda2_for_regular_graph() -> None:
 
 def test_simulated_box_is_labelled_an_estimate() -> None:
     net = load_network("paper-5")
-    st = quad_study(net, c=1.45, bounds="simulated", T=10.0, scan_points=0)
+    st = quad_study(net, scale=1.45, bounds="simulated", T=10.0, scan_points=0)
     r = st.result
     assert r.box_source == "estimated" and r.box.x1_max >= 1.8  # x0 of node 3 is -1.8
     assert r.status == "estimate" and not r.certified and "estimate" in r.reason
-    assert at_strength(net, 0.5).coupling.c == 0.5
+    assert at_scale(net, 0.5).coupling.c == 0.5

@@ -9,7 +9,7 @@ engine (QUAD's hypothesis 4, the contraction analysis's z1max, z2max).
   no method proves one;
 * `"simulated"`: the sup over nodes and time of one run from x0 (status estimate);
 * `"auto"` (the default): proven if a proof is found (tried for up to AUTO_PROVE_MAX_NODES
-  nodes), else simulated, saying why the proof was not used.  (QUAD's `validate.certify_on_box`
+  nodes), else simulated, saying why the proof was not used.  (QUAD's `quad.study.quad_study`
   also falls back to the run's box when the proven box is too loose for a certificate and the
   run's box gives one: an estimate, labelled as one.)
 
@@ -48,6 +48,11 @@ class BoxChoice:
     simulated: tuple[float, float] | None = None
     proof_failed: str | None = None
 
+    @classmethod
+    def given(cls, box: Box, detail: str = "given by the user") -> BoxChoice:
+        """A box the user states: a certificate on it is conditional at best."""
+        return cls(box=box, source="given", detail=detail)
+
     @property
     def x0_inside(self) -> bool | None:
         """Does the proven set contain the network's x0 (None without a proof)?"""
@@ -72,8 +77,7 @@ def choose_box(network: Network | None, mode: BoxMode, run: Trajectory | None) -
     `network` may be None only for a given box)."""
     simulated = None if run is None else trajectory_bounds(run)
     if isinstance(mode, tuple):
-        return BoxChoice(box=Box(x1_max=mode[0], x2_max=mode[1]), source="given", detail="given by the user",
-                         simulated=simulated)
+        return dataclasses.replace(BoxChoice.given(Box(x1_max=mode[0], x2_max=mode[1])), simulated=simulated)
     if mode not in MODES:
         raise InputError(f"bounds: expected one of {', '.join(MODES)} or (p_M, v_M), got {mode!r}")
     if network is None:
@@ -88,7 +92,7 @@ def choose_box(network: Network | None, mode: BoxMode, run: Trajectory | None) -
 
         proof = prove_bounds(network)
         if proof.proven and proof.box is not None and proof.contains_x0:
-            return BoxChoice(box=Box(x1_max=proof.box[0], x2_max=proof.box[1]), source="proven",
+            return BoxChoice(box=proof.box, source="proven",
                              detail=_proof_detail(proof, network), proof=proof, simulated=simulated)
         failed = proof.reason or "the proven set does not contain x0"
         if mode == "proven":

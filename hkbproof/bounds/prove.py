@@ -37,7 +37,7 @@ from hkbproof.bounds.node import search_nodewise
 from hkbproof.bounds.sets import Ellipse, NetworkCertificate, NetworkQuadratic, is_hkb, node_data
 from hkbproof.bounds.strip import VelocityStrip, prove_strip
 from hkbproof.model.couplings import Coupling
-from hkbproof.model.network import Network
+from hkbproof.model.network import Box, Network
 
 NODEWISE = "node-wise small gain"
 NETWORK = "network function with node sets"
@@ -70,19 +70,20 @@ THEOREM_NETWORK = (
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class NodeBound:
     """One node's part of the result: its set (None when only a network set bounds it), the
-    box (p_max, v_max) it implies, the bound (|w1|, |w2|) of its neighbours' input, and the
-    rigorous re-check of its boundary condition."""
+    box it implies (None when nothing is proven), the bound (|w1|, |w2|) of its neighbours'
+    input, and the rigorous re-check of its boundary condition."""
 
     id: Any
     set: Ellipse | None
-    p_max: float
-    v_max: float
+    box: Box | None
     input_bound: tuple[float, float] | None
     check: NodeCheck | None
 
     def to_dict(self) -> dict[str, Any]:
+        box = self.box
         return {"id": self.id, "W": None if self.set is None else self.set.formula(),
-                "level": None if self.set is None else self.set.level, "p_max": self.p_max, "v_max": self.v_max,
+                "level": None if self.set is None else self.set.level,
+                "p_max": None if box is None else box.x1_max, "v_max": None if box is None else box.x2_max,
                 "input_bound": None if self.input_bound is None else list(self.input_bound),
                 "check": None if self.check is None else self.check.to_dict()}
 
@@ -92,15 +93,15 @@ class ProvenBounds:
     """A proven forward-invariant set of network states, or why there is none.
 
     The set is the product of the node sets (`nodes[i].set`), intersected with `network_set`
-    when there is one and with the velocity strip `strip` when there is one.  `box` = (p_M, v_M)
-    = (max_i p_max, max_i v_max) bounds every trajectory that starts in the set, for all
+    when there is one and with the velocity strip `strip` when there is one.  `box` (p_M, v_M,
+    the largest of the node boxes) bounds every trajectory that starts in the set, for all
     t >= 0; it is None unless `proven`.  `strip` may be proven when the box is not: then it
     bounds the velocities alone (`velocity_bound`)."""
 
     proven: bool
     method: str
     coupling: Coupling
-    box: tuple[float, float] | None
+    box: Box | None
     reason: str | None
     nodes: tuple[NodeBound, ...]
     network_set: NetworkQuadratic | EnergySet | None = None
@@ -114,11 +115,18 @@ class ProvenBounds:
     @property
     def velocity_bound(self) -> float | None:
         """A proven v_M: the box's, or the strip's when no box is proven."""
-        return self.box[1] if self.box is not None else None if self.strip is None else self.strip.bound
+        return self.box.x2_max if self.box is not None else None if self.strip is None else self.strip.bound
 
     def __post_init__(self) -> None:
         if self.proven != (self.box is not None) or self.proven == (self.reason is not None):
             raise ValueError("ProvenBounds: a box exactly when proven, a reason exactly when not")
+
+    def node_corners(self) -> np.ndarray:
+        """(N, 2): each node's proven |x1|, |x2| bounds (only for a proven result)."""
+        boxes = [nb.box for nb in self.nodes]
+        if not self.proven or any(b is None for b in boxes):
+            raise ValueError("ProvenBounds.node_corners: nothing is proven")
+        return np.array([b.corner for b in boxes if b is not None])
 
     def contains(self, x: np.ndarray) -> bool:
         """Is the network state x (N, 2) in the proven invariant set?  False when nothing is proven."""
@@ -145,7 +153,7 @@ class ProvenBounds:
             "status": "proven" if self.proven else "none",
             "method": self.method,
             "coupling": self.coupling.to_dict(),
-            "box": None if self.box is None else {"p_M": self.box[0], "v_M": self.box[1]},
+            "box": None if self.box is None else {"p_M": self.box.x1_max, "v_M": self.box.x2_max},
             "reason": self.reason,
             "set": " intersected with ".join([*(["product of the node sets"] if any(n.set for n in self.nodes) else []),
                                               *(["network_set"] if ns else []),
@@ -186,43 +194,59 @@ def input_bounds(network: Network, sets: tuple[Ellipse, ...]) -> list[tuple[floa
     return out
 
 
-def _box(nodes: tuple[NodeBound, ...]) -> tuple[float, float]:
-    return max(n.p_max for n in nodes), max(n.v_max for n in nodes)
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Failure:
+    """Why one method proved nothing, and the boxes its iteration went through (if any)."""
+
+    method: str
+    reason: str
+    history: tuple[tuple[float, float], ...] = ()
 
 
-def _nodewise(network: Network, contain_x0: bool) -> ProvenBounds | tuple[str, tuple[tuple[float, float], ...]]:
+def _box(nodes: tuple[NodeBound, ...]) -> Box:
+    boxes = [n.box for n in nodes if n.box is not None]
+    return Box(x1_max=max(b.x1_max for b in boxes), x2_max=max(b.x2_max for b in boxes))
+
+
+def _set_box(s: Ellipse) -> Box:
+    p, v = s.box()
+    return Box(x1_max=p, x2_max=v)
+
+
+def _nodewise(network: Network, contain_x0: bool) -> ProvenBounds | Failure:
     found = search_nodewise(network, contain_x0=contain_x0)
     if found.sets is None:
-        return str(found.reason), found.history
+        return Failure(method=NODEWISE, reason=str(found.reason), history=found.history)
     checks = check_nodewise(network, found.sets)
     inputs = input_bounds(network, found.sets)
-    nodes = tuple(NodeBound(id=network.node_ids[k], set=s, p_max=s.box()[0], v_max=s.box()[1], input_bound=inputs[k],
-                            check=checks[k]) for k, s in enumerate(found.sets))
+    nodes = tuple(NodeBound(id=network.node_ids[k], set=s, box=_set_box(s), input_bound=inputs[k], check=checks[k])
+                  for k, s in enumerate(found.sets))
     rows = tuple((f"node {c.node!r} boundary condition", c.ok, f"{c.detail} ({c.cells} cells)") for c in checks)
     failed = [c for c in checks if not c.ok]
     if failed:
-        return (f"the rigorous re-check failed for node {failed[0].node!r}: {failed[0].detail}", found.history)
+        return Failure(method=NODEWISE, reason=f"the rigorous re-check failed for node {failed[0].node!r}: "
+                                               f"{failed[0].detail}", history=found.history)
     inside = all(float(s.value(network.x0[k])) <= s.level for k, s in enumerate(found.sets))
     return ProvenBounds(proven=True, method=NODEWISE, coupling=network.coupling, box=_box(nodes), reason=None,
                         nodes=nodes, checks=rows, history=found.history, contains_x0=inside)
 
 
-def _network(network: Network, contain_x0: bool) -> ProvenBounds | str:
+def _network(network: Network, contain_x0: bool) -> ProvenBounds | Failure:
     from hkbproof.bounds.network import search_network
     from hkbproof.bounds.network_check import check_network, passed
 
     found = search_network(network, contain_x0=contain_x0)
     cert = found.certificate
     if cert is None:
-        return str(found.reason)
+        return Failure(method=NETWORK, reason=str(found.reason))
     rows = check_network(network, cert)
     if not passed(rows):
         bad = next(r for r in rows if not r[1])
-        return f"the rigorous re-check failed: {bad[0]} ({bad[2]})"
+        return Failure(method=NETWORK, reason=f"the rigorous re-check failed: {bad[0]} ({bad[2]})")
     sets = cert.node_sets()
     inputs = input_bounds(network, sets)
-    nodes = tuple(NodeBound(id=network.node_ids[k], set=s, p_max=s.box()[0], v_max=s.box()[1], input_bound=inputs[k],
-                            check=None) for k, s in enumerate(sets))
+    nodes = tuple(NodeBound(id=network.node_ids[k], set=s, box=_set_box(s), input_bound=inputs[k], check=None)
+                  for k, s in enumerate(sets))
     x = network.x0
     inside = float(cert.set.value(x)) <= cert.set.level and all(float(s.value(x[k])) <= s.level
                                                                  for k, s in enumerate(sets))
@@ -230,26 +254,26 @@ def _network(network: Network, contain_x0: bool) -> ProvenBounds | str:
                         nodes=nodes, network_set=cert.set, certificate=cert, checks=rows, contains_x0=inside)
 
 
-def _energy(network: Network, strip: VelocityStrip | None, contain_x0: bool) -> ProvenBounds | str:
+def _energy(network: Network, strip: VelocityStrip | None, contain_x0: bool) -> ProvenBounds | Failure:
     if strip is None:
-        return "needs the velocity strip (a coupling that aligns velocities, alpha_i > 0)"
+        return Failure(method=ENERGY,
+                       reason="needs the velocity strip (a coupling that aligns velocities, alpha_i > 0)")
     from hkbproof.bounds.energy_search import prove_energy
 
     cert = prove_energy(network, strip.bound, contain_x0=contain_x0)
     if isinstance(cert, str):
-        return cert
-    ok, detail = True, cert.check_detail  # prove_energy returns only certificates that sos.check proved
+        return Failure(method=ENERGY, reason=cert)
+    detail = cert.check_detail  # prove_energy returns only certificates that sos.check proved
     pmax = bounds_energy.position_bounds(network, cert.set.V, cert.set.level, strip.bound, cert.set.lam)
-    nodes = tuple(NodeBound(id=network.node_ids[k], set=None, p_max=pmax[k], v_max=strip.bound, input_bound=None,
-                            check=None) for k in range(network.N))
+    nodes = tuple(NodeBound(id=network.node_ids[k], set=None, box=Box(x1_max=pmax[k], x2_max=strip.bound),
+                            input_bound=None, check=None) for k in range(network.N))
     rows = ((f"dV/dt < 0 on {{V = R}} within the strip, R = {cert.set.level:.6g} (sum of squares, exact residual)",
-             ok, detail),
+             True, detail),
             ("position bounds on the set (quartic per node in arb; the largest by SOS, exact check)", True,
              f"p_max = {max(pmax):.6g}"))
     inside = float(cert.set.value(network.x0)) <= cert.set.level
-    return ProvenBounds(proven=ok, method=ENERGY, coupling=network.coupling, box=_box(nodes) if ok else None,
-                        reason=None if ok else detail, nodes=nodes, network_set=cert.set, certificate=cert,
-                        checks=rows, contains_x0=inside)
+    return ProvenBounds(proven=True, method=ENERGY, coupling=network.coupling, box=_box(nodes), reason=None,
+                        nodes=nodes, network_set=cert.set, certificate=cert, checks=rows, contains_x0=inside)
 
 
 def prove_bounds(network: Network, *, contain_x0: bool = True,
@@ -261,30 +285,23 @@ def prove_bounds(network: Network, *, contain_x0: bool = True,
     history: tuple[tuple[float, float], ...] = ()
     found_strip = prove_strip(network, contain_x0=contain_x0)
     strip = None if isinstance(found_strip, str) else found_strip
-    if NODEWISE in methods:
-        res = _nodewise(network, contain_x0)
-        if isinstance(res, ProvenBounds):
-            return _with_strip(res, strip, network, attempts)
-        attempts.append((NODEWISE, res[0]))
-        history = res[1]
-    if NETWORK in methods:
-        gam = network.coupling.gamma()
+
+    def linear(net: Network, x0: bool) -> ProvenBounds | Failure:
+        gam = net.coupling.gamma()
         if gam is None or not gam.any():
-            attempts.append((NETWORK, "needs a linear coupling (the HKB coupling has no Gamma)" if is_hkb(network)
-                             else "nothing to gain without coupling"))
-        else:
-            res2 = _network(network, contain_x0)
-            if isinstance(res2, ProvenBounds):
-                return _with_strip(dataclasses.replace(res2, history=history), strip, network, attempts)
-            attempts.append((NETWORK, res2))
-    if ENERGY in methods:
-        res3 = _energy(network, strip, contain_x0)
-        if isinstance(res3, ProvenBounds) and res3.proven:
-            return _with_strip(dataclasses.replace(res3, history=history), strip, network, attempts)
-        attempts.append((ENERGY, res3 if isinstance(res3, str) else str(res3.reason)))
+            return Failure(method=NETWORK, reason="needs a linear coupling (the HKB coupling has no Gamma)"
+                           if is_hkb(net) else "nothing to gain without coupling")
+        return _network(net, x0)
+
+    steps = {NODEWISE: _nodewise, NETWORK: linear, ENERGY: lambda net, x0: _energy(net, strip, x0)}
+    for method in (m for m in (NODEWISE, NETWORK, ENERGY) if m in methods):
+        res = steps[method](network, contain_x0)
+        if isinstance(res, ProvenBounds):
+            return _with_strip(dataclasses.replace(res, history=res.history or history), strip, network, attempts)
+        attempts.append((res.method, res.reason))
+        history = history or res.history
     reason = "; ".join(f"{m}: {r}" for m, r in attempts) or "no method was tried"
-    nodes = tuple(NodeBound(id=i, set=None, p_max=float("nan"), v_max=float("nan"), input_bound=None, check=None)
-                  for i in network.node_ids)
+    nodes = tuple(NodeBound(id=i, set=None, box=None, input_bound=None, check=None) for i in network.node_ids)
     return ProvenBounds(proven=False, method="none", coupling=network.coupling, box=None, reason=reason, nodes=nodes,
                         history=history, attempts=tuple(attempts), strip=strip)
 
@@ -294,7 +311,8 @@ def _with_strip(res: ProvenBounds, strip: VelocityStrip | None, network: Network
     """The proven set intersected with the strip: velocities capped at its bound."""
     if strip is None:
         return dataclasses.replace(res, attempts=tuple(attempts))
-    nodes = tuple(dataclasses.replace(n, v_max=min(n.v_max, strip.bound)) for n in res.nodes)
+    nodes = tuple(dataclasses.replace(n, box=Box(x1_max=n.box.x1_max, x2_max=min(n.box.x2_max, strip.bound)))
+                  if n.box is not None else n for n in res.nodes)
     return dataclasses.replace(res, nodes=nodes, box=_box(nodes), strip=strip, attempts=tuple(attempts),
                                checks=res.checks + strip.checks,
                                contains_x0=res.contains_x0 and strip.contains(network.x0))

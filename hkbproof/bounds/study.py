@@ -55,7 +55,7 @@ class BoundsStudy:
         sim, box = self.simulated, self.bounds.box
         if sim is None or box is None:
             return None
-        return box[0] / sim[0], box[1] / sim[1]
+        return box.x1_max / sim[0], box.x2_max / sim[1]
 
     @property
     def velocity_tightness(self) -> float | None:
@@ -168,7 +168,7 @@ def boundary_states(proof: ProvenBounds, count: int, seed: int = 0) -> list[np.n
             x = np.array([nb.set.boundary(np.array(rng.uniform(0, 2 * np.pi))) for nb in proof.nodes
                           if nb.set is not None])
         else:  # a network set alone: a random state of its box, scaled onto the set's boundary below
-            x = rng.uniform(-1, 1, (len(proof.nodes), 2)) * np.array([[nb.p_max, nb.v_max] for nb in proof.nodes])
+            x = rng.uniform(-1, 1, (len(proof.nodes), 2)) * proof.node_corners()
         if proof.strip is not None:
             x = x * min(1.0, proof.strip.bound / float(np.abs(x[:, 1]).max()))
         if proof.network_set is not None:

@@ -59,9 +59,10 @@ def run(args: argparse.Namespace) -> int:
     res = fit_recording(rec, adjacency=adjacency, graph_source=graph, settings=settings)
     certified = None
     if not args.no_certify and res.fitted is not None:
-        from hkbproof.quad.study import certify_on_box  # cvxpy loads only when a certificate is asked for
+        from hkbproof.quad.study import quad_study  # cvxpy loads only when a certificate is asked for
 
-        certified = certify_on_box(res.network, args.bounds, res.fitted.trajectory)
+        study = quad_study(res.network, bounds=args.bounds, run=res.fitted.trajectory, extras=False, scan_points=0)
+        certified = (study.box, study.result)
     if args.out is not None:
         write_atomic(Path(args.out) / "fitted.json", to_json(res.network_dict()))
     data = {**res.to_dict(), "certificate": None if certified is None else certificate_dict(*certified)}

@@ -36,7 +36,7 @@ def run(args: argparse.Namespace) -> int:
     req = resolve_network(args)
     net = req.network
     split = read_split(args.split) if args.split is not None else None
-    study = quad_study(net, bounds=args.bounds, split=split, T=req.T, extra_c=paper_couplings(net.name),
+    study = quad_study(net, bounds=args.bounds, split=split, T=req.T, extra_scales=paper_couplings(net.name),
                        scan_points=args.scan_points)
     notes = req.notes
     return emit(CommandOutput(stem="quad", data={**study.to_dict(), "notes": list(notes)},

@@ -138,6 +138,14 @@ class ContractionResult:
     def box(self) -> Box | None:
         return None if self.box_choice is None else self.box_choice.box
 
+    def abscissa_at(self, c: float, n: int = 41) -> float:
+        """max Re lambda(J(z, c)) of the virtual Jacobian on an n x n grid of the box (fsc, a
+        network given): a positive value means no norm at all contracts at c (a sampled
+        estimate, `theorem1.spectral_abscissa`)."""
+        if self.params is None or self.box is None:
+            raise ValueError("abscissa_at: needs the network's parameters and a box")
+        return spectral_abscissa(affine_jacobian(self.virtual, self.params), self.box, float(c), n=n)[0]
+
     @property
     def box_source(self) -> Source | None:
         return None if self.box_choice is None else self.box_choice.source
@@ -206,7 +214,7 @@ def _box(network: Network | None, zmax: BoxMode, c_val: float | None, coupling: 
         if zmax == "proven":
             raise InputError("zmax: a proven box needs a network and a coupling strength c")
         return (choose_box(None, zmax, None) if isinstance(zmax, tuple) else None), None
-    at_c = network.replace(coupling=paper.default_coupling(coupling).at_strength(c_val))
+    at_c = network.replace(coupling=paper.default_coupling(coupling).with_scale(c_val))
     traj = simulate(at_c, T=T)
     return choose_box(at_c, zmax, traj), traj
 
@@ -299,7 +307,7 @@ def analyse_contraction(*, N: int | None = None, coupling: CouplingKind = "fsc",
     N, params = _inputs(N, coupling, network, zmax, c, params)
     vs = derive_virtual_system(N, coupling)
     rd = run_rdb09(vs, assumptions)
-    own = None if network is None or not network.coupling.scale else network.coupling.scale_value
+    own = None if network is None or not network.coupling.scale else network.coupling.scale
     c_val = c if c is not None else own
     complete = network is None or is_complete_unweighted(network)
     choice, traj = _box(network, zmax, c_val, coupling, T)

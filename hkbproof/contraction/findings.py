@@ -18,11 +18,12 @@ if TYPE_CHECKING:
 
 def _quad_pointer(network: Network, coupling: str, box: Box | None) -> str:
     """What the QUAD certificate says for this network and coupling on the same box."""
+    from hkbproof.bounds.boxes import BoxChoice
     from hkbproof.quad.theorem import certify_quad
 
     net = network.replace(coupling=paper.default_coupling(coupling).with_scale(
-        network.coupling.scale_value if network.coupling.scale else 1.0))
-    r = certify_quad(net, box=box, box_source="estimated") if box is not None else None
+        network.coupling.scale if network.coupling.scale else 1.0))
+    r = certify_quad(net, box=BoxChoice(box=box, source="estimated", detail="")) if box is not None else None
     if r is None or r.threshold is None or not r.threshold.ranges:
         return "the QUAD program finds no certificate of that form on this box either (see `hkbproof quad`)"
     return (f"on the same box the QUAD certificate holds for strengths {r.threshold.text(most=99)} of "
@@ -56,9 +57,9 @@ def findings_for(*, theorem: TheoremCheck, thresholds: tuple[NormThreshold, ...]
             out.append(f"That box belongs to the network at c = {c_val:g}: at a c above the threshold the "
                        "trajectories must be shown to stay in it again before contraction there says anything "
                        "about synchronization.")
-        if network is not None and network.coupling.scale and network.coupling.scale_value < (top.c_min or 0) \
-                and c_val != network.coupling.scale_value:
-            out.append(f"The network's own coupling c = {network.coupling.scale_value:g} lies below every verified "
+        if network is not None and network.coupling.scale and network.coupling.scale < (top.c_min or 0) \
+                and c_val != network.coupling.scale:
+            out.append(f"The network's own coupling c = {network.coupling.scale:g} lies below every verified "
                        "threshold over this box: no norm certifies contraction there.")
         upper = (N - 1) / N
         if top.c_min is not None and top.c_min >= upper:

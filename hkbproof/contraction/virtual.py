@@ -36,6 +36,7 @@ N_sym = sp.Symbol("N", integer=True, positive=True)
 # sums over the nodes: sum_j x_j1, sum_j x_j2, sum_j x_j1^2, sum_j x_j1 x_j2, sum_j x_j1^2 x_j2
 sum_x1, sum_x2, sum_x1x1, sum_x1x2, sum_x1x1x2 = sp.symbols("sum_x1 sum_x2 sum_x1x1 sum_x1x2 sum_x1x1x2", real=True)
 NODE_SUMS = (sum_x1, sum_x2, sum_x1x1, sum_x1x2, sum_x1x1x2)
+SYMBOLS = (alpha_avg, beta_avg, gamma_avg, omega_avg, z1_max, z2_max, z1, z2, c, c1, c2, a, b, N_sym, *NODE_SUMS)
 
 LATEX_NAMES: dict[sp.Symbol, str] = {
     alpha_avg: r"\tilde{\alpha}", beta_avg: r"\tilde{\beta}", gamma_avg: r"\tilde{\gamma}",
@@ -69,6 +70,20 @@ class VirtualSystem:
     @property
     def c_hat(self) -> sp.Expr:
         return c / (self.N - 1)
+
+    @staticmethod
+    def latex(expr: Any) -> str:
+        """`expr` (rhs, jacobian, a bound of the RdB09 conditions) in the paper's notation."""
+        return latex(expr)
+
+    @staticmethod
+    def symbol(name: str) -> sp.Symbol:
+        """The sympy symbol of the virtual system called `name` (alpha_avg, gamma_avg, omega_avg,
+        z1_max, z2_max, z1, z2, c, c1, c2, a, b, sum_x1, ...)."""
+        found = {s.name: s for s in SYMBOLS}.get(name)
+        if found is None:
+            raise KeyError(f"no symbol {name!r}; the symbols are {sorted(s.name for s in SYMBOLS)}")
+        return found
 
     def to_dict(self) -> dict[str, Any]:
         return {

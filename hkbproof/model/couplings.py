@@ -53,7 +53,7 @@ class _Coupling:
     equation: ClassVar[str]  # the paper's LaTeX label of its defining equation
     parameters: ClassVar[tuple[str, ...]]  # the strengths, in the order the CLI and sweeps name them
     nonneg: ClassVar[frozenset[str]] = frozenset()  # strengths that must be >= 0
-    scale: ClassVar[tuple[str, ...]] = ()  # the strengths that "the coupling strength c" sets
+    scaled: ClassVar[tuple[str, ...]] = ()  # the strengths that the scale s multiplies (its ray)
     kernel_code: ClassVar[int]  # the integer the numba kernels dispatch on
 
     def __post_init__(self) -> None:
@@ -73,20 +73,17 @@ class _Coupling:
         """'FSC c = 0.15' for reports and messages."""
         return " ".join([self.short, ", ".join(f"{k} = {getattr(self, k):g}" for k in self.parameters)]).strip()
 
-    def at_strength(self, c: float) -> Coupling:
-        """This coupling with every strength in `scale` set to c (psc: c1 = c2 = c)."""
-        return dataclasses.replace(self, **dict.fromkeys(self.scale, c))  # type: ignore[return-value]
-
     @property
-    def scale_value(self) -> float:
-        """s, the size of this coupling along its ray: max of the strengths in `scale`
-        (fsc, hkb: c; psc: max(c1, c2)).  psi is linear in s along the ray."""
-        return max((float(getattr(self, k)) for k in self.scale), default=0.0)
+    def scale(self) -> float:
+        """s, the size of this coupling along its ray: max of the strengths in `scaled`
+        (fsc, hkb: c; psc: max(c1, c2)).  psi is linear in s along the ray.  The one name
+        for this number everywhere; a strength (c, c1, c2, a, b) is a field of the coupling."""
+        return max((float(getattr(self, k)) for k in self.scaled), default=0.0)
 
     def ray(self) -> dict[str, float]:
-        """The strengths in `scale` divided by `scale_value` (psc c1 = c2: [1, 1])."""
-        s = self.scale_value
-        return {k: (float(getattr(self, k)) / s if s > 0 else 1.0) for k in self.scale}
+        """The strengths in `scaled` divided by the scale (psc c1 = c2: [1, 1])."""
+        s = self.scale
+        return {k: (float(getattr(self, k)) / s if s > 0 else 1.0) for k in self.scaled}
 
     def with_scale(self, s: float) -> Coupling:
         """The coupling at s times its ray (the other strengths, e.g. HKB a and b, kept)."""
@@ -197,7 +194,7 @@ class FullState(_Coupling):
     equation: ClassVar[str] = "gsldc"
     parameters: ClassVar[tuple[str, ...]] = ("c",)
     nonneg: ClassVar[frozenset[str]] = frozenset({"c"})
-    scale: ClassVar[tuple[str, ...]] = ("c",)
+    scaled: ClassVar[tuple[str, ...]] = ("c",)
     kernel_code: ClassVar[int] = 1
 
     def __post_init__(self) -> None:
@@ -250,7 +247,7 @@ class PartialState(_Coupling):
     equation: ClassVar[str] = "gsipvc"
     parameters: ClassVar[tuple[str, ...]] = ("c1", "c2")
     nonneg: ClassVar[frozenset[str]] = frozenset({"c1", "c2"})
-    scale: ClassVar[tuple[str, ...]] = ("c1", "c2")
+    scaled: ClassVar[tuple[str, ...]] = ("c1", "c2")
     kernel_code: ClassVar[int] = 2
 
     def gamma(self) -> np.ndarray:
@@ -292,7 +289,7 @@ class HKBCoupling(_Coupling):
     equation: ClassVar[str] = "gshkbc"
     parameters: ClassVar[tuple[str, ...]] = ("a", "b", "c")
     nonneg: ClassVar[frozenset[str]] = frozenset({"c"})
-    scale: ClassVar[tuple[str, ...]] = ("c",)
+    scaled: ClassVar[tuple[str, ...]] = ("c",)
     kernel_code: ClassVar[int] = 3
 
     def edge_response(self, d1: Any, d2: Any) -> tuple[Any, Any]:

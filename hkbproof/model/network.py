@@ -70,6 +70,11 @@ class Box:
     def corner(self) -> np.ndarray:
         return np.array([self.x1_max, self.x2_max])
 
+    @property
+    def pair(self) -> tuple[float, float]:
+        """(x1_max, x2_max): (p_M, v_M) as the reports print them."""
+        return self.x1_max, self.x2_max
+
     def first_exit(self, t: np.ndarray, x: np.ndarray) -> tuple[float, int, int] | None:
         """(time, node row, coordinate 0/1) of the first sample of x (M, N, 2) outside the box, or None."""
         outside = np.abs(x) > self.corner

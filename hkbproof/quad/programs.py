@@ -66,7 +66,7 @@ class Programs:
         # in (A, G, delta) for fixed P), so that the solver sees unit-size numbers whatever the
         # size of gamma~ or lambda_2; only P is kept from a solution
         self.kn = cp.Parameter(nonneg=True)  # kappa
-        self.kc = cp.Parameter(nonneg=True)  # kappa s
+        self.kappa_s = cp.Parameter(nonneg=True)  # kappa times the scale s
         self.delta = cp.Parameter(nonneg=True)  # kappa delta
         self._margin = self._build(margin=True)
         self._cond = self._build(margin=False)
@@ -83,7 +83,7 @@ class Programs:
         t = cp.Variable()
         eye = np.eye(2)
         cons = [W - self.kn * (P @ a + a.T @ P) / 2 >> 0 for a in self.node_vertices]
-        cons += [self.kc * (P @ g + g.T @ P) / 2 - S >> 0 for g in self.secant_vertices]
+        cons += [self.kappa_s * (P @ g + g.T @ P) / 2 - S >> 0 for g in self.secant_vertices]
         if margin:
             cons += [cp.trace(P) == 2, P >> 0, t <= 1]
             cons += [-(W - lam * S) - t * eye >> 0 for lam in self.lams]
@@ -112,7 +112,7 @@ class Programs:
         size = max(max(float(np.abs(a).max()) for a in self.node_vertices),
                    s * self.lams[1] * max(float(np.abs(g).max()) for g in self.secant_vertices))
         kappa = 1.0 / size if size > 0 else 1.0
-        self.kn.value, self.kc.value = kappa, kappa * float(s)
+        self.kn.value, self.kappa_s.value = kappa, kappa * float(s)
         return kappa
 
     def candidate(self, s: float) -> Candidate | None:

@@ -36,11 +36,11 @@ SCALE_FLOOR = 1e-6  # fsc bisection: the least strength tried, relative to a cer
 BISECTION_TOL = 1e-7  # fsc bisection: relative width at which it stops
 
 
-def obstructed(network: Network, split: Split, box: Box, spec: Any, progs: Any, base: QuadResult) -> QuadResult:
+def obstructed(st: Setting, base: QuadResult) -> QuadResult:
     """When nothing was found: a proven obstruction if there is one (re-checked), where in the box
     it sits, and what removing it would take (a smaller box)."""
-
-    ob = position_obstruction(progs.node_vertices, progs.secant_vertices)
+    network, split, box = st.network, st.split, st.box
+    ob = position_obstruction(st.progs.node_vertices, st.progs.secant_vertices)
     if ob is None:
         return base
     balls = split.vertices(network, box, balls=True)
@@ -59,8 +59,7 @@ def obstructed(network: Network, split: Split, box: Box, spec: Any, progs: Any, 
         rho = math.sqrt(av["omega"] ** 2 / (2 * av["alpha"] * box.x1_max * box.x2_max))
         if rho < 1:
             small = Box(x1_max=0.9 * rho * box.x1_max, x2_max=0.9 * rho * box.x2_max)
-            p2, m2 = setting(network, split, small, spec)
-            th = find_threshold(network, p2, split, small, spec, m2, DEFAULT_SCAN)
+            th = find_threshold(setting(network, split, small, st.spec), DEFAULT_SCAN)
             got = f"certified there for scales {th.text()}" if th.ranges else "still none on the scanned scales"
             relief = (f"J21 keeps its sign on boxes ρ·B with ρ < {rho:.3g} (2 α~ ρ² p_M v_M < ω~²); on 0.9 ρ·B = "
                       f"({small.x1_max:.3g}, {small.x2_max:.3g}) the obstruction is gone and the program is {got}. "
@@ -71,13 +70,31 @@ def obstructed(network: Network, split: Split, box: Box, spec: Any, progs: Any, 
     return dataclasses.replace(base, obstruction=check, obstruction_where=where, relief=relief, reason=reason)
 
 
-def setting(network: Network, split: Split, box: Box, spec: Any) -> tuple[Any, np.ndarray]:
-    """The compiled programs and the bounds M_i for one network, split and box."""
+@dataclasses.dataclass(frozen=True, kw_only=True, eq=False)
+class Setting:
+    """One search's fixed data: the network (its coupling gives the ray), the split, the box,
+    the spectrum enclosure, the compiled programs and the bounds M_i of the g_i on the box."""
 
+    network: Network
+    split: Split
+    box: Box
+    spec: Spectrum
+    progs: Programs
+    M: np.ndarray
+
+    def certificate(self, s: float, cand: Candidate, epsilon: float) -> QuadCertificate:
+        """The certificate record of `cand` at scale s with the claimed `epsilon`."""
+        return QuadCertificate(P=cand.P, W=cand.W, S=cand.S, delta=cand.delta,
+                               coupling=self.network.coupling.with_scale(s), split=self.split, box=self.box,
+                               lam_lo=self.spec.lo, lam_hi=self.spec.hi, M=self.M, epsilon=epsilon)
+
+
+def setting(network: Network, split: Split, box: Box, spec: Spectrum) -> Setting:
+    """The compiled programs and the bounds M_i for one network, split and box."""
     coupling = network.coupling
     progs = Programs(split.vertices(network, box), coupling.with_scale(1.0).secant_vertices(2 * box.x1_max),
                      spec.lo, spec.hi, diagonal=isinstance(coupling, FullState) and split.kind == "linear")
-    return progs, split.g_bounds(network, box)
+    return Setting(network=network, split=split, box=box, spec=spec, progs=progs, M=split.g_bounds(network, box))
 
 
 def epsilon_curve(network: Network, scales: tuple[float, ...], *, box: Box, split: Split) -> list[float | None]:
@@ -87,10 +104,10 @@ def epsilon_curve(network: Network, scales: tuple[float, ...], *, box: Box, spli
     spec = recheck.verified_spectrum(network)
     if network.coupling.kind == "nc" or not spec.lo > 0:
         return [None] * len(scales)
-    progs, M = setting(network, split, box, spec)
+    st = setting(network, split, box, spec)
     out: list[float | None] = []
     for s in scales:
-        cert = certificate_at(network, progs, s, split, box, spec, M) if s > 0 else None
+        cert = certificate_at(st, s) if s > 0 else None
         ok = cert is not None and check_certificate(cert, network, spec).ok
         out.append(cert.epsilon if ok and cert is not None else None)
     return out
@@ -133,51 +150,44 @@ def certified_region(network: Network, c1: np.ndarray, c2: np.ndarray, *, box: B
 
     return Region(c1=np.asarray(c1, dtype=float), c2=np.asarray(c2, dtype=float), certified=ok)
 
-def certificate_at(network: Network, progs: Programs, s: float, split: Split, box: Box, spec: Spectrum,
-                   M: np.ndarray) -> QuadCertificate | None:
+def certificate_at(st: Setting, s: float) -> QuadCertificate | None:
     """The best certificate at scale s (least eps), or None when no certificate exists there."""
-    cand = progs.candidate(s)
+    cand = st.progs.candidate(s)
     if cand is None:
         return None
-    counts = network.neighbour_counts.astype(float)
-    k = math.sqrt(float(np.sum(counts * M**2)) / float(counts.min()))
-    dmax = max_rate(progs, s, cand.delta)
-    best = (best_epsilon(progs, s, dmax, k) if dmax > 0 else None) or cand
-    eps = sound_epsilon(best.P, best.delta, M, counts) * (1 + 1e-9)
-    return QuadCertificate(P=best.P, W=best.W, S=best.S, delta=best.delta,
-                           coupling=network.coupling.with_scale(s), split=split, box=box, lam_lo=spec.lo,
-                           lam_hi=spec.hi, M=M, epsilon=eps)
+    counts = st.network.neighbour_counts.astype(float)
+    k = math.sqrt(float(np.sum(counts * st.M**2)) / float(counts.min()))
+    dmax = max_rate(st.progs, s, cand.delta)
+    best = (best_epsilon(st.progs, s, dmax, k) if dmax > 0 else None) or cand
+    return st.certificate(s, best, sound_epsilon(best.P, best.delta, st.M, counts) * (1 + 1e-9))
 
 
-def _verified(network: Network, progs: Programs, s: float, split: Split, box: Box, spec: Spectrum,
-              M: np.ndarray) -> Candidate | None:
+def _verified(st: Setting, s: float) -> Candidate | None:
     """A candidate at s that passes the interval re-check (with its rate), else None."""
-    cand = progs.candidate(s)
+    cand = st.progs.candidate(s)
     if cand is None:
         return None
-    cert = QuadCertificate(P=cand.P, W=cand.W, S=cand.S, delta=cand.delta, coupling=network.coupling.with_scale(s),
-                           split=split, box=box, lam_lo=spec.lo, lam_hi=spec.hi, M=M,
-                           epsilon=sound_epsilon(cand.P, cand.delta, M, network.neighbour_counts) * 1.01)
-    return cand if check_certificate(cert, network, spec).ok else None
+    cert = st.certificate(s, cand, sound_epsilon(cand.P, cand.delta, st.M, st.network.neighbour_counts) * 1.01)
+    return cand if check_certificate(cert, st.network, st.spec).ok else None
 
 
-def find_threshold(network: Network, progs: Programs, split: Split, box: Box, spec: Spectrum, M: np.ndarray,
-                   scan: tuple[float, float]) -> Threshold:
+def find_threshold(st: Setting, scan: tuple[float, float]) -> Threshold:
     """The certified scales (see `quad.Threshold`).  fsc: P, Gamma diagonal make S = P Gamma >= 0,
     so a certificate at s serves every s' > s (scale S by s'/s: W - lam S' + delta P only
     decreases); the threshold is then found by bisection, and checked S >= 0.  Otherwise a scan,
     each verified certificate contributing the interval of scales it covers (`scale_range`)."""
+    network, split, progs = st.network, st.split, st.progs
     closed = None
     if isinstance(network.coupling, FullState) and split.kind == "linear" and _paper_like(split):
-        closed = closed_form_c_bar(split.matrix[1, 1], network.coupling.Gamma, spec.lam2)
+        closed = closed_form_c_bar(split.matrix[1, 1], network.coupling.Gamma, st.spec.lam2)
     if isinstance(network.coupling, FullState):
-        return _bisect(network, progs, split, box, spec, M, closed)
+        return _bisect(st, closed)
     tried = [float(v) for v in np.geomspace(scan[0], scan[1], SCAN_POINTS)]
     ranges: list[tuple[float, float]] = []
     failed: list[float] = []
 
     def probe(s: float) -> None:
-        cand = _verified(network, progs, s, split, box, spec, M)
+        cand = _verified(st, s)
         if cand is None:
             failed.append(s)
             return
@@ -213,8 +223,7 @@ def find_threshold(network: Network, progs: Programs, split: Split, box: Box, sp
                             "(interval-checked ends); nothing between them is claimed")
 
 
-def _bisect(network: Network, progs: Programs, split: Split, box: Box, spec: Spectrum, M: np.ndarray,
-            closed: float | None) -> Threshold:
+def _bisect(st: Setting, closed: float | None) -> Threshold:
     """The least certified strength of a monotone (fsc) ray by bisection between a certified
     strength and a floor SCALE_FLOOR below it.  Certified at the floor, with S ⪰ 0 and
     sym(P A_v) ⪯ 0 at every node vertex (`recheck.dissipative`): W = 0 then satisfies hypothesis
@@ -226,18 +235,18 @@ def _bisect(network: Network, progs: Programs, split: Split, box: Box, spec: Spe
     if hi > MAX_SCALE:
         return Threshold(monotone=True, scale_bar=None, ranges=(), closed_form=closed, tried=(),
                          method=f"the closed form exceeds c = {MAX_SCALE:g}, the largest strength searched")
-    while _verified(network, progs, hi, split, box, spec, M) is None:
+    while _verified(st, hi) is None:
         if 2 * hi > MAX_SCALE:
             return Threshold(monotone=True, scale_bar=None, ranges=(), closed_form=closed, tried=(hi,),
                              method=f"bisection (S ⪰ 0); no certificate up to c = {hi:.3g}")
         hi *= 2
     floor = hi * SCALE_FLOOR
-    low = _verified(network, progs, floor, split, box, spec, M)
+    low = _verified(st, floor)
     if low is not None:
         if not _psd(low.S):
             return Threshold(monotone=True, scale_bar=None, ranges=(), closed_form=closed, tried=(hi, floor),
                              method="S ⪰ 0 failed its interval check: no range is claimed")
-        if recheck.dissipative(low.P, split, network, box):
+        if recheck.dissipative(low.P, st.split, st.network, st.box):
             return Threshold(monotone=True, scale_bar=0.0, ranges=((0.0, math.inf),), closed_form=closed,
                              tried=(hi, floor),
                              method=f"every scale > 0: at c = {floor:.3g} S = P Γ ⪰ 0 and sym(P A_v) ⪯ 0 at every node "
@@ -250,11 +259,11 @@ def _bisect(network: Network, progs: Programs, split: Split, box: Box, spec: Spe
     lo = floor
     while hi - lo > BISECTION_TOL * hi:
         mid = 0.5 * (lo + hi)
-        if _verified(network, progs, mid, split, box, spec, M) is not None:
+        if _verified(st, mid) is not None:
             hi = mid
         else:
             lo = mid
-    cand = _verified(network, progs, hi, split, box, spec, M)
+    cand = _verified(st, hi)
     ok = cand is not None and _psd(cand.S)
     return Threshold(monotone=True, scale_bar=hi if ok else None, ranges=((hi, math.inf),) if ok else (),
                      closed_form=closed, tried=(hi,),

@@ -44,9 +44,9 @@ SIMULATED_MAX_NODES = DENSE_LIMIT
 PUBLISHED_BOX = Box(x1_max=paper.QUAD_EXAMPLE["p_M"], x2_max=paper.QUAD_EXAMPLE["v_M"])
 
 
-def at_strength(network: Network, c: float) -> Network:
-    """The network under its own coupling kind at strength c (psc: c1 = c2 = c)."""
-    return network.replace(coupling=network.coupling.at_strength(c))
+def at_scale(network: Network, s: float) -> Network:
+    """The network with its coupling at scale s along the coupling's own ray (`Coupling.scale`)."""
+    return network.replace(coupling=network.coupling.with_scale(s))
 
 
 @functools.lru_cache(maxsize=64)
@@ -100,13 +100,12 @@ class QuadStudy:
     run: Trajectory | None = None
     region: Region | None = None  # psc: certificates on a (c1, c2) grid
     beyond: tuple[tuple[float, float], ...] = ()  # (scale, eta tail) beyond the upper end of a bounded range
-    box: BoxChoice | None = None
+    box: BoxChoice
     published_box: QuadResult | None = None  # the same certificate on the paper's box, beside a proven one
 
     def to_dict(self) -> dict[str, Any]:
         out = self.result.to_dict()
-        if self.box is not None:
-            out["box"] = {**out["box"], **self.box.to_dict()}
+        out["box"] = {**out["box"], **self.box.to_dict()}
         pub = self.published_box
         out["published_box"] = None if pub is None else {
             "p_M": pub.box.x1_max, "v_M": pub.box.x2_max, "epsilon": pub.epsilon, "status": pub.status}
@@ -146,15 +145,14 @@ def findings(network: Network, result: QuadResult) -> dict[str, Any]:
     return out
 
 
-def certify_on_box(network: Network, bounds: BoxMode, run: Trajectory | None,
+def _certify_on_box(network: Network, bounds: BoxMode, run: Trajectory | None,
                    split: Split | None = None) -> tuple[BoxChoice, QuadResult]:
     """The box `boxes.choose_box` gives for `bounds` (with `run`, the tool's run from x0 at the
     network's coupling), and QUAD on it; the run is also the check that a given box holds."""
     choice = choose_box(network, bounds, run)
     runs = ((run.t, run.x),) if run is not None else ()
     split = split or default_split(network)
-    result = certify_quad(network, box=choice.box, box_source=choice.source, box_detail=choice.detail, split=split,
-                          runs=runs)
+    result = certify_quad(network, box=choice, split=split, runs=runs)
     if bounds != "auto" or choice.source != "proven" or result.status != "none" or run is None:
         return choice, result
     # auto: a proven box on which QUAD fails (a loose box has larger M_i) gives way to the run's box, if that
@@ -162,80 +160,88 @@ def certify_on_box(network: Network, bounds: BoxMode, run: Trajectory | None,
     pm, vm = choice.box.x1_max, choice.box.x2_max
     fallback = dataclasses.replace(choose_box(network, "simulated", run), proof_failed=(
         f"QUAD is not certified on the proven box ({pm:.4g}, {vm:.4g}); the run's box is used instead"))
-    on_run = certify_quad(network, box=fallback.box, box_source=fallback.source, box_detail=fallback.detail,
-                          split=split, runs=runs)
+    on_run = certify_quad(network, box=fallback, split=split, runs=runs)
     return (fallback, on_run) if on_run.status != "none" else (choice, result)
 
 
-def quad_study(network: Network, *, c: float | None = None, bounds: BoxMode = "auto",
-               split: Split | None = None, T: float = 200.0, extra_c: tuple[float, ...] = (),
-               scan_points: int = 17, eps_points: int = 12, simulate_runs: bool | None = None,
-               region_points: int = 12) -> QuadStudy:
-    """Everything `hkbproof quad` reports (see the module docstring).  `c` sets the strength
-    of the network's coupling (default: its own); `scan_points = 0` skips the scan;
-    `simulate_runs = False` skips every simulation (then bounds must be given or proven); None
-    (default) simulates networks of at most SIMULATED_MAX_NODES nodes; for
-    psc the certified region on a `region_points` x `region_points` grid of (c1, c2).  `bounds`
-    is a `boxes.BoxMode`; beside a proven box the paper's example is also certified on the
-    paper's box, for comparison."""
-    net = at_strength(network, c) if c is not None else network
+def quad_study(network: Network, *, scale: float | None = None, bounds: BoxMode = "auto",
+               split: Split | None = None, T: float = 200.0, run: Trajectory | None = None,
+               extras: bool = True, extra_scales: tuple[float, ...] = (), scan_points: int = 17, eps_points: int = 12,
+               simulate_runs: bool | None = None, region_points: int = 12) -> QuadStudy:
+    """QUAD for a network as `hkbproof quad` and `hkbproof fit` report it: the one entry point
+    that picks the box (`boxes.choose_box`), certifies on it (`theorem.certify_quad`) and checks
+    the certificate against the tool's own run (see the module docstring).
+
+    `scale` moves the network's coupling along its ray (`Coupling.scale`; default: its own); `bounds` is a
+    `boxes.BoxMode`; `run` is a run from x0 at that coupling that the caller already has (else
+    one of duration T is made); `simulate_runs = False` makes none (then bounds must be given or
+    proven), None (default) simulates networks of at most SIMULATED_MAX_NODES nodes.
+    `scan_points = 0` skips the validation scan of eta against the strength.  `extras` (default
+    on, as in the CLI and the reports): the other splits for comparison, the certified eps along
+    the ray, for psc the certified region on a `region_points` x `region_points` grid of (c1, c2),
+    eta beyond a bounded range, and beside a proven box the paper's example on the paper's box."""
+    net = at_scale(network, scale) if scale is not None else network
     split = split or default_split(net)
-    if simulate_runs is None:
+    if run is not None:
+        if scale is not None:
+            raise ValueError("quad_study: a given run is at the network's own scale; give scale or run, not both")
+        simulate_runs = True
+    elif simulate_runs is None:
         simulate_runs = net.N <= SIMULATED_MAX_NODES
         if not simulate_runs and not isinstance(bounds, tuple) and bounds != "proven":
             raise InputError(f"bounds: networks of more than {SIMULATED_MAX_NODES} nodes are not simulated "
                              f"(N = {net.N}), so no box can be read off a run; give it, `bounds` = P,V, or ask "
                              "for `bounds` = proven")
-    run = _run(net, T) if simulate_runs else None
-    choice, result = certify_on_box(net, bounds, run, split)
-    box, source, detail = choice.box, choice.source, choice.detail
+    if run is None and simulate_runs:
+        run = _run(net, T)
+    choice, result = _certify_on_box(net, bounds, run, split)
+    box, source = choice.box, choice.source
     runs = ((run.t, run.x),) if run is not None else ()
     simulation = None
     if run is not None:
-        simulation = {"c": net.coupling.scale_value, "coupling": net.coupling.to_dict(),
+        simulation = {"c": net.coupling.scale, "coupling": net.coupling.to_dict(),
                       "eta_tail_max": eta_tail_max(run), "inside_box": box.first_exit(run.t, run.x) is None}
         if result.certificate is not None:
             bound = result.certificate.eta_bound(run.t, net.x0, net.neighbour_counts.astype(float))
             simulation["max_eta_over_bound"] = float(np.max(eta(run) / bound))
-    extra = tuple((float(x), eta_tail(at_strength(net, float(x)), T=T)) for x in extra_c) if run is not None else ()
+    extra = tuple((float(x), eta_tail(at_scale(net, float(x)), T=T)) for x in extra_scales) if run is not None else ()
     rows = []
     candidates = [default_split(net), paper_split(net), zero_split(), averaged_linear_split(net),
-                  averaged_node_split()]
+                  averaged_node_split()] if extras else []
     seen: list[dict[str, Any]] = []
     for s in [split, *candidates]:
         if s.to_dict() in seen:
             continue
         seen.append(s.to_dict())
-        r = result if s is split else certify_quad(net, box=box, box_source=source, box_detail=detail, split=s,
-                                                   runs=runs)
+        r = result if s is split else certify_quad(net, box=choice, split=s, runs=runs)
         text = r.threshold.text(most=99) if r.threshold is not None else "none"
         rows.append(SplitRow(label=s.label, split=s.to_dict(), threshold=text, epsilon=r.epsilon,
                              status=r.status, reason=r.reason))
     scan = None
     if run is not None and scan_points > 0 and result.threshold is not None:
-        s0 = net.coupling.scale_value
+        s0 = net.coupling.scale
         lo = result.threshold.scale_bar or 0.0
         top = max(1.5 * lo, 1.1 * s0, 0.1)
-        grid = np.unique(np.r_[np.linspace(0.0, top, scan_points), s0, extra_c])
-        tails = tuple(eta_tail(at_strength(net, float(x)), T=T) for x in grid)
+        grid = np.unique(np.r_[np.linspace(0.0, top, scan_points), s0, extra_scales])
+        tails = tuple(eta_tail(at_scale(net, float(x)), T=T) for x in grid)
         c_eps = tuple(float(x) for x in lo + (top - lo) * np.geomspace(1e-3, 1.0, eps_points))
-        eps = epsilon_curve(net, c_eps, box=box, split=split)
+        eps = epsilon_curve(net, c_eps, box=box, split=split) if extras else [None] * len(c_eps)
         scan = Scan(c=tuple(float(x) for x in grid), eta_tail=tails, c_eps=c_eps, epsilon=tuple(eps), T=T)
     region = None
-    if isinstance(net.coupling, PartialState) and region_points > 0:
+    if extras and isinstance(net.coupling, PartialState) and region_points > 0:
         lowest = (result.threshold.scale_bar or 0.0) if result.threshold is not None else 0.0
         top = 2.0 * max(net.coupling.c1, net.coupling.c2, lowest)
         grid = np.linspace(0.0, top, region_points)
         region = certified_region(net, grid, grid, box=box, split=split)
     beyond: tuple[tuple[float, float], ...] = ()
-    if run is not None and result.threshold is not None:
+    if extras and run is not None and result.threshold is not None:
         ends = [hi for _, hi in result.threshold.ranges if np.isfinite(hi)]
-        beyond = tuple((1.5 * hi, eta_tail(net.replace(coupling=net.coupling.with_scale(1.5 * hi)), T=T))
+        beyond = tuple((1.5 * hi, eta_tail(at_scale(net, 1.5 * hi), T=T))
                        for hi in ends[-1:] if 1.5 * hi <= 1e4)
     published = None
-    if source == "proven" and net.name == paper.QUAD_NETWORK:
-        published = certify_quad(net, box=PUBLISHED_BOX, box_source="given", box_detail="the paper's p_M, v_M",
-                                 split=split, runs=runs)
+    if extras and source == "proven" and net.name == paper.QUAD_NETWORK:
+        published = certify_quad(net, box=BoxChoice.given(PUBLISHED_BOX, "the paper's p_M, v_M"), split=split,
+                                 runs=runs)
     return QuadStudy(result=result, simulation=simulation, extra=extra, splits=tuple(rows), scan=scan,
                      findings=findings(net, result), T=T, run=run, region=region, beyond=beyond, box=choice,
                      published_box=published)

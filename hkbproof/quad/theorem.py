@@ -48,6 +48,7 @@ from typing import Any
 
 import numpy as np
 
+from hkbproof.bounds.boxes import BoxChoice
 from hkbproof.model import graphs
 from hkbproof.model.couplings import FullState
 from hkbproof.model.network import Box, Network
@@ -77,13 +78,17 @@ def _box_hypothesis(network: Network, box: Box, source: Source, detail: str,
                       contradicted=contradicted)
 
 
-def certify_quad(network: Network, *, box: Box, box_source: Source = "given", box_detail: str = "",
-                 split: Split | None = None, runs: tuple[tuple[np.ndarray, np.ndarray], ...] = (),
+def certify_quad(network: Network, *, box: Box | BoxChoice, split: Split | None = None,
+                 runs: tuple[tuple[np.ndarray, np.ndarray], ...] = (),
                  scan: tuple[float, float] = DEFAULT_SCAN) -> QuadResult:
     """The theorem of the module docstring for `network` under its coupling, on `box`: the
     certified scales along the coupling's ray (`Threshold`), and at the coupling's own scale the
-    re-checked certificate with its eps.  `runs` are the tool's own simulations (t, x) that may
-    contradict hypothesis 4; `box_source` says how the box was obtained."""
+    re-checked certificate with its eps.  `box` is a `BoxChoice` (`bounds.boxes.choose_box`: the
+    box with where it came from, which decides hypothesis 4's status) or a bare `Box`, which
+    counts as given by the user.  `runs` are the tool's own simulations (t, x) that may
+    contradict hypothesis 4."""
+    choice = box if isinstance(box, BoxChoice) else BoxChoice.given(box)
+    box, box_source, box_detail = choice.box, choice.source, choice.detail
     split = split or default_split(network)
     coupling = network.coupling
     spec = rc.verified_spectrum(network)
@@ -104,14 +109,14 @@ def certify_quad(network: Network, *, box: Box, box_source: Source = "given", bo
     if not spec.lo > 0:
         return nothing(f"no certificate: the graph is numerically disconnected (λ2 = {spec.lam2:.3g} is not "
                        f"distinguishable from 0 relative to λN = {spec.lamN:.3g})")
-    progs, M = setting(network, split, box, spec)
-    threshold = find_threshold(network, progs, split, box, spec, M, scan)
-    s = coupling.scale_value
-    cert = certificate_at(network, progs, s, split, box, spec, M) if s > 0 else None
-    statuses = tuple(dict.fromkeys(progs.statuses))
+    st = setting(network, split, box, spec)
+    threshold = find_threshold(st, scan)
+    s = coupling.scale
+    cert = certificate_at(st, s) if s > 0 else None
+    statuses = tuple(dict.fromkeys(st.progs.statuses))
     if cert is None:
         if not threshold.ranges and not threshold.monotone:
-            return obstructed(network, split, box, spec, progs, nothing(
+            return obstructed(st, nothing(
                 f"no certificate at {coupling.describe()} on this box (none on the scanned scales)", threshold,
                 statuses))
         where = "" if threshold.scale_bar is None else f"; certified scales: {threshold.text()}"

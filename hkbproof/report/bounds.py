@@ -41,7 +41,7 @@ def _summary(study: BoundsStudy) -> list[Block]:
             ("coupling", f"{net.coupling.label} ({net.coupling.describe()}), eq. {net.coupling.equation}"),
             ("entrainment", "none" if ent is None
              else f"$|\\zeta| \\le {ent.amplitude:g}$ (any signal, not only the sine)"),
-            ("proven box $p_M$, $v_M$", _pair(b.box)),
+            ("proven box $p_M$, $v_M$", _pair(None if b.box is None else b.box.pair)),
             (f"simulated sup from $x_0$ over [0, {study.T:g}] s", _pair(study.simulated) if study.diverged is None
              else f"– ({study.diverged})"),
             ("tightness (proven / simulated)", _pair(study.tightness, 3)),
@@ -86,7 +86,7 @@ def _nodes(study: BoundsStudy) -> list[Block]:
     sims = study.node_simulated()
     if b.method == ENERGY:
         table = Table(("node", "box $p_i$, $v_i$", "simulated sup"), tuple(
-            (str(nb.id), _pair((nb.p_max, nb.v_max)), "–" if sims is None else _pair(sims[k]))
+            (str(nb.id), _pair(None if nb.box is None else nb.box.pair), "–" if sims is None else _pair(sims[k]))
             for k, nb in enumerate(b.nodes)), caption="Each node's box on the network set: $|p_i|$ by a quartic bound "
                                                       "from $V \\le R$ in arb (the largest tightened by a second SOS "
                                                       "program), $|v_i|$ by the velocity strip")
@@ -96,7 +96,7 @@ def _nodes(study: BoundsStudy) -> list[Block]:
         s = nb.set
         rows.append((str(nb.id),
                      "–" if s is None else _form(s.q11, s.q12, s.q22),
-                     "–" if s is None else fmt(s.level, 5), _pair((nb.p_max, nb.v_max)),
+                     "–" if s is None else fmt(s.level, 5), _pair(None if nb.box is None else nb.box.pair),
                      "–" if sims is None else _pair(sims[k]), _pair(nb.input_bound, 3),
                      "–" if nb.check is None else f"{nb.check.cells} cells"))
     blocks: list[Block] = [Heading("The proven set, node by node"), Table(
@@ -278,9 +278,10 @@ def bounds_figures(study: BoundsStudy) -> dict[str, Callable[[Path], None]]:
                 ax.plot(c[:, 0], c[:, 1], "-", color="k", lw=1.8, label="proven set")
             ns = study.bounds.network_set
             if isinstance(ns, EnergySet):
-                pm, vm = nb.p_max, nb.v_max
-                ax.plot([-pm, pm, pm, -pm, -pm], [-vm, -vm, vm, vm, -vm], "-", color="k", lw=1.4,
-                        label="proven box (energy set)")
+                if nb.box is not None:
+                    pm, vm = nb.box.pair
+                    ax.plot([-pm, pm, pm, -pm, -pm], [-vm, -vm, vm, vm, -vm], "-", color="k", lw=1.4,
+                            label="proven box (energy set)")
             elif ns is not None:
                 c = ns.node_set.with_level(ns.level / ns.counts[k]).boundary(theta)
                 ax.plot(c[:, 0], c[:, 1], ":", color="0.5", lw=1.2, label="network set alone")

@@ -280,7 +280,7 @@ def certificate_blocks(choice: BoxChoice, result: QuadResult) -> list[Block]:
              f"**{result.status}**" + (f" ({result.reason})" if result.reason else "") + "."]
     if result.reason is None and result.threshold is not None and result.threshold.ranges:
         lines.append(f"On this box the coupling's ray is certified at the scales {result.threshold.text()} "
-                     f"(the fitted strength is scale {result.coupling.scale_value:.4g}).")
+                     f"(the fitted strength is scale {result.coupling.scale:.4g}).")
     if result.epsilon is not None:
         lines.append(f"Synchronization error bound ε = {fmt(result.epsilon, 4)}.")
     lines.append("`hkbproof quad DIR/fitted.json` gives the full certificate, its re-check and the simulations.")

@@ -17,7 +17,7 @@ def quad_corollary(ctx: Context) -> Section:
 
     q = paper.QUAD_EXAMPLE
     net = load_network("paper-5")
-    study = quad_study(net, c=q["c_sync"], bounds=(q["p_M"], q["v_M"]), extra_c=(q["c_small"],),
+    study = quad_study(net, scale=q["c_sync"], bounds=(q["p_M"], q["v_M"]), extra_scales=(q["c_small"],),
                        scan_points=9 if ctx.quick else 17, T=ctx.T)
     files = ctx.publish("quad", lambda figs: quad_document(study, figs), study.to_dict(), quad_figures(study))
     r = study.result

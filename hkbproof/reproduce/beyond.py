@@ -12,6 +12,7 @@ import math
 import numpy as np
 
 from hkbproof import paper
+from hkbproof.bounds.boxes import BoxChoice
 from hkbproof.io import load_network
 from hkbproof.model.couplings import Coupling, FullState, HKBCoupling, PartialState
 from hkbproof.model.network import Box
@@ -54,28 +55,29 @@ def proven_bounds(ctx: Context) -> Section:
         net = run.network
         proof = prove_bounds(net)
         sim = trajectory_bounds(run.trajectory)
-        ratio = None if proof.box is None else (proof.box[0] / sim[0], proof.box[1] / sim[1])
+        box = None if proof.box is None else proof.box.pair
+        ratio = None if box is None else (box[0] / sim[0], box[1] / sim[1])
         if proof.proven and ratio is not None:
             proven_ratios.append(max(ratio))
         strip = "–" if proof.strip is None else f"{proof.strip.bound:.4g} ({proof.strip.bound / sim[1]:.2f}×)"
         rows.append((f"{name}, {coupling.describe()}", "yes" if proof.proven else "**no**", proof.method,
-                     _pair(proof.box), strip, _pair(sim), _pair(ratio) if ratio else "see below"))
+                     _pair(box), strip, _pair(sim), _pair(ratio) if ratio else "see below"))
         if not proof.proven:
             why.append(f"{name}, {coupling.describe()}: {proof.reason}")
         data.append({"network": name, "coupling": coupling.to_dict(), "proven": proof.proven,
-                     "box": proof.box, "simulated": sim, "x0_inside": proof.contains_x0, "reason": proof.reason,
+                     "box": box, "simulated": sim, "x0_inside": proof.contains_x0, "reason": proof.reason,
                      "velocity_strip": None if proof.strip is None else proof.strip.bound})
         if name == paper.QUAD_NETWORK and proof.box is not None:
             q = paper.QUAD_EXAMPLE
             runs = ((run.trajectory.t, run.trajectory.x),)
-            on_proof = certify_quad(net, box=Box(x1_max=proof.box[0], x2_max=proof.box[1]), box_source="proven",
+            on_proof = certify_quad(net, box=BoxChoice(box=proof.box, source="proven", detail=proof.method),
                                     runs=runs)
             on_paper = certify_quad(net, box=Box(x1_max=q["p_M"], x2_max=q["v_M"]), runs=runs)
             quad_rows.append(Verdict(
                 item=f"{paper.thm('corollary')} on {name} at c = {q['c_sync']}: the box $p_M$ = {q['p_M']}, "
                      f"$v_M$ = {q['v_M']}",
                 paper="read off a simulation",
-                ours=f"proven box {_pair(proof.box)} (the run's sup {_pair(sim)}); on it status "
+                ours=f"proven box {_pair(box)} (the run's sup {_pair(sim)}); on it status "
                      f"{on_proof.status}, ε = {fmt(on_proof.epsilon, 4)} (on the paper's box: {on_paper.status}, "
                      f"ε = {fmt(on_paper.epsilon, 4)})",
                 verdict="beyond the paper",
@@ -133,7 +135,7 @@ def _inside_first_range(ctx: Context, name: str, coupling: Coupling,
                         ranges: tuple[tuple[float, float], ...]) -> _AtScale | None:
     """QUAD at the geometric middle of the first certified range (capped at 4x its start), on
     the box of a run at that strength: proven where `hkbproof bounds` proves one."""
-    from hkbproof.quad.study import certify_on_box
+    from hkbproof.quad.study import quad_study
     from hkbproof.simulation.integrate import eta_tail_max, simulate
 
     if not ranges:
@@ -142,7 +144,8 @@ def _inside_first_range(ctx: Context, name: str, coupling: Coupling,
     scale = float(np.sqrt(lo * min(hi, 4 * lo)))
     net = load_network(name).replace(coupling=coupling.with_scale(scale))
     traj = simulate(net, T=ctx.T)
-    choice, r = certify_on_box(net, "auto", traj)
+    study = quad_study(net, bounds="auto", run=traj, extras=False, scan_points=0)
+    choice, r = study.box, study.result
     return _AtScale(coupling=net.coupling.describe(), scale=scale, box=(choice.box.x1_max, choice.box.x2_max),
                     box_source=choice.source, box_proof_failed=choice.proof_failed, status=r.status,
                     epsilon=r.epsilon, eta=eta_tail_max(traj))
@@ -153,13 +156,13 @@ def people_couplings(ctx: Context) -> Section:
     """At the paper's strength: the run, and QUAD on the run's box; then along the coupling's
     ray the certified ranges on that box, and a certificate inside the first range on the box
     of a run at that strength (proven when `boxes.choose_box` can prove it)."""
-    from hkbproof.quad.study import certify_on_box
+    from hkbproof.quad.study import quad_study
 
     rows, verdicts, data, estimated = [], [], [], []
     for name, coupling, where in PEOPLE_CASES:
         run = ctx.simulate(name, coupling)
         net, traj = run.network, run.trajectory
-        _, at_paper = certify_on_box(net, "simulated", traj)
+        at_paper = quad_study(net, bounds="simulated", run=traj, extras=False, scan_points=0).result
         ranges = at_paper.threshold.ranges if at_paper.threshold is not None else ()
         ranges_str = at_paper.threshold.text() if at_paper.threshold is not None else "none"
         inside = _inside_first_range(ctx, name, coupling, ranges)

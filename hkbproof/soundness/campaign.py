@@ -165,7 +165,7 @@ def random_inside(proof: ProvenBounds, network: Network, rng: np.random.Generato
         x[k] = (-network.omega[k] ** 2 / (2 * network.alpha[k] * proof.strip.bound), b)
         return x
     if all(nb.set is None for nb in proof.nodes):  # a network set alone: a random ray, to its level curve or inside
-        box = np.array([[nb.p_max, nb.v_max] for nb in proof.nodes])
+        box = proof.node_corners()
         x = rng.uniform(-1, 1, (network.N, 2)) * box
         x = x * min(1.0, shrink * proof.strip.bound / float(np.abs(x[:, 1]).max())) if proof.strip else x
         assert proof.network_set is not None
