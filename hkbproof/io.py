@@ -1,5 +1,5 @@
 """Reading networks (graph.json, presets), with named errors; the one atomic file write that
-every report, figure and sweep chunk goes through (movement recordings: `recordings`).
+every report, figure and sweep chunk goes through (movement recordings: `data.recordings`).
 
 graph.json is networkx node-link data (edges under "edges" or "links"), undirected, with node
 attributes alpha, beta, gamma, omega and x0 = [position, velocity]; graph attributes may

@@ -109,6 +109,7 @@ def test_random_states_inside_the_network_set_never_leave(strong3) -> None:
     assert_stays_inside(net, proof, n_runs=4, T=40.0)
 
 
+@pytest.mark.slow  # the network-function proof and its runs: 40 s
 def test_paper5_at_c_145_random_states_inside_the_network_set_never_leave() -> None:
     """The case of issue 11 itself: paper-5 under FSC c = 1.45 (the paper's QUAD example), where
     only the network function closes; six random states inside its proven set {V <= R}, and

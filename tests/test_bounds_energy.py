@@ -55,6 +55,7 @@ def test_energy_derivative_is_the_field_and_its_coupling_only_dissipates() -> No
     assert sp.expand(dV - (node - edges / 2)) == 0
 
 
+@pytest.mark.slow  # the SOS proof of paper-6 under hkb: 90 s
 def test_paper6_hkb_positions_proven(hkb6) -> None:
     net, proof = hkb6
     assert proof.proven and proof.method == ENERGY and proof.contains_x0, proof.reason
@@ -72,6 +73,7 @@ def test_paper6_hkb_positions_proven(hkb6) -> None:
     assert sp.expand(parsed - proof.network_set.V) == 0
 
 
+@pytest.mark.slow  # the SOS proof of paper-6 under hkb: 90 s
 def test_tampered_energy_certificates_are_rejected(hkb6) -> None:
     net, proof = hkb6
     cert = proof.certificate
@@ -90,6 +92,7 @@ def test_tampered_energy_certificates_are_rejected(hkb6) -> None:
     assert not sos.check(other, cert.solution)[0]
 
 
+@pytest.mark.slow  # the SOS proof of paper-6 under hkb: 90 s
 def test_position_bounds_are_proven_and_hold_on_the_set(hkb6) -> None:
     net, proof = hkb6
     ns = proof.network_set
@@ -112,6 +115,7 @@ def test_position_bounds_are_proven_and_hold_on_the_set(hkb6) -> None:
     assert not sos.check(prob, dataclasses.replace(sol, free=sol.free * 0.81))[0]
 
 
+@pytest.mark.slow  # the SOS proof of paper-6 under hkb: 90 s
 def test_runs_from_the_proven_set_stay_inside(hkb6) -> None:
     net, proof = hkb6
     rng = np.random.default_rng(11)

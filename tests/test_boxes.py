@@ -14,6 +14,7 @@ from hkbproof.model.network import Box, Entrainment
 from hkbproof.quad.study import quad_study
 
 
+@pytest.mark.slow  # an arb proof of a box: 30-45 s
 def test_quad_paper5_with_proven_bounds_is_proven_and_compared_with_the_papers_box(run_cli, tmp_path) -> None:
     res = run_cli("quad", "paper-5", "--c", "1.45", "--bounds", "proven", "--T", "60", "--scan-points", "0",
                   "--format", "json", "--out", str(tmp_path))
@@ -48,6 +49,7 @@ def test_auto_falls_back_to_the_simulation_and_says_why() -> None:
     assert d["bounds_source"] == "estimated" and d["box"]["proof_failed"] == st.box.proof_failed
 
 
+@pytest.mark.slow  # an arb proof of a box: 30-45 s
 def test_auto_gives_way_to_the_run_box_when_the_proven_box_is_too_loose(monkeypatch) -> None:
     """A proven box on which QUAD fails (here a stand-in, 30x the run's) gives way to the run's
     box when that one certifies: an estimate, saying why."""
@@ -91,6 +93,7 @@ def test_proven_bounds_that_cannot_be_proven_exit_1_with_one_line(run_cli) -> No
     assert len(lines) == 1 and "no trajectory bounds could be proven" in lines[0] and "--bounds" in lines[0]
 
 
+@pytest.mark.slow  # an arb proof of a box: 30-45 s
 def test_contraction_takes_the_proven_box_of_the_network_at_c() -> None:
     net = load_network("paper-6")
     res = analyse_contraction(network=net, c=0.5, zmax="proven", T=30.0)
@@ -98,7 +101,7 @@ def test_contraction_takes_the_proven_box_of_the_network_at_c() -> None:
     proof = res.box_choice.proof
     assert res.box_source == "proven" and proof is not None and proof.box is not None
     assert proof.coupling == FullState(c=0.5)  # proven for the network at c, not at its preset c = 0.15
-    assert (res.box.x1_max, res.box.x2_max) == pytest.approx(proof.box)
+    assert (res.box.x1_max, res.box.x2_max) == pytest.approx(proof.box.pair)
     assert all(h.source == "proven" for h in res.hypotheses)
     assert res.simulation is not None and res.simulation.inside_box
     d = res.to_dict()["box"]

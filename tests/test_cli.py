@@ -1,10 +1,9 @@
-"""The installed `hkbproof simulate` and `hkbproof metrics`, run as a user runs them."""
+"""`hkbproof simulate` and `hkbproof metrics` as a user runs them: in process (`run_cli`), and the
+installed console script end to end where the script itself is the point (`run_installed`)."""
 
 from __future__ import annotations
 
 import json
-import shutil
-import subprocess
 
 import numpy as np
 import pytest
@@ -14,8 +13,8 @@ from conftest import assert_one_line_error
 SHORT = ("--T", "40")
 
 
-def test_simulate_json_contract(run_cli):
-    res = run_cli("simulate", "paper-6", "--coupling", "fsc", "--c", "0.15", "--surrogates", "5", *SHORT,
+def test_simulate_json_contract(run_installed):
+    res = run_installed("simulate", "paper-6", "--coupling", "fsc", "--c", "0.15", "--surrogates", "5", *SHORT,
                   "--format", "json")
     assert res.returncode == 0, res.stderr
     d = res.json()
@@ -43,16 +42,6 @@ def test_simulate_markdown_and_out(run_cli, tmp_path):
         assert (tmp_path / name).stat().st_size > 0, name
     assert "![Positions" in (tmp_path / "simulation.md").read_text()
     assert not list(tmp_path.glob(".*.tmp"))
-
-
-@pytest.mark.skipif(shutil.which("pdflatex") is None, reason="pdflatex not installed")
-def test_simulate_latex_compiles(run_cli, tmp_path):
-    res = run_cli("simulate", "paper-6", "--coupling", "psc", *SHORT, "--out", str(tmp_path), "--format", "tex")
-    assert res.stdout.lstrip().startswith(r"\documentclass")
-    proc = subprocess.run(["pdflatex", "-halt-on-error", "-interaction=nonstopmode", "simulation.tex"],
-                          cwd=tmp_path, capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 0, proc.stdout[-2000:]
-    assert (tmp_path / "simulation.pdf").stat().st_size > 10_000
 
 
 def test_metrics_on_movement_data(run_cli, tmp_path):
@@ -108,11 +97,16 @@ def test_bad_arguments_exit_2_with_one_line(run_cli, args, fragment):
     assert_one_line_error(run_cli(*args), fragment)
 
 
-def test_diverging_simulation_is_reported(run_cli, tmp_path):
+def test_the_installed_script_exits_2_with_one_line(run_installed):
+    assert_one_line_error(run_installed("simulate", "paper-6", "--T", "-3"), "--T: must be positive, got -3")
+    assert_one_line_error(run_installed("frobnicate"), "invalid choice")
+
+
+def test_diverging_simulation_is_reported(run_installed, tmp_path):
     node = {"alpha": -1, "beta": -1, "gamma": 1, "omega": 1, "x0": [1, 1]}
     path = tmp_path / "blowup.json"
     path.write_text(json.dumps({"adjacency": [[0, 1], [1, 0]], "nodes": [node, node]}))
-    res = run_cli("simulate", str(path), "--T", "50")
+    res = run_installed("simulate", str(path), "--T", "50")
     assert res.returncode == 1 and "diverged at t" in res.stderr and "Traceback" not in res.stderr
 
 
@@ -129,8 +123,8 @@ def test_simulate_saves_its_trajectory(run_cli, tmp_path):
     assert_one_line_error(run_cli("simulate", "paper-6", "--save", str(tmp_path / "run.txt")), "--save", ".npz or .csv")
 
 
-def test_top_level_help_lists_the_commands_and_what_each_takes(run_cli):
-    res = run_cli("--help")
+def test_top_level_help_lists_the_commands_and_what_each_takes(run_cli, run_installed):
+    res = run_installed("--help")
     assert res.returncode == 0
     text = " ".join(res.stdout.split())
     for command in ("simulate", "metrics", "fit", "contraction", "quad", "bounds", "sweep", "reproduce"):

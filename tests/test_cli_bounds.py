@@ -1,15 +1,12 @@
 """`hkbproof bounds` as installed: the JSON contract, the Markdown and LaTeX reports with the
-figures (LaTeX compiled when pdflatex exists), a network that cannot be bounded, bad input."""
+figures (the LaTeX is compiled in test_latex.py), a network that cannot be bounded, bad input."""
 
 from __future__ import annotations
 
 import json
-import shutil
-import subprocess
 from importlib.resources import files
 
 import numpy as np
-import pytest
 
 from conftest import assert_one_line_error
 
@@ -34,12 +31,7 @@ def test_paper6_json_markdown_tex_and_figures(run_cli, tmp_path) -> None:
     assert (tmp_path / "bounds_node_1.png").stat().st_size > 10_000
     assert json.loads((tmp_path / "bounds.json").read_text())["proven"] is True
     tex = (tmp_path / "bounds.tex").read_text()
-    assert tex.lstrip().startswith(r"\documentclass") and "proven" in tex
-    if shutil.which("pdflatex") is None:
-        pytest.skip("pdflatex not installed")
-    proc = subprocess.run(["pdflatex", "-interaction=nonstopmode", "-halt-on-error", "bounds.tex"], cwd=tmp_path,
-                          capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 0, proc.stdout[-2000:]
+    assert tex.lstrip().startswith(r"\documentclass") and "proven" in tex  # compiled in test_latex.py
 
 
 def test_unbounded_network_is_not_proven_and_exits_0(run_cli, tmp_path) -> None:

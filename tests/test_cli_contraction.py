@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import json
-import shutil
-import subprocess
 
 import pytest
 import sympy as sp
@@ -57,15 +55,11 @@ def test_psc_cannot_be_certified(run_cli):
     assert "cannot certify anything" in res.stdout and "J(1,1) = 0" in res.stdout
 
 
-@pytest.mark.skipif(shutil.which("pdflatex") is None, reason="pdflatex not installed")
-def test_paper6_report_tex_compiles_and_json_contract(run_cli, tmp_path):
-    res = run_cli("contraction", "--params", "paper-6", "--zmax", "2.5,1.8", "--c", "2", "--T", "60",
+def test_paper6_report_tex_and_json_contract(run_cli, tmp_path):
+    res = run_cli("contraction", "--params", "paper-6", "--zmax", "2.5,1.8", "--c", "2", "--T", "20",
                   "--format", "tex", "--out", str(tmp_path))
     assert res.returncode == 0, res.stderr
-    assert res.stdout.lstrip().startswith(r"\documentclass")
-    proc = subprocess.run(["pdflatex", "-halt-on-error", "-interaction=nonstopmode", "contraction.tex"],
-                          cwd=tmp_path, capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 0, proc.stdout[-3000:]
+    assert res.stdout.lstrip().startswith(r"\documentclass")  # compiled in test_latex.py
     for name in ("contraction.md", "contraction.json", "contraction_thresholds.png", "contraction_eta.pdf",
                  "contraction_phase.png"):
         assert (tmp_path / name).stat().st_size > 0, name

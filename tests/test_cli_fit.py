@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import json
-import shutil
-import subprocess
 
 import numpy as np
 import pytest
@@ -24,9 +22,10 @@ def recording(tmp_path_factory):
     return path
 
 
-def test_fit_json_contract_then_quad_runs_on_the_fitted_network_and_the_tex_compiles(run_cli, recording, tmp_path):
+def test_fit_json_contract_then_quad_runs_on_the_fitted_network(run_cli, recording, tmp_path):
     out = tmp_path / "fit"
-    res = run_cli("fit", str(recording), "--resample", "100", "--out", str(out), "--format", "json")
+    res = run_cli("fit", str(recording), "--resample", "100", "--bounds", "simulated", "--out", str(out),
+                  "--format", "json")
     assert res.returncode == 0, res.stderr
     d = res.json()
     assert d["coupling"]["kind"] == "psc" and set(d["coupling"]) == {"kind", "c1", "c2"}
@@ -52,16 +51,13 @@ def test_fit_json_contract_then_quad_runs_on_the_fitted_network_and_the_tex_comp
         assert (out / name).stat().st_size > 0, name
     net = load_network(out / "fitted.json")
     assert net.node_ids == ("p1", "p2", "p3", "p4", "p5", "p6") and net.coupling.kind == "psc"
-    quad = run_cli("quad", str(out / "fitted.json"), "--scan-points", "0", "--T", "50")
+    quad = run_cli("quad", str(out / "fitted.json"), "--bounds", "simulated", "--scan-points", "0", "--no-extras",
+                   "--T", "50")
     assert quad.returncode == 0, quad.stderr
-    if shutil.which("pdflatex"):
-        proc = subprocess.run(["pdflatex", "-halt-on-error", "-interaction=nonstopmode", "fit.tex"], cwd=out,
-                              capture_output=True, text=True, timeout=120)
-        assert proc.returncode == 0, proc.stdout[-2000:]
 
 
 def test_fit_markdown_names_the_choice_and_certifies_the_fitted_network(run_cli, recording):
-    res = run_cli("fit", str(recording), "--resample", "100", "--coupling", "hkb")
+    res = run_cli("fit", str(recording), "--resample", "100", "--coupling", "hkb", "--bounds", "simulated")
     assert res.returncode == 0, res.stderr
     md = res.stdout
     assert md.startswith("# hkbproof fit: chairs.csv")

@@ -1,17 +1,13 @@
-"""`hkbproof quad` as installed: JSON contract, status, Markdown, LaTeX (compiled when pdflatex
-exists), invalid input, the --split file, --require-certificate."""
+"""`hkbproof quad` as installed: JSON contract, status, Markdown (the LaTeX is compiled in
+test_latex.py), invalid input, the --split file, --require-certificate."""
 
 from __future__ import annotations
 
 import json
-import shutil
-import subprocess
-
-import pytest
 
 from conftest import assert_one_line_error
 
-FAST = ("--T", "10", "--scan-points", "0")
+FAST = ("--T", "10", "--scan-points", "0", "--no-extras")
 
 
 def test_json_contract(run_cli) -> None:
@@ -36,13 +32,13 @@ def test_json_contract(run_cli) -> None:
     assert d["simulation"]["c"] == 1.45 and d["simulation"]["eta_tail_max"] > 0
 
 
-def test_below_c_bar_and_simulated_bounds(run_cli) -> None:
+def test_below_c_bar_and_simulated_bounds(run_cli, run_installed) -> None:
     res = run_cli("quad", "paper-5", "--c", "0.07", "--bounds", "simulated", "--format", "json", *FAST)
     assert res.returncode == 0, res.stderr
     d = res.json()
     assert d["epsilon"] is None and not d["certified"] and d["status"] == "none"
     assert "certified scales" in d["reason"] and d["box"]["source"] == "estimated"
-    req = run_cli("quad", "paper-5", "--c", "0.07", "--bounds", "simulated", "--require-certificate", *FAST)
+    req = run_installed("quad", "paper-5", "--c", "0.07", "--bounds", "simulated", "--require-certificate", *FAST)
     assert req.returncode == 1 and "no certificate (status none)" in req.stderr
     # above c-bar on a simulated box: an estimate, and --require-certificate still exits 1
     est = run_cli("quad", "paper-5", "--c", "1.45", "--bounds", "simulated", "--format", "json", *FAST).json()
@@ -57,7 +53,7 @@ def test_given_box_that_the_run_leaves(run_cli) -> None:
     assert "node 1 left the box at t = 0 s" in d["reason"]
 
 
-def test_markdown_and_tex_compile(run_cli, tmp_path) -> None:
+def test_markdown_and_figures(run_cli, tmp_path) -> None:
     res = run_cli("quad", "paper-5", "--c", "1.45", "--bounds", "2.6,0.96", "--T", "10", "--scan-points", "3",
                   "--out", str(tmp_path))
     assert res.returncode == 0, res.stderr
@@ -67,11 +63,6 @@ def test_markdown_and_tex_compile(run_cli, tmp_path) -> None:
         assert text in md, text
     assert (tmp_path / "quad_validation.png").stat().st_size > 10_000
     assert json.loads((tmp_path / "quad.json").read_text())["certified"]
-    if shutil.which("pdflatex") is None:
-        pytest.skip("pdflatex not installed")
-    proc = subprocess.run(["pdflatex", "-interaction=nonstopmode", "-halt-on-error", "quad.tex"], cwd=tmp_path,
-                          capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 0, proc.stdout[-2000:]
 
 
 def test_disconnected_graph(run_cli, tmp_path) -> None:

@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hkbproof.contraction import norms
-from hkbproof.contraction.analysis import analyse_contraction, thresholds
+from hkbproof.contraction import norms, thresholds
+from hkbproof.contraction.analysis import analyse_contraction
 from hkbproof.contraction.errorbound import error_bound, mismatch_bounds
 from hkbproof.contraction.theorem1 import affine_jacobian, evaluate_theorem
 from hkbproof.contraction.virtual import derive_virtual_system

@@ -63,6 +63,7 @@ def _torus(k: int) -> sp.csr_array:
     return sp.csr_array(((a + a.T) > 0).astype(float))
 
 
+@pytest.mark.slow  # Lanczos on 10^5 nodes: 40 s
 def test_sparse_extremes_of_torus_and_path_match_closed_forms():
     # 4-regular torus C_k x C_k: L_N = I - A/4, eigenvalues 1 - (cos(2 pi a/k) + cos(2 pi b/k))/2;
     # its lambda_2 is four-fold and its ends are clustered, where plain Lanczos stalls

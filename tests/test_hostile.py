@@ -139,6 +139,7 @@ def test_hostile_sweep_specs(capsys, tmp_path: Path, changes: dict[str, Any], fr
     assert time.monotonic() - t0 < 10 and not (tmp_path / "o" / "sweep.npz").exists()
 
 
+@pytest.mark.slow  # each waits out the integration's work budget (about 20 s)
 @pytest.mark.parametrize("node", [{**NODE, "alpha": 1e6, "x0": [1.0, 1.0]}, {**NODE, "omega": 1e3, "x0": [1.0, 1.0]}])
 def test_stiff_extreme_inputs_stop_within_seconds(capsys, tmp_path: Path, node: dict[str, Any]) -> None:
     path = tmp_path / "stiff.json"
@@ -149,6 +150,7 @@ def test_stiff_extreme_inputs_stop_within_seconds(capsys, tmp_path: Path, node: 
     _expect_one_line(code, err, 1, "work budget")
 
 
+@pytest.mark.slow  # waits out the integration's work budget (about 20 s)
 def test_strong_coupling_of_a_million_stops_within_seconds(capsys) -> None:
     t0 = time.monotonic()
     code, err = run(capsys, "simulate", "paper-6", "--c", "1e6", "--T", "200")

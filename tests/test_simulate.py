@@ -8,8 +8,7 @@ from scipy.integrate import solve_ivp
 
 from hkbproof import FullState, HKBCoupling, InputError, SimulationDiverged, eta, load_network
 from hkbproof.model.network import vector_field
-from hkbproof.simulation import integrate as simulate
-from hkbproof.simulation.integrate import average_trajectory, trajectory_bounds
+from hkbproof.simulation.integrate import average_trajectory, simulate, trajectory_bounds
 
 
 @pytest.mark.parametrize("coupling", [FullState(c=0.15), HKBCoupling(a=-1.0, b=-1.0, c=0.15)])

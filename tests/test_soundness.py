@@ -9,6 +9,8 @@ import pytest
 
 from hkbproof.soundness.campaign import run_campaign
 
+pytestmark = pytest.mark.slow  # the campaign: about 80 s
+
 
 @pytest.fixture(scope="module")
 def summary():

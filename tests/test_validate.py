@@ -38,7 +38,7 @@ def test_split_comparison_rows(study) -> None:
     rows = {row.label: row for row in study.splits}
     assert next(iter(rows)).startswith("paper")
     zero = rows["A = 0 (all of f_i bounded)"]
-    assert zero.threshold.startswith("[") and zero.epsilon < study.result.epsilon
+    assert zero.threshold == "every scale > 0" and zero.epsilon < study.result.epsilon
 
 
 def test_findings_on_paper5(study) -> None:

@@ -4,7 +4,7 @@ engine (QUAD's hypothesis 4, the contraction analysis's z1max, z2max).
 `choose_box(network, mode, run)` with `mode`
 
 * `(p_M, v_M)`: given by the user (status conditional at best);
-* `"proven"`: `bounds.prove_bounds`, a forward-invariant set whose box holds for every
+* `"proven"`: `bounds.prove.prove_bounds`, a forward-invariant set whose box holds for every
   initial condition in the set (status proven when x0 lies inside); `BoundsNotProven` if
   no method proves one;
 * `"simulated"`: the sup over nodes and time of one run from x0 (status estimate);

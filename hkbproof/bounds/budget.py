@@ -1,4 +1,4 @@
-"""Node sets inside a proven network set (`bounds_network`): the budget input bound.
+"""Node sets inside a proven network set (`bounds.network`): the budget input bound.
 
 In K = {V <= R} and {x_i^T P x_i <= r_i}, node i on its boundary leaves the budget
 sum_{j != i} N_j x_j^T P x_j <= R - N_i r_i to the others, so its input is at most
@@ -7,7 +7,7 @@ a water-filling problem whose dual gives, for any mu >= 0, the upper bound
     G_i <= mu B + sum_j max_{0 <= t <= r_j} ((a_ij/N_i) sqrt(t) - mu N_j t).
 The budget makes the node-wise loop gain < 1 where plain node sets cannot close.
 
-`node_levels` searches the levels r_i in floats; `bounds_network_check` proves them in arb.
+`node_levels` searches the levels r_i in floats; `bounds.network_check` proves them in arb.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ from hkbproof.model.network import Network
 
 def budget_dual(mu: float, weights: Sequence[float], caps: Sequence[float], counts: Sequence[float],
                 budget: float) -> float:
-    """The dual bound on G_i at mu (floats; `bounds_check` evaluates the same in arb)."""
+    """The dual bound on G_i at mu (floats; `bounds.check` evaluates the same in arb)."""
     if mu <= 0:
         return float(sum(w * np.sqrt(r) for w, r in zip(weights, caps, strict=True)))
     total = mu * budget

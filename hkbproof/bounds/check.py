@@ -141,7 +141,7 @@ def cover_level_curve(network: Network, nb: NodeBalls, q: tuple[Any, Any, Any], 
 
 def check_node(network: Network, i: int, sets: Sequence[Ellipse], *, max_depth: int = 14,
                max_cells: int = 50_000) -> NodeCheck:
-    """Boundary condition (B_i) of `bounds_node` on the whole level curve of node i, in arb."""
+    """Boundary condition (B_i) of `bounds.node` on the whole level curve of node i, in arb."""
     node = network.node_ids[i]
     ell = sets[i]
     try:

@@ -2,7 +2,7 @@
 whose coupling only dissipates, with a sum-of-squares certificate checked exactly.
 
 There the node-wise small gain cannot close (no product of node sets is invariant:
-`bounds_study.product_obstruction`) and the network function of `bounds_network` needs a
+`bounds.study.BoundsStudy.product_obstruction`) and the network function of `bounds.network` needs a
 linear coupling.  The coupling's velocity part is u_i2 = -(1/N_i) sum_j a_ij kappa(d_ij) (v_i - v_j),
 d_ij = p_i - p_j, kappa >= 0 (`Coupling.aligns_velocities`).  For a symmetric graph take
 
@@ -19,18 +19,18 @@ and what is left of the coupling dissipates.  sympy derives dV/dt from the field
 identity above is not assumed), in exact rationals of the network's floats.
 
 The claim proven is dV/dt < 0 on {V = R} within the velocity strip |v_i| <= B of
-`bounds_strip`, by a certificate (`sos`)
+`bounds.strip`, by a certificate (`verified.sos`)
 
     -dV/dt = s(x) (V - R) + sum_j sigma_j(x) (B^2 - v_j^2) + sigma_0(x),
 
 s = s_0 + p^T S p free, sigma_j = q_j + x^T Q_j x, sigma_0 a sum of squares over the monomials
 {1, x_i x_j} and {x_i, p_i p_j p_k} (everything here is even in x, so the two parities
 separate), every Gram matrix positive definite: the residual of the float proposal is
-computed exactly and absorbed (`sos.check`).  With the strip, the set {V <= R} and strip is
+computed exactly and absorbed (`verified.sos.check`).  With the strip, the set {V <= R} and strip is
 forward invariant (THEOREM_ENERGY), and each node's position is bounded on it by
 N_k W_k <= R - sum_{j != k} N_j min W_j (K >= 0), a quartic in p_k solved in arb.
 
-The level R is proposed by a float estimate (`bounds_energy_search`: the largest level where
+The level R is proposed by a float estimate (`bounds.energy_search`: the largest level where
 a local search finds dV/dt >= 0 on {V = R} in the strip) and raised until the certificate is
 proven.  The program's size grows as N^3 (the cubic monomials), so the method is offered up to
 MAX_NODES nodes.  The largest position bounds are then tightened by a second, smaller SOS

@@ -1,6 +1,6 @@
-"""The float side of `bounds_energy`: an estimate of the critical level of the network energy
+"""The float side of `bounds.energy`: an estimate of the critical level of the network energy
 (a local search, not a proof) and `prove_energy`, which proposes levels from it, solves the
-SOS program at each and returns the first certificate that `sos.check` proves."""
+SOS program at each and returns the first certificate that `verified.sos.check` proves."""
 
 from __future__ import annotations
 

@@ -1,6 +1,6 @@
 """A network function of sum type for strong linear coupling, where the node-wise small gain
 cannot close (each node follows its neighbours: loop gain 1): the search, in floats.  The
-proof is `bounds_network_check.check_network`.
+proof is `bounds.network_check.check_network`.
 
     V(x) = sum_i N_i x_i^T P x_i = S xbar^T P xbar + sum_i N_i e_i^T P e_i,
 
@@ -21,7 +21,7 @@ we may add nu . sum_i N_i (x_i - m) = 0 and lam (V - R) = 0 for any nu, lam, so
 separable in the nodes.  The means lie in {S m^T P m <= R} (convexity); we cut that set into
 cells, give each its own (nu, lam) (Nelder-Mead at its centre; a multiplier fixed in m would
 lose first order), and prove the node maxima with the cell's means as balls.  If every cell's
-maxima sum to < 0, dV/dt < 0 on {V = R}.  Node sets inside {V <= R} (`bounds_budget`) then make the box
+maxima sum to < 0, dV/dt < 0 on {V = R}.  Node sets inside {V <= R} (`bounds.budget`) then make the box
 tight."""
 
 from __future__ import annotations
@@ -196,7 +196,7 @@ def smallest_level(network: Network, ell: Ellipse, lam2: float, floor: float) ->
 def multipliers(network: Network, prob: _Problem) -> tuple[list[tuple[float, float, float]],
                                                           list[tuple[float, ...]]] | None:
     """Multipliers and proven node bounds such that every mean is covered (claim 4 of
-    `bounds_network_check`): start at the sampled means, then add one at the centre of each
+    `bounds.network_check`): start at the sampled means, then add one at the centre of each
     cluster of boxes the cover could not prove, a few rounds.  None if it does not close."""
     from hkbproof.bounds.network_check import mean_cover, metric_balls, node_maximum
 

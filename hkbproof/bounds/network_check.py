@@ -17,8 +17,8 @@ the search: every claim is proven again from the certificate's floats.
 5. Every node set x_i^T P x_i <= r_i below the trivial R / N_i satisfies its boundary
    condition with the budget input bound (a cover of its level curve).
 
-3 and 4 give dV/dt < 0 on {V = R} (`bounds_network`), 5 gives dW_i/dt < 0 on {W_i = r_i}
-within K, so K is forward invariant (`bounds.THEOREM_NETWORK`)."""
+3 and 4 give dV/dt < 0 on {V = R} (`bounds.network`), 5 gives dW_i/dt < 0 on {W_i = r_i}
+within K, so K is forward invariant (`bounds.prove.THEOREM_NETWORK`)."""
 
 from __future__ import annotations
 
@@ -189,7 +189,7 @@ def mean_cover(network: Network, cert: NetworkCertificate, p: Q3, m: Q3, *,
 
 
 def budget_bound(mu: float, weights: list[arb], caps: list[arb], counts: list[arb], budget: arb) -> arb:
-    """The water-filling dual bound of `bounds_budget.budget_dual`, in arb."""
+    """The water-filling dual bound of `bounds.budget.budget_dual`, in arb."""
     if mu <= 0:
         return sum((w * r.sqrt() for w, r in zip(weights, caps, strict=True)), arb(0))
     a_mu = arb(mu)

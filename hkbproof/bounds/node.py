@@ -1,6 +1,6 @@
 """Node-wise small gain: a robust invariant ellipse per node, and the fixed point over the
 network that makes their product forward invariant (the search, in floats; the proof is
-`bounds_check.check_nodewise`).
+`bounds.check.check_nodewise`).
 
 For node i with the set {W_i <= r_i}, W_i(x) = x^T Q_i x, the boundary condition is
 
@@ -20,7 +20,7 @@ The fixed point: start from the sets of the nodes without neighbour input, then 
 replace every set by the smallest one (over the quadratic family, shape and level) that
 satisfies (B_i) for the inputs the current sets allow.  The sets grow monotonically; when
 they stop growing the boundary conditions hold for the sets themselves, and the product is
-forward invariant (first-exit argument in `bounds.THEOREM_NODEWISE`).  When the loop gain of
+forward invariant (first-exit argument in `bounds.prove.THEOREM_NODEWISE`).  When the loop gain of
 the network is >= 1 they grow without end, and we say so.
 """
 
@@ -48,7 +48,7 @@ INFEASIBLE = 1e9  # objective of a shape without an invariant level (finite: Nel
 
 class FloatInterval:
     """Vectorised float intervals [lo, hi] for the search (not rigorous: floats round to
-    nearest), with the same +, -, * protocol as `intervals.Interval`, so that the coupling's
+    nearest), with the same +, -, * protocol as `verified.intervals.Interval`, so that the coupling's
     `edge_response` is evaluated by the very formula the proof uses."""
 
     def __init__(self, lo: np.ndarray | float, hi: np.ndarray | float) -> None:

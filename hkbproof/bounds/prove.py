@@ -3,19 +3,19 @@ it implies, so that no certificate has to read its box off a simulation.
 
 `prove_bounds(network)` tries, in order,
 
-1. the node-wise small gain (`bounds_node`, re-checked by `bounds_check`): an ellipse per
+1. the node-wise small gain (`bounds.node`, re-checked by `bounds.check`): an ellipse per
    node, robustly invariant for every input its neighbours can produce from their own
    ellipses; their product is forward invariant (THEOREM_NODEWISE);
 2. for a linear coupling, a network function of sum type with node sets inside it
-   (`bounds_network`, re-checked by `bounds_network_check`): needed when the coupling is so
+   (`bounds.network`, re-checked by `bounds.network_check`): needed when the coupling is so
    strong that each node follows its neighbours and the node-wise loop gain reaches 1
    (THEOREM_NETWORK);
 3. for a coupling of the velocities alone (HKB with a, b <= 0) on a symmetric graph of up to
    six nodes, a network energy whose coupling only dissipates, inside the velocity strip, with
-   a sum-of-squares certificate checked exactly (`bounds_energy`, `sos`; THEOREM_ENERGY).
+   a sum-of-squares certificate checked exactly (`bounds.energy`, `verified.sos`; THEOREM_ENERGY).
 
 Beside them, for every coupling that aligns velocities (FSC, HKB with a, b <= 0), the velocity
-strip of `bounds_strip` (THEOREM_STRIP): a proven v_M on any graph, without position bounds.
+strip of `bounds.strip` (THEOREM_STRIP): a proven v_M on any graph, without position bounds.
 It tightens the box of a proven set (the intersection of forward-invariant sets is forward
 invariant) and stands on its own where no set is proven (HKB on `paper-6`).
 

@@ -4,7 +4,7 @@
   x2 velocity); Q and level are floats, and those floats *are* the certificate (every check
   reads them exactly).
 * `NetworkQuadratic`: a network set {x : sum_i N_i x_i^T P x_i <= level}, one P for all
-  nodes (the sum-type Lyapunov function of `bounds_network`).
+  nodes (the sum-type Lyapunov function of `bounds.network`).
 * `NodeData`: what node i sees of the network in the node-wise argument: its parameters,
   the own part of a linear coupling, and its neighbours with the weights a_ij / N_i.
 
@@ -156,7 +156,7 @@ def is_hkb(network: Network) -> bool:
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class NetworkCertificate:
-    """The certificate of `bounds_network`: the set
+    """The certificate of `bounds.network`: the set
 
         K = {V <= level} and {x_i^T P x_i <= node_levels[i] for every i},   V = sum_i N_i x_i^T P x_i,
 

@@ -12,7 +12,7 @@ v_i = B >= v_j it can only slow the node down, so only the node's own field matt
 and the node's margin F_i(B) = (beta_i B^2 - gamma_i) B - omega_i^4 / (4 alpha_i B) - A > 0 makes
 it strictly negative (by oddness the same at v_i = -B).  No position bound is used: the strip
 holds for HKB coupling on any graph, where no product of node sets can close
-(`bounds_study.product_obstruction`).  F_i is increasing beyond its largest root, so every
+(`bounds.study.BoundsStudy.product_obstruction`).  F_i is increasing beyond its largest root, so every
 B above max_i (root of F_i) works; the check proves F_i(B) > 0 in arb for the B claimed.
 
 The argument is the first exit of `THEOREM_STRIP`; it needs no symmetry of the graph."""

@@ -1,4 +1,4 @@
-"""What `hkbproof bounds` reports: the proof (`bounds.prove_bounds`), a simulation from x0 to
+"""What `hkbproof bounds` reports: the proof (`bounds.prove.prove_bounds`), a simulation from x0 to
 measure how tight the proven box is, and, for the figures, trajectories started on the
 boundary of the proven set."""
 

@@ -65,7 +65,7 @@ def emit(output: CommandOutput, args: argparse.Namespace) -> int:
 
 
 def box_mode(text: str) -> str | tuple[float, float]:
-    """--bounds / --zmax: auto, proven, simulated (`boxes.MODES`) or two positive numbers."""
+    """--bounds / --zmax: auto, proven, simulated (`bounds.boxes.MODES`) or two positive numbers."""
     from hkbproof.bounds.boxes import MODES
 
     return text if text in MODES else positive_pair(text)

@@ -141,7 +141,7 @@ class ContractionResult:
     def abscissa_at(self, c: float, n: int = 41) -> float:
         """max Re lambda(J(z, c)) of the virtual Jacobian on an n x n grid of the box (fsc, a
         network given): a positive value means no norm at all contracts at c (a sampled
-        estimate, `theorem1.spectral_abscissa`)."""
+        estimate, `contraction.theorem1.spectral_abscissa`)."""
         if self.params is None or self.box is None:
             raise ValueError("abscissa_at: needs the network's parameters and a box")
         return spectral_abscissa(affine_jacobian(self.virtual, self.params), self.box, float(c), n=n)[0]
@@ -208,7 +208,7 @@ def _inputs(N: int | None, coupling: CouplingKind, network: Network | None, zmax
 
 def _box(network: Network | None, zmax: BoxMode, c_val: float | None, coupling: CouplingKind,
          T: float) -> tuple[BoxChoice | None, Trajectory | None]:
-    """The box and where it comes from (`boxes.choose_box` for the network under the coupling
+    """The box and where it comes from (`bounds.boxes.choose_box` for the network under the coupling
     at c), and the run at c (None without a network and c)."""
     if network is None or c_val is None:
         if zmax == "proven":

@@ -15,7 +15,7 @@ For fsc, Ac = -s I (s = N/(N - 1)), so with any fixed weight mu(J(c)) = mu(J(0))
 verified at c0 (mu <= 0 at every corner) contracts for every c > c0 with rate s (c - c0).
 This module holds the pieces: the features and their corners, the measures, the programs for
 the weights (`least_c`) and the interval check of a cover (`verify_cells`);
-`thresholds.certify_threshold` puts them together.
+`contraction.thresholds.certify_threshold` puts them together.
 """
 
 from __future__ import annotations

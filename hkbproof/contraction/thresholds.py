@@ -1,9 +1,9 @@
 """The least verified contraction strength of one norm on one box (fsc): `certify_threshold`.
 
 It finds the least c0 at which one weight makes mu(J(z, c0)) <= 0 at the corners of a cover
-of the box (`norms`: inf: the optimal r directly; 2-norms: bisection on c, the LMI
+of the box (`contraction.norms`: inf: the optimal r directly; 2-norms: bisection on c, the LMI
 feasibility being monotone in c by the shift s), checks it in interval arithmetic (arb) at
-c0 (1 + CHECK_STEP) on every cell (`norms.verify_cells`), and refines the cells that fail or
+c0 (1 + CHECK_STEP) on every cell (`contraction.norms.verify_cells`), and refines the cells that fail or
 bind.  By the shift every c > c0 then contracts with rate s (c - c0).  Only a c that passed
 the interval check is ever reported.
 """

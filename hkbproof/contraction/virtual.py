@@ -9,7 +9,7 @@ and replacing x_i by the virtual state z gives a system that has every node traj
 particular solution *when the nodes are identical*.  With heterogeneous nodes the paper
 averages the parameters (alpha~, beta~, gamma~, omega~); the node trajectories are then
 solutions of the virtual system plus a bounded disturbance d_i = f_i - f~ (used by
-`contraction.error_bound`).
+`contraction.analysis.error_bound`).
 
 The sums over the nodes enter as symbols (`sum_x1` = sum_j x_j1, ...), never as N-term
 expressions, so N = 1000 costs no more than N = 2.  The j = i term of every sum vanishes at

@@ -1,2 +1,2 @@
-"""Recordings of people moving: reading them (`recordings`) and preparing them for the
-metrics (`preprocess`)."""
+"""Recordings of people moving: reading them (`data.recordings`) and preparing them for the
+metrics (`data.preprocess`)."""

@@ -13,7 +13,7 @@ uniform and replaced by the exact grid t_0 + k dt (dt the mean step): at 100 Hz 
 error is 0.5 ms, a phase error below 0.005 rad for movements slower than 1.5 Hz.  Anything
 else is refused, the error naming the worst step and the option that resamples
 (`resample=HZ`: a cubic spline through each person's samples, evaluated on the grid
-t_0 + k / HZ; see `preprocess.resample`).  A gap, a step longer than `max_gap` (default
+t_0 + k / HZ; see `data.preprocess.resample`).  A gap, a step longer than `max_gap` (default
 0.1 s, a tenth of a second-long movement cycle) and than twice the median step, is never
 bridged.  Every error is one line naming the row (line of the file) or column at fault.
 """

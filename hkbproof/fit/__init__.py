@@ -1,2 +1,2 @@
 """Fitting a network to a recording: the estimation (`estimate.fit_recording`), the coupling
-protocols it scores (`protocols`), and synthetic recordings with a known answer (`synthetic`)."""
+protocols it scores (`protocols`), and synthetic recordings with a known answer (`fit.synthetic`)."""

@@ -1,7 +1,7 @@
 """From a recording to an HKB network: per-person parameters, the coupling, the protocol.
 
 `fit_recording` takes a `Recording` (uniform grid) and, on the given graph or the complete
-graph, fits every protocol that positions alone can identify (`fit_protocols`):
+graph, fits every protocol that positions alone can identify (`fit.protocols`):
 
 * NC, PSC (eq. gsipvc) and HKB (eq. gshkbc) act on the acceleration only, so the velocity is
   the derivative of the position and eq. networkeq is linear in (alpha_i, beta_i, gamma_i,
@@ -11,10 +11,10 @@ graph, fits every protocol that positions alone can identify (`fit_protocols`):
 * HKB's a, b, c enter only as c a and c b: the fit normalises |a| = 1 and says that a is
   set by the normalisation, not by the data.
 
-Velocity and acceleration come from a Savitzky-Golay filter (`preprocess.derivatives`, order
+Velocity and acceleration come from a Savitzky-Golay filter (`data.preprocess.derivatives`, order
 4, window a quarter of the shortest movement period; the samples within half a window of
 either end, where the filter extrapolates, are not fitted).  The protocol is chosen by
-blocked cross-validation in time (`fit_protocols.choose`); all are reported.
+blocked cross-validation in time (`fit.protocols.choose`); all are reported.
 
 A parameter is *identifiable* when its 95 % interval is tighter than +-50 % of its value
 (relative standard error <= 1/4: `RSE_IDENTIFIABLE`); one that is not is reported as such,

@@ -1,2 +1,2 @@
 """The network model: `Network` and `Box` (`network`), the couplings of the paper and their
-registry (`couplings`), and the graph matrices and spectra (`graphs`)."""
+registry (`model.couplings`), and the graph matrices and spectra (`model.graphs`)."""

@@ -95,7 +95,7 @@ class _Coupling:
 
     def aligns_velocities(self) -> bool:
         """Is the velocity part psi_2(D) = kappa(D1) D2 with kappa >= 0?  Then at the node with
-        the largest velocity the coupling can only slow it down (`bounds_strip`)."""
+        the largest velocity the coupling can only slow it down (`bounds.strip`)."""
         raise NotImplementedError
 
     def edge_response(self, d1: Any, d2: Any) -> tuple[Any, Any]:

@@ -6,7 +6,7 @@ Node dynamics (paper eq. hkbInternalDynamics, with the entrainment of eq. hkbExt
     x2' = -(alpha_i x1^2 + beta_i x2^2 - gamma_i) x2 - omega_i^2 x1 + zeta(t)
 
 plus a coupling u_i normalised by N_i, the number of neighbours of node i (the coupling
-classes and their registry live in `couplings`).
+classes and their registry live in `model.couplings`).
 
 The state of a network is an array x of shape (N, 2): x[:, 0] positions, x[:, 1] velocities.
 Nodes carry the ids of the graph file (`Network.node_ids`; the presets number them 1..N as

@@ -1,4 +1,4 @@
-"""The convex programs behind `quad.certify_quad` (cvxpy, Clarabel named explicitly).
+"""The convex programs behind `quad.theorem.certify_quad` (cvxpy, Clarabel named explicitly).
 
 With the coupling at scale s along its ray (`Coupling.with_scale`) and a rate delta fixed, the
 three conditions of `quad` are linear matrix inequalities in (P, W, S):
@@ -13,11 +13,11 @@ delta as cvxpy parameters:
 * `margin(s)`: max t s.t. trace P = 2, P >= 0, the conditions with delta P replaced by t I.
   t > 0 iff a certificate exists at s (shift the PSD P slightly; delta = t / lambda_max(P)).
 * `conditioning(s, delta)`: min kappa s.t. I <= P <= kappa I and the conditions: the best
-  cond P at that rate, since eps = sqrt(cond P) K / delta (`quad.sound_epsilon`).
+  cond P at that rate, since eps = sqrt(cond P) K / delta (`quad.records.sound_epsilon`).
 
 A solver's answer is never used as it is.  `harden` keeps only P, rebuilds W and S from it
 so that the first two conditions hold up to a relative 1e-12, and recomputes the rate the
-rebuilt matrices give; `certificate.check_certificate` then re-checks all of it in interval
+rebuilt matrices give; `quad.recheck.check_certificate` then re-checks all of it in interval
 arithmetic.  Any solver status other than optimal counts as "no certificate" and is reported.
 """
 

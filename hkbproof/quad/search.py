@@ -2,7 +2,7 @@
 least eps at a scale, the certified scales (bisection where feasibility is proven monotone, a
 scan with gap filling otherwise), eps along a curve, the certified region of psc in the
 (c1, c2) plane, and the proven obstruction when nothing exists.  The programs are in
-`quad_program`, the re-checks in `certificate`."""
+`quad.programs`, the re-checks in `quad.recheck`."""
 
 from __future__ import annotations
 
@@ -172,7 +172,7 @@ def _verified(st: Setting, s: float) -> Candidate | None:
 
 
 def find_threshold(st: Setting, scan: tuple[float, float]) -> Threshold:
-    """The certified scales (see `quad.Threshold`).  fsc: P, Gamma diagonal make S = P Gamma >= 0,
+    """The certified scales (see `quad.theorem.Threshold`).  fsc: P, Gamma diagonal make S = P Gamma >= 0,
     so a certificate at s serves every s' > s (scale S by s'/s: W - lam S' + delta P only
     decreases); the threshold is then found by bisection, and checked S >= 0.  Otherwise a scan,
     each verified certificate contributing the interval of scales it covers (`scale_range`)."""

@@ -1,9 +1,9 @@
 """Certificates against simulation: what `hkbproof quad` runs.
 
-`quad_study` picks the box of hypothesis 4 (`boxes.choose_box`: proven, given by the user, or
-read off a simulation at the analysed coupling: an estimate, labelled so), certifies with `quad.certify_quad` (the
-tool's own runs may contradict a given box: then nothing is certified), and measures what the
-bound is about: the tail of eta at the analysed coupling (and at other couplings of
+`quad_study` picks the box of hypothesis 4 (`bounds.boxes.choose_box`: proven, given by the
+user, or read off a simulation at the analysed coupling: an estimate, labelled so), certifies
+with `quad.theorem.certify_quad` (the tool's own runs may contradict a given box: then nothing
+is certified), and measures what the bound is about: the tail of eta at the analysed coupling (and at other couplings of
 interest), eta(t) against the transient bound, the other splits for comparison, and a scan
 of the measured eta tail against the coupling beside the certified eps(c).
 """
@@ -147,7 +147,7 @@ def findings(network: Network, result: QuadResult) -> dict[str, Any]:
 
 def _certify_on_box(network: Network, bounds: BoxMode, run: Trajectory | None,
                    split: Split | None = None) -> tuple[BoxChoice, QuadResult]:
-    """The box `boxes.choose_box` gives for `bounds` (with `run`, the tool's run from x0 at the
+    """The box `bounds.boxes.choose_box` gives for `bounds` (with `run`, the tool's run from x0 at the
     network's coupling), and QUAD on it; the run is also the check that a given box holds."""
     choice = choose_box(network, bounds, run)
     runs = ((run.t, run.x),) if run is not None else ()
@@ -169,11 +169,11 @@ def quad_study(network: Network, *, scale: float | None = None, bounds: BoxMode 
                extras: bool = True, extra_scales: tuple[float, ...] = (), scan_points: int = 17, eps_points: int = 12,
                simulate_runs: bool | None = None, region_points: int = 12) -> QuadStudy:
     """QUAD for a network as `hkbproof quad` and `hkbproof fit` report it: the one entry point
-    that picks the box (`boxes.choose_box`), certifies on it (`theorem.certify_quad`) and checks
+    that picks the box (`bounds.boxes.choose_box`), certifies on it (`theorem.certify_quad`) and checks
     the certificate against the tool's own run (see the module docstring).
 
     `scale` moves the network's coupling along its ray (`Coupling.scale`; default: its own); `bounds` is a
-    `boxes.BoxMode`; `run` is a run from x0 at that coupling that the caller already has (else
+    `bounds.boxes.BoxMode`; `run` is a run from x0 at that coupling that the caller already has (else
     one of duration T is made); `simulate_runs = False` makes none (then bounds must be given or
     proven), None (default) simulates networks of at most SIMULATED_MAX_NODES nodes.
     `scan_points = 0` skips the validation scan of eta against the strength.  `extras` (default

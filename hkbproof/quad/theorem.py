@@ -2,7 +2,7 @@
 paper, its proof as hkbproof runs it, and the entry point `certify_quad`.
 
 Network (eq. qvflc, generalised): x_i' = f_i(x_i) - (1/N_i) sum_j a_ij psi(x_i - x_j) with the
-coupling's odd edge response psi (`couplings`).  The node field is split f_i = h + g_i with h
+coupling's odd edge response psi (`model.couplings`).  The node field is split f_i = h + g_i with h
 common to all nodes and g_i bounded on a box B = {|x1| <= p_M, |x2| <= v_M} that contains
 every trajectory (hypothesis 4): ||g_i|| <= M_i on B.
 
@@ -38,8 +38,8 @@ P, W diagonal, V without the N_i and eps = sqrt(N) M-bar ||P||_2 / d.  That is o
 every N_i is equal and cond P = 1; otherwise it is not a bound (L_N is not symmetric, the
 level-set argument costs sqrt(cond P)), and hkbproof shows it only beside ours.
 
-The programs that find (P, W, S, delta) are in `quad_program`; every certificate is re-checked
-independently in interval arithmetic by `certificate.check_certificate` before it is claimed.
+The programs that find (P, W, S, delta) are in `quad.programs`; every certificate is re-checked
+independently in interval arithmetic by `quad.recheck.check_certificate` before it is claimed.
 """
 
 from __future__ import annotations

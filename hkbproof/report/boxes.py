@@ -1,4 +1,4 @@
-"""The report section on the box of states a certificate assumes (`boxes.BoxChoice`), shared by
+"""The report section on the box of states a certificate assumes (`bounds.boxes.BoxChoice`), shared by
 the QUAD and contraction reports: where the box comes from, the proven box beside the sup of
 the run from x0, and whether x0 lies in the proven set."""
 

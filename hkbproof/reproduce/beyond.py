@@ -106,8 +106,8 @@ def proven_bounds(ctx: Context) -> Section:
                   "force for every crossing point (`hkbproof bounds paper-6 --coupling hkb` gives the numbers, read "
                   "off the simulated orbits: an estimate). The velocities are proven by the strip: the HKB coupling "
                   "with a, b ≤ 0 can only slow the fastest node, so $|x_{i2}| \\le B$ is forward invariant whatever "
-                  "the positions (`bounds_strip`). The positions are proven by a network energy whose coupling only "
-                  "dissipates, inside the strip, with a sum-of-squares certificate checked exactly (`bounds_energy`); "
+                  "the positions (`bounds.strip`). The positions are proven by a network energy whose coupling only "
+                  "dissipates, inside the strip, with a sum-of-squares certificate checked exactly (`bounds.energy`); "
                   f"its box is loose in the positions{hkb_ratio}, because the level must exceed every state where the "
                   "energy can still grow and each node is bounded as if it carried the whole level."),
     )
@@ -117,7 +117,7 @@ def proven_bounds(ctx: Context) -> Section:
 
 @dataclasses.dataclass(frozen=True)
 class _AtScale:
-    """QUAD at one scale inside a certified range, on the box `boxes.choose_box` gives there."""
+    """QUAD at one scale inside a certified range, on the box `bounds.boxes.choose_box` gives there."""
     coupling: str
     scale: float
     box: tuple[float, float]
@@ -155,7 +155,7 @@ def _inside_first_range(ctx: Context, name: str, coupling: Coupling,
 def people_couplings(ctx: Context) -> Section:
     """At the paper's strength: the run, and QUAD on the run's box; then along the coupling's
     ray the certified ranges on that box, and a certificate inside the first range on the box
-    of a run at that strength (proven when `boxes.choose_box` can prove it)."""
+    of a run at that strength (proven when `bounds.boxes.choose_box` can prove it)."""
     from hkbproof.quad.study import quad_study
 
     rows, verdicts, data, estimated = [], [], [], []

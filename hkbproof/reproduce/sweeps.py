@@ -1,5 +1,5 @@
 """Recipes for the paper's sweeps (Figs. rhoG_coupStr_FSC/PSC/HKB, rhoG_coupStr_PSC_HKB,
-rhoEplotFSC), run by the batched kernel of `kernels.py` through `sweep.py`."""
+rhoEplotFSC), run by the batched kernel of `sweep.kernels` through `sweep.executors`."""
 
 from __future__ import annotations
 

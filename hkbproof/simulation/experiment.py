@@ -4,7 +4,7 @@
 `Recording` of movement data (e.g. rocking-chair positions from a CSV file).  Both return
 results that the `simulate` and `metrics` commands render the same way.  Velocity phases use
 the exact velocity of a simulation and the Savitzky-Golay velocity of a record
-(`preprocess.derivatives`, window a quarter of the shortest movement period)."""
+(`data.preprocess.derivatives`, window a quarter of the shortest movement period)."""
 
 from __future__ import annotations
 

@@ -4,7 +4,7 @@ Conventions (the paper leaves them unstated; reports repeat them):
 
 * the phase theta_k(t) of node k is the angle of the analytic signal (the Hilbert transform, as scipy.signal.hilbert)
   of its mean-removed position, over the whole record: the paper's N_T samples x_k(t_i) with
-  Delta T := T / N_T, which for a simulation are t_i = i Delta T on [0, T) (`simulate.record_times`;
+  Delta T := T / N_T, which for a simulation are t_i = i Delta T on [0, T) (`simulation.integrate.record_times`;
   the sample at T would begin the next period of the record's DFT);
 * q(t) = arg((1/N) sum_k e^{j theta_k}) (cluster phase), phi_k = theta_k - q;
 * rho_k = |<e^{j phi_k}>_t| (eq. r1); rho_g(t) = |(1/N) sum_k e^{j (phi_k - phibar_k)}| (eq. r2),

@@ -1,1 +1,1 @@
-"""The soundness campaign: every proof run against simulations from its own sets (`campaign`)."""
+"""The soundness campaign: every proof run against simulations from its own sets (`soundness.campaign`)."""

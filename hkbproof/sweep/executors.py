@@ -3,7 +3,7 @@
 The store is a folder `OUT/chunks/` holding `spec.json` (the normalised spec and its key)
 and one `chunk-NNNNN.npz` per finished chunk, each written atomically (temporary file + rename),
 so a sweep that is killed leaves only whole chunks behind and a rerun computes just the
-missing ones.  Workers only compute (`sweep.compute_chunk` is a pure function of the spec
+missing ones.  Workers only compute (`sweep.spec.compute_chunk` is a pure function of the spec
 and the chunk index); the coordinating process writes every file, so Dask workers on other
 machines need no shared file system.  The assembled result is `OUT/sweep.npz`: one array per
 metric with dims = the swept parameters (plus `node` for rho_k), the coordinates, a status

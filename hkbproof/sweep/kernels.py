@@ -144,7 +144,7 @@ def _coupling_csr(adjacency: sp.csr_array, kind: str) -> tuple[np.ndarray, np.nd
 
 def steps(T: float, dt: float, sample_every: int) -> tuple[int, int]:
     """(steps of dt to integrate, samples), the inputs checked: the record of `simulate`'s grid
-    (`simulate.record_length`) at sampling period dt * sample_every, N_T = T / (dt
+    (`simulation.integrate.record_length`) at sampling period dt * sample_every, N_T = T / (dt
     sample_every) samples on [0, T), so the kernels stop at the last sample, step T / dt -
     sample_every."""
     n_steps = record_length(T, dt)

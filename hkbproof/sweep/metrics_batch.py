@@ -1,9 +1,9 @@
-"""The metrics of `metrics.sync_metrics` for every member of a batch at once (sweeps).
+"""The metrics of `simulation.metrics.sync_metrics` for every member of a batch at once (sweeps).
 
 The same conventions as `metrics` (eqs. r1-r3, entrIndexHKB; phases from the analytic signal
 of mean-removed positions over the whole record), on the samples of the batched kernel, which
 fall on every `sample_every`-th step: the record the rest of hkbproof analyses, the paper's
-N_T = T / Delta T samples on [0, T) (`simulate.record_times`; T = 200, dt = 0.01, every fifth
+N_T = T / Delta T samples on [0, T) (`simulation.integrate.record_times`; T = 200, dt = 0.01, every fifth
 step: 4000 samples).  The analytic signal is exactly scipy.signal.hilbert's on that record (to
 rounding, 1e-14).  At a 5-smooth length such as 4000 the FFTs have the record's own length; at
 any other (T = 201: 4020 = 2^2 3 5 67) the Hilbert transform, a circular convolution of length
@@ -28,7 +28,7 @@ A cell's numbers never depend on its block, its group or its neighbours there: D
 record the same bits whatever records share its call (`_hilbert_fast`), the EMBED_ROWS records
 of an embedded FFT call make whole SIMD vectors for scipy.fft, and the numba pass reads one
 cell at a time.
-tests/test_metrics_batch.py pins the results against `metrics.sync_metrics` on the same samples.
+tests/test_metrics_batch.py pins the results against `simulation.metrics.sync_metrics` on the same samples.
 """
 
 from __future__ import annotations
@@ -73,7 +73,7 @@ def _cell_metrics(x, xi, mean, er, ei, zc, zs, want_e):
     """The phase metrics of one cell from its records x (N, 2, M), positions x[:, 0], their
     means over the record `mean` (N,) and their Hilbert transform xi (N, M), time innermost:
     xc = x - mean, unit phasors u_k = z_k / |z_k| of the analytic signal z = xc + j xi
-    (`metrics.phases` without the angle), cluster phasor qhat = q / |q| with q = sum_k u_k,
+    (`simulation.metrics.phases` without the angle), cluster phasor qhat = q / |q| with q = sum_k u_k,
     e^{j phi_k} = u_k conj(qhat), rho_k = |<e^{j phi_k}>_t| (eq. r1) and
     phibar_k = <e^{j phi_k}>_t / rho_k, rho_g(t) = |(1/N) sum_k e^{j phi_k} conj(phibar_k)|
     (eq. r2) with its mean and population std (eq. r3), rho_E = mean_k |<u_k conj(zc + j zs)>_t|
@@ -364,7 +364,7 @@ def _block(rec: np.ndarray, start: int, freq: np.ndarray, dt_sample: float, keep
 
 
 def batch_metrics(traj: kernels.BatchTrajectory, frequency: np.ndarray, keep: tuple[str, ...]) -> dict[str, np.ndarray]:
-    """The metrics of `metrics.sync_metrics` for every member of a batch, on its samples
+    """The metrics of `simulation.metrics.sync_metrics` for every member of a batch, on its samples
     (the record on [0, T)): phases from the analytic signal of the mean-removed positions
     (unit phasors z/|z| instead of exp(j angle z), equal up to rounding), rho_k eq. r1,
     rho_g(t) eq. r2 with its mean and standard deviation eq. r3, rho_E eq. entrIndexHKB with

@@ -5,7 +5,7 @@ entrainment, the swept parameters (grids {"start", "stop", "num"} or lists) and 
 to keep.  Every cell is one network of eq. networkeq (nodes eq. hkbInternalDynamics,
 coupling eq. gsldc / gsipvc / gshkbc, entrainment eq. hkbExtSig) integrated by
 `kernels.integrate_batch`; its phase metrics follow eqs. r1-r3 and entrIndexHKB exactly as
-`metrics.sync_metrics` computes them, on the decimated output.  Cells are grouped in chunks
+`simulation.metrics.sync_metrics` computes them, on the decimated output.  Cells are grouped in chunks
 of `chunk_size` in C order of the grid; a chunk's numbers depend on its cells only, so
 results are identical whatever the executor or chunk size (see `executors`).
 

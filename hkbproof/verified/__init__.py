@@ -1,2 +1,2 @@
-"""The rigorous arithmetic every proof shares: arb balls and interval checks (`intervals`) and
-exact sum-of-squares certificates (`sos`)."""
+"""The rigorous arithmetic every proof shares: arb balls and interval checks (`verified.intervals`) and
+exact sum-of-squares certificates (`verified.sos`)."""

@@ -13,7 +13,7 @@ The solver's numbers are never trusted.  `check` takes the float y and G as the 
 rationals they are, computes the residual polynomial target - (right-hand side) exactly
 (Fractions), places each residual coefficient on one Gram entry of a plain block whose basis
 product gives that monomial, and proves each G_m plus its placed residual positive definite
-(`intervals.prove_positive_definite`, with the residual as the entry error).  A tampered
+(`verified.intervals.prove_positive_definite`, with the residual as the entry error).  A tampered
 certificate (a changed multiplier, target or level) leaves a residual that no positive
 definite margin absorbs, or a monomial that no block can hold, and is rejected.
 
@@ -194,7 +194,7 @@ def _round_up(x: Fraction) -> float:
 def check(problem: SosProblem, sol: SosSolution) -> tuple[bool, str]:
     """Is the identity, with every Gram matrix positive definite, proven?  Exact rational
     residual, placed on the plain blocks' entries as an entry error, then the arb-verified
-    Cholesky of `intervals.prove_positive_definite` on every block."""
+    Cholesky of `verified.intervals.prove_positive_definite` on every block."""
     if len(sol.grams) != len(problem.blocks) or len(sol.free) != len(problem.free_basis):
         return False, "the certificate's shapes do not match the problem"
     if not all(np.all(np.isfinite(g)) for g in sol.grams) or not np.all(np.isfinite(sol.free)):
