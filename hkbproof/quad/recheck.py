@@ -3,7 +3,7 @@
 Nothing here trusts the solver or the code that built the certificate: the node and secant
 vertices are recomputed from the network, the split, the coupling and the box; the spectrum
 of L_N is enclosed afresh (`verified_spectrum`); every matrix inequality is decided in
-interval arithmetic (python-flint arb, `intervals`) on the float entries of P, W, S, delta;
+interval arithmetic (python-flint arb, `verified.intervals`) on the float entries of P, W, S, delta;
 the bounds M_i and eps are recomputed and must not exceed what is claimed.  A certificate
 is claimed only if every item passes.
 """
@@ -46,7 +46,7 @@ def verified_spectrum(network: Network) -> Spectrum:
     with the rounding of forming Sym bounded entrywise ((N + 8) u |entries|)."""
     n = network.N
     if n > DENSE_LIMIT:
-        # residual-checked Lanczos (`graphs.lambda_extremes`): each value lies within its
+        # residual-checked Lanczos (`model.graphs.lambda_extremes`): each value lies within its
         # residual of an eigenvalue, but nothing proves that no eigenvalue lies outside, so the
         # enclosure is an estimate; the certificate's status says so
         lam2, lamN = graphs.lambda_extremes(network.adjacency)
@@ -122,15 +122,17 @@ def check_certificate(cert: QuadCertificate, network: Network, spectrum: Spectru
     spec = spectrum or verified_spectrum(network)
     covers = cert.lam_lo <= spec.lo and cert.lam_hi >= spec.hi and cert.lam_lo > 0
     # the enclosure's own proof (spec.verified) decides the status of the network condition
-    # (`quad.certify_quad`), not whether the certificate is consistent with it
+    # (`quad.theorem.certify_quad`), not whether the certificate is consistent with it
     items.append(("spectrum of L_N enclosed", covers,
                   f"[{cert.lam_lo:.10g}, {cert.lam_hi:.10g}] ⊇ [{spec.lo:.10g}, {spec.hi:.10g}] ({spec.method})"))
     ok3 = all(_pd(_lin((-1, W), (arb(lam), S), (-arb(cert.delta), P))) for lam in (cert.lam_lo, cert.lam_hi))
     items.append(("network: W − λ S + δ P ≺ 0 at both ends", ok3 and cert.delta > 0,
                   f"δ = {cert.delta:.6g}, λ ∈ {{{cert.lam_lo:.6g}, {cert.lam_hi:.6g}}}"))
-    m_true = cert.split.g_bounds(network, box)
-    ok_m = bool(np.all(cert.M >= m_true))
-    items.append(("M_i ≥ sup_box ‖g_i‖ (recomputed)", ok_m, f"max M_i = {float(np.max(m_true)):.6g}"))
+    m_true = g_bound_balls(cert.split, network, box)
+    claimed = np.asarray(cert.M, dtype=float)
+    ok_m = claimed.shape == (network.N,) and all(bool(arb(float(c)) >= m) for c, m in zip(claimed, m_true, strict=True))
+    items.append(("M_i ≥ sup_box ‖g_i‖ (recomputed in arb)", ok_m,
+                  f"max M_i ≤ {max(upper(m) for m in m_true):.6g} (claimed max {float(np.max(claimed)):.6g})"))
     counts = network.neighbour_counts.astype(float)
     k = (weighted_square_sum(counts, np.asarray(cert.M, dtype=float)) / arb(float(counts.min()))).sqrt()
     eps = _cond_sqrt(P) * k / arb(cert.delta) if _pd(P) else None
@@ -138,6 +140,26 @@ def check_certificate(cert: QuadCertificate, network: Network, spectrum: Spectru
     items.append(("ε recomputed (interval) ≤ claimed", ok_eps,
                   f"ε ≤ {upper(eps):.8g} (claimed {cert.epsilon:.8g})" if eps is not None else "P not ≻ 0"))
     return Check(ok=all(p for _, p, _ in items), items=tuple(items))
+
+
+def g_bound_balls(split: Split, network: Network, box: Box) -> list[arb]:
+    """Balls that contain an upper bound of sup_box ||g_i||_2 for each node, from the network's
+    own numbers in arb (never the float `Split.g_bounds` that proposed the claimed M_i):
+    ||g_i|| <= |g_i1| + |g_i2| and each term bounded by the triangle inequality on the box.
+    linear split h = A x: g_i1 = (1 - a12) x2 - a11 x1, g_i2 = -(alpha_i x1^2 + beta_i x2^2) x2
+    + (gamma_i - a22) x2 - (omega_i^2 + a21) x1; averaged split: g_i = f_i - f~ term by term."""
+    P1, V1 = arb(box.x1_max), arb(box.x2_max)
+    params = [[arb(float(network.alpha[i])), arb(float(network.beta[i])), arb(float(network.gamma[i])),
+               arb(float(network.omega[i]))] for i in range(network.N)]
+    if split.kind == "averaged":
+        avg = network.averaged()
+        ref = [arb(float(avg[k])) for k in ("alpha", "beta", "gamma", "omega")]
+        return [abs(al - ref[0]) * P1 * P1 * V1 + abs(be - ref[1]) * V1 * V1 * V1 + abs(ga - ref[2]) * V1
+                + abs(om * om - ref[3] * ref[3]) * P1 for al, be, ga, om in params]
+    (a11, a12), (a21, a22) = ((arb(float(x)) for x in row) for row in split.A)
+    position = abs(a11) * P1 + abs(arb(1) - a12) * V1
+    return [position + (abs(al) * P1 * P1 + abs(be) * V1 * V1) * V1 + abs(ga - a22) * V1 + abs(om * om + a21) * P1
+            for al, be, ga, om in params]
 
 
 def _psd_equal(W: np.ndarray, P: np.ndarray, a: np.ndarray) -> bool:
@@ -162,7 +184,7 @@ def dissipative(P: np.ndarray, split: Split, network: Network, box: Box) -> bool
 
 
 def check_obstruction(ob: Any, node_vertices: tuple[np.ndarray, ...], secant_vertices: tuple[np.ndarray, ...]) -> Check:
-    """Re-verify a position obstruction (`quad_program.position_obstruction`) on vertices the
+    """Re-verify a position obstruction (`quad.search.position_obstruction`) on vertices the
     caller recomputed as arb balls (`Split.vertices(balls=True)`, `secant_vertices(arb)`): the
     signs and zeros it rests on must hold for the exact vertices, decided in arb."""
     A = [_arb_matrix(node_vertices[i]) for i in ob.vertices]

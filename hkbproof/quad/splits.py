@@ -16,7 +16,9 @@ import numpy as np
 from hkbproof.errors import InputError, finite_number
 from hkbproof.model.couplings import FullState
 from hkbproof.model.network import PARAMETER_NAMES, Box, Network
-from hkbproof.verified.intervals import arb
+from hkbproof.verified.intervals import arb, upper
+
+MARGIN = 1e-12  # relative, on top of rigorous upper ends: the re-check's own balls may end a rounding higher
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -68,20 +70,31 @@ class Split:
         return tuple((f12, f11, f22) for f12 in (-p * v, p * v) for f11 in (0.0, p * p) for f22 in (0.0, v * v))
 
     def g_bounds(self, network: Network, box: Box) -> np.ndarray:
-        """M_i >= sup over the box of ||g_i||_2, per node (triangle inequality on each term,
-        the paper's eq. boundM generalised; inflated by 1e-12 to cover float rounding)."""
-        p, v = box.x1_max, box.x2_max
-        al, be, ga, om2 = (np.abs(network.alpha), np.abs(network.beta), network.gamma, network.omega**2)
+        """M_i >= sup over the box of ||g_i||_2, per node: the triangle inequality on each term
+        (the paper's eq. boundM generalised), evaluated in arb from the network's numbers and
+        rounded up, so that no cancellation (omega_i^2 + a21 for omega_i one ulp from the split's)
+        can make M_i smaller than the supremum.  The re-check recomputes them on its own
+        (`quad.recheck.g_bound_balls`, whose balls may end a rounding above these: the claimed
+        values carry a margin of MARGIN over the rigorous upper ends)."""
+        p, v = arb(box.x1_max), arb(box.x2_max)
+        al, be, ga, om = (np.abs(network.alpha), np.abs(network.beta), network.gamma, network.omega)
+        out = np.empty(network.N)
         if self.kind == "averaged":
-            av = network.averaged()
-            first = np.zeros(network.N)
-            second = (np.abs(network.alpha - av["alpha"]) * p * p * v + np.abs(network.beta - av["beta"]) * v**3
-                      + np.abs(ga - av["gamma"]) * v + np.abs(om2 - av["omega"] ** 2) * p)
-        else:
-            a = self.matrix
-            first = np.full(network.N, abs(a[0, 0]) * p + abs(1 - a[0, 1]) * v)
-            second = (al * p * p + be * v * v) * v + np.abs(ga - a[1, 1]) * v + np.abs(om2 + a[1, 0]) * p
-        return (first + second) * (1 + 1e-12)
+            av = {k: arb(float(x)) for k, x in network.averaged().items()}
+            for i in range(network.N):
+                m = (abs(arb(float(network.alpha[i])) - av["alpha"]) * p * p * v
+                     + abs(arb(float(network.beta[i])) - av["beta"]) * v * v * v
+                     + abs(arb(float(ga[i])) - av["gamma"]) * v
+                     + abs(arb(float(om[i])) ** 2 - av["omega"] ** 2) * p)
+                out[i] = upper(m)
+            return out * (1 + MARGIN)
+        a = [[arb(float(x)) for x in row] for row in self.A]
+        first = abs(a[0][0]) * p + abs(1 - a[0][1]) * v
+        for i in range(network.N):
+            second = ((arb(float(al[i])) * p * p + arb(float(be[i])) * v * v) * v
+                      + abs(arb(float(ga[i])) - a[1][1]) * v + abs(arb(float(om[i])) ** 2 + a[1][0]) * p)
+            out[i] = upper(first + second)
+        return out * (1 + MARGIN)
 
     def to_dict(self) -> dict[str, Any]:
         a = [list(r) for r in self.A] if self.kind == "linear" else None
