@@ -73,6 +73,7 @@ def test_runs_from_hostile_starts_never_leave_the_strip(coupling: object) -> Non
         assert _max_speed(net, x0, 30.0) <= b * (1 + 1e-9)
 
 
+@pytest.mark.slow  # extreme ratios: 20 s
 def test_extreme_damping_ratios_and_entrainment() -> None:
     """alpha 100x smaller than beta (the worst position far out), a node near the Hopf point, a
     forcing: the strip still holds for runs from its edge."""

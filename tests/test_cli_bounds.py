@@ -7,6 +7,7 @@ import json
 from importlib.resources import files
 
 import numpy as np
+import pytest
 
 from conftest import assert_one_line_error
 
@@ -34,6 +35,7 @@ def test_paper6_json_markdown_tex_and_figures(run_cli, tmp_path) -> None:
     assert tex.lstrip().startswith(r"\documentclass") and "proven" in tex  # compiled in test_latex.py
 
 
+@pytest.mark.slow  # every method tried to its end: 17 s
 def test_unbounded_network_is_not_proven_and_exits_0(run_cli, tmp_path) -> None:
     net = json.loads(json.dumps({"adjacency": np.ones((3, 3)) - np.eye(3)}, default=lambda a: a.tolist()))
     node = {"alpha": 0.46, "beta": 1.16, "gamma": 0.58, "omega": 0.31, "x0": [0.5, 0.1]}

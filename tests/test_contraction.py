@@ -101,6 +101,7 @@ def test_inf_threshold_matches_an_independent_ratio_computation():
     assert hi * 5 / 6 <= th.c_min <= hi * 5 / 6 * 1.02
 
 
+@pytest.mark.slow  # a wide box refines the cover far: 24 s
 def test_wide_box_thresholds_are_sound():
     """The review's finding 4: on a wide box (58.17 x 0.0379, N = 11) sampling the box gave
     c_min below the true threshold (no diagonal weight contracts at 0.0858 or 0.09, where the

@@ -112,6 +112,7 @@ def test_reused_sample_memory_gives_the_same_samples() -> None:
             kernels.integrate_batch(batch, T=5.0, dt=0.01, buffer=bad)
 
 
+@pytest.mark.slow  # 10^4 nodes: 10-20 s each
 @pytest.mark.parametrize("weighted", [False, True])  # unit weights take a path of their own
 def test_sparse_node_parallel_path_agrees_with_batch_kernel(weighted: bool) -> None:
     adj = graphs.random_sparse_graph(40, 6, seed=3)

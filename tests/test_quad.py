@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
@@ -26,6 +27,7 @@ from hkbproof.quad.recheck import check_certificate, verified_spectrum
 from hkbproof.quad.splits import Split, paper_split, split_from_dict, zero_split
 from hkbproof.quad.theorem import certify_quad
 from hkbproof.simulation.integrate import eta_tail_max, simulate, trajectory_bounds
+from hkbproof.verified.intervals import arb
 
 DATA = Path(__file__).parent / "data"
 PAPER_BOX = Box(x1_max=2.6, x2_max=0.96)
@@ -293,3 +295,95 @@ def test_printed_ranges_lie_inside_the_proven_ones(lo: float, hi: float, text: s
     from hkbproof.quad.records import interval_text
 
     assert interval_text(lo, hi) == text
+
+
+# ---------------------------------------------------------------- round three: nothing in a proof is a float
+
+def _ulp_network(gamma: float, c: float = 1.0) -> Network:
+    """Linear nodes (alpha = beta = 0) whose omega differ in the last bits, from a synchronised
+    x0: every disagreement comes from omega_i^2 - omega~^2, a few times 1e-17."""
+    omega = np.full(6, 0.3)
+    for k, steps in enumerate((0, 2, 0, 1, 0, 0)):
+        for _ in range(steps):
+            omega[k] = np.nextafter(omega[k], 1.0)
+    return Network(adjacency=graphs.complete_graph(6), alpha=np.zeros(6), beta=np.zeros(6), gamma=np.full(6, gamma),
+                   omega=omega, x0=np.tile([1.0, 0.0], (6, 1)), coupling=FullState(c=c))
+
+
+def _exact_sup_g(net: Network, split: Split, box: Box) -> list[Fraction]:
+    """sup_box of the triangle bound on ||g_i|| for a linear split, in exact rational arithmetic."""
+    (a11, a12), (a21, a22) = ((Fraction(x) for x in row) for row in split.A)
+    p, v = Fraction(box.x1_max), Fraction(box.x2_max)
+    return [abs(a11) * p + abs(1 - a12) * v + (abs(Fraction(al)) * p * p + abs(Fraction(be)) * v * v) * v
+            + abs(Fraction(ga) - a22) * v + abs(Fraction(om) ** 2 + a21) * p
+            for al, be, ga, om in zip(net.alpha, net.beta, net.gamma, net.omega, strict=True)]
+
+
+def _exact_eta(net: Network, times: list[float]) -> list[float]:
+    """eta(t) of the linear network (x' = K x, K exact from the floats) by 50-digit matrix exponentials."""
+    import mpmath as mp
+
+    n = net.N
+    lap = np.diag(net.adjacency.sum(axis=1)) - net.adjacency
+    counts = [int(k) for k in net.neighbour_counts]
+    with mp.workdps(50):
+        K = mp.zeros(2 * n, 2 * n)
+        for i in range(n):
+            K[2 * i, 2 * i + 1] = 1
+            K[2 * i + 1, 2 * i] = -mp.mpf(float(net.omega[i])) ** 2
+            K[2 * i + 1, 2 * i + 1] = mp.mpf(float(net.gamma[i]))
+            for j in range(n):
+                for k in range(2):
+                    K[2 * i + k, 2 * j + k] -= mp.mpf(net.coupling.c) * mp.mpf(float(lap[i, j])) / counts[i]
+        x0 = mp.matrix([mp.mpf(float(v)) for v in net.x0.ravel()])
+        out = []
+        for t in times:
+            x = mp.expm(K * mp.mpf(t)) * x0
+            mean = [sum(x[2 * i + k] for i in range(n)) / n for k in range(2)]
+            out.append(float(mp.sqrt(sum((x[2 * i + k] - mean[k]) ** 2 for i in range(n) for k in range(2)))))
+    return out
+
+
+@pytest.mark.parametrize("gamma", [0.0, -0.3], ids=["undamped", "damped"])
+def test_ulp_different_omegas_get_m_from_exact_arithmetic_and_a_sound_epsilon(gamma: float) -> None:
+    """Issue 28.1: M_i was |omega_i^2 + a21| p_M in floats, 0 for nodes whose omega_i^2 rounds to
+    -a21, and the re-check recomputed it with the same float function.  Now M_i covers the
+    exact supremum (rational arithmetic here), and the exact solution stays below eps."""
+    from hkbproof.quad.splits import averaged_linear_split
+
+    net = _ulp_network(gamma)
+    split, box = averaged_linear_split(net), Box(x1_max=1.5, x2_max=1.5)
+    r = certify_quad(net, box=box, split=split)
+    assert r.status == "conditional" and r.certificate is not None and r.check.ok
+    exact = _exact_sup_g(net, split, box)
+    assert min(exact) > 0  # no node is exactly the split's: every M_i must be positive
+    assert all(Fraction(float(m)) >= e for m, e in zip(r.certificate.M, exact, strict=True))
+    eta = _exact_eta(net, [0.5, 2.0, 6.0, 12.0, 30.0])
+    bound = r.certificate.eta_bound(np.array([0.5, 2.0, 6.0, 12.0, 30.0]), net.x0, net.neighbour_counts.astype(float))
+    assert max(eta) > 0 and all(e <= b for e, b in zip(eta, bound, strict=True))
+    # a claimed M below the exact supremum is refused by the re-check (one node set to its float value)
+    low = r.certificate.M.copy()
+    k = int(np.argmin(exact))
+    low[k] = float(np.nextafter(float(exact[k]), 0.0))
+    assert not check_certificate(dataclasses.replace(r.certificate, M=low), net).ok
+
+
+def test_a_run_that_contradicts_the_bound_turns_the_status_to_none(paper5, monkeypatch) -> None:
+    """Issue 28.3: an engine that under-estimates M_i (stood in for by zero bounds in both the
+    search and the re-check) passes its own re-check; the tool's run then exceeds the bound, and
+    the certificate is withdrawn with the reason instead of being claimed."""
+    from hkbproof.quad import recheck
+    from hkbproof.quad.splits import Split as SplitClass
+
+    # from a synchronised state the transient bound is eps itself, so the run's eta meets it at once
+    net = paper5.replace(coupling=FullState(c=1.45), x0=np.tile([1.0, 0.0], (paper5.N, 1)))
+    traj = simulate(net, T=20.0)
+    runs = ((traj.t, traj.x),)
+    honest = certify_quad(net, box=PAPER_BOX, runs=runs)
+    assert honest.status == "conditional" and honest.reason is None
+    monkeypatch.setattr(SplitClass, "g_bounds", lambda self, network, box: np.zeros(network.N))
+    monkeypatch.setattr(recheck, "g_bound_balls", lambda split, network, box: [arb(0)] * network.N)
+    broken = certify_quad(net, box=PAPER_BOX, runs=runs)
+    assert broken.check.ok and broken.status == "none" and not broken.certified
+    assert "contradicts the bound" in broken.reason and "integration" in broken.reason
+    assert certify_quad(net, box=PAPER_BOX).status == "conditional"  # without a run nothing contradicts it

@@ -203,7 +203,9 @@ def quad_study(network: Network, *, scale: float | None = None, bounds: BoxMode 
                       "eta_tail_max": eta_tail_max(run), "inside_box": box.first_exit(run.t, run.x) is None}
         if result.certificate is not None:
             bound = result.certificate.eta_bound(run.t, net.x0, net.neighbour_counts.astype(float))
-            simulation["max_eta_over_bound"] = float(np.max(eta(run) / bound))
+            with np.errstate(divide="ignore", invalid="ignore"):
+                ratio = np.where(bound > 0, eta(run) / bound, np.where(eta(run) > 0, np.inf, 0.0))
+            simulation["max_eta_over_bound"] = float(np.max(ratio))
     extra = tuple((float(x), eta_tail(at_scale(net, float(x)), T=T)) for x in extra_scales) if run is not None else ()
     rows = []
     candidates = [default_split(net), paper_split(net), zero_split(), averaged_linear_split(net),

@@ -54,7 +54,7 @@ from hkbproof.model.couplings import FullState
 from hkbproof.model.network import Box, Network
 from hkbproof.quad import recheck as rc
 from hkbproof.quad.paper_formulas import paper_epsilon, paper_m_bar, paper_note
-from hkbproof.quad.records import DEFAULT_SCAN, QuadResult, Threshold
+from hkbproof.quad.records import DEFAULT_SCAN, QuadCertificate, QuadResult, Threshold
 from hkbproof.quad.search import certificate_at, find_threshold, obstructed, setting
 from hkbproof.quad.splits import Split, default_split
 from hkbproof.status import Hypothesis, Source, status_of
@@ -78,12 +78,36 @@ def _box_hypothesis(network: Network, box: Box, source: Source, detail: str,
                       contradicted=contradicted)
 
 
+RUN_TOLERANCE = 1e-6  # a run's eta is trusted to this fraction of the state's size (DOP853, rtol 1e-10)
+
+
+def _bound_contradicted(network: Network, cert: QuadCertificate,
+                        runs: tuple[tuple[np.ndarray, np.ndarray], ...]) -> str | None:
+    """Where a run (t, x) from its own x[0] exceeds the transient bound on eta by more than its
+    integration error (RUN_TOLERANCE of the largest state), or None: a certificate that a run
+    contradicts is not claimed, whatever its re-check said."""
+    counts = network.neighbour_counts.astype(float)
+    for t, x in runs:
+        eta = np.sqrt(((x - x.mean(axis=1, keepdims=True)) ** 2).sum(axis=(1, 2)))
+        bound = cert.eta_bound(t, x[0], counts)
+        tol = RUN_TOLERANCE * max(1.0, float(np.abs(x).max()))
+        over = np.flatnonzero(eta > bound + tol)
+        if over.size:
+            k = int(over[0])
+            with np.errstate(divide="ignore", invalid="ignore"):
+                worst = float(np.nanmax(np.where(bound > 0, eta / bound, np.inf)))
+            return (f"eta({t[k]:.4g} s) = {eta[k]:.4g} > the bound {bound[k]:.4g} + {tol:.2g} (the integration "
+                    f"error allowed, {RUN_TOLERANCE:g} of max |x|); max eta/bound {worst:.3g}")
+    return None
+
+
 def certify_quad(network: Network, *, box: Box | BoxChoice, split: Split | None = None,
                  runs: tuple[tuple[np.ndarray, np.ndarray], ...] = (),
                  scan: tuple[float, float] = DEFAULT_SCAN) -> QuadResult:
     """The theorem of the module docstring for `network` under its coupling, on `box`: the
     certified scales along the coupling's ray (`Threshold`), and at the coupling's own scale the
-    re-checked certificate with its eps.  `box` is a `BoxChoice` (`bounds.boxes.choose_box`: the
+    re-checked certificate with its eps, which none of `runs` may contradict (beyond
+    RUN_TOLERANCE) for it to be claimed.  `box` is a `BoxChoice` (`bounds.boxes.choose_box`: the
     box with where it came from, which decides hypothesis 4's status) or a bare `Box`, which
     counts as given by the user.  `runs` are the tool's own simulations (t, x) that may
     contradict hypothesis 4."""
@@ -136,10 +160,13 @@ def certify_quad(network: Network, *, box: Box | BoxChoice, split: Split | None 
         eps_paper = paper_epsilon(cert.P, cert.W, coupling.gamma(), spec.lam2, network.N, base["m_bar_paper"])
     status = status_of(check.ok, hyps)
     reason = None
+    broken = _bound_contradicted(network, cert, runs) if check.ok and not h4.contradicted else None
     if not check.ok:
         reason = "no certificate: the re-check failed (" + "; ".join(check.failures) + ")"
     elif h4.contradicted:
         reason = f"not certified: hypothesis 4 is contradicted by the tool's own run: {h4.contradicted}"
+    elif broken is not None:
+        status, reason = "none", f"not certified: the tool's own run contradicts the bound: {broken}"
     elif status == "estimate":
         reason = "an estimate, not a certificate: " + "; ".join(f"{h.name} ({h.detail})" for h in hyps
                                                                  if h.source == "estimated")
