@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
 from conftest import assert_one_line_error
 
 FAST = ("--T", "10", "--scan-points", "0", "--no-extras")
@@ -138,3 +140,36 @@ def test_large_node_link_graph_is_read_sparse_and_not_simulated(run_cli, tmp_pat
     assert d["N"] == n and d["status"] == "estimate" and d["simulation"] is None and d["epsilon"] is not None
     res = run_cli("quad", str(path), "--bounds", "2,1", "--scan-points", "0", "--format", "md")
     assert "are not simulated by this command" in res.stdout and f"over the {n} nodes" in res.stdout
+
+
+def _uncoupled_graph(path) -> None:
+    """A 7-node weighted graph whose file names no coupling (so the network is uncoupled)."""
+    adj = [[0, 1.2, 0, 0.5, 0, 0.9, 0], [1.2, 0, 0.4, 0.6, 0.8, 0, 0], [0, 0.4, 0, 1.1, 0, 0.5, 0],
+           [0.5, 0.6, 1.1, 0, 0.3, 0, 1.4], [0, 0.8, 0, 0.3, 0, 0.7, 0.6], [0.9, 0, 0.5, 0, 0.7, 0, 0.4],
+           [0, 0, 0, 1.4, 0.6, 0.4, 0]]
+    nodes = [{"alpha": 0.2 + 0.08 * k, "beta": 0.4 + 0.2 * k, "gamma": 0.58, "omega": 0.25 + 0.07 * k,
+              "x0": [1.2 - 0.35 * k, 0.1 * (-1) ** k]} for k in range(7)]
+    path.write_text(json.dumps({"adjacency": adj, "nodes": nodes}))
+
+
+def test_a_graph_without_coupling_answers_how_strong_the_coupling_must_be(run_cli, tmp_path) -> None:
+    """Issue 29: the design card's headline command on a file that names no coupling gives c-bar
+    with its proof (fsc, the corollary), the certificate at a stated strength above it, and the
+    psc and hkb rays with their statuses."""
+    path = tmp_path / "G.json"
+    _uncoupled_graph(path)
+    d = run_cli("quad", str(path), "--bounds", "4,2", "--format", "json", *FAST).json()
+    assert d["coupling"]["kind"] == "fsc" and d["c_bar"] is not None and d["c_bar"] > 0
+    assert d["c"] > d["c_bar"] and d["status"] == "conditional" and d["epsilon"] is not None
+    assert "names no coupling" in d["threshold_question"] and f"c = {d['c']:g}" in d["threshold_question"]
+    others = {o["coupling"]["kind"]: o for o in d["other_couplings"]}
+    assert set(others) == {"psc", "hkb"}
+    for o in others.values():
+        assert o["status"] in ("proven", "conditional", "estimate", "none") and o["box"]["source"] == "given"
+        assert isinstance(o["certified_ranges"], list) and o["ranges"]
+    md = run_cli("quad", str(path), "--bounds", "4,2", *FAST).stdout
+    assert "## How strong must the coupling be?" in md and "| psc along c1 : 1, c2 : 1 |" in md
+    # --c alone on such a file means fsc at that strength, and says so
+    at = run_cli("quad", str(path), "--c", "2.5", "--bounds", "4,2", "--format", "json", *FAST).json()
+    assert at["coupling"] == {"kind": "fsc", "c": 2.5, "Gamma": [1.0, 1.0]} and at["threshold_question"] is None
+    assert any("--c 2.5 taken as FSC" in n for n in at["notes"]) and at["c_bar"] == pytest.approx(d["c_bar"])

@@ -136,10 +136,16 @@ def resolve_coupling(args: argparse.Namespace, current: Coupling) -> tuple[Coupl
     """The coupling the options ask for: --coupling picks the kind (paper strengths by
     default), --c/--c1/--c2/--a/--b override strengths of that kind; and a note for the
     report when strengths were taken from the paper rather than given."""
+    given = {k: getattr(args, k) for k in STRENGTH_OPTIONS if getattr(args, k) is not None}
     kind = args.coupling or current.kind
+    implied = None
+    if args.coupling is None and current.kind == "nc" and given:
+        # a file that names no coupling, strengths on the command line: the first kind that has them all
+        # (--c alone: fsc, the paper's corollary)
+        implied = next((k for k in ("fsc", "psc", "hkb") if set(given) <= set(COUPLINGS[k].parameters)), None)
+        kind = implied or kind
     from_paper = kind != current.kind
     base = (paper.default_coupling(kind) if from_paper else current).strengths()
-    given = {k: getattr(args, k) for k in STRENGTH_OPTIONS if getattr(args, k) is not None}
     unused = set(given) - set(COUPLINGS[kind].parameters)
     if unused:
         raise InputError(f"--{sorted(unused)[0]}: not a parameter of coupling {kind!r}")
@@ -147,6 +153,10 @@ def resolve_coupling(args: argparse.Namespace, current: Coupling) -> tuple[Coupl
     note = (f"--coupling {kind} without " + ", ".join(f"--{k}" for k in defaulted) + ": "
             + ", ".join(f"{k} = {base[k]:g}" for k in defaulted) + f" taken from the paper ({paper.table('rhoKcomp')})"
             if defaulted else None)
+    if implied is not None:
+        flags = " ".join(f"--{k} {v:g}" for k, v in given.items())
+        note = (f"the network names no coupling: {flags} taken as {COUPLINGS[kind].short} ({kind})"
+                + (f"; {note}" if note else ""))
     return coupling_from_dict({"kind": kind, **base, **given}), note
 
 

@@ -88,6 +88,23 @@ class SplitRow:
         return dataclasses.asdict(self)
 
 
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class OtherRay:
+    """QUAD along another coupling's ray, for a network whose file names no coupling: the
+    certified scales on the box chosen at the paper's example strength, and the status there."""
+
+    coupling: dict[str, Any]
+    ray: dict[str, float]
+    ranges: str
+    certified_ranges: list[list[float | None]]
+    status: str
+    reason: str | None
+    box: dict[str, Any]
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
 @dataclasses.dataclass(frozen=True, kw_only=True, eq=False)
 class QuadStudy:
     result: QuadResult
@@ -102,6 +119,8 @@ class QuadStudy:
     beyond: tuple[tuple[float, float], ...] = ()  # (scale, eta tail) beyond the upper end of a bounded range
     box: BoxChoice
     published_box: QuadResult | None = None  # the same certificate on the paper's box, beside a proven one
+    others: tuple[OtherRay, ...] = ()  # an uncoupled network: the psc and hkb rays beside fsc
+    question: str | None = None  # an uncoupled network: how the threshold question was answered
 
     def to_dict(self) -> dict[str, Any]:
         out = self.result.to_dict()
@@ -114,7 +133,8 @@ class QuadStudy:
                 "splits": [s.to_dict() for s in self.splits], "scan": self.scan and self.scan.to_dict(),
                 "region": self.region and self.region.to_dict(),
                 "beyond_range": [{"scale": s, "eta_tail_max": e} for s, e in self.beyond],
-                "findings": self.findings, "T": self.T}
+                "findings": self.findings, "T": self.T, "threshold_question": self.question,
+                "other_couplings": [o.to_dict() for o in self.others]}
 
 
 def findings(network: Network, result: QuadResult) -> dict[str, Any]:
@@ -164,6 +184,50 @@ def _certify_on_box(network: Network, bounds: BoxMode, run: Trajectory | None,
     return (fallback, on_run) if on_run.status != "none" else (choice, result)
 
 
+QUESTION_FACTOR = 2.0  # an uncoupled network's fsc certificate is shown at this multiple of c-bar
+
+
+def _threshold_question(network: Network, *, bounds: BoxMode, split: Split | None, T: float,
+                        run: Trajectory | None, **options: Any) -> QuadStudy:
+    """How strong must the coupling be?  For a network whose file names no coupling: the
+    corollary's c-bar (fsc; for a linear split it does not depend on the box, so it is found on
+    a unit box), the full study at QUESTION_FACTOR c-bar (every c > 0: at c = 1), and the psc
+    and hkb rays in the paper's directions (`paper.default_coupling`), each on the box chosen
+    at the paper's example strength, with its status."""
+    if run is not None:
+        raise ValueError("quad_study: an uncoupled network's run is not one of the couplings analysed")
+    fsc = network.replace(coupling=paper.default_coupling("fsc"))
+    probe_split = split or default_split(fsc)
+    probe = certify_quad(fsc, box=Box(x1_max=1.0, x2_max=1.0), split=probe_split) if probe_split.kind == "linear" \
+        else None
+    t = None if probe is None else probe.threshold
+    if t is not None and t.every_scale:
+        c_show, how = 1.0, "certified at every c > 0 (the node part is dissipative); shown at c = 1"
+    elif t is not None and t.scale_bar is not None:
+        c_show = float(f"{QUESTION_FACTOR * t.scale_bar:.2g}")
+        how = (f"c̄ = {t.scale_bar:.6g} for the corollary's fsc coupling (a box does not change it: the split "
+               f"is linear); the certificate and ε are shown at c = {c_show:g}, about {QUESTION_FACTOR:g} c̄")
+    else:
+        c_show = fsc.coupling.scale
+        why = "the split is nonlinear: c̄ depends on the box" if t is None else t.method
+        how = f"no fsc threshold was found ({why}); shown at the paper's c = {c_show:g}"
+    study = quad_study(fsc.replace(coupling=fsc.coupling.with_scale(c_show)), bounds=bounds, split=split, T=T,
+                       **options)
+    others = []
+    for kind in ("psc", "hkb"):
+        other = quad_study(network.replace(coupling=paper.default_coupling(kind)), bounds=bounds, T=T, extras=False,
+                           scan_points=0, simulate_runs=options.get("simulate_runs"))
+        r = other.result
+        rng = r.threshold.to_dict()["ranges"] if r.threshold is not None else []
+        others.append(OtherRay(coupling=r.coupling.to_dict(), ray=r.coupling.ray(),
+                               ranges=r.threshold.text(most=99) if r.threshold is not None else "none",
+                               certified_ranges=rng, status=r.status, reason=r.reason,
+                               box={"p_M": other.box.box.x1_max, "v_M": other.box.box.x2_max,
+                                    "source": other.box.source}))
+    return dataclasses.replace(study, others=tuple(others),
+                               question=f"The network names no coupling, so QUAD answers how strong it must be: {how}")
+
+
 def quad_study(network: Network, *, scale: float | None = None, bounds: BoxMode = "auto",
                split: Split | None = None, T: float = 200.0, run: Trajectory | None = None,
                extras: bool = True, extra_scales: tuple[float, ...] = (), scan_points: int = 17, eps_points: int = 12,
@@ -180,6 +244,10 @@ def quad_study(network: Network, *, scale: float | None = None, bounds: BoxMode 
     on, as in the CLI and the reports): the other splits for comparison, the certified eps along
     the ray, for psc the certified region on a `region_points` x `region_points` grid of (c1, c2),
     eta beyond a bounded range, and beside a proven box the paper's example on the paper's box."""
+    if network.coupling.kind == "nc":
+        return _threshold_question(network, bounds=bounds, split=split, T=T, run=run, extras=extras,
+                                   scan_points=scan_points, eps_points=eps_points, simulate_runs=simulate_runs,
+                                   region_points=region_points)
     net = at_scale(network, scale) if scale is not None else network
     split = split or default_split(net)
     if run is not None:

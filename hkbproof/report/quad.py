@@ -318,9 +318,21 @@ def _graph(study: QuadStudy) -> list[Block]:
     return blocks
 
 
+def _question(study: QuadStudy) -> list[Block]:
+    """An uncoupled network: the threshold question, fsc above and the other rays here."""
+    if study.question is None:
+        return []
+    rows = tuple((f"{o.coupling['kind']} along {', '.join(f'{k} : {v:g}' for k, v in o.ray.items())}", o.ranges,
+                  o.status, f"{o.box['p_M']:.4g}, {o.box['v_M']:.4g} ({o.box['source']})") for o in study.others)
+    return [Heading("How strong must the coupling be?"), Paragraph(study.question + "."),
+            Table(("coupling, its ray", "certified scales on the box", "status at the paper's strength", "box"), rows,
+                  caption="The psc and hkb rays in the paper's directions (strengths 0.15, HKB a = b = −1), each on "
+                          "the box chosen at the paper's example strength")]
+
+
 def quad_document(study: QuadStudy, figs: Mapping[str, str], notes: tuple[str, ...] = ()) -> Document:
     r = study.result
-    blocks: list[Block] = [*status_blocks(r.status, r.reason), *([Bullets(notes)] if notes else []),
+    blocks: list[Block] = [*status_blocks(r.status, r.reason), *([Bullets(notes)] if notes else []), *_question(study),
                            *_graph(study), *_theorem(), *_hkb_lemma(study), *_program(study), *_strengths(study),
                            *_result(study), *box_blocks(study.box), *_published_box(study), *_hypotheses(study),
                            *_splits(study), *_paper(study), *_loose(study)]
