@@ -48,6 +48,9 @@ def _run(pool: ProcessPoolExecutor, case: Callable[[int], Case], seeds: range, w
     return out
 
 
+AUDIT_MARKER = "<!-- the audit below is kept by benchmarks/soundness_campaign.py -->"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quad", type=int, default=1000)
@@ -115,7 +118,10 @@ def main() -> None:
         "```",
         "",
     ]
-    write_atomic(args.out, "\n".join(lines))
+    # the audit of the re-checks below the marker is written by hand and kept across runs
+    kept = args.out.read_text().split(AUDIT_MARKER, 1) if args.out.exists() else []
+    audit = AUDIT_MARKER + kept[1] if len(kept) == 2 else ""
+    write_atomic(args.out, "\n".join(lines) + ("\n" + audit if audit else ""))
     print("\n".join(lines))
 
 

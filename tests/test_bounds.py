@@ -196,3 +196,21 @@ def test_ellipse_rejects_indefinite_forms() -> None:
         Ellipse(q11=1.0, q12=2.0, q22=1.0, level=1.0)
     e = Ellipse(q11=0.25, q12=0.0, q22=1.0, level=4.0)
     assert e.box() == pytest.approx((4.0, 2.0)) and e.value(e.boundary(np.array(1.0))) == pytest.approx(4.0)
+
+
+def test_the_box_of_a_proven_set_is_rounded_up() -> None:
+    """Issue 28 audit: Ellipse.box rounds to nearest (about half the time below the exact extent,
+    worse where det Q cancels); the proven box comes from arb, rounded up."""
+    from fractions import Fraction
+
+    from hkbproof.bounds.check import box_upper
+
+    rng = np.random.default_rng(5)
+    for _ in range(300):
+        q11, q22 = rng.uniform(0.1, 10, 2)
+        q12 = float(np.sqrt(q11 * q22)) * rng.choice([0.5, 0.999999, 1 - 1e-9])
+        ell = Ellipse(q11=float(q11), q12=q12, q22=float(q22), level=float(rng.uniform(0.1, 5)))
+        p, v = box_upper(ell)
+        q11f, q12f, q22f, rf = (Fraction(x) for x in (ell.q11, ell.q12, ell.q22, ell.level))
+        det = q11f * q22f - q12f * q12f
+        assert Fraction(p) ** 2 >= rf * q22f / det and Fraction(v) ** 2 >= rf * q11f / det

@@ -4,6 +4,8 @@ installed console script end to end where the script itself is the point (`run_i
 from __future__ import annotations
 
 import json
+import subprocess
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -146,3 +148,23 @@ def test_core_errors_name_parameters_and_the_cli_names_flags():
         "--scheduler: only meaningful with --executor dask")
     assert in_cli_words("`window` 0.0: expected") == "--sg-window 0.0: expected"
     assert in_cli_words("`box` stays") == "`box` stays"
+
+
+def test_ctrl_c_ends_with_one_line_and_exit_130(run_installed, tmp_path):
+    """Issue 28.8: Ctrl-C prints one line, exits 130 and leaves no half-written report."""
+    import signal
+    import sys
+    import time
+
+    beside = Path(sys.executable).parent / "hkbproof"
+    cmd = [str(beside)] if beside.exists() else [sys.executable, "-m", "hkbproof.cli"]
+    out = tmp_path / "out"
+    proc = subprocess.Popen([*cmd, "simulate", "paper-6", "--T", "20000", "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(4.0)  # well into the integration
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "interrupted" in lines[0] and "Traceback" not in err
+    assert not list(out.glob("*.tmp")) and not list(out.glob(".*.tmp"))

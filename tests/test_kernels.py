@@ -137,6 +137,7 @@ def test_sparse_node_parallel_path_agrees_with_batch_kernel(weighted: bool) -> N
     assert single.x.dtype == np.float32 and np.abs(single.x - big.x).max() < 1e-6
 
 
+@pytest.mark.slow  # a fresh interpreter compiles or loads the kernels: 10-25 s
 def test_large_path_runs_from_numbas_cache_in_a_fresh_process() -> None:
     """A fresh interpreter whose first numba call is `integrate_large`, run twice so that the
     second loads the compiled code from the cache: both exit cleanly (before the fix each one

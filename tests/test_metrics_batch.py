@@ -143,6 +143,7 @@ np.savez(sys.argv[1], **got)
 """
 
 
+@pytest.mark.slow  # fresh processes compile the metrics: 10 s
 def test_a_fresh_compile_gives_the_cached_numbers(tmp_path) -> None:  # type: ignore[no-untyped-def]
     """The process that compiles the metrics (an empty numba cache) and one that loads them from
     the cache give the same numbers bit for bit, so that a sweep split over processes equals

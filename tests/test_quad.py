@@ -263,6 +263,8 @@ def test_large_sparse_graph_gives_an_estimate_labelled_by_its_spectrum():
     assert {h.name: h.source for h in r.hypotheses}["network condition at λ2 and λN"] == "estimated"
     assert r.spectrum.lo <= graphs.lambda2(net.adjacency) <= r.spectrum.lamN <= r.spectrum.hi
     assert r.threshold is not None and 0 < r.threshold.scale_bar < 5.0  # c = 5 lies above the threshold
+    # the scales rest on the same unproven spectrum: labelled estimates, never "certified"
+    assert r.threshold.estimated and "estimates" in r.threshold.text() and r.to_dict()["threshold"]["estimated"]
 
 
 def test_a_dissipative_split_is_certified_for_every_scale_without_a_runaway_bisection(paper5, monkeypatch) -> None:
@@ -387,3 +389,60 @@ def test_a_run_that_contradicts_the_bound_turns_the_status_to_none(paper5, monke
     assert broken.check.ok and broken.status == "none" and not broken.certified
     assert "contradicts the bound" in broken.reason and "integration" in broken.reason
     assert certify_quad(net, box=PAPER_BOX).status == "conditional"  # without a run nothing contradicts it
+
+
+def test_printed_range_ends_are_rounded_in_exact_decimal_arithmetic() -> None:
+    """A float just above 862.8 must not print as the lower end 862.8 (below it), nor the float
+    1.849 (just below the decimal 1.849) as an upper end 1.849."""
+    from decimal import Decimal
+
+    from hkbproof.quad.records import interval_text
+
+    lo, hi = 862.8000000000001, 1.849
+    assert Decimal(lo) > Decimal("862.8") and Decimal(hi) < Decimal("1.849")
+    text = interval_text(lo, 1e6)
+    assert text.startswith("[862.9,") and Decimal(text[1:].split(",")[0]) >= Decimal(lo)
+    assert interval_text(1.0, hi) == "[1, 1.848)"  # the float lies below 1.849: the printed end must too
+    for x in np.random.default_rng(1).uniform(1e-3, 1e3, 200):
+        low, high = interval_text(float(x), float(x) * 2)[1:-1].split(", ")
+        assert Decimal(low) >= Decimal(float(x)) and Decimal(high) <= Decimal(float(x) * 2)
+
+
+def test_the_certificate_is_for_the_network_coupling_to_the_last_bit(paper5) -> None:
+    """Issue 28 audit: at the network's own scale the certificate carries the network's coupling
+    itself (s (c_k / s) may differ in the last bit: psc c1 = 1.838 became 1.8380000000000003),
+    and the re-check refuses a certificate for any other coupling."""
+    from hkbproof.model.couplings import PartialState
+
+    own = PartialState(c1=1.838, c2=3.304)
+    assert own.with_scale(own.scale) != own  # the rounding this guards against
+    net = paper5.replace(coupling=own)
+    r = certify_quad(net, box=PAPER_BOX)
+    assert r.status == "conditional" and r.certificate is not None and r.certificate.coupling == own
+    shifted = dataclasses.replace(r.certificate, coupling=own.with_scale(own.scale))
+    assert not check_certificate(shifted, net).ok
+    assert "coupling is the network's" in check_certificate(shifted, net).failures[0]
+
+
+def test_hkb_secant_vertices_are_balls_from_exact_products() -> None:
+    """Issue 28 audit: -c (a + b 0) at D1 = 0 was a float product rounded to nearest."""
+    from hkbproof.model.couplings import HKBCoupling
+
+    cp = HKBCoupling(a=-0.3, b=-1.0, c=0.7)
+    vertex = cp.secant_vertices(2 * arb(2.0))[0][1, 1]
+    exact = -Fraction(0.7) * Fraction(-0.3)
+    assert isinstance(vertex, arb) and Fraction(float(vertex.lower())) <= exact <= Fraction(float(vertex.upper()))
+    assert Fraction(float(-0.7 * -0.3)) != exact  # the float product is not the exact one
+
+
+def test_the_adjacency_is_exactly_symmetric() -> None:
+    """Issue 28 audit: weights that differ by less than the tolerance one way and the other are
+    averaged into one exactly symmetric matrix, so the network simulated is the network proven."""
+    import scipy.sparse as sp_
+
+    a = np.array([[0, 1.0, 0.3], [1.0 + 1e-13, 0, 0.5], [0.3, 0.5, 0]])
+    kw = dict(alpha=np.ones(3), beta=np.ones(3), gamma=np.ones(3), omega=np.ones(3), x0=np.zeros((3, 2)))
+    dense = Network(adjacency=a, **kw).adjacency
+    assert np.array_equal(dense, dense.T) and dense[0, 1] == (1.0 + (1.0 + 1e-13)) / 2
+    sparse = Network(adjacency=sp_.csr_array(a), **kw).adjacency
+    assert abs(sparse - sparse.T).max() == 0

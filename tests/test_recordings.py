@@ -146,3 +146,21 @@ def test_a_file_without_header_row_is_refused(tmp_path):
     path.write_text("\n".join(f"{k * 0.01:.2f},{0.1 * k:.3f},{0.2 * k:.3f}" for k in range(50)))
     with pytest.raises(InputError, match="line 1: the first row is all numbers"):
         read_recording(path)
+
+
+def test_times_in_unix_epoch_seconds_just_work(tmp_path) -> None:
+    """Issue 28.8: a lab export timed in epoch seconds (t = 1.7e9 + k/100): a float grid at that
+    magnitude is not uniform to rounding, so the times are taken from the first sample, and said."""
+    t = 1.7e9 + np.arange(2000) / 100
+    lines = ["time,a,b"] + [f"{ti:.2f},{np.sin(0.9 * k / 100):.5f},{np.cos(0.8 * k / 100):.5f}"
+                            for k, ti in enumerate(t)]
+    path = tmp_path / "epoch.csv"
+    path.write_text("\n".join(lines) + "\n")
+    for hz in (None, 100.0):
+        rec = read_recording(path, resample_hz=hz)
+        assert rec.t[0] == 0.0 and rec.t[-1] == pytest.approx(19.99, abs=1e-6)
+        assert any("t0 = 1700000000" in h for h in rec.history)
+    plain = tmp_path / "plain.csv"
+    plain.write_text("\n".join(["time,a,b"] + [f"{5 + k / 100:.2f},{np.sin(k / 50):.4f},{np.cos(k / 40):.4f}"
+                                                for k in range(500)]) + "\n")
+    assert read_recording(plain).t[0] == pytest.approx(5.0)  # ordinary times keep their origin

@@ -66,7 +66,8 @@ def node_levels(network: Network, cand: NetworkQuadratic, *, strict: float, iter
     sampled curve.  Caps only decrease, so every iterate stays consistent."""
     counts = [float(n) for n in cand.counts]
     ell, big = cand.node_set, cand.level
-    levels = [big / n for n in counts]
+    # R / N_i rounded up, so that the trivial levels are implied by V <= R exactly (checked in arb)
+    levels = [float(np.nextafter(big / n, np.inf)) for n in counts]
     nodes = node_data(network)
     for _ in range(iterations):
         new = list(levels)

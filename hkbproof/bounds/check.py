@@ -93,7 +93,18 @@ def node_balls(network: Network, i: int) -> NodeBalls:
     return NodeBalls(params, nbrs, weights, gam, amp)  # type: ignore[arg-type]
 
 
-def _box_balls(ell: Ellipse) -> tuple[float, float]:
+def quadratic_ball(ell: Ellipse, x: np.ndarray) -> arb:
+    """W(x) = x^T Q x at the float state x (2,) as an arb ball (x enters exactly)."""
+    x1, x2 = arb(float(x[0])), arb(float(x[1]))
+    return arb(ell.q11) * x1 * x1 + 2 * arb(ell.q12) * x1 * x2 + arb(ell.q22) * x2 * x2
+
+
+def inside_set(ell: Ellipse, x: np.ndarray) -> bool:
+    """x lies in {W <= level}, decided in arb (a float comparison could decide it wrongly)."""
+    return bool(quadratic_ball(ell, x) <= arb(ell.level))
+
+
+def box_upper(ell: Ellipse) -> tuple[float, float]:
     """Float upper bounds of the ellipse's half-widths sqrt(r Q^{-1}_kk), from arb."""
     q11, q12, q22, r = (arb(v) for v in (ell.q11, ell.q12, ell.q22, ell.level))
     det = q11 * q22 - q12 * q12
@@ -156,7 +167,7 @@ def check_node(network: Network, i: int, sets: Sequence[Ellipse], *, max_depth: 
     if nb.gamma is not None:
         nbr_data = [(*c, arb(sets[j].level).sqrt()) for j, c in zip(nb.neighbours, nbr_chols, strict=True)]
     else:
-        nbr_data = [_box_balls(sets[j]) for j in nb.neighbours]
+        nbr_data = [box_upper(sets[j]) for j in nb.neighbours]
 
     res = cover_level_curve(network, nb, q, chol, radius, nbr_data, max_depth=max_depth, max_cells=max_cells)
     detail = ("dW/dt < 0 on the whole level curve for every admissible input" if res.ok else

@@ -207,7 +207,7 @@ def check_node_in_network(network: Network, i: int, cert: NetworkCertificate) ->
     node = network.node_ids[i]
     count = int(network.neighbour_counts[i])
     r_i = cert.node_levels[i]
-    if r_i * count >= cert.set.level:
+    if bool(arb(r_i) * count >= arb(cert.set.level)):  # exactly: fl(R / N_i) N_i may round up to R
         return NodeCheck(node=node, ok=True, cells=0, depth=0, detail="level R / N_i: implied by V <= R")
     nb = node_balls(network, i)
     caps = [arb(cert.node_levels[j]) for j in nb.neighbours]

@@ -31,13 +31,14 @@ from typing import Any
 import numpy as np
 
 from hkbproof.bounds import energy as bounds_energy
-from hkbproof.bounds.check import NodeCheck, check_nodewise
+from hkbproof.bounds.check import NodeCheck, box_upper, check_nodewise, inside_set, quadratic_ball
 from hkbproof.bounds.energy import EnergyCertificate, EnergySet
 from hkbproof.bounds.node import search_nodewise
 from hkbproof.bounds.sets import Ellipse, NetworkCertificate, NetworkQuadratic, is_hkb, node_data
 from hkbproof.bounds.strip import VelocityStrip, prove_strip
 from hkbproof.model.couplings import Coupling
 from hkbproof.model.network import Box, Network
+from hkbproof.verified.intervals import arb
 
 NODEWISE = "node-wise small gain"
 NETWORK = "network function with node sets"
@@ -209,7 +210,9 @@ def _box(nodes: tuple[NodeBound, ...]) -> Box:
 
 
 def _set_box(s: Ellipse) -> Box:
-    p, v = s.box()
+    """The box of a proven node set: its half-widths sqrt(level (Q^-1)_kk) in arb, rounded up
+    (`Ellipse.box` rounds to nearest, and det Q cancels for elongated ellipses)."""
+    p, v = box_upper(s)
     return Box(x1_max=p, x2_max=v)
 
 
@@ -226,7 +229,7 @@ def _nodewise(network: Network, contain_x0: bool) -> ProvenBounds | Failure:
     if failed:
         return Failure(method=NODEWISE, reason=f"the rigorous re-check failed for node {failed[0].node!r}: "
                                                f"{failed[0].detail}", history=found.history)
-    inside = all(float(s.value(network.x0[k])) <= s.level for k, s in enumerate(found.sets))
+    inside = all(inside_set(s, network.x0[k]) for k, s in enumerate(found.sets))
     return ProvenBounds(proven=True, method=NODEWISE, coupling=network.coupling, box=_box(nodes), reason=None,
                         nodes=nodes, checks=rows, history=found.history, contains_x0=inside)
 
@@ -248,8 +251,9 @@ def _network(network: Network, contain_x0: bool) -> ProvenBounds | Failure:
     nodes = tuple(NodeBound(id=network.node_ids[k], set=s, box=_set_box(s), input_bound=inputs[k], check=None)
                   for k, s in enumerate(sets))
     x = network.x0
-    inside = float(cert.set.value(x)) <= cert.set.level and all(float(s.value(x[k])) <= s.level
-                                                                 for k, s in enumerate(sets))
+    ns = cert.set
+    network_value = sum((arb(float(n)) * quadratic_ball(ns.node_set, x[k]) for k, n in enumerate(ns.counts)), arb(0))
+    inside = bool(network_value <= arb(ns.level)) and all(inside_set(s, x[k]) for k, s in enumerate(sets))
     return ProvenBounds(proven=True, method=NETWORK, coupling=network.coupling, box=_box(nodes), reason=None,
                         nodes=nodes, network_set=cert.set, certificate=cert, checks=rows, contains_x0=inside)
 

@@ -77,6 +77,10 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     except BrokenPipeError:
         return 0
+    except KeyboardInterrupt:
+        # every file is written atomically (`io.write_atomic`), so nothing is left half-written
+        sys.stderr.write(f"hkbproof {args.command}: interrupted; nothing was written half-way\n")
+        return 130
 
 
 if __name__ == "__main__":  # pragma: no cover

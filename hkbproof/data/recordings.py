@@ -171,6 +171,11 @@ def from_samples(t: np.ndarray, positions: np.ndarray, names: tuple[str, ...], *
     _check_times(t, rows, label, time_column)
     _check_gaps(t, rows, label, time_column, max_gap)
     history = [f"read {t.size} samples of {len(names)} people" + (f" from {source}" if source else "")]
+    if np.spacing(abs(float(t[0]))) > 1e-9 * float(np.median(np.diff(t))):
+        # e.g. Unix epoch seconds: a grid t0 + k dt cannot be uniform to rounding at that magnitude
+        history.append(f"times taken from the first sample (t0 = {float(t[0]):.10g} s): at that magnitude a float "
+                       "grid is not uniform")
+        t = t - t[0]
     if resample_hz is None:
         grid, note = _regularise(t, rows, label, time_column, step_tolerance)
         x = positions

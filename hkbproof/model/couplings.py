@@ -300,8 +300,10 @@ class HKBCoupling(_Coupling):
 
     def secant_vertices(self, d1_max: float | arb) -> tuple[np.ndarray, ...]:
         # psi(D) = diag(0, -c (a + b D1^2)) D exactly; the gain a + b D1^2 is monotone in
-        # D1^2 in [0, d1_max^2], so its two ends span it
-        return tuple(np.diag([0.0, -self.c * (self.a + self.b * g)]) for g in (0.0, d1_max**2))
+        # D1^2 in [0, d1_max^2], so its two ends span it.  Both ends in d1_max's kind of number:
+        # with an arb ball the product c a is a ball too, not a float rounded to nearest
+        zero = 0 * d1_max
+        return tuple(np.diag([zero, -self.c * (self.a + self.b * g)]) for g in (zero, d1_max**2))
 
     def add_to(self, network: Network, x: np.ndarray, out: np.ndarray) -> None:
         # sum_j a_ij (a + b d1_ij^2) d2_ij with d_ij = x_i - x_j, expanded into a few

@@ -129,10 +129,14 @@ class Network:
                                                           for i in ids):
             raise InputError(f"node_ids: expected {n} distinct integers or strings, got {list(ids)[:8]}")
         graphs.check_adjacency(self.adjacency, ids)
+        # the weights as the proofs use them: exactly symmetric ((a_ij + a_ji) / 2 rounds the same both
+        # ways), so that the model simulated is the one proven (the check allows 1e-12 of asymmetry)
         if sp.issparse(self.adjacency):
-            object.__setattr__(self, "adjacency", sp.csr_array(self.adjacency, dtype=float))
+            a = sp.csr_array(self.adjacency, dtype=float)
+            object.__setattr__(self, "adjacency", sp.csr_array((a + a.T) / 2))
         else:
-            adj = np.array(self.adjacency, dtype=float)
+            a = np.array(self.adjacency, dtype=float)
+            adj = (a + a.T) / 2
             adj.setflags(write=False)
             object.__setattr__(self, "adjacency", adj)
         object.__setattr__(self, "node_ids", ids)

@@ -101,6 +101,8 @@ def _cond_sqrt(P: list[list[arb]]) -> arb:
 def check_certificate(cert: QuadCertificate, network: Network, spectrum: Spectrum | None = None) -> Check:
     """Re-verify every condition of `quad` and every claimed number of `cert` for `network`."""
     items: list[tuple[str, bool, str]] = []
+    items.append(("the certificate's coupling is the network's", cert.coupling == network.coupling,
+                  f"{cert.coupling.describe()} (network: {network.coupling.describe()})"))
     mats = (cert.P, cert.W, cert.S)
     finite = all(np.all(np.isfinite(m)) and m.shape == (2, 2) for m in mats) and math.isfinite(cert.delta)
     items.append(("finite", finite, f"delta = {cert.delta:.6g}"))

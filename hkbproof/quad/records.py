@@ -9,6 +9,7 @@ cycle.
 from __future__ import annotations
 
 import dataclasses
+import decimal
 import math
 from typing import Any
 
@@ -96,12 +97,14 @@ RANGE_DIGITS = 4  # significant digits of a printed range end
 
 
 def _rounded(x: float, *, up: bool, digits: int = RANGE_DIGITS) -> str:
-    """x to `digits` significant digits, rounded up (a lower end) or down (an upper end)."""
+    """x to `digits` significant digits, rounded up (a lower end) or down (an upper end), in
+    exact decimal arithmetic (the float x is converted exactly, then rounded once)."""
     if x == 0 or not math.isfinite(x):
         return f"{x:g}"
-    unit = 10.0 ** (math.floor(math.log10(abs(x))) - digits + 1)
-    q = (math.ceil if up else math.floor)(x / unit) * unit
-    return f"{q:.{digits}g}"
+    d = decimal.Decimal(x)
+    q = d.quantize(decimal.Decimal(1).scaleb(d.adjusted() - digits + 1),
+                   rounding=decimal.ROUND_CEILING if up else decimal.ROUND_FLOOR)
+    return f"{float(q):.{digits}g}"  # q has `digits` significant digits: the float prints back as q
 
 
 def interval_text(lo: float, hi: float) -> str:
@@ -125,6 +128,7 @@ class Threshold:
     closed_form: float | None
     tried: tuple[float, ...]
     method: str
+    estimated: bool = False  # resting on a spectrum of L_N that is not proven (large graphs): no range is claimed
 
     @property
     def every_scale(self) -> bool:
@@ -137,17 +141,19 @@ class Threshold:
         proof."""
         if not self.ranges:
             return "none"
+        tag = " (estimates: the spectrum of L_N is not proven)" if self.estimated else ""
         if self.every_scale and math.isinf(self.ranges[0][1]):
-            return "every scale > 0"
+            return "every scale > 0" + tag
         shown = ", ".join(interval_text(lo, hi) for lo, hi in self.ranges[:most])
         if len(self.ranges) <= most:
-            return shown
+            return shown + tag
         end = self.ranges[-1][1]
         return (f"{shown} and {len(self.ranges) - most} more intervals up to "
-                + ("∞" if math.isinf(end) else _rounded(end, up=False)))
+                + ("∞" if math.isinf(end) else _rounded(end, up=False)) + tag)
 
     def to_dict(self) -> dict[str, Any]:
         return {"monotone": self.monotone, "scale_bar": self.scale_bar, "every_scale": self.every_scale,
+                "estimated": self.estimated,
                 "ranges": [[lo, None if math.isinf(hi) else hi] for lo, hi in self.ranges],
                 "closed_form": self.closed_form, "scales_tried": list(self.tried), "method": self.method}
 

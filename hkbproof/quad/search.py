@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from hkbproof.model.couplings import FullState
+from hkbproof.model.couplings import Coupling, FullState
 from hkbproof.model.network import Box, Network
 from hkbproof.quad import recheck
 from hkbproof.quad.paper_formulas import closed_form_c_bar
@@ -82,11 +82,21 @@ class Setting:
     progs: Programs
     M: np.ndarray
 
+    def coupling_at(self, s: float) -> Coupling:
+        """The coupling at scale s: the network's own at its own scale (s (c_k / s) may differ
+        from c_k in the last bit), else s times its ray."""
+        own = self.network.coupling
+        return own if s == own.scale else own.with_scale(s)
+
     def certificate(self, s: float, cand: Candidate, epsilon: float) -> QuadCertificate:
         """The certificate record of `cand` at scale s with the claimed `epsilon`."""
-        return QuadCertificate(P=cand.P, W=cand.W, S=cand.S, delta=cand.delta,
-                               coupling=self.network.coupling.with_scale(s), split=self.split, box=self.box,
-                               lam_lo=self.spec.lo, lam_hi=self.spec.hi, M=self.M, epsilon=epsilon)
+        return QuadCertificate(P=cand.P, W=cand.W, S=cand.S, delta=cand.delta, coupling=self.coupling_at(s),
+                               split=self.split, box=self.box, lam_lo=self.spec.lo, lam_hi=self.spec.hi, M=self.M,
+                               epsilon=epsilon)
+
+    def check(self, cert: QuadCertificate) -> bool:
+        """The independent re-check of `cert`, for the network under the certificate's coupling."""
+        return check_certificate(cert, self.network.replace(coupling=cert.coupling), self.spec).ok
 
 
 def setting(network: Network, split: Split, box: Box, spec: Spectrum) -> Setting:
@@ -108,7 +118,7 @@ def epsilon_curve(network: Network, scales: tuple[float, ...], *, box: Box, spli
     out: list[float | None] = []
     for s in scales:
         cert = certificate_at(st, s) if s > 0 else None
-        ok = cert is not None and check_certificate(cert, network, spec).ok
+        ok = cert is not None and st.check(cert)
         out.append(cert.epsilon if ok and cert is not None else None)
     return out
 
@@ -168,7 +178,7 @@ def _verified(st: Setting, s: float) -> Candidate | None:
     if cand is None:
         return None
     cert = st.certificate(s, cand, sound_epsilon(cand.P, cand.delta, st.M, st.network.neighbour_counts) * 1.01)
-    return cand if check_certificate(cert, st.network, st.spec).ok else None
+    return cand if st.check(cert) else None
 
 
 def find_threshold(st: Setting, scan: tuple[float, float]) -> Threshold:
@@ -225,12 +235,13 @@ def find_threshold(st: Setting, scan: tuple[float, float]) -> Threshold:
 
 def _bisect(st: Setting, closed: float | None) -> Threshold:
     """The least certified strength of a monotone (fsc) ray by bisection between a certified
-    strength and a floor SCALE_FLOOR below it.  Certified at the floor, with S ⪰ 0 and
-    sym(P A_v) ⪯ 0 at every node vertex (`recheck.dissipative`): W = 0 then satisfies hypothesis
-    1, it is below the certificate's W, and (P, 0, (c'/c) S, (c'/c) delta) certifies every
-    c' < c (the network condition is (c'/c) times one that holds), so the answer is every scale
-    > 0 (scale_bar 0).  Certified at the floor otherwise: from the floor on, nothing below it
-    claimed."""
+    strength and a floor SCALE_FLOOR below it.  Certified at the floor c, with S ⪰ 0 and
+    sym(P A_v) ⪯ 0 at every node vertex (`recheck.dissipative`): for t = c'/c in (0, 1],
+    W' = t W still satisfies hypothesis 1 (sym(P A_v) lies below both W and 0, hence below
+    their convex combination t W + (1 - t) 0), and (P, t W, t S, t delta) satisfies the
+    network condition, which is t times the one that holds at c; so every c' < c is certified
+    and, with S ⪰ 0, every c' > c: the answer is every scale > 0 (scale_bar 0).  Certified at
+    the floor otherwise: from the floor on, nothing below it claimed."""
     hi = closed * 1.001 if closed else 1.0
     if hi > MAX_SCALE:
         return Threshold(monotone=True, scale_bar=None, ranges=(), closed_form=closed, tried=(),
@@ -250,8 +261,8 @@ def _bisect(st: Setting, closed: float | None) -> Threshold:
             return Threshold(monotone=True, scale_bar=0.0, ranges=((0.0, math.inf),), closed_form=closed,
                              tried=(hi, floor),
                              method=f"every scale > 0: at c = {floor:.3g} S = P Γ ⪰ 0 and sym(P A_v) ⪯ 0 at every node "
-                                    "vertex (interval-checked), so the certificate scales to every smaller and "
-                                    "larger c")
+                                    "vertex (interval-checked), so (P, tW, tS, tδ) certifies c' = t c for "
+                                    "every t in (0, 1], and S ⪰ 0 every larger c")
         return Threshold(monotone=True, scale_bar=floor, ranges=((floor, math.inf),), closed_form=closed,
                          tried=(hi, floor),
                          method=f"certified down to the search's floor c = {floor:.3g} (S = P Γ ⪰ 0, "
@@ -280,15 +291,16 @@ def check_scale_range(c: Candidate, lams: Sequence[float], delta: float, lo: flo
     """Interval check that c certifies every scale in [lo, hi] with rate delta: the network
     condition at the two extreme mu (convexity in mu), and S >= 0 when hi is infinite."""
     lam_lo, lam_hi = min(lams), max(lams)
-    mus = [lam_lo * lo / c.scale]
+    # mu = lambda s' / s at the two ends, as balls that contain the exact quotients
+    mus = [arb(lam_lo) * arb(lo) / arb(c.scale)]
     if math.isinf(hi):
         if not _psd(c.S):
             return False
     else:
-        mus.append(lam_hi * hi / c.scale)
+        mus.append(arb(lam_hi) * arb(hi) / arb(c.scale))
     P, W, S = ([[arb(float(m[i, j])) for j in range(2)] for i in range(2)] for m in (c.P, c.W, c.S))
     for mu in mus:
-        m = [[-W[i][j] + arb(mu) * S[i][j] - arb(delta) * P[i][j] for j in range(2)] for i in range(2)]
+        m = [[-W[i][j] + mu * S[i][j] - arb(delta) * P[i][j] for j in range(2)] for i in range(2)]
         if not pos_definite_2x2(m[0][0], (m[0][1] + m[1][0]) / 2, m[1][1]):
             return False
     return True

@@ -44,6 +44,7 @@ independently in interval arithmetic by `quad.recheck.check_certificate` before 
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 import numpy as np
@@ -135,6 +136,9 @@ def certify_quad(network: Network, *, box: Box | BoxChoice, split: Split | None 
                        f"distinguishable from 0 relative to λN = {spec.lamN:.3g})")
     st = setting(network, split, box, spec)
     threshold = find_threshold(st, scan)
+    if not spec.verified:
+        threshold = dataclasses.replace(threshold, estimated=True, method=threshold.method + "; on a spectrum of L_N "
+                                        f"that is not proven ({spec.method}): every scale here is an estimate")
     s = coupling.scale
     cert = certificate_at(st, s) if s > 0 else None
     statuses = tuple(dict.fromkeys(st.progs.statuses))
