@@ -63,3 +63,22 @@ def test_simulated_box_is_labelled_an_estimate() -> None:
     assert r.box_source == "estimated" and r.box.x1_max >= 1.8  # x0 of node 3 is -1.8
     assert r.status == "estimate" and not r.certified and "estimate" in r.reason
     assert at_scale(net, 0.5).coupling.c == 0.5
+
+
+def test_a_validation_that_cannot_run_keeps_the_certificate(monkeypatch) -> None:
+    """Issue 28.8: the validating run hitting its work budget threw the certificate away; now
+    the certificate stands, and the study says what the missing run leaves unchecked."""
+    from hkbproof.errors import WorkBudgetExceeded
+    from hkbproof.quad import study as study_module
+
+    def stiff(network, T):
+        raise WorkBudgetExceeded("integration stopped at t = 3 s (the work budget)")
+
+    monkeypatch.setattr(study_module, "_run", stiff)
+    net = load_network("paper-5")
+    st = quad_study(net, scale=1.45, bounds=(2.6, 0.96), scan_points=0, extras=False)
+    assert st.result.status == "conditional" and st.result.epsilon is not None and st.run is None
+    assert "not made" in st.validation and "hypothesis 4" in st.validation
+    assert st.to_dict()["validation_not_run"] == st.validation
+    with pytest.raises(WorkBudgetExceeded):  # a box read off the run cannot be had without it
+        quad_study(net, scale=1.45, bounds="simulated", scan_points=0, extras=False)

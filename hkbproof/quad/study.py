@@ -19,7 +19,7 @@ import numpy as np
 
 from hkbproof import paper
 from hkbproof.bounds.boxes import BoxChoice, BoxMode, choose_box
-from hkbproof.errors import InputError
+from hkbproof.errors import InputError, SimulationDiverged, WorkBudgetExceeded
 from hkbproof.model import graphs
 from hkbproof.model.couplings import PartialState
 from hkbproof.model.network import Box, Network
@@ -120,6 +120,7 @@ class QuadStudy:
     box: BoxChoice
     published_box: QuadResult | None = None  # the same certificate on the paper's box, beside a proven one
     others: tuple[OtherRay, ...] = ()  # an uncoupled network: the psc and hkb rays beside fsc
+    validation: str | None = None  # why the validating run was not made (the certificate stands without it)
     question: str | None = None  # an uncoupled network: how the threshold question was answered
 
     def to_dict(self) -> dict[str, Any]:
@@ -134,6 +135,7 @@ class QuadStudy:
                 "region": self.region and self.region.to_dict(),
                 "beyond_range": [{"scale": s, "eta_tail_max": e} for s, e in self.beyond],
                 "findings": self.findings, "T": self.T, "threshold_question": self.question,
+                "validation_not_run": self.validation,
                 "other_couplings": [o.to_dict() for o in self.others]}
 
 
@@ -260,8 +262,15 @@ def quad_study(network: Network, *, scale: float | None = None, bounds: BoxMode 
             raise InputError(f"bounds: networks of more than {SIMULATED_MAX_NODES} nodes are not simulated "
                              f"(N = {net.N}), so no box can be read off a run; give it, `bounds` = P,V, or ask "
                              "for `bounds` = proven")
+    validation = None
     if run is None and simulate_runs:
-        run = _run(net, T)
+        try:
+            run = _run(net, T)
+        except (WorkBudgetExceeded, SimulationDiverged) as exc:
+            if not (isinstance(bounds, tuple) or bounds == "proven"):
+                raise  # the box itself was to come from the run
+            validation = (f"the validating run was not made ({exc}); the certificate does not need it, but "
+                          "hypothesis 4 and the bound were not checked against a run")
     choice, result = _certify_on_box(net, bounds, run, split)
     box, source = choice.box, choice.source
     runs = ((run.t, run.x),) if run is not None else ()
@@ -312,6 +321,7 @@ def quad_study(network: Network, *, scale: float | None = None, bounds: BoxMode 
     if extras and source == "proven" and net.name == paper.QUAD_NETWORK:
         published = certify_quad(net, box=BoxChoice.given(PUBLISHED_BOX, "the paper's p_M, v_M"), split=split,
                                  runs=runs)
-    return QuadStudy(result=result, simulation=simulation, extra=extra, splits=tuple(rows), scan=scan,
+    return QuadStudy(validation=validation, result=result, simulation=simulation, extra=extra, splits=tuple(rows),
+                     scan=scan,
                      findings=findings(net, result), T=T, run=run, region=region, beyond=beyond, box=choice,
                      published_box=published)

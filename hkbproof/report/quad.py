@@ -332,6 +332,7 @@ def _question(study: QuadStudy) -> list[Block]:
 
 def quad_document(study: QuadStudy, figs: Mapping[str, str], notes: tuple[str, ...] = ()) -> Document:
     r = study.result
+    notes = (*notes, *([study.validation] if study.validation else []))
     blocks: list[Block] = [*status_blocks(r.status, r.reason), *([Bullets(notes)] if notes else []), *_question(study),
                            *_graph(study), *_theorem(), *_hkb_lemma(study), *_program(study), *_strengths(study),
                            *_result(study), *box_blocks(study.box), *_published_box(study), *_hypotheses(study),

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import warnings
 from collections.abc import Sequence
 from fractions import Fraction
 from typing import Any
@@ -159,12 +160,17 @@ def solve(problem: SosProblem, cost: Sequence[float] | None = None, floor: float
         cons.append(t == floor)
     objective = cp.Maximize(t) if cost is None else cp.Minimize(np.asarray(cost, dtype=float) @ y)
     prob = cp.Problem(objective, [*cons, expr == rhs])
-    prob.solve(solver=cp.CLARABEL)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # cvxpy's "Solution may be inaccurate": the status carries it, `check` decides
+        try:
+            prob.solve(solver=cp.CLARABEL)
+        except cp.error.SolverError:
+            pass  # the status stays unsolved: no proposal
     ok = prob.status in ("optimal", "optimal_inaccurate") and t.value is not None
     return SosSolution(free=np.asarray(y.value if ok else np.zeros(y.shape), dtype=float),
                        grams=tuple(np.asarray(g.value if ok else np.zeros(g.shape), dtype=float) for g in grams),
                        margin=float(t.value) if ok and t.value is not None else -math.inf, status=str(prob.status),
-                       seconds=float(prob.solver_stats.solve_time or 0.0))
+                       seconds=float(getattr(prob.solver_stats, "solve_time", None) or 0.0))
 
 
 def _right_hand_side(problem: SosProblem, sol: SosSolution) -> Poly:
