@@ -164,3 +164,36 @@ def test_times_in_unix_epoch_seconds_just_work(tmp_path) -> None:
     plain.write_text("\n".join(["time,a,b"] + [f"{5 + k / 100:.2f},{np.sin(k / 50):.4f},{np.cos(k / 40):.4f}"
                                                 for k in range(500)]) + "\n")
     assert read_recording(plain).t[0] == pytest.approx(5.0)  # ordinary times keep their origin
+
+
+def _with_frozen_marker(tmp_path, jitter: float):
+    rng = np.random.default_rng(0)
+    t = np.arange(0, 30, 0.01)
+    cols = [np.sin(0.9 * t + k) + 0.02 * rng.standard_normal(t.size) for k in range(3)]
+    cols.append(0.3 + jitter * rng.standard_normal(t.size))
+    lines = ["time,a,b,c,frozen"] + [",".join([f"{ti:.2f}"] + [f"{c[i]:.6f}" for c in cols]) for i, ti in enumerate(t)]
+    path = tmp_path / "frozen.csv"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def test_a_dead_sensor_is_refused_by_name_or_dropped_when_asked(tmp_path) -> None:
+    """Issue 28.7: a near-constant marker (jitter 1e-4 against the others' noise 0.02) yields a
+    phase from noise; it is refused with one line naming it, or dropped with --drop-dead."""
+    path = _with_frozen_marker(tmp_path, 1e-4)
+    with pytest.raises(InputError, match=r"column 'frozen' varies by .* below 3 times the other columns' noise floor"):
+        read_recording(path)
+    rec = read_recording(path, drop_dead=True)
+    assert rec.names == ("a", "b", "c") and any("dropped column 'frozen'" in h for h in rec.history)
+    # a marker that moves, however noisily, is kept
+    alive = _with_frozen_marker(tmp_path, 0.5)
+    assert read_recording(alive).names == ("a", "b", "c", "frozen")
+
+
+def test_the_cli_refuses_a_dead_sensor_with_one_line(run_cli, tmp_path) -> None:
+    from conftest import assert_one_line_error
+
+    path = _with_frozen_marker(tmp_path, 1e-4)
+    assert_one_line_error(run_cli("metrics", str(path)), "column 'frozen'", "--drop-dead")
+    res = run_cli("metrics", str(path), "--drop-dead", "--format", "json")
+    assert res.returncode == 0 and res.json()["names"] == ["a", "b", "c"]

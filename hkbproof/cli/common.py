@@ -223,13 +223,17 @@ def add_recording_options(p: argparse.ArgumentParser) -> None:
                         f"{MAX_GAP:g})")
     p.add_argument("--detrend", action="store_true", help="remove a linear trend from each position (default: off, "
                                                           "the paper removes only the mean)")
+    p.add_argument("--drop-dead", action="store_true",
+                   help="drop a dead sensor (a column that varies less than the others' noise floor) with a note, "
+                        "instead of refusing the file")
     p.add_argument("--band", type=positive_pair, metavar="LO,HI",
                    help="zero-phase Butterworth band-pass LO-HI Hz (default: none; the report suggests a band)")
 
 
 def load_recording(args: argparse.Namespace) -> Recording:
     rec = read_recording(args.data, time_column=args.time_column, time_unit=args.time_unit, units=args.units,
-                         resample_hz=args.resample, step_tolerance=args.step_tolerance, max_gap=args.max_gap)
+                         resample_hz=args.resample, step_tolerance=args.step_tolerance, max_gap=args.max_gap,
+                         drop_dead=args.drop_dead)
     return preprocess(rec, Preprocessing(detrend=args.detrend, band=args.band))
 
 
@@ -238,8 +242,9 @@ def load_recording(args: argparse.Namespace) -> Recording:
 # their API name.
 FLAGS = {"coupling": "--coupling", "window": "--sg-window", "folds": "--folds", "band": "--band",
          "max_gap": "--max-gap", "step_tolerance": "--step-tolerance", "resample_hz": "--resample",
-         "time_unit": "--time-unit", "time_column": "--time-column", "executor": "--executor",
-         "workers": "--workers", "scheduler": "--scheduler", "only": "--only", "bounds": "--bounds"}
+         "time_unit": "--time-unit", "time_column": "--time-column", "drop_dead": "--drop-dead",
+         "executor": "--executor", "workers": "--workers", "scheduler": "--scheduler", "only": "--only",
+         "bounds": "--bounds"}
 
 
 def in_cli_words(message: str) -> str:

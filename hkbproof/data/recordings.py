@@ -119,6 +119,51 @@ def _check_gaps(t: np.ndarray, rows: np.ndarray, label: str, column: str, max_ga
                          f"(t = {t[k]:g} to {t[k + 1]:g}), longer than `max_gap` = {max_gap:g} s")
 
 
+DEAD_FACTOR = 3.0  # a column whose spread is below this many times the others' noise floor is a dead sensor
+
+
+def noise_floor(column: np.ndarray) -> float:
+    """The sample-to-sample noise of a position column: a robust sigma from its second
+    differences (for white noise of sigma s they have spread sqrt(6) s; smooth movement adds
+    (omega dt)^2 of its amplitude, negligible at a lab's sampling rates)."""
+    d2 = np.diff(column, 2)
+    return float(np.median(np.abs(d2 - np.median(d2))) / 0.6745 / np.sqrt(6.0))
+
+
+def dead_columns(positions: np.ndarray) -> list[tuple[int, float, float]]:
+    """(column, its spread, the others' noise floor) for every column whose standard deviation is
+    below DEAD_FACTOR times the median noise floor of the other columns: a frozen or
+    near-constant marker, whose Hilbert phase would be the phase of noise."""
+    if positions.shape[0] < 8 or positions.shape[1] < 2:
+        return []
+    floors = np.array([noise_floor(positions[:, j]) for j in range(positions.shape[1])])
+    spreads = positions.std(axis=0)
+    out = []
+    for j in range(positions.shape[1]):
+        others = float(np.median(np.delete(floors, j)))
+        if others > 0 and spreads[j] < DEAD_FACTOR * others:
+            out.append((j, float(spreads[j]), others))
+    return out
+
+
+def _drop_dead(positions: np.ndarray, names: tuple[str, ...], label: str,
+               drop: bool) -> tuple[np.ndarray, tuple[str, ...], list[str]]:
+    """Refuse a dead sensor (one line naming the column), or with `drop` remove it and say so."""
+    dead = dead_columns(positions)
+    if not dead:
+        return positions, names, []
+    j, spread, floor = dead[0]
+    what = (f"column {names[j]!r} varies by {spread:.3g} (standard deviation), below {DEAD_FACTOR:g} times the "
+            f"other columns' noise floor {floor:.3g}")
+    if not drop:
+        raise InputError(f"{label}{what}: a frozen or dead sensor, whose phase would be noise; remove the "
+                         "column or drop it with `drop_dead`")
+    keep = [k for k in range(len(names)) if k not in {d[0] for d in dead}]
+    notes = [f"dropped column {names[k]!r}: a dead sensor (standard deviation {sp:.3g} below {DEAD_FACTOR:g} x the "
+             f"others' noise floor {fl:.3g})" for k, sp, fl in dead]
+    return positions[:, keep], tuple(names[k] for k in keep), notes
+
+
 def _check_people(positions: np.ndarray, names: tuple[str, ...], label: str) -> None:
     if len(names) < 2:
         raise InputError(f"{label}only one person (column {names[0]!r}); synchronization needs at least two"
@@ -162,7 +207,7 @@ def _resampling_note(rate: float, steps: np.ndarray, max_gap: float) -> str:
 def from_samples(t: np.ndarray, positions: np.ndarray, names: tuple[str, ...], *, source: str = "",
                  units: str = "", lines: np.ndarray | None = None, resample_hz: float | None = None,
                  step_tolerance: float = STEP_TOLERANCE, max_gap: float = MAX_GAP,
-                 time_column: str = "time") -> Recording:
+                 time_column: str = "time", drop_dead: bool = False) -> Recording:
     """A Recording from samples at times t (M,) with positions (M, N), checked as the module
     docstring says; `lines` (M,) are the file's line numbers of the samples, for messages."""
     label = f"{source}: " if source else ""
@@ -171,6 +216,9 @@ def from_samples(t: np.ndarray, positions: np.ndarray, names: tuple[str, ...], *
     _check_times(t, rows, label, time_column)
     _check_gaps(t, rows, label, time_column, max_gap)
     history = [f"read {t.size} samples of {len(names)} people" + (f" from {source}" if source else "")]
+    positions, names, dropped = _drop_dead(positions, names, label, drop_dead)
+    _check_people(positions, names, label)
+    history += dropped
     if np.spacing(abs(float(t[0]))) > 1e-9 * float(np.median(np.diff(t))):
         # e.g. Unix epoch seconds: a grid t0 + k dt cannot be uniform to rounding at that magnitude
         history.append(f"times taken from the first sample (t0 = {float(t[0]):.10g} s): at that magnitude a float "
@@ -261,8 +309,10 @@ def _table(path: Path, header: list[str], rows: list[tuple[int, list[str]]],
 
 def read_recording(path: str | Path, *, time_column: str | None = None, time_unit: str = "s", units: str = "",
                    resample_hz: float | None = None, step_tolerance: float = STEP_TOLERANCE,
-                   max_gap: float = MAX_GAP) -> Recording:
-    """A Recording from a wide or long CSV file (see the module docstring)."""
+                   max_gap: float = MAX_GAP, drop_dead: bool = False) -> Recording:
+    """A Recording from a wide or long CSV file (see the module docstring).  A dead sensor (a
+    column that varies less than the others' noise floor, `dead_columns`) is refused, or with
+    `drop_dead` removed and noted in the history."""
     p = Path(path)
     if time_unit not in TIME_UNITS:
         raise InputError(f"`time_unit` {time_unit!r}: expected one of {', '.join(TIME_UNITS)}")
@@ -275,7 +325,7 @@ def read_recording(path: str | Path, *, time_column: str | None = None, time_uni
         raise InputError(f"{p.name}: a header row but no data rows")
     scale = TIME_UNITS[time_unit]
     common: dict[str, Any] = {"source": p.name, "units": units, "resample_hz": resample_hz,
-                              "step_tolerance": step_tolerance, "max_gap": max_gap}
+                              "step_tolerance": step_tolerance, "max_gap": max_gap, "drop_dead": drop_dead}
     if sorted(h.lower() for h in header) == sorted(LONG_COLUMNS) and time_column is None:
         return _long(p, header, rows, scale, common)
     tcol = 0 if time_column is None else _column(p, header, time_column)
@@ -332,7 +382,9 @@ def _long(path: Path, header: list[str], rows: list[tuple[int, list[str]]], scal
     x = np.stack([resample(series[n][0], series[n][1][:, None], grid)[:, 0] for n in names], axis=1)
     _check_people(x, names, f"{path.name}: ")
     steps = np.concatenate([np.diff(series[n][0]) for n in names])
+    x, names, dropped = _drop_dead(x, names, f"{path.name}: ", common["drop_dead"])
+    _check_people(x, names, f"{path.name}: ")
     history = (f"read {len(rows)} samples of {len(names)} people from {path.name} (long layout, own times "
                "per person)", _resampling_note(rate, steps, common["max_gap"])
-               + f", over [{start:g}, {grid[-1]:g}] s where every person is recorded")
+               + f", over [{start:g}, {grid[-1]:g}] s where every person is recorded", *dropped)
     return Recording(t=grid, positions=x, names=names, units=common["units"], source=path.name, history=history)
