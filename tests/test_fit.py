@@ -110,3 +110,37 @@ def test_identifiability_study_tabulates_recovery():
                 {}, "md")
     assert "| PSC | 30 | 2 % | PSC |" in md and "window / period" not in md
     assert "fitIdentifiability" in recipe_names()
+
+
+def test_hostile_recordings_end_with_one_clear_error(tmp_path) -> None:
+    """Issue 28.8: values near 1e300 ended in LinAlgError; a record too large for the fit ran for
+    minutes.  Now: refused by name (values), a work budget that says what to change (size)."""
+    from hkbproof import InputError
+    from hkbproof.data.recordings import from_samples
+    from hkbproof.errors import WorkBudgetExceeded
+    from hkbproof.fit.estimate import FIT_MAX_VALUES
+
+    t = np.arange(0, 30, 0.01)
+    with pytest.raises(InputError, match=r"column 'a' holds values up to 1e.300"):
+        from_samples(t, np.column_stack([1e300 * np.sin(t), 1e300 * np.cos(t)]), ("a", "b"))
+    n = FIT_MAX_VALUES // 4 + 10
+    tt = np.arange(n) / 100.0
+    rng = np.random.default_rng(0)
+    big = from_samples(tt, rng.standard_normal((n, 4)), ("a", "b", "c", "d"))
+    with pytest.raises(WorkBudgetExceeded, match=r"exceed the fit's work budget.*resample to a lower rate"):
+        fit_recording(big)
+
+
+def test_a_fit_whose_simulation_hits_the_budget_is_kept(monkeypatch) -> None:
+    """Issue 28.5: the fitted network's run hit the work budget and `fit` exited 1 with no
+    output; now the fit is returned with the reason its simulation is missing."""
+    from hkbproof.errors import WorkBudgetExceeded
+    from hkbproof.fit import estimate
+
+    def stiff(*args, **kwargs):
+        raise WorkBudgetExceeded("integration stopped at t = 2 s (the work budget)")
+
+    monkeypatch.setattr(estimate, "run_simulation", stiff)
+    rec = synthetic_recording(true_network("fsc"), T=40.0, seed=2)
+    res = fit_recording(rec, settings=FitSettings())
+    assert res.fitted is None and "could not be simulated" in res.fitted_note and res.network is not None

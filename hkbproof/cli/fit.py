@@ -26,10 +26,11 @@ from hkbproof.cli.common import (
     positive_float,
 )
 from hkbproof.data.recordings import Recording
-from hkbproof.errors import InputError
+from hkbproof.errors import InputError, SimulationDiverged, WorkBudgetExceeded
 from hkbproof.fit.estimate import FIT_KINDS, FitSettings, fit_recording
 from hkbproof.io import check_writable_dir, load_topology, write_atomic
 from hkbproof.report import to_json
+from hkbproof.report.document import Paragraph
 from hkbproof.report.fit import certificate_blocks, certificate_dict, fit_document, fit_figures
 from hkbproof.simulation.experiment import MetricSettings
 
@@ -57,16 +58,22 @@ def run(args: argparse.Namespace) -> int:
     settings = FitSettings(coupling=args.coupling, window=args.sg_window, folds=args.folds,
                            metrics=MetricSettings(n_surrogates=args.surrogates, seed=args.seed, level=args.level))
     res = fit_recording(rec, adjacency=adjacency, graph_source=graph, settings=settings)
-    certified = None
+    if args.out is not None:  # the fit first: nothing that follows may lose it
+        write_atomic(Path(args.out) / "fitted.json", to_json(res.network_dict()))
+    certified, not_certified = None, None
     if not args.no_certify and res.fitted is not None:
         from hkbproof.quad.study import quad_study  # cvxpy loads only when a certificate is asked for
 
-        study = quad_study(res.network, bounds=args.bounds, run=res.fitted.trajectory, extras=False, scan_points=0)
-        certified = (study.box, study.result)
-    if args.out is not None:
-        write_atomic(Path(args.out) / "fitted.json", to_json(res.network_dict()))
-    data = {**res.to_dict(), "certificate": None if certified is None else certificate_dict(*certified)}
-    extra = () if certified is None else certificate_blocks(*certified)
+        try:
+            study = quad_study(res.network, bounds=args.bounds, run=res.fitted.trajectory, extras=False,
+                               scan_points=0)
+            certified = (study.box, study.result)
+        except (WorkBudgetExceeded, SimulationDiverged) as exc:  # the fit stands without it
+            not_certified = f"the certificate was not computed: {exc}"
+    data = {**res.to_dict(), "certificate": None if certified is None else certificate_dict(*certified),
+            "certificate_not_computed": not_certified}
+    extra = (certificate_blocks(*certified) if certified is not None
+             else [Paragraph(not_certified[0].upper() + not_certified[1:] + ".")] if not_certified else ())
     return emit(CommandOutput(stem="fit", data=data, build=lambda figs: fit_document(res, figs, extra=extra),
                               figures=fit_figures(res)), args)
 

@@ -119,7 +119,8 @@ def _check_gaps(t: np.ndarray, rows: np.ndarray, label: str, column: str, max_ga
                          f"(t = {t[k]:g} to {t[k + 1]:g}), longer than `max_gap` = {max_gap:g} s")
 
 
-DEAD_FACTOR = 3.0  # a column whose spread is below this many times the others' noise floor is a dead sensor
+MAX_POSITION = 1e12  # |position| beyond this is refused: squares and fits of it overflow or lose every digit
+DEAD_FACTOR = 0.5  # a column whose spread is below this fraction of the others' noise floor is a dead sensor
 
 
 def noise_floor(column: np.ndarray) -> float:
@@ -170,7 +171,11 @@ def _check_people(positions: np.ndarray, names: tuple[str, ...], label: str) -> 
                          if names else f"{label}no person columns")
     for j, name in enumerate(names):
         col = positions[:, j]
-        if np.ptp(col) <= 1e-12 * max(1.0, float(np.abs(col).max())):
+        big = float(np.abs(col).max())
+        if big > MAX_POSITION:
+            raise InputError(f"{label}column {name!r} holds values up to {big:.3g}, beyond {MAX_POSITION:g}: not a "
+                             "position in any unit (rescale the column)")
+        if np.ptp(col) <= 1e-12 * max(1.0, big):
             raise InputError(f"{label}column {name!r} is constant ({col[0]:g} throughout): a person who does not "
                              "move has no phase")
 

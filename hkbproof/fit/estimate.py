@@ -32,7 +32,7 @@ import numpy as np
 
 from hkbproof.data import preprocess
 from hkbproof.data.recordings import Recording
-from hkbproof.errors import InputError, SimulationDiverged
+from hkbproof.errors import InputError, SimulationDiverged, WorkBudgetExceeded
 from hkbproof.fit import protocols as fp
 from hkbproof.model.couplings import COUPLING_KINDS, COUPLINGS, Coupling
 from hkbproof.model.network import PARAMETER_NAMES, Network
@@ -250,12 +250,19 @@ def complete_graph(n: int) -> np.ndarray:
     return np.ones((n, n)) - np.eye(n)
 
 
+FIT_MAX_VALUES = 2_000_000  # samples x people a fit takes (about a minute on 2 cores); beyond: the budget
+
+
 def fit_recording(recording: Recording, *, adjacency: np.ndarray | None = None, graph_source: str = "",
                   settings: FitSettings | None = None) -> FitResult:
     """Fit an HKB network to `recording` on `adjacency` (column order; default the complete
     graph): every protocol, the chosen one as a Network, and its simulation beside the record."""
     settings = settings or FitSettings()
     rec = recording
+    if rec.positions.size > FIT_MAX_VALUES:
+        raise WorkBudgetExceeded(f"{rec.t.size} samples of {rec.N} people ({rec.positions.size:.3g} values) exceed the "
+                                 f"fit's work budget of {FIT_MAX_VALUES:.3g}: resample to a lower rate or fit a "
+                                 "shorter stretch of the record")
     a = complete_graph(rec.N) if adjacency is None else np.asarray(adjacency, dtype=float)
     if a.shape != (rec.N, rec.N):
         raise InputError(f"graph: {a.shape[0]} nodes for {rec.N} people")
@@ -278,6 +285,8 @@ def fit_recording(recording: Recording, *, adjacency: np.ndarray | None = None, 
             note = ""
         except SimulationDiverged as exc:
             note = f"the fitted network diverges: {exc}"
+        except WorkBudgetExceeded as exc:  # the fit stands; only its simulation could not be made
+            note = f"the fitted network could not be simulated: {exc}"
     return FitResult(recording=rec, adjacency=a, graph_source=graph_source or "complete graph", settings=settings,
                      window=der.window, frequencies=freqs, protocols=protocols, chosen=chosen.kind, network=network,
                      measured=measured, fitted=fitted, fitted_note=note)
