@@ -181,7 +181,7 @@ def test_a_dead_sensor_is_refused_by_name_or_dropped_when_asked(tmp_path) -> Non
     """Issue 28.7: a near-constant marker (jitter 1e-4 against the others' noise 0.02) yields a
     phase from noise; it is refused with one line naming it, or dropped with --drop-dead."""
     path = _with_frozen_marker(tmp_path, 1e-4)
-    with pytest.raises(InputError, match=r"column 'frozen' varies by .* below 0.5 times the other columns' noise floor"):
+    with pytest.raises(InputError, match=r"column 'frozen' varies by .* below 0.5 times the other columns' noise"):
         read_recording(path)
     rec = read_recording(path, drop_dead=True)
     assert rec.names == ("a", "b", "c") and any("dropped column 'frozen'" in h for h in rec.history)
