@@ -99,3 +99,28 @@ def test_choice_prefers_fewer_coefficients_unless_clearly_worse():
     assert fp.choose([nc, tie]).kind == "nc"
     hkb = _fake("hkb", [0.04, 0.04, 0.03, 0.05, 0.04])
     assert fp.choose([nc, psc, hkb]).kind == "hkb"
+
+
+class _Scored:
+    """A protocol's held-out errors, as `choose` sees them."""
+
+    def __init__(self, kind: str, folds: list[float], n_coefficients: int) -> None:
+        self.kind, self.cv_folds, self.n_coefficients = kind, np.array(folds), n_coefficients
+
+    cv_error = property(lambda self: float(np.median(self.cv_folds)))
+
+
+def test_one_block_does_not_decide_the_protocol() -> None:
+    """Issue 28.4: the first block carries the start of the record (12.4 against 0.054); the
+    mean over blocks chose fsc for a psc network.  The median and a robust paired test do not."""
+    from hkbproof.fit.protocols import choose, indistinguishable
+
+    fsc = _Scored("fsc", [11.0, 0.09, 0.10, 0.095, 0.10], 1)
+    psc = _Scored("psc", [12.4, 0.054, 0.050, 0.055, 0.052], 2)
+    nc = _Scored("nc", [13.0, 0.9, 1.0, 0.95, 1.0], 0)
+    assert np.mean(fsc.cv_folds) < np.mean(psc.cv_folds)  # the mean would have chosen fsc
+    assert choose([nc, fsc, psc]).kind == "psc"
+    assert indistinguishable([nc, fsc, psc], psc) == ()
+    # two protocols the blocks cannot tell apart: both are named
+    twin = _Scored("hkb", [12.0, 0.055, 0.049, 0.056, 0.051], 3)
+    assert indistinguishable([nc, fsc, psc, twin], psc) == ("hkb",)

@@ -124,7 +124,8 @@ class ProtocolResult:
     def to_dict(self) -> dict[str, Any]:
         cls = COUPLINGS[self.kind]
         se = np.sqrt(np.maximum(np.diag(self.fit.coupling_cov()), 0))
-        return {"kind": self.kind, "cv_error": self.fit.cv_error, "cv_folds": self.fit.cv_folds.tolist(),
+        return {"kind": self.kind, "cv_error": self.fit.cv_error, "cv_spread": self.fit.cv_spread,
+                "cv_folds": self.fit.cv_folds.tolist(),
                 **{k: e.value for k, e in self.strengths.items()},
                 "stderr": {k: e.stderr for k, e in self.strengths.items()},
                 "identifiable": {k: e.identifiable for k, e in self.strengths.items()},
@@ -145,6 +146,7 @@ class FitResult:
     frequencies: np.ndarray  # Hz, each person's movement frequency
     protocols: tuple[ProtocolResult, ...]
     chosen: str
+    indistinguishable: tuple[str, ...]  # protocols the held-out errors cannot tell from the chosen one
     network: Network
     measured: SyncMetrics
     fitted: SimulationResult | None
@@ -175,6 +177,7 @@ class FitResult:
             "frequencies": self.frequencies.tolist(),
             "coupling": {"kind": self.chosen, **{k: e.value for k, e in res.strengths.items()}},
             "chosen_by": "cross-validation" if self.settings.coupling == "auto" else "--coupling",
+            "indistinguishable_from_chosen": list(self.indistinguishable),
             "nodes": [n.to_dict() for n in res.nodes],
             "protocols": [p.to_dict() for p in self.protocols],
             "measured": {"rho_g_mean": self.measured.rho_g_mean, "rho_g_std": self.measured.rho_g_std,
@@ -288,7 +291,8 @@ def fit_recording(recording: Recording, *, adjacency: np.ndarray | None = None, 
         except WorkBudgetExceeded as exc:  # the fit stands; only its simulation could not be made
             note = f"the fitted network could not be simulated: {exc}"
     return FitResult(recording=rec, adjacency=a, graph_source=graph_source or "complete graph", settings=settings,
-                     window=der.window, frequencies=freqs, protocols=protocols, chosen=chosen.kind, network=network,
+                     window=der.window, frequencies=freqs, protocols=protocols, chosen=chosen.kind,
+                     indistinguishable=fp.indistinguishable(fits, chosen), network=network,
                      measured=measured, fitted=fitted, fitted_note=note)
 
 

@@ -84,7 +84,14 @@ class ProtocolFit:
 
     @property
     def cv_error(self) -> float:
-        return float(self.cv_folds.mean())
+        """The held-out score: the median over folds (one fold that holds the start of the
+        record, or a transient, must not decide the protocol: its error can be 200x the others')."""
+        return float(np.median(self.cv_folds))
+
+    @property
+    def cv_spread(self) -> float:
+        """The folds' robust spread: 1.4826 x their median absolute deviation."""
+        return robust_sigma(self.cv_folds)
 
     @property
     def n_coefficients(self) -> int:
@@ -283,17 +290,35 @@ def cross_validate(cls: type[Coupling], data: FitData, near: float | None = None
 TIE = 0.01  # cross-validation errors closer than this fraction of the best are ties
 
 
+def robust_sigma(values: np.ndarray) -> float:
+    """1.4826 x the median absolute deviation: the standard deviation for normal values, and
+    blind to one wild value."""
+    v = np.asarray(values, dtype=float)
+    return float(1.4826 * np.median(np.abs(v - np.median(v))))
+
+
+def _within_noise(f: ProtocolFit, best: ProtocolFit) -> bool:
+    """Is f's held-out error within the folds' noise of best's?  Paired over folds, robustly:
+    the median difference at most its robust standard error, or within TIE of the best."""
+    diff = f.cv_folds - best.cv_folds
+    return bool(np.median(diff) <= max(robust_sigma(diff) / np.sqrt(diff.size), TIE * best.cv_error))
+
+
 def choose(fits: list[ProtocolFit]) -> ProtocolFit:
-    """The protocol with the lowest cross-validation error, unless a protocol with fewer
-    coefficients is within one standard error of it (paired over folds) or within 1 % of it:
-    then the simplest such (the one-standard-error rule, so that noise does not buy
-    coefficients; a coupling fitted at strength 0 ties with NC)."""
+    """The protocol with the lowest cross-validation error (median over folds), unless a
+    protocol with fewer coefficients is within the folds' noise of it (`_within_noise`): then
+    the simplest such (the one-standard-error rule, so that noise does not buy coefficients; a
+    coupling fitted at strength 0 ties with NC)."""
     best = min(fits, key=lambda f: f.cv_error)
-    k = best.cv_folds.size
     for f in sorted(fits, key=lambda f: (f.n_coefficients, f.cv_error)):
         if f.n_coefficients >= best.n_coefficients:
             break
-        diff = f.cv_folds - best.cv_folds
-        if diff.mean() <= max(diff.std(ddof=1) / np.sqrt(k), TIE * best.cv_error):
+        if _within_noise(f, best):
             return f
     return best
+
+
+def indistinguishable(fits: list[ProtocolFit], chosen: ProtocolFit) -> tuple[str, ...]:
+    """The other protocols whose held-out error the data cannot tell from the chosen one's
+    (either way within the folds' noise): the recording does not decide between them."""
+    return tuple(f.kind for f in fits if f is not chosen and _within_noise(f, chosen) and _within_noise(chosen, f))

@@ -55,7 +55,8 @@ def _protocol_rows(res: FitResult) -> tuple[tuple[str, ...], ...]:
         strengths = ", ".join(f"{k} = {_est(e, 4)}" if e.identifiable or not e.note.startswith("set by")
                               else f"{k} = {e.value:g} (normalisation)" for k, e in p.strengths.items()) or "–"
         rows.append((cls.short + (" (chosen)" if p.kind == res.chosen else ""), coefs, strengths,
-                     f"{p.fit.cv_error:.4f}", f"{p.fit.cv_folds.min():.4f} to {p.fit.cv_folds.max():.4f}"))
+                     f"{p.fit.cv_error:.4f} ± {p.fit.cv_spread:.2g}",
+                     f"{p.fit.cv_folds.min():.4f} to {p.fit.cv_folds.max():.4f}"))
     return tuple(rows)
 
 
@@ -95,6 +96,9 @@ def fit_document(res: FitResult, figs: Mapping[str, str], extra: Sequence[Block]
                f"{chosen.coupling.describe()}. Measured mean $\\rho_g$ = {res.measured.rho_g_mean:.3f}; the fitted "
                f"network, simulated from the record's first state, gives {fitted_rho}."
                + (f" {res.fitted_note}." if res.fitted_note else "")
+               + (" The recording does not decide the protocol: its held-out errors cannot tell "
+                  + ", ".join(COUPLINGS[k].short for k in res.indistinguishable) + f" from {cls.short} (within the "
+                  "folds' noise); both are in the JSON." if res.indistinguishable else "")
                + " With `--out DIR` the fitted network is `DIR/fitted.json` (node ids = the column names).")
     der = (f"Savitzky-Golay filter, order {res.settings.order}, window {res.window:.3g} s "
            f"({preprocess.window_samples(res.window, rec.dt, res.settings.order)} samples"
@@ -123,8 +127,11 @@ def fit_document(res: FitResult, figs: Mapping[str, str], extra: Sequence[Block]
                "the filtered record, so fit the unfiltered one when you can",) if filtered else ()),
         )),
         Heading("Protocols"),
-        Table(("protocol", "fitted coefficients", "strengths", "CV error", "over blocks"), _protocol_rows(res),
-              caption="Every protocol fitted to the record (strengths under the names `simulate` uses)"),
+        Table(("protocol", "fitted coefficients", "strengths", "CV error (median ± spread)", "over blocks"),
+              _protocol_rows(res),
+              caption="Every protocol fitted to the record (strengths under the names `simulate` uses); the held-out "
+                      "error is the median over the time blocks, its spread 1.4826 x their median absolute deviation, "
+                      "so that one block (the start of the record, a transient) does not decide the protocol"),
     ]
     if cls.normalisation:
         blocks.append(Paragraph(f"{cls.short} normalisation: {cls.normalisation}."))
