@@ -9,13 +9,12 @@ import time
 from typing import Any
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from hkbproof.bounds.prove import ProvenBounds, prove_bounds
-from hkbproof.errors import SimulationDiverged
+from hkbproof.errors import SimulationDiverged, WorkBudgetExceeded
 from hkbproof.model.couplings import HKBCoupling
-from hkbproof.model.network import Network, vector_field
-from hkbproof.simulation.integrate import Trajectory, record_times, simulate
+from hkbproof.model.network import Network
+from hkbproof.simulation.integrate import Trajectory, simulate
 from hkbproof.status import Status, describe, is_certified
 
 
@@ -129,22 +128,18 @@ ESCAPE = 100.0  # a run from x0 whose |x| exceeds ESCAPE * max(1, |x0|) is decla
 
 def run_from_x0(network: Network, *, T: float, dt: float, rtol: float, atol: float) -> tuple[Trajectory | None,
                                                                                             str | None]:
-    """The run from x0 as `simulate` does it (DOP853, same tolerances), stopped as soon as |x|
-    exceeds ESCAPE max(1, |x0|): an unbounded network turns stiff long before `simulate`'s
-    divergence bound (its cubic damping), and then only the escape itself matters."""
-    t_eval = record_times(T, dt)  # the grid of `simulate`; raises on a bad T or dt
+    """The run from x0 as `simulate` does it (DOP853, the same tolerances and work budget),
+    stopped as soon as |x| exceeds ESCAPE max(1, |x0|): an unbounded network turns stiff long
+    before `simulate`'s divergence bound (its cubic damping), and then only the escape itself
+    matters.  (None, why) when the run escapes or needs more than the work budget: the proof
+    does not need it, only the tightness does."""
     limit = ESCAPE * max(1.0, float(np.abs(network.x0).max()))
-
-    def escape(t: float, y: np.ndarray) -> float:
-        return limit - float(np.max(np.abs(y))) if np.all(np.isfinite(y)) else -1.0
-
-    escape.terminal = True  # type: ignore[attr-defined]
-    with np.errstate(over="ignore", invalid="ignore"):
-        sol = solve_ivp(vector_field(network), (0.0, t_eval[-1]), network.x0.reshape(-1), method="DOP853",
-                        t_eval=t_eval, rtol=rtol, atol=atol, events=escape)
-    if sol.status != 0 or sol.t.size < t_eval.size:
-        return None, f"the run from x0 left |x| <= {limit:g} at t = {float(sol.t[-1]):.4g} s"
-    return Trajectory(t=t_eval, x=np.ascontiguousarray(sol.y.T.reshape(t_eval.size, network.N, 2))), None
+    try:
+        return simulate(network, T=T, dt=dt, rtol=rtol, atol=atol, bound=limit), None
+    except SimulationDiverged as exc:
+        return None, f"the run from x0 left |x| <= {limit:g} at t = {exc.t:.4g} s"
+    except WorkBudgetExceeded as exc:
+        return None, f"the run from x0 was not made: {exc}"
 
 
 def bounds_study(network: Network, *, T: float = 200.0, dt: float = 0.01, rtol: float = 1e-10,

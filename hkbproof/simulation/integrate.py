@@ -78,12 +78,13 @@ def simulate(
     rtol: float = 1e-10,
     atol: float = 1e-12,
     method: str = "DOP853",
+    bound: float = DIVERGENCE_BOUND,
 ) -> Trajectory:
     """Integrate eq. networkeq from network.x0, output on the record's grid (`record_times`:
     every dt over [0, T), N_T = T / dt samples).
 
-    Raises SimulationDiverged if a state becomes non-finite or exceeds DIVERGENCE_BOUND in
-    modulus, WorkBudgetExceeded when the integration needs more than BUDGET_BASE +
+    Raises SimulationDiverged if a state becomes non-finite or exceeds `bound` (default
+    DIVERGENCE_BOUND) in modulus, WorkBudgetExceeded when the integration needs more than BUDGET_BASE +
     BUDGET_PER_SECOND T evaluations of the field (stiff extreme inputs), InputError when the
     output grid would not fit in memory."""
     n_samples = record_length(T, dt)
@@ -104,7 +105,7 @@ def simulate(
         return field(t, y)
 
     def blowup(t: float, y: np.ndarray) -> float:
-        return DIVERGENCE_BOUND - float(np.max(np.abs(y))) if np.all(np.isfinite(y)) else -1.0
+        return bound - float(np.max(np.abs(y))) if np.all(np.isfinite(y)) else -1.0
 
     blowup.terminal = True  # type: ignore[attr-defined]
     with np.errstate(over="ignore", invalid="ignore"):
@@ -118,9 +119,9 @@ def simulate(
                 "coupling)") from None
     if sol.status == 1 or (sol.status == -1 and sol.t.size < t_eval.size):
         t_bad = float(sol.t_events[0][0]) if sol.t_events and sol.t_events[0].size else float(sol.t[-1])
-        raise SimulationDiverged(t_bad, DIVERGENCE_BOUND)
+        raise SimulationDiverged(t_bad, bound)
     if sol.status != 0:
-        raise SimulationDiverged(float(sol.t[-1]), DIVERGENCE_BOUND)
+        raise SimulationDiverged(float(sol.t[-1]), bound)
     x = sol.y.T.reshape(t_eval.size, network.N, 2)
     return Trajectory(t=t_eval, x=np.ascontiguousarray(x))
 
