@@ -166,3 +166,17 @@ def test_windowed_rho_g_forgives_a_slow_drift_of_relative_phase():
     whole = rho_g(theta).mean()
     assert rho_g_windowed(theta, 2 * t.size + 1) == pytest.approx(rho_g(theta))
     assert rho_g_windowed(theta, 201).mean() > 0.99 > whole + 0.2
+
+
+@pytest.mark.slow  # 20 groups with 39 surrogates of each kind: 15-25 s
+def test_p_values_are_calibrated_on_uncoupled_groups():
+    """Issue 28: the calibration that held in the review, kept: over 20 groups of five people
+    moving independently (no coupling, no common drive), the reported p-value of rho_g (the
+    larger of the shift and the phase-randomisation tests) is below 0.05 in about 5 % of them at
+    most: one group in 20, and one more for the binomial noise of 20 draws."""
+    small = 0
+    for seed in range(20):
+        x = _common_drive(5, 4000, seed=100 + seed, independent=True)
+        m = sync_metrics(x, n_surrogates=39, seed=seed)
+        small += m.rho_g_p_value < 0.05
+    assert small <= 2, small
