@@ -68,19 +68,26 @@ def _worst_rate(num: _Numeric, level: float, strip: float, rng: np.random.Genera
     return worst
 
 
-def critical_level(num: _Numeric, strip: float, floor: float, seed: int = 0) -> float:
+def critical_level(num: _Numeric, strip: float, floor: float, seed: int = 0,
+                   deadline: float = math.inf) -> float:
     """An estimate of the smallest R beyond which dV/dt < 0 on {V = R} in the strip: doubling
-    from `floor` until the local search finds no increase, then bisection (8 steps)."""
+    from `floor` until the local search finds no increase, then bisection (8 steps); nan when
+    the clock passes `deadline` (time.perf_counter) first."""
     rng = np.random.default_rng(seed)
     lo, hi = 0.0, max(floor, 1e-3)
     while _worst_rate(num, hi, strip, rng) >= 0:
         lo, hi = hi, 2 * hi
         if hi > 1e8:
             return math.inf
+        if time.perf_counter() > deadline:
+            return math.nan
     for _ in range(8):
         mid = 0.5 * (lo + hi)
         lo, hi = (mid, hi) if _worst_rate(num, mid, strip, rng) >= 0 else (lo, mid)
     return hi
+
+
+ENERGY_BUDGET = 120.0  # seconds for the float search and the SOS programs (about a minute on the paper's examples)
 
 
 def prove_energy(network: Network, strip: float, *, contain_x0: bool = True) -> EnergyCertificate | str:
@@ -93,11 +100,18 @@ def prove_energy(network: Network, strip: float, *, contain_x0: bool = True) -> 
     num = _Numeric(V, dV, network.N)
     flat0 = np.concatenate([network.x0[:, 0], network.x0[:, 1]])
     v0 = float(num.V(flat0))
-    estimate = critical_level(num, strip, floor=max(v0, 1.0))
+    deadline = t0 + ENERGY_BUDGET
+    estimate = critical_level(num, strip, floor=max(v0, 1.0), deadline=deadline)
+    if math.isnan(estimate):
+        return (f"the energy search exceeded its work budget of {ENERGY_BUDGET:g} s (extreme parameters make the "
+                "level sets hard to search)")
     if not math.isfinite(estimate):
         return "the local search finds dV/dt >= 0 on every level set tried (up to 1e8)"
     tried = []
     for raise_ in RAISES:
+        if time.perf_counter() > deadline:
+            tried.append(f"stopped: the work budget of {ENERGY_BUDGET:g} s")
+            break
         level = raise_ * estimate
         if contain_x0:
             level = max(level, 1.01 * v0)
