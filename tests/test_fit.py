@@ -144,3 +144,22 @@ def test_a_fit_whose_simulation_hits_the_budget_is_kept(monkeypatch) -> None:
     rec = synthetic_recording(true_network("fsc"), T=40.0, seed=2)
     res = fit_recording(rec, settings=FitSettings())
     assert res.fitted is None and "could not be simulated" in res.fitted_note and res.network is not None
+
+
+def test_the_fit_says_whether_the_model_explains_the_recording() -> None:
+    """Issue 28.6: a recording from the model is explained (white residuals, rho_g and rho_k
+    reproduced); chirped rhythms whose amplitude drifts, which no HKB network makes, are not,
+    with the numbers."""
+    from hkbproof.data.recordings import from_samples
+
+    res = fit_recording(synthetic_recording(true_network("psc"), T=90.0, seed=1))
+    d = res.diagnostics
+    assert d.explains and d.verdict.startswith("the model explains") and "estimate" in d.verdict
+    assert sum(p > 0.01 for p in d.ljung_box_p) > len(d.ljung_box_p) / 2
+    assert res.to_dict()["diagnostics"]["status"] == "estimate"
+    t = np.arange(0, 90, 0.01)
+    rng = np.random.default_rng(0)
+    x = np.column_stack([np.sin(2 * np.pi * (0.3 + 0.002 * k) * t + 0.004 * t**2 * (1 + 0.3 * k) + k)
+                         * (1 + 0.5 * np.sin(0.05 * t)) + 0.02 * rng.standard_normal(t.size) for k in range(5)])
+    bad = fit_recording(from_samples(t, x, tuple("abcde"))).diagnostics
+    assert not bad.explains and "not white" in bad.verdict and all(p < 0.01 for p in bad.ljung_box_p)

@@ -34,6 +34,7 @@ from hkbproof.data import preprocess
 from hkbproof.data.recordings import Recording
 from hkbproof.errors import InputError, SimulationDiverged, WorkBudgetExceeded
 from hkbproof.fit import protocols as fp
+from hkbproof.fit.diagnostics import Diagnostics, diagnose
 from hkbproof.model.couplings import COUPLING_KINDS, COUPLINGS, Coupling
 from hkbproof.model.network import PARAMETER_NAMES, Network
 from hkbproof.simulation.experiment import MetricSettings, SimulationResult, run_simulation
@@ -150,6 +151,7 @@ class FitResult:
     network: Network
     measured: SyncMetrics
     fitted: SimulationResult | None
+    diagnostics: Diagnostics
     fitted_note: str = ""
 
     @property
@@ -178,6 +180,7 @@ class FitResult:
             "coupling": {"kind": self.chosen, **{k: e.value for k, e in res.strengths.items()}},
             "chosen_by": "cross-validation" if self.settings.coupling == "auto" else "--coupling",
             "indistinguishable_from_chosen": list(self.indistinguishable),
+            "diagnostics": self.diagnostics.to_dict(),
             "nodes": [n.to_dict() for n in res.nodes],
             "protocols": [p.to_dict() for p in self.protocols],
             "measured": {"rho_g_mean": self.measured.rho_g_mean, "rho_g_std": self.measured.rho_g_std,
@@ -290,7 +293,12 @@ def fit_recording(recording: Recording, *, adjacency: np.ndarray | None = None, 
             note = f"the fitted network diverges: {exc}"
         except WorkBudgetExceeded as exc:  # the fit stands; only its simulation could not be made
             note = f"the fitted network could not be simulated: {exc}"
-    return FitResult(recording=rec, adjacency=a, graph_source=graph_source or "complete graph", settings=settings,
+    best = next(p for p in protocols if p.kind == chosen.kind)
+    diag = diagnose(rec.names, best.fit.residuals, der.samples, rho_g=measured.rho_g_mean, rho_k=measured.rho_k,
+                    model_rho_g=None if fitted is None else fitted.metrics.rho_g_mean,
+                    model_rho_k=None if fitted is None else fitted.metrics.rho_k)
+    return FitResult(diagnostics=diag, recording=rec, adjacency=a, graph_source=graph_source or "complete graph",
+                     settings=settings,
                      window=der.window, frequencies=freqs, protocols=protocols, chosen=chosen.kind,
                      indistinguishable=fp.indistinguishable(fits, chosen), network=network,
                      measured=measured, fitted=fitted, fitted_note=note)

@@ -160,6 +160,15 @@ def fit_document(res: FitResult, figs: Mapping[str, str], extra: Sequence[Block]
                 "fit_rho_g": "Group synchronization $\\rho_g(t)$ measured and of the fitted network",
                 "fit_cv": "Cross-validation error per protocol (bars: mean; dots: held-out blocks)"}
     blocks += [Figure(figs[k], v) for k, v in captions.items() if k in figs]
+    dg = res.diagnostics
+    blocks += [Heading("Does the model explain the recording?"),
+               Paragraph(dg.verdict[0].upper() + dg.verdict[1:] + "."),
+               Table(("person", "Ljung-Box p of the residual", "rho_k recording", "rho_k fitted network"), tuple(
+                   (n, f"{p:.3g}", f"{r:.3f}", "–" if dg.rho_k_model is None else f"{dg.rho_k_model[k]:.3f}")
+                   for k, (n, p, r) in enumerate(zip(dg.names, dg.ljung_box_p, dg.rho_k_recording, strict=True))),
+                   caption="Whiteness of each person's acceleration residual under the chosen protocol (sampled once "
+                           "per derivative window, 10 lags), and the group's synchronization in the fitted network "
+                           "against the recording's")]
     blocks.append(Heading("Certificates for the fitted network"))
     blocks += list(extra) or [Paragraph("Not computed by `fit`. The fitted network is an ordinary graph.json: run "
                                         "`hkbproof quad DIR/fitted.json` (and `bounds`, `contraction`) on it.")]
