@@ -21,7 +21,7 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 from hkbproof.io import write_atomic
-from hkbproof.soundness.campaign import Case, Summary, bounds_case, contraction_case, quad_case
+from hkbproof.soundness.campaign import Case, Summary, bounds_case, contraction_case, exact_case, quad_case
 
 SEED = 1_000_000
 
@@ -62,7 +62,8 @@ def main() -> None:
                             cwd=Path(__file__).parent).stdout.strip() or "unknown"
     t0 = time.perf_counter()
     with ProcessPoolExecutor(os.cpu_count() or 1) as pool:
-        cases = _run(pool, quad_case, range(SEED, SEED + args.quad), "quad", chunksize=4)
+        cases = [exact_case(g) for g in (0.0, -0.3)]  # the exact constructions (soundness.exact)
+        cases += _run(pool, quad_case, range(SEED, SEED + args.quad), "quad", chunksize=4)
         cases += _run(pool, contraction_case, range(SEED + 10**6, SEED + 10**6 + args.contraction), "contraction")
         cases += _run(pool, bounds_case, range(SEED + 2 * 10**6, SEED + 2 * 10**6 + args.bounds), "bounds")
     seconds = time.perf_counter() - t0

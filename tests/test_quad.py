@@ -27,6 +27,7 @@ from hkbproof.quad.recheck import check_certificate, verified_spectrum
 from hkbproof.quad.splits import Split, paper_split, split_from_dict, zero_split
 from hkbproof.quad.theorem import certify_quad
 from hkbproof.simulation.integrate import eta_tail_max, simulate, trajectory_bounds
+from hkbproof.soundness.exact import linear_eta, ulp_network
 from hkbproof.verified.intervals import arb
 
 DATA = Path(__file__).parent / "data"
@@ -301,17 +302,6 @@ def test_printed_ranges_lie_inside_the_proven_ones(lo: float, hi: float, text: s
 
 # ---------------------------------------------------------------- round three: nothing in a proof is a float
 
-def _ulp_network(gamma: float, c: float = 1.0) -> Network:
-    """Linear nodes (alpha = beta = 0) whose omega differ in the last bits, from a synchronised
-    x0: every disagreement comes from omega_i^2 - omega~^2, a few times 1e-17."""
-    omega = np.full(6, 0.3)
-    for k, steps in enumerate((0, 2, 0, 1, 0, 0)):
-        for _ in range(steps):
-            omega[k] = np.nextafter(omega[k], 1.0)
-    return Network(adjacency=graphs.complete_graph(6), alpha=np.zeros(6), beta=np.zeros(6), gamma=np.full(6, gamma),
-                   omega=omega, x0=np.tile([1.0, 0.0], (6, 1)), coupling=FullState(c=c))
-
-
 def _exact_sup_g(net: Network, split: Split, box: Box) -> list[Fraction]:
     """sup_box of the triangle bound on ||g_i|| for a linear split, in exact rational arithmetic."""
     (a11, a12), (a21, a22) = ((Fraction(x) for x in row) for row in split.A)
@@ -321,31 +311,6 @@ def _exact_sup_g(net: Network, split: Split, box: Box) -> list[Fraction]:
             for al, be, ga, om in zip(net.alpha, net.beta, net.gamma, net.omega, strict=True)]
 
 
-def _exact_eta(net: Network, times: list[float]) -> list[float]:
-    """eta(t) of the linear network (x' = K x, K exact from the floats) by 50-digit matrix exponentials."""
-    import mpmath as mp
-
-    n = net.N
-    lap = np.diag(net.adjacency.sum(axis=1)) - net.adjacency
-    counts = [int(k) for k in net.neighbour_counts]
-    with mp.workdps(50):
-        K = mp.zeros(2 * n, 2 * n)
-        for i in range(n):
-            K[2 * i, 2 * i + 1] = 1
-            K[2 * i + 1, 2 * i] = -mp.mpf(float(net.omega[i])) ** 2
-            K[2 * i + 1, 2 * i + 1] = mp.mpf(float(net.gamma[i]))
-            for j in range(n):
-                for k in range(2):
-                    K[2 * i + k, 2 * j + k] -= mp.mpf(net.coupling.c) * mp.mpf(float(lap[i, j])) / counts[i]
-        x0 = mp.matrix([mp.mpf(float(v)) for v in net.x0.ravel()])
-        out = []
-        for t in times:
-            x = mp.expm(K * mp.mpf(t)) * x0
-            mean = [sum(x[2 * i + k] for i in range(n)) / n for k in range(2)]
-            out.append(float(mp.sqrt(sum((x[2 * i + k] - mean[k]) ** 2 for i in range(n) for k in range(2)))))
-    return out
-
-
 @pytest.mark.parametrize("gamma", [0.0, -0.3], ids=["undamped", "damped"])
 def test_ulp_different_omegas_get_m_from_exact_arithmetic_and_a_sound_epsilon(gamma: float) -> None:
     """Issue 28.1: M_i was |omega_i^2 + a21| p_M in floats, 0 for nodes whose omega_i^2 rounds to
@@ -353,14 +318,14 @@ def test_ulp_different_omegas_get_m_from_exact_arithmetic_and_a_sound_epsilon(ga
     exact supremum (rational arithmetic here), and the exact solution stays below eps."""
     from hkbproof.quad.splits import averaged_linear_split
 
-    net = _ulp_network(gamma)
+    net = ulp_network(gamma)
     split, box = averaged_linear_split(net), Box(x1_max=1.5, x2_max=1.5)
     r = certify_quad(net, box=box, split=split)
     assert r.status == "conditional" and r.certificate is not None and r.check.ok
     exact = _exact_sup_g(net, split, box)
     assert min(exact) > 0  # no node is exactly the split's: every M_i must be positive
     assert all(Fraction(float(m)) >= e for m, e in zip(r.certificate.M, exact, strict=True))
-    eta = _exact_eta(net, [0.5, 2.0, 6.0, 12.0, 30.0])
+    eta = linear_eta(net, [0.5, 2.0, 6.0, 12.0, 30.0])
     bound = r.certificate.eta_bound(np.array([0.5, 2.0, 6.0, 12.0, 30.0]), net.x0, net.neighbour_counts.astype(float))
     assert max(eta) > 0 and all(e <= b for e, b in zip(eta, bound, strict=True))
     # a claimed M below the exact supremum is refused by the re-check (one node set to its float value)

@@ -39,3 +39,4 @@ def test_the_campaign_certifies_enough_to_mean_something(summary) -> None:
     assert counts["bounds_cases"] == 3 and counts["bounds_proven"] >= 2
     assert counts["bounds_proven"] + counts["bounds_strip_only"] == 3
     assert counts["bounds_runs_checked"] >= 6
+    assert counts["exact_cases"] == 2 and counts["worst_exact_eta_over_bound"] <= 1.0  # the ulp constructions

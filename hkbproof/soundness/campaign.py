@@ -263,11 +263,36 @@ class Summary:
                 "bounds_strip_only": sum(c.status == "strip" for c in bounds),
                 "bounds_runs_checked": sum(c.runs_checked for c in bounds),
                 "worst_level_ratio": max((c.worst_ratio for c in bounds if c.runs_checked), default=None),
+                "exact_cases": sum(c.kind == "exact" for c in self.cases),
+                "worst_exact_eta_over_bound": max((c.worst_ratio for c in self.cases if c.kind == "exact"),
+                                                  default=None),
                 "violations": sum(c.violation for c in self.cases)}
 
 
+EXACT_TIMES = (0.5, 2.0, 6.0, 12.0, 30.0)
+
+
+def exact_case(gamma: float) -> Case:
+    """The ulp construction (`soundness.exact.ulp_network`): certified on a given box, its
+    transient bound against the exact solution (50-digit matrix exponentials) at EXACT_TIMES."""
+    from hkbproof.quad.splits import averaged_linear_split
+    from hkbproof.soundness.exact import linear_eta, ulp_network
+
+    net = ulp_network(gamma)
+    r = certify_quad(net, box=Box(x1_max=1.5, x2_max=1.5), split=averaged_linear_split(net))
+    if r.certificate is None or r.check is None or not r.check.ok:
+        return Case(seed=-1, kind="exact", N=net.N, detail=f"{net.name}: {r.reason}", status=r.status)
+    eta = np.array(linear_eta(net, EXACT_TIMES), dtype=float)
+    bound = r.certificate.eta_bound(np.array(EXACT_TIMES), net.x0, net.neighbour_counts.astype(float))
+    worst = float(np.max(eta / bound))
+    return Case(seed=-1, kind="exact", N=net.N, detail=net.name, status=r.status, runs_checked=1,
+                worst_ratio=worst, violation=worst > 1.0)
+
+
 def run_campaign(n_quad: int, n_contraction: int, n_bounds: int = 0, seed: int = 0) -> Summary:
-    cases = [quad_case(seed + k) for k in range(n_quad)]
+    """Random QUAD, contraction and bounds cases from `seed`, and the exact constructions."""
+    cases = [exact_case(g) for g in (0.0, -0.3)]
+    cases += [quad_case(seed + k) for k in range(n_quad)]
     cases += [contraction_case(seed + 100_000 + k) for k in range(n_contraction)]
     cases += [bounds_case(seed + 200_000 + k) for k in range(n_bounds)]
     return Summary(cases=tuple(cases))
