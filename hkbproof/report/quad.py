@@ -320,11 +320,9 @@ def _graph(study: QuadStudy) -> list[Block]:
 
 def _question(study: QuadStudy) -> list[Block]:
     """An uncoupled network: the threshold question, fsc above and the other rays here."""
-    if study.question is None:
-        return []
     rows = tuple((f"{o.coupling['kind']} along {', '.join(f'{k} : {v:g}' for k, v in o.ray.items())}", o.ranges,
                   o.status, f"{o.box['p_M']:.4g}, {o.box['v_M']:.4g} ({o.box['source']})") for o in study.others)
-    return [Heading("How strong must the coupling be?"), Paragraph(study.question + "."),
+    return [] if not study.question else [Heading("How strong must the coupling be?"), Paragraph(study.question + "."),
             Table(("coupling, its ray", "certified scales on the box", "status at the paper's strength", "box"), rows,
                   caption="The psc and hkb rays in the paper's directions (strengths 0.15, HKB a = b = −1), each on "
                           "the box chosen at the paper's example strength")]
