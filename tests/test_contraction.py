@@ -254,3 +254,20 @@ def test_inaccurate_solver_answers_count_as_infeasible_and_are_reported(monkeypa
     monkeypatch.setattr(cp.Problem, "solve", inaccurate)
     th = thresholds.certify_threshold("2-diag", _aj(PAPER6), Box(x1_max=2.0, x2_max=1.5))
     assert th.c_min is None and th.solver_statuses and th.solver_statuses[0].startswith("optimal_inaccurate ×")
+
+
+def test_the_error_bounds_norm_constants_are_rounded_up_even_for_ill_conditioned_p():
+    """Issue 28 audit: C = 1 / sqrt(lambda_min(P)) came from a float eigvalsh, whose relative
+    error is about u cond P; now from the 2 x 2 closed form in arb, checked at 50 digits."""
+    import mpmath as mp
+
+    from hkbproof.contraction.errorbound import norm_constants
+
+    for cond in (1.0, 1e6, 1e12):
+        P = np.array([[1.0, 0.3], [0.3, 0.09 + 1.0 / cond]])
+        e2, C = norm_constants("2-full", P)
+        with mp.workdps(50):
+            p11, p12, p22 = (mp.mpf(float(v)) for v in (P[0, 0], P[0, 1], P[1, 1]))
+            lam = (p11 + p22 - mp.sqrt((p11 - p22) ** 2 + 4 * p12**2)) / 2
+            assert mp.mpf(C) >= 1 / mp.sqrt(lam) and mp.mpf(e2) >= mp.sqrt(p22)
+    assert norm_constants("inf-diag", 0.5)[1] >= float(np.sqrt(5.0))

@@ -49,12 +49,16 @@ def mismatch_bounds(node_params: dict[str, np.ndarray], box: Box, n: int = 48) -
 
 
 def norm_constants(norm: Norm, weight: Any) -> tuple[float, float]:
-    """(|e2| in the norm, C with |v|_2 <= C |v|): d_i only has a second component."""
+    """(|e2| in the norm, C with |v|_2 <= C |v|): d_i only has a second component.  Both are
+    computed in arb and rounded up (C = 1 / sqrt(lambda_min(P)) from the 2 x 2 closed form: a
+    float eigvalsh has relative error about u cond P)."""
     if norm == "inf-diag":
-        r = float(weight)
-        return 1.0, float(np.sqrt(1.0 + 1.0 / r**2))
+        r = arb(float(weight))
+        return 1.0, upper((1 + 1 / (r * r)).sqrt())
     P = np.asarray(weight, dtype=float)
-    return float(np.sqrt(P[1, 1])), float(1.0 / np.sqrt(np.linalg.eigvalsh(P)[0]))
+    p11, p12, p22 = arb(float(P[0, 0])), arb(float((P[0, 1] + P[1, 0]) / 2)), arb(float(P[1, 1]))
+    lam_min = (p11 + p22 - ((p11 - p22) ** 2 + 4 * p12 * p12).sqrt()) / 2
+    return upper(p22.sqrt()), upper(1 / lam_min.sqrt())
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
