@@ -186,6 +186,9 @@ def prove_positive_definite(a: np.ndarray, *, entry_error: np.ndarray | float = 
     err = np.broadcast_to(np.asarray(entry_error, dtype=float), a.shape) + np.abs(a - a.T) / 2
     a = 0.5 * (a + a.T)
     err = err + UNIT_ROUNDOFF * np.abs(a)
+    # the three roundings of forming err (non-negative terms, each at most u of the result) are
+    # covered by (1 + 8u) and the rounding of that product
+    err = err * (1 + 8 * UNIT_ROUNDOFF)
     gamma = arb((n + 1) * UNIT_ROUNDOFF) / (1 - arb((n + 1) * UNIT_ROUNDOFF))
     e_norm = _frobenius(err)
     lam_guess = float(sla.eigh(a, eigvals_only=True, subset_by_index=[0, 0])[0])
