@@ -58,6 +58,7 @@ from hkbproof.quad.paper_formulas import paper_epsilon, paper_m_bar, paper_note
 from hkbproof.quad.records import DEFAULT_SCAN, QuadCertificate, QuadResult, Threshold
 from hkbproof.quad.search import certificate_at, find_threshold, obstructed, setting
 from hkbproof.quad.splits import Split, default_split
+from hkbproof.simulation.integrate import eta_of
 from hkbproof.status import Hypothesis, Source, status_of
 
 
@@ -89,7 +90,7 @@ def _bound_contradicted(network: Network, cert: QuadCertificate,
     contradicts is not claimed, whatever its re-check said."""
     counts = network.neighbour_counts.astype(float)
     for t, x in runs:
-        eta = np.sqrt(((x - x.mean(axis=1, keepdims=True)) ** 2).sum(axis=(1, 2)))
+        eta = eta_of(x)
         bound = cert.eta_bound(t, x[0], counts)
         tol = RUN_TOLERANCE * max(1.0, float(np.abs(x).max()))
         over = np.flatnonzero(eta > bound + tol)

@@ -131,10 +131,15 @@ def average_trajectory(traj: Trajectory) -> np.ndarray:
     return traj.x.mean(axis=1)
 
 
-def eta(traj: Trajectory) -> np.ndarray:
-    """eta(t) = ||e(t)||_2 with e_i = x_i - x_bar (eq. gbseqdef), shape (M,)."""
-    e = traj.x - traj.x.mean(axis=1, keepdims=True)
+def eta_of(x: np.ndarray) -> np.ndarray:
+    """eta(t) = ||e(t)||_2 with e_i = x_i - x_bar (eq. gbseqdef) for states x (M, N, 2), shape (M,)."""
+    e = x - x.mean(axis=1, keepdims=True)
     return np.sqrt((e**2).sum(axis=(1, 2)))
+
+
+def eta(traj: Trajectory) -> np.ndarray:
+    """eta(t) of a trajectory (`eta_of` its states)."""
+    return eta_of(traj.x)
 
 
 def eta_tail_max(traj: Trajectory) -> float:

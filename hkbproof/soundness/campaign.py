@@ -34,7 +34,7 @@ from hkbproof.model.couplings import Coupling, FullState, HKBCoupling, PartialSt
 from hkbproof.model.network import Box, Entrainment, Network
 from hkbproof.quad.splits import Split
 from hkbproof.quad.theorem import certify_quad
-from hkbproof.simulation.integrate import simulate, trajectory_bounds
+from hkbproof.simulation.integrate import eta_of, simulate, trajectory_bounds
 
 T_RUN = 40.0  # the transient bound is checked at every t, so a short run tests it fully
 MAX_SCALE = 30.0  # stronger couplings make stiff runs; such cases count as skipped
@@ -144,7 +144,7 @@ def quad_case(seed: int) -> Case:
             left += 1
             continue
         checked += 1
-        e = np.sqrt(((x - x.mean(axis=1, keepdims=True)) ** 2).sum(axis=(1, 2)))
+        e = eta_of(x)
         bound = r.certificate.eta_bound(t, x0, net_s.neighbour_counts.astype(float))
         worst = max(worst, float(np.max(e / bound)))
     return Case(seed=seed, kind=kind, N=n, detail=detail, status=r.status, runs_checked=checked, runs_left_box=left,
