@@ -30,6 +30,7 @@ from hkbproof.model.network import PARAMETER_NAMES, Entrainment, Network, NodeId
 PRESETS = ("paper-6", "paper-5")
 NODE_KEYS = frozenset({"id", *PARAMETER_NAMES, "x0"})
 EDGE_KEYS = frozenset({"source", "target", "weight"})
+ENTRAINMENT_KEYS = ("amplitude", "frequency", "phase")
 GRAPH_KEYS = frozenset({"name", "description", "coupling", "entrainment", "T"})
 NODE_LINK_KEYS = frozenset({"directed", "multigraph", "graph", "nodes", "edges", "links", "name", "description"})
 ADJACENCY_KEYS = frozenset({"adjacency", "nodes", "graph", "name", "description"})
@@ -209,9 +210,10 @@ def network_from_dict(data: Any, where: str = "graph") -> Network:
     ent = graph.get("entrainment")
     entrainment = None
     if ent is not None:
-        if not isinstance(ent, dict) or set(ent) != {"amplitude", "frequency"}:
-            raise InputError(f"{where}: entrainment must be {{\"amplitude\": A, \"frequency\": w}}")
-        entrainment = Entrainment(amplitude=ent["amplitude"], frequency=ent["frequency"])
+        if not isinstance(ent, dict) or not {"amplitude", "frequency"} <= set(ent) <= {*ENTRAINMENT_KEYS}:
+            raise InputError(f"{where}: entrainment must be {{\"amplitude\": A, \"frequency\": w}} (and "
+                             "optionally \"phase\": phi, in rad)")
+        entrainment = Entrainment(amplitude=ent["amplitude"], frequency=ent["frequency"], phase=ent.get("phase", 0.0))
     name = data.get("name", graph.get("name", ""))
     if not isinstance(name, str):
         raise InputError(f"{where}: 'name' must be a string")

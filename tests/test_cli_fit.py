@@ -10,6 +10,8 @@ import pytest
 from conftest import assert_one_line_error
 from hkbproof.fit.synthetic import csv_text, person_names, synthetic_samples, true_network
 from hkbproof.io import load_network
+from hkbproof.model.couplings import NoCoupling
+from hkbproof.model.network import Entrainment
 
 
 @pytest.fixture(scope="module")
@@ -34,8 +36,9 @@ def test_fit_json_contract_then_quad_runs_on_the_fitted_network(run_cli, recordi
         for key in ("alpha", "beta", "gamma", "omega"):
             assert isinstance(node[key], float) and key in node["stderr"]
             assert isinstance(node["identifiable"][key], bool)
-    assert [p["kind"] for p in d["protocols"]] == ["nc", "fsc", "psc", "hkb"]
-    strengths = {"nc": set(), "fsc": {"c"}, "psc": {"c1", "c2"}, "hkb": {"a", "b", "c"}}
+    assert [p["kind"] for p in d["protocols"]] == ["nc", "fsc", "psc", "hkb", "entrained"]
+    strengths = {"nc": set(), "fsc": {"c"}, "psc": {"c1", "c2"}, "hkb": {"a", "b", "c"},
+                 "entrained": {"amplitude", "frequency", "phase"}}
     for p in d["protocols"]:
         assert p["cv_error"] > 0 and strengths[p["kind"]] <= set(p)
     for side in ("measured", "fitted"):
@@ -67,6 +70,26 @@ def test_fit_markdown_names_the_choice_and_certifies_the_fitted_network(run_cli,
     skipped = run_cli("fit", str(recording), "--resample", "100", "--coupling", "hkb", "--no-certify",
                       "--format", "json")
     assert skipped.returncode == 0 and skipped.json()["certificate"] is None
+
+
+def test_an_uncoupled_fit_answers_how_strong_a_coupling_must_be(run_cli, tmp_path):
+    """A fitted network without coupling (people following a metronome) still gets its QUAD
+    answer: the threshold question, as `hkbproof quad` gives it for a file without coupling
+    (this ended in a traceback: the fitted run was passed as a run of the fsc study)."""
+    net = load_network("paper-6").replace(coupling=NoCoupling(), entrainment=Entrainment(amplitude=3.0, frequency=5.5))
+    t, x = synthetic_samples(net, T=40.0, noise=0.02, jitter=0.0, seed=4)
+    path = tmp_path / "metronome.csv"
+    path.write_text(csv_text(t, x, person_names(net)))
+    res = run_cli("fit", str(path), "--bounds", "4,3", "--format", "json", "--out", str(tmp_path / "out"))
+    assert res.returncode == 0, res.stderr
+    d = res.json()
+    assert d["coupling"]["kind"] == "entrained" and d["network"]["graph"]["coupling"] == {"kind": "nc"}
+    assert d["network"]["graph"]["entrainment"]["frequency"] == pytest.approx(5.5, rel=1e-3)
+    cert = d["certificate"]
+    assert cert["coupling"]["kind"] == "fsc" and "how strong" in cert["threshold_question"]
+    assert [o["coupling"]["kind"] for o in cert["other_couplings"]] == ["psc", "hkb"]
+    fitted = load_network(tmp_path / "out" / "fitted.json")
+    assert fitted.entrainment == Entrainment(**d["network"]["graph"]["entrainment"])
 
 
 def test_jittered_times_without_resampling_name_the_step_and_the_option(run_cli, recording):

@@ -9,7 +9,9 @@ import pytest
 from hkbproof import InputError, PartialState
 from hkbproof.fit.estimate import FitSettings, fit_recording
 from hkbproof.fit.synthetic import synthetic_recording, true_network
-from hkbproof.io import network_from_dict
+from hkbproof.io import load_network, network_from_dict
+from hkbproof.model.couplings import NoCoupling
+from hkbproof.model.network import Entrainment
 from hkbproof.simulation.experiment import MetricSettings
 
 REQUIRED = {"T": 120.0, "rate": 100.0, "noise": 0.02, "jitter": 1e-3}
@@ -41,6 +43,29 @@ def test_known_networks_are_recovered(fitted, kind):
         assert est.value == pytest.approx(true_strengths[name], rel=0.2), name
     assert res.fitted is not None
     assert abs(res.fitted.metrics.rho_g_mean - res.measured.rho_g_mean) < 0.05
+
+
+@pytest.mark.parametrize("preset, phase", [("paper-5", 0.0), ("paper-6", 0.7)])
+def test_people_following_a_metronome_are_fitted_as_entrained_not_coupled(preset, phase):
+    """The classic confound (issue 28, item 5): uncoupled people driven by one metronome
+    (amplitude 3, 5.5 rad/s) move together.  The drive explains it: "entrained" is chosen, its
+    amplitude, frequency and phase are recovered, and the fitted network has no coupling.  On
+    paper-5 the people move about 30 times slower than the drive, so the first window filters
+    the drive out and the fit is made again with the drive's period (`window_note`)."""
+    truth = load_network(preset).replace(coupling=NoCoupling(),
+                                         entrainment=Entrainment(amplitude=3.0, frequency=5.5, phase=phase))
+    res = fit_recording(synthetic_recording(truth, T=60.0, seed=2), settings=FitSettings(simulate=False))
+    assert res.chosen == "entrained" and res.indistinguishable == ()
+    s = res.result.strengths
+    assert s["amplitude"].value == pytest.approx(3.0, rel=0.05) and s["amplitude"].identifiable
+    assert s["frequency"].value == pytest.approx(5.5, rel=1e-3) and s["frequency"].identifiable
+    assert s["phase"].value == pytest.approx(phase, abs=0.1)
+    assert res.network.coupling == NoCoupling() and res.network.entrainment == res.result.fit.entrainment
+    assert bool(res.window_note) == (preset == "paper-5")
+    couplings = [p for p in res.protocols if p.kind in ("fsc", "psc", "hkb")]
+    assert min(p.fit.cv_error for p in couplings) > 1.1 * res.result.fit.cv_error
+    again = network_from_dict(res.network_dict())
+    assert again.entrainment == res.network.entrainment
 
 
 def test_hkb_is_identified_up_to_its_normalisation(fitted):

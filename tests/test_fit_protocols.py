@@ -8,6 +8,7 @@ import pytest
 
 from hkbproof import FullState, HKBCoupling, Network, NoCoupling, PartialState
 from hkbproof.fit import protocols as fp
+from hkbproof.fit.selection import choose
 from hkbproof.model.graphs import random_weighted_graph
 from hkbproof.model.network import node_field, vector_field
 
@@ -60,8 +61,8 @@ def test_fsc_design_recovers_the_hidden_velocity_exactly():
     # position derivatives as a recording would give them: x1' from the field, x1'' by the chain rule
     eps = 1e-6
     x1dd = (_field(net, x + eps * dx)[..., 0] - _field(net, x - eps * dx)[..., 0]) / (2 * eps)
-    data = fp.FitData(p=x[..., 0], v=dx[..., 0], a=x1dd, adjacency=net.adjacency, blocks=np.zeros(40, dtype=int),
-                      folds=np.zeros(40, dtype=int), margin=0)
+    data = fp.FitData(t=np.arange(40.0), p=x[..., 0], v=dx[..., 0], a=x1dd, adjacency=net.adjacency,
+                      blocks=np.zeros(40, dtype=int), folds=np.zeros(40, dtype=int), margin=0)
     d = fp.position_design(FullState, data, 0.6)
     np.testing.assert_allclose(d.x2, x[..., 1], atol=1e-12)
     nodes = np.column_stack([net.alpha, net.beta, net.gamma, net.omega**2])
@@ -94,11 +95,11 @@ def _fake(kind: str, folds: list[float]) -> fp.ProtocolFit:
 
 def test_choice_prefers_fewer_coefficients_unless_clearly_worse():
     nc, psc = _fake("nc", [0.10, 0.11, 0.09, 0.10, 0.10]), _fake("psc", [0.05, 0.05, 0.04, 0.06, 0.05])
-    assert fp.choose([nc, psc]).kind == "psc"
+    assert choose([nc, psc]).kind == "psc"
     tie = _fake("psc", [0.0999, 0.1101, 0.0899, 0.0998, 0.1001])
-    assert fp.choose([nc, tie]).kind == "nc"
+    assert choose([nc, tie]).kind == "nc"
     hkb = _fake("hkb", [0.04, 0.04, 0.03, 0.05, 0.04])
-    assert fp.choose([nc, psc, hkb]).kind == "hkb"
+    assert choose([nc, psc, hkb]).kind == "hkb"
 
 
 class _Scored:
@@ -113,7 +114,7 @@ class _Scored:
 def test_one_block_does_not_decide_the_protocol() -> None:
     """Issue 28.4: the first block carries the start of the record (12.4 against 0.054); the
     mean over blocks chose fsc for a psc network.  The median and a robust paired test do not."""
-    from hkbproof.fit.protocols import choose, indistinguishable
+    from hkbproof.fit.selection import indistinguishable
 
     fsc = _Scored("fsc", [11.0, 0.09, 0.10, 0.095, 0.10], 1)
     psc = _Scored("psc", [12.4, 0.054, 0.050, 0.055, 0.052], 2)

@@ -100,3 +100,23 @@ def test_network_is_frozen_and_arrays_read_only():
         net.alpha = np.ones(5)  # type: ignore[misc]
     with pytest.raises(ValueError):
         net.alpha[0] = 3.0
+
+
+def test_a_drive_with_a_phase_is_simulated_loaded_and_refused_by_the_sweep_kernels():
+    """zeta = A sin(w t + phi) (a fitted drive): the field adds it, graph.json carries phi (and
+    the paper's drive keeps its two keys), and the sweep kernels, which take the paper's
+    A sin(w t), refuse a phase instead of dropping it."""
+    from hkbproof.io import load_network, network_from_dict
+    from hkbproof.sweep.kernels import batch_from_networks
+
+    ent = Entrainment(amplitude=2.0, frequency=3.0, phase=0.5)
+    assert ent.signal(1.0) == pytest.approx(2.0 * np.sin(3.5))
+    net = load_network("paper-6").replace(entrainment=ent)
+    x = np.zeros((6, 2))
+    assert vector_field(net)(1.0, x.ravel()).reshape(6, 2)[:, 1] == pytest.approx(np.full(6, 2.0 * np.sin(3.5)))
+    assert network_from_dict(net.to_dict()).entrainment == ent
+    assert Entrainment(amplitude=1.0, frequency=2.0).to_dict() == {"amplitude": 1.0, "frequency": 2.0}
+    with pytest.raises(InputError, match="a drive with a phase"):
+        batch_from_networks([net])
+    with pytest.raises(InputError, match=r"entrainment\.phase"):
+        Entrainment(amplitude=1.0, frequency=1.0, phase=float("nan"))

@@ -65,14 +65,15 @@ def run(args: argparse.Namespace) -> int:
         from hkbproof.quad.study import quad_study  # cvxpy loads only when a certificate is asked for
 
         try:
-            study = quad_study(res.network, bounds=args.bounds, run=res.fitted.trajectory, extras=False,
-                               scan_points=0)
-            certified = (study.box, study.result)
+            coupled = res.network.coupling.kind != "nc"  # else the study asks how strong a coupling must be
+            study = quad_study(res.network, bounds=args.bounds, run=res.fitted.trajectory if coupled else None,
+                               extras=False, scan_points=0)
+            certified = study
         except (WorkBudgetExceeded, SimulationDiverged) as exc:  # the fit stands without it
             not_certified = f"the certificate was not computed: {exc}"
-    data = {**res.to_dict(), "certificate": None if certified is None else certificate_dict(*certified),
+    data = {**res.to_dict(), "certificate": None if certified is None else certificate_dict(certified),
             "certificate_not_computed": not_certified}
-    extra = (certificate_blocks(*certified) if certified is not None
+    extra = (certificate_blocks(certified) if certified is not None
              else [Paragraph(not_certified[0].upper() + not_certified[1:] + ".")] if not_certified else ())
     return emit(CommandOutput(stem="fit", data=data, build=lambda figs: fit_document(res, figs, extra=extra),
                               figures=fit_figures(res)), args)

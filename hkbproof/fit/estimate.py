@@ -9,12 +9,14 @@ graph, fits every protocol that positions alone can identify (`fit.protocols`):
 * FSC (eq. gsldc) moves the position too: its velocity state is hidden, and its strength c
   is found by profiling (for each c the rest is linear), Gamma = (1, 1);
 * HKB's a, b, c enter only as c a and c b: the fit normalises |a| = 1 and says that a is
-  set by the normalisation, not by the data.
+  set by the normalisation, not by the data;
+* "entrained, uncoupled" (`fit.drive`): no coupling and a common drive A sin(w t + phi)
+  with A, w and phi fitted, so that people who follow one metronome are not called coupled.
 
 Velocity and acceleration come from a Savitzky-Golay filter (`data.preprocess.derivatives`, order
 4, window a quarter of the shortest movement period; the samples within half a window of
 either end, where the filter extrapolates, are not fitted).  The protocol is chosen by
-blocked cross-validation in time (`fit.protocols.choose`); all are reported.
+blocked cross-validation in time (`fit.selection.choose`); all are reported.
 
 A parameter is *identifiable* when its 95 % interval is tighter than +-50 % of its value
 (relative standard error <= 1/4: `RSE_IDENTIFIABLE`); one that is not is reported as such,
@@ -26,6 +28,7 @@ duration and its metrics set beside the measured ones.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -34,14 +37,16 @@ from hkbproof.data import preprocess
 from hkbproof.data.recordings import Recording
 from hkbproof.errors import InputError, SimulationDiverged, WorkBudgetExceeded
 from hkbproof.fit import protocols as fp
+from hkbproof.fit import selection
 from hkbproof.fit.diagnostics import Diagnostics, diagnose
-from hkbproof.model.couplings import COUPLING_KINDS, COUPLINGS, Coupling
+from hkbproof.fit.drive import parameters as drive_parameters
+from hkbproof.model.couplings import COUPLINGS, Coupling
 from hkbproof.model.network import PARAMETER_NAMES, Network
 from hkbproof.simulation.experiment import MetricSettings, SimulationResult, run_simulation
 from hkbproof.simulation.metrics import SyncMetrics, sync_metrics
 
 RSE_IDENTIFIABLE = 0.25
-FIT_KINDS = ("auto", *COUPLING_KINDS)
+FIT_KINDS = ("auto", *fp.PROTOCOL_KINDS)
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -122,8 +127,16 @@ class ProtocolResult:
     def coupling(self) -> Coupling:
         return self.fit.coupling
 
+    def describe(self) -> str:
+        """The coupling, and the drive of the entrained protocol."""
+        ent = self.fit.entrainment
+        if ent is None:
+            return self.coupling.describe()
+        return (f"no coupling; a common drive A sin(w t + phi) with A = {ent.amplitude:.4g}, w = {ent.frequency:.4g} "
+                f"rad/s, phi = {ent.phase:.3g} rad")
+
     def to_dict(self) -> dict[str, Any]:
-        cls = COUPLINGS[self.kind]
+        protocol = self.fit.protocol
         se = np.sqrt(np.maximum(np.diag(self.fit.coupling_cov()), 0))
         return {"kind": self.kind, "cv_error": self.fit.cv_error, "cv_spread": self.fit.cv_spread,
                 "cv_folds": self.fit.cv_folds.tolist(),
@@ -131,8 +144,9 @@ class ProtocolResult:
                 "stderr": {k: e.stderr for k, e in self.strengths.items()},
                 "identifiable": {k: e.identifiable for k, e in self.strengths.items()},
                 "coefficients": {name: {"value": float(v), "stderr": float(s)}
-                                 for name, v, s in zip(cls.coefficients, self.fit.theta, se, strict=True)},
-                "normalisation": cls.normalisation}
+                                 for name, v, s in zip(protocol.coefficients, self.fit.theta, se, strict=True)},
+                "normalisation": protocol.normalisation,
+                "entrainment": None if self.fit.entrainment is None else self.fit.entrainment.to_dict()}
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True, eq=False)
@@ -144,6 +158,7 @@ class FitResult:
     graph_source: str
     settings: FitSettings
     window: float  # s, of the derivatives
+    window_note: str  # why the window is not the default one, if it is not
     frequencies: np.ndarray  # Hz, each person's movement frequency
     protocols: tuple[ProtocolResult, ...]
     chosen: str
@@ -175,7 +190,8 @@ class FitResult:
         return {
             "source": self.recording.source, "recording": self.recording.to_dict(),
             "graph": self.graph_source,
-            "derivatives": {"method": "Savitzky-Golay", "order": self.settings.order, "window": self.window},
+            "derivatives": {"method": "Savitzky-Golay", "order": self.settings.order, "window": self.window,
+                            "window_note": self.window_note},
             "frequencies": self.frequencies.tolist(),
             "coupling": {"kind": self.chosen, **{k: e.value for k, e in res.strengths.items()}},
             "chosen_by": "cross-validation" if self.settings.coupling == "auto" else "--coupling",
@@ -202,36 +218,48 @@ def _data(rec: Recording, adjacency: np.ndarray, der: preprocess.Derivatives, fo
                          f"window of {der.window:g} s and {folds} folds (needs about "
                          f"{(folds + 1) * der.window:g} s)")
     idx = np.arange(m)
-    return fp.FitData(p=der.position[rows], v=der.velocity[rows], a=der.acceleration[rows], adjacency=adjacency,
+    return fp.FitData(t=rec.t[rows] - rec.t[0], p=der.position[rows], v=der.velocity[rows], a=der.acceleration[rows],
+                      adjacency=adjacency,
                       blocks=idx // der.samples, folds=np.minimum(idx * folds // m, folds - 1), margin=der.half)
 
 
 def _strengths(fit: fp.ProtocolFit) -> dict[str, Estimate]:
-    """The coupling's strengths with standard errors by the delta method (numerical
-    Jacobian of `from_coefficients`); strengths set by the normalisation are marked."""
-    cls = COUPLINGS[fit.kind]
+    """The coupling's strengths (or the drive's amplitude, frequency and phase) with standard
+    errors by the delta method (numerical Jacobian of `from_coefficients`, or of
+    `fit.drive.parameters`); strengths set by the normalisation are marked."""
     theta, cov = fit.theta, fit.coupling_cov()
-    base = fit.coupling.strengths()
-    names = list(cls.parameters)
-    if not names:
+    if fit.kind == fp.ENTRAINED:
+        values, se = _delta(drive_parameters, theta, cov)
+        return {name: _estimate(values[name], float(se[k])) for k, name in enumerate(values)}
+    cls = COUPLINGS[fit.kind]
+    if not cls.parameters:
         return {}
-    jac = np.zeros((len(names), theta.size))
-    for j in range(theta.size):
-        h = 1e-6 * max(abs(theta[j]), 1e-3)
-        up, down = theta.copy(), theta.copy()
-        up[j] += h
-        down[j] -= h
-        s_up, s_down = cls.from_coefficients(up).strengths(), cls.from_coefficients(down).strengths()
-        jac[:, j] = [(s_up[n] - s_down[n]) / (2 * h) for n in names]
-    se = np.sqrt(np.maximum(np.diag(jac @ cov @ jac.T), 0))
+    base, se = _delta(lambda th: {n: cls.from_coefficients(th).strengths()[n] for n in cls.parameters}, theta, cov)
     out = {}
-    for k, name in enumerate(names):
+    for k, name in enumerate(base):
         fixed = name in cls.fixed
         note = f"set by the normalisation {cls.normalisation.split(':')[0]}" if fixed else ""
         if name in cls.nonneg and base[name] == 0.0 and theta.size:
             note = "at 0, the bound of its admissible range (the unconstrained fit is not positive)"
         out[name] = _estimate(base[name], None if fixed else float(se[k]), note, fixed=fixed)
     return out
+
+
+def _delta(of: Callable[[np.ndarray], dict[str, float]], theta: np.ndarray,
+           cov: np.ndarray) -> tuple[dict[str, float], np.ndarray]:
+    """(of(theta), the standard errors of its values by the delta method): `of` maps the
+    coefficients to named numbers; its Jacobian by central differences."""
+    base = of(theta)
+    names = list(base)
+    jac = np.zeros((len(names), theta.size))
+    for j in range(theta.size):
+        h = 1e-6 * max(abs(theta[j]), 1e-3)
+        up, down = theta.copy(), theta.copy()
+        up[j] += h
+        down[j] -= h
+        s_up, s_down = of(up), of(down)
+        jac[:, j] = [(s_up[n] - s_down[n]) / (2 * h) for n in names]
+    return base, np.sqrt(np.maximum(np.diag(jac @ cov @ jac.T), 0))
 
 
 def _nodes(fit: fp.ProtocolFit, names: tuple[str, ...], scale: np.ndarray) -> tuple[NodeFit, ...]:
@@ -274,10 +302,16 @@ def fit_recording(recording: Recording, *, adjacency: np.ndarray | None = None, 
         raise InputError(f"graph: {a.shape[0]} nodes for {rec.N} people")
     freqs = preprocess.movement_frequencies(rec.positions, rec.dt)
     window = settings.window or preprocess.savgol_window(freqs, rec.dt, settings.order, settings.period_fraction)
-    der = preprocess.derivatives(rec.positions, rec.dt, window, settings.order)
-    data = _data(rec, a, der, settings.folds)
-    fits = [fp.fit_protocol(kind, data) for kind in COUPLING_KINDS]
-    chosen = fp.choose(fits) if settings.coupling == "auto" else next(f for f in fits if f.kind == settings.coupling)
+    der, data, fits = _fit_all(rec, a, window, settings)
+    drive = _faster_drive(fits, der, rec.dt, settings.order) if settings.window is None else None
+    window_note = ""
+    if drive is not None:  # the derivatives must resolve the drive too: again with its period in the window
+        window = preprocess.savgol_window(np.append(freqs, drive), rec.dt, settings.order, settings.period_fraction)
+        der, data, fits = _fit_all(rec, a, window, settings)
+        window_note = (f"the window is set by the fitted drive's frequency, {drive:.3g} Hz: the first pass's window "
+                       f"passed less than {DRIVE_GAIN:g} of the drive's acceleration")
+    forced = (f for f in fits if f.kind == settings.coupling)
+    chosen = selection.choose(fits) if settings.coupling == "auto" else next(forced)
     protocols = tuple(ProtocolResult(fit=f, strengths=_strengths(f), nodes=_nodes(f, rec.names, data.scale))
                       for f in fits)
     network = _network(rec, a, der, next(p for p in protocols if p.kind == chosen.kind))
@@ -298,10 +332,32 @@ def fit_recording(recording: Recording, *, adjacency: np.ndarray | None = None, 
                     model_rho_g=None if fitted is None else fitted.metrics.rho_g_mean,
                     model_rho_k=None if fitted is None else fitted.metrics.rho_k)
     return FitResult(diagnostics=diag, recording=rec, adjacency=a, graph_source=graph_source or "complete graph",
-                     settings=settings,
-                     window=der.window, frequencies=freqs, protocols=protocols, chosen=chosen.kind,
-                     indistinguishable=fp.indistinguishable(fits, chosen), network=network,
+                     settings=settings, window=der.window, window_note=window_note, frequencies=freqs,
+                     protocols=protocols, chosen=chosen.kind,
+                     indistinguishable=selection.indistinguishable(fits, chosen), network=network,
                      measured=measured, fitted=fitted, fitted_note=note)
+
+
+def _fit_all(rec: Recording, a: np.ndarray, window: float,
+             settings: FitSettings) -> tuple[preprocess.Derivatives, fp.FitData, list[fp.ProtocolFit]]:
+    """The derivatives with this window, the rows, and every protocol fitted to them."""
+    der = preprocess.derivatives(rec.positions, rec.dt, window, settings.order)
+    data = _data(rec, a, der, settings.folds)
+    return der, data, [fp.fit_protocol(kind, data) for kind in fp.PROTOCOL_KINDS]
+
+
+DRIVE_GAIN = 0.95  # the derivatives are made again when they pass less of the fitted drive than this
+
+
+def _faster_drive(fits: list[fp.ProtocolFit], der: preprocess.Derivatives, dt: float, order: int) -> float | None:
+    """The fitted drive's frequency (Hz) when the drive explains the record (`selection.
+    drive_explains`) and the window's acceleration passes less than DRIVE_GAIN of it (a drive
+    faster than the people's movement), else None."""
+    drive = next(f for f in fits if f.kind == fp.ENTRAINED).entrainment
+    assert drive is not None
+    hz = drive.frequency / (2 * np.pi)
+    passed = preprocess.savgol_gain(1.0 / hz, der.window, dt, 2, order)
+    return hz if passed < DRIVE_GAIN and selection.drive_explains(fits) else None
 
 
 def _network(rec: Recording, a: np.ndarray, der: preprocess.Derivatives, res: ProtocolResult) -> Network:
@@ -314,6 +370,6 @@ def _network(rec: Recording, a: np.ndarray, der: preprocess.Derivatives, res: Pr
         gam = res.fit.coupling.gamma()
         assert gam is not None
         v0 = v0 + gam[0, 0] * normalised_laplacian(a) @ p0
-    return Network(adjacency=a, x0=np.column_stack([p0, v0]), coupling=res.coupling,
+    return Network(adjacency=a, x0=np.column_stack([p0, v0]), coupling=res.coupling, entrainment=res.fit.entrainment,
                    name=f"fitted to {rec.source}" if rec.source else "fitted", node_ids=rec.names, alpha=alpha,
                    beta=beta, gamma=gamma, omega=omega)

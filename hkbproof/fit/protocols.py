@@ -17,6 +17,11 @@ x2 = x1' + c (L_N x1), not the derivative of the position.  For a given c the pr
 linear again, so c is found by profiling: the Gaussian profile likelihood
 sum_i log RSS_i(c) is minimised over c (a grid, then bounded Brent).
 
+ENTRAINED ("entrained, uncoupled") is no coupling plus a drive a sin(w t) + b cos(w t) shared
+by every person (`fit.drive`): linear in (a, b) for a given w, and w profiled the same way,
+from the periodogram peak of the NC residual.  It is a candidate so that a common rhythm (a
+metronome) is explained by a drive, not mistaken for coupling.
+
 Standard errors: the residuals of smoothed derivatives are correlated in time, so the
 covariance is the cluster-robust sandwich H^-1 (sum_b s_b s_b^T) H^-1 with time blocks b of
 one derivative window as clusters (for FSC with the profile's c column added by a numerical
@@ -33,18 +38,40 @@ import dataclasses
 import numpy as np
 from scipy.optimize import minimize_scalar
 
+from hkbproof.fit import drive
 from hkbproof.model import graphs
-from hkbproof.model.couplings import COUPLINGS, Coupling
+from hkbproof.model.couplings import COUPLING_KINDS, COUPLINGS, Coupling, NoCoupling
+from hkbproof.model.network import Entrainment
 
 NODE_COEFFICIENTS = ("alpha", "beta", "gamma", "omega^2")
 FSC_C_MAX = 10.0  # profile search range [0, FSC_C_MAX] for the FSC strength
+ENTRAINED = "entrained"
+
+
+@dataclasses.dataclass(frozen=True)
+class Protocol:
+    """What a report says of a candidate: a coupling of `model.couplings`, or ENTRAINED."""
+
+    kind: str
+    short: str
+    label: str
+    coefficients: tuple[str, ...]  # the names of ProtocolFit.theta
+    normalisation: str = ""
+
+
+PROTOCOLS = {**{k: Protocol(k, c.short, c.label, c.coefficients, c.normalisation) for k, c in COUPLINGS.items()},
+             ENTRAINED: Protocol(ENTRAINED, "NC + drive", "entrained, uncoupled (a common drive, no coupling)",
+                                 drive.COEFFICIENTS)}
+PROTOCOL_KINDS = (*COUPLING_KINDS, ENTRAINED)
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True, eq=False)
 class FitData:
-    """The rows the fit uses: smoothed positions, velocities, accelerations (M, N), the graph,
-    the time block of every row (M,) for the sandwich, and the cross-validation folds (M,)."""
+    """The rows the fit uses: their times t (M,) from the record's first sample, smoothed
+    positions, velocities, accelerations (M, N), the graph, the time block of every row (M,)
+    for the sandwich, and the cross-validation folds (M,)."""
 
+    t: np.ndarray
     p: np.ndarray
     v: np.ndarray
     a: np.ndarray
@@ -75,12 +102,17 @@ class ProtocolFit:
 
     kind: str
     coupling: Coupling
-    theta: np.ndarray  # coupling coefficients (k,), named by COUPLINGS[kind].coefficients
+    theta: np.ndarray  # the protocol's coefficients (k,), named by PROTOCOLS[kind].coefficients
     nodes: np.ndarray  # (N, 4): alpha, beta, gamma, omega^2
     cov: np.ndarray  # (4N + k, 4N + k): node blocks first, then the coupling
     residuals: np.ndarray  # (M, N) acceleration residuals
     x2: np.ndarray  # (M, N) the velocity state
     cv_folds: np.ndarray  # (K,)
+    entrainment: Entrainment | None = None  # the drive of ENTRAINED
+
+    @property
+    def protocol(self) -> Protocol:
+        return PROTOCOLS[self.kind]
 
     @property
     def cv_error(self) -> float:
@@ -236,9 +268,48 @@ def _profile(cls: type[Coupling], data: FitData, rows: np.ndarray, near: float |
     return float(best.x) if best.fun <= objective(start) else float(start)
 
 
-def _fit_rows(cls: type[Coupling], data: FitData, rows: np.ndarray,
+def drive_design(data: FitData, w: float) -> Design:
+    """NC with the drive a sin(w t) + b cos(w t) as two shared columns."""
+    d = linear_design(NoCoupling, data)
+    return dataclasses.replace(d, F=drive.features(data.t, w, data.p.shape[1]))
+
+
+def _profile_drive(data: FitData, rows: np.ndarray, near: float | None = None) -> float:
+    """The drive frequency w minimising sum_i log RSS_i(w) (each person's weight fixed by the
+    NC fit), by bounded Brent within `drive.search_interval` of `near` or of the periodogram
+    peak of the NC residual."""
+    nc = linear_design(NoCoupling, data)
+    nodes, theta, weights = fgls(nc, rows)
+    if near is None:
+        near = drive.frequency_guess(data.t[rows], residuals(nc, nodes, theta)[rows])
+
+    def objective(w: float) -> float:
+        d = drive_design(data, w)
+        r = residuals(d, *solve(d, rows, weights))[rows]
+        return float(np.log(np.maximum((r**2).sum(axis=0), 1e-300)).sum())
+
+    lo, hi = drive.search_interval(data.t, near)
+    best = minimize_scalar(objective, bounds=(lo, hi), method="bounded", options={"xatol": 1e-9 * hi})
+    return float(best.x) if best.fun <= objective(near) else near
+
+
+def _shared(kind: str, theta: np.ndarray) -> np.ndarray:
+    """The coefficients that multiply the design's shared columns F."""
+    if kind == ENTRAINED:
+        return theta[:2]
+    return np.zeros(0) if COUPLINGS[kind].moves_position else theta
+
+
+def _fit_rows(kind: str, data: FitData, rows: np.ndarray,
               near: float | None = None) -> tuple[Design, np.ndarray, np.ndarray, np.ndarray]:
-    """(design, nodes, theta, weights) fitted on `rows` (`near`: a strength to profile around)."""
+    """(design, nodes, theta, weights) fitted on `rows` (`near`: a strength or a drive
+    frequency to profile around)."""
+    if kind == ENTRAINED:
+        w = _profile_drive(data, rows, near)
+        d = drive_design(data, w)
+        nodes, theta, weights = fgls(d, rows)
+        return d, nodes, np.append(theta, w), weights
+    cls = COUPLINGS[kind]
     if cls.moves_position:
         c = _profile(cls, data, rows, near)
         d = position_design(cls, data, c)
@@ -258,21 +329,29 @@ def _position_column(cls: type[Coupling], data: FitData, nodes: np.ndarray, c: f
 
 
 def fit_protocol(kind: str, data: FitData) -> ProtocolFit:
-    """Protocol `kind` fitted to every row, with its standard errors and fold errors."""
-    cls = COUPLINGS[kind]
+    """Protocol `kind` (PROTOCOL_KINDS) fitted to every row, with its standard errors and fold errors."""
     every = np.ones(data.p.shape[0], dtype=bool)
-    d, nodes, theta, weights = _fit_rows(cls, data, every)
-    r = residuals(d, nodes, theta if not cls.moves_position else np.zeros(0))
-    cov_design = d
-    if cls.moves_position:
+    d, nodes, theta, weights = _fit_rows(kind, data, every)
+    r = residuals(d, nodes, _shared(kind, theta))
+    cov_design, near, ent = d, None, None
+    coupling: Coupling
+    if kind == ENTRAINED:
+        n = data.p.shape[1]
+        cov_design = dataclasses.replace(d, F=np.concatenate(
+            [d.F, drive.frequency_derivative(data.t, float(theta[2]), float(theta[0]), float(theta[1]), n)], axis=2))
+        near, ent, coupling = float(theta[2]), drive.entrainment(theta), NoCoupling()
+    elif COUPLINGS[kind].moves_position:
+        cls = COUPLINGS[kind]
         cov_design = dataclasses.replace(d, F=_position_column(cls, data, nodes, float(theta[0])))
+        near, coupling = float(theta[0]), cls.from_coefficients(theta)
+    else:
+        coupling = COUPLINGS[kind].from_coefficients(theta)
     cov = sandwich(cov_design, r, weights, data.blocks)
-    near = float(theta[0]) if cls.moves_position else None
-    return ProtocolFit(kind=kind, coupling=cls.from_coefficients(theta), theta=theta, nodes=nodes, cov=cov,
-                       residuals=r, x2=d.x2, cv_folds=cross_validate(cls, data, near))
+    return ProtocolFit(kind=kind, coupling=coupling, theta=theta, nodes=nodes, cov=cov, residuals=r, x2=d.x2,
+                       cv_folds=cross_validate(kind, data, near), entrainment=ent)
 
 
-def cross_validate(cls: type[Coupling], data: FitData, near: float | None = None) -> np.ndarray:
+def cross_validate(kind: str, data: FitData, near: float | None = None) -> np.ndarray:
     """Held-out error of each fold (K,): mean over nodes of MSE_i / var(x1''_i)."""
     m = data.p.shape[0]
     idx = np.arange(m)
@@ -281,13 +360,10 @@ def cross_validate(cls: type[Coupling], data: FitData, near: float | None = None
         test = data.folds == f
         lo, hi = idx[test].min(), idx[test].max()
         train = (idx < lo - data.margin) | (idx > hi + data.margin)
-        d, nodes, theta, _ = _fit_rows(cls, data, train, near)
-        r = residuals(d, nodes, theta if not cls.moves_position else np.zeros(0))
+        d, nodes, theta, _ = _fit_rows(kind, data, train, near)
+        r = residuals(d, nodes, _shared(kind, theta))
         out.append(float(((r[test] ** 2).mean(axis=0) / data.scale).mean()))
     return np.array(out)
-
-
-TIE = 0.01  # cross-validation errors closer than this fraction of the best are ties
 
 
 def robust_sigma(values: np.ndarray) -> float:
@@ -295,30 +371,3 @@ def robust_sigma(values: np.ndarray) -> float:
     blind to one wild value."""
     v = np.asarray(values, dtype=float)
     return float(1.4826 * np.median(np.abs(v - np.median(v))))
-
-
-def _within_noise(f: ProtocolFit, best: ProtocolFit) -> bool:
-    """Is f's held-out error within the folds' noise of best's?  Paired over folds, robustly:
-    the median difference at most its robust standard error, or within TIE of the best."""
-    diff = f.cv_folds - best.cv_folds
-    return bool(np.median(diff) <= max(robust_sigma(diff) / np.sqrt(diff.size), TIE * best.cv_error))
-
-
-def choose(fits: list[ProtocolFit]) -> ProtocolFit:
-    """The protocol with the lowest cross-validation error (median over folds), unless a
-    protocol with fewer coefficients is within the folds' noise of it (`_within_noise`): then
-    the simplest such (the one-standard-error rule, so that noise does not buy coefficients; a
-    coupling fitted at strength 0 ties with NC)."""
-    best = min(fits, key=lambda f: f.cv_error)
-    for f in sorted(fits, key=lambda f: (f.n_coefficients, f.cv_error)):
-        if f.n_coefficients >= best.n_coefficients:
-            break
-        if _within_noise(f, best):
-            return f
-    return best
-
-
-def indistinguishable(fits: list[ProtocolFit], chosen: ProtocolFit) -> tuple[str, ...]:
-    """The other protocols whose held-out error the data cannot tell from the chosen one's
-    (either way within the folds' noise): the recording does not decide between them."""
-    return tuple(f.kind for f in fits if f is not chosen and _within_noise(f, chosen) and _within_noise(chosen, f))

@@ -31,24 +31,28 @@ NodeId = int | str
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class Entrainment:
-    """zeta(t) = amplitude * sin(frequency * t), added to every node's acceleration (eq. hkbExtSig)."""
+    """zeta(t) = amplitude * sin(frequency * t + phase), added to every node's acceleration
+    (eq. hkbExtSig, whose phase is 0; a fitted drive has its own, `fit` on a recording)."""
 
     amplitude: float
     frequency: float
+    phase: float = 0.0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "amplitude", finite_number(self.amplitude, "entrainment.amplitude", nonneg=True))
         object.__setattr__(self, "frequency", finite_number(self.frequency, "entrainment.frequency", positive=True))
+        object.__setattr__(self, "phase", finite_number(self.phase, "entrainment.phase"))
 
     def signal(self, t: np.ndarray | float) -> np.ndarray:
-        return self.amplitude * np.sin(self.frequency * np.asarray(t))
+        return self.amplitude * np.sin(self.frequency * np.asarray(t) + self.phase)
 
-    def phase(self, t: np.ndarray) -> np.ndarray:
-        """Exact phase of the analytic signal of A sin(w t): w t - pi/2."""
-        return self.frequency * np.asarray(t) - np.pi / 2
+    def angle(self, t: np.ndarray) -> np.ndarray:
+        """Exact phase of the analytic signal of A sin(w t + phase): w t + phase - pi/2."""
+        return self.frequency * np.asarray(t) + self.phase - np.pi / 2
 
     def to_dict(self) -> dict[str, float]:
-        return {"amplitude": self.amplitude, "frequency": self.frequency}
+        out = {"amplitude": self.amplitude, "frequency": self.frequency}
+        return out | {"phase": self.phase} if self.phase else out
 
 
 PARAMETER_NAMES = ("alpha", "beta", "gamma", "omega")

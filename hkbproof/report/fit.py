@@ -16,17 +16,16 @@ import numpy as np
 from hkbproof import paper
 from hkbproof.data import preprocess
 from hkbproof.fit.estimate import RSE_IDENTIFIABLE, Estimate, FitResult
-from hkbproof.fit.protocols import TIE
+from hkbproof.fit.protocols import PROTOCOLS
+from hkbproof.fit.selection import TIE
 from hkbproof.fit.synthetic import Recovery
-from hkbproof.model.couplings import COUPLINGS
 from hkbproof.model.network import PARAMETER_NAMES
 from hkbproof.report.boxes import box_blocks
 from hkbproof.report.document import Block, Bullets, Document, Figure, Heading, Paragraph, Table, fmt
 from hkbproof.report.simulation import recording_table
 
 if TYPE_CHECKING:
-    from hkbproof.bounds.boxes import BoxChoice
-    from hkbproof.quad.records import QuadResult
+    from hkbproof.quad.study import QuadStudy
 
 FIT_CONVENTIONS = (
     "Model: eq. networkeq with the node dynamics of eq. hkbInternalDynamics; each coupling normalised by "
@@ -48,7 +47,7 @@ def _est(e: Estimate, digits: int = 3) -> str:
 def _protocol_rows(res: FitResult) -> tuple[tuple[str, ...], ...]:
     rows = []
     for p in res.protocols:
-        cls = COUPLINGS[p.kind]
+        cls = p.fit.protocol
         se = np.sqrt(np.maximum(np.diag(p.fit.coupling_cov()), 0))
         coefs = ", ".join(f"{n} = {v:.4g} ± {s:.2g}" for n, v, s in zip(cls.coefficients, p.fit.theta, se,
                                                                          strict=True)) or "–"
@@ -89,22 +88,23 @@ def _comparison_rows(res: FitResult) -> tuple[tuple[str, ...], ...]:
 def fit_document(res: FitResult, figs: Mapping[str, str], extra: Sequence[Block] = ()) -> Document:
     """The fit report; `extra` blocks go under "Certificates for the fitted network"."""
     rec, chosen = res.recording, res.result
-    cls = COUPLINGS[res.chosen]
+    cls = PROTOCOLS[res.chosen]
     how = ("chosen by blocked cross-validation" if res.settings.coupling == "auto" else "forced by --coupling")
     fitted_rho = "not simulated" if res.fitted is None else f"{res.fitted.metrics.rho_g_mean:.3f}"
     summary = (f"**{cls.label} ({cls.short})**, {how}, on the {res.graph_source}: "
-               f"{chosen.coupling.describe()}. Measured mean $\\rho_g$ = {res.measured.rho_g_mean:.3f}; the fitted "
+               f"{chosen.describe()}. Measured mean $\\rho_g$ = {res.measured.rho_g_mean:.3f}; the fitted "
                f"network, simulated from the record's first state, gives {fitted_rho}."
                + (f" {res.fitted_note}." if res.fitted_note else "")
                + (" The recording does not decide the protocol: its held-out errors cannot tell "
-                  + ", ".join(COUPLINGS[k].short for k in res.indistinguishable) + f" from {cls.short} (within the "
+                  + ", ".join(PROTOCOLS[k].short for k in res.indistinguishable) + f" from {cls.short} (within the "
                   "folds' noise); both are in the JSON." if res.indistinguishable else "")
                + " With `--out DIR` the fitted network is `DIR/fitted.json` (node ids = the column names).")
     der = (f"Savitzky-Golay filter, order {res.settings.order}, window {res.window:.3g} s "
            f"({preprocess.window_samples(res.window, rec.dt, res.settings.order)} samples"
            + (f", {res.settings.period_fraction:.2g} of the shortest movement period" if res.settings.window is None
               else ", --sg-window")
-           + f"); the {res.window / 2:.3g} s at each end, where the filter extrapolates, are not fitted.")
+           + f"); the {res.window / 2:.3g} s at each end, where the filter extrapolates, are not fitted"
+           + (f"; {res.window_note}." if res.window_note else "."))
     filtered = any(h.startswith("band-pass") for h in rec.history)
     blocks: list[Block] = [
         Paragraph(summary),
@@ -208,7 +208,7 @@ def fit_figures(res: FitResult) -> dict[str, Callable[[Path], None]]:
         for k, p in enumerate(res.protocols):
             ax.bar(k, p.fit.cv_error, color="C1" if p.kind == res.chosen else "C0", alpha=0.7)
             ax.plot(np.full(p.fit.cv_folds.size, k), p.fit.cv_folds, "k.", ms=5)
-        ax.set_xticks(range(len(res.protocols)), [COUPLINGS[p.kind].short for p in res.protocols])
+        ax.set_xticks(range(len(res.protocols)), [PROTOCOLS[p.kind].short for p in res.protocols])
         ax.set_ylabel("held-out error (fraction of variance)")
         figures.save(fig, stem)
 
@@ -222,9 +222,9 @@ def identifiability_table(rows: Sequence[Recovery]) -> Table:
         return "–" if x is None else f"{100 * x:.2g} %"
 
     windows = len({r.window_fraction for r in rows}) > 1
-    body = tuple((COUPLINGS[r.kind].short, f"{r.T:.0f}", f"{100 * r.noise:g} %",
+    body = tuple((PROTOCOLS[r.kind].short, f"{r.T:.0f}", f"{100 * r.noise:g} %",
                   *((f"{r.window_fraction:.2g}",) if windows else ()),
-                  COUPLINGS[r.chosen].short + ("" if r.chosen == r.kind else " ✗"), pct(r.omega_error),
+                  PROTOCOLS[r.chosen].short + ("" if r.chosen == r.kind else " ✗"), pct(r.omega_error),
                   pct(r.alpha_error), pct(r.beta_error), pct(r.gamma_error), pct(r.strength_error),
                   str(r.not_identifiable), f"{r.rho_g_measured:.3f}", fmt(r.rho_g_fitted, 3)) for r in rows)
     return Table(("true", "T (s)", "noise", *(("window / period",) if windows else ()), "chosen", "max ω error",
@@ -280,24 +280,32 @@ def identifiability_document(rows: Sequence[Recovery], settings: Identifiability
     ))
 
 
-def certificate_dict(choice: BoxChoice, result: QuadResult) -> dict[str, Any]:
-    """The JSON of the fitted network's QUAD result, with its box as `hkbproof quad` gives it."""
-    out = result.to_dict()
-    out["box"] = {**out["box"], **choice.to_dict()}
+def certificate_dict(study: QuadStudy) -> dict[str, Any]:
+    """The JSON of the fitted network's QUAD result, with its box as `hkbproof quad` gives it
+    (and, for a fitted network without coupling, the threshold question's answer)."""
+    out = study.result.to_dict()
+    out["box"] = {**out["box"], **study.box.to_dict()}
+    if study.question:
+        out |= {"threshold_question": study.question, "other_couplings": [o.to_dict() for o in study.others]}
     return out
 
 
-def certificate_blocks(choice: BoxChoice, result: QuadResult) -> list[Block]:
+def certificate_blocks(study: QuadStudy) -> list[Block]:
     """The fitted network's QUAD result in the words of `hkbproof quad`: the status and why,
-    the certified strengths along the coupling's ray on this box, epsilon, and the box."""
-
+    the certified strengths along the coupling's ray on this box, epsilon, and the box.  A
+    fitted network without coupling gets the answer to how strong one must be."""
+    result = study.result
     coupling = result.coupling.describe()
-    lines = [f"QUAD ({paper.thm('qvflcthm')}) for the fitted network under its fitted coupling, {coupling}: status "
+    head = (f"for the fitted network under its fitted coupling, {coupling}" if not study.question
+            else f"for the fitted network, which has no coupling: {study.question}; under {coupling}")
+    lines = [f"QUAD ({paper.thm('qvflcthm')}) {head}: status "
              f"**{result.status}**" + (f" ({result.reason})" if result.reason else "") + "."]
     if result.reason is None and result.threshold is not None and result.threshold.ranges:
         lines.append(f"On this box the coupling's ray is certified at the scales {result.threshold.text()} "
-                     f"(the fitted strength is scale {result.coupling.scale:.4g}).")
+                     f"(the {'fitted strength' if not study.question else 'strength shown'} is scale "
+                     f"{result.coupling.scale:.4g}).")
     if result.epsilon is not None:
         lines.append(f"Synchronization error bound ε = {fmt(result.epsilon, 4)}.")
+    lines += [f"Along the {o.coupling['kind']} ray: {o.ranges} (status {o.status})." for o in study.others]
     lines.append("`hkbproof quad DIR/fitted.json` gives the full certificate, its re-check and the simulations.")
-    return [Paragraph(" ".join(lines)), *box_blocks(choice)]
+    return [Paragraph(" ".join(lines)), *box_blocks(study.box)]

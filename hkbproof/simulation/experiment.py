@@ -146,7 +146,7 @@ def run_simulation(network: Network, *, T: float = 200.0, dt: float = 0.01, rtol
     settings = settings or MetricSettings()
     traj = simulate(network, T=T, dt=dt, rtol=rtol, atol=atol)
     ent = network.entrainment
-    theta_zeta = ent.phase(traj.t) if ent is not None and ent.amplitude > 0 else None
+    theta_zeta = ent.angle(traj.t) if ent is not None and ent.amplitude > 0 else None
     signals = traj.positions if settings.phase == "position" else traj.x[:, :, 1]
     metrics = _measure(traj.t, signals, settings, theta_zeta)
     return SimulationResult(network=network, trajectory=traj, metrics=metrics, settings=settings,

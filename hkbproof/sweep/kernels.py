@@ -32,7 +32,7 @@ import scipy.sparse as sp
 
 from hkbproof.errors import InputError
 from hkbproof.model.couplings import COUPLINGS
-from hkbproof.model.network import PARAMETER_NAMES, Network
+from hkbproof.model.network import PARAMETER_NAMES, Entrainment, Network
 from hkbproof.simulation.integrate import record_length
 from hkbproof.sweep import unrolled
 from hkbproof.sweep.lanes import LANES, Threaded, _integrate_lanes
@@ -105,6 +105,17 @@ def coefficients(network: Network) -> tuple[str, float, float]:
     return network.coupling.kind, float(c1[0]), float(c2[0])
 
 
+def drive(entrainment: Entrainment | None) -> tuple[float, float]:
+    """(A, w) of zeta = A sin(w t) as the kernels take it (A = 0: none).  A phase is refused:
+    the kernels and the batch's rho_E take the paper's zeta, whose phase is 0."""
+    if entrainment is None:
+        return 0.0, 1.0
+    if entrainment.phase:
+        raise InputError("the sweep kernels take the paper's entrainment A sin(w t); a drive with a phase "
+                         f"({entrainment.phase:g} rad) is simulated by `hkbproof simulate`, not swept")
+    return entrainment.amplitude, entrainment.frequency
+
+
 def batch_from_networks(networks: list[Network]) -> Batch:
     """Stack networks that share a graph and a coupling kind into one Batch."""
     first = networks[0]
@@ -112,14 +123,13 @@ def batch_from_networks(networks: list[Network]) -> Batch:
     coefs = [coefficients(n) for n in networks]
     if len({k for k, _, _ in coefs}) != 1:
         raise InputError("a batch needs one coupling kind for all members")
-    ents = [n.entrainment for n in networks]
+    drives = [drive(n.entrainment) for n in networks]
     return Batch(
         adjacency=adj, kind=coefs[0][0],
         **{p: np.stack([getattr(n, p) for n in networks], axis=-1) for p in PARAMETER_NAMES},
         x0=np.stack([n.x0 for n in networks], axis=-1),
         coef1=np.array([c[1] for c in coefs]), coef2=np.array([c[2] for c in coefs]),
-        amplitude=np.array([0.0 if e is None else e.amplitude for e in ents]),
-        frequency=np.array([1.0 if e is None else e.frequency for e in ents]),
+        amplitude=np.array([a for a, _ in drives]), frequency=np.array([w for _, w in drives]),
     )
 
 

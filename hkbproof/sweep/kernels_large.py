@@ -18,6 +18,7 @@ from hkbproof.sweep.kernels import (
     BatchTrajectory,
     _csr_parts,
     coefficients,
+    drive,
     sample_buffer,
     sample_times,
     steps,
@@ -138,8 +139,7 @@ def integrate_large(network: Network, *, T: float, dt: float = 0.01, sample_ever
     # stage streams these arrays once (16 MB, now 4 MB), and the working set then fits in L3
     unit = bool(np.all(wts == 1.0))
     indices = indices.astype(np.int32) if network.N < 2**31 else indices
-    ent = network.entrainment
-    amp, freq = (0.0, 1.0) if ent is None else (ent.amplitude, ent.frequency)
+    amp, freq = drive(network.entrainment)
     out = sample_buffer((n_samples, network.N, 2), dtype)
     y = np.array(network.x0, dtype=float)
     # numba issue 8578: a cached function that calls a parallel one, loaded from the cache,
