@@ -38,7 +38,7 @@ from hkbproof.data.recordings import Recording
 from hkbproof.errors import InputError, SimulationDiverged, WorkBudgetExceeded
 from hkbproof.fit import protocols as fp
 from hkbproof.fit import selection
-from hkbproof.fit.diagnostics import Diagnostics, diagnose
+from hkbproof.fit.diagnostics import Diagnostics, Linearity, diagnose
 from hkbproof.fit.drive import parameters as drive_parameters
 from hkbproof.model.couplings import COUPLINGS, Coupling
 from hkbproof.model.network import PARAMETER_NAMES, Network
@@ -330,7 +330,8 @@ def fit_recording(recording: Recording, *, adjacency: np.ndarray | None = None, 
     best = next(p for p in protocols if p.kind == chosen.kind)
     diag = diagnose(rec.names, best.fit.residuals, der.samples, rho_g=measured.rho_g_mean, rho_k=measured.rho_k,
                     model_rho_g=None if fitted is None else fitted.metrics.rho_g_mean,
-                    model_rho_k=None if fitted is None else fitted.metrics.rho_k)
+                    model_rho_k=None if fitted is None else fitted.metrics.rho_k,
+                    linearity=_linearity(best.fit, data))
     return FitResult(diagnostics=diag, recording=rec, adjacency=a, graph_source=graph_source or "complete graph",
                      settings=settings, window=der.window, window_note=window_note, frequencies=freqs,
                      protocols=protocols, chosen=chosen.kind,
@@ -358,6 +359,15 @@ def _faster_drive(fits: list[fp.ProtocolFit], der: preprocess.Derivatives, dt: f
     hz = drive.frequency / (2 * np.pi)
     passed = preprocess.savgol_gain(1.0 / hz, der.window, dt, 2, order)
     return hz if passed < DRIVE_GAIN and selection.drive_explains(fits) else None
+
+
+def _linearity(fit: fp.ProtocolFit, data: fp.FitData) -> Linearity | None:
+    """RESET on the chosen coupling (`fit.diagnostics.Linearity`), for a coupling acting on
+    the acceleration only; None for no coupling, or one that moves the position."""
+    if fit.kind not in COUPLINGS or fit.coupling.kind == "nc" or fit.coupling.moves_position:
+        return None
+    return Linearity(folds=tuple(float(v) for v in fit.cv_folds),
+                     folds_with_cube=tuple(float(v) for v in fp.linearity_folds(fit, data)))
 
 
 def _network(rec: Recording, a: np.ndarray, der: preprocess.Derivatives, res: ProtocolResult) -> Network:

@@ -371,3 +371,20 @@ def robust_sigma(values: np.ndarray) -> float:
     blind to one wild value."""
     v = np.asarray(values, dtype=float)
     return float(1.4826 * np.median(np.abs(v - np.median(v))))
+
+
+def linearity_folds(fit: ProtocolFit, data: FitData) -> np.ndarray:
+    """Held-out error of each fold (K,) of `fit`'s protocol with one more shared column, the
+    cube of its fitted coupling term (F theta)^3 (Ramsey's RESET): a coupling that saturates
+    or is otherwise not the model's shows as a lower error.  For a coupling acting on the
+    acceleration only."""
+    d = linear_design(COUPLINGS[fit.kind], data)
+    d = dataclasses.replace(d, F=np.concatenate([d.F, (d.F @ fit.theta)[..., None] ** 3], axis=2))
+    idx = np.arange(data.p.shape[0])
+    out = []
+    for f in range(int(data.folds.max()) + 1):
+        test = data.folds == f
+        lo, hi = idx[test].min(), idx[test].max()
+        nodes, theta, _ = fgls(d, (idx < lo - data.margin) | (idx > hi + data.margin))
+        out.append(float(((residuals(d, nodes, theta)[test] ** 2).mean(axis=0) / data.scale).mean()))
+    return np.array(out)

@@ -168,11 +168,24 @@ def fit_document(res: FitResult, figs: Mapping[str, str], extra: Sequence[Block]
                    for k, (n, p, r) in enumerate(zip(dg.names, dg.ljung_box_p, dg.rho_k_recording, strict=True))),
                    caption="Whiteness of each person's acceleration residual under the chosen protocol (sampled once "
                            "per derivative window, 10 lags), and the group's synchronization in the fitted network "
-                           "against the recording's")]
+                           "against the recording's"),
+               Paragraph(_linearity_text(res))]
     blocks.append(Heading("Certificates for the fitted network"))
     blocks += list(extra) or [Paragraph("Not computed by `fit`. The fitted network is an ordinary graph.json: run "
                                         "`hkbproof quad DIR/fitted.json` (and `bounds`, `contraction`) on it.")]
     return Document(title=f"hkbproof fit: {rec.source or 'recording'}", blocks=tuple(blocks))
+
+
+def _linearity_text(res: FitResult) -> str:
+    lin = res.diagnostics.linearity
+    if lin is None:
+        found = "not tested (no coupling, or one that moves the position)"
+    else:
+        what = "the coupling is not the model's" if lin.rejects else "within what the model explains"
+        found = f"the held-out error falls by {100 * lin.improvement:.2g} % ({what})"
+    return ("Linearity of the coupling (RESET: the cube of the fitted coupling term as one more column): " + found
+            + ". A coupling delay much shorter than the movement period is not tested: it is absorbed into the "
+            "strengths (u(t − τ) ≈ u(t) − τ u′(t) raises c1 and lowers c2), which the record cannot tell apart.")
 
 
 def fit_figures(res: FitResult) -> dict[str, Callable[[Path], None]]:
