@@ -214,3 +214,22 @@ def test_the_box_of_a_proven_set_is_rounded_up() -> None:
         q11f, q12f, q22f, rf = (Fraction(x) for x in (ell.q11, ell.q12, ell.q22, ell.level))
         det = q11f * q22f - q12f * q12f
         assert Fraction(p) ** 2 >= rf * q22f / det and Fraction(v) ** 2 >= rf * q11f / det
+
+
+def test_the_lambda2_claim_is_decided_on_the_exact_weights():
+    """Claim 1 of the network function, x^T L x >= l sum_i N_i (x_i - xbar)^2, decided on the
+    matrix assembled in arb from the weights (0.1, 0.7: no float is exact in decimal): it holds
+    just below the generalised eigenvalue and fails just above it."""
+    from scipy.linalg import eigh
+
+    from hkbproof.bounds.network_check import check_lambda2
+    from hkbproof.model import graphs
+
+    a = np.array([[0, 0.1, 0.7, 0], [0.1, 0, 0.3, 0.9], [0.7, 0.3, 0, 0.1], [0, 0.9, 0.1, 0]])
+    net = load_network("paper-6").replace(adjacency=a, alpha=np.full(4, 0.4), beta=np.full(4, 1.0),
+                                          gamma=np.full(4, 0.6), omega=np.full(4, 0.5), x0=np.zeros((4, 2)),
+                                          node_ids=(1, 2, 3, 4))
+    d = graphs.neighbour_counts(a).astype(float)
+    lam = sorted(eigh(graphs.laplacian(a), np.diag(d), eigvals_only=True))[1]
+    assert check_lambda2(net, lam * (1 - 1e-9)) and not check_lambda2(net, lam * (1 + 1e-9))
+    assert not check_lambda2(net, -0.1)

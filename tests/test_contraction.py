@@ -271,3 +271,23 @@ def test_the_error_bounds_norm_constants_are_rounded_up_even_for_ill_conditioned
             lam = (p11 + p22 - mp.sqrt((p11 - p22) ** 2 + 4 * p12**2)) / 2
             assert mp.mpf(C) >= 1 / mp.sqrt(lam) and mp.mpf(e2) >= mp.sqrt(p22)
     assert norm_constants("inf-diag", 0.5)[1] >= float(np.sqrt(5.0))
+
+
+def test_the_affine_jacobian_carries_the_rounding_of_its_exact_coefficients():
+    """-N/(N - 1) = -7/6 is no float: the coefficient is stored with a radius that covers the
+    gap to the exact rational, and the arb Jacobian contains -7/6 (the audit's open row)."""
+    from fractions import Fraction
+
+    from hkbproof.contraction.norms import _jacobian_arb
+    from hkbproof.verified.intervals import arb
+
+    aj = affine_jacobian(derive_virtual_system(7), {"alpha": 0.3, "beta": 0.7, "gamma": 0.58, "omega": 0.35})
+    gap = abs(Fraction(-7, 6) - Fraction(float(aj.Ac[0, 0])))
+    assert 0 < gap <= Fraction(float(aj.radius[1, 0, 0]))
+    assert aj.radius[4, 1, 1] > 0  # the z2^2 coefficient -3 beta = -2.1 (from the float 0.7) rounds too
+    j = _jacobian_arb(aj, 1.0, [arb(0), arb(0), arb(0)])
+
+    def inside(x: Fraction, ball: arb) -> bool:
+        return abs(x - Fraction(float(ball.mid()))) <= Fraction(float(ball.rad()))
+
+    assert inside(Fraction(-7, 6), j[0][0]) and inside(-Fraction(0.35) ** 2, j[1][0])

@@ -31,3 +31,13 @@ def test_weighted_square_sum_of_a_non_finite_value_bounds_nothing() -> None:
     assert not bool(weighted_square_sum(np.ones(v.size), v) < 1e300)
     with pytest.raises(ValueError, match="weights"):
         weighted_square_sum(-np.ones(3), np.ones(3))
+
+
+def test_positive_definiteness_is_not_claimed_where_the_factorisation_could_underflow():
+    """The backward-error theorem assumes no underflow: entries whose products fall below the
+    normal range (1e-160 x 1e-160) are refused, not proven (the audit's open row)."""
+    from hkbproof.verified.intervals import prove_positive_definite
+
+    assert prove_positive_definite(np.eye(3))
+    assert not prove_positive_definite(1e-160 * np.eye(3))
+    assert not prove_positive_definite(np.array([[1.0, 1e-200], [1e-200, 1.0]]))

@@ -42,6 +42,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+import types
 from fractions import Fraction
 from typing import Any
 
@@ -95,6 +96,17 @@ def symbols(n: int) -> tuple[tuple[sp.Symbol, ...], tuple[sp.Symbol, ...]]:
     return (tuple(sp.Symbol(f"x{i + 1}_1") for i in range(n)), tuple(sp.Symbol(f"x{i + 1}_2") for i in range(n)))
 
 
+def _exact_edge_response(coupling: Any, d1: sp.Symbol) -> sp.Expr:
+    """kappa(d1), the velocity part of the coupling's edge response at D2 = 1, with its
+    strengths as the exact rationals of their floats before any product (c a and c b of HKB
+    are exact, not the floats' products rounded)."""
+    def exact(v: Any) -> Any:
+        return _q(v) if isinstance(v, float) else tuple(exact(w) for w in v) if isinstance(v, tuple) else v
+
+    fields = types.SimpleNamespace(**{f.name: exact(getattr(coupling, f.name)) for f in dataclasses.fields(coupling)})
+    return type(coupling).edge_response(fields, d1, sp.Integer(1))[1]
+
+
 def energy(network: Network, lam: Fraction = LAMBDA) -> tuple[sp.Expr, sp.Expr]:
     """(V, dV/dt) as exact sympy expressions; dV/dt = grad V . f with f the network's field."""
     n = network.N
@@ -103,8 +115,7 @@ def energy(network: Network, lam: Fraction = LAMBDA) -> tuple[sp.Expr, sp.Expr]:
     adj = np.asarray(network.adjacency.todense() if hasattr(network.adjacency, "todense") else network.adjacency)
     counts = network.neighbour_counts
     s, d1 = sp.symbols("s d1")
-    kappa = sp.expand(network.coupling.edge_response(d1, sp.Integer(1))[1]).subs(d1, s)
-    kappa = kappa.xreplace({f: _q(float(f)) for f in kappa.atoms(sp.Float)})  # the floats' exact rationals
+    kappa = sp.expand(_exact_edge_response(network.coupling, d1)).subs(d1, s)
     big_k = sp.integrate(s * kappa, (s, 0, d1))
     pars = [(_q(network.alpha[i]), _q(network.beta[i]), _q(network.gamma[i]), _q(network.omega[i])) for i in range(n)]
     V = sp.Integer(0)
@@ -141,6 +152,12 @@ class EnergySet:
         """V(x) for x of shape (..., N, 2)."""
         x = np.asarray(x, dtype=float)
         return np.asarray(self._function(*np.moveaxis(x[..., 0], -1, 0), *np.moveaxis(x[..., 1], -1, 0)), dtype=float)
+
+    def contains_exactly(self, x: np.ndarray) -> bool:
+        """V(x) <= level, decided in exact rational arithmetic from the floats of x (N, 2)."""
+        p, v = symbols(x.shape[0])
+        at = {s: _q(val) for s, val in zip((*p, *v), (*x[:, 0], *x[:, 1]), strict=True)}
+        return bool(self.V.xreplace(at) <= _q(self.level))
 
     def scale_into(self, x: np.ndarray, fraction: float) -> np.ndarray:
         """t x with the largest t in [0, 1] (bisection) such that V(s x) <= fraction * level for

@@ -53,9 +53,16 @@ GRID = 16  # first boxes per axis of a node's region and of the means
 
 def check_lambda2(network: Network, low: float) -> bool:
     """Claim 1: x^T L x >= low sum_i N_i (x_i - xbar)^2 for all x."""
-    d = network.neighbour_counts.astype(float)
-    m = graphs.laplacian(network.adjacency) - low * (np.diag(d) - np.outer(d, d) / d.sum())
-    return bool(low >= 0 and is_pos_definite(m[:-1, :-1]))
+    if low < 0:
+        return False
+    d = [int(k) for k in network.neighbour_counts]
+    w = network.adjacency.toarray() if graphs.is_sparse(network.adjacency) else network.adjacency
+    n, total, lo = len(d), sum(d), arb(float(low))
+    # assembled in arb from the exact weights and counts: L - low (D - d d^T / S), leading (n-1) block
+    deg = [sum((arb(float(v)) for v in w[i] if v), arb(0)) for i in range(n - 1)]
+    m = [[(deg[i] if i == j else -arb(float(w[i, j]))) - lo * ((d[i] if i == j else 0) - arb(d[i] * d[j]) / total)
+          for j in range(n - 1)] for i in range(n - 1)]
+    return is_pos_definite(m)
 
 
 def metric_balls(network: Network, p: Q3) -> Q3 | None:
@@ -74,9 +81,11 @@ def _quad(q: Q3, x1: arb, x2: arb) -> arb:
     return q[0] * sqr(x1) + 2 * q[1] * x1 * x2 + q[2] * sqr(x2)
 
 
-def _box(q: tuple[float, float, float], level: float) -> Cells:
-    """The bounding box of {x^T Q x <= level} (half-widths rounded up, from arb), in GRID^2 boxes."""
-    q11, q12, q22, r = (arb(v) for v in (*q, level))
+def _box(q: tuple[float, float, float], level: arb) -> Cells:
+    """The bounding box of {x^T Q x <= level} (half-widths rounded up, from arb; the level a ball
+    that contains the exact quotient, R / N_i), in GRID^2 boxes."""
+    q11, q12, q22 = (arb(v) for v in q)
+    r = level
     det = q11 * q22 - q12 * q12
     p, v = upper((r * q22 / det).sqrt()), upper((r * q11 / det).sqrt())
     return Cells.grid([-p, -v], [p, v], GRID)
@@ -136,7 +145,7 @@ def node_maximum(network: Network, i: int, cset: NetworkQuadratic, lambda2: floa
                  mult: tuple[float, float, float], tol: float) -> MaxResult:
     """A rigorous upper bound of max h_i (what the search proposes as target)."""
     up, centre = node_bound(network, i, cset, lambda2, p, m, mult)
-    return maximise(_box(cset.node_set.shape, cset.level / cset.counts[i]), up, centre, tol=tol, max_depth=9,
+    return maximise(_box(cset.node_set.shape, arb(cset.level) / int(cset.counts[i])), up, centre, tol=tol, max_depth=9,
                     max_cells=20_000)
 
 
@@ -144,7 +153,7 @@ def target_holds(network: Network, i: int, cset: NetworkQuadratic, lambda2: floa
                  mult: tuple[float, float, float], target: float) -> CoverResult:
     """Claim 3 for one multiplier and node."""
     up, _ = node_bound(network, i, cset, lambda2, p, m, mult)
-    return cover(_box(cset.node_set.shape, cset.level / cset.counts[i]), lambda cells: up(cells) < target,
+    return cover(_box(cset.node_set.shape, arb(cset.level) / int(cset.counts[i])), lambda cells: up(cells) < target,
                  max_depth=9, max_cells=40_000)
 
 
@@ -184,7 +193,7 @@ def mean_cover(network: Network, cert: NetworkCertificate, p: Q3, m: Q3, *,
                     break
         return out
 
-    return uncovered(_box(cert.set.node_set.shape, cert.set.level / float(s.mid())), check, max_depth=max_depth,
+    return uncovered(_box(cert.set.node_set.shape, level / s), check, max_depth=max_depth,
                      max_cells=400_000)
 
 

@@ -275,7 +275,7 @@ def _energy(network: Network, strip: VelocityStrip | None, contain_x0: bool) -> 
              True, detail),
             ("position bounds on the set (quartic per node in arb; the largest by SOS, exact check)", True,
              f"p_max = {max(pmax):.6g}"))
-    inside = float(cert.set.value(network.x0)) <= cert.set.level
+    inside = cert.set.contains_exactly(np.asarray(network.x0, dtype=float))
     return ProvenBounds(proven=True, method=ENERGY, coupling=network.coupling, box=_box(nodes), reason=None,
                         nodes=nodes, network_set=cert.set, certificate=cert, checks=rows, contains_x0=inside)
 

@@ -39,11 +39,15 @@ CHECK_STEP = 0.01  # a threshold is checked at c (1 + CHECK_STEP): the margin fo
 
 @dataclasses.dataclass(frozen=True, kw_only=True, eq=False)
 class AffineJacobian:
-    """J(z, c) = A0 + c Ac + z1 z2 A[0] + z1^2 A[1] + z2^2 A[2] (all 2x2, numeric)."""
+    """J(z, c) = A0 + c Ac + z1 z2 A[0] + z1^2 A[1] + z2^2 A[2] (all 2x2, numeric); `radius`
+    (5, 2, 2) bounds how far each float entry of A0, Ac, A[0], A[1], A[2] is from the exact
+    coefficient (`contraction.theorem1.affine_jacobian` computes them from exact rationals),
+    so that the arb check (`verify_cells`) is for the exact Jacobian."""
 
     A0: np.ndarray
     Ac: np.ndarray
     A: np.ndarray  # (3, 2, 2)
+    radius: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((5, 2, 2)))
 
     def at(self, c: float, feats: np.ndarray) -> np.ndarray:
         """Jacobians at feature points feats (..., 3) -> (..., 2, 2)."""
@@ -319,8 +323,15 @@ def _arb_box(lo: np.ndarray, hi: np.ndarray) -> list[list[arb]]:
 
 
 def _jacobian_arb(aj: AffineJacobian, c: float, f: list[arb]) -> list[list[arb]]:
-    return [[arb(float(aj.A0[i, j])) + arb(float(c)) * arb(float(aj.Ac[i, j]))
-             + sum((f[k] * arb(float(aj.A[k, i, j])) for k in range(3)), arb(0)) for j in range(2)] for i in range(2)]
+    """J(z, c) at the feature balls f, each coefficient the ball of its float and its radius."""
+    r = aj.radius
+
+    def ball(v: float, rad: float) -> arb:
+        return arb(float(v), float(rad)) if rad else arb(float(v))
+
+    return [[ball(aj.A0[i, j], r[0, i, j]) + arb(float(c)) * ball(aj.Ac[i, j], r[1, i, j])
+             + sum((f[k] * ball(aj.A[k, i, j], r[2 + k, i, j]) for k in range(3)), arb(0)) for j in range(2)]
+            for i in range(2)]
 
 
 def _corner_ok(norm: Norm, weight: Any, J: list[list[arb]], k: float) -> bool:

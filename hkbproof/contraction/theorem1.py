@@ -82,24 +82,40 @@ def evaluate_theorem(rd: RdB09Result, params: dict[str, float] | None, zmax: tup
 
 
 def affine_jacobian(vs: VirtualSystem, params: dict[str, float]) -> AffineJacobian:
-    """Numeric A0, Ac, A_k of J = A0 + c Ac + z1 z2 A_0 + z1^2 A_1 + z2^2 A_2 (fsc only)."""
+    """Numeric A0, Ac, A_k of J = A0 + c Ac + z1 z2 A_0 + z1^2 A_1 + z2^2 A_2 (fsc only).  The
+    parameters enter as the exact rationals of their floats, so every coefficient is exact
+    (e.g. -N/(N - 1) = -7/6, not fl(7/6)); each is stored as its nearest float with a radius
+    that bounds the difference (`_rounded`)."""
     if vs.coupling != "fsc" or not isinstance(vs.N, int):
         raise ValueError("affine_jacobian: rigorous checks need fsc and an integer N")
-    jac = vs.jacobian.subs(numeric_subs(params, vs.N))
+    exact = {s: sp.Rational(v) if isinstance(v, float) else v for s, v in numeric_subs(params, vs.N).items()}
+    jac = vs.jacobian.subs(exact)
     A0, Ac, A = np.zeros((2, 2)), np.zeros((2, 2)), np.zeros((3, 2, 2))
+    radius = np.zeros((5, 2, 2))
     monos = {(1, 1): 0, (2, 0): 1, (0, 2): 2}
     for i in range(2):
         for j in range(2):
             e = sp.expand(jac[i, j])
-            Ac[i, j] = float(sp.diff(e, c))
+            Ac[i, j], radius[1, i, j] = _rounded(sp.diff(e, c))
             for (p, q), k in sp.Poly(e.subs(c, 0), z1, z2).terms():
                 if (p, q) == (0, 0):
-                    A0[i, j] = float(k)
+                    A0[i, j], radius[0, i, j] = _rounded(k)
                 elif (p, q) in monos:
-                    A[monos[(p, q)], i, j] = float(k)
+                    A[monos[(p, q)], i, j], radius[2 + monos[(p, q)], i, j] = _rounded(k)
                 else:
                     raise ValueError(f"J({i + 1},{j + 1}) has the monomial z1^{p} z2^{q}: not affine in the features")
-    return AffineJacobian(A0=A0, Ac=Ac, A=A)
+    return AffineJacobian(A0=A0, Ac=Ac, A=A, radius=radius)
+
+
+def _rounded(k: Any) -> tuple[float, float]:
+    """(the float nearest the exact coefficient k, a radius >= |k - that float|): exact for a
+    rational k; for an irrational one (a square root) from 40 digits, doubled."""
+    value = float(k)
+    gap = sp.simplify(k - sp.Rational(value))
+    if gap == 0:
+        return value, 0.0
+    size = abs(gap) if gap.is_Rational else 2 * abs(sp.N(gap, 40))
+    return value, float(np.nextafter(float(size), np.inf))
 
 
 def spectral_abscissa(aj: AffineJacobian, box: Box, c_val: float, n: int = 201) -> tuple[float, float, float]:

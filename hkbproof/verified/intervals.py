@@ -166,6 +166,9 @@ def cover(cells: Cells, check: Callable[[Cells], np.ndarray], *, max_depth: int 
 UNIT_ROUNDOFF = 2.0**-53
 
 
+TINY = 1e-150  # nonzero entries below this are refused: their products could underflow (< 2.2e-308)
+
+
 def prove_positive_definite(a: np.ndarray, *, entry_error: np.ndarray | float = 0.0) -> bool:
     """True only if every symmetric matrix within `entry_error` (entrywise) of the float
     matrix `a` is positive definite (a need not be exactly symmetric: its rounding is covered).
@@ -200,7 +203,9 @@ def prove_positive_definite(a: np.ndarray, *, entry_error: np.ndarray | float = 
         r = np.linalg.cholesky(shifted)
     except np.linalg.LinAlgError:
         return False
-    if np.any((r != 0) & (np.abs(r) < 1e-280)):  # the theorem assumes no underflow
+    # the theorem assumes no underflow: every product the factorisation forms (of two entries of
+    # a or r, each at least TINY) stays a normal float
+    if any(np.any((m != 0) & (np.abs(m) < TINY)) for m in (shifted, r)):
         return False
     slack = arb(sigma) - gamma * _frobenius(r) ** 2 - arb(UNIT_ROUNDOFF) * _frobenius(np.abs(np.diag(shifted))) \
         - e_norm
@@ -299,11 +304,12 @@ def ellipse_point(chol: tuple[arb, arb, arb], radius: arb, theta: arb) -> tuple[
     return x1, x2
 
 
-def is_pos_definite(m: np.ndarray) -> bool:
-    """True only if the symmetric float matrix m is positive definite, proven by an LDL^T
-    factorisation in arb whose every pivot is certainly positive (O(n^3) ball operations)."""
-    n = m.shape[0]
-    a = [[arb(float(m[i, j])) for j in range(n)] for i in range(n)]
+def is_pos_definite(m: np.ndarray | list[list[arb]]) -> bool:
+    """True only if the symmetric matrix m (floats, read as exact, or arb balls: every matrix
+    they contain) is positive definite, proven by an LDL^T factorisation in arb whose every
+    pivot is certainly positive (O(n^3) ball operations)."""
+    n = len(m)
+    a = m if isinstance(m, list) else [[arb(float(m[i, j])) for j in range(n)] for i in range(n)]
     lower: list[list[arb]] = [[arb(0)] * n for _ in range(n)]
     piv: list[arb] = []
     for k in range(n):
