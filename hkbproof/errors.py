@@ -5,14 +5,19 @@ that ran and found the states blowing up, `WorkBudgetExceeded` one that would no
 reasonable time (both exit 1 with one line, never returned as numbers).
 
 Every number a user gives passes `finite_number`, and every unknown key `unknown_key`, so
-that messages read the same everywhere.
+that messages read the same everywhere.  A solver's warnings ("Solution may be inaccurate")
+are caught where it is called (`solver_warnings`) and become notes of the command's result
+(`collect_notes`), never lines on stderr.
 """
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import difflib
 import math
-from collections.abc import Iterable
+import warnings
+from collections.abc import Iterable, Iterator
 from typing import Any
 
 # Model inputs (parameters, weights, strengths, states, bounds) beyond this modulus are
@@ -81,3 +86,39 @@ def _show(value: Any) -> str:
     """repr(value), cut to one short line (hostile input can be huge)."""
     text = repr(value)
     return text if len(text) <= 60 else text[:57] + "..."
+
+
+_NOTES: contextvars.ContextVar[list[str] | None] = contextvars.ContextVar("hkbproof_notes", default=None)
+
+
+@contextlib.contextmanager
+def solver_warnings(solver: str) -> Iterator[None]:
+    """Run a solver call with its warnings caught; each becomes a note of the running command
+    (`collect_notes`; dropped outside one).  The caller's status check and the independent
+    re-check decide what the solution is worth, not the warning."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        yield
+    sink = _NOTES.get()
+    if sink is not None:
+        sink.extend(f"{solver}: {w.message}" for w in caught)
+
+
+@contextlib.contextmanager
+def collect_notes() -> Iterator[list[str]]:
+    """The solver notes made while the block runs (`solver_warnings`), in order."""
+    token = _NOTES.set([])
+    try:
+        notes = _NOTES.get()
+        assert notes is not None
+        yield notes
+    finally:
+        _NOTES.reset(token)
+
+
+def current_notes() -> list[str]:
+    """The running command's solver notes so far, each once with how often it came."""
+    seen: dict[str, int] = {}
+    for note in _NOTES.get() or []:
+        seen[note] = seen.get(note, 0) + 1
+    return [n if k == 1 else f"{n} (x{k})" for n, k in seen.items()]

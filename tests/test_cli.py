@@ -168,3 +168,31 @@ def test_ctrl_c_ends_with_one_line_and_exit_130(run_installed, tmp_path):
     lines = err.strip().splitlines()
     assert len(lines) == 1 and "interrupted" in lines[0] and "Traceback" not in err
     assert not list(out.glob("*.tmp")) and not list(out.glob(".*.tmp"))
+
+
+def test_solver_warnings_become_notes_of_the_result(capsys):
+    """A solver's "Solution may be inaccurate" is caught where it is called and lands in the
+    result (JSON `solver_notes`, a report section), once with its count: never on stderr, and
+    never an exception under the tests' warnings-as-errors."""
+    import argparse
+    import warnings
+
+    from hkbproof.cli.common import CommandOutput, emit
+    from hkbproof.errors import collect_notes, current_notes, solver_warnings
+    from hkbproof.report.document import Document
+
+    with solver_warnings("outside a command"):
+        warnings.warn("dropped", UserWarning, stacklevel=1)
+    assert current_notes() == []
+    with collect_notes():
+        for _ in range(2):
+            with solver_warnings("cvxpy/Clarabel, a test"):
+                warnings.warn("Solution may be inaccurate.", UserWarning, stacklevel=1)
+        assert current_notes() == ["cvxpy/Clarabel, a test: Solution may be inaccurate. (x2)"]
+        out = CommandOutput(stem="t", data={"status": "none"}, build=lambda figs: Document(title="t", blocks=()))
+        assert emit(out, argparse.Namespace(out=None, format="json", command="t")) == 0
+        printed = capsys.readouterr()
+        assert json.loads(printed.out)["solver_notes"] == current_notes() and printed.err == ""
+        emit(out, argparse.Namespace(out=None, format="md", command="t"))
+        assert "## Solver notes" in capsys.readouterr().out
+    assert current_notes() == []

@@ -13,7 +13,7 @@ import importlib
 import sys
 from typing import NoReturn
 
-from hkbproof.errors import BoundsNotProven, InputError, SimulationDiverged, WorkBudgetExceeded
+from hkbproof.errors import BoundsNotProven, InputError, SimulationDiverged, WorkBudgetExceeded, collect_notes
 from hkbproof.io import check_writable_dir
 
 # subcommand modules, in the order `hkbproof --help` lists them
@@ -66,7 +66,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if getattr(args, "out", None) is not None:  # fail before the work, not after it
             check_writable_dir(args.out)
-        return int(args.run(args))
+        with collect_notes():  # solver warnings become notes of the result (`cli.common.emit`)
+            return int(args.run(args))
     except InputError as exc:
         from hkbproof.cli.common import in_cli_words
 

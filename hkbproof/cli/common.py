@@ -15,11 +15,12 @@ from typing import Any
 from hkbproof import paper
 from hkbproof.data.preprocess import Preprocessing, preprocess
 from hkbproof.data.recordings import MAX_GAP, STEP_TOLERANCE, TIME_UNITS, Recording, read_recording
-from hkbproof.errors import InputError, finite_number
+from hkbproof.errors import InputError, current_notes, finite_number
 from hkbproof.io import check_writable_dir, load_network_and_defaults
 from hkbproof.model.couplings import COUPLING_KINDS, COUPLINGS, Coupling, coupling_from_dict
 from hkbproof.model.network import Entrainment, Network
 from hkbproof.report import FORMATS, Document, publish, render
+from hkbproof.report.document import Bullets, Heading, Paragraph
 from hkbproof.simulation.experiment import PHASE_SOURCES, MetricSettings
 
 
@@ -51,6 +52,10 @@ def add_output_options(p: argparse.ArgumentParser) -> None:
 def emit(output: CommandOutput, args: argparse.Namespace) -> int:
     """Print the report in --format; with --out write all formats and the figures."""
     out_dir: Path | None = args.out
+    notes = current_notes()
+    if notes:  # the solvers' warnings, as notes of the result (`errors.solver_warnings`)
+        output = dataclasses.replace(output, data={**output.data, "solver_notes": notes},
+                                     build=_with_notes(output.build, notes))
     if out_dir is None:
         doc = output.build({})
     else:
@@ -62,6 +67,16 @@ def emit(output: CommandOutput, args: argparse.Namespace) -> int:
         sys.stderr.write(f"hkbproof {args.command}: no certificate ({what}); --require-certificate exits 1\n")
         return 1
     return 0
+
+
+def _with_notes(build: Callable[[Mapping[str, str]], Document],
+                notes: list[str]) -> Callable[[Mapping[str, str]], Document]:
+    def with_notes(figures: Mapping[str, str]) -> Document:
+        doc = build(figures)
+        return dataclasses.replace(doc, blocks=(*doc.blocks, Heading("Solver notes"), Paragraph(
+            "Warnings the numerical solvers gave on the way. No claim rests on them: a solver's answer is a "
+            "candidate that the status check and the independent re-check accept or reject."), Bullets(tuple(notes))))
+    return with_notes
 
 
 def box_mode(text: str) -> str | tuple[float, float]:

@@ -21,12 +21,12 @@ the weights (`least_c`) and the interval check of a cover (`verify_cells`);
 from __future__ import annotations
 
 import dataclasses
-import warnings
 from typing import Any, Literal
 
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
+from hkbproof.errors import solver_warnings
 from hkbproof.model.network import Box
 from hkbproof.verified.intervals import Cells, arb, pos_definite_2x2
 
@@ -197,8 +197,7 @@ class LMI:
         import cvxpy as cp
 
         self.c.value, self.k.value = float(c), float(k)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # "Solution may be inaccurate": the status below decides
+        with solver_warnings("cvxpy/Clarabel, the contraction weights"):  # the status below decides
             try:
                 self.problem.solve(solver=cp.CLARABEL)
             except cp.error.SolverError:

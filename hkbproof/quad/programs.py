@@ -25,11 +25,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import warnings
 from collections.abc import Callable, Sequence
 
 import cvxpy as cp
 import numpy as np
+
+from hkbproof.errors import solver_warnings
 
 TINY = 1e-12  # relative slack by which hardened conditions hold (the interval check covers rounding)
 KAPPA_MAX = 1e8  # cond P beyond this is not searched (eps would be useless anyway)
@@ -94,8 +95,7 @@ class Programs:
 
     def _solve(self, which: tuple[cp.Problem, tuple[cp.Expression, ...]]) -> tuple[np.ndarray, ...] | None:
         prob, exprs = which
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # cvxpy's "Solution may be inaccurate": the status says it
+        with solver_warnings("cvxpy/Clarabel, the QUAD program"):  # the status and the re-check decide
             try:
                 prob.solve(solver=cp.CLARABEL)
             except (cp.error.SolverError, ArithmeticError, ValueError) as exc:

@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import warnings
 from collections.abc import Sequence
 from fractions import Fraction
 from typing import Any
@@ -33,6 +32,7 @@ import cvxpy as cp
 import numpy as np
 import scipy.sparse as sps
 
+from hkbproof.errors import solver_warnings
 from hkbproof.verified.intervals import prove_positive_definite
 
 Monomial = tuple[int, ...]
@@ -160,8 +160,7 @@ def solve(problem: SosProblem, cost: Sequence[float] | None = None, floor: float
         cons.append(t == floor)
     objective = cp.Maximize(t) if cost is None else cp.Minimize(np.asarray(cost, dtype=float) @ y)
     prob = cp.Problem(objective, [*cons, expr == rhs])
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # cvxpy's "Solution may be inaccurate": the status carries it, `check` decides
+    with solver_warnings("cvxpy/Clarabel, the sum-of-squares program"):  # the status carries it, `check` decides
         try:
             prob.solve(solver=cp.CLARABEL)
         except cp.error.SolverError:
