@@ -54,7 +54,7 @@ def test_fit_json_contract_then_quad_runs_on_the_fitted_network(run_cli, recordi
         assert (out / name).stat().st_size > 0, name
     net = load_network(out / "fitted.json")
     assert net.node_ids == ("p1", "p2", "p3", "p4", "p5", "p6") and net.coupling.kind == "psc"
-    quad = run_cli("quad", str(out / "fitted.json"), "--bounds", "simulated", "--scan-points", "0", "--no-extras",
+    quad = run_cli("quad", str(out / "fitted.json"), "--bounds", "simulated", "--scan-points", "0",
                    "--T", "50")
     assert quad.returncode == 0, quad.stderr
 

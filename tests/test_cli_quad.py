@@ -9,7 +9,7 @@ import pytest
 
 from conftest import assert_one_line_error
 
-FAST = ("--T", "10", "--scan-points", "0", "--no-extras")
+FAST = ("--T", "10", "--scan-points", "0")
 
 
 def test_json_contract(run_cli) -> None:
@@ -173,3 +173,12 @@ def test_a_graph_without_coupling_answers_how_strong_the_coupling_must_be(run_cl
     at = run_cli("quad", str(path), "--c", "2.5", "--bounds", "4,2", "--format", "json", *FAST).json()
     assert at["coupling"] == {"kind": "fsc", "c": 2.5, "Gamma": [1.0, 1.0]} and at["threshold_question"] is None
     assert any("--c 2.5 taken as FSC" in n for n in at["notes"]) and at["c_bar"] == pytest.approx(d["c_bar"])
+
+
+def test_the_extras_are_asked_for_not_the_default(run_cli) -> None:
+    """`quad` does the asked work (the certificate, its re-check, the run); the comparisons of
+    the reproduce report (other splits, epsilon along the ray) only with --extras."""
+    args = ("quad", "paper-5", "--c", "1.45", "--bounds", "2.6,0.96", "--format", "json", *FAST)
+    plain, extra = run_cli(*args).json(), run_cli(*args, "--extras").json()
+    assert len(plain["splits"]) <= 1 < len(extra["splits"])
+    assert plain["c_bar"] == extra["c_bar"] and plain["status"] == extra["status"] == "conditional"

@@ -36,8 +36,8 @@ def run(args: argparse.Namespace) -> int:
     req = resolve_network(args)
     net = req.network
     split = read_split(args.split) if args.split is not None else None
-    study = quad_study(net, bounds=args.bounds, split=split, T=req.T, extras=not args.no_extras,
-                       extra_scales=() if args.no_extras else paper_couplings(net.name), scan_points=args.scan_points)
+    study = quad_study(net, bounds=args.bounds, split=split, T=req.T, extras=args.extras,
+                       extra_scales=paper_couplings(net.name) if args.extras else (), scan_points=args.scan_points)
     notes = req.notes
     return emit(CommandOutput(stem="quad", data={**study.to_dict(), "notes": list(notes)},
                               build=lambda figs: quad_document(study, figs, notes),
@@ -60,8 +60,9 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
                                                      "else 200)")
     p.add_argument("--scan-points", type=int, default=17, metavar="K",
                    help="couplings in the validation scan (default 17; 0: no scan)")
-    p.add_argument("--no-extras", action="store_true",
-                   help="only the certificate and its check against the run: no other splits, no certified region "
-                        "(psc), no epsilon along the ray, no runs at the paper's other strengths")
+    p.add_argument("--extras", action="store_true",
+                   help="also the comparisons the reproduce report shows: the other splits, the certified region "
+                        "(psc), epsilon along the ray, runs at the paper's other strengths (default: only the "
+                        "certificate, its re-check and its check against the run)")
     add_output_options(p)
     p.set_defaults(run=run)
