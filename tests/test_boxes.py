@@ -16,7 +16,7 @@ from hkbproof.quad.study import quad_study
 
 @pytest.mark.slow  # an arb proof of a box: 30-45 s
 def test_quad_paper5_with_proven_bounds_is_proven_and_compared_with_the_papers_box(run_cli, tmp_path) -> None:
-    res = run_cli("quad", "paper-5", "--c", "1.45", "--bounds", "proven", "--T", "60", "--scan-points", "0",
+    res = run_cli("quad", "paper-5", "--c", "1.45", "--bounds", "proven", "--T", "60", "--scan-points", "0", "--extras",
                   "--format", "json", "--out", str(tmp_path))
     assert res.returncode == 0, res.stderr
     d = res.json()
