@@ -158,7 +158,7 @@ def fit_document(res: FitResult, figs: Mapping[str, str], extra: Sequence[Block]
     captions = {"fit_positions": "Measured positions (grey) and the fitted network simulated from the record's "
                                  "first state (colour)",
                 "fit_rho_g": "Group synchronization $\\rho_g(t)$ measured and of the fitted network",
-                "fit_cv": "Cross-validation error per protocol (bars: mean; dots: held-out blocks)"}
+                "fit_cv": "Cross-validation error per protocol (bars: median over blocks; dots: each block)"}
     blocks += [Figure(figs[k], v) for k, v in captions.items() if k in figs]
     dg = res.diagnostics
     blocks += [Heading("Does the model explain the recording?"),
