@@ -7,6 +7,7 @@ from __future__ import annotations
 import contextlib
 import io
 import json
+import re
 import subprocess
 import sys
 import warnings
@@ -18,6 +19,8 @@ import pytest
 
 from hkbproof import cli
 
+PROGRESS_LINE = re.compile(r"^hkbproof [a-z]+: \[ *[0-9.]+ s\] ")
+
 
 @dataclass(frozen=True)
 class CliResult:
@@ -27,6 +30,11 @@ class CliResult:
 
     def json(self) -> Any:
         return json.loads(self.stdout)
+
+    @property
+    def messages(self) -> list[str]:
+        """The lines on stderr that are not progress (`hkbproof.progress`: `hkbproof CMD: [  3.5 s] ...`)."""
+        return [line for line in self.stderr.strip().splitlines() if not PROGRESS_LINE.match(line)]
 
 
 def _command() -> list[str]:
@@ -80,7 +88,7 @@ def run_installed():
 def assert_one_line_error(res: CliResult, *fragments: str) -> None:
     """Exit 2, exactly one line on stderr, no traceback, and the line names the fault."""
     assert res.returncode == 2, (res.returncode, res.stderr)
-    lines = res.stderr.strip().splitlines()
+    lines = res.messages
     assert len(lines) == 1, res.stderr
     assert "Traceback" not in res.stderr
     for frag in fragments:

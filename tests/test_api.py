@@ -103,7 +103,7 @@ def test_imports_inside_functions_count_and_type_checking_blocks_do_not() -> Non
 def test_no_flat_module_names_a_capability() -> None:
     flat = [p.stem for p in ROOT.glob("*.py")]
     assert not [m for m in flat if m.startswith(("bounds_", "quad_", "contraction_", "fit_"))]
-    assert sorted(flat) == ["__init__", "errors", "io", "paper", "status"]
+    assert sorted(flat) == ["__init__", "errors", "io", "paper", "progress", "status"]
 
 
 def test_cli_modules_import_only_the_shared_options() -> None:
@@ -115,14 +115,16 @@ def test_cli_modules_import_only_the_shared_options() -> None:
 
 
 def test_layers_point_down() -> None:
-    """The model and the verified arithmetic import no analysis; no analysis imports the CLI,
+    """The model and the verified arithmetic import no analysis (only the leaf modules errors and
+    progress); no analysis imports the CLI,
     the reports or reproduce."""
     graph = import_graph()
     bottom = ("hkbproof.model", "hkbproof.verified")
     top = ("hkbproof.cli", "hkbproof.report", "hkbproof.reproduce")
     for module, deps in graph.items():
         if module.startswith(bottom):
-            assert all(d.startswith(bottom) or d in {"hkbproof.errors"} for d in deps), (module, deps)
+            leaves = {"hkbproof.errors", "hkbproof.progress"}
+            assert all(d.startswith(bottom) or d in leaves for d in deps), (module, deps)
         if not module.startswith(top) and module != "hkbproof":
             assert not [d for d in deps if d.startswith(top)], (module, deps)
 

@@ -89,7 +89,7 @@ def test_proven_bounds_that_cannot_be_proven_exit_1_with_one_line(run_cli) -> No
     res = run_cli("quad", "paper-6", "--coupling", "hkb", "--entrain-amplitude", "0.3", "--entrain-frequency", "0.5",
                   "--bounds", "proven", "--T", "10", "--scan-points", "0")
     assert res.returncode == 1 and "Traceback" not in res.stderr
-    lines = res.stderr.strip().splitlines()
+    lines = res.messages
     assert len(lines) == 1 and "no trajectory bounds could be proven" in lines[0] and "--bounds" in lines[0]
 
 

@@ -196,3 +196,20 @@ def test_solver_warnings_become_notes_of_the_result(capsys):
         emit(out, argparse.Namespace(out=None, format="md", command="t"))
         assert "## Solver notes" in capsys.readouterr().out
     assert current_notes() == []
+
+
+def test_progress_goes_to_stderr_after_the_quiet_period_and_quiet_turns_it_off(run_cli, monkeypatch) -> None:
+    from hkbproof import progress
+
+    monkeypatch.setattr(progress, "QUIET_FOR", 0.0)  # as if the work had run past the quiet period
+    args = ("quad", "paper-5", "--c", "1.45", "--bounds", "2.6,0.96", "--T", "10", "--format", "json")
+    shown = run_cli(*args)
+    assert shown.returncode == 0 and shown.json()["status"] == "conditional"  # stdout stays the result alone
+    lines = shown.stderr.strip().splitlines()
+    assert any("simulating (5 nodes, T = 10 s, fsc)" in line for line in lines), shown.stderr
+    assert any("QUAD: a certificate at scale" in line for line in lines), shown.stderr
+    assert all(line.startswith("hkbproof quad: [") for line in lines) and not shown.messages
+    quiet = run_cli(*args, "--quiet")
+    assert quiet.returncode == 0 and quiet.stderr == "" and quiet.json() == shown.json()
+    monkeypatch.setattr(progress, "QUIET_FOR", 1e9)  # a command that ends within the quiet period prints nothing
+    assert run_cli(*args).stderr == ""

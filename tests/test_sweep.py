@@ -5,12 +5,14 @@ rho_g_mean; see the note above `_cell_metrics` in hkbproof/sweep/metrics_batch.p
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
 
+from hkbproof import progress
 from hkbproof.errors import InputError
 from hkbproof.sweep import executors
 from hkbproof.sweep import spec as sweep
@@ -78,15 +80,20 @@ def test_dask_matches_serial(serial: executors.SweepResult, tmp_path: Path) -> N
     _same(serial, res)
 
 
-def test_resume_computes_only_missing_chunks(serial: executors.SweepResult, tmp_path: Path) -> None:
+def test_resume_computes_only_missing_chunks(serial: executors.SweepResult, tmp_path: Path,
+                                             monkeypatch: pytest.MonkeyPatch) -> None:
     plan = sweep.plan_sweep(_spec())
     first = executors.run_sweep(plan, tmp_path, executor="serial")
     (tmp_path / "chunks" / "chunk-00001.npz").unlink()
     (tmp_path / "chunks" / "chunk-00000.npz").write_bytes(b"truncated")  # a torn file is recomputed
-    seen: list[tuple[int, int]] = []
-    again = executors.run_sweep(plan, tmp_path, executor="serial", progress=lambda d, t: seen.append((d, t)))
+    seen = io.StringIO()
+    with monkeypatch.context() as m:
+        m.setattr(progress, "QUIET_FOR", 0.0)
+        m.setattr(progress, "EVERY", 0.0)
+        with progress.reporting("test", seen):
+            again = executors.run_sweep(plan, tmp_path, executor="serial")
     assert (again.chunks_computed, again.chunks_resumed) == (2, 0)
-    assert seen[-1] == (2, 2)
+    assert seen.getvalue().splitlines()[-1].endswith("sweep: chunks done 2/2")
     _same(first, again)
     third = executors.run_sweep(plan, tmp_path, executor="serial")
     assert third.chunks_computed == 0

@@ -32,6 +32,7 @@ from collections.abc import Sequence
 import numpy as np
 from scipy.optimize import minimize
 
+from hkbproof import progress
 from hkbproof.bounds.budget import node_levels
 from hkbproof.bounds.node import own_rate
 from hkbproof.bounds.sets import Ellipse, NetworkCertificate, NetworkQuadratic, NodeData, node_data
@@ -186,7 +187,8 @@ def smallest_level(network: Network, ell: Ellipse, lam2: float, floor: float) ->
 
     guess = node_level(network, averaged_node(network), ell.shape, None, 1e-9)
     level = max(floor, float(network.neighbour_counts.sum()) * (guess or 1.0))
-    for _ in range(8):
+    for k in range(8):
+        progress.step("bounds: network function, the smallest level", k + 1, 8, detail=f"R = {level:.4g}")
         if closes(problem(network, ell, lam2, level)):
             return level
         level *= 1.25
@@ -222,7 +224,8 @@ def multipliers(network: Network, prob: _Problem) -> tuple[list[tuple[float, flo
     for mean in sample_means(prob):
         start = add(mean, start)[1]
     before = np.inf
-    for _ in range(6):
+    for k in range(6):
+        progress.step("bounds: network function, multipliers for the means", k + 1, 6, detail=f"{len(mults)} so far")
         cert = NetworkCertificate(set=cset, lambda2=prob.lam2, multipliers=tuple(mults), targets=tuple(targets),
                                   node_levels=())
         res, bad = mean_cover(network, cert, p, m, max_depth=6)

@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 from scipy.optimize import minimize
 
+from hkbproof import progress
 from hkbproof.bounds.sets import Ellipse, NodeData, is_hkb, node_data
 from hkbproof.model.network import Network
 
@@ -273,6 +274,8 @@ def search_nodewise(network: Network, *, contain_x0: bool = True, shape_iteratio
     history = [_box_of(sets)]
     frozen = False
     for it in range(1, shape_iterations + level_iterations + 1):
+        progress.step("bounds: node-wise small-gain iteration", it, shape_iterations + level_iterations,
+                      detail=f"p_M, v_M = {history[-1][0]:.4g}, {history[-1][1]:.4g}")
         new_sets, new_params = [], []
         for nd in nodes:
             x0_i = None if x0 is None else x0[nd.index]

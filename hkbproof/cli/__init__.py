@@ -9,10 +9,12 @@ work budget was exceeded, --bounds proven (--zmax proven) found no proof, or
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import sys
 from typing import NoReturn
 
+from hkbproof import progress
 from hkbproof.errors import BoundsNotProven, InputError, SimulationDiverged, WorkBudgetExceeded, collect_notes
 from hkbproof.io import check_writable_dir
 
@@ -58,6 +60,9 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     for name in _COMMANDS:
         importlib.import_module(f".{name}", __name__).register(sub)
+    for command in sub.choices.values():
+        command.add_argument("--quiet", action="store_true",
+                             help=f"no progress lines on stderr (shown after {progress.QUIET_FOR:g} s of work)")
     return parser
 
 
@@ -66,7 +71,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if getattr(args, "out", None) is not None:  # fail before the work, not after it
             check_writable_dir(args.out)
-        with collect_notes():  # solver warnings become notes of the result (`cli.common.emit`)
+        shown = contextlib.nullcontext() if args.quiet else progress.reporting(f"hkbproof {args.command}")
+        with collect_notes(), shown:  # solver warnings become notes of the result (`cli.common.emit`)
             return int(args.run(args))
     except InputError as exc:
         from hkbproof.cli.common import in_cli_words

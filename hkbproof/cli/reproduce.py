@@ -24,14 +24,6 @@ INTRO = (
 )
 
 
-def _progress(k: int, n: int, name: str) -> None:
-    if name == "done":
-        sys.stderr.write(f"[{n}/{n}] done\n")
-    else:
-        sys.stderr.write(f"[{k + 1}/{n}] {name} ...\n")
-    sys.stderr.flush()
-
-
 def run(args: argparse.Namespace) -> int:
     from hkbproof import reproduce  # sympy, cvxpy and numba load only when this command runs
 
@@ -39,7 +31,7 @@ def run(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     ctx = reproduce.Context(out_dir=out, quick=args.quick)
     start = time.perf_counter()
-    sections = reproduce.run(ctx, args.only, progress=_progress)
+    sections = reproduce.run(ctx, args.only)
     wall = time.perf_counter() - start
     intro = INTRO.format(quick=" --quick (coarser grids)" if args.quick else "")
     doc = reproduce.reproduction_document("Reproduction of Alderisio, Bardy & di Bernardo", intro, sections)

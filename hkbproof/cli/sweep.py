@@ -15,15 +15,6 @@ from hkbproof.report import FORMATS
 EXECUTORS = ("serial", "processes", "dask")
 
 
-def _progress_bar(done: int, total: int) -> None:
-    width = 30
-    filled = width * done // max(total, 1)
-    sys.stderr.write(f"\rsweep [{'#' * filled}{'.' * (width - filled)}] {done}/{total} chunks")
-    if done == total:
-        sys.stderr.write("\n")
-    sys.stderr.flush()
-
-
 def run(args: argparse.Namespace) -> int:
     if args.example:
         from hkbproof.report import to_json
@@ -40,8 +31,7 @@ def run(args: argparse.Namespace) -> int:
     plan = plan_sweep(load_spec(args.spec))
     if args.out is None:  # the data has to live somewhere: a folder named after the spec
         args.out = Path(f"{Path(args.spec).stem}-sweep")
-    res = run_sweep(plan, args.out, executor=args.executor, scheduler=args.scheduler, workers=args.workers,
-                    progress=_progress_bar if sys.stderr.isatty() else None)
+    res = run_sweep(plan, args.out, executor=args.executor, scheduler=args.scheduler, workers=args.workers)
     figs = sweep_figures(res)
     data = res.to_dict()
     data["files"] = {

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from hkbproof import progress
 from hkbproof.model.couplings import Coupling, FullState
 from hkbproof.model.network import Box, Network
 from hkbproof.quad import recheck
@@ -174,6 +175,7 @@ def certificate_at(st: Setting, s: float) -> QuadCertificate | None:
 
 def _verified(st: Setting, s: float) -> Candidate | None:
     """A candidate at s that passes the interval re-check (with its rate), else None."""
+    progress.step("QUAD: a certificate at scale", detail=f"{s:.6g}")
     cand = st.progs.candidate(s)
     if cand is None:
         return None

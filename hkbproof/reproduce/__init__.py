@@ -13,6 +13,7 @@ from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from typing import Any, Literal
 
+from hkbproof import progress
 from hkbproof.errors import InputError
 from hkbproof.io import load_network
 from hkbproof.model.couplings import Coupling
@@ -116,9 +117,8 @@ def recipe_names() -> list[str]:
     return sorted(RECIPES, key=lambda n: ORDER.index(n) if n in ORDER else len(ORDER))
 
 
-def run(ctx: Context, only: Iterable[str] | None = None,
-        progress: Callable[[int, int, str], None] | None = None) -> list[Section]:
-    """Run the chosen recipes (all by default) in registry order."""
+def run(ctx: Context, only: Iterable[str] | None = None) -> list[Section]:
+    """Run the chosen recipes (all by default) in registry order (each a `progress.step`)."""
     names = recipe_names()
     chosen = list(only) if only else names
     unknown = [n for n in chosen if n not in RECIPES]
@@ -126,11 +126,8 @@ def run(ctx: Context, only: Iterable[str] | None = None,
         raise InputError(f"`only` {unknown[0]}: unknown recipe (known: {', '.join(names)})")
     sections = []
     for k, name in enumerate(n for n in names if n in chosen):
-        if progress:
-            progress(k, len(chosen), name)
+        progress.step(f"recipe {name}", k + 1, len(chosen))
         sections.append(RECIPES[name](ctx))
-    if progress:
-        progress(len(chosen), len(chosen), "done")
     return sections
 
 

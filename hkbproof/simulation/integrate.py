@@ -9,6 +9,7 @@ import dataclasses
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from hkbproof import progress
 from hkbproof.errors import DIVERGENCE_BOUND, InputError, SimulationDiverged, WorkBudgetExceeded
 from hkbproof.model.network import Network, vector_field
 
@@ -94,6 +95,7 @@ def simulate(
         raise InputError(f"T, dt: {n_samples:.3g} samples of {network.N} nodes would need "
                          f"{n_samples * network.N * 16 / 2**30:.3g} GB; shorten T or coarsen dt")
     t_eval = record_times(T, dt)
+    progress.step("simulating", detail=f"{network.N} nodes, T = {T:g} s, {network.coupling.kind}")
     budget = BUDGET_BASE + BUDGET_PER_SECOND * T
     field = vector_field(network)
     calls = [0]

@@ -19,19 +19,19 @@ import multiprocessing
 import os
 import sys
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from hkbproof import progress
 from hkbproof.errors import InputError
 from hkbproof.io import write_atomic
 from hkbproof.sweep.spec import STATUS, SweepPlan, compute_chunk, kernel_for
 
 EXECUTORS = ("serial", "processes", "dask")
-Progress = Callable[[int, int], None]
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True, eq=False)
@@ -183,11 +183,9 @@ def _chunks(spec: dict[str, Any], missing: list[int], executor: str, scheduler: 
 
 
 def run_sweep(plan: SweepPlan, out_dir: Path, *, executor: str = "processes", scheduler: str | None = None,
-              workers: int | None = None, progress: Progress | None = None) -> SweepResult:
+              workers: int | None = None) -> SweepResult:
     """Compute every chunk not yet in `out_dir/chunks` with the chosen executor, then write
-    `out_dir/sweep.npz`.
-
-    `progress(done, total)` is called after each chunk (the CLI draws a bar with it)."""
+    `out_dir/sweep.npz` (a `progress.step` after each chunk)."""
     if executor not in EXECUTORS:
         raise InputError(f"`executor`: unknown {executor!r} (expected one of {', '.join(EXECUTORS)})")
     if workers is not None and workers < 1:
@@ -198,13 +196,11 @@ def run_sweep(plan: SweepPlan, out_dir: Path, *, executor: str = "processes", sc
     store = out_dir / "chunks"
     missing = open_store(plan, store)
     done = plan.n_chunks - len(missing)
-    if progress:
-        progress(done, plan.n_chunks)
+    progress.step("sweep: chunks done", done, plan.n_chunks)
     for k, arrays in _chunks(plan.spec, missing, executor, scheduler, workers):
         write_atomic(_chunk_path(store, k), _npz_bytes(arrays))
         done += 1
-        if progress:
-            progress(done, plan.n_chunks)
+        progress.step("sweep: chunks done", done, plan.n_chunks)
     data, status = assemble(plan, store, out_dir / "sweep.npz")
     return SweepResult(plan=plan, data=data, status=status, out_dir=out_dir, executor=executor,
                        kernel=kernel_for(plan),

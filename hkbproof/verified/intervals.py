@@ -22,6 +22,8 @@ import numpy as np
 import scipy.linalg as sla
 from flint import arb
 
+from hkbproof import progress
+
 if TYPE_CHECKING:
     from hkbproof.model.network import Box
 
@@ -345,6 +347,7 @@ def uncovered(cells: Cells, check: Callable[[Cells], np.ndarray], *, max_depth: 
     used = 0
     depth = 0
     for depth in range(max_depth + 1):
+        progress.step("interval cover: depth", depth, max_depth, detail=f"{len(cells)} cells")
         used += len(cells)
         ok = np.asarray(check(cells), dtype=bool)
         cells = cells.select(~ok)
@@ -379,6 +382,7 @@ def maximise(cells: Cells, upper_of: Callable[[Cells], np.ndarray], centre_value
     converged."""
     best, pruned_max, used = -np.inf, -np.inf, 0
     for depth in range(max_depth + 1):
+        progress.step("interval bound of a maximum: depth", depth, max_depth, detail=f"{len(cells)} cells")
         used += len(cells)
         ups = np.asarray(upper_of(cells), dtype=float)
         best = max(best, float(np.max(centre_value(cells))))
