@@ -21,6 +21,8 @@ from hkbproof.io import read_json
 if TYPE_CHECKING:
     from hkbproof.quad.splits import Split
 
+SCAN_POINTS = 17  # the validation scan's strengths with --extras
+
 
 def read_split(path: Path) -> Split:
     from hkbproof.quad.splits import split_from_dict
@@ -36,8 +38,9 @@ def run(args: argparse.Namespace) -> int:
     req = resolve_network(args)
     net = req.network
     split = read_split(args.split) if args.split is not None else None
+    scan_points = args.scan_points if args.scan_points is not None else (SCAN_POINTS if args.extras else 0)
     study = quad_study(net, bounds=args.bounds, split=split, T=req.T, extras=args.extras,
-                       extra_scales=paper_couplings(net.name) if args.extras else (), scan_points=args.scan_points)
+                       extra_scales=paper_couplings(net.name) if args.extras else (), scan_points=scan_points)
     notes = req.notes
     return emit(CommandOutput(stem="quad", data={**study.to_dict(), "notes": list(notes)},
                               build=lambda figs: quad_document(study, figs, notes),
@@ -58,11 +61,13 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
                    help='JSON {"A": [[a11, a12], [a21, a22]]} for h(x) = A x, or {"kind": "averaged"}')
     p.add_argument("--T", type=positive_float, help="duration of each simulation in s (default: the network's, "
                                                      "else 200)")
-    p.add_argument("--scan-points", type=int, default=17, metavar="K",
-                   help="couplings in the validation scan (default 17; 0: no scan)")
+    p.add_argument("--scan-points", type=int, default=None, metavar="K",
+                   help=f"runs at K strengths along the ray, the measured eta tail beside the certified eps (default: "
+                        f"{SCAN_POINTS} with --extras, else none: the certificate is checked against the run at the "
+                        "analysed strength)")
     p.add_argument("--extras", action="store_true",
                    help="also the comparisons the reproduce report shows: the other splits, the certified region "
-                        "(psc), epsilon along the ray, runs at the paper's other strengths (default: only the "
-                        "certificate, its re-check and its check against the run)")
+                        "(psc), epsilon along the ray, the validation scan, runs at the paper's other strengths "
+                        "(default: only the certificate, its re-check and its check against the run)")
     add_output_options(p)
     p.set_defaults(run=run)
