@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hkbproof.contraction import norms, thresholds
+from hkbproof.contraction import cells, norms, thresholds
 from hkbproof.contraction.analysis import analyse_contraction
 from hkbproof.contraction.errorbound import error_bound, mismatch_bounds
 from hkbproof.contraction.theorem1 import affine_jacobian, evaluate_theorem
@@ -126,10 +126,10 @@ def test_verification_rejects_a_weight_below_its_threshold():
     box = Box(x1_max=2.0, x2_max=1.5)
     aj = _aj(PAPER6)
     th = thresholds.certify_threshold("2-full", aj, box)
-    assert norms.verify_cells("2-full", th.weight, aj, th.cover, th.c_min, 0.0).all()
-    assert not norms.verify_cells("2-full", th.weight, aj, th.cover, 0.9 * th.c_min, 0.0).all()
+    assert cells.verify_cells("2-full", th.weight, aj, th.cover, th.c_min, 0.0).all()
+    assert not cells.verify_cells("2-full", th.weight, aj, th.cover, 0.9 * th.c_min, 0.0).all()
     tampered = th.weight * np.array([[1.0, 5.0], [5.0, 1.0]])  # not positive definite
-    assert not norms.verify_cells("2-full", tampered, aj, th.cover, th.c_min, 0.0).any()
+    assert not cells.verify_cells("2-full", tampered, aj, th.cover, th.c_min, 0.0).any()
 
 
 def test_verified_thresholds_hold_at_random_points():
@@ -278,7 +278,7 @@ def test_the_affine_jacobian_carries_the_rounding_of_its_exact_coefficients():
     gap to the exact rational, and the arb Jacobian contains -7/6 (the audit's open row)."""
     from fractions import Fraction
 
-    from hkbproof.contraction.norms import _jacobian_arb
+    from hkbproof.contraction.cells import _jacobian_arb
     from hkbproof.verified.intervals import arb
 
     aj = affine_jacobian(derive_virtual_system(7), {"alpha": 0.3, "beta": 0.7, "gamma": 0.58, "omega": 0.35})
@@ -291,3 +291,35 @@ def test_the_affine_jacobian_carries_the_rounding_of_its_exact_coefficients():
         return abs(x - Fraction(float(ball.mid()))) <= Fraction(float(ball.rad()))
 
     assert inside(Fraction(-7, 6), j[0][0]) and inside(-Fraction(0.35) ** 2, j[1][0])
+
+
+@pytest.mark.parametrize("norm", ["inf-diag", "2-full"])
+@pytest.mark.parametrize("taylor", [False, True])
+def test_fast_cell_check_against_arb_and_where_it_must_fail(norm, taylor):
+    """The outward-rounded cover check (`cells.fast_cells`) against the arb referee on a verified
+    cover: it proves (nearly) every cell arb proves at the threshold, and on cells where the
+    measure at a sampled point exceeds -k (below the threshold) neither proves anything.  Both
+    corner sets are exercised (`choose_taylor` picks the box corners on this cover; the Taylor
+    corners are forced)."""
+    box = Box(x1_max=2.0, x2_max=1.5)
+    aj = _aj(PAPER6)
+    th = thresholds.certify_threshold(norm, aj, box)
+    cover = th.cover
+    use = np.ones(len(cover), dtype=bool) if taylor else norms.choose_taylor(cover, aj)
+    fast = cells.fast_cells(norm, th.weight, aj, cover, th.c_min, 0.0, use)
+    exact = np.array([cells.arb_cell(norm, th.weight, aj, cover.lo[n], cover.hi[n], th.c_min, 0.0, bool(use[n]))
+                      for n in range(len(cover))])
+    assert np.all(exact | ~fast)  # nothing the fast path proves is refuted by arb
+    assert (exact.all() and fast.mean() > 0.95) if not taylor else fast.sum() >= 0.95 * exact.sum()
+    rng = np.random.default_rng(3)
+    low = 0.8 * th.c_min
+    fast_low = cells.fast_cells(norm, th.weight, aj, cover, low, 0.0, use)
+    violated = 0
+    for n in range(len(cover)):
+        z = cover.lo[n] + rng.random((64, 2)) * (cover.hi[n] - cover.lo[n])
+        mu = norms.measure_on_points(norm, th.weight, aj.at(low, norms.features(z[:, 0], z[:, 1])))
+        if mu.max() > 1e-9:  # a point of the cell does not contract: the cell must not pass
+            violated += 1
+            assert not fast_low[n]
+            assert not cells.arb_cell(norm, th.weight, aj, cover.lo[n], cover.hi[n], low, 0.0, bool(use[n]))
+    assert violated > 0

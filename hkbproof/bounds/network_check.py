@@ -22,7 +22,9 @@ within K, so K is forward invariant (`bounds.prove.THEOREM_NETWORK`)."""
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -46,6 +48,7 @@ from hkbproof.verified.intervals import (
     uncovered,
     upper,
 )
+from hkbproof.verified.rounded import Rounded, certainly_above, constant, quietly, square
 
 Q3 = tuple[arb, arb, arb]
 GRID = 16  # first boxes per axis of a node's region and of the means
@@ -77,8 +80,8 @@ def metric_balls(network: Network, p: Q3) -> Q3 | None:
     return m if pos_definite_2x2(*m) else None
 
 
-def _quad(q: Q3, x1: arb, x2: arb) -> arb:
-    return q[0] * sqr(x1) + 2 * q[1] * x1 * x2 + q[2] * sqr(x2)
+def _quad(q: tuple[Any, ...], x1: Any, x2: Any, sq: Callable[[Any], Any] = sqr) -> Any:
+    return q[0] * sq(x1) + 2 * q[1] * x1 * x2 + q[2] * sq(x2)
 
 
 def _box(q: tuple[float, float, float], level: arb) -> Cells:
@@ -91,39 +94,91 @@ def _box(q: tuple[float, float, float], level: arb) -> Cells:
     return Cells.grid([-p, -v], [p, v], GRID)
 
 
-def node_bound(network: Network, i: int, cset: NetworkQuadratic, lambda2: float, p: Q3, m: Q3,
-               mult: tuple[float, float, float]) -> tuple[Callable[[Cells], np.ndarray], Callable[[Cells], np.ndarray]]:
-    """(upper_of, centre_value) of h_i over boxes of node i's region; boxes certainly outside
-    the region get -inf (they hold no state)."""
-    nb = node_balls(network, i)
-    params = (*nb.params[:4], arb(0), arb(0), arb(0), arb(0))  # the coupling is in the -2 lambda2 M term
-    count = int(network.neighbour_counts[i])
-    eta1, eta2, lam = (arb(v) for v in mult)
-    lam2, region = arb(lambda2), arb(cset.level) / count
+def _h_terms(p: tuple[Any, ...], m: tuple[Any, ...], params: tuple[Any, ...], lam2: Any, mult: tuple[Any, ...],
+             amplitude: Any, count: int, sq: Callable[[Any], Any]) -> tuple[Callable[..., Any], ...]:
+    """(value, grad, entrain) of h_i for constants as arb balls or `Rounded` (one formula, two arithmetics)."""
+    eta1, eta2, lam = mult
 
-    def value(x1: arb, x2: arb) -> arb:  # h_i without the entrainment term
-        rate = own_rate(p, params, x1, x2, sqr)[0]
-        return count * (rate - 2 * lam2 * _quad(m, x1, x2) + eta1 * x1 + eta2 * x2 + lam * _quad(p, x1, x2))
+    def value(x1: Any, x2: Any) -> Any:  # h_i without the entrainment term
+        rate = own_rate(p, params, x1, x2, sq)[0]
+        return count * (rate - 2 * lam2 * _quad(m, x1, x2, sq) + eta1 * x1 + eta2 * x2 + lam * _quad(p, x1, x2, sq))
 
-    def grad(x1: arb, x2: arb) -> tuple[arb, arb]:
-        d1, d2 = field_rate_gradient(p, params, x1, x2, sqr)
+    def grad(x1: Any, x2: Any) -> tuple[Any, Any]:
+        d1, d2 = field_rate_gradient(p, params, x1, x2, sq)
         return (count * (d1 - 4 * lam2 * (m[0] * x1 + m[1] * x2) + eta1 + 2 * lam * (p[0] * x1 + p[1] * x2)),
                 count * (d2 - 4 * lam2 * (m[1] * x1 + m[2] * x2) + eta2 + 2 * lam * (p[1] * x1 + p[2] * x2)))
 
-    def entrain(x1: arb, x2: arb) -> arb:
-        return count * nb.amplitude * abs(2 * (p[1] * x1 + p[2] * x2))
+    def entrain(x1: Any, x2: Any) -> Any:
+        return count * amplitude * abs(2 * (p[1] * x1 + p[2] * x2))
 
-    def upper_of(cells: Cells) -> np.ndarray:
+    return value, grad, entrain
+
+
+@dataclasses.dataclass(frozen=True)
+class NodeBound:
+    """Upper bounds of h_i over boxes of node i's region (boxes certainly outside it get -inf:
+    they hold no state), by the mean-value form h(c) + grad h(X) . (X - c): `fast` for a whole
+    cover at once (`verified.rounded`), `exact` cell by cell in arb (the referee), `centre` a
+    float estimate (only to prune)."""
+
+    fast: Callable[[Cells], np.ndarray]
+    exact: Callable[[Cells], np.ndarray]
+    centre: Callable[[Cells], np.ndarray]
+
+    def upper_of(self, cells: Cells) -> np.ndarray:
+        """Rigorous upper bounds: the fast ones, arb's where the fast one is not finite."""
+        out = self.fast(cells)
+        redo = ~np.isfinite(out) & (out != -np.inf)
+        if redo.any():
+            out[redo] = self.exact(cells.select(redo))
+        return out
+
+    def below(self, cells: Cells, target: float) -> np.ndarray:
+        """Per cell: h_i < target proven on it (fast first; arb re-decides what the fast path does not)."""
+        ok = self.fast(cells) < target
+        if not ok.all():
+            ok[~ok] = self.exact(cells.select(~ok)) < target
+        return ok
+
+
+def node_bound(network: Network, i: int, cset: NetworkQuadratic, lambda2: float, p: Q3, m: Q3,
+               mult: tuple[float, float, float]) -> NodeBound:
+    """h_i's bounds over boxes of node i's region (`NodeBound`)."""
+    nb = node_balls(network, i)
+    params = (*nb.params[:4], arb(0), arb(0), arb(0), arb(0))  # the coupling is in the -2 lambda2 M term
+    count = int(network.neighbour_counts[i])
+    region = arb(cset.level) / count
+    value, grad, entrain = _h_terms(p, m, params, arb(lambda2), tuple(arb(v) for v in mult), nb.amplitude, count, sqr)
+    rp, rm = tuple(constant(v) for v in p), tuple(constant(v) for v in m)
+    fast_terms = _h_terms(rp, rm, tuple(constant(v) for v in params), constant(lambda2),
+                          tuple(constant(v) for v in mult), constant(nb.amplitude), count, square)
+    region_hi = Rounded.of(region)
+
+    def exact(cells: Cells) -> np.ndarray:
         out = np.empty(len(cells))
         for c in range(len(cells)):
             x1, x2 = ball(cells.lo[c, 0], cells.hi[c, 0]), ball(cells.lo[c, 1], cells.hi[c, 1])
-            if _quad(p, x1, x2) > region:
+            if _quad(p, x1, x2, sqr) > region:
                 out[c] = -np.inf
                 continue
             c1, c2 = arb(float(x1.mid())), arb(float(x2.mid()))
             g1, g2 = grad(x1, x2)
             mean_value = value(c1, c2) + g1 * (x1 - c1) + g2 * (x2 - c2)
             out[c] = upper(mean_value + entrain(x1, x2))
+        return out
+
+    def fast(cells: Cells) -> np.ndarray:
+        f_value, f_grad, f_entrain = fast_terms
+        out = np.full(len(cells), -np.inf)
+        with quietly():
+            x1, x2 = Rounded.between(cells.lo[:, 0], cells.hi[:, 0]), Rounded.between(cells.lo[:, 1], cells.hi[:, 1])
+            inside = ~certainly_above(_quad(rp, x1, x2, square), region_hi)
+            if not inside.any():
+                return out
+            x1, x2 = Rounded(x1.lo[inside], x1.hi[inside]), Rounded(x2.lo[inside], x2.hi[inside])
+            c1, c2 = Rounded.of(x1.midpoint()), Rounded.of(x2.midpoint())
+            g1, g2 = f_grad(x1, x2)
+            out[inside] = (f_value(c1, c2) + g1 * (x1 - c1) + g2 * (x2 - c2) + f_entrain(x1, x2)).hi
         return out
 
     pf = np.array([[float(p[0].mid()), float(p[1].mid())], [float(p[1].mid()), float(p[2].mid())]])
@@ -138,23 +193,23 @@ def node_bound(network: Network, i: int, cset: NetworkQuadratic, lambda2: float,
         val = count * (rate - 2 * lambda2 * qm + x @ np.asarray(mult[:2]) + mult[2] * qp + amp * np.abs(g2))
         return np.where(qp <= limit, val, -np.inf)
 
-    return upper_of, centre_value
+    return NodeBound(fast=fast, exact=exact, centre=centre_value)
 
 
 def node_maximum(network: Network, i: int, cset: NetworkQuadratic, lambda2: float, p: Q3, m: Q3,
                  mult: tuple[float, float, float], tol: float) -> MaxResult:
     """A rigorous upper bound of max h_i (what the search proposes as target)."""
-    up, centre = node_bound(network, i, cset, lambda2, p, m, mult)
-    return maximise(_box(cset.node_set.shape, arb(cset.level) / int(cset.counts[i])), up, centre, tol=tol, max_depth=9,
-                    max_cells=20_000)
+    nb = node_bound(network, i, cset, lambda2, p, m, mult)
+    return maximise(_box(cset.node_set.shape, arb(cset.level) / int(cset.counts[i])), nb.upper_of, nb.centre, tol=tol,
+                    max_depth=9, max_cells=20_000)
 
 
 def target_holds(network: Network, i: int, cset: NetworkQuadratic, lambda2: float, p: Q3, m: Q3,
                  mult: tuple[float, float, float], target: float) -> CoverResult:
     """Claim 3 for one multiplier and node."""
-    up, _ = node_bound(network, i, cset, lambda2, p, m, mult)
-    return cover(_box(cset.node_set.shape, arb(cset.level) / int(cset.counts[i])), lambda cells: up(cells) < target,
-                 max_depth=9, max_cells=40_000)
+    nb = node_bound(network, i, cset, lambda2, p, m, mult)
+    region = _box(cset.node_set.shape, arb(cset.level) / int(cset.counts[i]))
+    return cover(region, lambda cells: nb.below(cells, target), max_depth=9, max_cells=40_000)
 
 
 def mean_cover(network: Network, cert: NetworkCertificate, p: Q3, m: Q3, *,

@@ -29,6 +29,7 @@ import sympy as sp
 from hkbproof import paper
 from hkbproof.bounds.boxes import BoxChoice, BoxMode, choose_box
 from hkbproof.contraction import norms
+from hkbproof.contraction.cells import verify_cells
 from hkbproof.contraction.errorbound import ErrorBound, error_bound
 from hkbproof.contraction.rdb09 import RdB09Result, SignAssumptions, run_rdb09
 from hkbproof.contraction.theorem1 import TheoremCheck, affine_jacobian, evaluate_theorem, spectral_abscissa
@@ -257,7 +258,7 @@ def rate_at(th: NormThreshold, aj: norms.AffineJacobian, c_val: float) -> NormRa
         corners = np.concatenate(norms.corner_features(cover, aj))
         k, w = norms.best_weight(th.norm, aj.at(0.0, norms._hull(corners)), aj.Ac, c_val)
         claim = norms.RATE_FRACTION * k
-        if w is not None and claim > shifted and norms.verify_cells(th.norm, w, aj, cover, c_val, claim).all():
+        if w is not None and claim > shifted and verify_cells(th.norm, w, aj, cover, c_val, claim).all():
             best = NormRate(norm=th.norm, c=c_val, rate=claim, weight=w)
     return best
 

@@ -14,7 +14,7 @@ Norms: 'inf-diag' |D x|_inf (mu = max(J11 + |J12| r, J22 + |J21| / r), r = d1/d2
 For fsc, Ac = -s I (s = N/(N - 1)), so with any fixed weight mu(J(c)) = mu(J(0)) - s c: a weight
 verified at c0 (mu <= 0 at every corner) contracts for every c > c0 with rate s (c - c0).
 This module holds the pieces: the features and their corners, the measures, the programs for
-the weights (`least_c`) and the interval check of a cover (`verify_cells`);
+the weights (`least_c`); the interval check of a cover is `contraction.cells.verify_cells`;
 `contraction.thresholds.certify_threshold` puts them together.
 """
 
@@ -28,7 +28,7 @@ from scipy.spatial import ConvexHull, QhullError
 
 from hkbproof.errors import solver_warnings
 from hkbproof.model.network import Box
-from hkbproof.verified.intervals import Cells, arb, pos_definite_2x2
+from hkbproof.verified.intervals import Cells
 
 Norm = Literal["inf-diag", "2-diag", "2-full"]
 NORMS: tuple[Norm, ...] = ("inf-diag", "2-diag", "2-full")
@@ -42,7 +42,7 @@ class AffineJacobian:
     """J(z, c) = A0 + c Ac + z1 z2 A[0] + z1^2 A[1] + z2^2 A[2] (all 2x2, numeric); `radius`
     (5, 2, 2) bounds how far each float entry of A0, Ac, A[0], A[1], A[2] is from the exact
     coefficient (`contraction.theorem1.affine_jacobian` computes them from exact rationals),
-    so that the arb check (`verify_cells`) is for the exact Jacobian."""
+    so that the interval check (`contraction.cells.verify_cells`) is for the exact Jacobian."""
 
     A0: np.ndarray
     Ac: np.ndarray
@@ -288,71 +288,3 @@ def measure_on_points(norm: Norm, weight: Any, J: np.ndarray) -> np.ndarray:
     L = np.linalg.cholesky(weight)
     M = L.T @ J @ np.linalg.inv(L).T
     return np.linalg.eigvalsh(0.5 * (M + np.swapaxes(M, -1, -2)))[..., -1]
-
-
-# ---- the interval check and the threshold search ------------------------------------------
-
-def _arb_taylor(lo: np.ndarray, hi: np.ndarray) -> list[list[arb]]:
-    """The 32 points of `taylor_corners` for one cell [lo, hi], as arb balls (so that their
-    convex hull provably contains f(z) for every z of the cell)."""
-    m = [(arb(float(a)) + arb(float(b))) / 2 for a, b in zip(lo, hi, strict=True)]
-    h = [(arb(float(b)) - arb(float(a))) / 2 for a, b in zip(lo, hi, strict=True)]
-    out = []
-    for s1, s2 in _SIGNS:
-        d1, d2 = h[0] * float(s1), h[1] * float(s2)
-        lin = [m[0] * m[1] + m[1] * d1 + m[0] * d2, m[0] * m[0] + 2 * m[0] * d1, m[1] * m[1] + 2 * m[1] * d2]
-        for r1, r2, r3 in _REM:
-            rem = [h[0] * h[1] * (2 * float(r1) - 1), h[0] * h[0] * float(r2), h[1] * h[1] * float(r3)]
-            out.append([a + b for a, b in zip(lin, rem, strict=True)])
-    return out
-
-
-def _arb_box(lo: np.ndarray, hi: np.ndarray) -> list[list[arb]]:
-    """The 8 corners of one cell's box of feature ranges, as arb balls that contain the exact
-    ends of the ranges of z1 z2, z1^2, z2^2 on the cell."""
-    a1, a2, b1, b2 = (arb(float(v)) for v in (lo[0], lo[1], hi[0], hi[1]))
-    prods = [a1 * a2, a1 * b2, b1 * a2, b1 * b2]
-    p_lo, p_hi = prods[0], prods[0]
-    for q in prods[1:]:
-        p_lo, p_hi = p_lo.min(q), p_hi.max(q)
-    sq = []
-    for a, b, left, right in ((a1, b1, lo[0], hi[0]), (a2, b2, lo[1], hi[1])):
-        sq.append((arb(0) if left <= 0 <= right else (a * a).min(b * b), (a * a).max(b * b)))
-    return [[(p_lo, p_hi)[i], sq[0][j], sq[1][k]] for i, j, k in np.ndindex(2, 2, 2)]
-
-
-def _jacobian_arb(aj: AffineJacobian, c: float, f: list[arb]) -> list[list[arb]]:
-    """J(z, c) at the feature balls f, each coefficient the ball of its float and its radius."""
-    r = aj.radius
-
-    def ball(v: float, rad: float) -> arb:
-        return arb(float(v), float(rad)) if rad else arb(float(v))
-
-    return [[ball(aj.A0[i, j], r[0, i, j]) + arb(float(c)) * ball(aj.Ac[i, j], r[1, i, j])
-             + sum((f[k] * ball(aj.A[k, i, j], r[2 + k, i, j]) for k in range(3)), arb(0)) for j in range(2)]
-            for i in range(2)]
-
-
-def _corner_ok(norm: Norm, weight: Any, J: list[list[arb]], k: float) -> bool:
-    """mu_weight(J) <= -k, decided in arb."""
-    kk = arb(float(k))
-    if norm == "inf-diag":
-        r = arb(float(weight))
-        return bool(J[0][0] + abs(J[0][1]) * r <= -kk and J[1][1] + abs(J[1][0]) / r <= -kk)
-    P = [[arb(float(weight[i, j])) for j in range(2)] for i in range(2)]
-    # Q = -(P J + J^T P) - 2 k P must be positive semidefinite (here: definite, or the k = 0 edge)
-    q = [[-(sum((P[i][m] * J[m][j] + J[m][i] * P[m][j] for m in range(2)), arb(0))) - 2 * kk * P[i][j]
-          for j in range(2)] for i in range(2)]
-    if k > 0:
-        return pos_definite_2x2(q[0][0], q[0][1], q[1][1])
-    return bool(q[0][0] >= 0 and q[1][1] >= 0 and q[0][0] * q[1][1] - q[0][1] * q[1][0] >= 0)
-
-
-def verify_cells(norm: Norm, weight: Any, aj: AffineJacobian, cells: Cells, c: float, k: float) -> np.ndarray:
-    """Per cell: True iff mu_weight(J(z, c)) <= -k at every corner of its feature box (arb)."""
-    if norm != "inf-diag" and not pos_definite_2x2(*(arb(float(weight[i, j])) for i, j in ((0, 0), (0, 1), (1, 1)))):
-        return np.zeros(len(cells), dtype=bool)
-    use = choose_taylor(cells, aj)
-    return np.array([all(_corner_ok(norm, weight, _jacobian_arb(aj, c, f), k)
-                         for f in (_arb_taylor if use[n] else _arb_box)(cells.lo[n], cells.hi[n]))
-                     for n in range(len(cells))])

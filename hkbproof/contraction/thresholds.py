@@ -3,7 +3,7 @@
 It finds the least c0 at which one weight makes mu(J(z, c0)) <= 0 at the corners of a cover
 of the box (`contraction.norms`: inf: the optimal r directly; 2-norms: bisection on c, the LMI
 feasibility being monotone in c by the shift s), checks it in interval arithmetic (arb) at
-c0 (1 + CHECK_STEP) on every cell (`contraction.norms.verify_cells`), and refines the cells that fail or
+c0 (1 + CHECK_STEP) on every cell (`contraction.cells.verify_cells`), and refines the cells that fail or
 bind.  By the shift every c > c0 then contracts with rate s (c - c0).  Only a c that passed
 the interval check is ever reported.
 """
@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from hkbproof.contraction.cells import verify_cells
 from hkbproof.contraction.norms import (
     CHECK_STEP,
     AffineJacobian,
@@ -24,7 +25,6 @@ from hkbproof.contraction.norms import (
     features,
     least_c,
     measure_on_points,
-    verify_cells,
 )
 from hkbproof.model.network import Box
 from hkbproof.verified.intervals import Cells, half_box_cells

@@ -1,0 +1,157 @@
+"""Outward-rounded interval arithmetic on numpy arrays: a whole cover's cells in one pass.
+
+`verified.intervals` decides cell by cell in arb, which is exact but costs a Python loop per
+cell.  `Rounded` holds arrays lo <= hi and evaluates the same formulas (written with +, -, *,
+a square and abs, as `bounds.node.own_rate`) on every cell at once.  It is rigorous because:
+
+* numpy's +, - and * on float64 are IEEE operations rounded to nearest, so the float result
+  lies within half an ulp of the exact one (also for subnormal results, whose spacing is
+  2^-1074); `np.nextafter` one step towards -inf (lower ends) or +inf (upper ends) therefore
+  encloses the exact end point.  Negation and taking a minimum or maximum are exact;
+* the range of a product of intervals is spanned by the four end-point products, and a
+  square's by the squares of its ends (and 0 when it contains 0);
+* a NaN (inf - inf, 0 * inf) stays NaN through every later operation (numpy's minimum and
+  maximum propagate it) and no comparison holds for it, so it proves nothing; an overflow to
+  inf is still an upper end (rounding towards -inf from inf gives the largest float, below
+  the exact value).
+
+Evaluate inside `np.errstate(all="ignore")` (`quietly`): overflow and NaN are part of the
+arithmetic here, not errors.
+
+Constants enter exactly: floats as they are, arb balls through their end points rounded
+outward (`of_arb`).  A comparison is True only for the whole interval (`certainly_below`).
+What the fast path cannot decide, the caller re-decides in arb (the referee): a check that
+fails here is not a counterexample."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from flint import arb
+
+_NEG, _POS = -np.inf, np.inf
+
+
+def _down(x: np.ndarray) -> np.ndarray:
+    return np.nextafter(x, _NEG)
+
+
+def _up(x: np.ndarray) -> np.ndarray:
+    return np.nextafter(x, _POS)
+
+
+def quietly() -> np.errstate:
+    """The floating-point state for evaluating `Rounded` formulas (no warnings: see the module docstring)."""
+    return np.errstate(all="ignore")
+
+
+class Rounded:
+    """The intervals [lo, hi] (arrays of one shape, or scalars), every operation rounded outward
+    (a plain class with slots: a formula makes hundreds of them per cover)."""
+
+    __slots__ = ("hi", "lo")
+
+    def __init__(self, lo: np.ndarray, hi: np.ndarray) -> None:
+        self.lo, self.hi = lo, hi
+
+    def __repr__(self) -> str:
+        return f"Rounded(lo={self.lo!r}, hi={self.hi!r})"
+
+    @classmethod
+    def of(cls, value: Any) -> Rounded:
+        """A float, int, array (exact), arb ball (outward) or Rounded as a Rounded."""
+        if isinstance(value, Rounded):
+            return value
+        if isinstance(value, arb):
+            return of_arb(value)
+        v = np.asarray(value, dtype=float)
+        return cls(v, v)  # a point: lo is hi
+
+    @classmethod
+    def between(cls, lo: Any, hi: Any) -> Rounded:
+        """The intervals [lo, hi] of float arrays (exact end points)."""
+        return cls(np.asarray(lo, dtype=float), np.asarray(hi, dtype=float))
+
+    def __add__(self, other: Any) -> Rounded:
+        if isinstance(other, (int, float)):
+            return Rounded(_down(self.lo + other), _up(self.hi + other))
+        o = Rounded.of(other)
+        return Rounded(_down(self.lo + o.lo), _up(self.hi + o.hi))
+
+    __radd__ = __add__
+
+    def __neg__(self) -> Rounded:
+        return Rounded(-self.hi, -self.lo)
+
+    def __sub__(self, other: Any) -> Rounded:
+        return self + (-Rounded.of(other))
+
+    def __rsub__(self, other: Any) -> Rounded:
+        return Rounded.of(other) + (-self)
+
+    def __mul__(self, other: Any) -> Rounded:
+        if other is self:
+            return square(self)
+        if isinstance(other, (int, float)):  # an exact constant: two products (a NaN from 0 * inf stays NaN)
+            a, b = self.lo * other, self.hi * other
+            return Rounded(_down(np.minimum(a, b)), _up(np.maximum(a, b)))
+        o = Rounded.of(other)
+        if o.lo is o.hi or self.lo is self.hi:  # a point (`constant`): two products
+            point, x = (o, self) if o.lo is o.hi else (self, o)
+            a, b = x.lo * point.lo, x.hi * point.lo
+            return Rounded(_down(np.minimum(a, b)), _up(np.maximum(a, b)))
+        a, b, c, d = self.lo * o.lo, self.lo * o.hi, self.hi * o.lo, self.hi * o.hi
+        lo = np.minimum(np.minimum(a, b), np.minimum(c, d))
+        hi = np.maximum(np.maximum(a, b), np.maximum(c, d))
+        return Rounded(_down(lo), _up(hi))
+
+    __rmul__ = __mul__
+
+    def __abs__(self) -> Rounded:
+        lo = np.where((self.lo <= 0) & (self.hi >= 0), 0.0, np.minimum(np.abs(self.lo), np.abs(self.hi)))
+        return Rounded(lo, np.maximum(np.abs(self.lo), np.abs(self.hi)))
+
+    def midpoint(self) -> np.ndarray:
+        """A float inside each interval (the rounded midpoint lies between the end points)."""
+        m = 0.5 * self.lo + 0.5 * self.hi
+        return np.clip(np.where(np.isfinite(m), m, 0.0), self.lo, self.hi)
+
+
+def square(x: Rounded) -> Rounded:
+    """{t^2 : t in x}: never below 0 (x * x of the end points would reach below when x holds 0)."""
+    a, b = np.abs(x.lo), np.abs(x.hi)
+    lo = np.where((x.lo <= 0) & (x.hi >= 0), 0.0, np.minimum(a, b) ** 2)
+    return Rounded(np.maximum(_down(lo), 0.0), _up(np.maximum(a, b) ** 2))
+
+
+def of_arb(x: arb) -> Rounded:
+    """The arb ball x as a float interval that contains it (end points rounded outward)."""
+    lo, hi = x.lower(), x.upper()
+    flo, fhi = float(lo), float(hi)
+    if not bool(arb(flo) <= lo):
+        flo = float(np.nextafter(flo, -np.inf))
+    if not bool(arb(fhi) >= hi):
+        fhi = float(np.nextafter(fhi, np.inf))
+    return Rounded(np.asarray(flo), np.asarray(fhi))
+
+
+def constant(x: arb | float | np.ndarray) -> Rounded:
+    """A constant of a formula: a point interval (lo is hi: products take the two-product path)
+    for floats (or an array of them), else the ball's enclosure.  Constants stay intervals, never
+    bare floats, so that no product of two constants is rounded to nearest unnoticed."""
+    if not isinstance(x, arb):
+        v = np.asarray(x, dtype=float)
+        return Rounded(v, v)
+    r = of_arb(x)
+    return Rounded(r.lo, r.lo) if r.lo == r.hi else r
+
+
+def certainly_below(x: Rounded, bound: Any) -> np.ndarray:
+    """True where every point of x is < every point of bound."""
+    return np.asarray(x.hi < Rounded.of(bound).lo)
+
+
+def certainly_above(x: Rounded, bound: Any) -> np.ndarray:
+    """True where every point of x is > every point of bound."""
+    return np.asarray(x.lo > Rounded.of(bound).hi)
