@@ -222,12 +222,14 @@ def _box(network: Network | None, zmax: BoxMode, c_val: float | None, coupling: 
 
 # ---------------------------------------------------------------- step 3: rigorous checks
 
-def sampled_threshold(norm: norms.Norm, aj: norms.AffineJacobian, cover: Any) -> float | None:
+def sampled_threshold(norm: norms.Norm, aj: norms.AffineJacobian, cover: Any,
+                      guess: float | None = None) -> float | None:
     """The threshold on the attained points of the cover (corners and centres of its cells,
-    dense where the bound binds): only a LOWER estimate of the true threshold."""
+    dense where the bound binds): only a LOWER estimate of the true threshold (`guess`: the
+    verified one, above it, to bracket the bisection)."""
     if cover is None:
         return None
-    return norms.least_c(norm, aj.at(0.0, norms._hull(sample_points(cover))), aj.Ac, rtol=1e-4)[0]
+    return norms.least_c(norm, aj.at(0.0, norms._hull(sample_points(cover))), aj.Ac, rtol=1e-4, guess=guess)[0]
 
 
 def thresholds(aj: norms.AffineJacobian, box: Box, *, max_cells: int = 4000) -> tuple[NormThreshold, ...]:
@@ -236,9 +238,9 @@ def thresholds(aj: norms.AffineJacobian, box: Box, *, max_cells: int = 4000) -> 
     out: dict[str, NormThreshold] = {}
     for norm in norms.NORMS:
         th = certify_threshold(norm, aj, box, max_cells=max_cells)
-        out[norm] = NormThreshold(norm=norm, c_min=th.c_min, c_candidate=th.c_candidate,
-                                  c_sampled=sampled_threshold(norm, aj, th.cover), weight=th.weight, cells=th.cells,
-                                  cover=th.cover, solver_statuses=th.solver_statuses)
+        sampled = sampled_threshold(norm, aj, th.cover, guess=th.c_candidate)
+        out[norm] = NormThreshold(norm=norm, c_min=th.c_min, c_candidate=th.c_candidate, c_sampled=sampled,
+                                  weight=th.weight, cells=th.cells, cover=th.cover, solver_statuses=th.solver_statuses)
     diag, full = out["2-diag"], out["2-full"]
     if diag.c_min is not None and (full.c_min is None or full.c_min > diag.c_min):
         out["2-full"] = dataclasses.replace(full, c_min=diag.c_min, weight=diag.weight, cover=diag.cover)

@@ -26,6 +26,7 @@ from typing import Any, Literal
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
+from hkbproof import progress
 from hkbproof.errors import solver_warnings
 from hkbproof.model.network import Box
 from hkbproof.verified.intervals import Cells
@@ -236,19 +237,26 @@ def best_weight(norm: Norm, j0: np.ndarray, ac: np.ndarray, c: float) -> tuple[f
 
 
 def least_c(norm: Norm, j0: np.ndarray, ac: np.ndarray, c_max: float = 1e6,
-            rtol: float = 1e-6, rejected: list[str] | None = None) -> tuple[float | None, Any]:
+            rtol: float = 1e-6, rejected: list[str] | None = None,
+            guess: float | None = None) -> tuple[float | None, Any]:
     """The least c >= 0 at which one weight makes every matrix j0 + c ac contract (rate > 0),
     by bisection (monotone when ac = -s I), with that weight; (None, None) if c_max fails.
-    Solver statuses other than optimal (counted as infeasible) are appended to `rejected`."""
+    `guess` (e.g. the last round's answer) brackets the bisection near it, which saves the
+    solves from 0 up.  Solver statuses other than optimal (counted as infeasible) are
+    appended to `rejected`."""
     lmi = None if norm == "inf-diag" else LMI(j0, ac, norm == "2-diag")
     try:
-        return _bisect_c(lmi, j0, ac, c_max, rtol)
+        return _bisect_c(lmi, j0, ac, c_max, rtol, guess)
     finally:
         if lmi is not None and rejected is not None:
             rejected.extend(lmi.rejected)
 
 
-def _bisect_c(lmi: LMI | None, j0: np.ndarray, ac: np.ndarray, c_max: float, rtol: float) -> tuple[float | None, Any]:
+BRACKET_STEPS = (0.98, 0.9, 0.5, 0.0)  # from a guess that holds, the trial strengths below it (as fractions)
+
+
+def _bisect_c(lmi: LMI | None, j0: np.ndarray, ac: np.ndarray, c_max: float, rtol: float,
+              guess: float | None) -> tuple[float | None, Any]:
     """`least_c` with its LMI built (None: the inf-norm, measured directly)."""
     def ok(c: float) -> tuple[bool, Any]:
         if lmi is None:
@@ -260,12 +268,20 @@ def _bisect_c(lmi: LMI | None, j0: np.ndarray, ac: np.ndarray, c_max: float, rto
     good, w = ok(0.0)
     if good:
         return 0.0, w
-    hi = 1.0
+    hi = guess if guess is not None and guess > 0 else 1.0
     while not (res := ok(hi))[0]:
         hi *= 2
         if hi > c_max:
             return None, None
     lo, w = 0.0, res[1]
+    if guess is not None and guess > 0:
+        for f in BRACKET_STEPS[:-1]:
+            good, wm = ok(hi * f)
+            if not good:
+                lo = hi * f
+                break
+            hi, w = hi * f, wm
+    progress.step("contraction: bisecting the least strength", detail=f"[{lo:.6g}, {hi:.6g}]")
     while hi - lo > rtol * hi:
         mid = 0.5 * (lo + hi)
         good, wm = ok(mid)

@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from hkbproof import progress
 from hkbproof.contraction.cells import verify_cells
 from hkbproof.contraction.norms import (
     CHECK_STEP,
@@ -75,9 +76,12 @@ def certify_threshold(norm: Norm, aj: AffineJacobian, box: Box, *, n0: int = 16,
     log: list[str] = []
     c_star: float | None = None
     w: Any = None
-    for _ in range(rounds):
+    for r in range(rounds):
         corners = corner_features(cells, aj)
-        c_star, w = least_c(norm, aj.at(0.0, _hull(np.concatenate(corners))), aj.Ac, rtol=1e-3, rejected=log)
+        progress.step(f"contraction: the {norm} threshold, refining the cover", r + 1, rounds,
+                      detail=f"{len(cells)} cells")
+        c_star, w = least_c(norm, aj.at(0.0, _hull(np.concatenate(corners))), aj.Ac, rtol=1e-3, rejected=log,
+                            guess=c_star)
         if c_star is None:
             return Threshold(norm=norm, c_min=None, weight=None, c_candidate=None, cells=len(cells), rounds=0,
                              cover=None, solver_statuses=_counted(log))
@@ -99,7 +103,8 @@ def certify_threshold(norm: Norm, aj: AffineJacobian, box: Box, *, n0: int = 16,
         pick[order[np.isfinite(score[order])]] = True
         cells = _split(cells, pick)
     assert c_star is not None
-    c_star, w = least_c(norm, aj.at(0.0, _hull(np.concatenate(corner_features(cells, aj)))), aj.Ac, rejected=log)
+    c_star, w = least_c(norm, aj.at(0.0, _hull(np.concatenate(corner_features(cells, aj)))), aj.Ac, rejected=log,
+                        guess=c_star)
     if c_star is None:
         return Threshold(norm=norm, c_min=None, weight=None, c_candidate=None, cells=len(cells), rounds=0,
                          cover=None, solver_statuses=_counted(log))
@@ -111,7 +116,8 @@ def certify_threshold(norm: Norm, aj: AffineJacobian, box: Box, *, n0: int = 16,
             return Threshold(norm=norm, c_min=c_chk, weight=w, c_candidate=candidate, cells=len(cells),
                              rounds=attempt + 1, cover=cells, solver_statuses=_counted(log))
         cells = _split(cells, ~ok)
-        c_star, w = least_c(norm, aj.at(0.0, _hull(np.concatenate(corner_features(cells, aj)))), aj.Ac, rejected=log)
+        c_star, w = least_c(norm, aj.at(0.0, _hull(np.concatenate(corner_features(cells, aj)))), aj.Ac, rejected=log,
+                            guess=c_star)
         if c_star is None:
             break
     return Threshold(norm=norm, c_min=None, weight=None, c_candidate=candidate, cells=len(cells), rounds=4,
