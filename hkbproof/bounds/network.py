@@ -30,7 +30,6 @@ import dataclasses
 from collections.abc import Sequence
 
 import numpy as np
-from scipy.optimize import minimize
 
 from hkbproof import progress
 from hkbproof.bounds.budget import node_levels
@@ -45,6 +44,10 @@ STRICT = 1e-2  # the search asks for dV/dt < -STRICT * R at the sampled means (s
 # closes: a higher level leaves more slack at the cost of a larger set (paper-6 under FSC c = 1
 # closes at 2x, not at 1.15x or 1.4x; under c = 3 at 4x, not below)
 RAISES = (1.15, 1.4, 2.0, 3.0, 4.0, 6.0)
+CUT_ROUNDS = 20  # cutting-plane rounds of the multiplier search at one mean
+CUT_POINTS = 16  # ... each adds the grid's most active points per node at the LP's answer, and its maximisers
+CUT_TOL = 1e-6  # ... stopped when the LP's lower bound is within this fraction of R of the bound
+MULTIPLIER_LIMIT = 1e4  # the LP's box on the multipliers (the sampled LP can be unbounded without it)
 
 
 def lambda2_lower(network: Network) -> float:
@@ -96,10 +99,20 @@ class _Problem:
         n = self.counts[:, None]
         return base + n * (-2 * self.lam2 * quad + d @ mult[:2]) + mult[2] * (w - n * self.level / self.s)
 
-    def node_maxima(self, mean: np.ndarray, mult: np.ndarray) -> np.ndarray:
-        """max of g_i(., mean) over each node's region (N,): grid, then three local refinements."""
+    def _at(self, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(N_i phi_i, N_i x^T P x) at points (N, K, 2) of each node's region."""
+        alpha, beta, gamma, om2, amp = self.params
+        zero = np.zeros_like(alpha)
+        rate, _, g2 = own_rate(self.ell.shape, (alpha, beta, gamma, om2, zero, zero, zero, zero),
+                               pts[..., 0], pts[..., 1], np.square)
+        return self.counts[:, None] * (rate + amp * np.abs(g2)), self.counts[:, None] * self.ell.value(pts)
+
+    def maxima(self, mean: np.ndarray, mult: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """max of g_i(., mean) over each node's region (N,), and where (N, 2): grid, then three
+        local refinements."""
         vals = self._g(self.x, self.base, self.w, mean, mult)
-        best = vals.max(axis=1)
+        arg = vals.argmax(axis=1)
+        best, where = vals.max(axis=1), self.x[np.arange(len(arg)), arg]
         top = np.argsort(vals, axis=1)[:, -4:]
         # the mean itself is a candidate (the synchronised state: near the boundary of the means it is
         # the only configuration, and without it the sampled dual is unbounded)
@@ -107,19 +120,21 @@ class _Problem:
                                   np.broadcast_to(mean, (len(self.counts), 1, 2))], axis=1)
         step = self.step
         offs = np.stack(np.meshgrid(np.linspace(-1, 1, 5), np.linspace(-1, 1, 5)), -1).reshape(-1, 2)
-        alpha, beta, gamma, om2, amp = self.params
-        zero = np.zeros_like(alpha)
         for _ in range(3):
             pts = (centres[:, :, None, :] + step[:, None, None, None] * offs[None, None]).reshape(len(step), -1, 2)
-            w = self.counts[:, None] * self.ell.value(pts)
-            rate, _, g2 = own_rate(self.ell.shape, (alpha, beta, gamma, om2, zero, zero, zero, zero),
-                                   pts[..., 0], pts[..., 1], np.square)
-            base = self.counts[:, None] * (rate + amp * np.abs(g2))
+            base, w = self._at(pts)
             vals = np.where(w <= self.level, self._g(pts, base, w, mean, mult), -np.inf)
-            best = np.maximum(best, vals.max(axis=1))
+            arg = vals.argmax(axis=1)
+            better = vals.max(axis=1) > best
+            best = np.where(better, vals.max(axis=1), best)
+            where = np.where(better[:, None], pts[np.arange(len(arg)), arg], where)
             top = np.argsort(vals, axis=1)[:, -4:]
             centres, step = np.take_along_axis(pts, top[..., None], axis=1), step / 2.5
-        return best
+        return best, where
+
+    def node_maxima(self, mean: np.ndarray, mult: np.ndarray) -> np.ndarray:
+        """max of g_i(., mean) over each node's region (N,) (`maxima`)."""
+        return self.maxima(mean, mult)[0]
 
     def bound(self, mean: np.ndarray, mult: np.ndarray) -> float:
         """sum_i max over node i's region of g_i(x, mean) for mult = (nu1, nu2, lam)."""
@@ -129,19 +144,54 @@ class _Problem:
         """Per node, the max over its region and the given means of g_i (the float screen of a box)."""
         return np.max([self.node_maxima(mean, mult) for mean in means], axis=0)
 
+    def _cuts(self, pts: np.ndarray, mean: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """g_i at points (N, K, 2) as const + coef . mult: (N, K) and (N, K, 3) (g is affine in mult)."""
+        base, w = self._at(pts)
+        d = pts - mean
+        n = self.counts[:, None]
+        const = base - 2 * self.lam2 * n * np.einsum("nij,jk,nik->ni", d, self.m, d)
+        coef = np.stack([n * d[..., 0], n * d[..., 1], w - n * self.level / self.s], axis=-1)
+        return const, coef
+
     def best(self, mean: np.ndarray, start: np.ndarray) -> tuple[float, np.ndarray]:
-        """The multiplier minimising the bound at `mean` (Nelder-Mead from `start` and from 0)."""
-        out: tuple[float, np.ndarray] | None = None
-        for s0 in (start, np.zeros(3)) if np.any(start) else (start,):
-            simplex = s0 + np.vstack([np.zeros(3), np.diag([1.0, 1.0, 0.3])])
-            res = minimize(lambda v: self.bound(mean, v), s0, method="Nelder-Mead",
-                           options={"maxfev": 150, "xatol": 1e-7, "fatol": 1e-7 * self.level,
-                                    "initial_simplex": simplex})
-            if out is None or res.fun < out[0]:
-                out = (float(res.fun), np.asarray(res.x))
-            if out[0] < -STRICT * self.level:
+        """The multiplier minimising the bound at `mean`.  The bound is convex in the multiplier
+        (a sum over nodes of maxima of functions affine in it), so cutting planes (Kelley): an LP
+        over the sampled points, its answer's maximisers added as cuts, until the LP's lower
+        bound meets the bound within CUT_TOL R; `start` is kept if nothing beats it."""
+        from scipy.optimize import linprog
+
+        n_nodes = len(self.counts)
+        consts, coefs = [], []
+
+        def cut(mult: np.ndarray, extra: np.ndarray) -> None:  # the grid's most active points at mult, and extra
+            top = np.argsort(self._g(self.x, self.base, self.w, mean, mult), axis=1)[:, -CUT_POINTS:]
+            pts = np.concatenate([np.take_along_axis(self.x, top[..., None], axis=1), extra], axis=1)
+            const, coef = self._cuts(pts, mean)
+            consts.append(const)
+            coefs.append(coef)
+
+        start = np.asarray(start, dtype=float)
+        cut(start, np.broadcast_to(mean, (n_nodes, 1, 2)))
+        cut(np.zeros(3), np.broadcast_to(mean, (n_nodes, 1, 2)))
+        out = (self.bound(mean, start), start)
+        limit = MULTIPLIER_LIMIT * (1.0 + float(np.abs(start).max()))
+        for _ in range(CUT_ROUNDS):
+            const, coef = np.concatenate(consts, axis=1), np.concatenate(coefs, axis=1)
+            k = const.shape[1]
+            rows = np.zeros((n_nodes * k, 3 + n_nodes))
+            rows[:, :3] = coef.reshape(-1, 3)
+            rows[np.arange(n_nodes * k), 3 + np.repeat(np.arange(n_nodes), k)] = -1.0
+            res = linprog(np.r_[np.zeros(3), np.ones(n_nodes)], A_ub=rows, b_ub=-const.ravel(),
+                          bounds=[(-limit, limit)] * 3 + [(None, None)] * n_nodes, method="highs")
+            if res.status != 0:
                 break
-        assert out is not None
+            mult = np.asarray(res.x[:3])
+            vals, where = self.maxima(mean, mult)
+            if vals.sum() < out[0]:
+                out = (float(vals.sum()), mult)
+            if out[0] - float(res.fun) <= CUT_TOL * self.level:
+                break
+            cut(mult, where[:, None, :])
         return out
 
 
