@@ -163,6 +163,33 @@ def boundary_holds(network: Network, nd: NodeData, ell: Ellipse, sets: Sequence[
     return bool(rate_max(network, nd, ell.shape, ell.boundary(THETA_FINE), sets).max() < -STRICT * ell.level)
 
 
+def _homogeneous(network: Network, nd: NodeData, sets: Sequence[Ellipse] | None) -> bool:
+    """Whether the worst-case rate along rays is a polynomial a s^4 + b s^2 + c s in the radius s
+    (`ray_rates`): always, except for the HKB coupling with neighbour input (an interval bound
+    over the neighbours' boxes)."""
+    return sets is None or not nd.neighbours or network.coupling.gamma() is not None
+
+
+def ray_rates(network: Network, nd: NodeData, q: Sequence[float], unit: np.ndarray,
+              sets: Sequence[Ellipse] | None) -> Callable[[np.ndarray], np.ndarray]:
+    """`rate_max` at the points s * unit, as a function of s (..., ) -> (..., n points).  Along a
+    ray the field's energy rate is a s^4 + b s^2 (grad W is linear, the field linear plus cubic)
+    and the worst input c s (|grad W| is linear and the support functions homogeneous), so three
+    coefficients per point replace a field evaluation per trial level (floats: a search)."""
+    own1 = own_rate(q, nd, unit[..., 0], unit[..., 1], np.square)
+    own2 = own_rate(q, nd, 2 * unit[..., 0], 2 * unit[..., 1], np.square)[0]
+    a = (own2 - 4 * own1[0]) / 12
+    b = own1[0] - a
+    c = input_sup(network, nd, unit[..., 0], unit[..., 1], own1[1], own1[2], sets)
+
+    def rates(radius: np.ndarray) -> np.ndarray:
+        r = np.asarray(radius, dtype=float)[..., None]
+        r2 = r * r
+        return (a * r2 + b) * r2 + c * r
+
+    return rates
+
+
 def smallest_level(network: Network, nd: NodeData, shape: tuple[float, float, float],
                    sets: Sequence[Ellipse] | None, at_least: float) -> float | None:
     """The smallest level >= at_least (to a factor 1.25^(1/256)) at which (B_i) holds on
@@ -173,8 +200,19 @@ def smallest_level(network: Network, nd: NodeData, shape: tuple[float, float, fl
     levels = lo * LEVEL_STEP ** np.arange(int(np.log((1e4 / p1) ** 2 / lo) / np.log(LEVEL_STEP)) + 1)
     if levels.size == 0:
         return None
-    pts = np.sqrt(levels)[:, None, None] * probe.boundary(THETA)[None]
-    rates = rate_max(network, nd, shape, pts, sets).max(axis=1)
+    if _homogeneous(network, nd, sets):
+        coarse = ray_rates(network, nd, shape, probe.boundary(THETA), sets)
+        fine = ray_rates(network, nd, shape, probe.boundary(THETA_FINE), sets)
+        rates = coarse(np.sqrt(levels)).max(axis=1)
+
+        def holds(level: float) -> bool:
+            return bool(fine(np.sqrt(level)).max() < -STRICT * level)
+    else:
+        pts = np.sqrt(levels)[:, None, None] * probe.boundary(THETA)[None]
+        rates = rate_max(network, nd, shape, pts, sets).max(axis=1)
+
+        def holds(level: float) -> bool:
+            return boundary_holds(network, nd, probe.with_level(level), sets)
     ok = np.flatnonzero(rates < -STRICT * levels)
     if ok.size == 0:
         return None
@@ -184,7 +222,7 @@ def smallest_level(network: Network, nd: NodeData, shape: tuple[float, float, fl
     bad, good = levels[k - 1], levels[k]
     for _ in range(8):
         mid = np.sqrt(bad * good)
-        if boundary_holds(network, nd, probe.with_level(mid), sets):
+        if holds(mid):
             good = mid
         else:
             bad = mid

@@ -85,7 +85,7 @@ def certify_threshold(norm: Norm, aj: AffineJacobian, box: Box, *, n0: int = 16,
         if c_star is None:
             return Threshold(norm=norm, c_min=None, weight=None, c_candidate=None, cells=len(cells), rounds=0,
                              cover=None, solver_statuses=_counted(log))
-        relaxed = np.stack([_components(norm, w, aj.at(c_star, f)).max(axis=0) for f in corners])  # (n, R)
+        relaxed = _relaxed(norm, w, aj, c_star, corners)  # (n, R)
         attained = _components(norm, w, aj.at(c_star, sample_points(cells))).max(axis=1)  # (n, R)
         scale = np.abs(relaxed.max(axis=0)) + s * c_star + 1e-12
         # a cell is suspect when, in some component, its relaxation is near the top (or above
@@ -122,6 +122,21 @@ def certify_threshold(norm: Norm, aj: AffineJacobian, box: Box, *, n0: int = 16,
             break
     return Threshold(norm=norm, c_min=None, weight=None, c_candidate=candidate, cells=len(cells), rounds=4,
                      cover=None, solver_statuses=_counted(log))
+
+
+def _relaxed(norm: Norm, weight: Any, aj: AffineJacobian, c: float, corners: list[np.ndarray]) -> np.ndarray:
+    """Per cell, the max over its corner set of each `_components` (n, R); the cells with the same
+    number of corners (8 or 32) in one evaluation."""
+    sizes = np.array([len(f) for f in corners])
+    out: np.ndarray | None = None
+    for size in np.unique(sizes):
+        idx = np.flatnonzero(sizes == size)
+        vals = _components(norm, weight, aj.at(c, np.stack([corners[k] for k in idx]))).max(axis=1)
+        if out is None:
+            out = np.empty((len(corners), vals.shape[-1]))
+        out[idx] = vals
+    assert out is not None
+    return out
 
 
 def _components(norm: Norm, weight: Any, J: np.ndarray) -> np.ndarray:
