@@ -46,7 +46,7 @@ STRICT = 1e-2  # the search asks for dV/dt < -STRICT * R at the sampled means (s
 RAISES = (1.15, 1.4, 2.0, 3.0, 4.0, 6.0)
 CUT_ROUNDS = 20  # cutting-plane rounds of the multiplier search at one mean
 CUT_POINTS = 16  # ... each adds the grid's most active points per node at the LP's answer, and its maximisers
-CUT_TOL = 1e-6  # ... stopped when the LP's lower bound is within this fraction of R of the bound
+CUT_TOL = 1e-4  # ... stopped when the LP's lower bound is within this fraction of R (1 % of the STRICT margin)
 MULTIPLIER_LIMIT = 1e4  # the LP's box on the multipliers (the sampled LP can be unbounded without it)
 
 

@@ -27,11 +27,10 @@ from hkbproof.cli.common import (
 )
 from hkbproof.data.recordings import Recording
 from hkbproof.errors import InputError, SimulationDiverged, WorkBudgetExceeded
-from hkbproof.fit.estimate import FIT_KINDS, FitSettings, fit_recording
+from hkbproof.fit.protocols import FIT_KINDS
 from hkbproof.io import check_writable_dir, load_topology, write_atomic
 from hkbproof.report import to_json
 from hkbproof.report.document import Paragraph
-from hkbproof.report.fit import certificate_blocks, certificate_dict, fit_document, fit_figures
 from hkbproof.simulation.experiment import MetricSettings
 
 
@@ -51,6 +50,10 @@ def graph_for(path: str, rec: Recording) -> tuple[np.ndarray, str]:
 
 
 def run(args: argparse.Namespace) -> int:
+    # the fit (scipy.stats) and its report load only when this command runs
+    from hkbproof.fit.estimate import FitSettings, fit_recording
+    from hkbproof.report.fit import certificate_blocks, certificate_dict, fit_document, fit_figures
+
     if args.out is not None:
         check_writable_dir(args.out)
     rec = load_recording(args)

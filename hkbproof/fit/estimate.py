@@ -46,8 +46,6 @@ from hkbproof.simulation.experiment import MetricSettings, SimulationResult, run
 from hkbproof.simulation.metrics import SyncMetrics, sync_metrics
 
 RSE_IDENTIFIABLE = 0.25
-FIT_KINDS = ("auto", *fp.PROTOCOL_KINDS)
-
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class FitSettings:
@@ -65,8 +63,8 @@ class FitSettings:
     simulate: bool = True
 
     def __post_init__(self) -> None:
-        if self.coupling not in FIT_KINDS:
-            raise InputError(f"`coupling` {self.coupling!r}: expected one of {', '.join(FIT_KINDS)}")
+        if self.coupling not in fp.FIT_KINDS:
+            raise InputError(f"`coupling` {self.coupling!r}: expected one of {', '.join(fp.FIT_KINDS)}")
         if self.window is not None and not (np.isfinite(self.window) and self.window > 0):
             raise InputError(f"`window` {self.window!r}: expected a positive duration in s")
         if not 0 < self.period_fraction <= 1:

@@ -63,6 +63,7 @@ PROTOCOLS = {**{k: Protocol(k, c.short, c.label, c.coefficients, c.normalisation
              ENTRAINED: Protocol(ENTRAINED, "NC + drive", "entrained, uncoupled (a common drive, no coupling)",
                                  drive.COEFFICIENTS)}
 PROTOCOL_KINDS = (*COUPLING_KINDS, ENTRAINED)
+FIT_KINDS = ("auto", *PROTOCOL_KINDS)  # what `fit --coupling` accepts: auto chooses by cross-validation
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True, eq=False)
