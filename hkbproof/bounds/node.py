@@ -201,12 +201,13 @@ def smallest_level(network: Network, nd: NodeData, shape: tuple[float, float, fl
     if levels.size == 0:
         return None
     if _homogeneous(network, nd, sets):
-        coarse = ray_rates(network, nd, shape, probe.boundary(THETA), sets)
-        fine = ray_rates(network, nd, shape, probe.boundary(THETA_FINE), sets)
-        rates = coarse(np.sqrt(levels)).max(axis=1)
+        rates = ray_rates(network, nd, shape, probe.boundary(THETA), sets)(np.sqrt(levels)).max(axis=1)
+        fine: list[Callable[[np.ndarray], np.ndarray]] = []  # made when the bisection first needs it
 
         def holds(level: float) -> bool:
-            return bool(fine(np.sqrt(level)).max() < -STRICT * level)
+            if not fine:
+                fine.append(ray_rates(network, nd, shape, probe.boundary(THETA_FINE), sets))
+            return bool(fine[0](np.sqrt(level)).max() < -STRICT * level)
     else:
         pts = np.sqrt(levels)[:, None, None] * probe.boundary(THETA)[None]
         rates = rate_max(network, nd, shape, pts, sets).max(axis=1)
