@@ -196,12 +196,12 @@ def test_fuzzed_json_text_is_parsed_or_refused(text: str) -> None:
 def test_bounds_on_an_extreme_network_ends_and_says_why(capsys, tmp_path: Path, coupling: str) -> None:
     """Issue 28.8: `bounds` on alpha = 1e6 ran past 200 s (its run from x0 had no work budget)
     and leaked cvxpy's warning; now the proof says why it fails, the run is reported as not made,
-    and nothing but the result is printed."""
+    and nothing but the result is printed (with --quiet: no progress lines either)."""
     path = tmp_path / "stiff.json"
     path.write_text(json.dumps(_graph(nodes=[{"id": 1, **NODE, "alpha": 1e6, "x0": [1.0, 1.0]}, {"id": 2, **NODE}])))
     t0 = time.monotonic()
-    code = cli.main(["bounds", str(path), "--coupling", coupling, "--format", "json"])
+    code = cli.main(["bounds", str(path), "--coupling", coupling, "--format", "json", "--quiet"])
     out = capsys.readouterr()
-    assert time.monotonic() - t0 < 180 and code == 0 and out.err == ""
+    assert time.monotonic() - t0 < 180 and code == 0 and out.err == ""  # --quiet: no progress, and no warning leaks
     d = json.loads(out.out)
     assert d["proven"] is False and d["attempts"] and "not made" in d["simulation_diverged"]

@@ -36,6 +36,7 @@ from scipy.optimize import minimize
 from hkbproof import progress
 from hkbproof.bounds.sets import Ellipse, NodeData, is_hkb, node_data
 from hkbproof.model.network import Network
+from hkbproof.verified.rounded import Rounded
 
 THETA = np.linspace(0.0, 2 * np.pi, 256, endpoint=False)  # the coarse scan of levels
 THETA_FINE = np.linspace(0.0, 2 * np.pi, 2048, endpoint=False)  # bisection and consistency
@@ -45,44 +46,6 @@ RAISE = (0.0, 0.01, 0.03, 0.1)  # level raises tried at every iteration (boxes g
 RAISE_EARLY = (0.2, 0.35)  # ... and from iteration EARLY_AFTER on while it still creeps (at most 16 %)
 EARLY_AFTER = 15
 INFEASIBLE = 1e9  # objective of a shape without an invariant level (finite: Nelder-Mead compares values)
-
-
-class FloatInterval:
-    """Vectorised float intervals [lo, hi] for the search (not rigorous: floats round to
-    nearest), with the same +, -, * protocol as `verified.intervals.Interval`, so that the coupling's
-    `edge_response` is evaluated by the very formula the proof uses."""
-
-    def __init__(self, lo: np.ndarray | float, hi: np.ndarray | float) -> None:
-        self.lo, self.hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
-
-    @staticmethod
-    def _of(v: object) -> FloatInterval:
-        return v if isinstance(v, FloatInterval) else FloatInterval(v, v)  # type: ignore[arg-type]
-
-    def __add__(self, other: object) -> FloatInterval:
-        o = FloatInterval._of(other)
-        return FloatInterval(self.lo + o.lo, self.hi + o.hi)
-
-    __radd__ = __add__
-
-    def __neg__(self) -> FloatInterval:
-        return FloatInterval(-self.hi, -self.lo)
-
-    def __sub__(self, other: object) -> FloatInterval:
-        return self + (-FloatInterval._of(other))
-
-    def __rsub__(self, other: object) -> FloatInterval:
-        return FloatInterval._of(other) + (-self)
-
-    def __mul__(self, other: object) -> FloatInterval:
-        if other is self:
-            lo = np.where((self.lo <= 0) & (self.hi >= 0), 0.0, np.minimum(self.lo**2, self.hi**2))
-            return FloatInterval(lo, np.maximum(self.lo**2, self.hi**2))
-        o = FloatInterval._of(other)
-        c = np.stack([self.lo * o.lo, self.lo * o.hi, self.hi * o.lo, self.hi * o.hi])
-        return FloatInterval(c.min(axis=0), c.max(axis=0))
-
-    __rmul__ = __mul__
 
 
 def own_rate(q: Sequence[Any], nd: NodeData | Sequence[Any], x1: Any, x2: Any,
@@ -119,10 +82,10 @@ def field_rate_gradient(q: Sequence[Any], nd: Sequence[Any], x1: Any, x2: Any,
     return d1, d2
 
 
-def split_at_zero(d: FloatInterval) -> list[FloatInterval]:
+def split_at_zero(d: Rounded) -> list[Rounded]:
     """[lo, hi] as [lo, min(hi, 0)] and [max(lo, 0), hi]: on each half a product d * d and
     b * d * d are exact ranges (both pieces are kept even when empty; they then coincide)."""
-    return [FloatInterval(d.lo, np.minimum(d.hi, 0.0)), FloatInterval(np.maximum(d.lo, 0.0), d.hi)]
+    return [Rounded.between(d.lo, np.minimum(d.hi, 0.0)), Rounded.between(np.maximum(d.lo, 0.0), d.hi)]
 
 
 def input_sup(network: Network, nd: NodeData, x1: np.ndarray, x2: np.ndarray, g1: np.ndarray, g2: np.ndarray,
@@ -140,12 +103,12 @@ def input_sup(network: Network, nd: NodeData, x1: np.ndarray, x2: np.ndarray, g1
             z2 = (y2 - l21 * z1) / l22
             out = out + w * np.sqrt(sets[j].level * (z1 * z1 + z2 * z2))
         return out
-    u2 = FloatInterval(0.0, 0.0)
+    u2 = Rounded.of(0.0)
     for j, w in zip(nd.neighbours, nd.weights, strict=True):
         p, v = sets[j].box()
-        d2 = FloatInterval(x2 - v, x2 + v)
-        pieces = [network.coupling.edge_response(d1, d2)[1] for d1 in split_at_zero(FloatInterval(x1 - p, x1 + p))]
-        psi = FloatInterval(np.minimum(pieces[0].lo, pieces[1].lo), np.maximum(pieces[0].hi, pieces[1].hi))
+        d2 = Rounded.between(x2 - v, x2 + v)
+        pieces = [network.coupling.edge_response(d1, d2)[1] for d1 in split_at_zero(Rounded.between(x1 - p, x1 + p))]
+        psi = Rounded.between(np.minimum(pieces[0].lo, pieces[1].lo), np.maximum(pieces[0].hi, pieces[1].hi))
         u2 = u2 - w * psi
     return out + np.maximum(g2 * u2.lo, g2 * u2.hi)
 

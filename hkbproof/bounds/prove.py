@@ -174,7 +174,8 @@ def input_bounds(network: Network, sets: tuple[Ellipse, ...]) -> list[tuple[floa
     """Per node, (max |w1|, max |w2|) of the neighbours' input w_i = (1/N_i) sum_j a_ij Gamma x_j
     (+ zeta) over the neighbours' sets: support functions (floats, for the report); for HKB
     the interval range of u_i2 over the node's box and its neighbours' boxes."""
-    from hkbproof.bounds.node import FloatInterval, split_at_zero
+    from hkbproof.bounds.node import split_at_zero
+    from hkbproof.verified.rounded import Rounded
 
     gam = network.coupling.gamma()
     out: list[tuple[float, float] | None] = []
@@ -185,12 +186,13 @@ def input_bounds(network: Network, sets: tuple[Ellipse, ...]) -> list[tuple[floa
             out.append((float(b[0]), float(b[1] + nd.amplitude)))
             continue
         p, v = sets[nd.index].box()
-        u2 = FloatInterval(0.0, 0.0)
+        u2 = Rounded.of(0.0)
         for j, w in zip(nd.neighbours, nd.weights, strict=True):
             pj, vj = sets[j].box()
-            d2 = FloatInterval(-v - vj, v + vj)
-            pieces = [network.coupling.edge_response(d1, d2)[1] for d1 in split_at_zero(FloatInterval(-p - pj, p + pj))]
-            u2 = u2 - w * FloatInterval(min(float(q.lo) for q in pieces), max(float(q.hi) for q in pieces))
+            d2 = Rounded.between(-v - vj, v + vj)
+            d1s = split_at_zero(Rounded.between(-p - pj, p + pj))
+            pieces = [network.coupling.edge_response(d1, d2)[1] for d1 in d1s]
+            u2 = u2 - w * Rounded.between(min(float(q.lo) for q in pieces), max(float(q.hi) for q in pieces))
         out.append((0.0, max(abs(float(u2.lo)), abs(float(u2.hi))) + nd.amplitude))
     return out
 

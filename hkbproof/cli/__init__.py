@@ -30,7 +30,8 @@ EPILOG = """\
 Every certificate has a status: proven (every hypothesis proven), conditional (on hypotheses
 you stated, none contradicted by the tool's own runs), estimate (a hypothesis was read off a
 simulation) or none.  Every analysis command takes --format md|json|tex and --out DIR
-(reproduce: --format md|json, --out DIR).
+(reproduce: --format md|json, --out DIR).  Work longer than 2 s prints progress on stderr;
+--quiet turns it off.
 Exit status: 0 when the analysis ran (whatever its verdict); 1 when a simulation diverged, a
 work budget was exceeded, --bounds proven (--zmax proven) found no proof, or
 --require-certificate found no proven or conditional result; 2 for invalid input or usage

@@ -63,7 +63,7 @@ def write_atomic_report(path: Path, doc: Document, data: dict[str, object]) -> P
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser("reproduce", help="regenerate the paper's tables and figures", description=__doc__)
-    p.add_argument("--quick", action="store_true", help="coarser grids (about 11 minutes of CPU on 2 cores)")
+    p.add_argument("--quick", action="store_true", help="coarser grids (about 10 minutes of CPU on 2 cores)")
     p.add_argument("--only", nargs="+", metavar="NAME", help="run only these recipes")
     p.add_argument("--out", type=Path, default=None, metavar="DIR",
                    help="output folder (default: reports/, or reports-quick/ with --quick)")
