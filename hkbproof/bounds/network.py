@@ -19,7 +19,7 @@ we may add nu . sum_i N_i (x_i - m) = 0 and lam (V - R) = 0 for any nu, lam, so
     g_i(x, m) = N_i [phi_i(x) - 2 lambda2 (x - m)^T M (x - m) + nu . (x - m) + lam (x^T P x - R / S)],
 
 separable in the nodes.  The means lie in {S m^T P m <= R} (convexity); we cut that set into
-cells, give each its own (nu, lam) (Nelder-Mead at its centre; a multiplier fixed in m would
+cells, give each its own (nu, lam) (cutting planes at its centre, `_Problem.best`; a multiplier fixed in m would
 lose first order), and prove the node maxima with the cell's means as balls.  If every cell's
 maxima sum to < 0, dV/dt < 0 on {V = R}.  Node sets inside {V <= R} (`bounds.budget`) then make the box
 tight."""
