@@ -10,6 +10,7 @@ import pytest
 import sympy as sp
 
 from hkbproof.bounds import energy as bounds_energy
+from hkbproof.bounds import energy_set
 from hkbproof.bounds.prove import ENERGY, prove_bounds
 from hkbproof.io import load_network
 from hkbproof.model.couplings import FullState, HKBCoupling, PartialState
@@ -31,7 +32,7 @@ def hkb6():
 def test_energy_derivative_is_the_field_and_its_coupling_only_dissipates() -> None:
     net = load_network("paper-6").replace(coupling=HKB)
     V, dV = bounds_energy.energy(net)
-    p, v = bounds_energy.symbols(net.N)
+    p, v = energy_set.symbols(net.N)
     # against the model's own vector field at random states
     rhs = vector_field(net)
     grad = sp.lambdify([*p, *v], [sp.diff(V, g) for g in (*p, *v)], "numpy")
@@ -45,7 +46,7 @@ def test_energy_derivative_is_the_field_and_its_coupling_only_dissipates() -> No
         assert rate(*x[:, 0], *x[:, 1]) == pytest.approx(expected, rel=1e-10, abs=1e-10)
     # the structure the method rests on: node terms, and -(1/2) sum a_ij kappa_ij (v_i - v_j)^2
     lam = sp.Rational(bounds_energy.LAMBDA)
-    q = bounds_energy._q
+    q = energy_set._q
     node = sum(int(net.neighbour_counts[i]) * (
         -lam * q(net.omega[i]) ** 2 * p[i] ** 2
         - (q(net.alpha[i]) * p[i] ** 2 + q(net.beta[i]) * v[i] ** 2 - q(net.gamma[i]) - lam) * v[i] ** 2
@@ -68,7 +69,7 @@ def test_paper6_hkb_positions_proven(hkb6) -> None:
     assert proof.network_set.level > float(proof.network_set.value(net.x0))
     d = proof.to_dict()
     assert d["network_set"]["W"] and d["nodes"][0]["W"] is None
-    p, v = bounds_energy.symbols(net.N)
+    p, v = energy_set.symbols(net.N)
     parsed = sp.sympify(d["network_set"]["W"], locals={str(s): s for s in (*p, *v)})
     assert sp.expand(parsed - proof.network_set.V) == 0
 
@@ -77,7 +78,7 @@ def test_paper6_hkb_positions_proven(hkb6) -> None:
 def test_tampered_energy_certificates_are_rejected(hkb6) -> None:
     net, proof = hkb6
     cert = proof.certificate
-    assert isinstance(cert, bounds_energy.EnergyCertificate) and cert.check()[0]
+    assert isinstance(cert, energy_set.EnergyCertificate) and cert.check()[0]
     V, dV = bounds_energy.energy(net)
     lower = bounds_energy.sos_problem(V, dV, net.N, 0.5 * cert.set.level, cert.strip, cert.scale)
     assert not sos.check(lower, cert.solution)[0]  # the same certificate claimed for a lower level
@@ -96,7 +97,7 @@ def test_tampered_energy_certificates_are_rejected(hkb6) -> None:
 def test_position_bounds_are_proven_and_hold_on_the_set(hkb6) -> None:
     net, proof = hkb6
     ns = proof.network_set
-    assert isinstance(ns, bounds_energy.EnergySet) and proof.box is not None and proof.strip is not None
+    assert isinstance(ns, energy_set.EnergySet) and proof.box is not None and proof.strip is not None
     quartic = bounds_energy.node_position_bounds(net, ns.level)
     k = int(np.argmax(quartic))
     assert proof.box.x1_max == proof.nodes[k].box.x1_max < quartic[k]  # the SOS bound tightened the largest one

@@ -15,15 +15,13 @@ from scipy.optimize import minimize
 from hkbproof.bounds.energy import (
     LAMBDA,
     RAISES,
-    EnergyCertificate,
-    EnergySet,
     applies,
     energy,
     node_position_bounds,
     pow2_scale,
     sos_problem,
-    symbols,
 )
+from hkbproof.bounds.energy_set import EnergyCertificate, EnergySet, symbols
 from hkbproof.model.network import Network
 from hkbproof.verified import sos
 

@@ -30,9 +30,9 @@ from typing import Any
 
 import numpy as np
 
-from hkbproof.bounds import energy as bounds_energy
 from hkbproof.bounds.check import NodeCheck, box_upper, check_nodewise, inside_set, quadratic_ball
-from hkbproof.bounds.energy import EnergyCertificate, EnergySet
+from hkbproof.bounds.energy_set import METHOD as ENERGY
+from hkbproof.bounds.energy_set import EnergyCertificate, EnergySet
 from hkbproof.bounds.node import search_nodewise
 from hkbproof.bounds.sets import Ellipse, NetworkCertificate, NetworkQuadratic, is_hkb, node_data
 from hkbproof.bounds.strip import VelocityStrip, prove_strip
@@ -42,7 +42,6 @@ from hkbproof.verified.intervals import arb
 
 NODEWISE = "node-wise small gain"
 NETWORK = "network function with node sets"
-ENERGY = bounds_energy.METHOD
 
 THEOREM_NODEWISE = (
     "Let every node i have a set K_i = {W_i <= r_i} (W_i continuously differentiable) such that dW_i/dt < 0 at "
@@ -264,13 +263,14 @@ def _energy(network: Network, strip: VelocityStrip | None, contain_x0: bool) -> 
     if strip is None:
         return Failure(method=ENERGY,
                        reason="needs the velocity strip (a coupling that aligns velocities, alpha_i > 0)")
+    from hkbproof.bounds.energy import position_bounds
     from hkbproof.bounds.energy_search import prove_energy
 
     cert = prove_energy(network, strip.bound, contain_x0=contain_x0)
     if isinstance(cert, str):
         return Failure(method=ENERGY, reason=cert)
     detail = cert.check_detail  # prove_energy returns only certificates that sos.check proved
-    pmax = bounds_energy.position_bounds(network, cert.set.V, cert.set.level, strip.bound, cert.set.lam)
+    pmax = position_bounds(network, cert.set.V, cert.set.level, strip.bound, cert.set.lam)
     nodes = tuple(NodeBound(id=network.node_ids[k], set=None, box=Box(x1_max=pmax[k], x2_max=strip.bound),
                             input_bound=None, check=None) for k in range(network.N))
     rows = ((f"dV/dt < 0 on {{V = R}} within the strip, R = {cert.set.level:.6g} (sum of squares, exact residual)",

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hkbproof.bounds.energy import THEOREM_ENERGY, EnergyCertificate, EnergySet
+from hkbproof.bounds.energy_set import THEOREM_ENERGY, EnergyCertificate, EnergySet
 from hkbproof.bounds.prove import ENERGY, NETWORK, THEOREM_NETWORK, THEOREM_NODEWISE, ProvenBounds
 from hkbproof.bounds.sets import NetworkCertificate, NetworkQuadratic
 from hkbproof.bounds.strip import THEOREM_STRIP
