@@ -63,6 +63,17 @@ def test_scalar_and_point_paths_round_outward() -> None:
             for k in range(2):
                 ends = sorted(Fraction(float(v)) * f for v in (x.lo[k], x.hi[k]))
                 assert Fraction(r.lo[k]) <= ends[0] and Fraction(r.hi[k]) >= ends[1]
+    rng = np.random.default_rng(9)  # a float added or multiplied on the scalar path is rounded too
+    lo = rng.standard_normal(300) * 10.0 ** rng.uniform(-5, 5, 300)
+    y = Rounded.between(lo, lo + np.abs(lo) * rng.random(300))
+    for k_const in rng.standard_normal(5) * 10.0 ** rng.uniform(-5, 5, 5):
+        with quietly():
+            added, scaled = y + float(k_const), y * float(k_const)
+        for k in range(300):
+            a, b = Fraction(float(y.lo[k])), Fraction(float(y.hi[k]))
+            c = Fraction(float(k_const))
+            assert Fraction(added.lo[k]) <= a + c and Fraction(added.hi[k]) >= b + c
+            assert Fraction(scaled.lo[k]) <= min(a * c, b * c) and Fraction(scaled.hi[k]) >= max(a * c, b * c)
     ball = of_arb(arb(1) / 3)  # an arb ball: its float enclosure contains it
     assert bool(arb(float(ball.lo)) <= arb(1) / 3) and bool(arb(float(ball.hi)) >= arb(1) / 3)
     assert float(ball.lo) < float(ball.hi)
