@@ -15,7 +15,7 @@ from hkbproof.bounds.node import own_rate
 from hkbproof.bounds.sets import Ellipse, NetworkQuadratic
 from hkbproof.io import load_network
 from hkbproof.verified.intervals import Cells, arb, sqr
-from hkbproof.verified.rounded import Rounded, certainly_above, certainly_below, constant, of_arb, quietly, square
+from hkbproof.verified.rounded import Rounded, certainly_above, certainly_below, of_arb, quietly, square
 
 
 def _random_intervals(rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -56,7 +56,7 @@ def test_every_operation_encloses_the_exact_range(op: str) -> None:
 
 def test_scalar_and_point_paths_round_outward() -> None:
     x = Rounded.between(np.array([0.1, -3.0]), np.array([0.3, 7.0]))
-    third = constant(1.0 / 3.0)  # an exact float: a point, lo is hi
+    third = Rounded.of(1.0 / 3.0)  # an exact float: a point, lo is hi
     assert third.lo is third.hi
     with quietly():
         for r, f in ((x * 3, Fraction(3)), (x * third, Fraction(1.0 / 3.0)), (third * x, Fraction(1.0 / 3.0))):
@@ -104,7 +104,7 @@ def test_the_node_formula_encloses_arb_at_every_point_of_random_boxes() -> None:
     lo, hi = centre - half, centre + half
     x1, x2 = Rounded.between(lo[:, 0], hi[:, 0]), Rounded.between(lo[:, 1], hi[:, 1])
     with quietly():
-        fast = own_rate(tuple(constant(v) for v in q), tuple(constant(v) for v in nd), x1, x2, square)[0]
+        fast = own_rate(tuple(Rounded.of(v) for v in q), tuple(Rounded.of(v) for v in nd), x1, x2, square)[0]
     for k in rng.choice(300, 40, replace=False):
         for u in rng.random((5, 2)):
             p = lo[k] + u * (hi[k] - lo[k])

@@ -48,7 +48,7 @@ from hkbproof.verified.intervals import (
     uncovered,
     upper,
 )
-from hkbproof.verified.rounded import Rounded, certainly_above, constant, quietly, square
+from hkbproof.verified.rounded import Rounded, certainly_above, quietly, square
 
 Q3 = tuple[arb, arb, arb]
 GRID = 16  # first boxes per axis of a node's region and of the means
@@ -149,9 +149,9 @@ def node_bound(network: Network, i: int, cset: NetworkQuadratic, lambda2: float,
     count = int(network.neighbour_counts[i])
     region = arb(cset.level) / count
     value, grad, entrain = _h_terms(p, m, params, arb(lambda2), tuple(arb(v) for v in mult), nb.amplitude, count, sqr)
-    rp, rm = tuple(constant(v) for v in p), tuple(constant(v) for v in m)
-    fast_terms = _h_terms(rp, rm, tuple(constant(v) for v in params), constant(lambda2),
-                          tuple(constant(v) for v in mult), constant(nb.amplitude), count, square)
+    rp, rm = tuple(Rounded.of(v) for v in p), tuple(Rounded.of(v) for v in m)
+    fast_terms = _h_terms(rp, rm, tuple(Rounded.of(v) for v in params), Rounded.of(lambda2),
+                          tuple(Rounded.of(v) for v in mult), Rounded.of(nb.amplitude), count, square)
     region_hi = Rounded.of(region)
 
     def exact(cells: Cells) -> np.ndarray:

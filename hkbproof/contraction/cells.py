@@ -16,7 +16,7 @@ import numpy as np
 
 from hkbproof.contraction.norms import _REM, _SIGNS, AffineJacobian, Norm, choose_taylor
 from hkbproof.verified.intervals import Cells, arb, pos_definite_2x2
-from hkbproof.verified.rounded import Rounded, certainly_above, constant, of_arb, quietly, square
+from hkbproof.verified.rounded import Rounded, certainly_above, of_arb, quietly, square
 
 
 def _arb_taylor(lo: np.ndarray, hi: np.ndarray) -> list[list[arb]]:
@@ -90,9 +90,9 @@ def _taylor_points(lo: np.ndarray, hi: np.ndarray) -> list[Rounded]:
     h = [(b[d] - a[d]) * 0.5 for d in (0, 1)]
     s1, s2 = np.repeat(_SIGNS[:, 0], 8), np.repeat(_SIGNS[:, 1], 8)  # corner (sign, remainder) -> 32 columns
     r1, r2, r3 = (np.tile(_REM[:, j], 4) for j in range(3))
-    d1, d2 = h[0] * constant(s1), h[1] * constant(s2)
+    d1, d2 = h[0] * Rounded.of(s1), h[1] * Rounded.of(s2)
     lin = [m[0] * m[1] + m[1] * d1 + m[0] * d2, square(m[0]) + 2 * m[0] * d1, square(m[1]) + 2 * m[1] * d2]
-    rem = [h[0] * h[1] * constant(2 * r1 - 1), square(h[0]) * constant(r2), square(h[1]) * constant(r3)]
+    rem = [h[0] * h[1] * Rounded.of(2 * r1 - 1), square(h[0]) * Rounded.of(r2), square(h[1]) * Rounded.of(r3)]
     return [x + y for x, y in zip(lin, rem, strict=True)]
 
 
@@ -123,7 +123,7 @@ def _box_points(lo: np.ndarray, hi: np.ndarray) -> list[Rounded]:
 
 def _coefficient(v: float, rad: float) -> Rounded:
     """A Jacobian coefficient: its float and radius as an interval (outward)."""
-    return constant(v) if not rad else of_arb(arb(float(v), float(rad)))
+    return Rounded.of(v) if not rad else of_arb(arb(float(v), float(rad)))
 
 
 def fast_cells(norm: Norm, weight: Any, aj: AffineJacobian, cells: Cells, c: float, k: float,
@@ -138,7 +138,7 @@ def fast_cells(norm: Norm, weight: Any, aj: AffineJacobian, cells: Cells, c: flo
             if idx.size == 0:
                 continue
             f = points(cells.lo[idx], cells.hi[idx])
-            J = [[_coefficient(aj.A0[i, j], r[0, i, j]) + constant(c) * _coefficient(aj.Ac[i, j], r[1, i, j])
+            J = [[_coefficient(aj.A0[i, j], r[0, i, j]) + Rounded.of(c) * _coefficient(aj.Ac[i, j], r[1, i, j])
                   + f[0] * _coefficient(aj.A[0, i, j], r[2, i, j]) + f[1] * _coefficient(aj.A[1, i, j], r[3, i, j])
                   + f[2] * _coefficient(aj.A[2, i, j], r[4, i, j]) for j in range(2)] for i in range(2)]
             out[idx] = _fast_ok(norm, weight, J, k).all(axis=1)
@@ -147,12 +147,12 @@ def fast_cells(norm: Norm, weight: Any, aj: AffineJacobian, cells: Cells, c: flo
 
 def _fast_ok(norm: Norm, weight: Any, J: list[list[Rounded]], k: float) -> np.ndarray:
     """`_corner_ok` on interval arrays: per point, mu_weight(J) <= -k proven."""
-    kk = constant(k)
+    kk = Rounded.of(k)
     if norm == "inf-diag":
-        r, inv_r = constant(float(weight)), of_arb(1 / arb(float(weight)))
+        r, inv_r = Rounded.of(float(weight)), of_arb(1 / arb(float(weight)))
         row1, row2 = J[0][0] + abs(J[0][1]) * r + kk, J[1][1] + abs(J[1][0]) * inv_r + kk
         return (row1.hi <= 0) & (row2.hi <= 0)
-    P = [[constant(float(weight[i, j])) for j in range(2)] for i in range(2)]
+    P = [[Rounded.of(float(weight[i, j])) for j in range(2)] for i in range(2)]
     q = [[-(P[i][0] * J[0][j] + J[0][i] * P[0][j] + P[i][1] * J[1][j] + J[1][i] * P[1][j]) - 2 * kk * P[i][j]
           for j in range(2)] for i in range(2)]
     if k > 0:

@@ -252,7 +252,7 @@ def least_c(norm: Norm, j0: np.ndarray, ac: np.ndarray, c_max: float = 1e6,
             rejected.extend(lmi.rejected)
 
 
-BRACKET_STEPS = (0.98, 0.9, 0.5, 0.0)  # from a guess that holds, the trial strengths below it (as fractions)
+BRACKET_STEPS = (0.98, 0.9, 0.5)  # from a guess that holds, the trial strengths below it (as fractions; else 0)
 
 
 def _bisect_c(lmi: LMI | None, j0: np.ndarray, ac: np.ndarray, c_max: float, rtol: float,
@@ -275,7 +275,7 @@ def _bisect_c(lmi: LMI | None, j0: np.ndarray, ac: np.ndarray, c_max: float, rto
             return None, None
     lo, w = 0.0, res[1]
     if guess is not None and guess > 0:
-        for f in BRACKET_STEPS[:-1]:
+        for f in BRACKET_STEPS:
             good, wm = ok(hi * f)
             if not good:
                 lo = hi * f

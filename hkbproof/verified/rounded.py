@@ -60,7 +60,9 @@ class Rounded:
 
     @classmethod
     def of(cls, value: Any) -> Rounded:
-        """A float, int, array (exact), arb ball (outward) or Rounded as a Rounded."""
+        """A float, int, array (exact, a point: lo is hi), arb ball (outward) or Rounded as a Rounded.
+        Constants of a formula enter through here, never as bare floats, so that no product of two
+        constants is rounded to nearest unnoticed."""
         if isinstance(value, Rounded):
             return value
         if isinstance(value, arb):
@@ -97,7 +99,7 @@ class Rounded:
             a, b = self.lo * other, self.hi * other
             return Rounded(_down(np.minimum(a, b)), _up(np.maximum(a, b)))
         o = Rounded.of(other)
-        if o.lo is o.hi or self.lo is self.hi:  # a point (`constant`): two products
+        if o.lo is o.hi or self.lo is self.hi:  # a point: two products
             point, x = (o, self) if o.lo is o.hi else (self, o)
             a, b = x.lo * point.lo, x.hi * point.lo
             return Rounded(_down(np.minimum(a, b)), _up(np.maximum(a, b)))
@@ -126,25 +128,16 @@ def square(x: Rounded) -> Rounded:
 
 
 def of_arb(x: arb) -> Rounded:
-    """The arb ball x as a float interval that contains it (end points rounded outward)."""
+    """The arb ball x as a float interval that contains it (end points rounded outward); an exact
+    float as a point (lo is hi: products by it take the two-product path)."""
     lo, hi = x.lower(), x.upper()
     flo, fhi = float(lo), float(hi)
     if not bool(arb(flo) <= lo):
         flo = float(np.nextafter(flo, -np.inf))
     if not bool(arb(fhi) >= hi):
         fhi = float(np.nextafter(fhi, np.inf))
-    return Rounded(np.asarray(flo), np.asarray(fhi))
-
-
-def constant(x: arb | float | np.ndarray) -> Rounded:
-    """A constant of a formula: a point interval (lo is hi: products take the two-product path)
-    for floats (or an array of them), else the ball's enclosure.  Constants stay intervals, never
-    bare floats, so that no product of two constants is rounded to nearest unnoticed."""
-    if not isinstance(x, arb):
-        v = np.asarray(x, dtype=float)
-        return Rounded(v, v)
-    r = of_arb(x)
-    return Rounded(r.lo, r.lo) if r.lo == r.hi else r
+    point = np.asarray(flo)
+    return Rounded(point, point) if flo == fhi else Rounded(point, np.asarray(fhi))
 
 
 def certainly_below(x: Rounded, bound: Any) -> np.ndarray:
