@@ -6,7 +6,7 @@ networks of Haken-Kelso-Bunz (HKB) oscillators", and checks every bound it state
 The names in `__all__` are the public API; everything else may change.  They load on first use
 (PEP 562), so that `import hkbproof` and every command stay fast: the analyses pull in sympy,
 cvxpy or numba.  One package per capability holds the rest (`model`, `verified`, `simulation`,
-`data`, `bounds`, `quad`, `contraction`, `fit`, `sweep`, `report`, `reproduce`, `cli`).
+`data`, `bounds`, `quad`, `contraction`, `ladder`, `fit`, `sweep`, `report`, `reproduce`, `cli`).
 """
 
 from __future__ import annotations
@@ -53,6 +53,7 @@ _API = {
     "certify_quad": "hkbproof.quad.theorem",
     "closed_form_c_bar": "hkbproof.quad.paper_formulas",
     "quad_study": "hkbproof.quad.study",
+    "threshold_ladder": "hkbproof.ladder.study",
     # fitting and sweeps
     "fit_recording": "hkbproof.fit.estimate",
     "FitSettings": "hkbproof.fit.estimate",
@@ -101,6 +102,7 @@ __all__ = [  # the curated API; `tests/test_api.py` checks that it matches _API
     "simulate",
     "sync_metrics",
     "synthetic_samples",
+    "threshold_ladder",
     "trajectory_bounds",
     "true_network",
 ]
@@ -117,6 +119,7 @@ if TYPE_CHECKING:
     from hkbproof.fit.estimate import FitSettings, fit_recording
     from hkbproof.fit.synthetic import csv_text, synthetic_samples, true_network
     from hkbproof.io import load_network
+    from hkbproof.ladder.study import threshold_ladder
     from hkbproof.model.couplings import FullState, HKBCoupling, NoCoupling, PartialState
     from hkbproof.model.graphs import lambda2, normalised_laplacian
     from hkbproof.model.network import Box, Entrainment, Network

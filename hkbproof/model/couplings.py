@@ -17,7 +17,7 @@ included), so that u = -(L_N (x) Gamma) x; HKB is nonlinear (`gamma()` is None).
 interval balls (python-flint `arb`) alike: the rigorous checks use the very same formula.
 
 A new coupling is one class here with its tests: kind, label, parameters, edge response,
-its Gamma when linear, its vectorised field and its kernel coefficients.
+its Gamma when linear (its linearisation at D = 0 when not), its vectorised field and its kernel coefficients.
 
 For fitting recordings (`hkbproof.fit.estimate`) a coupling also says what positions alone identify:
 `regression_basis` gives u_i2 as a linear function of the `coefficients` (combinations of
@@ -92,6 +92,13 @@ class _Coupling:
     def gamma(self) -> np.ndarray | None:
         """Gamma with psi(D) = Gamma D (strengths included) for a linear coupling, else None."""
         return None
+
+    def linearisation(self) -> np.ndarray:
+        """d psi / dD at D = 0 (strengths included): the coupling's gain at synchrony, the Gamma
+        of the master stability function (`ladder.msf`).  A linear coupling's is `gamma()`."""
+        g = self.gamma()
+        assert g is not None
+        return g
 
     def aligns_velocities(self) -> bool:
         """Is the velocity part psi_2(D) = kappa(D1) D2 with kappa >= 0?  Then at the node with
@@ -294,6 +301,9 @@ class HKBCoupling(_Coupling):
 
     def edge_response(self, d1: Any, d2: Any) -> tuple[Any, Any]:
         return 0 * d1, -self.c * (self.a + self.b * d1 * d1) * d2
+
+    def linearisation(self) -> np.ndarray:
+        return np.array([[0.0, 0.0], [0.0, -self.c * self.a]])  # the b D1^2 D2 term is of third order
 
     def aligns_velocities(self) -> bool:
         return self.a <= 0 and self.b <= 0  # kappa = -c (a + b D1^2) >= 0 for every D1: the attractive case

@@ -1,0 +1,117 @@
+"""The report of `hkbproof thresholds`: every rung of the ladder side by side, what each measures,
+and the figure of the ray (each rung marked; the runs' eta tail and mean rho_g along it)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from pathlib import Path
+
+import numpy as np
+
+from hkbproof.ladder.observed import ETA_LEVEL, RHO_LEVEL
+from hkbproof.ladder.study import Ladder, Rung
+from hkbproof.report.document import Block, Bullets, Document, Figure, Heading, Paragraph, Table, fmt
+
+STATUS_WORD = {"proven": "proven", "conditional": "conditional", "estimate": "estimate", "none": "none"}
+
+
+def _scale(r: Rung) -> str:
+    if r.scale is None:
+        return "not reached"
+    return "every scale > 0" if r.scale == 0 else fmt(r.scale, 4)
+
+
+def _ratio(x: float | None) -> str:
+    return "–" if x is None else f"{x:.3g}×"
+
+
+def _rows(ladder: Ladder) -> tuple[tuple[str, ...], ...]:
+    return tuple((r.method, f"**{STATUS_WORD[r.status]}**", _scale(r),
+                  ", ".join(f"{k} = {v:.4g}" for k, v in (r.strengths or {}).items()) or "–", r.notion,
+                  "–" if r.box is None else f"{r.box['x1_max']:.4g}, {r.box['x2_max']:.4g}", r.detail)
+                 for r in ladder.rungs)
+
+
+def ladder_document(ladder: Ladder, figs: Mapping[str, str], notes: tuple[str, ...] = ()) -> Document:
+    d, obs = ladder.direction, ladder.observed
+    ray = ", ".join(f"{k} = {v:g} s" for k, v in d.ray().items())
+    blocks: list[Block] = [
+        Paragraph(f"Along the ray of {d.label} ({ray}; s is the scale), each rung is the least s at which its notion "
+                  "of synchrony holds. Only the rungs marked proven or conditional are certificates; the others are "
+                  "estimates, labelled so."),
+        *([Bullets(notes)] if notes else []),
+        Heading("The ladder"),
+        Table(("rung", "status", "scale s", "strengths", "measures", "box ($p_M$, $v_M$)", "how"), _rows(ladder)),
+        Heading("Conservativeness"),
+        Bullets((f"like with like (bounded disagreement at the observed criterion's level): the least certified scale "
+                 f"with $\\varepsilon$ at most {ETA_LEVEL:.0%} of the box's largest state norm, over the observed "
+                 f"$\\eta$ threshold: **{_ratio(ladder.conservativeness)}**",
+                 "reach: the least certified scale of any bound over the observed frequency-locking threshold: "
+                 f"**{_ratio(ladder.reach)}** (how far above where the group locks the proofs begin)")),
+        Heading("What each rung measures"),
+        Bullets((f"observed, eta: max $\\eta(t)$ over the second half of each run at most {ETA_LEVEL:.0%} of the "
+                 "largest $|x(t)|$ there (eq. gbseqdef), for every run; the paper's theorems bound $\\eta$",
+                 f"observed, rho: the time mean of $\\rho_g$ (eqs. r2, r3) at least {RHO_LEVEL:g} in every run",
+                 "observed, lock: no node slips against another: every pair's unwrapped phase difference stays within "
+                 "an arc shorter than $\\pi$ over the tail (from half the run to 95 % of it)",
+                 "linear: the master stability function $\\Lambda(K)$, the largest Floquet exponent of "
+                 "$\\dot\\xi = (J(s(t)) - K\\Gamma)\\xi$ on the mean node's limit cycle (Pecora & Carroll 1998), "
+                 "$\\Gamma$ the coupling's linearisation at synchrony; stable when $\\Lambda(s\\lambda_k) < 0$ for "
+                 "every nonzero eigenvalue of $L_N$. Exact for identical nodes only",
+                 "phase: the phase-reduced network (adjoint phase response curve of the mean node's cycle, the "
+                 "interaction function $H$ averaged over a cycle, each node's own cycle frequency); the least scale "
+                 "with a stable phase-locked state, continued from strong coupling. Valid for weak coupling and "
+                 "near-identical nodes",
+                 "QUAD (eq. QUADthMinc) and contraction (Theorem ctheorythm's virtual system, verified on a cover of "
+                 "the box): certificates of bounded disagreement, on the box of the table; a given box makes them "
+                 "conditional (the states are assumed to stay in it)")),
+    ]
+    if ladder.kuramoto is not None:
+        k = ladder.kuramoto
+        blocks += [Heading("Check of the phase rung against Dörfler & Bullo (2011)"), Paragraph(
+            f"With $H$ replaced by its first sine term ($h_1$ = {k.h1:.4g}; the sine carries "
+            f"{k.sine_share:.1%} of $H$'s odd part), the complete graph's phase model is Kuramoto's with "
+            f"$K = s h_1 n/(n-1)$. Locking needs $K \\ge n(\\omega_{{max}} - \\omega_{{min}})/(2(n-1))$, i.e. s ≥ "
+            f"{k.necessary:.4g}, and $K > \\omega_{{max}} - \\omega_{{min}}$ suffices (their Theorem 4.1), i.e. s > "
+            f"{k.sufficient:.4g}. The continuation on the sine model locks from s = {fmt(k.scale, 4)}: "
+            + ("between the two, as it must." if k.consistent else "**outside them: the continuation fails here**."))]
+    blocks.append(Heading("The runs"))
+    blocks.append(Paragraph(
+        f"{obs.members} runs per scale (x0 and uniform random states of the box {obs.box.x1_max:.4g}, "
+        f"{obs.box.x2_max:.4g}; seed {obs.seed}), T = {obs.T:g} s, RK4 at dt = {obs.dt:g} (the sweep kernels), "
+        f"{obs.runs.scales.size} scales." + (f" Runs diverge from s = {obs.runs.diverged_from:.3g} on; those scales "
+                                            "are not judged." if obs.runs.diverged_from is not None else "")))
+    if "ladder" in figs:
+        blocks.append(Figure(figs["ladder"], "The ray: the runs' worst $\\eta$ tail over the state scale and worst "
+                                             "mean $\\rho_g$ at each scale, with every rung marked."))
+    return Document(title=f"hkbproof thresholds: {ladder.network.name}, {d.short} ray", blocks=tuple(blocks))
+
+
+def ladder_figures(ladder: Ladder) -> dict[str, Callable[[Path], None]]:
+    from hkbproof.report import figures
+
+    runs = ladder.observed.runs
+
+    def draw(stem: Path) -> None:
+        fig, ax = figures.new_figure(7.5, 4.6)
+        with np.errstate(all="ignore"):
+            eta = np.nanmax(np.where(runs.diverged, np.nan, runs.eta_ratio), axis=1)
+            rho = np.nanmin(np.where(runs.diverged, np.nan, runs.rho_g), axis=1)
+        ax.plot(runs.scales, eta, "o-", ms=3, color="C0", label="worst $\\eta$ tail / state scale")
+        ax.plot(runs.scales, rho, "s-", ms=3, color="C2", label="worst mean $\\rho_g$")
+        ax.axhline(ETA_LEVEL, color="C0", ls=":", lw=1)
+        ax.axhline(RHO_LEVEL, color="C2", ls=":", lw=1)
+        for r in ladder.rungs:
+            if r.scale == 0:  # nothing to mark on a log axis: said in the legend
+                ax.plot([], [], " ", label=f"{r.method} ({r.status}): every scale > 0")
+        marks = [r for r in ladder.rungs if r.scale]
+        for k, r in enumerate(marks):
+            ax.axvline(float(r.scale or 0), color=f"C{(k + 3) % 10}", ls="--", lw=1.2,
+                       label=f"{r.method} ({r.status}): {r.scale:.3g}")
+        ax.set_xscale("log")
+        ax.set_xlabel(f"scale s along the {ladder.direction.short} ray")
+        ax.set_ylim(0, 1.05)
+        ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.0, 0.5))
+        figures.save(fig, stem)
+
+    return {"ladder": draw}
