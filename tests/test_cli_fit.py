@@ -57,6 +57,13 @@ def test_fit_json_contract_then_quad_runs_on_the_fitted_network(run_cli, recordi
     quad = run_cli("quad", str(out / "fitted.json"), "--bounds", "simulated", "--scan-points", "0",
                    "--T", "50")
     assert quad.returncode == 0, quad.stderr
+    ladder = d["thresholds"]  # the threshold ladder of the fitted network, along its own ray
+    assert ladder["coupling"] == "psc" and ladder["own_scale"] == pytest.approx(max(d["coupling"]["c1"],
+                                                                                    d["coupling"]["c2"]))
+    rungs = {r["method"]: r for r in ladder["rungs"]}
+    assert rungs["QUAD"]["scale"] > ladder["own_scale"]  # the fitted strength lies below the first certified one
+    assert (out / "ladder.png").stat().st_size > 10_000
+    assert "The network's own coupling sits at s = " in (out / "fit.md").read_text()
 
 
 def test_fit_markdown_names_the_choice_and_certifies_the_fitted_network(run_cli, recording):
@@ -69,7 +76,11 @@ def test_fit_markdown_names_the_choice_and_certifies_the_fitted_network(run_cli,
     assert "for the fitted network under its fitted coupling, HKB" in md and "## The box of states" in md
     skipped = run_cli("fit", str(recording), "--resample", "100", "--coupling", "hkb", "--no-certify",
                       "--format", "json")
-    assert skipped.returncode == 0 and skipped.json()["certificate"] is None
+    assert skipped.returncode == 0 and skipped.json()["certificate"] is None and skipped.json()["thresholds"] is None
+    no_ladder = run_cli("fit", str(recording), "--resample", "100", "--no-thresholds", "--bounds", "simulated",
+                        "--format", "json")
+    assert no_ladder.returncode == 0 and no_ladder.json()["thresholds"] is None
+    assert no_ladder.json()["certificate"] is not None and no_ladder.json()["thresholds_not_computed"] is None
 
 
 def test_an_uncoupled_fit_answers_how_strong_a_coupling_must_be(run_cli, tmp_path):
@@ -88,6 +99,7 @@ def test_an_uncoupled_fit_answers_how_strong_a_coupling_must_be(run_cli, tmp_pat
     cert = d["certificate"]
     assert cert["coupling"]["kind"] == "fsc" and "how strong" in cert["threshold_question"]
     assert [o["coupling"]["kind"] for o in cert["other_couplings"]] == ["psc", "hkb"]
+    assert d["thresholds"] is None and "entrained by a common drive" in d["thresholds_not_computed"]
     fitted = load_network(tmp_path / "out" / "fitted.json")
     assert fitted.entrainment == Entrainment(**d["network"]["graph"]["entrainment"])
 

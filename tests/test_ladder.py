@@ -73,6 +73,22 @@ def test_two_node_phase_model_locks_exactly_at_the_detuning() -> None:
 
 @pytest.mark.parametrize("coupling", [FullState(c=1.0), PartialState(c1=1.0, c2=1.0),
                                       HKBCoupling(a=-1.0, b=-1.0, c=1.0)], ids=lambda c: c.kind)
+def test_phase_rung_meets_the_simulation_where_its_assumptions_hold(coupling) -> None:  # type: ignore[no-untyped-def]
+    """Two identical nodes but for a 5 % detuning of omega: weak coupling, near-identical
+    cycles, so the reduced model's locking threshold is the simulated one up to O(s) corrections
+    (measured: fsc 0.0228 against 0.0211, psc 0.0496 against 0.0446, hkb 0.0118 against 0.0123)."""
+    net = load_network("paper-6")
+    a, b, g, w = (float(np.mean(v)) for v in (net.alpha, net.beta, net.gamma, net.omega))
+    two = net.replace(adjacency=np.array([[0.0, 1.0], [1.0, 0.0]]), alpha=np.full(2, a), beta=np.full(2, b),
+                      gamma=np.full(2, g), omega=np.array([0.95 * w, 1.05 * w]), x0=net.x0[:2], node_ids=("p", "q"))
+    predicted = phase.locking_threshold(phase.phase_model(two, coupling)).scale
+    seen = observed.observed_thresholds(two, coupling, cycle_box(two), members=4, T=600.0,
+                                        grid=np.geomspace(1e-3, 3.0, 31)).thresholds["lock"]
+    assert seen is not None and predicted == pytest.approx(seen, rel=0.15)
+
+
+@pytest.mark.parametrize("coupling", [FullState(c=1.0), PartialState(c1=1.0, c2=1.0),
+                                      HKBCoupling(a=-1.0, b=-1.0, c=1.0)], ids=lambda c: c.kind)
 def test_paper6_phase_rung_within_dorfler_bullo(coupling) -> None:  # type: ignore[no-untyped-def]
     model = phase.phase_model(load_network("paper-6"), coupling)
     assert model.h(np.zeros(1))[0] == pytest.approx(0.0, abs=1e-10)  # H(0) = 0: in-phase feels no coupling
@@ -124,6 +140,13 @@ def test_conservativeness_compares_like_with_like() -> None:
     assert lad.reach == pytest.approx(5.0)  # 1.0 / 0.2: an uncertified contraction does not count
 
 
+def test_rung_strengths_are_the_numbers_along_the_ray() -> None:
+    from hkbproof.ladder.study import _strengths
+    assert _strengths(FullState(c=1.0), 2.0) == {"c": 2.0}  # fsc's Gamma (a list) is not a strength
+    assert _strengths(PartialState(c1=1.0, c2=0.5), 2.0) == {"c1": 2.0, "c2": 1.0}
+    assert _strengths(FullState(c=1.0), None) is None
+
+
 @pytest.mark.slow
 def test_thresholds_command_end_to_end(run_cli, tmp_path) -> None:  # type: ignore[no-untyped-def]
     res = run_cli("thresholds", "paper-6", "--coupling", "hkb", "--members", "2", "--T", "200", "--quiet",
@@ -144,7 +167,9 @@ def test_thresholds_command_end_to_end(run_cli, tmp_path) -> None:  # type: igno
 
 @pytest.mark.parametrize(("args", "fragment"), [(("--members", "0"), "--members"), (("--box", "1,-2"), "--box"),
                                                 (("--coupling", "nc"), "no ray"),
-                                                (("--c", "0"), "no direction")])
+                                                (("--c", "0"), "no direction"),
+                                                (("--entrain-amplitude", "1", "--entrain-frequency", "2"),
+                                                 "entrained by a common drive")])
 def test_thresholds_bad_input_is_one_line(run_cli, args, fragment) -> None:  # type: ignore[no-untyped-def]
     res = run_cli("thresholds", "paper-6", *args)
     assert_one_line_error(res, fragment)

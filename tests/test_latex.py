@@ -39,6 +39,7 @@ def _compiles(pdflatex: str, folder: Path, stem: str) -> None:
     ("contraction", ("contraction", "--params", "paper-6", "--zmax", "2.5,1.8", "--c", "2", "--T", "60")),
     ("quad", ("quad", "paper-5", "--c", "1.45", "--bounds", "2.6,0.96", "--T", "10", "--scan-points", "3")),
     ("reproduction", ("reproduce", "--quick", "--only", "syncLev6", "rhoKcomp")),
+    ("thresholds", ("thresholds", "paper-6", "--members", "2", "--T", "200")),
 ], ids=lambda v: v if isinstance(v, str) else "")
 def test_the_latex_report_compiles(run_cli, pdflatex: str, tmp_path: Path, stem: str, args: tuple[str, ...]) -> None:
     res = run_cli(*args, "--out", str(tmp_path))

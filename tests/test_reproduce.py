@@ -70,3 +70,25 @@ def test_beyond_the_paper_recipes_report_what_they_prove(tmp_path, monkeypatch):
     assert lo < inside["scale"] < hi and inside["status"] in ("proven", "estimate")
     assert (inside["status"] == "proven") == (inside["box_source"] == "proven")
     assert inside["epsilon"] > inside["eta"]  # the certified bound holds on the run it was tested on
+
+
+def test_the_threshold_ladder_recipe_writes_each_case_and_its_ratio(tmp_path, monkeypatch):
+    """One case of the recipe (paper-5 along psc, the paper's 0.1): its own thresholds report and
+    figure beside the reproduction, and a verdict whose reach is first certified over observed lock."""
+    from hkbproof.model.couplings import PartialState
+    from hkbproof.reproduce import ladders
+
+    monkeypatch.setattr(ladders, "LADDER_CASES", (("paper-5", PartialState(c1=0.1, c2=0.1), "Fig. eta"),))
+    (section,) = run(Context(out_dir=tmp_path, quick=True), ["thresholdLadder"])
+    (case,) = section.data["cases"]
+    assert case["paper_scale"] == pytest.approx(0.1) and case["coupling"] == "psc"
+    assert case["paper_coupling"]["c1"] == 0.1
+    rungs = {r["method"]: r for r in case["rungs"]}
+    lock, quad = rungs["observed: lock"]["scale"], rungs["QUAD"]["scale"]
+    assert 0.1 < lock < 0.2 < 2.0 < quad  # locks near 0.159; QUAD certifies from 2.22 on the limit cycles' box
+    assert case["reach"] == pytest.approx(quad / lock)
+    (verdict,) = section.verdicts
+    assert verdict.verdict == "beyond the paper" and f"reach {quad / lock:.3g}×" in verdict.ours
+    for name in ("thresholds_paper-5_psc.md", "thresholds_paper-5_psc.tex", "ladder_paper-5_psc.png"):
+        assert name in section.files and (tmp_path / name).stat().st_size > 1000
+    assert "ladder_paper-5_psc.png" in (tmp_path / "thresholds_paper-5_psc.md").read_text()

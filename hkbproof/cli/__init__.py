@@ -41,6 +41,7 @@ Examples:
   hkbproof quad paper-5 --c 1.45 --bounds 2.6,0.96  the paper's corollary, re-checked
   hkbproof contraction --N 6 --params paper-6       Theorem 1, and what contracts rigorously
   hkbproof bounds paper-6 --c 0.15                  a proven box that no trajectory leaves
+  hkbproof thresholds paper-5 --coupling psc        observed, linear, phase and proven side by side
   hkbproof reproduce --quick                        every table and figure of the paper"""
 
 

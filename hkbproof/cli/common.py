@@ -269,3 +269,14 @@ def in_cli_words(message: str) -> str:
         return FLAGS[name] + (" " if m.group(2) else "") if name in FLAGS else m.group(0)
 
     return re.sub(r"`(\w+)`( = )?", flag, message)
+
+
+def members_count(text: str) -> int:
+    """argparse type: a number of runs per scale (1 to 4096)."""
+    try:
+        k = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number of runs, got {text!r}") from None
+    if not 1 <= k <= 4096:
+        raise argparse.ArgumentTypeError(f"expected 1 to 4096 runs per scale, got {k}")
+    return k

@@ -6,12 +6,15 @@ movement period unless --sg-window); the coupling of every protocol positions al
 (NC; FSC by profiling its strength, its velocity being hidden; PSC; HKB up to |a| = 1) on
 --graph or the complete graph; the protocol chosen by blocked cross-validation in time
 (--coupling forces one).  Then the QUAD theorem on the fitted network, on the box --bounds
-names (as `hkbproof quad`; --no-certify skips it).  --out DIR also writes DIR/fitted.json, a
+names (as `hkbproof quad`), and the threshold ladder of the fitted network along its coupling's
+ray (as `hkbproof thresholds`, fsc for an uncoupled fit; --no-thresholds skips it, --no-certify
+skips both).  --out DIR also writes DIR/fitted.json, a
 graph.json that `simulate`, `quad`, `bounds` and `contraction` accept."""
 
 from __future__ import annotations
 
 import argparse
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +26,7 @@ from hkbproof.cli.common import (
     box_mode,
     emit,
     load_recording,
+    members_count,
     positive_float,
 )
 from hkbproof.data.recordings import Recording
@@ -30,7 +34,7 @@ from hkbproof.errors import InputError, SimulationDiverged, WorkBudgetExceeded
 from hkbproof.fit.protocols import FIT_KINDS
 from hkbproof.io import check_writable_dir, load_topology, write_atomic
 from hkbproof.report import to_json
-from hkbproof.report.document import Paragraph
+from hkbproof.report.document import Block, Document, Heading, Paragraph
 from hkbproof.simulation.experiment import MetricSettings
 
 
@@ -53,6 +57,7 @@ def run(args: argparse.Namespace) -> int:
     # the fit (scipy.stats) and its report load only when this command runs
     from hkbproof.fit.estimate import FitSettings, fit_recording
     from hkbproof.report.fit import certificate_blocks, certificate_dict, fit_document, fit_figures
+    from hkbproof.report.ladder import ladder_blocks, ladder_figures
 
     if args.out is not None:
         check_writable_dir(args.out)
@@ -74,12 +79,32 @@ def run(args: argparse.Namespace) -> int:
             certified = study
         except (WorkBudgetExceeded, SimulationDiverged) as exc:  # the fit stands without it
             not_certified = f"the certificate was not computed: {exc}"
+    ladder, no_ladder = None, None
+    if not args.no_certify and not args.no_thresholds:
+        from hkbproof.ladder.study import threshold_ladder
+
+        try:
+            ladder = threshold_ladder(res.network, members=args.members, seed=args.seed)
+        except (InputError, SimulationDiverged) as exc:  # e.g. a fitted person without a limit cycle
+            no_ladder = f"the threshold ladder was not computed: {exc}"
     data = {**res.to_dict(), "certificate": None if certified is None else certificate_dict(certified),
-            "certificate_not_computed": not_certified}
-    extra = (certificate_blocks(certified) if certified is not None
-             else [Paragraph(not_certified[0].upper() + not_certified[1:] + ".")] if not_certified else ())
-    return emit(CommandOutput(stem="fit", data=data, build=lambda figs: fit_document(res, figs, extra=extra),
-                              figures=fit_figures(res)), args)
+            "certificate_not_computed": not_certified,
+            "thresholds": None if ladder is None else ladder.to_dict(), "thresholds_not_computed": no_ladder}
+    figures = fit_figures(res)
+    if ladder is not None:
+        figures |= ladder_figures(ladder)
+
+    def build(figs: Mapping[str, str]) -> Document:
+        extra = (certificate_blocks(certified) if certified is not None else _said(not_certified))
+        if ladder is not None:
+            extra = [*extra, Heading("Thresholds of the fitted network"), *ladder_blocks(ladder, figs)]
+        return fit_document(res, figs, extra=[*extra, *_said(no_ladder)])
+
+    return emit(CommandOutput(stem="fit", data=data, build=build, figures=figures), args)
+
+
+def _said(why: str | None) -> list[Block]:
+    return [Paragraph(why[0].upper() + why[1:] + ".")] if why else []
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -104,6 +129,10 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
                         "(default auto: proven if `hkbproof bounds` proves one, else read off the fitted "
                         "network's run: an estimate)")
     p.add_argument("--no-certify", action="store_true",
-                   help="skip the QUAD certificate of the fitted network")
+                   help="skip the QUAD certificate and the threshold ladder of the fitted network")
+    p.add_argument("--no-thresholds", action="store_true",
+                   help="skip the threshold ladder of the fitted network (observed, linear, phase, proven)")
+    p.add_argument("--members", type=members_count, default=8, metavar="K",
+                   help="runs per scale of the ladder's observed thresholds (default 8; T = 600 s)")
     add_output_options(p)
     p.set_defaults(run=run)

@@ -11,6 +11,7 @@ from hkbproof.cli.common import (
     add_coupling_options,
     add_output_options,
     emit,
+    members_count,
     positive_float,
     positive_pair,
     resolve_network,
@@ -36,16 +37,6 @@ def run(args: argparse.Namespace) -> int:
                               certified=bool(certified), status=certified[0].status if certified else "none"), args)
 
 
-def _members(text: str) -> int:
-    try:
-        k = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number of runs, got {text!r}") from None
-    if not 1 <= k <= 4096:
-        raise argparse.ArgumentTypeError(f"expected 1 to 4096 runs per scale, got {k}")
-    return k
-
-
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser("thresholds", help="every threshold side by side: observed, linear (MSF), phase, proven",
                        description=__doc__)
@@ -54,7 +45,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument("--box", type=positive_pair, metavar="PM,VM",
                    help="the box the runs start in and the certificates assume (default: the smallest box holding "
                         "every node's limit cycle and x0)")
-    p.add_argument("--members", type=_members, default=16, metavar="K", help="runs per scale (default 16)")
+    p.add_argument("--members", type=members_count, default=16, metavar="K", help="runs per scale (default 16)")
     p.add_argument("--T", type=positive_float, help="duration of each run in s (default 600)")
     p.add_argument("--seed", type=int, default=0, help="seed of the random initial states (default 0)")
     add_output_options(p)

@@ -37,7 +37,7 @@ from hkbproof.ladder.phase import KuramotoCheck, Locking, kuramoto_bounds, locki
 from hkbproof.model.couplings import Coupling, FullState
 from hkbproof.model.network import Box, Network
 from hkbproof.progress import step
-from hkbproof.quad.search import epsilon_curve
+from hkbproof.quad.search import epsilon_at
 from hkbproof.quad.splits import default_split
 from hkbproof.quad.theorem import certify_quad
 from hkbproof.status import Status, is_certified
@@ -45,7 +45,7 @@ from hkbproof.status import Status, is_certified
 ETA = NOTIONS["eta"]
 LOCKING = NOTIONS["lock"]
 EPS_POINTS = 25  # the log grid on which QUAD's eps is compared with the eta criterion's level
-EPS_BISECT = 12
+EPS_RTOL = 0.01  # the bisection stops when the bracket's ends are within 1 %
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -101,8 +101,19 @@ class Ladder:
         cert = self._least_certified(("QUAD", "contraction"))
         return None if seen is None or not seen.scale or cert is None else cert / seen.scale
 
+    @property
+    def own_scale(self) -> float | None:
+        """Where the network's own coupling sits on the ray (None when the ray is not its own)."""
+        return self.direction.scale if self.network.coupling == self.direction else None
+
+    def reached_at(self, s: float) -> tuple[list[Rung], list[Rung]]:
+        """The rungs at or below scale s, and those above it or never reached."""
+        below = [r for r in self.rungs if r.scale is not None and r.scale <= s and r.status != "none"]
+        return below, [r for r in self.rungs if r not in below]
+
     def to_dict(self) -> dict[str, Any]:
         return {"network": self.network.name, "coupling": self.direction.kind, "ray": self.direction.ray(),
+                "own_scale": self.own_scale,
                 "rungs": [r.to_dict() for r in self.rungs], "conservativeness": self.conservativeness,
                 "reach": self.reach,
                 "observed": {"members": self.observed.members, "T": self.observed.T, "dt": self.observed.dt,
@@ -122,7 +133,9 @@ def cycle_box(network: Network) -> Box:
 
 
 def _strengths(direction: Coupling, s: float | None) -> dict[str, float] | None:
-    return None if s is None or s == 0 else direction.with_scale(s).strengths()
+    if s is None or s == 0:
+        return None
+    return {k: float(v) for k, v in direction.with_scale(s).strengths().items() if isinstance(v, (int, float))}
 
 
 def _observed_rungs(direction: Coupling, obs: Observed) -> list[Rung]:
@@ -189,7 +202,8 @@ def _quad_rungs(network: Network, direction: Coupling, box: Box, source: str) ->
                   box=box.to_dict(), detail=detail)]
     level = ETA_LEVEL * math.sqrt(network.N * (box.x1_max**2 + box.x2_max**2))
     scales = tuple(float(x) for x in np.geomspace(max(probe, 1e-3), 1e3, EPS_POINTS))
-    curve = epsilon_curve(network.replace(coupling=direction), scales, box=box, split=default_split(network))
+    eps_at = epsilon_at(network.replace(coupling=direction), box=box, split=default_split(network))
+    curve = [eps_at(x) for x in scales]
     good = [k for k, e in enumerate(curve) if e is not None and e <= level]
     name = f"QUAD: ε ≤ {ETA_LEVEL:.0%} of the box"
     if not good:
@@ -198,9 +212,9 @@ def _quad_rungs(network: Network, direction: Coupling, box: Box, source: str) ->
         return rungs
     hi = scales[good[0]]
     lo = scales[good[0] - 1] if good[0] > 0 else hi
-    for _ in range(EPS_BISECT if lo < hi else 0):
+    while hi > lo * (1 + EPS_RTOL):
         mid = math.sqrt(lo * hi)
-        e = epsilon_curve(network.replace(coupling=direction), (mid,), box=box, split=default_split(network))[0]
+        e = eps_at(mid)
         lo, hi = (lo, mid) if e is not None and e <= level else (mid, hi)
     at = certify_quad(network.replace(coupling=direction.with_scale(hi)), box=box)
     eps = None if at.certificate is None else at.certificate.epsilon
@@ -234,6 +248,9 @@ def threshold_ladder(network: Network, direction: Coupling | None = None, *, box
         direction = FullState(c=1.0)
     if direction.scale <= 0:
         raise InputError("thresholds: the coupling's strengths give no direction (all zero)")
+    if network.entrainment is not None:
+        raise InputError("thresholds: the network is entrained by a common drive; its rungs (the phase model, the "
+                         "master stability function, QUAD) are for coupling alone: remove the entrainment")
     box = box or cycle_box(network)
     step("observed thresholds", 1, 4, f"{members} runs per scale, T = {T:g}")
     obs = observed_thresholds(network, direction, box, members=members, T=T, seed=seed)

@@ -9,7 +9,7 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -108,20 +108,24 @@ def setting(network: Network, split: Split, box: Box, spec: Spectrum) -> Setting
     return Setting(network=network, split=split, box=box, spec=spec, progs=progs, M=split.g_bounds(network, box))
 
 
-def epsilon_curve(network: Network, scales: tuple[float, ...], *, box: Box, split: Split) -> list[float | None]:
-    """The re-checked eps at each scale of the network's coupling (None where none is found):
-    the programs are compiled once for all scales."""
-
+def epsilon_at(network: Network, *, box: Box, split: Split) -> Callable[[float], float | None]:
+    """The re-checked eps at a scale of the network's coupling (None where none is found), as a
+    function: the programs are compiled once, for every scale it is asked at."""
     spec = recheck.verified_spectrum(network)
     if network.coupling.kind == "nc" or not spec.lo > 0:
-        return [None] * len(scales)
+        return lambda s: None
     st = setting(network, split, box, spec)
-    out: list[float | None] = []
-    for s in scales:
+
+    def eps(s: float) -> float | None:
         cert = certificate_at(st, s) if s > 0 else None
-        ok = cert is not None and st.check(cert)
-        out.append(cert.epsilon if ok and cert is not None else None)
-    return out
+        return cert.epsilon if cert is not None and st.check(cert) else None
+    return eps
+
+
+def epsilon_curve(network: Network, scales: tuple[float, ...], *, box: Box, split: Split) -> list[float | None]:
+    """`epsilon_at` at each of the scales."""
+    eps = epsilon_at(network, box=box, split=split)
+    return [eps(s) for s in scales]
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True, eq=False)

@@ -32,22 +32,39 @@ def _rows(ladder: Ladder) -> tuple[tuple[str, ...], ...]:
                  for r in ladder.rungs)
 
 
-def ladder_document(ladder: Ladder, figs: Mapping[str, str], notes: tuple[str, ...] = ()) -> Document:
-    d, obs = ladder.direction, ladder.observed
+def ladder_blocks(ladder: Ladder, figs: Mapping[str, str]) -> list[Block]:
+    """The ladder's table, its conservativeness and the figure: what another report embeds."""
+    d = ladder.direction
     ray = ", ".join(f"{k} = {v:g} s" for k, v in d.ray().items())
     blocks: list[Block] = [
         Paragraph(f"Along the ray of {d.label} ({ray}; s is the scale), each rung is the least s at which its notion "
                   "of synchrony holds. Only the rungs marked proven or conditional are certificates; the others are "
                   "estimates, labelled so."),
-        *([Bullets(notes)] if notes else []),
-        Heading("The ladder"),
         Table(("rung", "status", "scale s", "strengths", "measures", "box ($p_M$, $v_M$)", "how"), _rows(ladder)),
-        Heading("Conservativeness"),
-        Bullets((f"like with like (bounded disagreement at the observed criterion's level): the least certified scale "
-                 f"with $\\varepsilon$ at most {ETA_LEVEL:.0%} of the box's largest state norm, over the observed "
-                 f"$\\eta$ threshold: **{_ratio(ladder.conservativeness)}**",
+        Bullets((f"conservativeness, like with like (bounded disagreement at the observed criterion's level): the "
+                 f"least certified scale with $\\varepsilon$ at most {ETA_LEVEL:.0%} of the box's largest state norm, "
+                 f"over the observed $\\eta$ threshold: **{_ratio(ladder.conservativeness)}**",
                  "reach: the least certified scale of any bound over the observed frequency-locking threshold: "
                  f"**{_ratio(ladder.reach)}** (how far above where the group locks the proofs begin)")),
+    ]
+    if (own := ladder.own_scale) is not None:
+        below, above = ladder.reached_at(own)
+        blocks.append(Paragraph(
+            f"The network's own coupling sits at s = {fmt(own, 4)}. Reached there: "
+            + (", ".join(r.method for r in below) or "no rung") + "; not reached: "
+            + (", ".join(f"{r.method} ({_scale(r)})" for r in above) or "none") + "."))
+    if "ladder" in figs:
+        blocks.append(Figure(figs["ladder"], "The ray: the runs' worst $\\eta$ tail over the state scale and worst "
+                                             "mean $\\rho_g$ at each scale, with every rung marked."))
+    return blocks
+
+
+def ladder_document(ladder: Ladder, figs: Mapping[str, str], notes: tuple[str, ...] = ()) -> Document:
+    obs = ladder.observed
+    blocks: list[Block] = [
+        *([Bullets(notes)] if notes else []),
+        Heading("The ladder"),
+        *ladder_blocks(ladder, figs),
         Heading("What each rung measures"),
         Bullets((f"observed, eta: max $\\eta(t)$ over the second half of each run at most {ETA_LEVEL:.0%} of the "
                  "largest $|x(t)|$ there (eq. gbseqdef), for every run; the paper's theorems bound $\\eta$",
@@ -61,7 +78,9 @@ def ladder_document(ladder: Ladder, figs: Mapping[str, str], notes: tuple[str, .
                  "phase: the phase-reduced network (adjoint phase response curve of the mean node's cycle, the "
                  "interaction function $H$ averaged over a cycle, each node's own cycle frequency); the least scale "
                  "with a stable phase-locked state, continued from strong coupling. Valid for weak coupling and "
-                 "near-identical nodes",
+                 "near-identical nodes: for two nodes detuned by 5 % it meets the simulated locking threshold within "
+                 "10 % under every coupling (the tests); where it sits far from the observed rung, the group is far "
+                 "from those assumptions",
                  "QUAD (eq. QUADthMinc) and contraction (Theorem ctheorythm's virtual system, verified on a cover of "
                  "the box): certificates of bounded disagreement, on the box of the table; a given box makes them "
                  "conditional (the states are assumed to stay in it)")),
@@ -81,10 +100,8 @@ def ladder_document(ladder: Ladder, figs: Mapping[str, str], notes: tuple[str, .
         f"{obs.box.x2_max:.4g}; seed {obs.seed}), T = {obs.T:g} s, RK4 at dt = {obs.dt:g} (the sweep kernels), "
         f"{obs.runs.scales.size} scales." + (f" Runs diverge from s = {obs.runs.diverged_from:.3g} on; those scales "
                                             "are not judged." if obs.runs.diverged_from is not None else "")))
-    if "ladder" in figs:
-        blocks.append(Figure(figs["ladder"], "The ray: the runs' worst $\\eta$ tail over the state scale and worst "
-                                             "mean $\\rho_g$ at each scale, with every rung marked."))
-    return Document(title=f"hkbproof thresholds: {ladder.network.name}, {d.short} ray", blocks=tuple(blocks))
+    title = f"hkbproof thresholds: {ladder.network.name}, {ladder.direction.short} ray"
+    return Document(title=title, blocks=tuple(blocks))
 
 
 def ladder_figures(ladder: Ladder) -> dict[str, Callable[[Path], None]]:
@@ -108,6 +125,8 @@ def ladder_figures(ladder: Ladder) -> dict[str, Callable[[Path], None]]:
         for k, r in enumerate(marks):
             ax.axvline(float(r.scale or 0), color=f"C{(k + 3) % 10}", ls="--", lw=1.2,
                        label=f"{r.method} ({r.status}): {r.scale:.3g}")
+        if ladder.own_scale:
+            ax.axvline(ladder.own_scale, color="k", lw=2, alpha=0.6, label=f"the network's own: {ladder.own_scale:.3g}")
         ax.set_xscale("log")
         ax.set_xlabel(f"scale s along the {ladder.direction.short} ray")
         ax.set_ylim(0, 1.05)

@@ -12,6 +12,7 @@ _UNICODE = {
     "α": r"$\alpha$", "β": r"$\beta$", "γ": r"$\gamma$", "ω": r"$\omega$", "λ": r"$\lambda$",
     "ε": r"$\varepsilon$", "η": r"$\eta$", "ρ": r"$\rho$", "θ": r"$\theta$", "φ": r"$\phi$",
     "ζ": r"$\zeta$", "μ": r"$\mu$", "σ": r"$\sigma$", "Γ": r"$\Gamma$", "Δ": r"$\Delta$", "τ": r"$\tau$",
+    "Λ": r"$\Lambda$", "Ω": r"$\Omega$", "δ": r"$\delta$", "ö": r'\"{o}', "⊇": r"$\supseteq$", "∓": r"$\mp$",
     "≤": r"$\le$", "≥": r"$\ge$", "≈": r"$\approx$", "≠": r"$\ne$", "×": r"$\times$",
     "→": r"$\to$", "⪰": r"$\succeq$", "⪯": r"$\preceq$", "≻": r"$\succ$", "≺": r"$\prec$",
     "∞": r"$\infty$", "±": r"$\pm$", "·": r"$\cdot$", "−": "-", "–": "--", "—": "---",
@@ -24,9 +25,11 @@ _SPECIAL = {"\\": r"\textbackslash{}", "&": r"\&", "%": r"\%", "#": r"\#", "_": 
 
 
 def _escape_plain(text: str) -> str:
-    out = []
+    out: list[str] = []
     for ch in text:
-        if ch in _SPECIAL:
+        if ch == "\u0304" and out and out[-1].isalpha():  # combining macron: c̄
+            out[-1] = rf"$\bar{{{out[-1]}}}$"
+        elif ch in _SPECIAL:
             out.append(_SPECIAL[ch])
         elif ch in _UNICODE:
             out.append(_UNICODE[ch])
