@@ -150,3 +150,42 @@ def test_metrics_json_has_p_values_only_with_surrogates(run_cli, recording):
     assert 1 / 20 <= d["rho_g_p_value"] <= 1 and len(d["rho_k_p_value"]) == 6
     assert d["phase"] == "velocity" and d["rho_g_window"] == pytest.approx(20.0, abs=0.02)
     assert any("cubic spline" in h for h in d["history"])
+
+
+def test_metrics_reports_relative_phase_by_name_and_the_centring(run_cli, recording, tmp_path):
+    d = run_cli("metrics", str(recording), "--resample", "100", "--center", "none", "--out", str(tmp_path),
+                "--format", "json").json()
+    assert d["center"] == "none"
+    assert [(p["a"], p["b"]) for p in d["pairs"][:2]] == [("p1", "p2"), ("p1", "p3")]  # the file's column names
+    assert len(d["pairs"]) == 15 and [g["person"] for g in d["relative_to_group"]] == [f"p{k}" for k in range(1, 7)]
+    for p in d["pairs"]:
+        assert -180 < p["mean_deg"] <= 180 and p["mode"] in ("in-phase", "anti-phase", "neither")
+        assert sum(p["histogram"]) == pytest.approx(1.0) and len(p["histogram"]) == 9
+        assert p["R"] == pytest.approx(d["rho_dyadic"][int(p["a"][1]) - 1][int(p["b"][1]) - 1])
+    md = (tmp_path / "metrics.md").read_text()
+    assert "uncentred (--center none, as multiSyncPy) position" in md and "## Relative phase" in md
+    assert (tmp_path / "relative_phase.png").stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("command", ["metrics", "fit"])
+def test_a_misspelled_centring_is_one_line(run_cli, recording, command):
+    assert_one_line_error(run_cli(command, str(recording), "--resample", "100", "--center", "meen"), "--center")
+
+
+def test_metrics_writes_the_windows_as_a_tidy_csv(run_cli, recording, tmp_path):
+    import csv
+
+    res = run_cli("metrics", str(recording), "--resample", "100", "--window", "10", "--discard", "5",
+                  "--out", str(tmp_path), "--format", "json")
+    assert res.returncode == 0, res.stderr
+    rows = list(csv.DictReader((tmp_path / "metrics_windows.csv").read_text().splitlines()))
+    assert set(rows[0]) == {"window_start", "window_end", "quantity", "a", "b", "value"}
+    windows = sorted({(float(r["window_start"]), float(r["window_end"])) for r in rows})
+    assert len(windows) == 5  # 60 s, 5 s discarded: five whole windows of 10 s
+    assert windows[0][0] == pytest.approx(5.0, abs=0.011) and all(b - a == pytest.approx(10.0) for a, b in windows)
+    first = [r for r in rows if float(r["window_start"]) == windows[0][0]]
+    assert [r["quantity"] for r in first].count("rho_k") == 6 and [r["quantity"] for r in first].count("phi") == 15
+    assert {(r["a"], r["b"]) for r in first if r["quantity"] == "phi"} >= {("p1", "p2"), ("p5", "p6")}
+    for r in rows:
+        v = float(r["value"])
+        assert (-180 < v <= 180) if r["quantity"] == "phi" else (0 <= v <= 1.0 + 1e-12)

@@ -16,12 +16,13 @@ from hkbproof import paper
 from hkbproof.data.preprocess import Preprocessing, preprocess
 from hkbproof.data.recordings import MAX_GAP, STEP_TOLERANCE, TIME_UNITS, Recording, read_recording
 from hkbproof.errors import InputError, current_notes, finite_number
-from hkbproof.io import check_writable_dir, load_network_and_defaults
+from hkbproof.io import check_writable_dir, load_network_and_defaults, write_atomic
 from hkbproof.model.couplings import COUPLING_KINDS, COUPLINGS, Coupling, coupling_from_dict
 from hkbproof.model.network import Entrainment, Network
 from hkbproof.report import FORMATS, Document, publish, render
 from hkbproof.report.document import Bullets, Heading, Paragraph
 from hkbproof.simulation.experiment import PHASE_SOURCES, MetricSettings
+from hkbproof.simulation.metrics import CENTERS
 
 
 @dataclasses.dataclass(frozen=True)
@@ -30,6 +31,7 @@ class CommandOutput:
 
     `build(figures)` makes the Document given {figure name: path relative to the report};
     `figures` maps a figure name to a function that writes it (PNG and PDF) at a path stem;
+    `files` maps a file name to its text, written beside the report with --out (e.g. a CSV);
     `certified` is None for commands that certify nothing, else whether they did, and
     `status` the result's status (`hkbproof.status`)."""
 
@@ -37,6 +39,7 @@ class CommandOutput:
     data: dict[str, Any]
     build: Callable[[Mapping[str, str]], Document]
     figures: Mapping[str, Callable[[Path], None]] = dataclasses.field(default_factory=dict)
+    files: Mapping[str, str] = dataclasses.field(default_factory=dict)
     certified: bool | None = None
     status: str | None = None
 
@@ -61,6 +64,8 @@ def emit(output: CommandOutput, args: argparse.Namespace) -> int:
     else:
         check_writable_dir(out_dir)
         doc = publish(output.build, output.data, output.figures, out_dir, output.stem)
+        for name, text in output.files.items():
+            write_atomic(out_dir / name, text)
     sys.stdout.write(render(doc, output.data, args.format))
     if getattr(args, "require_certificate", False) and output.certified is not True:
         what = "this command certifies nothing" if output.certified is None else f"status {output.status}"
@@ -204,9 +209,11 @@ def add_metric_options(p: argparse.ArgumentParser) -> None:
                    help="drop the first T0 seconds after the Hilbert transform (default 0)")
     p.add_argument("--phase", choices=PHASE_SOURCES, default="position",
                    help="phases of the positions (default, as the paper) or of the velocities")
+    add_center_option(p)
     p.add_argument("--window", type=nonneg_float, default=0.0, metavar="S",
-                   help="also rho_g(t) with mean relative phases over a sliding window of S seconds (default 0: "
-                        "only the paper's whole-record rho_g)")
+                   help="also rho_g(t) with mean relative phases over a sliding window of S seconds, and with --out "
+                        "a tidy CSV of rho_g, rho_k and each pair's relative phase in consecutive windows of S "
+                        "seconds (default 0: only the paper's whole-record values)")
     p.add_argument("--surrogates", type=int, default=0, metavar="K",
                    help="K surrogates of each kind (circular shifts, phase randomisation) for the chance level "
                         "and p-values of rho_g and rho_k (default 0: none)")
@@ -215,10 +222,16 @@ def add_metric_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed for the surrogates")
 
 
+def add_center_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--center", choices=CENTERS, default="mean",
+                   help="what is removed from each signal before its Hilbert transform: its mean (default, as the "
+                        "paper), its least-squares line, or nothing (as multiSyncPy)")
+
+
 def metric_settings(args: argparse.Namespace) -> MetricSettings:
     """The MetricSettings the options of `add_metric_options` ask for."""
     return MetricSettings(discard=args.discard, n_surrogates=args.surrogates, seed=args.seed, phase=args.phase,
-                          window=args.window, level=args.level)
+                          window=args.window, level=args.level, center=args.center)
 
 
 def add_recording_options(p: argparse.ArgumentParser) -> None:

@@ -21,6 +21,7 @@ import numpy as np
 
 from hkbproof.cli.common import (
     CommandOutput,
+    add_center_option,
     add_output_options,
     add_recording_options,
     box_mode,
@@ -64,7 +65,8 @@ def run(args: argparse.Namespace) -> int:
     rec = load_recording(args)
     adjacency, graph = graph_for(args.graph, rec) if args.graph else (None, "")
     settings = FitSettings(coupling=args.coupling, window=args.sg_window, folds=args.folds,
-                           metrics=MetricSettings(n_surrogates=args.surrogates, seed=args.seed, level=args.level))
+                           metrics=MetricSettings(n_surrogates=args.surrogates, seed=args.seed, level=args.level,
+                                                  center=args.center))
     res = fit_recording(rec, adjacency=adjacency, graph_source=graph, settings=settings)
     if args.out is not None:  # the fit first: nothing that follows may lose it
         write_atomic(Path(args.out) / "fitted.json", to_json(res.network_dict()))
@@ -123,6 +125,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument("--surrogates", type=int, default=0, metavar="K",
                    help="K surrogates of each kind for the p-values of the measured rho_g and rho_k (default 0)")
     p.add_argument("--level", type=positive_float, default=0.05, help="significance level (default 0.05)")
+    add_center_option(p)
     p.add_argument("--seed", type=int, default=0, help="seed for the surrogates")
     p.add_argument("--bounds", type=box_mode, default="auto", metavar="auto|proven|simulated|PM,VM",
                    help="the box for the QUAD certificate of the fitted network, as for `hkbproof quad` "

@@ -3,7 +3,10 @@ data (wide CSV: a header row, a time column, then one position column per person
 CSV: person,time,position).  Times in seconds (--time-unit ms converts); steps that agree to
 --step-tolerance are taken as a uniform grid, anything else needs --resample HZ (cubic
 spline).  Nothing else is changed unless asked: --detrend removes a linear trend, --band
-LO,HI applies a zero-phase Butterworth band-pass (order 2 per pass)."""
+LO,HI applies a zero-phase Butterworth band-pass (order 2 per pass).  With --window S and
+--out DIR, DIR/metrics_windows.csv holds rho_g, every rho_k and every pair's mean relative
+phase in consecutive windows of S seconds, one row per window and quantity (tidy: pandas and
+R read it directly)."""
 
 from __future__ import annotations
 
@@ -29,7 +32,7 @@ def run(args: argparse.Namespace) -> int:
     source = Path(args.data).name
     return emit(CommandOutput(stem="metrics", data={"source": source, **res.to_dict()},
                               build=lambda figs: record_document(res, source, figs),
-                              figures=record_figures(res)), args)
+                              figures=record_figures(res), files=res.window_files("metrics")), args)
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:

@@ -59,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
         save_trajectory(res, args.save)
     return emit(CommandOutput(stem="simulation", data={**res.to_dict(), "notes": list(req.notes)},
                               build=lambda figs: simulation_document(res, figs, req.notes),
-                              figures=simulation_figures(res)), args)
+                              figures=simulation_figures(res), files=res.window_files("simulation")), args)
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:

@@ -314,12 +314,12 @@ def fit_recording(recording: Recording, *, adjacency: np.ndarray | None = None, 
                       for f in fits)
     network = _network(rec, a, der, next(p for p in protocols if p.kind == chosen.kind))
     sm = settings.metrics
-    measured = sync_metrics(rec.positions, n_surrogates=sm.n_surrogates, seed=sm.seed)
+    measured = sync_metrics(rec.positions, n_surrogates=sm.n_surrogates, seed=sm.seed, center=sm.center)
     fitted, note = None, "not simulated"
     if settings.simulate:
         try:
             fitted = run_simulation(network, T=rec.duration, dt=rec.dt,
-                                    settings=MetricSettings(seed=sm.seed, level=sm.level))
+                                    settings=MetricSettings(seed=sm.seed, level=sm.level, center=sm.center))
             note = ""
         except SimulationDiverged as exc:
             note = f"the fitted network diverges: {exc}"

@@ -30,6 +30,12 @@ def new_figure(width: float = 7.5, height: float = 3.8) -> tuple[plt.Figure, plt
     return fig, ax
 
 
+def new_subplots(rows: int, cols: int, width: float, height: float) -> tuple[plt.Figure, np.ndarray]:
+    """A grid of axes, flattened (always an array, also for one)."""
+    fig, axes = plt.subplots(rows, cols, figsize=(width, height), layout="constrained", squeeze=False)
+    return fig, axes.ravel()
+
+
 def save(fig: plt.Figure, stem: Path) -> None:
     """Write stem.png (150 dpi) and stem.pdf atomically, then close the figure."""
     formats: tuple[tuple[str, dict[str, Any]], ...] = (("png", {"dpi": 150}), ("pdf", {}))

@@ -11,9 +11,12 @@ from hkbproof.data import preprocess
 from hkbproof.data.recordings import Recording
 from hkbproof.model.network import Network
 from hkbproof.report.document import Block, Bullets, Document, Figure, Heading, Paragraph, Table, fmt
+from hkbproof.report.relphase import relative_phase_blocks, relative_phase_figure
 from hkbproof.simulation.experiment import RecordResult, SimulationResult
 from hkbproof.simulation.metrics import SyncMetrics
 
+CENTRED = {"mean": "mean-removed", "linear": "linear-trend-removed (--center linear)",
+           "none": "uncentred (--center none, as multiSyncPy)"}
 CONVENTIONS = (
     "Phases are the angle of the analytic signal (Hilbert transform) of each mean-removed "
     "position over the whole record; $\\rho_k$, $\\rho_g(t)$ and $\\rho_{d}$ follow eqs. (r1), (r2), (r4) "
@@ -39,12 +42,14 @@ def _significance(m: SyncMetrics, level: float) -> str:
                f"K ≥ {int(np.ceil(1 / level)) - 1}" if 1 / (k + 1) > level else ""))
 
 
-def metrics_blocks(m: SyncMetrics, names: tuple[str, ...], discard: float, level: float = 0.05) -> list[Block]:
-    """The tables every record report shares: rho_g, rho_k, dyadic, entrainment, and the
-    surrogate p-values and windowed rho_g when they were asked for."""
+def metrics_blocks(m: SyncMetrics, names: tuple[str, ...], discard: float, level: float = 0.05,
+                   figs: Mapping[str, str] | None = None) -> list[Block]:
+    """The tables every record report shares: rho_g, rho_k, dyadic, relative phase (with its
+    figure when `figs` has it), entrainment, and the surrogate p-values and windowed rho_g when
+    they were asked for."""
+    figs = figs or {}
     conv = CONVENTIONS + (f"; the first {discard:g} s are discarded." if discard else ".")
-    if m.phase_source != "position":
-        conv = conv.replace("mean-removed position", f"mean-removed {m.phase_source}")
+    conv = conv.replace("mean-removed position", f"{CENTRED[m.center]} {m.phase_source}")
     blocks: list[Block] = [Heading("Group synchronization"), Paragraph(conv)]
     items = [f"mean $\\rho_g$ = **{m.rho_g_mean:.3f}**, standard deviation $\\sigma_{{\\rho_g}}$ = {m.rho_g_std:.3f}"]
     if m.rho_g_independent is not None:
@@ -81,6 +86,8 @@ def metrics_blocks(m: SyncMetrics, names: tuple[str, ...], discard: float, level
     dy_rows = tuple((names[i], *("–" if j <= i else f"{m.rho_dyadic[i, j]:.2f}" for j in range(1, n)))
                     for i in range(n - 1))
     blocks.append(Table(("", *names[1:]), dy_rows, caption="Dyadic synchronization $\\rho_{d_{k,k'}}$, eq. (r4)"))
+    if m.relative is not None:
+        blocks += relative_phase_blocks(m.relative, names, figs.get("relative_phase"))
     return blocks
 
 
@@ -99,7 +106,7 @@ def simulation_document(res: SimulationResult, figs: Mapping[str, str], notes: t
     ]
     blocks: list[Block] = [
         Table(("setting", "value"), tuple(setting_rows), caption="Simulation settings"),
-        *metrics_blocks(res.metrics, names, res.settings.discard, res.settings.level),
+        *metrics_blocks(res.metrics, names, res.settings.discard, res.settings.level, figs),
         Heading("Bounded synchronization"),
         Bullets((
             f"error norm: $\\max \\eta(t)$ over the last half of the record = {res.eta_tail_max:.4g} (eq. gbseqdef)",
@@ -136,7 +143,8 @@ def simulation_figures(res: SimulationResult) -> dict[str, Callable[[Path], None
     def eta_plot(stem: Path) -> None:
         figures.plot_series(t, {"$\\eta(t)$": np.maximum(res.eta, 1e-16)}, stem, ylabel="$\\eta(t)$", logy=True)
 
-    return {"simulation_positions": positions, "simulation_rho_g": rho_g, "simulation_eta": eta_plot}
+    return {"simulation_positions": positions, "simulation_rho_g": rho_g, "simulation_eta": eta_plot,
+            **_relative_figure(m, tuple(f"node {nid}" for nid in res.network.node_ids))}
 
 
 def recording_table(rec: Recording) -> Table:
@@ -156,7 +164,7 @@ def recording_table(rec: Recording) -> Table:
 
 def record_document(res: RecordResult, source: str, figs: Mapping[str, str]) -> Document:
     blocks: list[Block] = [recording_table(res.recording),
-                           *metrics_blocks(res.metrics, res.names, res.settings.discard, res.settings.level)]
+                           *metrics_blocks(res.metrics, res.names, res.settings.discard, res.settings.level, figs)]
     captions = {"metrics_positions": "Positions of all people", "metrics_rho_g": "Group synchronization $\\rho_g(t)$"}
     blocks += [Figure(figs[k], v) for k, v in captions.items() if k in figs]
     return Document(title=f"hkbproof metrics: {source}", blocks=tuple(blocks))
@@ -174,4 +182,8 @@ def record_figures(res: RecordResult) -> dict[str, Callable[[Path], None]]:
         figures.plot_series(res.t[skip:], {"$\\rho_g(t)$": res.metrics.rho_g_t}, stem, ylabel="$\\rho_g(t)$",
                             ylim=(0, 1.02))
 
-    return {"metrics_positions": positions, "metrics_rho_g": rho_g}
+    return {"metrics_positions": positions, "metrics_rho_g": rho_g, **_relative_figure(res.metrics, res.names)}
+
+
+def _relative_figure(m: SyncMetrics, names: tuple[str, ...]) -> dict[str, Callable[[Path], None]]:
+    return {} if m.relative is None else {"relative_phase": relative_phase_figure(m.relative, names)}

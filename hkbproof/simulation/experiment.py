@@ -18,7 +18,7 @@ from hkbproof.data.recordings import Recording
 from hkbproof.errors import InputError
 from hkbproof.model.network import Network
 from hkbproof.simulation.integrate import Trajectory, eta, eta_tail_max, simulate, trajectory_bounds
-from hkbproof.simulation.metrics import SyncMetrics, sync_metrics
+from hkbproof.simulation.metrics import CENTERS, SyncMetrics, sync_metrics
 
 PHASE_SOURCES = ("position", "velocity")
 
@@ -28,7 +28,8 @@ class MetricSettings:
     """How phases are read: from the positions (the paper) or the velocities; drop the first
     `discard` seconds after the Hilbert transform; `n_surrogates` > 0 adds a chance level for
     rho_g and surrogate p-values (seeded), judged at `level`; `window` > 0 s adds rho_g(t)
-    with mean relative phases over a sliding window."""
+    with mean relative phases over a sliding window; `center` is what is removed from each
+    signal before its analytic signal (`metrics.centred`: mean, as the paper; linear; none)."""
 
     discard: float = 0.0
     n_surrogates: int = 0
@@ -36,6 +37,7 @@ class MetricSettings:
     phase: str = "position"
     window: float = 0.0
     level: float = 0.05
+    center: str = "mean"
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.discard) and self.discard >= 0):
@@ -46,8 +48,23 @@ class MetricSettings:
             raise InputError(f"phase: expected one of {', '.join(PHASE_SOURCES)}, got {self.phase!r}")
         if not (np.isfinite(self.window) and self.window >= 0):
             raise InputError(f"window: must be a non-negative time, got {self.window}")
+        if self.center not in CENTERS:
+            raise InputError(f"center: expected one of {', '.join(CENTERS)}, got {self.center!r}")
         if not 0 < self.level < 1:
             raise InputError(f"level: expected a significance level in (0, 1), got {self.level}")
+
+
+def relative_dict(metrics: SyncMetrics, names: tuple[str, ...]) -> dict[str, Any]:
+    """The relative phases per pair and against the group, named by the people's ids."""
+    return {} if metrics.relative is None else metrics.relative.to_dict(names)
+
+
+def window_files(metrics: SyncMetrics, names: tuple[str, ...], t: np.ndarray, stem: str) -> dict[str, str]:
+    """{stem_windows.csv: the tidy table of the consecutive windows} when a window was asked for."""
+    if metrics.windows is None:
+        return {}
+    skip = t.size - metrics.rho_g_t.size  # the discarded samples
+    return {f"{stem}_windows.csv": metrics.windows.csv_text(names, float(t[skip]), float(t[1] - t[0]))}
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True, eq=False)
@@ -74,8 +91,12 @@ class RecordResult:
     def dt(self) -> float:
         return self.recording.dt
 
+    def window_files(self, stem: str) -> dict[str, str]:
+        return window_files(self.metrics, self.names, self.t, stem)
+
     def to_dict(self) -> dict[str, Any]:
-        return {"names": list(self.names), **self.metrics.to_dict(), "T": self.recording.duration,
+        return {"names": list(self.names), **self.metrics.to_dict(), **relative_dict(self.metrics, self.names),
+                "T": self.recording.duration,
                 "dt": self.dt, "units": self.recording.units, "history": list(self.recording.history),
                 "discard": self.settings.discard, "n_surrogates": self.settings.n_surrogates,
                 "seed": self.settings.seed, "level": self.settings.level}
@@ -96,6 +117,9 @@ class SimulationResult:
     def eta(self) -> np.ndarray:
         return eta(self.trajectory)
 
+    def window_files(self, stem: str) -> dict[str, str]:
+        return window_files(self.metrics, tuple(str(i) for i in self.network.node_ids), self.trajectory.t, stem)
+
     @property
     def eta_tail_max(self) -> float:
         return eta_tail_max(self.trajectory)
@@ -111,6 +135,7 @@ class SimulationResult:
             "network": self.network.name,
             "N": self.network.N,
             **self.metrics.to_dict(),
+            **relative_dict(self.metrics, tuple(str(i) for i in self.network.node_ids)),
             "eta_tail_max": self.eta_tail_max,
             "p_M": p_m,
             "v_M": v_m,
@@ -137,7 +162,8 @@ def _measure(t: np.ndarray, signals: np.ndarray, settings: MetricSettings,
         if window >= signals.shape[0] - skip:
             raise InputError(f"window: {settings.window:g} s is not shorter than the record")
     return sync_metrics(signals, theta_zeta=theta_zeta, discard=skip, n_surrogates=settings.n_surrogates,
-                        seed=settings.seed, window=window, dt=dt, phase_source=settings.phase)
+                        seed=settings.seed, window=window, dt=dt, phase_source=settings.phase,
+                        center=settings.center, block=round(settings.window / dt))
 
 
 def run_simulation(network: Network, *, T: float = 200.0, dt: float = 0.01, rtol: float = 1e-10,

@@ -32,6 +32,8 @@ from typing import Any
 
 import numpy as np
 
+from hkbproof.simulation.relphase import RelativePhases, Windows, relative_phases, wrap_deg
+
 
 def analytic_signal(x: np.ndarray) -> np.ndarray:
     """x + j H[x] along axis 0 by the FFT (the algorithm of scipy.signal.hilbert: keep DC and
@@ -47,15 +49,34 @@ def analytic_signal(x: np.ndarray) -> np.ndarray:
     return np.fft.ifft(np.fft.fft(x, axis=0) * h[:, None], axis=0)
 
 
-def phases(positions: np.ndarray, discard: int = 0) -> np.ndarray:
-    """theta_k(t) in (-pi, pi], shape (M - discard, N), from positions of shape (M, N).
+CENTERS = ("mean", "linear", "none")  # what is removed from each signal before its analytic signal
+
+
+def centred(signals: np.ndarray, center: str = "mean") -> np.ndarray:
+    """Each column of signals (M, N) with its mean removed (the paper's convention), its
+    least-squares line removed ('linear'), or as it is ('none': multiSyncPy's convention)."""
+    x = np.asarray(signals, dtype=float)
+    if center == "mean":
+        return x - x.mean(axis=0)
+    if center == "linear":
+        t = np.linspace(-1.0, 1.0, x.shape[0])
+        slope = (t @ (x - x.mean(axis=0))) / (t @ t)
+        return x - x.mean(axis=0) - t[:, None] * slope[None, :]
+    if center == "none":
+        return x
+    raise ValueError(f"center {center!r}: expected one of {', '.join(CENTERS)}")
+
+
+def phases(positions: np.ndarray, discard: int = 0, center: str = "mean") -> np.ndarray:
+    """theta_k(t) in (-pi, pi], shape (M - discard, N), from positions of shape (M, N)
+    centred as `center` says (`centred`).
 
     The Hilbert transform is taken over the whole record and the first `discard` samples
     are dropped afterwards (so a transient cut does not add a new edge effect)."""
     x = np.asarray(positions, dtype=float)
     if x.ndim != 2 or x.shape[0] < 4:
         raise ValueError(f"positions: expected shape (M, N) with M >= 4, got {x.shape}")
-    theta = np.angle(analytic_signal(x - x.mean(axis=0)))
+    theta = np.angle(analytic_signal(centred(x, center)))
     return theta[discard:]
 
 
@@ -101,13 +122,14 @@ def _shifted(theta: np.ndarray, n_surrogates: int, seed: int) -> Iterator[np.nda
         yield theta[(rows + lags[None, :]) % m, np.arange(n)[None, :]]
 
 
-def _phase_randomised(signals: np.ndarray, n_surrogates: int, seed: int, discard: int) -> Iterator[np.ndarray]:
-    """Phases of phase-randomised surrogates of signals (M, N): each column's Fourier phases
-    replaced by independent uniform ones (seeded), amplitudes kept; the analytic signal is
-    formed in the same pass (the algorithm of `analytic_signal`)."""
+def _phase_randomised(signals: np.ndarray, n_surrogates: int, seed: int, discard: int,
+                      center: str = "mean") -> Iterator[np.ndarray]:
+    """Phases of phase-randomised surrogates of signals (M, N), centred as the phases were:
+    each column's Fourier phases replaced by independent uniform ones (seeded), amplitudes
+    kept; the analytic signal is formed in the same pass (the algorithm of `analytic_signal`)."""
     rng = np.random.default_rng(seed)
-    x = np.asarray(signals, dtype=float)
-    spec = np.fft.rfft(x - x.mean(axis=0), axis=0)
+    x = centred(signals, center)
+    spec = np.fft.rfft(x, axis=0)
     m = x.shape[0]
     half = (m + 1) // 2  # positive frequencies 1 .. half - 1 (Nyquist at m // 2 when m is even)
     for _ in range(n_surrogates):
@@ -156,7 +178,7 @@ class SurrogateTest:
 
 
 def surrogate_test(signals: np.ndarray, theta: np.ndarray, n_surrogates: int, seed: int, method: str,
-                   discard: int = 0) -> SurrogateTest:
+                   discard: int = 0, center: str = "mean") -> SurrogateTest:
     """p-values of mean rho_g and every rho_k for the phases theta of `signals` (M, N)
     against K surrogates of `method` (seeded; 'shift' draws the lags `rho_g_chance` draws)."""
     if n_surrogates < 1:
@@ -164,7 +186,7 @@ def surrogate_test(signals: np.ndarray, theta: np.ndarray, n_surrogates: int, se
     if method == "shift":
         gen = _shifted(theta, n_surrogates, seed)
     elif method == "phase":
-        gen = _phase_randomised(signals, n_surrogates, seed, discard)
+        gen = _phase_randomised(signals, n_surrogates, seed, discard, center)
     else:
         raise ValueError(f"surrogate method {method!r}: expected one of {SURROGATE_METHODS}")
     g = np.empty(n_surrogates)
@@ -186,6 +208,22 @@ def rho_g_windowed(theta: np.ndarray, window: int) -> np.ndarray:
     lo, hi = np.clip(idx - window // 2, 0, m), np.clip(idx + window // 2 + 1, 0, m)
     phibar = np.angle(csum[hi] - csum[lo])
     return np.abs(np.exp(1j * (phi - phibar)).mean(axis=1))
+
+
+def windowed(theta: np.ndarray, width: int) -> Windows:
+    """`Windows` of phases theta (M, N) cut into consecutive windows of `width` samples."""
+    count = theta.shape[0] // width
+    starts = np.arange(count) * width
+    g, k, phi = [], [], []
+    for s in starts:
+        th = theta[s:s + width]
+        z = np.exp(1j * th)
+        g.append(float(rho_g(th).mean()))
+        k.append(rho_k(th))
+        phi.append(wrap_deg(np.angle(z.T @ z.conj())))
+    n = theta.shape[1]
+    return Windows(start=starts, width=width, rho_g=np.array(g), rho_k=np.array(k).reshape(count, n),
+                   phi_deg=np.array(phi).reshape(count, n, n))
 
 
 @functools.lru_cache(maxsize=64)
@@ -210,9 +248,12 @@ class SyncMetrics:
     rho_g_chance_p95: float | None = None
     rho_g_independent: float | None = None
     phase_source: str = "position"
+    center: str = "mean"
+    relative: RelativePhases | None = None
     surrogates: tuple[SurrogateTest, ...] = ()
     rho_g_window: float | None = None  # s
     rho_g_windowed_t: np.ndarray | None = None
+    windows: Windows | None = None  # consecutive windows of rho_g_window s
 
     @property
     def rho_g_p_value(self) -> float | None:
@@ -247,6 +288,7 @@ class SyncMetrics:
             "rho_E": self.rho_E,
             "rho_E_k": None if self.rho_E_k is None else self.rho_E_k.tolist(),
             "phase": self.phase_source,
+            "center": self.center,
             "rho_g_p_value": self.rho_g_p_value,
             "rho_k_p_value": None if self.rho_k_p_value is None else self.rho_k_p_value.tolist(),
             "surrogate_tests": [s.to_dict() for s in self.surrogates],
@@ -266,22 +308,26 @@ def sync_metrics(
     window: int = 0,
     dt: float | None = None,
     phase_source: str = "position",
+    center: str = "mean",
+    block: int = 0,
 ) -> SyncMetrics:
     """Every metric of the module from signals (M, N), the positions as the paper (or the
     velocities, `phase_source` says which); `theta_zeta` (M,) adds rho_E; `n_surrogates` > 0
     adds the chance level of rho_g and the p-values of both surrogate kinds; `window` > 0
-    samples (of step dt) adds the windowed rho_g(t)."""
-    theta = phases(positions, discard)
+    samples (of step dt) adds the windowed rho_g(t) and `block` > 0 samples the metrics of
+    consecutive windows (`Windows`); `center` is what `centred` removes."""
+    theta = phases(positions, discard, center)
     chance: tuple[float | None, float | None] = (None, None)
     tests: tuple[SurrogateTest, ...] = ()
     if n_surrogates:
-        tests = tuple(surrogate_test(positions, theta, n_surrogates, seed, method, discard)
+        tests = tuple(surrogate_test(positions, theta, n_surrogates, seed, method, discard, center)
                       for method in SURROGATE_METHODS)
         chance = (float(tests[0].rho_g.mean()), float(np.quantile(tests[0].rho_g, 0.95)))  # = rho_g_chance
     rho_e = None if theta_zeta is None else rho_entrainment(theta, np.asarray(theta_zeta)[discard:])
-    windowed = rho_g_windowed(theta, window) if window else None
+    sliding = rho_g_windowed(theta, window) if window else None
     return SyncMetrics(rho_k=rho_k(theta), rho_g_t=rho_g(theta), rho_dyadic=rho_dyadic(theta),
                        rho_E_k=rho_e, rho_g_chance=chance[0], rho_g_chance_p95=chance[1],
                        rho_g_independent=rho_g_independent(theta.shape[1]), phase_source=phase_source,
+                       center=center, relative=relative_phases(theta),
                        surrogates=tests, rho_g_window=None if not window or dt is None else window * dt,
-                       rho_g_windowed_t=windowed)
+                       rho_g_windowed_t=sliding, windows=windowed(theta, block) if block else None)
