@@ -104,9 +104,14 @@ def test_an_uncoupled_fit_answers_how_strong_a_coupling_must_be(run_cli, tmp_pat
     assert fitted.entrainment == Entrainment(**d["network"]["graph"]["entrainment"])
 
 
-def test_jittered_times_without_resampling_name_the_step_and_the_option(run_cli, recording):
-    res = run_cli("fit", str(recording))
-    assert_one_line_error(res, "column 'time': step", "tolerance 5 %", "--resample HZ", "--resample 100")
+def test_a_missing_sample_without_resampling_names_the_line_and_the_option(run_cli, recording, tmp_path):
+    lines = recording.read_text().splitlines()
+    holed = tmp_path / "holed.csv"
+    holed.write_text("\n".join([*lines[:500], *lines[501:]]) + "\n")  # the sample of line 501 lost
+    res = run_cli("fit", str(holed), "--no-certify")
+    assert_one_line_error(res, "line 501, column 'time': a sample is missing", "--resample HZ", "--resample 100")
+    assert run_cli("metrics", str(recording), "--format", "json").json()["history"][-1].startswith(
+        "time stamps dejittered")  # the +-1 ms jitter itself passes
 
 
 def _lines() -> list[str]:

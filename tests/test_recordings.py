@@ -35,7 +35,32 @@ def test_120_hz_export_with_four_decimals_is_accepted(tmp_path):
     t = np.arange(0, 30, 1 / 120)
     rec = read_recording(_wide(tmp_path / "r.csv", t, _signals(t), digits=4))
     np.testing.assert_allclose(np.diff(rec.t), 1 / 120, rtol=1e-5)
-    assert "tolerance 5 %" in rec.history[-1]
+    assert "dejittered" in rec.history[-1] and "tolerance 25 %" in rec.history[-1]
+
+
+@pytest.mark.parametrize(("rate", "jitter", "digits"), [(120.0, 2e-4, 4), (100.0, 1e-3, 6)])
+def test_ordinary_lab_jitter_is_dejittered_onto_the_fitted_grid(tmp_path, rate, jitter, digits):
+    """Issue 31 item 7: 120 Hz with +-0.2 ms jitter written to 4 decimals, and 100 Hz with +-1 ms,
+    were refused (each step judged alone); the least-squares grid takes them, saying dt and the
+    largest residual."""
+    rng = np.random.default_rng(7)
+    true = np.arange(0, 60, 1 / rate)
+    t = np.round(true + rng.uniform(-jitter, jitter, true.size), digits)
+    rec = read_recording(_wide(tmp_path / "r.csv", t, _signals(true), digits=digits))
+    assert rec.t.size == t.size and rec.dt == pytest.approx(1 / rate, rel=1e-5)
+    np.testing.assert_allclose(rec.t, true, atol=jitter + 10.0 ** -digits)
+    note = rec.history[-1]
+    assert f"({rate:.6g} Hz)" in note and "largest residual" in note
+
+
+def test_a_missing_sample_or_a_drifting_clock_is_refused_with_its_line(tmp_path):
+    t = np.arange(0, 30, 0.01)
+    with pytest.raises(InputError, match=r"line 1002, column 'time': a sample is missing .*`resample_hz` = 100"):
+        from_samples(np.delete(t, 1000), _signals(np.delete(t, 1000)), ("anna", "ben"))
+    drift = t * (1 + 2e-3 * t / 30)  # the clock runs 0.2 % fast by the end: 6 ms of 10 ms steps off the line
+    with pytest.raises(InputError, match=r"off the uniform grid fitted to the stamps .*the rate drifts"):
+        from_samples(drift, _signals(t), ("anna", "ben"))
+    assert read_recording(_wide(tmp_path / "d.csv", drift, _signals(t)), resample_hz=100).t.size > 2900
 
 
 def test_sub_millisecond_jitter_is_accepted_as_uniform(tmp_path):
@@ -45,19 +70,22 @@ def test_sub_millisecond_jitter_is_accepted_as_uniform(tmp_path):
     assert rec.t.size == t.size and np.ptp(np.diff(rec.t)) < 1e-9
 
 
-def test_millisecond_jitter_needs_resampling_and_the_error_says_so(tmp_path):
+def test_jitter_beyond_a_quarter_step_needs_resampling_and_the_error_says_so(tmp_path):
     rng = np.random.default_rng(2)
-    t = np.arange(0, 30, 0.01) + rng.uniform(-1e-3, 1e-3, 3000)
+    t = np.arange(0, 30, 0.01) + rng.uniform(-4e-3, 4e-3, 3000)  # up to 40 % of a step: samples may swap slots
     path = _wide(tmp_path / "r.csv", t, _signals(t))
     with pytest.raises(InputError) as err:
         read_recording(path)
     ts = np.round(t, 6)
-    worst = int(np.argmax(np.abs(np.diff(ts) - (ts[-1] - ts[0]) / (ts.size - 1)))) + 3  # header: line 1
+    k = np.arange(ts.size)
+    fit = np.polyval(np.polyfit(k, ts, 1), k)
+    worst = int(np.argmax(np.abs(ts - fit))) + 2  # header: line 1
     msg = str(err.value)
-    assert f"line {worst}, column 'time'" in msg and "`resample_hz` = HZ" in msg and "`resample_hz` = 100" in msg
+    assert f"line {worst}, column 'time'" in msg and "off the uniform grid fitted to the stamps" in msg
+    assert "`resample_hz` = HZ" in msg and "`resample_hz` = 100" in msg
     rec = read_recording(path, resample_hz=100)
     assert np.ptp(np.diff(rec.t)) < 1e-9 and "cubic spline" in rec.history[-1]
-    np.testing.assert_allclose(rec.positions, _signals(rec.t), atol=2e-5)  # the spline's error, not the jitter's
+    np.testing.assert_allclose(rec.positions, _signals(rec.t), atol=1e-4)  # the spline's error, not the jitter's
 
 
 def test_semicolon_delimiter_and_time_column_by_name(tmp_path):
@@ -129,11 +157,13 @@ def test_a_gap_is_refused_even_when_resampling(tmp_path):
 
 
 def test_tolerance_and_records_are_checked():
-    assert STEP_TOLERANCE == 0.05
+    assert STEP_TOLERANCE == 0.25
     t = np.arange(50) * 0.1
     x = np.column_stack([np.sin(t), np.cos(t)])
-    with pytest.raises(InputError, match="tolerance 1 %"):
-        from_samples(t * (1 + 0.02 * (np.arange(50) % 2)), x, ("a", "b"), step_tolerance=0.01)
+    alternating = t + 0.002 * (np.arange(50) % 2)  # stamps 1 % of a step off the line, alternately
+    with pytest.raises(InputError, match=r"tolerance 0\.5 % of a step"):
+        from_samples(alternating, x, ("a", "b"), step_tolerance=0.005)
+    assert from_samples(alternating, x, ("a", "b"), step_tolerance=0.02).t.size == 50
     with pytest.raises(ValueError, match="uniform grid"):
         Recording(t=t**2, positions=x, names=("a", "b"))
 
@@ -158,7 +188,7 @@ def test_times_in_unix_epoch_seconds_just_work(tmp_path) -> None:
     path.write_text("\n".join(lines) + "\n")
     for hz in (None, 100.0):
         rec = read_recording(path, resample_hz=hz)
-        assert rec.t[0] == 0.0 and rec.t[-1] == pytest.approx(19.99, abs=1e-6)
+        assert rec.t[0] == pytest.approx(0.0, abs=1e-6) and rec.t[-1] == pytest.approx(19.99, abs=1e-6)
         assert any("t0 = 1700000000" in h for h in rec.history)
     plain = tmp_path / "plain.csv"
     plain.write_text("\n".join(["time,a,b"] + [f"{5 + k / 100:.2f},{np.sin(k / 50):.4f},{np.cos(k / 40):.4f}"

@@ -245,7 +245,8 @@ def add_recording_options(p: argparse.ArgumentParser) -> None:
                    help="resample onto a uniform grid at HZ by a cubic spline (needed for jittered or irregular "
                         "times)")
     p.add_argument("--step-tolerance", type=positive_float, default=STEP_TOLERANCE, metavar="REL",
-                   help=f"relative spread of time steps accepted as uniform (default {STEP_TOLERANCE:g})")
+                   help="the largest distance of a time stamp from the uniform grid fitted to the stamps, in steps "
+                        f"(default {STEP_TOLERANCE:g}: jittered stamps of a fixed-rate device are dejittered)")
     p.add_argument("--max-gap", type=positive_float, default=MAX_GAP, metavar="S",
                    help=f"refuse gaps: steps longer than S seconds and than twice the median step (default "
                         f"{MAX_GAP:g})")

@@ -1,12 +1,13 @@
 """`hkbproof metrics DATA.csv`: the paper's synchronization metrics for measured movement
 data (wide CSV: a header row, a time column, then one position column per person; or long
-CSV: person,time,position).  Times in seconds (--time-unit ms converts); steps that agree to
---step-tolerance are taken as a uniform grid, anything else needs --resample HZ (cubic
-spline).  Nothing else is changed unless asked: --detrend removes a linear trend, --band
-LO,HI applies a zero-phase Butterworth band-pass (order 2 per pass).  With --window S and
---out DIR, DIR/metrics_windows.csv holds rho_g, every rho_k and every pair's mean relative
-phase in consecutive windows of S seconds, one row per window and quantity (tidy: pandas and
-R read it directly)."""
+CSV: person,time,position).  Times in seconds (--time-unit ms converts); stamps within
+--step-tolerance steps of the uniform grid fitted to them by least squares are dejittered onto
+it, anything else (a missing sample, a drifting rate) needs --resample HZ (cubic spline).
+Nothing else is changed unless asked: --detrend removes a linear trend, --band LO,HI applies a
+zero-phase Butterworth band-pass (order 2 per pass).  With --window S and --out DIR,
+DIR/metrics_windows.csv holds rho_g, every rho_k and every pair's mean relative phase in
+consecutive windows of S seconds, one row per window and quantity (tidy: pandas and R read it
+directly)."""
 
 from __future__ import annotations
 

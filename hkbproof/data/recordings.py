@@ -7,15 +7,16 @@ Two layouts are read (the delimiter, comma, semicolon or tab, is taken from the 
 * long: a header row with the columns ``person,time,position`` (any order), one row per sample.
 
 Times are in seconds (`time_unit="ms"` converts), positions in the unit stated (`units`).
-The phase metrics and the fit need a uniform grid.  A time column whose steps agree with
-their mean to the relative tolerance `step_tolerance` (default 5 %) is accepted as
-uniform and replaced by the exact grid t_0 + k dt (dt the mean step): at 100 Hz a 5 % step
-error is 0.5 ms, a phase error below 0.005 rad for movements slower than 1.5 Hz.  Anything
-else is refused, the error naming the worst step and the option that resamples
-(`resample=HZ`: a cubic spline through each person's samples, evaluated on the grid
-t_0 + k / HZ; see `data.preprocess.resample`).  A gap, a step longer than `max_gap` (default
-0.1 s, a tenth of a second-long movement cycle) and than twice the median step, is never
-bridged.  Every error is one line naming the row (line of the file) or column at fault.
+The phase metrics and the fit need a uniform grid.  Time stamps are dejittered as pyxdf does
+for streamed data: the grid t_0 + k dt is fitted to them by least squares and used when every
+stamp lies within `step_tolerance` steps of it (default a quarter step: a 100 Hz export with
++-1 ms jitter, or 120 Hz stamps written to 4 decimals, pass), the samples then being taken as
+the device's uniform ones; the note says dt and the largest residual.  A missing sample (a step
+of 1.5 grid steps or more) or a drifting rate is refused, the error naming the line and the
+option that resamples (`resample=HZ`: a cubic spline through each person's samples, evaluated
+on the grid t_0 + k / HZ; see `data.preprocess.resample`).  A gap, a step longer than
+`max_gap` (default 0.1 s, a tenth of a second-long movement cycle) and than twice the median
+step, is never bridged.  Every error is one line naming the row (line of the file) or column at fault.
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ import numpy as np
 from hkbproof.data.preprocess import resample
 from hkbproof.errors import InputError
 
-STEP_TOLERANCE = 0.05  # relative spread of the time steps accepted as a uniform grid
+STEP_TOLERANCE = 0.25  # the largest distance of a stamp from the fitted uniform grid, in steps
 MAX_GAP = 0.1  # s: the longest step that resampling may bridge
 MIN_SAMPLES = 16
 LONG_COLUMNS = ("person", "time", "position")
@@ -180,27 +181,43 @@ def _check_people(positions: np.ndarray, names: tuple[str, ...], label: str) -> 
                              "move has no phase")
 
 
+def _grid_fit(t: np.ndarray, k: np.ndarray) -> tuple[np.ndarray, float]:
+    """The least-squares line t ~ t0 + k dt at the sample numbers k: (the grid, dt)."""
+    kc, tc = k - k.mean(), t - t.mean()
+    dt = float(kc @ tc / (kc @ kc))
+    return float(t.mean()) + kc * dt, dt
+
+
 def _regularise(t: np.ndarray, rows: np.ndarray, label: str, column: str, tolerance: float) -> tuple[np.ndarray, str]:
-    """The exact uniform grid for times whose steps agree with the mean step to `tolerance`,
-    and what was done."""
+    """The uniform grid t0 + k dt fitted to the stamps by least squares (pyxdf's dejitter), when
+    every stamp lies within `tolerance` steps of it, and what was done; else refused, naming a
+    missing sample (a long step that, counted as two, puts every stamp on the grid) or the stamp
+    farthest from the grid."""
+    k = np.arange(t.size, dtype=float)
+    grid, dt = _grid_fit(t, k)
+    residual = np.abs(t - grid)
+    worst = int(np.argmax(residual))
+    off = float(residual[worst])
+    if off <= tolerance * dt:
+        return grid, (f"time stamps dejittered: the uniform grid t0 + k dt fitted by least squares, dt = {dt:.6g} s "
+                      f"({1 / dt:.6g} Hz); largest residual {off:.2g} s ({100 * off / dt:.2g} % of a step, tolerance "
+                      f"{100 * tolerance:g} %)")
+    hint = f"resample onto a uniform grid with `resample_hz` = HZ (e.g. `resample_hz` = {float(f'{1 / dt:.3g}'):g})"
     steps = np.diff(t)
-    mean = float((t[-1] - t[0]) / (t.size - 1))
-    dev = np.abs(steps - mean) / mean
-    worst = int(np.argmax(dev))
-    if dev[worst] > tolerance:
-        raise InputError(
-            f"{label}line {rows[worst + 1]}, column {column!r}: step {steps[worst]:.6g} s differs from the "
-            f"mean step {mean:.6g} s by {100 * dev[worst]:.3g} % (tolerance {100 * tolerance:g} %, "
-            f"`step_tolerance`); resample onto a uniform grid with `resample_hz` = HZ (e.g. `resample_hz` = "
-            f"{float(f'{1 / mean:.3g}'):g})")
-    grid = t[0] + np.arange(t.size) * mean
-    shift = np.abs(t - grid)
-    if shift.max() > 0.5 * mean:
-        k = int(np.argmax(shift))
-        raise InputError(f"{label}line {rows[k]}, column {column!r}: t = {t[k]:g} is {shift[k]:.3g} s off the "
-                         "uniform grid (more than half a step); resample with `resample_hz` = HZ")
-    return grid, (f"time steps agree to {100 * float(dev.max()):.2g} % (tolerance {100 * tolerance:g} %): taken "
-                  f"as the uniform grid dt = {mean:.6g} s (largest shift {float(shift.max()):.2g} s)")
+    long = np.flatnonzero(steps > 1.5 * dt)
+    for j in long[:8]:
+        shifted = k + (k > j)
+        g, d = _grid_fit(t, shifted)
+        if np.abs(t - g).max() <= tolerance * d:
+            raise InputError(f"{label}line {rows[j + 1]}, column {column!r}: a sample is missing (step "
+                             f"{steps[j]:.6g} s, {steps[j] / d:.3g} steps of the fitted grid dt = {d:.6g} s); {hint}")
+    longs = "" if not long.size else (" (steps of more than 1.5 grid steps, samples missing?, at line "
+                                      + ", ".join(str(rows[j + 1]) for j in long[:3])
+                                      + (f" and {long.size - 3} more" if long.size > 3 else "") + ")")
+    raise InputError(
+        f"{label}line {rows[worst]}, column {column!r}: t = {t[worst]:.6g} is {off:.3g} s ({100 * off / dt:.3g} % of a "
+        f"step) off the uniform grid fitted to the stamps (dt = {dt:.6g} s; tolerance {100 * tolerance:g} % of a step, "
+        f"`step_tolerance`): the rate drifts or the stamps jitter more{longs}; {hint}")
 
 
 def _resampling_note(rate: float, steps: np.ndarray, max_gap: float) -> str:
@@ -321,8 +338,9 @@ def read_recording(path: str | Path, *, time_column: str | None = None, time_uni
     p = Path(path)
     if time_unit not in TIME_UNITS:
         raise InputError(f"`time_unit` {time_unit!r}: expected one of {', '.join(TIME_UNITS)}")
-    if not (0 < step_tolerance < 1):
-        raise InputError(f"`step_tolerance` = {step_tolerance:g}: expected a fraction in (0, 1)")
+    if not (0 < step_tolerance < 0.5):
+        raise InputError(f"`step_tolerance` = {step_tolerance:g}: expected a fraction of a step in (0, 0.5) (at half "
+                         "a step a missing sample could pass)")
     if resample_hz is not None and not (np.isfinite(resample_hz) and resample_hz > 0):
         raise InputError(f"`resample_hz` = {resample_hz!r}: expected a positive rate in Hz")
     header, rows = _rows(p)
