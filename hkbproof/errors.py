@@ -35,8 +35,10 @@ class InputError(ValueError):
 class SimulationDiverged(RuntimeError):
     """The integration left every reasonable bound (non-finite or huge states)."""
 
-    def __init__(self, t: float, bound: float) -> None:
-        super().__init__(f"simulation diverged at t = {t:.4g} s (|x| exceeded {bound:.3g})")
+    def __init__(self, t: float, bound: float, *, norm: float | None = None, node: str | None = None,
+                 how: str | None = None) -> None:
+        where = "" if norm is None else f": |x| = {norm:.3g}" + ("" if node is None else f" (node {node})")
+        super().__init__(f"simulation diverged at t = {t:.4g} s{where}; " + (how or f"|x| exceeded {bound:.3g}"))
         self.t = t
         self.bound = bound
 

@@ -46,6 +46,36 @@ def test_divergence_is_reported_not_returned():
         simulate(bad, T=50.0)
 
 
+def _two(coupling: dict, gamma: float, omegas: tuple[float, float]):  # type: ignore[no-untyped-def]
+    from hkbproof.io import network_from_dict
+
+    nodes = [{"id": "a", "alpha": 1, "beta": 1, "gamma": gamma, "omega": omegas[0], "x0": [0.3, 0.0]},
+             {"id": "b", "alpha": 1, "beta": 1, "gamma": gamma, "omega": omegas[1], "x0": [-0.3, 0.05]}]
+    return network_from_dict({"adjacency": [[0, 1], [1, 0]], "nodes": nodes, "graph": {"coupling": coupling}})
+
+
+def test_finite_time_growth_is_diverged_not_too_stiff() -> None:
+    """Issue 31 item 5: HKB coupling a = -1, b = 10, c = 0.05 on two nodes blows up near t = 39.8
+    (LSODA reaches |x| = 1000 there); the explicit integrator's step collapses as |x| grows, which
+    used to exhaust the work budget and be called too stiff, after minutes."""
+    import time
+
+    net = _two({"kind": "hkb", "a": -1, "b": 10, "c": 0.05}, 0.1, (0.8, 0.8))
+    start = time.process_time()
+    with pytest.raises(SimulationDiverged, match=r"diverged at t = 3\d\.\d+ s: \|x\| = [\d.e+]+ \(node [ab]\); "
+                                                 r"the state runs away while the step size collapses"):
+        simulate(net, T=200.0)
+    assert time.process_time() - start < 10.0  # within seconds (0.8 s here), not minutes
+
+
+def test_stiff_but_bounded_is_still_too_stiff() -> None:
+    from hkbproof.errors import WorkBudgetExceeded
+
+    net = _two({"kind": "fsc", "c": 1e5}, 1.0, (1.0, 1.2))  # the disagreement decays at rate 2e5: stiff, bounded
+    with pytest.raises(WorkBudgetExceeded, match="too stiff"):
+        simulate(net, T=200.0)
+
+
 @pytest.mark.parametrize(("kw", "fragment"), [({"T": -1.0}, "T: must be a positive"), ({"dt": 0.0}, "dt:"),
                                              ({"rtol": 2.0}, "rtol")])
 def test_bad_settings(kw, fragment):

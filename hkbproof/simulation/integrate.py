@@ -18,6 +18,12 @@ from hkbproof.model.network import Network, vector_field
 BUDGET_BASE = 500_000
 BUDGET_PER_SECOND = 500
 MAX_OUTPUT_BYTES = 2 * 2**30
+# finite-time growth: looked for every WATCH evaluations; a run whose time advances per evaluation
+# fall below COLLAPSE of its first look's while |x| has grown GROWTH-fold over the first look's
+# largest is blowing up (the step shrinks as the state runs away), not merely stiff
+WATCH = 2000
+COLLAPSE = 0.01
+GROWTH = 10.0
 
 
 def record_length(T: float, dt: float) -> int:
@@ -41,6 +47,46 @@ def record_times(T: float, dt: float) -> np.ndarray:
 class _Budget(Exception):
     def __init__(self, t: float) -> None:
         self.t = t
+
+
+class _Growth(Exception):
+    def __init__(self, t: float, y: np.ndarray) -> None:
+        self.t, self.y = t, y
+
+
+class _Watch:
+    """The right-hand side's evaluations counted against the work budget, and looked at every
+    WATCH of them for finite-time growth (see WATCH)."""
+
+    def __init__(self, budget: float) -> None:
+        self.budget, self.calls = budget, 0
+        self.t_look, self.first_rate, self.first_peak, self.peak = 0.0, 0.0, 0.0, 0.0
+        self.last: tuple[float, np.ndarray] | None = None
+
+    def __call__(self, t: float, y: np.ndarray) -> None:
+        self.calls += 1
+        if self.calls > self.budget:
+            raise _Budget(t)
+        self.peak = max(self.peak, float(np.max(np.abs(y))))
+        self.last = (t, y)
+        if self.calls % WATCH:
+            return
+        rate = (t - self.t_look) / WATCH
+        self.t_look = t
+        if self.calls == WATCH:
+            self.first_rate, self.first_peak = rate, self.peak
+        elif self.growing(rate, float(np.max(np.abs(y)))):
+            raise _Growth(t, y)
+
+    def growing(self, rate: float, size: float) -> bool:
+        return rate < COLLAPSE * self.first_rate and size > GROWTH * max(self.first_peak, 1e-300)
+
+
+def _diverged(network: Network, t: float, y: np.ndarray, bound: float, how: str | None = None) -> SimulationDiverged:
+    """The error naming the time, the largest |x| and its node."""
+    a = np.abs(np.nan_to_num(y, nan=np.inf))
+    k = int(np.argmax(a))
+    return SimulationDiverged(t, bound, norm=float(a[k]), node=str(network.node_ids[k // 2]), how=how)
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True, eq=False)
@@ -98,12 +144,10 @@ def simulate(
     progress.step("simulating", detail=f"{network.N} nodes, T = {T:g} s, {network.coupling.kind}")
     budget = BUDGET_BASE + BUDGET_PER_SECOND * T
     field = vector_field(network)
-    calls = [0]
+    watch = _Watch(budget)
 
     def rhs(t: float, y: np.ndarray) -> np.ndarray:
-        calls[0] += 1
-        if calls[0] > budget:
-            raise _Budget(t)
+        watch(t, y)
         return field(t, y)
 
     def blowup(t: float, y: np.ndarray) -> float:
@@ -114,16 +158,22 @@ def simulate(
         try:
             sol = solve_ivp(rhs, (0.0, t_eval[-1]), network.x0.reshape(-1),
                             method=method, t_eval=t_eval, rtol=rtol, atol=atol, events=blowup)
+        except _Growth as stop:
+            raise _diverged(network, stop.t, stop.y, bound, how="the state runs away while the step size collapses "
+                            "(finite-time growth)") from None
         except _Budget as stop:
+            if watch.last is not None and float(np.max(np.abs(watch.last[1]))) > GROWTH * max(watch.first_peak, 1e-300):
+                raise _diverged(network, stop.t, watch.last[1], bound, how="the state runs away while the step "
+                                "size collapses (finite-time growth)") from None
             raise WorkBudgetExceeded(
                 f"integration stopped at t = {stop.t:.4g} s of {T:g} s after {budget:.3g} evaluations (the work "
                 "budget): the network is too stiff for these parameters (very large alpha, beta, omega or "
                 "coupling)") from None
-    if sol.status == 1 or (sol.status == -1 and sol.t.size < t_eval.size):
-        t_bad = float(sol.t_events[0][0]) if sol.t_events and sol.t_events[0].size else float(sol.t[-1])
-        raise SimulationDiverged(t_bad, bound)
-    if sol.status != 0:
-        raise SimulationDiverged(float(sol.t[-1]), bound)
+    if sol.status != 0 or sol.t.size < t_eval.size:  # the bound event fired, or the solver failed
+        if sol.t_events and sol.t_events[0].size:
+            raise _diverged(network, float(sol.t_events[0][0]), sol.y_events[0][0], bound)
+        t_bad, y_bad = watch.last if watch.last is not None else (0.0, network.x0.reshape(-1))
+        raise _diverged(network, t_bad, y_bad, bound)
     x = sol.y.T.reshape(t_eval.size, network.N, 2)
     return Trajectory(t=t_eval, x=np.ascontiguousarray(x))
 
