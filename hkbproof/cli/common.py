@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from hkbproof import paper
+from hkbproof.data.c3d import AXES
 from hkbproof.data.preprocess import Preprocessing, preprocess
 from hkbproof.data.recordings import MAX_GAP, STEP_TOLERANCE, TIME_UNITS, Recording, read_recording
 from hkbproof.errors import InputError, current_notes, finite_number
@@ -237,7 +238,12 @@ def metric_settings(args: argparse.Namespace) -> MetricSettings:
 def add_recording_options(p: argparse.ArgumentParser) -> None:
     """How a recording is read and prepared (shared by `metrics` and `fit`)."""
     p.add_argument("data", metavar="DATA.csv",
-                   help="CSV: a time column then one position column per person, or long person,time,position")
+                   help="CSV: a time column then one position column per person, or long person,time,position; "
+                        "or a C3D motion-capture file (one marker per person)")
+    p.add_argument("--markers", type=marker_names, metavar="NAME,...",
+                   help="C3D: the marker of each person (default: every marker of the file)")
+    p.add_argument("--axis", choices=AXES, help="C3D: the movement direction, a coordinate or pc1 (default: pc1, "
+                                                 "the first principal component of each marker's path)")
     p.add_argument("--time-column", metavar="NAME", help="the time column of a wide file (default: the first)")
     p.add_argument("--time-unit", choices=tuple(TIME_UNITS), default="s", help="unit of the times (default s)")
     p.add_argument("--units", default="", help="unit of the positions, for the reports (e.g. deg, m)")
@@ -260,10 +266,28 @@ def add_recording_options(p: argparse.ArgumentParser) -> None:
 
 
 def load_recording(args: argparse.Namespace) -> Recording:
-    rec = read_recording(args.data, time_column=args.time_column, time_unit=args.time_unit, units=args.units,
-                         resample_hz=args.resample, step_tolerance=args.step_tolerance, max_gap=args.max_gap,
-                         drop_dead=args.drop_dead)
+    """The recording of DATA: a CSV file, or a C3D file (one marker per person, --markers, --axis)."""
+    common = {"units": args.units, "resample_hz": args.resample, "step_tolerance": args.step_tolerance,
+              "max_gap": args.max_gap, "drop_dead": args.drop_dead}
+    if Path(args.data).suffix.lower() == ".c3d":
+        from hkbproof.data.c3d import read_c3d
+
+        if args.time_column is not None or args.time_unit != "s":
+            raise InputError("--time-column and --time-unit are for CSV files; a C3D file states its frame rate")
+        rec = read_c3d(args.data, markers=args.markers, axis=args.axis or "pc1", **common)
+    else:
+        if args.markers is not None or args.axis is not None:
+            raise InputError("--markers and --axis are for C3D files (motion capture); a CSV column is a person")
+        rec = read_recording(args.data, time_column=args.time_column, time_unit=args.time_unit, **common)
     return preprocess(rec, Preprocessing(detrend=args.detrend, band=args.band))
+
+
+def marker_names(text: str) -> tuple[str, ...]:
+    """argparse type: NAME,NAME,... (one marker per person)."""
+    names = tuple(n.strip() for n in text.split(","))
+    if not all(names):
+        raise argparse.ArgumentTypeError(f"expected marker names separated by commas, got {text!r}")
+    return names
 
 
 # Core errors name a parameter as the Python API spells it, in backticks (`resample_hz` = HZ);
@@ -273,7 +297,7 @@ FLAGS = {"coupling": "--coupling", "window": "--sg-window", "folds": "--folds", 
          "max_gap": "--max-gap", "step_tolerance": "--step-tolerance", "resample_hz": "--resample",
          "time_unit": "--time-unit", "time_column": "--time-column", "drop_dead": "--drop-dead",
          "executor": "--executor", "workers": "--workers", "scheduler": "--scheduler", "only": "--only",
-         "bounds": "--bounds"}
+         "bounds": "--bounds", "markers": "--markers", "axis": "--axis"}
 
 
 def in_cli_words(message: str) -> str:

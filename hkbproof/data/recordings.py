@@ -100,12 +100,20 @@ class Recording:
 
 # ---------------------------------------------------------------- the time grid
 
+FRAME = "frame"  # the time column of a record read from frames (C3D): places are frame numbers
+
+
+def _place(row: int, column: str) -> str:
+    """'line 12, column 'time'' in a CSV file; 'frame 12' in a record of frames."""
+    return f"frame {row}" if column == FRAME else f"line {row}, column {column!r}"
+
+
 def _check_times(t: np.ndarray, rows: np.ndarray, label: str, column: str) -> None:
     bad = np.flatnonzero(np.diff(t) <= 0)
     if bad.size:
         k = int(bad[0]) + 1
-        raise InputError(f"{label}line {rows[k]}, column {column!r}: t = {t[k]:g} does not come after "
-                         f"t = {t[k - 1]:g} on line {rows[k - 1]} (times must increase)")
+        raise InputError(f"{label}{_place(rows[k], column)}: t = {t[k]:g} does not come after "
+                         f"t = {t[k - 1]:g} at {_place(rows[k - 1], column)} (times must increase)")
     if t.size < MIN_SAMPLES:
         raise InputError(f"{label}{t.size} samples; at least {MIN_SAMPLES} are needed")
 
@@ -116,7 +124,7 @@ def _check_gaps(t: np.ndarray, rows: np.ndarray, label: str, column: str, max_ga
     long = np.flatnonzero(steps > max(max_gap, 2 * float(np.median(steps))))
     if long.size:
         k = int(long[0])
-        raise InputError(f"{label}line {rows[k + 1]}, column {column!r}: gap of {steps[k]:.4g} s "
+        raise InputError(f"{label}{_place(rows[k + 1], column)}: gap of {steps[k]:.4g} s "
                          f"(t = {t[k]:g} to {t[k + 1]:g}), longer than `max_gap` = {max_gap:g} s")
 
 
@@ -206,16 +214,17 @@ def _regularise(t: np.ndarray, rows: np.ndarray, label: str, column: str, tolera
     steps = np.diff(t)
     long = np.flatnonzero(steps > 1.5 * dt)
     for j in long[:8]:
-        shifted = k + (k > j)
-        g, d = _grid_fit(t, shifted)
+        lost = round(steps[j] / dt) - 1
+        g, d = _grid_fit(t, k + lost * (k > j))
         if np.abs(t - g).max() <= tolerance * d:
-            raise InputError(f"{label}line {rows[j + 1]}, column {column!r}: a sample is missing (step "
-                             f"{steps[j]:.6g} s, {steps[j] / d:.3g} steps of the fitted grid dt = {d:.6g} s); {hint}")
-    longs = "" if not long.size else (" (steps of more than 1.5 grid steps, samples missing?, at line "
-                                      + ", ".join(str(rows[j + 1]) for j in long[:3])
+            what = "a sample is missing" if lost == 1 else f"{lost} samples are missing"
+            raise InputError(f"{label}{_place(rows[j + 1], column)}: {what} (step {steps[j]:.6g} s, "
+                             f"{steps[j] / d:.3g} steps of the fitted grid dt = {d:.6g} s); {hint}")
+    longs = "" if not long.size else (" (steps of more than 1.5 grid steps, samples missing?, at "
+                                      + ", ".join(_place(rows[j + 1], column) for j in long[:3])
                                       + (f" and {long.size - 3} more" if long.size > 3 else "") + ")")
     raise InputError(
-        f"{label}line {rows[worst]}, column {column!r}: t = {t[worst]:.6g} is {off:.3g} s ({100 * off / dt:.3g} % of a "
+        f"{label}{_place(rows[worst], column)}: t = {t[worst]:.6g} is {off:.3g} s ({100 * off / dt:.3g} % of a "
         f"step) off the uniform grid fitted to the stamps (dt = {dt:.6g} s; tolerance {100 * tolerance:g} % of a step, "
         f"`step_tolerance`): the rate drifts or the stamps jitter more{longs}; {hint}")
 
