@@ -6,7 +6,8 @@ networks of Haken-Kelso-Bunz (HKB) oscillators", and checks every bound it state
 The names in `__all__` are the public API; everything else may change.  They load on first use
 (PEP 562), so that `import hkbproof` and every command stay fast: the analyses pull in sympy,
 cvxpy or numba.  One package per capability holds the rest (`model`, `verified`, `simulation`,
-`data`, `bounds`, `quad`, `contraction`, `ladder`, `fit`, `sweep`, `report`, `reproduce`, `cli`).
+`data`, `bounds`, `quad`, `contraction`, `ladder`, `dyad`, `fit`, `sweep`, `report`, `reproduce`,
+`cli`).
 """
 
 from __future__ import annotations
@@ -44,6 +45,7 @@ _API = {
     # recordings
     "read_recording": "hkbproof.data.recordings",
     "Recording": "hkbproof.data.recordings",
+    "read_c3d": "hkbproof.data.c3d",
     # proofs
     "prove_bounds": "hkbproof.bounds.prove",
     "choose_box": "hkbproof.bounds.boxes",
@@ -54,6 +56,7 @@ _API = {
     "closed_form_c_bar": "hkbproof.quad.paper_formulas",
     "quad_study": "hkbproof.quad.study",
     "threshold_ladder": "hkbproof.ladder.study",
+    "dyad_states": "hkbproof.dyad.locking",
     # fitting and sweeps
     "fit_recording": "hkbproof.fit.estimate",
     "FitSettings": "hkbproof.fit.estimate",
@@ -85,6 +88,7 @@ __all__ = [  # the curated API; `tests/test_api.py` checks that it matches _API
     "closed_form_c_bar",
     "csv_text",
     "derive_virtual_system",
+    "dyad_states",
     "eta",
     "fit_recording",
     "lambda2",
@@ -94,6 +98,7 @@ __all__ = [  # the curated API; `tests/test_api.py` checks that it matches _API
     "plan_sweep",
     "prove_bounds",
     "quad_study",
+    "read_c3d",
     "read_recording",
     "rho_g_independent",
     "run_rdb09",
@@ -114,7 +119,9 @@ if TYPE_CHECKING:
     from hkbproof.contraction.analysis import analyse_contraction
     from hkbproof.contraction.rdb09 import run_rdb09
     from hkbproof.contraction.virtual import derive_virtual_system
+    from hkbproof.data.c3d import read_c3d
     from hkbproof.data.recordings import Recording, read_recording
+    from hkbproof.dyad.locking import dyad_states
     from hkbproof.errors import InputError, SimulationDiverged
     from hkbproof.fit.estimate import FitSettings, fit_recording
     from hkbproof.fit.synthetic import csv_text, synthetic_samples, true_network

@@ -92,3 +92,14 @@ def test_the_threshold_ladder_recipe_writes_each_case_and_its_ratio(tmp_path, mo
     for name in ("thresholds_paper-5_psc.md", "thresholds_paper-5_psc.tex", "ladder_paper-5_psc.png"):
         assert name in section.files and (tmp_path / name).stat().st_size > 1000
     assert "ladder_paper-5_psc.png" in (tmp_path / "thresholds_paper-5_psc.md").read_text()
+
+
+def test_the_hkb_transition_recipe_agrees_with_averaging_at_small_gamma(tmp_path):
+    (section,) = run(Context(out_dir=tmp_path, quick=True), ["hkbTransition"])
+    cases = {c["gamma"]: c for c in section.data["cases"]}
+    assert cases[0.1]["omega_c_averaged"] == pytest.approx(cases[0.1]["omega_c_closed_form"], rel=1e-9) == 1.0
+    assert abs(cases[0.1]["relative_difference"]) < 0.02  # HKB's prediction holds within 2 % at gamma 0.1
+    assert abs(cases[0.5]["relative_difference"]) > abs(cases[0.1]["relative_difference"])  # and less as gamma grows
+    (verdict,) = section.verdicts
+    assert verdict.verdict == "beyond the paper" and not verdict.reason
+    assert (tmp_path / "figures" / "hkb_transition_potential.png").stat().st_size > 10_000

@@ -19,7 +19,8 @@ from hkbproof.errors import BoundsNotProven, InputError, SimulationDiverged, Wor
 from hkbproof.io import check_writable_dir
 
 # subcommand modules, in the order `hkbproof --help` lists them
-_COMMANDS = ("simulate", "metrics", "fit", "contraction", "quad", "bounds", "thresholds", "sweep", "reproduce")
+_COMMANDS = ("simulate", "metrics", "fit", "contraction", "quad", "bounds", "thresholds", "dyad", "sweep",
+             "reproduce")
 
 
 DESCRIPTION = """\

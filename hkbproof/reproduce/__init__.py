@@ -96,7 +96,7 @@ RECIPES: dict[str, Recipe] = {}
 # the paper's order: modelling results, entrainment, convergence analysis, numerical validation
 ORDER = ("syncLev6", "rhoKcomp", "dyadSynch", "node5_scan", "rhoG_coupStr_FSC", "rhoG_coupStr_PSC",
          "rhoG_coupStr_HKB", "rhoG_coupStr_PSC_HKB", "rhoEplotFSC", "rhoGzetaComp", "theorem1", "corollary",
-         "FSC5", "eta5", "provenBounds", "peopleCouplings", "thresholdLadder", "fitIdentifiability")
+         "FSC5", "eta5", "provenBounds", "peopleCouplings", "thresholdLadder", "hkbTransition", "fitIdentifiability")
 
 
 def recipe(name: str) -> Callable[[Recipe], Recipe]:
@@ -109,7 +109,16 @@ def recipe(name: str) -> Callable[[Recipe], Recipe]:
 
 def _load_recipes() -> None:
     # importing the modules registers their recipes, in the paper's order
-    from hkbproof.reproduce import analysis, beyond, fitting, ladders, simulations, sweeps, validation  # noqa: F401
+    from hkbproof.reproduce import (  # noqa: F401
+        analysis,
+        beyond,
+        fitting,
+        ladders,
+        simulations,
+        sweeps,
+        transition,
+        validation,
+    )
 
 
 def recipe_names() -> list[str]:

@@ -1,0 +1,1 @@
+"""Two people: the HKB transition and the locked states of any dyad."""
