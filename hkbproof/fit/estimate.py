@@ -197,7 +197,8 @@ class FitResult:
             "diagnostics": self.diagnostics.to_dict(),
             "nodes": [n.to_dict() for n in res.nodes],
             "protocols": [p.to_dict() for p in self.protocols],
-            "measured": {"rho_g_mean": self.measured.rho_g_mean, "rho_g_std": self.measured.rho_g_std,
+            "measured": {"center": self.measured.center,
+                         "rho_g_mean": self.measured.rho_g_mean, "rho_g_std": self.measured.rho_g_std,
                          "rho_k": self.measured.rho_k.tolist(), "rho_g_p_value": self.measured.rho_g_p_value,
                          "rho_k_p_value": None if self.measured.rho_k_p_value is None
                          else self.measured.rho_k_p_value.tolist()},

@@ -22,7 +22,7 @@ from hkbproof.fit.synthetic import Recovery
 from hkbproof.model.network import PARAMETER_NAMES
 from hkbproof.report.boxes import box_blocks
 from hkbproof.report.document import Block, Bullets, Document, Figure, Heading, Paragraph, Table, fmt
-from hkbproof.report.simulation import recording_table
+from hkbproof.report.simulation import CENTRED, recording_table
 
 if TYPE_CHECKING:
     from hkbproof.quad.study import QuadStudy
@@ -148,6 +148,8 @@ def fit_document(res: FitResult, figs: Mapping[str, str], extra: Sequence[Block]
         Heading("Measured and fitted"),
         Table(("metric", "measured", "fitted network"), _comparison_rows(res),
               caption="Metrics of the record and of the fitted network simulated over the same duration"),
+        Paragraph(f"Phases of both from the Hilbert transform of each {CENTRED[res.measured.center]} position "
+                  "over the whole record."),
     ]
     if res.measured.rho_g_p_value is not None:
         level = res.settings.metrics.level
