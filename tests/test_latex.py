@@ -55,3 +55,15 @@ def test_the_fit_report_compiles(run_cli, pdflatex: str, tmp_path: Path) -> None
     res = run_cli("fit", str(path), "--no-certify", "--out", str(tmp_path / "out"))
     assert res.returncode == 0, res.stderr
     _compiles(pdflatex, tmp_path / "out", "fit")
+
+
+def test_the_dyad_report_compiles(run_cli, pdflatex: str, tmp_path: Path) -> None:
+    import json
+
+    node = {"alpha": 1, "beta": 1, "gamma": 0.1, "omega": 0.8, "x0": [0.3, 0.0]}
+    path = tmp_path / "pair.json"
+    path.write_text(json.dumps({"adjacency": [[0, 1], [1, 0]], "nodes": [{"id": "a", **node}, {"id": "b", **node}],
+                                "graph": {"coupling": {"kind": "hkb", "a": -1, "b": 10, "c": 0.01}}}))
+    res = run_cli("dyad", str(path), "--out", str(tmp_path / "out"))
+    assert res.returncode == 0, res.stderr
+    _compiles(pdflatex, tmp_path / "out", "dyad")
