@@ -5,6 +5,7 @@ p_M, v_M used by the QUAD corollary (eq. boundM)."""
 from __future__ import annotations
 
 import dataclasses
+import itertools
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -18,12 +19,15 @@ from hkbproof.model.network import Network, vector_field
 BUDGET_BASE = 500_000
 BUDGET_PER_SECOND = 500
 MAX_OUTPUT_BYTES = 2 * 2**30
-# finite-time growth: looked for every WATCH evaluations; a run whose time advances per evaluation
-# fall below COLLAPSE of its first look's while |x| has grown GROWTH-fold over the first look's
-# largest is blowing up (the step shrinks as the state runs away), not merely stiff
+# finite-time growth: looked for every WATCH evaluations; a run whose time advanced per evaluation
+# fell below COLLAPSE of its first look's, whose largest |x| over a look is GROWTH-fold the first
+# look's and has risen by RISE at each of the last RISING looks is blowing up (the step shrinks as
+# the state runs away), not merely stiff (stiff and bounded: the size levels off)
 WATCH = 2000
 COLLAPSE = 0.01
 GROWTH = 10.0
+RISE = 1.02
+RISING = 3
 
 
 def record_length(T: float, dt: float) -> int:
@@ -60,26 +64,32 @@ class _Watch:
 
     def __init__(self, budget: float) -> None:
         self.budget, self.calls = budget, 0
-        self.t_look, self.first_rate, self.first_peak, self.peak = 0.0, 0.0, 0.0, 0.0
+        self.t_look, self.first_rate, self.rate, self.window_peak = 0.0, 0.0, 0.0, 0.0
+        self.peaks: list[float] = []  # the largest |x| over each look
         self.last: tuple[float, np.ndarray] | None = None
 
     def __call__(self, t: float, y: np.ndarray) -> None:
         self.calls += 1
         if self.calls > self.budget:
             raise _Budget(t)
-        self.peak = max(self.peak, float(np.max(np.abs(y))))
+        self.window_peak = max(self.window_peak, float(np.max(np.abs(y))))
         self.last = (t, y)
         if self.calls % WATCH:
             return
-        rate = (t - self.t_look) / WATCH
-        self.t_look = t
-        if self.calls == WATCH:
-            self.first_rate, self.first_peak = rate, self.peak
-        elif self.growing(rate, float(np.max(np.abs(y)))):
+        self.rate, self.t_look = (t - self.t_look) / WATCH, t
+        self.peaks.append(self.window_peak)
+        self.window_peak = 0.0
+        if len(self.peaks) == 1:
+            self.first_rate = self.rate
+        elif self.growing():
             raise _Growth(t, y)
 
-    def growing(self, rate: float, size: float) -> bool:
-        return rate < COLLAPSE * self.first_rate and size > GROWTH * max(self.first_peak, 1e-300)
+    def growing(self) -> bool:
+        """The state runs away: the step has collapsed while |x| keeps rising far above its start."""
+        recent = self.peaks[-RISING - 1:]
+        return (len(recent) == RISING + 1 and self.rate < COLLAPSE * self.first_rate
+                and recent[-1] > GROWTH * max(self.peaks[0], 1e-300)
+                and all(b > RISE * a for a, b in itertools.pairwise(recent)))
 
 
 def _diverged(network: Network, t: float, y: np.ndarray, bound: float, how: str | None = None) -> SimulationDiverged:
@@ -162,7 +172,7 @@ def simulate(
             raise _diverged(network, stop.t, stop.y, bound, how="the state runs away while the step size collapses "
                             "(finite-time growth)") from None
         except _Budget as stop:
-            if watch.last is not None and float(np.max(np.abs(watch.last[1]))) > GROWTH * max(watch.first_peak, 1e-300):
+            if watch.last is not None and watch.growing():
                 raise _diverged(network, stop.t, watch.last[1], bound, how="the state runs away while the step "
                                 "size collapses (finite-time growth)") from None
             raise WorkBudgetExceeded(
