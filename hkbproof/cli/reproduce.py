@@ -33,7 +33,8 @@ def run(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     sections = reproduce.run(ctx, args.only)
     wall = time.perf_counter() - start
-    intro = INTRO.format(quick=" --quick (coarser grids)" if args.quick else "")
+    intro = INTRO.format(quick=" --quick (coarser grids, 4 runs per scale on the threshold ladders, no sum-of-squares "
+                               "energy proof of the HKB boxes)" if args.quick else "")
     doc = reproduce.reproduction_document("Reproduction of Alderisio, Bardy & di Bernardo", intro, sections)
     data = {"quick": args.quick, "wall_time_s": wall, "sections": [s.to_dict() for s in sections]}
     written = [write_atomic_report(out / "README.md", doc, data)]
@@ -63,7 +64,9 @@ def write_atomic_report(path: Path, doc: Document, data: dict[str, object]) -> P
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser("reproduce", help="regenerate the paper's tables and figures", description=__doc__)
-    p.add_argument("--quick", action="store_true", help="coarser grids (about 10 minutes of CPU on 2 cores)")
+    p.add_argument("--quick", action="store_true",
+                   help="coarser grids, fewer runs, no SOS energy proof of the HKB boxes (about 3 minutes on 2 cores; "
+                        "the full run about 9)")
     p.add_argument("--only", nargs="+", metavar="NAME", help="run only these recipes")
     p.add_argument("--out", type=Path, default=None, metavar="DIR",
                    help="output folder (default: reports/, or reports-quick/ with --quick)")

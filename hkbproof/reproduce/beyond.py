@@ -38,6 +38,18 @@ PEOPLE_CASES: tuple[tuple[str, Coupling, str], ...] = (
 )
 
 
+# the one thing --quick leaves out of these recipes: the network-energy proof of HKB boxes, whose
+# sum-of-squares programs take about a minute a case (the full reproduce runs it)
+QUICK_SKIP = ("--quick does not run the sum-of-squares energy proof of HKB boxes (about a minute a case); the full "
+              "`hkbproof reproduce` does")
+
+
+def _methods(ctx: Context) -> tuple[str, ...]:
+    from hkbproof.bounds.prove import ENERGY, NETWORK, NODEWISE
+
+    return (NODEWISE, NETWORK) if ctx.quick else (NODEWISE, NETWORK, ENERGY)
+
+
 def _pair(p: tuple[float, float] | None) -> str:
     return "–" if p is None else f"{p[0]:.4g}, {p[1]:.4g}"
 
@@ -53,7 +65,7 @@ def proven_bounds(ctx: Context) -> Section:
     for name, coupling in BOUNDS_CASES:
         run = ctx.simulate(name, coupling)
         net = run.network
-        proof = prove_bounds(net)
+        proof = prove_bounds(net, methods=_methods(ctx))
         sim = trajectory_bounds(run.trajectory)
         box = None if proof.box is None else proof.box.pair
         ratio = None if box is None else (box[0] / sim[0], box[1] / sim[1])
@@ -63,7 +75,8 @@ def proven_bounds(ctx: Context) -> Section:
         rows.append((f"{name}, {coupling.describe()}", "yes" if proof.proven else "**no**", proof.method,
                      _pair(box), strip, _pair(sim), _pair(ratio) if ratio else "see below"))
         if not proof.proven:
-            why.append(f"{name}, {coupling.describe()}: {proof.reason}")
+            why.append(f"{name}, {coupling.describe()}: {proof.reason}"
+                       + (f" ({QUICK_SKIP})" if ctx.quick and coupling.kind == "hkb" else ""))
         data.append({"network": name, "coupling": coupling.to_dict(), "proven": proof.proven,
                      "box": box, "simulated": sim, "x0_inside": proof.contains_x0, "reason": proof.reason,
                      "velocity_strip": None if proof.strip is None else proof.strip.bound})
@@ -82,8 +95,9 @@ def proven_bounds(ctx: Context) -> Section:
                      f"ε = {fmt(on_paper.epsilon, 4)})",
                 verdict="beyond the paper",
                 reason="the corollary's hypothesis 4 is proven here; the paper's box is a measurement with margin"))
-    not_proven = [f"{name}, {coupling.kind}" for (name, coupling), r in zip(BOUNDS_CASES, data, strict=True)
-                  if not r["proven"]]
+    not_proven = [f"{name}, {coupling.kind}" + (" (its energy proof is not run in --quick)"
+                                                if ctx.quick and coupling.kind == "hkb" else "")
+                  for (name, coupling), r in zip(BOUNDS_CASES, data, strict=True) if not r["proven"]]
     hkb = [r for (_, coupling), r in zip(BOUNDS_CASES, data, strict=True) if coupling.kind == "hkb" and r["proven"]]
     hkb_ratio = "" if not hkb else f" ({hkb[0]['box'][0] / hkb[0]['simulated'][0]:.2f}× the run's)"  # type: ignore
     verdicts = (
@@ -109,7 +123,8 @@ def proven_bounds(ctx: Context) -> Section:
                   "the positions (`bounds.strip`). The positions are proven by a network energy whose coupling only "
                   "dissipates, inside the strip, with a sum-of-squares certificate checked exactly (`bounds.energy`); "
                   f"its box is loose in the positions{hkb_ratio}, because the level must exceed every state where the "
-                  "energy can still grow and each node is bounded as if it carried the whole level."),
+                  "energy can still grow and each node is bounded as if it carried the whole level."
+                  + (f" ({QUICK_SKIP}.)" if ctx.quick else "")),
     )
     return Section(name="provenBounds", title="Proven trajectory boxes for the paper's examples", blocks=blocks,
                    verdicts=verdicts, data={"cases": data})
@@ -144,10 +159,12 @@ def _inside_first_range(ctx: Context, name: str, coupling: Coupling,
     scale = float(np.sqrt(lo * min(hi, 4 * lo)))
     net = load_network(name).replace(coupling=coupling.with_scale(scale))
     traj = simulate(net, T=ctx.T)
-    study = quad_study(net, bounds="auto", run=traj, extras=False, scan_points=0)
+    quick_hkb = ctx.quick and coupling.kind == "hkb"  # its box would need the energy proof (QUICK_SKIP)
+    study = quad_study(net, bounds="simulated" if quick_hkb else "auto", run=traj, extras=False, scan_points=0)
     choice, r = study.box, study.result
     return _AtScale(coupling=net.coupling.describe(), scale=scale, box=(choice.box.x1_max, choice.box.x2_max),
-                    box_source=choice.source, box_proof_failed=choice.proof_failed, status=r.status,
+                    box_source=choice.source, box_proof_failed=QUICK_SKIP if quick_hkb else choice.proof_failed,
+                    status=r.status,
                     epsilon=r.epsilon, eta=eta_tail_max(traj))
 
 
@@ -186,8 +203,8 @@ def people_couplings(ctx: Context) -> Section:
                    "a status below proven names the hypothesis that rests on a simulation (the box)"))
     estimated_note = ("" if not estimated else
                       f" Inside the range the box is read off a run for {', '.join(estimated)}: there `hkbproof "
-                      "bounds` proved no box, or one too loose for a certificate (`box_proof_failed` in the JSON says "
-                      "which), so those certificates are estimates.")
+                      "bounds` proved no box, or one too loose for a certificate, or (for hkb in --quick) was not "
+                      "asked (`box_proof_failed` in the JSON says which), so those certificates are estimates.")
     blocks = (
         Table(("case", "simulated max η", "QUAD at the paper's strength", "certified scales along the ray (run's box)",
                "inside the first range (box of a run there)", "simulated max η there"), tuple(rows),
