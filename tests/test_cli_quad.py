@@ -32,6 +32,8 @@ def test_json_contract(run_cli) -> None:
     assert len(d["P"]) == 2 and len(d["P"][0]) == 2 and d["P"][0][1] == 0  # fsc: diagonal P as a 2 x 2 matrix
     assert 500 < d["epsilon"] < 1200 and d["epsilon_paper"] > d["epsilon"]
     assert d["simulation"]["c"] == 1.45 and d["simulation"]["eta_tail_max"] > 0
+    assert d["tightness"] == pytest.approx(d["epsilon"] / d["simulation"]["eta_tail_max"])  # issue 30.3
+    assert d["tightness"] > 100  # the certified bound sits orders of magnitude above the run's eta
 
 
 def test_below_c_bar_and_simulated_bounds(run_cli, run_installed) -> None:

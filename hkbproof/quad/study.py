@@ -123,9 +123,18 @@ class QuadStudy:
     validation: str | None = None  # why the validating run was not made (the certificate stands without it)
     question: str | None = None  # an uncoupled network: how the threshold question was answered
 
+    @property
+    def tightness(self) -> float | None:
+        """epsilon over the simulated max of eta over the run's last half (None without either):
+        how far the certified bound sits above what the tool's own run shows."""
+        eps, sim = self.result.epsilon, self.simulation
+        tail = None if sim is None else sim.get("eta_tail_max")
+        return None if eps is None or tail is None or not tail > 0 else float(eps / tail)
+
     def to_dict(self) -> dict[str, Any]:
         out = self.result.to_dict()
         out["box"] = {**out["box"], **self.box.to_dict()}
+        out["tightness"] = self.tightness
         pub = self.published_box
         out["published_box"] = None if pub is None else {
             "p_M": pub.box.x1_max, "v_M": pub.box.x2_max, "epsilon": pub.epsilon, "status": pub.status}

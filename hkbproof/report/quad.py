@@ -292,10 +292,10 @@ def _loose(study: QuadStudy) -> list[Block]:
     if r.epsilon_paper is not None:
         items.append(f"(iii) The paper's formula at the certificate's $(P, W)$ gives {r.epsilon_paper:.4g}: "
                      f"{r.epsilon_paper_note}.")
-    if r.epsilon is not None and study.simulation is not None:
-        tail = study.simulation["eta_tail_max"]
-        items.append(f"(iv) Conservatism: $\\varepsilon$ = {r.epsilon:.4g} against a simulated $\\eta$ tail of "
-                     f"{tail:.3g} (a factor {r.epsilon / max(tail, 1e-300):.3g}).")
+    if r.epsilon is not None and study.tightness is not None and study.simulation is not None:
+        items.append(f"(iv) Tightness: $\\varepsilon$ = {r.epsilon:.4g} against a simulated $\\eta$ tail of "
+                     f"{study.simulation['eta_tail_max']:.3g}, a factor {study.tightness:.3g} (`tightness` in "
+                     "the JSON).")
     src = {"given": "are given by the user: " + ("the certificate is conditional on them" if r.certified
                                                   else "a certificate on them would be conditional on them"),
            "estimated": "are read off a simulation, as in the paper: hypothesis 4 is estimated, not proven",
