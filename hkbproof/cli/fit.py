@@ -87,7 +87,7 @@ def run(args: argparse.Namespace) -> int:
 
         try:
             ladder = threshold_ladder(res.network, members=args.members, seed=args.seed)
-        except (InputError, SimulationDiverged) as exc:  # e.g. a fitted person without a limit cycle
+        except (InputError, SimulationDiverged, WorkBudgetExceeded) as exc:  # e.g. a person without a limit cycle
             no_ladder = f"the threshold ladder was not computed: {exc}"
     data = {**res.to_dict(), "certificate": None if certified is None else certificate_dict(certified),
             "certificate_not_computed": not_certified,

@@ -241,6 +241,9 @@ def from_samples(t: np.ndarray, positions: np.ndarray, names: tuple[str, ...], *
                  time_column: str = "time", drop_dead: bool = False) -> Recording:
     """A Recording from samples at times t (M,) with positions (M, N), checked as the module
     docstring says; `lines` (M,) are the file's line numbers of the samples, for messages."""
+    if not (0 < step_tolerance < 0.5):
+        raise InputError(f"`step_tolerance` = {step_tolerance:g}: expected a fraction of a step in (0, 0.5) (at half "
+                         "a step a missing sample could pass)")
     label = f"{source}: " if source else ""
     rows = np.arange(2, t.size + 2) if lines is None else lines
     _check_people(positions, names, label)
@@ -347,9 +350,6 @@ def read_recording(path: str | Path, *, time_column: str | None = None, time_uni
     p = Path(path)
     if time_unit not in TIME_UNITS:
         raise InputError(f"`time_unit` {time_unit!r}: expected one of {', '.join(TIME_UNITS)}")
-    if not (0 < step_tolerance < 0.5):
-        raise InputError(f"`step_tolerance` = {step_tolerance:g}: expected a fraction of a step in (0, 0.5) (at half "
-                         "a step a missing sample could pass)")
     if resample_hz is not None and not (np.isfinite(resample_hz) and resample_hz > 0):
         raise InputError(f"`resample_hz` = {resample_hz!r}: expected a positive rate in Hz")
     header, rows = _rows(p)
