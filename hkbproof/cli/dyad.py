@@ -43,7 +43,8 @@ def run(args: argparse.Namespace) -> int:
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser("dyad", help="the locked states of two coupled people and their Floquet multipliers",
                        description=__doc__)
-    p.add_argument("network", metavar="NODES.json", help="graph.json with two nodes (or a preset with two nodes)")
+    p.add_argument("network", metavar="NODES.json",
+                   help="graph.json with two nodes (parameters, x0, and optionally the coupling)")
     add_coupling_options(p)
     add_output_options(p)
     p.set_defaults(run=run)
