@@ -71,6 +71,8 @@ def test_paper6_report_tex_and_json_contract(run_cli, tmp_path):
     sim = d["simulation"]
     assert set(sim) >= {"c", "eta_tail_max", "inside_box"} and sim["c"] == 2.0 and sim["inside_box"] is True
     assert d["error_bound"]["eta_bound"] >= sim["eta_tail_max"]
+    assert d["tightness"] == pytest.approx(d["error_bound"]["eta_bound"] / sim["eta_tail_max"])  # issue 30.3
+    assert d["tightness"] >= 1
     # the box is given (--zmax) and the run stays inside it: conditional
     assert d["status"] == "conditional" and d["certified"] is True
     assert d["box"]["source"] == "given"

@@ -155,6 +155,15 @@ class ContractionResult:
     def box_detail(self) -> str | None:
         return None if self.box_choice is None else self.box_choice.detail
 
+    @property
+    def tightness(self) -> float | None:
+        """The error bound over the simulated max of eta over the run's last half (None without
+        either): how far the certified bound sits above what the run shows."""
+        eb, sim = self.error_bound, self.simulation
+        if eb is None or sim is None or not sim.eta_tail_max > 0:
+            return None
+        return float(eb.eta_bound / sim.eta_tail_max)
+
     def to_dict(self) -> dict[str, Any]:
         jac = self.virtual.jacobian
         box = None
@@ -171,6 +180,7 @@ class ContractionResult:
             "theorem": self.theorem.to_dict(), "thresholds": [x.to_dict() for x in self.thresholds],
             "interval_matrix_inf_c_min": self.interval_matrix_c_min, "rates_at_c": [x.to_dict() for x in self.rates],
             "error_bound": None if self.error_bound is None else self.error_bound.to_dict(),
+            "tightness": self.tightness,
             "simulation": None if self.simulation is None else self.simulation.to_dict(),
             "spectral_abscissa_at_c": None if self.spectral_abscissa is None else dict(
                 zip(("value", "z1", "z2"), self.spectral_abscissa, strict=True)),

@@ -87,7 +87,9 @@ def findings_for(*, theorem: TheoremCheck, thresholds: tuple[NormThreshold, ...]
                    "claimed.")
     elif sim is not None and error is not None and box is not None:
         trivial = 2 * float(np.sqrt(N * (box.x1_max**2 + box.x2_max**2)))
+        ratio = "" if not sim.eta_tail_max > 0 else f" (tightness {error.eta_bound / sim.eta_tail_max:.3g}×)"
         out.append(f"Error bound at c = {sim.c:g}: lim sup η ≤ {error.eta_bound:.4g}; measured {sim.eta_tail_max:.4g}"
+                   + ratio
                    + (f" (valid but loose: any states in the box give η ≤ {trivial:.4g}; the bound shrinks like 1/k)."
                       if error.eta_bound > trivial else "."))
     return out
