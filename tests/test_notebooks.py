@@ -24,7 +24,8 @@ def _ids(paths: list[Path]) -> list[str]:
 
 def test_there_are_notebooks():
     names = {p.name for p in NOTEBOOKS}
-    for stem in ("01_model_and_metrics", "02_contraction", "03_quad", "04_entrainment", "05_recording_to_proof"):
+    for stem in ("01_model_and_metrics", "02_contraction", "03_quad", "04_entrainment", "05_recording_to_proof",
+                 "06_two_people"):
         assert f"{stem}.ipynb" in names
 
 
