@@ -102,3 +102,21 @@ def test_linear_centring_removes_a_drift_that_biases_the_phase() -> None:
     assert err_linear < 0.05 < err_mean
     with pytest.raises(ValueError, match="center 'median'"):
         centred(drift, "median")
+
+
+def test_a_large_group_keeps_the_group_phases_and_drops_the_pair_lists() -> None:
+    from hkbproof.report.document import Table
+    from hkbproof.report.relphase import relative_phase_blocks
+    from hkbproof.simulation.relphase import PAIRS_UP_TO
+
+    rng = np.random.default_rng(3)
+    n = PAIRS_UP_TO + 1
+    x = np.sin(2 * np.pi * 0.5 * T[:4000, None] * rng.uniform(0.95, 1.05, n)[None, :])
+    m = sync_metrics(x, window=501, block=500, dt=0.01)
+    names = tuple(f"p{k}" for k in range(n))
+    assert m.relative is not None and m.windows is not None
+    d = m.relative.to_dict(names)
+    assert d["pairs"] is None and len(d["relative_to_group"]) == n
+    assert m.windows.phi_deg is None and ",phi," not in m.windows.csv_text(names, 0.0, 0.01)
+    blocks = relative_phase_blocks(m.relative, names, None)
+    assert sum(isinstance(b, Table) for b in blocks) == 1  # the group table only

@@ -10,9 +10,11 @@ from pathlib import Path
 import numpy as np
 
 from hkbproof.report.document import Block, Figure, Heading, Paragraph, Table
-from hkbproof.simulation.relphase import EDGES_DEG, MODE_LEVEL, MODE_WIDTH_DEG, RelativePhases
+from hkbproof.simulation.relphase import EDGES_DEG, MODE_LEVEL, MODE_WIDTH_DEG, PAIRS_UP_TO, RelativePhases
 
 FIGURE_PAIRS_UP_TO = 45  # pairs drawn in the figure (10 people); the JSON has every pair
+TABLE_PAIRS_UP_TO = 45  # pairs tabulated in the report
+FIGURE_PEOPLE_UP_TO = 45  # people drawn against the cluster phase (one row each); no figure for more
 
 
 def _std(v: float | None) -> str:
@@ -27,7 +29,8 @@ def _modal_bin(hist: list[float] | None) -> str:
 
 
 def relative_phase_blocks(rel: RelativePhases, names: tuple[str, ...], figure: str | None) -> list[Block]:
-    pairs, group = rel.pairs(names), rel.group(names)
+    tabulate = len(names) * (len(names) - 1) // 2 <= TABLE_PAIRS_UP_TO
+    pairs, group = rel.pairs(names) if tabulate else [], rel.group(names)
     rows = tuple((f"{p['a']} – {p['b']}", f"{p['mean_deg']:.1f}", _std(p["circular_std_deg"]), f"{p['R']:.2f}",
                   p["mode"], _modal_bin(p["histogram"])) for p in pairs)
     g_rows = tuple((g["person"], f"{g['mean_deg']:.1f}", _std(g["circular_std_deg"]), f"{g['R']:.2f}", g["mode"],
@@ -41,7 +44,10 @@ def relative_phase_blocks(rel: RelativePhases, names: tuple[str, ...], figure: s
                   f"within ±{MODE_WIDTH_DEG:g}° of 0, anti-phase within ±{MODE_WIDTH_DEG:g}° of 180°, otherwise "
                   f"neither (also neither when R < {MODE_LEVEL:g}: no preferred relative phase). The distribution "
                   "of |φ| is in 20° bins from 0 to 180° (the JSON has every bin)."),
-        Table(header, rows, caption="Relative phase of each pair (a's phase minus b's)"),
+        Table(header, rows, caption="Relative phase of each pair (a's phase minus b's)")
+        if tabulate else
+        Paragraph(f"{len(names)} people: the pairs are in the JSON (`pairs`, up to {PAIRS_UP_TO} people), not "
+                  "tabulated here."),
         Table(header, g_rows, caption="Relative phase of each person against the group's cluster phase q(t)"),
     ]
     if figure is not None:

@@ -11,7 +11,7 @@ from hkbproof.data import preprocess
 from hkbproof.data.recordings import Recording
 from hkbproof.model.network import Network
 from hkbproof.report.document import Block, Bullets, Document, Figure, Heading, Paragraph, Table, fmt
-from hkbproof.report.relphase import relative_phase_blocks, relative_phase_figure
+from hkbproof.report.relphase import FIGURE_PEOPLE_UP_TO, relative_phase_blocks, relative_phase_figure
 from hkbproof.simulation.experiment import RecordResult, SimulationResult
 from hkbproof.simulation.metrics import SyncMetrics
 
@@ -186,4 +186,6 @@ def record_figures(res: RecordResult) -> dict[str, Callable[[Path], None]]:
 
 
 def _relative_figure(m: SyncMetrics, names: tuple[str, ...]) -> dict[str, Callable[[Path], None]]:
-    return {} if m.relative is None else {"relative_phase": relative_phase_figure(m.relative, names)}
+    if m.relative is None or len(names) > FIGURE_PEOPLE_UP_TO:
+        return {}
+    return {"relative_phase": relative_phase_figure(m.relative, names)}

@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from hkbproof.simulation.relphase import RelativePhases, Windows, relative_phases, wrap_deg
+from hkbproof.simulation.relphase import PAIRS_UP_TO, RelativePhases, Windows, relative_phases, wrap_deg
 
 
 def analytic_signal(x: np.ndarray) -> np.ndarray:
@@ -212,18 +212,18 @@ def rho_g_windowed(theta: np.ndarray, window: int) -> np.ndarray:
 
 def windowed(theta: np.ndarray, width: int) -> Windows:
     """`Windows` of phases theta (M, N) cut into consecutive windows of `width` samples."""
-    count = theta.shape[0] // width
+    count, n = theta.shape[0] // width, theta.shape[1]
     starts = np.arange(count) * width
     g, k, phi = [], [], []
     for s in starts:
         th = theta[s:s + width]
-        z = np.exp(1j * th)
         g.append(float(rho_g(th).mean()))
         k.append(rho_k(th))
-        phi.append(wrap_deg(np.angle(z.T @ z.conj())))
-    n = theta.shape[1]
+        if n <= PAIRS_UP_TO:
+            z = np.exp(1j * th)
+            phi.append(wrap_deg(np.angle(z.T @ z.conj())))
     return Windows(start=starts, width=width, rho_g=np.array(g), rho_k=np.array(k).reshape(count, n),
-                   phi_deg=np.array(phi).reshape(count, n, n))
+                   phi_deg=np.array(phi).reshape(count, n, n) if n <= PAIRS_UP_TO else None)
 
 
 @functools.lru_cache(maxsize=64)

@@ -14,8 +14,9 @@ For phases theta (M, N) and a pair (i, j), with Delta = theta_i - theta_j:
 
 Against the group, Delta = theta_k - q(t) with q the cluster phase (eq. r1's phi_k), whose mean
 direction is the angle of rho_k.  Pair histograms are kept for up to PAIR_HISTOGRAMS_UP_TO
-people (each pair costs a pass over the record); the means and spreads come from one matrix
-product for any N.
+people (each pair costs a pass over the record), the pairs are listed (JSON, windows) for up to
+PAIRS_UP_TO people; the means and spreads come from one matrix product for any N, and every
+person's phase against the group is always kept.
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ EDGES_DEG = np.arange(0.0, 180.0 + BIN_DEG, BIN_DEG)  # 0, 20, ..., 180: 9 bins
 MODE_WIDTH_DEG = 30.0
 MODE_LEVEL = 0.5  # below this R (circular std above 67 degrees) there is no preferred relative phase
 PAIR_HISTOGRAMS_UP_TO = 32
+PAIRS_UP_TO = 100  # 4950 pairs; a larger group is reported against its cluster phase only
 MODES = ("in-phase", "anti-phase", "neither")
 
 
@@ -94,8 +96,10 @@ class RelativePhases:
                 for k, name in enumerate(names)]
 
     def to_dict(self, names: tuple[str, ...]) -> dict[str, Any]:
-        """The JSON keys of `simulate`, `metrics` and `fit`: pairs, relative_to_group, and the bins."""
-        return {"pairs": self.pairs(names), "relative_to_group": self.group(names),
+        """The JSON keys of `simulate` and `metrics`: pairs (None above PAIRS_UP_TO people),
+        relative_to_group, and the bins."""
+        return {"pairs": self.pairs(names) if len(names) <= PAIRS_UP_TO else None,
+                "relative_to_group": self.group(names),
                 "relative_phase_bins_deg": EDGES_DEG.tolist()}
 
 
@@ -121,13 +125,14 @@ def relative_phases(theta: np.ndarray) -> RelativePhases:
 class Windows:
     """The metrics of consecutive windows of `width` samples (the last partial one dropped):
     rho_g (W,) (eq. r2, mean relative phases within the window, averaged over it), rho_k (W, N),
-    and the mean relative phase of each pair, phi (W, N, N) in degrees."""
+    and the mean relative phase of each pair, phi (W, N, N) in degrees (None above PAIRS_UP_TO
+    people)."""
 
     start: np.ndarray  # first sample of each window, counted from the first analysed sample
     width: int
     rho_g: np.ndarray
     rho_k: np.ndarray
-    phi_deg: np.ndarray
+    phi_deg: np.ndarray | None
 
     def csv_text(self, names: tuple[str, ...], t0: float, dt: float) -> str:
         """Tidy CSV, one row per window and quantity: window_start, window_end (s), quantity
@@ -138,7 +143,8 @@ class Windows:
             span = f"{t0 + s * dt:.6g},{t0 + (s + self.width) * dt:.6g}"
             lines.append(f"{span},rho_g,,,{self.rho_g[w]:.6g}")
             lines += [f"{span},rho_k,{names[k]},,{self.rho_k[w, k]:.6g}" for k in range(n)]
-            lines += [f"{span},phi,{names[i]},{names[j]},{self.phi_deg[w, i, j]:.6g}"
-                      for i in range(n) for j in range(i + 1, n)]
+            if self.phi_deg is not None:
+                lines += [f"{span},phi,{names[i]},{names[j]},{self.phi_deg[w, i, j]:.6g}"
+                          for i in range(n) for j in range(i + 1, n)]
         return "\n".join(lines) + "\n"
 
