@@ -51,6 +51,7 @@ def test_the_full_model_loses_anti_phase_where_averaging_says_within_one_percent
     assert w is not None and w == pytest.approx(1.0, rel=0.01)  # measured 1.00182 against the averaged 1
 
 
+@pytest.mark.slow  # 16 starts of Newton shooting
 def test_identical_dyad_is_bistable_below_the_transition_and_not_above() -> None:
     slow = dyad_states(Pair(alpha=1.0, beta=1.0, gamma=0.1, omega=0.8,
                             coupling=HKBCoupling(a=-1.0, b=10.0, c=0.01)).network())
@@ -74,6 +75,7 @@ def test_a_detuned_dyad_locks_with_the_faster_person_ahead() -> None:
     assert 0.8 < 2 * np.pi / state.period < 0.88
 
 
+@pytest.mark.slow  # the command end to end
 def test_dyad_command_reports_states_and_refuses_what_it_cannot_do(run_cli, tmp_path) -> None:  # type: ignore[no-untyped-def]
     node = {"alpha": 1, "beta": 1, "gamma": 0.1, "omega": 0.8, "x0": [0.3, 0.0]}
     path = tmp_path / "pair.json"

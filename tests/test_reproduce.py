@@ -94,6 +94,7 @@ def test_the_threshold_ladder_recipe_writes_each_case_and_its_ratio(tmp_path, mo
     assert "ladder_paper-5_psc.png" in (tmp_path / "thresholds_paper-5_psc.md").read_text()
 
 
+@pytest.mark.slow  # reproduce recipes run whole
 def test_the_hkb_transition_recipe_agrees_with_averaging_at_small_gamma(tmp_path):
     (section,) = run(Context(out_dir=tmp_path, quick=True), ["hkbTransition"])
     cases = {c["gamma"]: c for c in section.data["cases"]}

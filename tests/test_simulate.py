@@ -68,6 +68,7 @@ def test_finite_time_growth_is_diverged_not_too_stiff() -> None:
     assert time.process_time() - start < 10.0  # within seconds (0.8 s here), not minutes
 
 
+@pytest.mark.slow  # runs to the work budget (about 10 s)
 def test_stiff_but_bounded_is_still_too_stiff() -> None:
     from hkbproof.errors import WorkBudgetExceeded
 
