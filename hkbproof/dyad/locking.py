@@ -78,8 +78,11 @@ def _on_section(net: Network, y: np.ndarray, guess: float) -> tuple[np.ndarray, 
 def _newton(net: Network, y: np.ndarray, T: float) -> tuple[np.ndarray, float, np.ndarray] | None:
     """The periodic orbit through the section near (y, T): (state, period, monodromy) or None."""
     field = vector_field(net)
+    t_first = T
     for _ in range(NEWTON_STEPS):
         yT, m = flow(net, y, T)
+        if not (np.all(np.isfinite(yT)) and np.all(np.isfinite(m))):
+            return None  # the orbit ran away within a period: no locked state from here
         r = yT - y
         if float(np.linalg.norm(r)) <= CLOSE * max(float(np.linalg.norm(y)), 1e-300):
             return y, T, m
@@ -89,9 +92,11 @@ def _newton(net: Network, y: np.ndarray, T: float) -> tuple[np.ndarray, float, n
         jac[4, 0] = 1.0  # stay on the section x_{1,1} = 0
         step = np.linalg.lstsq(jac, -np.concatenate([r, [y[0]]]), rcond=None)[0]
         y, T = y + step[:4], T + float(step[4])
-        if not (np.all(np.isfinite(y)) and T > 0):
-            return None
+        if not (np.all(np.isfinite(y)) and 0.5 * t_first < T < 2 * t_first):
+            return None  # Newton left the orbit it started near
     yT, m = flow(net, y, T)
+    if not (np.all(np.isfinite(yT)) and np.all(np.isfinite(m))):
+        return None
     if float(np.linalg.norm(yT - y)) > LOCKED * max(float(np.linalg.norm(y)), 1e-300):
         return None
     return y, T, m
