@@ -15,7 +15,8 @@ from typing import Any
 from hkbproof import paper
 from hkbproof.data.c3d import AXES
 from hkbproof.data.preprocess import Preprocessing, preprocess
-from hkbproof.data.recordings import MAX_GAP, STEP_TOLERANCE, TIME_UNITS, Recording, read_recording
+from hkbproof.data.recordings import TIME_UNITS, Recording, read_recording
+from hkbproof.data.timegrid import MAX_GAP, STEP_TOLERANCE
 from hkbproof.errors import InputError, current_notes, finite_number
 from hkbproof.io import check_writable_dir, load_network_and_defaults, write_atomic
 from hkbproof.model.couplings import COUPLING_KINDS, COUPLINGS, Coupling, coupling_from_dict

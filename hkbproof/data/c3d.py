@@ -18,7 +18,8 @@ from typing import Any
 
 import numpy as np
 
-from hkbproof.data.recordings import FRAME, MAX_GAP, STEP_TOLERANCE, Recording, from_samples
+from hkbproof.data.recordings import Recording, from_samples
+from hkbproof.data.timegrid import FRAME, MAX_GAP, STEP_TOLERANCE
 from hkbproof.errors import InputError
 
 AXES = ("x", "y", "z", "pc1")

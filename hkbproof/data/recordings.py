@@ -7,7 +7,7 @@ Two layouts are read (the delimiter, comma, semicolon or tab, is taken from the 
 * long: a header row with the columns ``person,time,position`` (any order), one row per sample.
 
 Times are in seconds (`time_unit="ms"` converts), positions in the unit stated (`units`).
-The phase metrics and the fit need a uniform grid.  Time stamps are dejittered as pyxdf does
+The phase metrics and the fit need a uniform grid (`data.timegrid`).  Time stamps are dejittered as pyxdf does
 for streamed data: the grid t_0 + k dt is fitted to them by least squares and used when every
 stamp lies within `step_tolerance` steps of it (default a quarter step: a 100 Hz export with
 +-1 ms jitter, or 120 Hz stamps written to 4 decimals, pass), the samples then being taken as
@@ -29,11 +29,18 @@ from typing import Any
 import numpy as np
 
 from hkbproof.data.preprocess import resample
+from hkbproof.data.timegrid import (
+    MAX_GAP,
+    MIN_SAMPLES,
+    STEP_TOLERANCE,
+    check_gaps,
+    check_times,
+    regularise,
+    resampling_note,
+    uniform_grid,
+)
 from hkbproof.errors import InputError
 
-STEP_TOLERANCE = 0.25  # the largest distance of a stamp from the fitted uniform grid, in steps
-MAX_GAP = 0.1  # s: the longest step that resampling may bridge
-MIN_SAMPLES = 16
 LONG_COLUMNS = ("person", "time", "position")
 TIME_UNITS = {"s": 1.0, "ms": 1e-3}
 
@@ -98,36 +105,6 @@ class Recording:
                 "samples": int(self.t.size), "T": self.duration, "dt": self.dt, "history": list(self.history)}
 
 
-# ---------------------------------------------------------------- the time grid
-
-FRAME = "frame"  # the time column of a record read from frames (C3D): places are frame numbers
-
-
-def _place(row: int, column: str) -> str:
-    """'line 12, column 'time'' in a CSV file; 'frame 12' in a record of frames."""
-    return f"frame {row}" if column == FRAME else f"line {row}, column {column!r}"
-
-
-def _check_times(t: np.ndarray, rows: np.ndarray, label: str, column: str) -> None:
-    bad = np.flatnonzero(np.diff(t) <= 0)
-    if bad.size:
-        k = int(bad[0]) + 1
-        raise InputError(f"{label}{_place(rows[k], column)}: t = {t[k]:g} does not come after "
-                         f"t = {t[k - 1]:g} at {_place(rows[k - 1], column)} (times must increase)")
-    if t.size < MIN_SAMPLES:
-        raise InputError(f"{label}{t.size} samples; at least {MIN_SAMPLES} are needed")
-
-
-def _check_gaps(t: np.ndarray, rows: np.ndarray, label: str, column: str, max_gap: float) -> None:
-    """A gap is a step longer than max_gap and than twice the median step."""
-    steps = np.diff(t)
-    long = np.flatnonzero(steps > max(max_gap, 2 * float(np.median(steps))))
-    if long.size:
-        k = int(long[0])
-        raise InputError(f"{label}{_place(rows[k + 1], column)}: gap of {steps[k]:.4g} s "
-                         f"(t = {t[k]:g} to {t[k + 1]:g}), longer than `max_gap` = {max_gap:g} s")
-
-
 MAX_POSITION = 1e12  # |position| beyond this is refused: squares and fits of it overflow or lose every digit
 DEAD_FACTOR = 0.5  # a column whose spread is below this fraction of the others' noise floor is a dead sensor
 
@@ -189,52 +166,6 @@ def _check_people(positions: np.ndarray, names: tuple[str, ...], label: str) -> 
                              "move has no phase")
 
 
-def _grid_fit(t: np.ndarray, k: np.ndarray) -> tuple[np.ndarray, float]:
-    """The least-squares line t ~ t0 + k dt at the sample numbers k: (the grid, dt)."""
-    kc, tc = k - k.mean(), t - t.mean()
-    dt = float(kc @ tc / (kc @ kc))
-    return float(t.mean()) + kc * dt, dt
-
-
-def _regularise(t: np.ndarray, rows: np.ndarray, label: str, column: str, tolerance: float) -> tuple[np.ndarray, str]:
-    """The uniform grid t0 + k dt fitted to the stamps by least squares (pyxdf's dejitter), when
-    every stamp lies within `tolerance` steps of it, and what was done; else refused, naming a
-    missing sample (a long step that, counted as two, puts every stamp on the grid) or the stamp
-    farthest from the grid."""
-    k = np.arange(t.size, dtype=float)
-    grid, dt = _grid_fit(t, k)
-    residual = np.abs(t - grid)
-    worst = int(np.argmax(residual))
-    off = float(residual[worst])
-    if off <= tolerance * dt:
-        return grid, (f"time stamps dejittered: the uniform grid t0 + k dt fitted by least squares, dt = {dt:.6g} s "
-                      f"({1 / dt:.6g} Hz); largest residual {off:.2g} s ({100 * off / dt:.2g} % of a step, tolerance "
-                      f"{100 * tolerance:g} %)")
-    hint = f"resample onto a uniform grid with `resample_hz` = HZ (e.g. `resample_hz` = {float(f'{1 / dt:.3g}'):g})"
-    steps = np.diff(t)
-    long = np.flatnonzero(steps > 1.5 * dt)
-    for j in long[:8]:
-        lost = round(steps[j] / dt) - 1
-        g, d = _grid_fit(t, k + lost * (k > j))
-        if np.abs(t - g).max() <= tolerance * d:
-            what = "a sample is missing" if lost == 1 else f"{lost} samples are missing"
-            raise InputError(f"{label}{_place(rows[j + 1], column)}: {what} (step {steps[j]:.6g} s, "
-                             f"{steps[j] / d:.3g} steps of the fitted grid dt = {d:.6g} s); {hint}")
-    longs = "" if not long.size else (" (steps of more than 1.5 grid steps, samples missing?, at "
-                                      + ", ".join(_place(rows[j + 1], column) for j in long[:3])
-                                      + (f" and {long.size - 3} more" if long.size > 3 else "") + ")")
-    raise InputError(
-        f"{label}{_place(rows[worst], column)}: t = {t[worst]:.6g} is {off:.3g} s ({100 * off / dt:.3g} % of a "
-        f"step) off the uniform grid fitted to the stamps (dt = {dt:.6g} s; tolerance {100 * tolerance:g} % of a step, "
-        f"`step_tolerance`): the rate drifts or the stamps jitter more{longs}; {hint}")
-
-
-def _resampling_note(rate: float, steps: np.ndarray, max_gap: float) -> str:
-    return (f"resampled onto a uniform grid at {rate:g} Hz by a cubic spline (not-a-knot) through each "
-            f"person's samples (recorded steps {np.min(steps):.4g} to {np.max(steps):.4g} s; gaps up to "
-            f"--max-gap {max_gap:g} s may be bridged)")
-
-
 def from_samples(t: np.ndarray, positions: np.ndarray, names: tuple[str, ...], *, source: str = "",
                  units: str = "", lines: np.ndarray | None = None, resample_hz: float | None = None,
                  step_tolerance: float = STEP_TOLERANCE, max_gap: float = MAX_GAP,
@@ -247,8 +178,8 @@ def from_samples(t: np.ndarray, positions: np.ndarray, names: tuple[str, ...], *
     label = f"{source}: " if source else ""
     rows = np.arange(2, t.size + 2) if lines is None else lines
     _check_people(positions, names, label)
-    _check_times(t, rows, label, time_column)
-    _check_gaps(t, rows, label, time_column, max_gap)
+    check_times(t, rows, label, time_column)
+    check_gaps(t, rows, label, time_column, max_gap)
     history = [f"read {t.size} samples of {len(names)} people" + (f" from {source}" if source else "")]
     positions, names, dropped = _drop_dead(positions, names, label, drop_dead)
     _check_people(positions, names, label)
@@ -259,21 +190,13 @@ def from_samples(t: np.ndarray, positions: np.ndarray, names: tuple[str, ...], *
                        "grid is not uniform")
         t = t - t[0]
     if resample_hz is None:
-        grid, note = _regularise(t, rows, label, time_column, step_tolerance)
+        grid, note = regularise(t, rows, label, time_column, step_tolerance)
         x = positions
     else:
         grid = uniform_grid(t[0], t[-1], resample_hz)
         x = resample(t, positions, grid)
-        note = _resampling_note(resample_hz, np.diff(t), max_gap)
+        note = resampling_note(resample_hz, np.diff(t), max_gap)
     return Recording(t=grid, positions=x, names=names, units=units, source=source, history=(*history, note))
-
-
-def uniform_grid(start: float, stop: float, rate: float) -> np.ndarray:
-    """start + k / rate for every k with start + k / rate <= stop."""
-    grid = start + np.arange(int(np.floor((stop - start) * rate * (1 + 1e-12))) + 1) / rate
-    if grid.size < MIN_SAMPLES:
-        raise InputError(f"`resample_hz` = {rate:g}: only {grid.size} samples on the new grid")
-    return grid
 
 
 # ---------------------------------------------------------------- CSV
@@ -404,8 +327,8 @@ def _long(path: Path, header: list[str], rows: list[tuple[int, list[str]]], scal
     # each person checked alone, then every one resampled onto the span that all of them cover
     for n in names:
         tn, _, ln = series[n]
-        _check_times(tn, ln, f"{path.name}: person {n!r}: ", tname)
-        _check_gaps(tn, ln, f"{path.name}: person {n!r}: ", tname, common["max_gap"])
+        check_times(tn, ln, f"{path.name}: person {n!r}: ", tname)
+        check_gaps(tn, ln, f"{path.name}: person {n!r}: ", tname, common["max_gap"])
     start, stop = max(s[0][0] for s in series.values()), min(s[0][-1] for s in series.values())
     if stop <= start:
         raise InputError(f"{path.name}: the people's records do not overlap in time")
@@ -417,6 +340,6 @@ def _long(path: Path, header: list[str], rows: list[tuple[int, list[str]]], scal
     x, names, dropped = _drop_dead(x, names, f"{path.name}: ", common["drop_dead"])
     _check_people(x, names, f"{path.name}: ")
     history = (f"read {len(rows)} samples of {len(names)} people from {path.name} (long layout, own times "
-               "per person)", _resampling_note(rate, steps, common["max_gap"])
+               "per person)", resampling_note(rate, steps, common["max_gap"])
                + f", over [{start:g}, {grid[-1]:g}] s where every person is recorded", *dropped)
     return Recording(t=grid, positions=x, names=names, units=common["units"], source=path.name, history=history)
