@@ -89,3 +89,8 @@ def test_dyad_command_reports_states_and_refuses_what_it_cannot_do(run_cli, tmp_
     assert (tmp_path / "out" / "dyad_potential.png").stat().st_size > 10_000
     assert_one_line_error(run_cli("dyad", "paper-6"), "the network must have two nodes, it has 6")
     assert_one_line_error(run_cli("dyad", str(path), "--coupling", "nc"), "uncoupled")
+
+
+def test_nodes_without_a_limit_cycle_have_no_averaged_equation() -> None:
+    with pytest.raises(InputError, match="no limit cycle"):
+        averaged(Pair(alpha=1.0, beta=1.0, gamma=-0.1, omega=0.8, coupling=HKB))

@@ -7,8 +7,6 @@ from __future__ import annotations
 
 import argparse
 
-import numpy as np
-
 from hkbproof.cli.common import CommandOutput, add_coupling_options, add_output_options, emit, resolve_network
 from hkbproof.errors import InputError
 
@@ -24,11 +22,10 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("dyad: the two nodes are uncoupled; choose a coupling (e.g. --coupling hkb --a -1 --b 10 "
                          "--c 0.01)")
     states = dyad_states(net)
-    avg = None
-    if net.N == 2 and all(np.ptp(getattr(net, k)) == 0 for k in ("alpha", "beta", "gamma", "omega")):
+    avg, pair = None, Pair.of(net)
+    if pair is not None:
         try:
-            avg = averaged(Pair(alpha=float(net.alpha[0]), beta=float(net.beta[0]), gamma=float(net.gamma[0]),
-                                omega=float(net.omega[0]), coupling=net.coupling))
+            avg = averaged(pair)
         except InputError:
             avg = None  # a coupling that moves the positions: no averaged equation here
     data = {**states.to_dict(), "network": net.name, "coupling": net.coupling.to_dict(),

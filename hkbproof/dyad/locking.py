@@ -18,6 +18,7 @@ import numpy as np
 
 from hkbproof import progress
 from hkbproof.dyad.orbits import crossings, flow, settle
+from hkbproof.dyad.transition import averaged_amplitude
 from hkbproof.errors import InputError, SimulationDiverged, WorkBudgetExceeded
 from hkbproof.model.network import Network, vector_field
 
@@ -62,7 +63,8 @@ class DyadStates:
 
 
 def _amplitude(net: Network, k: int) -> float:
-    return math.sqrt(max(4 * net.gamma[k] / (net.alpha[k] + 3 * net.beta[k] * net.omega[k] ** 2), 1e-6))
+    r = averaged_amplitude(*(float(getattr(net, p)[k]) for p in ("alpha", "beta", "gamma", "omega")))
+    return max(r, 1e-3)  # a start off the origin even for a node with (nearly) no cycle
 
 
 def _start(net: Network, phase: float) -> np.ndarray:

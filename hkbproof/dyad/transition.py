@@ -45,6 +45,13 @@ SCAN = 8  # frequencies on the bracketing grid
 SETTLE_PERIODS = 60
 
 
+def averaged_amplitude(alpha: float, beta: float, gamma: float, omega: float) -> float:
+    """r = sqrt(4 gamma / (alpha + 3 beta omega^2)), the uncoupled node's amplitude by averaging
+    (0 where that is not positive: no limit cycle)."""
+    r2 = 4 * gamma / (alpha + 3 * beta * omega**2) if alpha + 3 * beta * omega**2 != 0 else 0.0
+    return math.sqrt(r2) if r2 > 0 else 0.0
+
+
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class Pair:
     """Two identical nodes of eq. hkbInternalDynamics and their coupling."""
@@ -56,8 +63,15 @@ class Pair:
     coupling: Coupling
 
     def amplitude(self) -> float:
-        """The averaged amplitude r = sqrt(4 gamma / (alpha + 3 beta omega^2))."""
-        return math.sqrt(4 * self.gamma / (self.alpha + 3 * self.beta * self.omega**2))
+        return averaged_amplitude(self.alpha, self.beta, self.gamma, self.omega)
+
+    @classmethod
+    def of(cls, network: Network) -> Pair | None:
+        """The network as a Pair when it is two identical nodes, else None."""
+        if network.N != 2 or any(np.ptp(getattr(network, k)) != 0 for k in ("alpha", "beta", "gamma", "omega")):
+            return None
+        return cls(alpha=float(network.alpha[0]), beta=float(network.beta[0]), gamma=float(network.gamma[0]),
+                   omega=float(network.omega[0]), coupling=network.coupling)
 
     def at(self, omega: float) -> Pair:
         return dataclasses.replace(self, omega=omega)
@@ -91,6 +105,9 @@ class Averaged:
 def averaged(pair: Pair) -> Averaged:
     """a_H, b_H of the module docstring from the coupling's edge response."""
     r, w = pair.amplitude(), pair.omega
+    if not r > 0:
+        raise InputError("dyad: the nodes have no limit cycle to average over (4 gamma / (alpha + 3 beta omega^2) "
+                         "is not positive)")
     psi = 2 * np.pi * np.arange(PHASES) / PHASES
     fast, rel = np.meshgrid(psi, psi, indexing="ij")  # psi_1 on axis 0, phi on axis 1
     x1, v1 = r * np.cos(fast), -r * w * np.sin(fast)
