@@ -1,7 +1,7 @@
 """Run the soundness campaign at scale and write reports/SOUNDNESS.md.
 
-    python benchmarks/soundness_campaign.py     # 1000 QUAD, 100 contraction and 200 bounds cases
-    python benchmarks/soundness_campaign.py --quad 200 --contraction 20 --bounds 40
+    python benchmarks/soundness_campaign.py     # 1000 QUAD, 100 contraction, 200 bounds, 200 + 10 spectrum cases
+    python benchmarks/soundness_campaign.py --quad 200 --contraction 20 --bounds 40 --spectrum 40 --spectrum-large 2
 
 Cases run in parallel processes (one per core); every case is seeded, so the counts are
 reproducible.  See hkbproof/campaign.py for what a case does.
@@ -21,7 +21,15 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 from hkbproof.io import write_atomic
-from hkbproof.soundness.campaign import Case, Summary, bounds_case, contraction_case, exact_case, quad_case
+from hkbproof.soundness.campaign import (
+    Case,
+    Summary,
+    bounds_case,
+    contraction_case,
+    exact_case,
+    quad_case,
+    spectrum_case,
+)
 
 SEED = 1_000_000
 
@@ -56,6 +64,8 @@ def main() -> None:
     ap.add_argument("--quad", type=int, default=1000)
     ap.add_argument("--contraction", type=int, default=100)
     ap.add_argument("--bounds", type=int, default=200)
+    ap.add_argument("--spectrum", type=int, default=200)
+    ap.add_argument("--spectrum-large", type=int, default=10)
     ap.add_argument("--out", type=Path, default=Path(__file__).resolve().parents[1] / "reports" / "SOUNDNESS.md")
     args = ap.parse_args()
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
@@ -66,6 +76,9 @@ def main() -> None:
         cases += _run(pool, quad_case, range(SEED, SEED + args.quad), "quad", chunksize=4)
         cases += _run(pool, contraction_case, range(SEED + 10**6, SEED + 10**6 + args.contraction), "contraction")
         cases += _run(pool, bounds_case, range(SEED + 2 * 10**6, SEED + 2 * 10**6 + args.bounds), "bounds")
+        cases += _run(pool, spectrum_case, range(SEED + 3 * 10**6, SEED + 3 * 10**6 + args.spectrum), "spectrum")
+    # the large cases run one at a time: each proof has a child process and the memory budget to itself
+    cases += [spectrum_case(SEED + 4 * 10**6 + k, large=True) for k in range(args.spectrum_large)]
     seconds = time.perf_counter() - t0
     summary = Summary(cases=tuple(cases))
     counts = summary.counts()
@@ -79,7 +92,7 @@ def main() -> None:
         "# Soundness campaign",
         "",
         f"`python benchmarks/soundness_campaign.py --quad {args.quad} --contraction {args.contraction} "
-        f"--bounds {args.bounds}` "
+        f"--bounds {args.bounds} --spectrum {args.spectrum} --spectrum-large {args.spectrum_large}` "
         f"({seconds:.0f} s on {os.cpu_count()} cores, {platform.processor() or platform.machine()}, seeds from "
         f"{SEED}, code of commit {commit}). What a case does: `hkbproof/campaign.py`.",
         "",
@@ -104,6 +117,11 @@ def main() -> None:
         f"{counts['bounds_runs_checked']} |",
         f"| worst max_t value / level over the proven constraints (starts at 0.999) | "
         f"{counts['worst_level_ratio']} |",
+        f"| spectrum cases (tori, weighted sparse, random regular, two clusters and a weak edge; 500-2500 nodes, "
+        f"{args.spectrum_large} of 3200-4500; estimates off by x1/3-x3) | {counts['spectrum_cases']} |",
+        f"| ... λ2 proven by verified inertia | {counts['spectrum_lambda2_proven']} |",
+        f"| worst proven bound over the dense eigenvalue (λ2 lower, λN upper; ≤ 1 is sound) | "
+        f"{counts['worst_spectrum_ratio']} |",
         f"| **violations** | **{counts['violations']}** |",
         "",
         "QUAD cases without a certificate, by reason:",

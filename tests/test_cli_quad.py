@@ -139,7 +139,9 @@ def test_large_node_link_graph_is_read_sparse_and_not_simulated(run_cli, tmp_pat
     res = run_cli("quad", str(path), "--bounds", "2,1", "--scan-points", "0", "--format", "json")
     assert res.returncode == 0, res.stderr
     d = res.json()
-    assert d["N"] == n and d["status"] == "estimate" and d["simulation"] is None and d["epsilon"] is not None
+    # the spectrum is proven by verified inertia (a sparse LDLᵀ), so with a given box QUAD is conditional
+    assert d["N"] == n and d["status"] == "conditional" and d["simulation"] is None and d["epsilon"] is not None
+    assert d["spectrum"]["verified"] and "verified inertia" in d["spectrum"]["method"]
     res = run_cli("quad", str(path), "--bounds", "2,1", "--scan-points", "0", "--format", "md")
     assert "are not simulated by this command" in res.stdout and f"over the {n} nodes" in res.stdout
 

@@ -19,6 +19,7 @@ from hkbproof.model.graphs import (
     random_sparse_graph,
     random_weighted_graph,
     spectrum_normalised,
+    torus_graph,
 )
 
 
@@ -55,19 +56,11 @@ def test_sparse_lambda2_agrees_with_dense():
     assert lambda_extremes(a) == pytest.approx((dense[1], dense[-1]), rel=1e-9)
 
 
-def _torus(k: int) -> sp.csr_array:
-    idx = np.arange(k * k).reshape(k, k)
-    i = np.r_[idx.ravel(), idx.ravel()]
-    j = np.r_[np.roll(idx, 1, 0).ravel(), np.roll(idx, 1, 1).ravel()]
-    a = sp.coo_array((np.ones(i.size), (i, j)), shape=(k * k, k * k)).tocsr()
-    return sp.csr_array(((a + a.T) > 0).astype(float))
-
-
 @pytest.mark.slow  # Lanczos on 10^5 nodes: 40 s
 def test_sparse_extremes_of_torus_and_path_match_closed_forms():
     # 4-regular torus C_k x C_k: L_N = I - A/4, eigenvalues 1 - (cos(2 pi a/k) + cos(2 pi b/k))/2;
     # its lambda_2 is four-fold and its ends are clustered, where plain Lanczos stalls
-    lam2, lam_n = lambda_extremes(_torus(316))
+    lam2, lam_n = lambda_extremes(torus_graph(316))
     assert lam2 == pytest.approx((1 - np.cos(2 * np.pi / 316)) / 2, rel=1e-8)
     assert lam_n == pytest.approx(2.0, abs=1e-9)
     # path P_n: the symmetric form's spectrum against dense eigvalsh

@@ -230,42 +230,59 @@ def test_lambda2_positive_iff_connected(n: int, p: float, seed: int) -> None:
     assert (graphs.lambda2(adj) > 0) == graphs.is_connected(adj)
 
 
-def _torus(k: int) -> sp.csr_array:
-    i = np.arange(k * k)
-    r, c = i // k, i % k
-    rows = np.r_[i, i]
-    cols = np.r_[r * k + (c + 1) % k, ((r + 1) % k) * k + c]
-    t = sp.coo_array((np.ones(rows.size), (rows, cols)), shape=(k * k, k * k)).tocsr()
-    return sp.csr_array(((t + t.T) > 0).astype(float))
-
-
 def test_sparse_lambda2_against_closed_form() -> None:
     # k x k torus: every node has 4 neighbours, lambda_2(L_N) = (2 - 2 cos(2 pi / k)) / 4
     k = 80
-    lam = graphs.lambda2(_torus(k))
+    lam = graphs.lambda2(graphs.torus_graph(k))
     assert lam == pytest.approx((2 - 2 * np.cos(2 * np.pi / k)) / 4, rel=1e-7)
 
 
-def test_large_sparse_graph_gives_an_estimate_labelled_by_its_spectrum():
-    """Above certificate.DENSE_LIMIT nodes the spectrum of L_N comes from residual-checked
-    Lanczos, which proves no enclosure: the certificate re-checks everything else in arb and
-    comes out as an estimate naming that hypothesis (before, the re-check refused it, so no
-    graph of more than 3000 nodes ever got an answer).  Heterogeneous gamma, FSC above c-bar."""
-    from hkbproof.quad.recheck import DENSE_LIMIT
-
-    n = DENSE_LIMIT + 1000
+def _large_network(adjacency: sp.csr_array, c: float) -> Network:
+    n = adjacency.shape[0]
     rng = np.random.default_rng(0)
-    net = Network(adjacency=graphs.random_sparse_graph(n, 10, seed=0), alpha=np.full(n, 0.46),
-                  beta=np.full(n, 1.16), gamma=rng.uniform(0.4, 0.7, n), omega=rng.uniform(0.4, 0.6, n),
-                  x0=np.zeros((n, 2)), coupling=FullState(c=5.0))
+    return Network(adjacency=adjacency, alpha=np.full(n, 0.46), beta=np.full(n, 1.16), gamma=rng.uniform(0.4, 0.7, n),
+                   omega=rng.uniform(0.4, 0.6, n), x0=np.zeros((n, 2)), coupling=FullState(c=c))
+
+
+def test_large_sparse_graph_without_a_spectrum_proof_gives_an_estimate(monkeypatch):
+    """Above DENSE_LIMIT nodes the spectrum comes from residual-checked Lanczos and is proven by
+    verified inertia (`verified.spectrum`); where that proof cannot finish in its budget (here: no
+    time at all) the enclosure is unproven, and the certificate re-checks everything else in arb
+    and comes out as an estimate naming that hypothesis.  Heterogeneous gamma, FSC above c-bar."""
+    from hkbproof.quad.recheck import DENSE_LIMIT
+    from hkbproof.verified import spectrum
+
+    monkeypatch.setattr(spectrum, "SECONDS", 1e-3)
+    verified_spectrum.cache_clear()
+    net = _large_network(graphs.random_sparse_graph(DENSE_LIMIT + 1000, 10, seed=0), 5.0)
     r = certify_quad(net, box=Box(x1_max=2.0, x2_max=1.0))
+    verified_spectrum.cache_clear()
     assert r.check.ok and r.epsilon is not None and r.status == "estimate" and not r.certified
-    assert "not interval-verified" in r.reason
+    assert "not interval-verified" in r.reason and "did not finish within 0.001 s" in r.reason
     assert {h.name: h.source for h in r.hypotheses}["network condition at λ2 and λN"] == "estimated"
     assert r.spectrum.lo <= graphs.lambda2(net.adjacency) <= r.spectrum.lamN <= r.spectrum.hi
     assert r.threshold is not None and 0 < r.threshold.scale_bar < 5.0  # c = 5 lies above the threshold
     # the scales rest on the same unproven spectrum: labelled estimates, never "certified"
     assert r.threshold.estimated and "estimates" in r.threshold.text() and r.to_dict()["threshold"]["estimated"]
+
+
+def test_large_sparse_graphs_get_a_proven_spectrum_and_a_conditional_certificate():
+    """The same network with the inertia proof in its budget: λ2 and λN proven (within 0.1 % of
+    Lanczos), so with a given box QUAD is conditional (only the box is assumed).  The torus's
+    λ2 is known in closed form and four-fold."""
+    from hkbproof.quad.recheck import DENSE_LIMIT
+
+    net = _large_network(graphs.random_sparse_graph(DENSE_LIMIT + 1000, 10, seed=0), 5.0)
+    r = certify_quad(net, box=Box(x1_max=2.0, x2_max=1.0))
+    assert r.spectrum.verified and "verified inertia" in r.spectrum.method
+    assert r.spectrum.lam2 * (1 - 2e-3) <= r.spectrum.lo <= r.spectrum.lam2 <= r.spectrum.lamN <= r.spectrum.hi
+    assert r.status == "conditional" and r.certified
+    assert {h.name: h.source for h in r.hypotheses}["network condition at λ2 and λN"] == "proven"
+    k = 100
+    torus = certify_quad(_large_network(graphs.torus_graph(k), 600.0), box=Box(x1_max=2.0, x2_max=1.0))
+    exact = (1 - np.cos(2 * np.pi / k)) / 2
+    assert torus.spectrum.verified and exact * (1 - 2e-3) <= torus.spectrum.lo <= exact
+    assert torus.spectrum.hi >= 2.0 and torus.status == "conditional"
 
 
 def test_a_dissipative_split_is_certified_for_every_scale_without_a_runaway_bisection(paper5, monkeypatch) -> None:

@@ -32,7 +32,6 @@ if TYPE_CHECKING:
 BoxMode = Literal["auto", "proven", "simulated"] | tuple[float, float]
 MODES = ("auto", "proven", "simulated")
 AUTO_PROVE_MAX_NODES = 200  # above this `auto` does not try the proof (minutes per attempt)
-PROVE_MAX_NODES = 2000  # above this even `proven` is refused: the proof takes about a second per node in arb
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -83,10 +82,11 @@ def choose_box(network: Network | None, mode: BoxMode, run: Trajectory | None) -
     if network is None:
         raise ValueError("choose_box: only a given box needs no network")
     failed = None
+    from hkbproof.bounds.prove import PROVE_MAX_NODES
+
     if mode == "proven" and network.N > PROVE_MAX_NODES:
-        raise InputError(f"bounds proven: the proof runs node by node (about a second per node in interval "
-                         f"arithmetic) and is attempted up to {PROVE_MAX_NODES} nodes, this network has {network.N}; "
-                         "give --bounds P,V")
+        raise InputError(f"bounds proven: the proof runs node by node (about 0.25 s of CPU per node) and is "
+                         f"attempted up to {PROVE_MAX_NODES} nodes, this network has {network.N}; give --bounds P,V")
     if mode == "proven" or (mode == "auto" and network.N <= AUTO_PROVE_MAX_NODES):
         from hkbproof.bounds.prove import prove_bounds
 

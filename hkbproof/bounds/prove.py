@@ -41,6 +41,9 @@ from hkbproof.model.network import Box, Network
 from hkbproof.verified.intervals import arb
 
 NODEWISE = "node-wise small gain"
+# above this the node-wise and network proofs are refused at once: their searches and interval
+# re-checks run node by node (0.24 s of CPU per node measured at 300 nodes: 40 min for 10^4)
+PROVE_MAX_NODES = 2000
 NETWORK = "network function with node sets"
 
 THEOREM_NODEWISE = (
@@ -291,6 +294,10 @@ def prove_bounds(network: Network, *, contain_x0: bool = True,
     history: tuple[tuple[float, float], ...] = ()
     found_strip = prove_strip(network, contain_x0=contain_x0)
     strip = None if isinstance(found_strip, str) else found_strip
+    if network.N > PROVE_MAX_NODES:
+        methods = ()
+        attempts = [(m, f"not attempted for N = {network.N} > {PROVE_MAX_NODES} nodes (the search and its interval "
+                        "re-check run node by node, about 0.25 s of CPU per node)") for m in (NODEWISE, NETWORK)]
 
     def linear(net: Network, x0: bool) -> ProvenBounds | Failure:
         gam = net.coupling.gamma()

@@ -105,6 +105,10 @@ def spectrum_normalised(adjacency: Adjacency) -> np.ndarray:
 
 SPARSE_MIN_NODES = 2000  # sparse input from this size on goes to the iterative path
 RESIDUAL_TOL = 1e-8  # accepted residual ||S v - lambda v|| of a unit eigenvector
+# (Lanczos vectors, restarts) tried before shift-invert: an expander's spectrum is dense near its
+# ends (gaps ~ n^-2/3), which takes ~10^3 Lanczos steps at 10^5 nodes (18 s), and a sparse LU of an
+# expander fills in (shift-invert would not finish); the torus's four-fold lambda_2 needs shift-invert
+LANCZOS_ATTEMPTS = ((32, 20), (64, 100))
 
 
 def lambda2(adjacency: Adjacency) -> float:
@@ -163,12 +167,14 @@ def _extreme_eigenpair(sym: sp.csr_array, null: np.ndarray | None, *, largest: b
     v0 = np.ones(n) + np.linspace(0.0, 1.0, n)  # deterministic start with a component on every mode
     if null is not None:
         v0 -= null * (null @ v0)
-    try:
-        vals, vecs = spla.eigsh(op, k=1, which="LA", tol=1e-11, ncv=32, maxiter=20, v0=v0)
+    for ncv, restarts in LANCZOS_ATTEMPTS:
+        try:
+            vals, vecs = spla.eigsh(op, k=1, which="LA", tol=1e-11, ncv=ncv, maxiter=restarts, v0=v0)
+        except spla.ArpackNoConvergence:
+            continue
         lam = float(vals[0]) if largest else 2.0 - float(vals[0])
-        vec = vecs[:, 0]
-    except spla.ArpackNoConvergence:
-        lam, vec = _shift_invert(sym, null, largest=largest, v0=v0)
+        return _checked(sym, null, lam, vecs[:, 0])
+    lam, vec = _shift_invert(sym, null, largest=largest, v0=v0)
     return _checked(sym, null, lam, vec)
 
 
@@ -241,3 +247,44 @@ def random_sparse_graph(n: int, mean_degree: float, seed: int) -> sp.csr_array:
     i, j = np.r_[i, lonely], np.r_[j, partner]
     a = sp.coo_array((np.ones(i.size), (i, j)), shape=(n, n)).tocsr()
     return sp.csr_array(((a + a.T) > 0).astype(float))
+
+
+def torus_graph(k: int) -> sp.csr_array:
+    """The k x k torus C_k x C_k (4-regular, unweighted, k >= 3): lambda_2(L_N) = (1 - cos(2 pi / k)) / 2,
+    four-fold."""
+    idx = np.arange(k * k).reshape(k, k)
+    i = np.r_[idx.ravel(), idx.ravel()]
+    j = np.r_[np.roll(idx, 1, axis=0).ravel(), np.roll(idx, 1, axis=1).ravel()]
+    a = sp.coo_array((np.ones(i.size), (i, j)), shape=(k * k, k * k)).tocsr()
+    return sp.csr_array(((a + a.T) > 0).astype(float))
+
+
+def random_regular_graph(n: int, degree: int, seed: int) -> sp.csr_array:
+    """A random simple `degree`-regular graph on n nodes (n * degree even), reproducible by seed:
+    the pairing model (a random matching of n * degree stubs), its self-loops and repeated edges
+    removed by degree-preserving switches with random edges (ab, cd -> ac, bd) until none is left."""
+    if (n * degree) % 2 or degree >= n:
+        raise InputError(f"no simple {degree}-regular graph on {n} nodes")
+    rng = np.random.default_rng(seed)
+    stubs = rng.permutation(np.repeat(np.arange(n), degree))
+    u, v = stubs[0::2].copy(), stubs[1::2].copy()
+    for _ in range(1000):
+        lo, hi = np.minimum(u, v), np.maximum(u, v)
+        key = lo.astype(np.int64) * n + hi
+        order = np.argsort(key, kind="stable")
+        repeated = np.zeros(key.size, dtype=bool)
+        repeated[order[1:]] = key[order[1:]] == key[order[:-1]]
+        bad = np.flatnonzero((u == v) | repeated)
+        if bad.size == 0:
+            break
+        good = np.setdiff1d(np.arange(u.size), bad)
+        if good.size < bad.size:
+            raise InputError(f"no simple {degree}-regular graph found on {n} nodes (too dense for the switches)")
+        other = rng.choice(good, size=bad.size, replace=False)  # distinct, and none of them bad
+        # switch each bad edge (a, b) with its own random edge (c, d) into (a, c), (b, d): degrees stay
+        a, b, c, d = u[bad], v[bad], u[other], v[other]
+        u[bad], v[bad], u[other], v[other] = a, c, b, d
+    else:  # pragma: no cover - the switches converge in a few rounds for any feasible n, degree
+        raise ArithmeticError("the switches left repeated edges")
+    m = sp.coo_array((np.ones(u.size), (u, v)), shape=(n, n)).tocsr()
+    return sp.csr_array(((m + m.T) > 0).astype(float))

@@ -15,15 +15,17 @@ import math
 from typing import Any
 
 import numpy as np
+import scipy.sparse as sp
 
 from hkbproof.model import graphs
 from hkbproof.model.network import Box, Network
 from hkbproof.quad.records import Check, QuadCertificate, Spectrum
 from hkbproof.quad.splits import Split
+from hkbproof.verified import spectrum as spectrum_proof
 from hkbproof.verified.intervals import arb, prove_positive_definite, upper, weighted_square_sum
 from hkbproof.verified.intervals import pos_definite_2x2 as _pd2
 
-DENSE_LIMIT = 3000  # spectra of larger graphs are computed by sparse solvers and not verified
+DENSE_LIMIT = 3000  # spectra of larger graphs: Lanczos, then a sparse verified-inertia proof (`_sparse_spectrum`)
 SPECTRUM_SLACK = 1e-9  # relative: the enclosure [lam2 (1 - .), lamN (1 + .)] that is proven
 
 
@@ -46,14 +48,7 @@ def verified_spectrum(network: Network) -> Spectrum:
     with the rounding of forming Sym bounded entrywise ((N + 8) u |entries|)."""
     n = network.N
     if n > DENSE_LIMIT:
-        # residual-checked Lanczos (`model.graphs.lambda_extremes`): each value lies within its
-        # residual of an eigenvalue, but nothing proves that no eigenvalue lies outside, so the
-        # enclosure is an estimate; the certificate's status says so
-        lam2, lamN = graphs.lambda_extremes(network.adjacency)
-        tau = SPECTRUM_SLACK * lamN
-        return Spectrum(lam2=lam2, lamN=lamN, lo=lam2 - tau, hi=lamN + tau, verified=False,
-                        method=f"sparse Lanczos, residual-checked (N = {n} > {DENSE_LIMIT}: not interval-verified, "
-                               "an estimate)")
+        return _sparse_spectrum(network)
     sym, root = _symmetric_dense(network)
     vals = np.linalg.eigvalsh(sym)
     lam2, lamN = float(vals[1]), float(vals[-1])
@@ -65,6 +60,27 @@ def verified_spectrum(network: Network) -> Spectrum:
     ok_hi = prove_positive_definite(hi * np.eye(n) - sym, entry_error=err)
     return Spectrum(lam2=lam2, lamN=lamN, lo=lo, hi=hi, verified=bool(ok_lo and ok_hi),
                     method="dense eigvalsh, enclosure proven by verified Cholesky")
+
+
+def _sparse_spectrum(network: Network) -> Spectrum:
+    """The spectrum of a graph above DENSE_LIMIT nodes: residual-checked Lanczos estimates
+    (`model.graphs.lambda_extremes`: each lies within its residual of an eigenvalue, but that
+    proves no enclosure), then the enclosure proven by verified inertia (`verified.spectrum`:
+    sparse LDLᵀ within a memory and time budget).  Where the proof cannot finish (an expander's
+    factor fills in) the enclosure stays an estimate and says why."""
+    lam2, lamN = graphs.lambda_extremes(network.adjacency)
+    tau = SPECTRUM_SLACK * lamN
+    estimate = f"sparse Lanczos, residual-checked (N = {network.N} > {DENSE_LIMIT})"
+    if not lam2 > 0:
+        return Spectrum(lam2=lam2, lamN=lamN, lo=lam2 - tau, hi=lamN + tau, verified=False,
+                        method=f"{estimate}: λ2 = 0, not proven")
+    proof = spectrum_proof.prove_in_budget(sp.csr_array(network.adjacency), lam2, lamN)
+    if isinstance(proof, str) or proof.lo is None:
+        why = proof if isinstance(proof, str) else f"no inertia count confirmed a lower bound ({proof.detail})"
+        return Spectrum(lam2=lam2, lamN=lamN, lo=lam2 - tau, hi=lamN + tau, verified=False,
+                        method=f"{estimate}: not interval-verified, an estimate, because {why}")
+    return Spectrum(lam2=lam2, lamN=lamN, lo=min(proof.lo, lam2 - tau), hi=max(proof.hi, lamN + tau), verified=True,
+                    method=f"{estimate}, enclosure proven by verified inertia: {proof.detail}")
 
 
 def _arb_matrix(m: np.ndarray) -> list[list[arb]]:

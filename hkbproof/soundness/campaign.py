@@ -13,6 +13,12 @@ whose velocity strip alone is proven) at a random strength and sometimes a forci
 bounds (`prove_bounds`), and simulates from random states inside the proven set, half of the
 nodes on their set's boundary: every sample must stay in the set (`ProvenBounds.level_ratio`).
 
+Each spectrum case draws a sparse graph (a torus, a random sparse graph with weights over six
+decades, a random regular graph, or two clusters joined by one weak edge), perturbs its Lanczos
+estimates of lambda_2 and lambda_N by a random factor (as a Lanczos run that missed an end would),
+proves bounds by verified inertia (`verified.spectrum`; the large cases through the child process
+that `quad` uses) and compares them with dense eigenvalues.
+
 A violation is a bug in a proof or in its checks: `tests/test_soundness.py` runs a few
 dozen cases in CI and asserts none; `benchmarks/soundness_campaign.py` runs a thousand and
 writes reports/SOUNDNESS.md.
@@ -24,6 +30,7 @@ import dataclasses
 from typing import Any, TypedDict
 
 import numpy as np
+import scipy.sparse as sp
 import scipy.sparse.csgraph as csgraph
 
 from hkbproof.bounds.prove import ProvenBounds, prove_bounds
@@ -244,6 +251,52 @@ def contraction_case(seed: int) -> Case:
                 violation=checked > 0 and worst > 1e-9)
 
 
+SPECTRUM_GRAPHS = ("torus", "sparse", "regular", "clusters")
+
+
+def _spectrum_graph(rng: np.random.Generator, kind: str, n: int) -> sp.csr_array:
+    if kind == "torus":
+        return graphs.torus_graph(int(np.sqrt(n)))
+    if kind == "regular":
+        return graphs.random_regular_graph(n - n % 2, int(rng.integers(3, 8)), int(rng.integers(10**6)))
+    if kind == "sparse":  # a random path through every node keeps it connected
+        order = rng.permutation(n)
+        path = sp.coo_array((np.ones(n - 1), (order[:-1], order[1:])), shape=(n, n))
+        base = sp.triu(graphs.random_sparse_graph(n, float(rng.uniform(2, 10)), int(rng.integers(10**6)))
+                       + path + path.T, k=1) > 0
+        weighted = sp.csr_array(base * 10.0 ** rng.uniform(-3, 3, size=base.shape))
+        return sp.csr_array(weighted + weighted.T)
+    half = n // 2
+    blocks = sp.block_array([[graphs.random_regular_graph(half - half % 2, 3, int(rng.integers(10**6))), None],
+                             [None, graphs.random_regular_graph(half - half % 2, 3, int(rng.integers(10**6)))]]).tolil()
+    blocks[0, half - half % 2] = blocks[half - half % 2, 0] = 10.0 ** rng.uniform(-8, -2)
+    return sp.csr_array(blocks)
+
+
+def spectrum_case(seed: int, large: bool = False) -> Case:
+    """One spectrum case (see the module docstring): 500-2500 nodes, or 3200-4500 when `large`.
+    A violation is a proven bound beyond the dense eigenvalue by more than the referee's own
+    rounding (64 n u lambda_N)."""
+    from hkbproof.verified import spectrum
+
+    rng = np.random.default_rng(seed)
+    kind = str(rng.choice(SPECTRUM_GRAPHS))
+    a = _spectrum_graph(rng, kind, int(rng.integers(3200, 4500) if large else rng.integers(500, 2500)))
+    n = a.shape[0]
+    ev = graphs.spectrum_normalised(a.toarray())
+    lam2, lamN = (float(v) * float(np.exp(rng.uniform(np.log(1 / 3), np.log(3)))) for v in (ev[1], ev[-1]))
+    found = spectrum.prove_in_budget(a, lam2, lamN) if large else spectrum.prove_extremes(a, lam2, lamN)
+    detail = f"{kind}, estimates x{lam2 / ev[1]:.3g}, x{lamN / ev[-1]:.3g}"
+    if isinstance(found, str):
+        return Case(seed=seed, kind="spectrum", N=n, detail=f"{detail}: {found}", status="none")
+    tol = 64 * n * 2.0**-53 * float(ev[-1])
+    ratio = max(found.lo / ev[1] if found.lo is not None else 0.0, float(ev[-1]) / found.hi)
+    bad = (found.lo is not None and found.lo > ev[1] + tol) or found.hi < ev[-1] - tol
+    return Case(seed=seed, kind="spectrum", N=n, detail=f"{detail}: {found.detail}",
+                status="proven" if found.lo is not None else "none", runs_checked=1, worst_ratio=ratio,
+                violation=bool(bad))
+
+
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class Summary:
     cases: tuple[Case, ...]
@@ -263,6 +316,9 @@ class Summary:
                 "bounds_strip_only": sum(c.status == "strip" for c in bounds),
                 "bounds_runs_checked": sum(c.runs_checked for c in bounds),
                 "worst_level_ratio": max((c.worst_ratio for c in bounds if c.runs_checked), default=None),
+                "spectrum_cases": sum(c.kind == "spectrum" for c in self.cases),
+                "spectrum_lambda2_proven": sum(c.kind == "spectrum" and c.status == "proven" for c in self.cases),
+                "worst_spectrum_ratio": max((c.worst_ratio for c in self.cases if c.kind == "spectrum"), default=None),
                 "exact_cases": sum(c.kind == "exact" for c in self.cases),
                 "worst_exact_eta_over_bound": max((c.worst_ratio for c in self.cases if c.kind == "exact"),
                                                   default=None),
@@ -289,12 +345,15 @@ def exact_case(gamma: float) -> Case:
                 worst_ratio=worst, violation=worst > 1.0)
 
 
-def run_campaign(n_quad: int, n_contraction: int, n_bounds: int = 0, seed: int = 0) -> Summary:
-    """Random QUAD, contraction and bounds cases from `seed`, and the exact constructions."""
+def run_campaign(n_quad: int, n_contraction: int, n_bounds: int = 0, seed: int = 0, n_spectrum: int = 0,
+                 n_spectrum_large: int = 0) -> Summary:
+    """Random QUAD, contraction, bounds and spectrum cases from `seed`, and the exact constructions."""
     cases = [exact_case(g) for g in (0.0, -0.3)]
     cases += [quad_case(seed + k) for k in range(n_quad)]
     cases += [contraction_case(seed + 100_000 + k) for k in range(n_contraction)]
     cases += [bounds_case(seed + 200_000 + k) for k in range(n_bounds)]
+    cases += [spectrum_case(seed + 300_000 + k) for k in range(n_spectrum)]
+    cases += [spectrum_case(seed + 400_000 + k, large=True) for k in range(n_spectrum_large)]
     return Summary(cases=tuple(cases))
 
 
