@@ -90,6 +90,10 @@ def test_entrainment_index_of_a_locked_and_a_detuned_signal():
 def test_independent_phase_level():
     assert rho_g_independent(2) == pytest.approx(2 / np.pi, abs=3e-3)  # E|cos(u/2)| for two phases
     assert rho_g_independent(6) == pytest.approx(0.36, abs=0.01)      # the 'about 0.36'
+    # large groups: the Rayleigh limit sqrt(pi / 4N) takes over where Monte Carlo agrees with it
+    # (the Monte Carlo once held 200,000 x N phases at once: 8 GB at N = 1000)
+    assert rho_g_independent(1000) == pytest.approx(np.sqrt(np.pi / 4000), rel=1e-3)
+    assert rho_g_independent(10**6) == pytest.approx(np.sqrt(np.pi / 4e6), rel=1e-12)
 
 
 def test_surrogates_are_seeded_and_near_the_independent_level_for_detuned_nodes():

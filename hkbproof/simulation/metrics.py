@@ -226,14 +226,25 @@ def windowed(theta: np.ndarray, width: int) -> Windows:
                    phi_deg=np.array(phi).reshape(count, n, n) if n <= PAIRS_UP_TO else None)
 
 
+INDEPENDENT_MC_UP_TO = 1000  # above: the Rayleigh limit, within 2e-4 of Monte Carlo at N = 1000
+
+
 @functools.lru_cache(maxsize=64)
 def rho_g_independent(n: int, samples: int = 200_000, seed: int = 0) -> float:
     """Expected rho_g(t) when the N phases are independent and uniform: then
-    rho_g(t) = |(1/N) sum_k e^{j u_k}| with u_k iid uniform (Monte Carlo, seeded; about
-    sqrt(pi / (4N)) for large N, 0.36 for N = 6).  The floor an uncoupled group sits on."""
+    rho_g(t) = |(1/N) sum_k e^{j u_k}| with u_k iid uniform (Monte Carlo, seeded, in blocks of
+    10^6 phases; 0.36 for N = 6).  The floor an uncoupled group sits on.  Above
+    INDEPENDENT_MC_UP_TO phases the sum is a complex Gaussian and |.| Rayleigh: sqrt(pi / (4N))
+    (the Monte Carlo of 200,000 x N phases took 8 GB at N = 1000)."""
+    if n > INDEPENDENT_MC_UP_TO:
+        return float(np.sqrt(np.pi / (4 * n)))
     rng = np.random.default_rng(seed)
-    u = rng.uniform(-np.pi, np.pi, size=(samples, n))
-    return float(np.abs(np.exp(1j * u).mean(axis=1)).mean())
+    block = max(1, 10**6 // n)
+    total = 0.0
+    for start in range(0, samples, block):
+        u = rng.uniform(-np.pi, np.pi, size=(min(block, samples - start), n))
+        total += float(np.abs(np.exp(1j * u).mean(axis=1)).sum())
+    return total / samples
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True, eq=False)
