@@ -321,11 +321,11 @@ def averaged_node(network: Network) -> NodeData:
 def shapes(network: Network) -> list[Ellipse]:
     """Candidate P: the averaged node's own best invariant ellipse (the worst case of V is the
     synchronised state), then an energy-like ellipse."""
-    from hkbproof.bounds.node import _starts, best_set
+    from hkbproof.bounds.node import best_set, start_shapes
 
     nd = averaged_node(network)
     out = []
-    found = best_set(network, nd, None, None, _starts(nd), (1.0, 1.0), 80)
+    found = best_set(network, nd, None, None, start_shapes(nd), (1.0, 1.0), 80)
     if found is not None:
         e = found[0]
         out.append(Ellipse(q11=e.q11 / e.q22, q12=e.q12 / e.q22, q22=1.0, level=1.0))

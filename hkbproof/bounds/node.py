@@ -243,7 +243,7 @@ class NodewiseSearch:
     last: tuple[Ellipse, ...] = ()  # the last iterate (not proven when sets is None)
 
 
-def _starts(nd: NodeData) -> list[np.ndarray]:
+def start_shapes(nd: NodeData) -> list[np.ndarray]:
     """Initial shapes: q11 around omega^2 (the energy), small positive cross terms."""
     return [np.array([np.log(max(nd.omega**2, 1e-3) * f), r]) for f in (0.5, 1.0, 2.0) for r in (0.1, 0.4)]
 
@@ -264,7 +264,7 @@ def search_nodewise(network: Network, *, contain_x0: bool = True, shape_iteratio
     sets: list[Ellipse] = []
     params: list[np.ndarray] = []
     for nd in nodes:  # iteration 0: no neighbour input
-        found = best_set(network, nd, None, None if x0 is None else x0[nd.index], _starts(nd), (1.0, 1.0), 60)
+        found = best_set(network, nd, None, None if x0 is None else x0[nd.index], start_shapes(nd), (1.0, 1.0), 60)
         if found is None:
             return NodewiseSearch(sets=None, history=(), reason=(
                 f"node {ids[nd.index]!r}: no ellipse in the quadratic family is invariant for it even without "
@@ -318,7 +318,7 @@ def _update(network: Network, nd: NodeData, sets: Sequence[Ellipse], x0: np.ndar
         level = smallest_level(network, nd, shape, sets, need)
         return None if level is None else (sets[nd.index].with_level(level), params)
     found = best_set(network, nd, sets, x0, [params], scale, 40)
-    return found if found is not None else best_set(network, nd, sets, x0, _starts(nd), scale, 40)
+    return found if found is not None else best_set(network, nd, sets, x0, start_shapes(nd), scale, 40)
 
 
 def _consistent(network: Network, nodes: Sequence[NodeData], sets: Sequence[Ellipse],

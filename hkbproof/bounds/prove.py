@@ -31,6 +31,8 @@ from typing import Any
 import numpy as np
 
 from hkbproof.bounds.check import NodeCheck, box_upper, check_nodewise, inside_set, quadratic_ball
+from hkbproof.bounds.common import METHOD as COMMON
+from hkbproof.bounds.common import contains_all, prove_common
 from hkbproof.bounds.energy_set import METHOD as ENERGY
 from hkbproof.bounds.energy_set import EnergyCertificate, EnergySet
 from hkbproof.bounds.node import search_nodewise
@@ -238,6 +240,22 @@ def _nodewise(network: Network, contain_x0: bool) -> ProvenBounds | Failure:
                         nodes=nodes, checks=rows, history=found.history, contains_x0=inside)
 
 
+def _common(network: Network, contain_x0: bool) -> ProvenBounds | Failure:
+    found = prove_common(network, contain_x0)
+    if isinstance(found, str):
+        return Failure(method=COMMON, reason=found)
+    ell, check = found
+    box = _set_box(ell)
+    nodes = tuple(NodeBound(id=i, set=ell, box=box, input_bound=None, check=None) for i in network.node_ids)
+    rows = ((f"one ellipse {ell.formula()} <= {ell.level:.6g} for all {network.N} nodes: the own field (parameters "
+             "as intervals over the nodes) has dW/dt < 0 on its level curve", check.ok,
+             f"{check.detail} ({check.cells} cells)"),
+            ("the coupling cannot raise W_i at the boundary (Gamma = c I, E convex: THEOREM_COMMON)", True,
+             network.coupling.describe()))
+    return ProvenBounds(proven=True, method=COMMON, coupling=network.coupling, box=box, reason=None, nodes=nodes,
+                        checks=rows, contains_x0=contains_all(ell, np.asarray(network.x0, dtype=float)))
+
+
 def _network(network: Network, contain_x0: bool) -> ProvenBounds | Failure:
     from hkbproof.bounds.network import search_network
     from hkbproof.bounds.network_check import check_network, passed
@@ -286,7 +304,7 @@ def _energy(network: Network, strip: VelocityStrip | None, contain_x0: bool) -> 
 
 
 def prove_bounds(network: Network, *, contain_x0: bool = True,
-                 methods: tuple[str, ...] = (NODEWISE, NETWORK, ENERGY)) -> ProvenBounds:
+                 methods: tuple[str, ...] = (NODEWISE, NETWORK, ENERGY, COMMON)) -> ProvenBounds:
     """A proven forward-invariant set for `network` under `network.coupling` (and its
     entrainment, as a bounded input), containing network.x0 when `contain_x0`, and its box;
     or proven=False with the reason of every method tried.  Pure: no simulation, no I/O."""
@@ -295,7 +313,7 @@ def prove_bounds(network: Network, *, contain_x0: bool = True,
     found_strip = prove_strip(network, contain_x0=contain_x0)
     strip = None if isinstance(found_strip, str) else found_strip
     if network.N > PROVE_MAX_NODES:
-        methods = ()
+        methods = tuple(m for m in methods if m == COMMON)
         attempts = [(m, f"not attempted for N = {network.N} > {PROVE_MAX_NODES} nodes (the search and its interval "
                         "re-check run node by node, about 0.25 s of CPU per node)") for m in (NODEWISE, NETWORK)]
 
@@ -306,8 +324,8 @@ def prove_bounds(network: Network, *, contain_x0: bool = True,
                            if is_hkb(net) else "nothing to gain without coupling")
         return _network(net, x0)
 
-    steps = {NODEWISE: _nodewise, NETWORK: linear, ENERGY: lambda net, x0: _energy(net, strip, x0)}
-    for method in (m for m in (NODEWISE, NETWORK, ENERGY) if m in methods):
+    steps = {NODEWISE: _nodewise, NETWORK: linear, ENERGY: lambda net, x0: _energy(net, strip, x0), COMMON: _common}
+    for method in (m for m in (NODEWISE, NETWORK, ENERGY, COMMON) if m in methods):
         res = steps[method](network, contain_x0)
         if isinstance(res, ProvenBounds):
             return _with_strip(dataclasses.replace(res, history=res.history or history), strip, network, attempts)

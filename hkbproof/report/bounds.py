@@ -9,6 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
+from hkbproof.bounds.common import METHOD as COMMON
+from hkbproof.bounds.common import THEOREM_COMMON
 from hkbproof.bounds.energy_set import THEOREM_ENERGY, EnergyCertificate, EnergySet
 from hkbproof.bounds.prove import ENERGY, NETWORK, THEOREM_NETWORK, THEOREM_NODEWISE, ProvenBounds
 from hkbproof.bounds.sets import NetworkCertificate, NetworkQuadratic
@@ -79,6 +81,15 @@ def _why_loose(study: BoundsStudy) -> str:
             "from what the neighbours do along the run.")
 
 
+TABLE_NODES = 45  # rows of the per-node tables (every node is in the JSON)
+FIGURE_NODES = 12  # nodes drawn, one figure each
+
+
+def _first(n: int) -> str:
+    """The caption's note when a table shows only the first TABLE_NODES of n nodes."""
+    return f"; the first {TABLE_NODES} of {n} nodes (every node in the JSON)" if n > TABLE_NODES else ""
+
+
 def _nodes(study: BoundsStudy) -> list[Block]:
     b = study.bounds
     if not b.proven:
@@ -92,7 +103,7 @@ def _nodes(study: BoundsStudy) -> list[Block]:
                                                       "program), $|v_i|$ by the velocity strip")
         return [Heading("The proven set, node by node"), table, *_energy_paragraph(b)]
     rows = []
-    for k, nb in enumerate(b.nodes):
+    for k, nb in enumerate(b.nodes[:TABLE_NODES]):
         s = nb.set
         rows.append((str(nb.id),
                      "–" if s is None else _form(s.q11, s.q12, s.q22),
@@ -103,7 +114,7 @@ def _nodes(study: BoundsStudy) -> list[Block]:
         ("node", "$W_i(x_1, x_2)$", "level $r_i$", "box $p_i$, $v_i$", "simulated sup", "input bound $|w_1|, |w_2|$",
          "arb check"), tuple(rows), caption="Node sets $\\{W_i \\le r_i\\}$ (floats printed to 4 digits; the JSON has "
                                             "them exactly). Input bound: the neighbours' part of the coupling "
-                                            "(plus $A_\\zeta$) over their sets")]
+                                            "(plus $A_\\zeta$) over their sets" + _first(len(b.nodes)))]
     if isinstance(b.network_set, NetworkQuadratic) and isinstance(b.certificate, NetworkCertificate):
         ns, cert = b.network_set, b.certificate
         p = ns.node_set
@@ -147,6 +158,8 @@ def _argument(study: BoundsStudy) -> list[Block]:
             "(derived by sympy, exact) $\\dot V = \\sum_i N_i h_i(x_i) - \\frac12 \\sum_{ij} a_{ij} \\kappa_{ij} "
             "(v_i - v_j)^2$, the coupling only dissipates. A product of node sets cannot work under this coupling "
             "(see below): the energy bounds the network as a whole.")]
+    elif b.method == COMMON:
+        blocks.append(Paragraph(THEOREM_COMMON))
     elif b.proven:
         blocks.append(Paragraph(THEOREM_NODEWISE))
         blocks.append(Paragraph(
@@ -158,7 +171,9 @@ def _argument(study: BoundsStudy) -> list[Block]:
         blocks += [Paragraph("The velocity strip" + (" (intersected with the set above: it caps $v_M$)" if b.proven
                                                      else "") + f". {THEOREM_STRIP}"),
                    Table(("node", "smallest admissible $B$"), tuple(
-                       (str(i), fmt(t, 5)) for i, t in zip(study.network.node_ids, b.strip.thresholds, strict=True)))]
+                       (str(i), fmt(t, 5)) for i, t in zip(study.network.node_ids[:TABLE_NODES],
+                                                           b.strip.thresholds[:TABLE_NODES], strict=True)),
+                         caption="The velocity strip's threshold per node" + _first(len(b.nodes)))]
     return blocks
 
 
@@ -303,7 +318,8 @@ def bounds_figures(study: BoundsStudy) -> dict[str, Callable[[Path], None]]:
 
         return plot
 
-    return {**{f"bounds_node_{nb.id}": draw(k) for k, nb in enumerate(study.bounds.nodes)}, **_strip_figure(study)}
+    shown = enumerate(study.bounds.nodes[:FIGURE_NODES])
+    return {**{f"bounds_node_{nb.id}": draw(k) for k, nb in shown}, **_strip_figure(study)}
 
 
 
