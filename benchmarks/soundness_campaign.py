@@ -1,6 +1,6 @@
 """Run the soundness campaign at scale and write reports/SOUNDNESS.md.
 
-    python benchmarks/soundness_campaign.py     # 1000 QUAD, 100 contraction, 200 bounds, 200 + 10 spectrum cases
+    python benchmarks/soundness_campaign.py     # 1000 QUAD, 100 contraction, 200 + 10 bounds, 200 + 10 spectrum cases
     python benchmarks/soundness_campaign.py --quad 200 --contraction 20 --bounds 40 --spectrum 40 --spectrum-large 2
 
 Cases run in parallel processes (one per core); every case is seeded, so the counts are
@@ -27,6 +27,7 @@ from hkbproof.soundness.campaign import (
     bounds_case,
     contraction_case,
     exact_case,
+    large_bounds_case,
     quad_case,
     spectrum_case,
 )
@@ -64,6 +65,7 @@ def main() -> None:
     ap.add_argument("--quad", type=int, default=1000)
     ap.add_argument("--contraction", type=int, default=100)
     ap.add_argument("--bounds", type=int, default=200)
+    ap.add_argument("--bounds-large", type=int, default=10)
     ap.add_argument("--spectrum", type=int, default=200)
     ap.add_argument("--spectrum-large", type=int, default=10)
     ap.add_argument("--out", type=Path, default=Path(__file__).resolve().parents[1] / "reports" / "SOUNDNESS.md")
@@ -79,6 +81,7 @@ def main() -> None:
         cases += _run(pool, spectrum_case, range(SEED + 3 * 10**6, SEED + 3 * 10**6 + args.spectrum), "spectrum")
     # the large cases run one at a time: each proof has a child process and the memory budget to itself
     cases += [spectrum_case(SEED + 4 * 10**6 + k, large=True) for k in range(args.spectrum_large)]
+    cases += [large_bounds_case(SEED + 5 * 10**6 + k) for k in range(args.bounds_large)]
     seconds = time.perf_counter() - t0
     summary = Summary(cases=tuple(cases))
     counts = summary.counts()
@@ -92,7 +95,8 @@ def main() -> None:
         "# Soundness campaign",
         "",
         f"`python benchmarks/soundness_campaign.py --quad {args.quad} --contraction {args.contraction} "
-        f"--bounds {args.bounds} --spectrum {args.spectrum} --spectrum-large {args.spectrum_large}` "
+        f"--bounds {args.bounds} --bounds-large {args.bounds_large} --spectrum {args.spectrum} "
+        f"--spectrum-large {args.spectrum_large}` "
         f"({seconds:.0f} s on {os.cpu_count()} cores, {platform.processor() or platform.machine()}, seeds from "
         f"{SEED}, code of commit {commit}). What a case does: `hkbproof/campaign.py`.",
         "",
@@ -109,8 +113,8 @@ def main() -> None:
         f"| contraction cases (complete graphs, random boxes) | {counts['contraction_cases']} |",
         f"| ... with a verified threshold | {counts['contraction_certified']} |",
         f"| worst max_z mu(J(z, c)) + rate on 20,000 random points | {counts['worst_measure_plus_rate']} |",
-        f"| bounds cases (random graphs of 3-8 nodes; fsc, psc, hkb with b <= 0; 30 % forced) | "
-        f"{counts['bounds_cases']} |",
+        f"| bounds cases (random graphs of 3-8 nodes; fsc, psc, hkb with b <= 0; 30 % forced; and "
+        f"{args.bounds_large} fsc graphs of 3000-6000 nodes, one ellipse for every node) | {counts['bounds_cases']} |",
         f"| ... a set proven (node-wise or network) / the velocity strip alone | {counts['bounds_proven']} / "
         f"{counts['bounds_strip_only']} |",
         f"| runs from random states of the proven set (half the nodes on its boundary), every sample checked | "

@@ -17,7 +17,7 @@ def summary():
     # 118 s here beside other jobs (15 QUAD: 9 fsc, 5 psc, 1 hkb; 2 contraction; 3 bounds: node-wise fsc
     # twice, the hkb strip alone); the network-function sets are broken-tested in test_bounds, the large
     # run is the benchmark
-    return run_campaign(15, 2, 3, seed=20261212, n_spectrum=8, n_spectrum_large=1)
+    return run_campaign(15, 2, 3, seed=20261212, n_spectrum=8, n_spectrum_large=1, n_bounds_large=1)
 
 
 def test_no_certificate_is_broken(summary) -> None:
@@ -37,9 +37,10 @@ def test_the_campaign_certifies_enough_to_mean_something(summary) -> None:
     assert counts["quad_by_coupling"]["fsc"] >= 6 and counts["quad_by_coupling"]["psc"] >= 3
     assert counts["contraction_certified"] == 2
     # the HKB case is proven since the network energy (a strip alone before): every case proves something
-    assert counts["bounds_cases"] == 3 and counts["bounds_proven"] >= 2
-    assert counts["bounds_proven"] + counts["bounds_strip_only"] == 3
-    assert counts["bounds_runs_checked"] >= 6
+    # and the large case (thousands of nodes, one ellipse for every node) is proven and survives its runs
+    assert counts["bounds_cases"] == 4 and counts["bounds_proven"] >= 3
+    assert counts["bounds_proven"] + counts["bounds_strip_only"] == 4
+    assert counts["bounds_runs_checked"] >= 8
     # the spectrum's estimates are off by up to 3x on purpose: those below the truth are proven
     assert counts["spectrum_cases"] == 9 and counts["spectrum_lambda2_proven"] >= 3
     assert counts["exact_cases"] == 2 and counts["worst_exact_eta_over_bound"] <= 1.0  # the ulp constructions

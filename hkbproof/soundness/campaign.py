@@ -13,6 +13,8 @@ whose velocity strip alone is proven) at a random strength and sometimes a forci
 bounds (`prove_bounds`), and simulates from random states inside the proven set, half of the
 nodes on their set's boundary: every sample must stay in the set (`ProvenBounds.level_ratio`).
 
+The large bounds cases (3000-6000 nodes, fsc) are proven by one ellipse for every node
+(`bounds.common`) and checked by runs of the large RK4 kernel.
 Each spectrum case draws a sparse graph (a torus, a random sparse graph with weights over six
 decades, a random regular graph, or two clusters joined by one weak edge), perturbs its Lanczos
 estimates of lambda_2 and lambda_N by a random factor (as a Lanczos run that missed an end would),
@@ -222,6 +224,39 @@ def bounds_case(seed: int) -> Case:
                 runs_checked=checked, worst_ratio=worst, violation=worst > 1.0 + 1e-9)
 
 
+def large_bounds_case(seed: int) -> Case:
+    """A bounds case beyond the node-wise limit: 3000-6000 nodes of a random sparse graph (weights over
+    three decades), fsc at a random strength in [0.02, 20], 30 % forced, proven by one ellipse for
+    every node (`bounds.common`); two runs of the large RK4 kernel for T = 20 from random states of
+    the proven set (half the nodes on its boundary), every sample checked."""
+    from hkbproof.sweep.kernels_large import integrate_large
+
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(3000, 6000))
+    base = sp.triu(graphs.random_sparse_graph(n, float(rng.uniform(3, 12)), int(rng.integers(10**6))), k=1)
+    weighted = sp.csr_array(base * np.exp(rng.uniform(np.log(1e-3), 0.0, size=base.shape)))
+    spread = float(rng.uniform(0.0, 0.3))
+    nodes: NodeArrays = {"alpha": rng.uniform(0.3, 0.3 + spread, n), "beta": rng.uniform(0.8, 0.8 + spread, n),
+                         "gamma": rng.uniform(0.3, 0.3 + spread, n), "omega": rng.uniform(0.5, 0.5 + spread, n),
+                         "x0": rng.uniform(-0.5, 0.5, (n, 2))}
+    forcing = (Entrainment(amplitude=float(rng.uniform(0.0, 0.5)), frequency=float(rng.uniform(0.1, 1.5)))
+               if rng.random() < 0.3 else None)
+    c = float(np.exp(rng.uniform(np.log(0.02), np.log(20.0))))
+    net = Network(adjacency=sp.csr_array(weighted + weighted.T), coupling=FullState(c=c), entrainment=forcing, **nodes)
+    proof = prove_bounds(net)
+    detail = f"{net.coupling.describe()}{', forced' if forcing else ''}: {proof.method}"
+    if not proof.proven:
+        return Case(seed=seed, kind="bounds", N=n, detail=f"{detail}: {proof.reason}", status="none")
+    worst, checked = 0.0, 0
+    for _ in range(2):
+        run = integrate_large(net.replace(x0=random_inside(proof, net, rng)), T=20.0, dt=min(0.01, 0.5 / (2 * c)),
+                              sample_every=5)
+        worst = max(worst, np.inf if run.diverged[0] else proof.level_ratio(run.x[..., 0]))
+        checked += 1
+    return Case(seed=seed, kind="bounds", N=n, detail=detail, status="proven", runs_checked=checked,
+                worst_ratio=worst, violation=worst > 1.0 + 1e-9)
+
+
 def contraction_case(seed: int) -> Case:
     from hkbproof.contraction.analysis import thresholds
     from hkbproof.contraction.theorem1 import affine_jacobian
@@ -346,12 +381,13 @@ def exact_case(gamma: float) -> Case:
 
 
 def run_campaign(n_quad: int, n_contraction: int, n_bounds: int = 0, seed: int = 0, n_spectrum: int = 0,
-                 n_spectrum_large: int = 0) -> Summary:
+                 n_spectrum_large: int = 0, n_bounds_large: int = 0) -> Summary:
     """Random QUAD, contraction, bounds and spectrum cases from `seed`, and the exact constructions."""
     cases = [exact_case(g) for g in (0.0, -0.3)]
     cases += [quad_case(seed + k) for k in range(n_quad)]
     cases += [contraction_case(seed + 100_000 + k) for k in range(n_contraction)]
     cases += [bounds_case(seed + 200_000 + k) for k in range(n_bounds)]
+    cases += [large_bounds_case(seed + 250_000 + k) for k in range(n_bounds_large)]
     cases += [spectrum_case(seed + 300_000 + k) for k in range(n_spectrum)]
     cases += [spectrum_case(seed + 400_000 + k, large=True) for k in range(n_spectrum_large)]
     return Summary(cases=tuple(cases))
