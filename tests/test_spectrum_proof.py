@@ -128,3 +128,15 @@ def test_ten_to_the_five_nodes() -> None:
     regular = graphs.random_regular_graph(100_000, 6, 1)
     refused = spectrum.prove_in_budget(regular, *graphs.lambda_extremes(regular))
     assert isinstance(refused, str) and "memory budget" in refused
+
+
+def test_the_lower_bound_is_reported_before_the_upper_factorisation() -> None:
+    """A budget that runs out during the λN factorisation keeps λ2's proof (the child prints it first)."""
+    a = graphs.random_regular_graph(600, 5, 3)
+    ev = _dense_spectrum(a)
+    seen: list[spectrum.Extremes] = []
+    final = spectrum.prove_extremes(a, ev[1], ev[-1], on_lower=seen.append)
+    assert len(seen) == 1 and seen[0].lo == final.lo and seen[0].hi >= final.hi >= ev[-1]
+    assert "Gershgorin" in seen[0].detail and "positive definite" in final.detail
+    out = "noise\n" + __import__("json").dumps({"lo": 0.5, "hi": 2.0, "detail": "x"}) + "\n{broken"
+    assert spectrum._last_result(out) == {"lo": 0.5, "hi": 2.0, "detail": "x"}

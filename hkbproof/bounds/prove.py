@@ -46,6 +46,7 @@ NODEWISE = "node-wise small gain"
 # above this the node-wise and network proofs are refused at once: their searches and interval
 # re-checks run node by node (0.24 s of CPU per node measured at 300 nodes: 40 min for 10^4)
 PROVE_MAX_NODES = 2000
+COMMON_FIRST_ABOVE = 200  # nodes: above this the common ellipse (fsc) is tried before the node-wise sets
 NETWORK = "network function with node sets"
 
 THEOREM_NODEWISE = (
@@ -325,7 +326,11 @@ def prove_bounds(network: Network, *, contain_x0: bool = True,
         return _network(net, x0)
 
     steps = {NODEWISE: _nodewise, NETWORK: linear, ENERGY: lambda net, x0: _energy(net, strip, x0), COMMON: _common}
-    for method in (m for m in (NODEWISE, NETWORK, ENERGY, COMMON) if m in methods):
+    # the common ellipse costs one check at any size; the node-wise sets are tighter (each node's uses the
+    # coupling's help) but cost 0.25 s per node: first on small networks, after the common set on large ones
+    small = (NODEWISE, NETWORK, ENERGY, COMMON)
+    order = (COMMON, *small[:3]) if network.N > COMMON_FIRST_ABOVE else small
+    for method in (m for m in order if m in methods):
         res = steps[method](network, contain_x0)
         if isinstance(res, ProvenBounds):
             return _with_strip(dataclasses.replace(res, history=res.history or history), strip, network, attempts)

@@ -14,6 +14,10 @@ from hkbproof.report.document import Block, Bullets, Document, Figure, Heading, 
 from hkbproof.report.relphase import FIGURE_PEOPLE_UP_TO, relative_phase_blocks, relative_phase_figure
 from hkbproof.simulation.experiment import RecordResult, SimulationResult
 from hkbproof.simulation.metrics import SyncMetrics
+from hkbproof.simulation.relphase import PAIRS_UP_TO
+
+NODE_ROWS = 45  # rows of the per-node table
+DYADIC_TABLE_UP_TO = 12  # nodes: the dyadic matrix as a table (N - 1 columns)
 
 CENTRED = {"mean": "mean-removed", "linear": "linear-trend-removed (--center linear)",
            "none": "uncentred (--center none, as multiSyncPy)"}
@@ -77,15 +81,24 @@ def metrics_blocks(m: SyncMetrics, names: tuple[str, ...], discard: float, level
     rows = tuple(
         (names[k], f"{m.rho_k[k]:.3f}") + ((f"{m.rho_E_k[k]:.3f}",) if m.rho_E_k is not None else ())
         + ((f"{p_k[k]:.3g}", "yes" if p_k[k] <= level else "no") if p_k is not None else ())
-        for k in range(m.rho_k.size)
+        for k in range(min(m.rho_k.size, NODE_ROWS))
     )
     low = int(np.argmin(m.rho_k))
-    blocks += [Table(header, rows, caption="Degree of synchronization of each node, eq. (r1)"),
-               Paragraph(f"Lowest $\\rho_k$: {names[low]} ({m.rho_k[low]:.3f}).")]
     n = m.rho_k.size
-    dy_rows = tuple((names[i], *("–" if j <= i else f"{m.rho_dyadic[i, j]:.2f}" for j in range(1, n)))
-                    for i in range(n - 1))
-    blocks.append(Table(("", *names[1:]), dy_rows, caption="Dyadic synchronization $\\rho_{d_{k,k'}}$, eq. (r4)"))
+    more = f"; the first {NODE_ROWS} of {n} nodes (every node in the JSON)" if n > NODE_ROWS else ""
+    blocks += [Table(header, rows, caption="Degree of synchronization of each node, eq. (r1)" + more),
+               Paragraph(f"Lowest $\\rho_k$: {names[low]} ({m.rho_k[low]:.3f}).")]
+    if n <= DYADIC_TABLE_UP_TO:
+        dy_rows = tuple((names[i], *("–" if j <= i else f"{m.rho_dyadic[i, j]:.2f}" for j in range(1, n)))
+                        for i in range(n - 1))
+        blocks.append(Table(("", *names[1:]), dy_rows,
+                            caption="Dyadic synchronization $\\rho_{d_{k,k'}}$, eq. (r4)"))
+    else:
+        pairs = m.rho_dyadic[np.triu_indices(n, 1)]
+        blocks.append(Paragraph(f"Dyadic synchronization $\\rho_{{d_{{k,k'}}}}$, eq. (r4), over the {pairs.size} "
+                                f"pairs: mean {pairs.mean():.3f}, from {pairs.min():.3f} to {pairs.max():.3f} (a "
+                                f"table of {n} nodes would not be read; the JSON has the matrix up to "
+                                f"{PAIRS_UP_TO} people)."))
     if m.relative is not None:
         blocks += relative_phase_blocks(m.relative, names, figs.get("relative_phase"))
     return blocks

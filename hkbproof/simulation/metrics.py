@@ -284,6 +284,12 @@ class SyncMetrics:
         return float(self.rho_g_t.std())
 
     @property
+    def rho_dyadic_mean(self) -> float | None:
+        """The mean of rho_d over the N (N - 1) / 2 pairs (None for one person)."""
+        n = self.rho_k.size
+        return None if n < 2 else float(self.rho_dyadic[np.triu_indices(n, 1)].mean())
+
+    @property
     def rho_E(self) -> float | None:
         return None if self.rho_E_k is None else float(self.rho_E_k.mean())
 
@@ -295,7 +301,9 @@ class SyncMetrics:
             "rho_g_chance": self.rho_g_chance,
             "rho_g_chance_p95": self.rho_g_chance_p95,
             "rho_g_independent": self.rho_g_independent,
-            "rho_dyadic": self.rho_dyadic.tolist(),
+            # the N x N matrix up to PAIRS_UP_TO people (10^8 numbers at 10^4 nodes took 22 GB as JSON)
+            "rho_dyadic": self.rho_dyadic.tolist() if self.rho_k.size <= PAIRS_UP_TO else None,
+            "rho_dyadic_mean": self.rho_dyadic_mean,
             "rho_E": self.rho_E,
             "rho_E_k": None if self.rho_E_k is None else self.rho_E_k.tolist(),
             "phase": self.phase_source,

@@ -31,6 +31,8 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
@@ -85,8 +87,11 @@ def _upper_end(tau: float, residual: float, n_min: float) -> float:
     return float((arb(tau) + arb(residual) / arb(n_min)).upper())
 
 
-def prove_extremes(adjacency: sp.csr_array, lam2: float, lamN: float) -> Extremes:
-    """Proven bounds near the estimates lam2, lamN of a connected graph (see the module docstring)."""
+def prove_extremes(adjacency: sp.csr_array, lam2: float, lamN: float,
+                   on_lower: Callable[[Extremes], None] | None = None) -> Extremes:
+    """Proven bounds near the estimates lam2, lamN of a connected graph (see the module docstring).
+    `on_lower` receives the bounds once lambda_2's is settled (with Gershgorin's lambda_N), before the
+    factorisation for lambda_N: a budget that runs out there keeps them."""
     a = sp.csr_array(adjacency, dtype=float)
     counts = graphs.neighbour_counts(a).astype(float)
     n, n_min = a.shape[0], float(counts.min())
@@ -108,6 +113,8 @@ def prove_extremes(adjacency: sp.csr_array, lam2: float, lamN: float) -> Extreme
         notes.append(f"σ = {sigma:.6g}: {inertia.negative} negative pivots")
     hi = gershgorin_upper(a, counts)
     how = f"λN ≤ {hi:.10g} (Gershgorin)"
+    if on_lower is not None:
+        on_lower(Extremes(lo=lo, hi=hi, detail="; ".join([*notes[-1:], how])))
     if hi > lamN * (1.0 + MARGINS[0]):
         for margin in MARGINS[:2]:
             tau = lamN * (1.0 + margin)
@@ -145,11 +152,26 @@ def _worker(path: str, lam2: float, lamN: float, memory: int) -> dict[str, objec
         resource.setrlimit(resource.RLIMIT_AS, (current + memory, current + memory))
     except (ImportError, OSError, ValueError):
         pass  # no cap where the platform has none: the time budget still holds
+    def partial(found: Extremes) -> None:
+        print(json.dumps(dataclasses.asdict(found)), flush=True)
+
     try:
-        found = prove_extremes(sp.csr_array(sp.load_npz(path)), lam2, lamN)
+        found = prove_extremes(sp.csr_array(sp.load_npz(path)), lam2, lamN, on_lower=partial)
     except MemoryError:
         return {"failure": "memory"}
     return dataclasses.asdict(found)
+
+
+def _last_result(out: str) -> dict[str, Any] | None:
+    """The last complete JSON line the child printed (None if none)."""
+    for line in reversed(out.strip().splitlines()):
+        try:
+            found = json.loads(line)
+        except json.JSONDecodeError:
+            continue
+        if isinstance(found, dict):
+            return found
+    return None
 
 
 def prove_in_budget(adjacency: sp.csr_array, lam2: float, lamN: float, *, seconds: float | None = None,
@@ -177,14 +199,15 @@ def prove_in_budget(adjacency: sp.csr_array, lam2: float, lamN: float, *, second
                 waited = time.monotonic() - start
                 if waited >= seconds:
                     proc.kill()
-                    proc.communicate()
-                    return (f"the LDLᵀ proof did not finish within {seconds:g} s (the factor fills in: "
-                            "a well-connected graph)")
+                    out, err = proc.communicate()
+                    late = f"did not finish within {seconds:g} s (the factor fills in: a well-connected graph)"
+                    kept = _last_result(out)
+                    if kept is not None and "failure" not in kept and kept.get("lo") is not None:
+                        return Extremes(lo=kept["lo"], hi=kept["hi"],
+                                        detail=f"{kept['detail']}; the LDLᵀ of τD − L {late}")
+                    return f"the LDLᵀ proof {late}"
                 progress.step("spectrum of L_N: verified LDLᵀ", int(waited), int(seconds), detail="seconds")
-    try:
-        found = json.loads(out.strip().splitlines()[-1]) if out.strip() else {"failure": "memory"}
-    except json.JSONDecodeError:
-        found = {"failure": "error"}
+    found = _last_result(out) or {"failure": "memory"}
     if "failure" not in found:
         return Extremes(**found)
     lines = err.strip().splitlines()
