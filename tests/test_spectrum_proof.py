@@ -140,3 +140,6 @@ def test_the_lower_bound_is_reported_before_the_upper_factorisation() -> None:
     assert "Gershgorin" in seen[0].detail and "positive definite" in final.detail
     out = "noise\n" + __import__("json").dumps({"lo": 0.5, "hi": 2.0, "detail": "x"}) + "\n{broken"
     assert spectrum._last_result(out) == {"lo": 0.5, "hi": 2.0, "detail": "x"}
+    failed = out.replace("{broken", '{"failure": "memory"}')
+    assert spectrum._last_result(failed, proven=True) == {"lo": 0.5, "hi": 2.0, "detail": "x"}
+    assert spectrum._last_result('{"failure": "memory"}', proven=True) is None

@@ -12,7 +12,10 @@ it implies, so that no certificate has to read its box off a simulation.
    (THEOREM_NETWORK);
 3. for a coupling of the velocities alone (HKB with a, b <= 0) on a symmetric graph of up to
    six nodes, a network energy whose coupling only dissipates, inside the velocity strip, with
-   a sum-of-squares certificate checked exactly (`bounds.energy`, `verified.sos`; THEOREM_ENERGY).
+   a sum-of-squares certificate checked exactly (`bounds.energy`, `verified.sos`; THEOREM_ENERGY);
+4. for full-state coupling on any graph, one ellipse for every node (`bounds.common`,
+   THEOREM_COMMON): one interval check whatever the size, tried first above COMMON_FIRST_ABOVE
+   nodes and alone above PROVE_MAX_NODES (where 1-2 would take hours).
 
 Beside them, for every coupling that aligns velocities (FSC, HKB with a, b <= 0), the velocity
 strip of `bounds.strip` (THEOREM_STRIP): a proven v_M on any graph, without position bounds.

@@ -93,6 +93,9 @@ def metrics_blocks(m: SyncMetrics, names: tuple[str, ...], discard: float, level
                         for i in range(n - 1))
         blocks.append(Table(("", *names[1:]), dy_rows,
                             caption="Dyadic synchronization $\\rho_{d_{k,k'}}$, eq. (r4)"))
+    elif m.rho_dyadic.size == 0:
+        blocks.append(Paragraph(f"Dyadic synchronization $\\rho_{{d_{{k,k'}}}}$, eq. (r4): not computed for {n} "
+                                f"people (the {n * (n - 1) // 2} pairs would need an {n} x {n} complex matrix)."))
     else:
         pairs = m.rho_dyadic[np.triu_indices(n, 1)]
         blocks.append(Paragraph(f"Dyadic synchronization $\\rho_{{d_{{k,k'}}}}$, eq. (r4), over the {pairs.size} "

@@ -226,6 +226,7 @@ def windowed(theta: np.ndarray, width: int) -> Windows:
                    phi_deg=np.array(phi).reshape(count, n, n) if n <= PAIRS_UP_TO else None)
 
 
+DYADIC_UP_TO = 3000  # people: above, the N x N dyadic matrix is not computed (10^4: 1.6 GB, 7 GB with temporaries)
 INDEPENDENT_MC_UP_TO = 1000  # above: the Rayleigh limit, within 2e-4 of Monte Carlo at N = 1000
 
 
@@ -285,9 +286,10 @@ class SyncMetrics:
 
     @property
     def rho_dyadic_mean(self) -> float | None:
-        """The mean of rho_d over the N (N - 1) / 2 pairs (None for one person)."""
+        """The mean of rho_d over the N (N - 1) / 2 pairs (None for one person, and above
+        DYADIC_UP_TO people, where the matrix is not computed)."""
         n = self.rho_k.size
-        return None if n < 2 else float(self.rho_dyadic[np.triu_indices(n, 1)].mean())
+        return None if n < 2 or self.rho_dyadic.size == 0 else float(self.rho_dyadic[np.triu_indices(n, 1)].mean())
 
     @property
     def rho_E(self) -> float | None:
@@ -344,7 +346,8 @@ def sync_metrics(
         chance = (float(tests[0].rho_g.mean()), float(np.quantile(tests[0].rho_g, 0.95)))  # = rho_g_chance
     rho_e = None if theta_zeta is None else rho_entrainment(theta, np.asarray(theta_zeta)[discard:])
     sliding = rho_g_windowed(theta, window) if window else None
-    return SyncMetrics(rho_k=rho_k(theta), rho_g_t=rho_g(theta), rho_dyadic=rho_dyadic(theta),
+    dyadic = rho_dyadic(theta) if theta.shape[1] <= DYADIC_UP_TO else np.empty((0, 0))
+    return SyncMetrics(rho_k=rho_k(theta), rho_g_t=rho_g(theta), rho_dyadic=dyadic,
                        rho_E_k=rho_e, rho_g_chance=chance[0], rho_g_chance_p95=chance[1],
                        rho_g_independent=rho_g_independent(theta.shape[1]), phase_source=phase_source,
                        center=center, relative=relative_phases(theta),

@@ -84,7 +84,7 @@ class RelativePhases:
 
     def pairs(self, names: tuple[str, ...]) -> list[dict[str, Any]]:
         """Every pair i < j, named as the file names the people: phibar_ij is theta_i - theta_j."""
-        n = len(names)
+        n = len(names) if self.pair_r.size else 0  # not computed above PAIRS_UP_TO people
         return [{"a": names[i], "b": names[j],
                  **self._entry(self.pair_mean_deg[i, j], self.pair_r[i, j],
                                None if self.pair_histogram is None else self.pair_histogram[i, j])}
@@ -107,7 +107,9 @@ def relative_phases(theta: np.ndarray) -> RelativePhases:
     """The relative phases of phases theta (M, N) in (-pi, pi]."""
     z = np.exp(1j * theta)
     m, n = theta.shape
-    pair = (z.T @ z.conj()) / m  # <e^{j (theta_i - theta_j)}>
+    # <e^{j (theta_i - theta_j)}>, only where the pairs are reported: at 10^4 people the N x N complex
+    # matrix alone is 1.6 GB, at 10^5 160 GB
+    pair = (z.T @ z.conj()) / m if n <= PAIRS_UP_TO else np.empty((0, 0), dtype=complex)
     hist = None
     if n <= PAIR_HISTOGRAMS_UP_TO:
         hist = np.zeros((n, n, EDGES_DEG.size - 1))

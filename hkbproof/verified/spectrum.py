@@ -152,6 +152,7 @@ def _worker(path: str, lam2: float, lamN: float, memory: int) -> dict[str, objec
         resource.setrlimit(resource.RLIMIT_AS, (current + memory, current + memory))
     except (ImportError, OSError, ValueError):
         pass  # no cap where the platform has none: the time budget still holds
+
     def partial(found: Extremes) -> None:
         print(json.dumps(dataclasses.asdict(found)), flush=True)
 
@@ -162,14 +163,15 @@ def _worker(path: str, lam2: float, lamN: float, memory: int) -> dict[str, objec
     return dataclasses.asdict(found)
 
 
-def _last_result(out: str) -> dict[str, Any] | None:
-    """The last complete JSON line the child printed (None if none)."""
+def _last_result(out: str, *, proven: bool = False) -> dict[str, Any] | None:
+    """The last complete JSON line the child printed (None if none); with `proven`, the last one
+    that holds a proven lambda_2."""
     for line in reversed(out.strip().splitlines()):
         try:
             found = json.loads(line)
         except json.JSONDecodeError:
             continue
-        if isinstance(found, dict):
+        if isinstance(found, dict) and (not proven or ("failure" not in found and found.get("lo") is not None)):
             return found
     return None
 
@@ -201,8 +203,8 @@ def prove_in_budget(adjacency: sp.csr_array, lam2: float, lamN: float, *, second
                     proc.kill()
                     out, err = proc.communicate()
                     late = f"did not finish within {seconds:g} s (the factor fills in: a well-connected graph)"
-                    kept = _last_result(out)
-                    if kept is not None and "failure" not in kept and kept.get("lo") is not None:
+                    kept = _last_result(out, proven=True)
+                    if kept is not None:
                         return Extremes(lo=kept["lo"], hi=kept["hi"],
                                         detail=f"{kept['detail']}; the LDLᵀ of τD − L {late}")
                     return f"the LDLᵀ proof {late}"
@@ -210,6 +212,9 @@ def prove_in_budget(adjacency: sp.csr_array, lam2: float, lamN: float, *, second
     found = _last_result(out) or {"failure": "memory"}
     if "failure" not in found:
         return Extremes(**found)
+    kept = _last_result(out, proven=True)  # lambda_2's bound, printed before the lambda_N factorisation failed
+    if kept is not None:
+        return Extremes(lo=kept["lo"], hi=kept["hi"], detail=f"{kept['detail']}; the LDLᵀ of τD − L failed")
     lines = err.strip().splitlines()
     if found["failure"] == "memory" or "MemoryError" in err or "bad_alloc" in err or proc.returncode < 0:
         return f"the LDLᵀ factor does not fit in the memory budget ({gib:.3g} GiB; a well-connected graph fills it in)"
