@@ -184,3 +184,24 @@ def test_p_values_are_calibrated_on_uncoupled_groups():
         m = sync_metrics(x, n_surrogates=39, seed=seed)
         small += m.rho_g_p_value < 0.05
     assert small <= 2, small
+
+
+def test_large_groups_skip_the_pair_matrices_and_say_so() -> None:
+    """The N x N matrices are computed only up to the sizes that report them (rho_d up to
+    DYADIC_UP_TO people, pair phases up to PAIRS_UP_TO): at 10^4 people they cost 7 GB, at 10^5 160 GB."""
+    from hkbproof.simulation.metrics import DYADIC_UP_TO
+    from hkbproof.simulation.relphase import PAIRS_UP_TO
+
+    t = np.linspace(0, 60, 600)
+    rng = np.random.default_rng(0)
+    for n in (PAIRS_UP_TO + 50, DYADIC_UP_TO + 1):
+        x = np.sin(t[:, None] * rng.uniform(0.9, 1.1, n) + rng.uniform(0, 6, n))
+        m = sync_metrics(x)
+        d = m.to_dict()
+        names = tuple(str(k) for k in range(n))
+        assert d["rho_dyadic"] is None and m.relative is not None and m.relative.pairs(names) == []
+        assert m.rho_k.shape == (n,)
+        if n <= DYADIC_UP_TO:
+            assert m.rho_dyadic.shape == (n, n) and 0 < d["rho_dyadic_mean"] < 1
+        else:
+            assert m.rho_dyadic.size == 0 and d["rho_dyadic_mean"] is None
