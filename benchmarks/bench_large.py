@@ -27,15 +27,11 @@ from pathlib import Path
 
 import numpy as np
 import scipy.sparse as sp
+from bench_latency import _command  # the installed console script, as bench_latency runs it
 
 from hkbproof.model import graphs
 
 NODE_PARAMS = {"alpha": 0.46, "beta": 1.16, "omega": 0.5}
-
-
-def _command() -> list[str]:
-    beside = Path(sys.executable).parent / "hkbproof"
-    return [str(beside)] if beside.exists() else [sys.executable, "-m", "hkbproof.cli"]
 
 
 _WRAPPER = ("import resource, subprocess, sys; p = subprocess.run(sys.argv[1:]); "

@@ -32,7 +32,8 @@ import dataclasses
 import numpy as np
 import scipy.sparse as sp
 
-UNIT_ROUNDOFF = 2.0**-53
+from hkbproof.verified.intervals import UNIT_ROUNDOFF
+
 _SUBNORMAL = 2.0**-1074  # the spacing of the subnormal floats: an underflowing product errs by at most this
 
 

@@ -41,6 +41,7 @@ from flint import arb
 from hkbproof import progress
 from hkbproof.model import graphs
 from hkbproof.verified.inertia import gamma, ldl_inertia
+from hkbproof.verified.intervals import UNIT_ROUNDOFF
 
 MARGINS = (1e-3, 1e-2, 0.1, 0.5)  # relative distances inside the estimate at which a bound is tried
 SECONDS = 60.0  # time budget of one proof (both ends): a factor that takes longer is an expander's
@@ -58,12 +59,16 @@ class Extremes:
     detail: str
 
 
+def _weighted_degrees(adjacency: sp.csr_array) -> tuple[np.ndarray, int]:
+    """The float row sums w_i of the weights and the largest number of terms in one of them."""
+    return np.asarray(adjacency.sum(axis=1)).ravel(), int(np.diff(adjacency.indptr).max(initial=0))
+
+
 def _pencil(adjacency: sp.csr_array, counts: np.ndarray, shift: float, sign: float) -> tuple[sp.csc_array, np.ndarray]:
     """sign * (L - shift D) as a float matrix whose off-diagonal entries are exact, and the proven
     bound on the rounding of its diagonal (fl(w_i) errs by gamma_{k-1} w_i, the product and the
     difference by u each: 2 gamma_{k+3} (w_i + |shift| N_i) covers them)."""
-    w = np.asarray(adjacency.sum(axis=1)).ravel()
-    k = int(np.diff(adjacency.indptr).max(initial=0))
+    w, k = _weighted_degrees(adjacency)
     diag = sign * (w - shift * counts)
     error = np.nextafter(2.0 * gamma(k + 3) * (w + abs(shift) * counts), np.inf)
     matrix = sp.csc_array(sp.diags_array(diag) - sign * adjacency)
@@ -72,10 +77,9 @@ def _pencil(adjacency: sp.csr_array, counts: np.ndarray, shift: float, sign: flo
 
 def gershgorin_upper(adjacency: sp.csr_array, counts: np.ndarray) -> float:
     """max_i 2 w_i / N_i, rounded up: every eigenvalue of L_N lies in a Gershgorin disc of its rows."""
-    w = np.asarray(adjacency.sum(axis=1)).ravel()
-    k = int(np.diff(adjacency.indptr).max(initial=0))
+    w, k = _weighted_degrees(adjacency)
     w_up = w * (1.0 + 2.0 * gamma(k + 1))
-    return float(np.nextafter(np.max(2.0 * w_up / counts) * (1.0 + 4.0 * 2.0**-53), np.inf))
+    return float(np.nextafter(np.max(2.0 * w_up / counts) * (1.0 + 4.0 * UNIT_ROUNDOFF), np.inf))
 
 
 def _lower_end(sigma: float, residual: float, n_min: float) -> float:
