@@ -80,40 +80,42 @@ def test_auto_skips_the_proof_on_large_networks(monkeypatch) -> None:
 def test_proven_bounds_are_refused_beyond_the_node_limit(monkeypatch) -> None:
     from hkbproof.bounds import prove
     from hkbproof.errors import InputError
-    from hkbproof.model.couplings import PartialState
+    from hkbproof.model.couplings import HKBCoupling
 
     monkeypatch.setattr(prove, "PROVE_MAX_NODES", 4)
-    psc = load_network("paper-5").replace(coupling=PartialState(c1=1.0, c2=1.0))
+    hkb = load_network("paper-5").replace(coupling=HKBCoupling(a=-1.0, b=-1.0, c=1.0))
     with pytest.raises(InputError, match="attempted up to 4 nodes, this network has 5"):
-        boxes.choose_box(psc, "proven", None)
+        boxes.choose_box(hkb, "proven", None)
 
 
 def test_a_graph_too_large_for_the_proof_is_refused_at_once() -> None:
     """`bounds` on 10^4 nodes (the issue: 15 minutes of CPU without an answer) returns at once.  Under
-    partial-state coupling no common ellipse applies: the node-wise and network proofs say why they
-    were not attempted.  (Full-state coupling is proven there by one ellipse, and the velocity strip on
-    any graph: tests/test_bounds_common.py.)"""
+    HKB coupling no set shared by the nodes applies: the node-wise and network proofs say why they
+    were not attempted, the shared sets why they do not apply.  (Full-state coupling is proven there by
+    one ellipse, partial-state coupling by one parallelogram: tests/test_bounds_common.py,
+    tests/test_bounds_parallelogram.py.)"""
     import time
 
     import numpy as np
 
     from hkbproof.bounds.prove import prove_bounds
     from hkbproof.model import graphs
-    from hkbproof.model.couplings import PartialState
+    from hkbproof.model.couplings import HKBCoupling
     from hkbproof.model.network import Network
 
     n = 10_000
     rng = np.random.default_rng(0)
     net = Network(adjacency=graphs.random_sparse_graph(n, 10, seed=0), alpha=np.full(n, 0.46), beta=np.full(n, 1.16),
                   gamma=rng.uniform(0.4, 0.7, n), omega=rng.uniform(0.4, 0.6, n), x0=rng.uniform(-1, 1, (n, 2)),
-                  coupling=PartialState(c1=0.1, c2=0.1))
+                  coupling=HKBCoupling(a=-1.0, b=-1.0, c=0.1))
     start = time.process_time()
     proof = prove_bounds(net)
     assert time.process_time() - start < 30  # seconds, not the node-by-node hour
-    assert not proof.proven  # (the velocity strip needs psi_2 = kappa D2: not this coupling's)
+    assert not proof.proven and proof.strip is not None  # the velocities alone: the strip
     assert "not attempted for N = 10000 > 2000 nodes" in proof.reason and "full-state coupling" in proof.reason
     assert [m for m, _ in proof.attempts] == ["node-wise small gain", "network function with node sets",
-                                              "one ellipse for every node (diffusive full-state coupling)"]
+                                              "one ellipse for every node (diffusive full-state coupling)",
+                                              "one parallelogram for every node (partial-state coupling)"]
 
 
 def test_proven_bounds_that_cannot_be_proven_exit_1_with_one_line(run_cli) -> None:

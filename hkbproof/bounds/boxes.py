@@ -82,13 +82,15 @@ def choose_box(network: Network | None, mode: BoxMode, run: Trajectory | None) -
     if network is None:
         raise ValueError("choose_box: only a given box needs no network")
     failed = None
-    from hkbproof.bounds import common
+    from hkbproof.bounds import common, parallelogram
     from hkbproof.bounds.prove import PROVE_MAX_NODES
 
-    if mode == "proven" and network.N > PROVE_MAX_NODES and not common.applies(network):
+    shared = common.applies(network) or parallelogram.applies(network) is None
+    if mode == "proven" and network.N > PROVE_MAX_NODES and not shared:
         raise InputError(f"bounds proven: the proof runs node by node (about 0.25 s of CPU per node) and is "
                          f"attempted up to {PROVE_MAX_NODES} nodes, this network has {network.N} (beyond that only "
-                         "full-state coupling has a proof, one ellipse for every node); give --bounds P,V")
+                         "full-state coupling and partial-state coupling with c1, c2 > 0 have a proof, one set for "
+                         "every node); give --bounds P,V")
     if mode == "proven" or (mode == "auto" and network.N <= AUTO_PROVE_MAX_NODES):
         from hkbproof.bounds.prove import prove_bounds
 

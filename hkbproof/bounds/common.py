@@ -95,7 +95,8 @@ def check_common(network: Network, ell: Ellipse) -> NodeCheck:
 def prove_common(network: Network, contain_x0: bool = True) -> tuple[Ellipse, NodeCheck] | str:
     """The common ellipse, re-checked, or the reason there is none."""
     if not applies(network):
-        return "needs full-state coupling (Gamma = c I): a partial or HKB coupling can push a node out of a common set"
+        return ("needs full-state coupling (Gamma = c I): a partial or HKB coupling can push a node out of a common "
+                "ellipse")
     corners = _corners(network)
     found = best_set(network, corners[0], None, None, start_shapes(corners[0]), (1.0, 1.0), 80)
     if found is None:

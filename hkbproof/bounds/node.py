@@ -55,13 +55,20 @@ def own_rate(q: Sequence[Any], nd: NodeData | Sequence[Any], x1: Any, x2: Any,
     `nd` is NodeData or the tuple (alpha, beta, gamma, omega^2, own11, own12, own21, own22)."""
     if isinstance(nd, NodeData):
         nd = (nd.alpha, nd.beta, nd.gamma, nd.omega**2, *nd.own.ravel())
-    alpha, beta, gamma, om2, o11, o12, o21, o22 = nd
+    o11, o12, o21, o22 = nd[4:]
     q11, q12, q22 = q
     g1 = 2 * (q11 * x1 + q12 * x2)
     g2 = 2 * (q12 * x1 + q22 * x2)
     f1 = x2 - (o11 * x1 + o12 * x2)
-    f2 = -(alpha * sq(x1) + beta * sq(x2) - gamma) * x2 - om2 * x1 - (o21 * x1 + o22 * x2)
+    f2 = acceleration(nd, x1, x2, sq) - (o21 * x1 + o22 * x2)
     return g1 * f1 + g2 * f2, g1, g2
+
+
+def acceleration(nd: Sequence[Any], x1: Any, x2: Any, sq: Callable[[Any], Any]) -> Any:
+    """x2' of the uncoupled node, eq. hkbInternalDynamics: -(alpha x1^2 + beta x2^2 - gamma) x2 - omega^2 x1
+    (nd = (alpha, beta, gamma, omega^2, ...); generic arithmetic, as `own_rate`)."""
+    alpha, beta, gamma, om2 = nd[:4]
+    return -(alpha * sq(x1) + beta * sq(x2) - gamma) * x2 - om2 * x1
 
 
 def field_rate_gradient(q: Sequence[Any], nd: Sequence[Any], x1: Any, x2: Any,
@@ -74,7 +81,7 @@ def field_rate_gradient(q: Sequence[Any], nd: Sequence[Any], x1: Any, x2: Any,
     g1 = 2 * (q11 * x1 + q12 * x2)
     g2 = 2 * (q12 * x1 + q22 * x2)
     damp = alpha * sq(x1) + beta * sq(x2) - gamma
-    f2 = -damp * x2 - om2 * x1
+    f2 = acceleration(nd, x1, x2, sq)
     j21 = -2 * alpha * x1 * x2 - om2
     j22 = -(damp + 2 * beta * sq(x2))
     d1 = 2 * (q11 * x2 + q12 * f2) + j21 * g2

@@ -15,7 +15,10 @@ it implies, so that no certificate has to read its box off a simulation.
    a sum-of-squares certificate checked exactly (`bounds.energy`, `verified.sos`; THEOREM_ENERGY);
 4. for full-state coupling on any graph, one ellipse for every node (`bounds.common`,
    THEOREM_COMMON): one interval check whatever the size, tried first above COMMON_FIRST_ABOVE
-   nodes and alone above PROVE_MAX_NODES (where 1-2 would take hours).
+   nodes and alone above PROVE_MAX_NODES (where 1-2 would take hours);
+5. for partial-state coupling (c1, c2 > 0) on any graph, one parallelogram for every node
+   (`bounds.parallelogram`, THEOREM_PARALLELOGRAM): looser than 1 where 1 closes, but it holds
+   at every strength on the coupling's ray, so the strong couplings where 1 fails keep a proof.
 
 Beside them, for every coupling that aligns velocities (FSC, HKB with a, b <= 0), the velocity
 strip of `bounds.strip` (THEOREM_STRIP): a proven v_M on any graph, without position bounds.
@@ -39,6 +42,8 @@ from hkbproof.bounds.common import contains_all, prove_common
 from hkbproof.bounds.energy_set import METHOD as ENERGY
 from hkbproof.bounds.energy_set import EnergyCertificate, EnergySet
 from hkbproof.bounds.node import search_nodewise
+from hkbproof.bounds.parallelogram import METHOD as PARALLELOGRAM
+from hkbproof.bounds.parallelogram import Parallelogram, prove_parallelogram
 from hkbproof.bounds.sets import Ellipse, NetworkCertificate, NetworkQuadratic, is_hkb, node_data
 from hkbproof.bounds.strip import VelocityStrip, prove_strip
 from hkbproof.model.couplings import Coupling
@@ -113,7 +118,7 @@ class ProvenBounds:
     box: Box | None
     reason: str | None
     nodes: tuple[NodeBound, ...]
-    network_set: NetworkQuadratic | EnergySet | None = None
+    network_set: NetworkQuadratic | EnergySet | Parallelogram | None = None
     certificate: NetworkCertificate | EnergyCertificate | None = None
     checks: tuple[tuple[str, bool, str], ...] = ()
     history: tuple[tuple[float, float], ...] = ()
@@ -260,6 +265,23 @@ def _common(network: Network, contain_x0: bool) -> ProvenBounds | Failure:
                         checks=rows, contains_x0=contains_all(ell, np.asarray(network.x0, dtype=float)))
 
 
+def _parallelogram(network: Network, contain_x0: bool) -> ProvenBounds | Failure:
+    found = prove_parallelogram(network, contain_x0)
+    if isinstance(found, str):
+        return Failure(method=PARALLELOGRAM, reason=found)
+    pi, detail, cells = found
+    p, v = pi.node_box()
+    box = Box(x1_max=p, x2_max=v)
+    nodes = tuple(NodeBound(id=i, set=None, box=box, input_bound=None, check=None) for i in network.node_ids)
+    rows = ((f"one parallelogram {pi.formula()} <= 1 for all {network.N} nodes: the own field points into it on "
+             "its faces z = c1 x1 + c2 x2 = ±Z", True, f"{detail} ({cells} cells)"),
+            ("the coupling cannot push a node out (diffusive in z, absent from x1': THEOREM_PARALLELOGRAM)", True,
+             network.coupling.describe()))
+    return ProvenBounds(proven=True, method=PARALLELOGRAM, coupling=network.coupling, box=box, reason=None,
+                        nodes=nodes, network_set=pi, checks=rows,
+                        contains_x0=pi.contains_exactly(np.asarray(network.x0, dtype=float)))
+
+
 def _network(network: Network, contain_x0: bool) -> ProvenBounds | Failure:
     from hkbproof.bounds.network import search_network
     from hkbproof.bounds.network_check import check_network, passed
@@ -308,7 +330,7 @@ def _energy(network: Network, strip: VelocityStrip | None, contain_x0: bool) -> 
 
 
 def prove_bounds(network: Network, *, contain_x0: bool = True,
-                 methods: tuple[str, ...] = (NODEWISE, NETWORK, ENERGY, COMMON)) -> ProvenBounds:
+                 methods: tuple[str, ...] = (NODEWISE, NETWORK, ENERGY, COMMON, PARALLELOGRAM)) -> ProvenBounds:
     """A proven forward-invariant set for `network` under `network.coupling` (and its
     entrainment, as a bounded input), containing network.x0 when `contain_x0`, and its box;
     or proven=False with the reason of every method tried.  Pure: no simulation, no I/O."""
@@ -317,7 +339,7 @@ def prove_bounds(network: Network, *, contain_x0: bool = True,
     found_strip = prove_strip(network, contain_x0=contain_x0)
     strip = None if isinstance(found_strip, str) else found_strip
     if network.N > PROVE_MAX_NODES:
-        methods = tuple(m for m in methods if m == COMMON)
+        methods = tuple(m for m in methods if m in (COMMON, PARALLELOGRAM))
         attempts = [(m, f"not attempted for N = {network.N} > {PROVE_MAX_NODES} nodes (the search and its interval "
                         "re-check run node by node, about 0.25 s of CPU per node)") for m in (NODEWISE, NETWORK)]
 
@@ -328,11 +350,13 @@ def prove_bounds(network: Network, *, contain_x0: bool = True,
                            if is_hkb(net) else "nothing to gain without coupling")
         return _network(net, x0)
 
-    steps = {NODEWISE: _nodewise, NETWORK: linear, ENERGY: lambda net, x0: _energy(net, strip, x0), COMMON: _common}
-    # the common ellipse costs one check at any size; the node-wise sets are tighter (each node's uses the
-    # coupling's help) but cost 0.25 s per node: first on small networks, after the common set on large ones
-    small = (NODEWISE, NETWORK, ENERGY, COMMON)
-    order = (COMMON, *small[:3]) if network.N > COMMON_FIRST_ABOVE else small
+    steps = {NODEWISE: _nodewise, NETWORK: linear, ENERGY: lambda net, x0: _energy(net, strip, x0), COMMON: _common,
+             PARALLELOGRAM: _parallelogram}
+    # one set for every node (ellipse, parallelogram) costs one check at any size; the node-wise sets are
+    # tighter (each node's uses the coupling's help) but cost 0.25 s per node: first on small networks, after
+    # the shared sets on large ones
+    small = (NODEWISE, NETWORK, ENERGY, COMMON, PARALLELOGRAM)
+    order = (COMMON, PARALLELOGRAM, *small[:3]) if network.N > COMMON_FIRST_ABOVE else small
     for method in (m for m in order if m in methods):
         res = steps[method](network, contain_x0)
         if isinstance(res, ProvenBounds):

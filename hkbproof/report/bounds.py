@@ -12,6 +12,8 @@ import numpy as np
 from hkbproof.bounds.common import METHOD as COMMON
 from hkbproof.bounds.common import THEOREM_COMMON
 from hkbproof.bounds.energy_set import THEOREM_ENERGY, EnergyCertificate, EnergySet
+from hkbproof.bounds.parallelogram import METHOD as PARALLELOGRAM
+from hkbproof.bounds.parallelogram import THEOREM_PARALLELOGRAM, Parallelogram
 from hkbproof.bounds.prove import ENERGY, NETWORK, THEOREM_NETWORK, THEOREM_NODEWISE, ProvenBounds
 from hkbproof.bounds.sets import NetworkCertificate, NetworkQuadratic
 from hkbproof.bounds.strip import THEOREM_STRIP
@@ -73,6 +75,11 @@ def _why_loose(study: BoundsStudy) -> str:
                 "the level set reaches far in one node's position: its quartic weight $\\lambda \\alpha_i / 4$ is "
                 "small, and the energy has one free parameter ($\\lambda$; the cancellation of the coupling's work "
                 "fixes the rest).")
+    if study.bounds.method == PARALLELOGRAM:
+        return ("The proven box is more than twice the simulated sup. One parallelogram serves every node at every "
+                "strength, so it is sized by the node that needs the largest one (the weakest damping beside the "
+                r"strongest pumping $\gamma_i$), and its velocity extent $(Z + c_1 X)/c_2$ is reached only at its "
+                "corners, where no orbit goes; the price of holding along the whole ray.")
     if study.bounds.method == NETWORK:
         return ("The proven box is more than twice the simulated sup. A sum-type set $V \\le R$ contains states in "
                 "which one node carries the whole level; the node sets inside it remove most of that, but their "
@@ -95,13 +102,14 @@ def _nodes(study: BoundsStudy) -> list[Block]:
     if not b.proven:
         return []
     sims = study.node_simulated()
-    if b.method == ENERGY:
+    if b.method in (ENERGY, PARALLELOGRAM):
         table = Table(("node", "box $p_i$, $v_i$", "simulated sup"), tuple(
             (str(nb.id), _pair(None if nb.box is None else nb.box.pair), "–" if sims is None else _pair(sims[k]))
-            for k, nb in enumerate(b.nodes)), caption="Each node's box on the network set: $|p_i|$ by a quartic bound "
-                                                      "from $V \\le R$ in arb (the largest tightened by a second SOS "
-                                                      "program), $|v_i|$ by the velocity strip")
-        return [Heading("The proven set, node by node"), table, *_energy_paragraph(b)]
+            for k, nb in enumerate(b.nodes[:TABLE_NODES])), caption=(
+                "Each node's box on the network set: $|p_i|$ by a quartic bound from $V \\le R$ in arb (the largest "
+                "tightened by a second SOS program), $|v_i|$ by the velocity strip" if b.method == ENERGY else
+                "Each node's box: the bounding box of the parallelogram, rounded up" + _first(len(b.nodes))))
+        return [Heading("The proven set, node by node"), table, *_energy_paragraph(b), *_parallelogram_paragraph(b)]
     rows = []
     for k, nb in enumerate(b.nodes[:TABLE_NODES]):
         s = nb.set
@@ -124,6 +132,17 @@ def _nodes(study: BoundsStudy) -> list[Block]:
             f"node sets $x_i^T P x_i \\le r_i$. Coupling: $\\lambda_2(L_N) \\ge$ {cert.lambda2:.6g}; "
             f"{len(cert.multipliers)} multipliers cover the means."))
     return blocks
+
+
+def _parallelogram_paragraph(b: ProvenBounds) -> list[Block]:
+    pi = b.network_set
+    if not isinstance(pi, Parallelogram):
+        return []
+    return [Paragraph(
+        rf"Network set: every node in $\Pi = \{{|x_1| \le X, |c_1 x_1 + c_2 x_2| \le Z\}}$ with $X$ = {fmt(pi.X, 6)}, "
+        f"$Z$ = {fmt(pi.Z, 6)}, $(c_1, c_2)$ = ({fmt(pi.c1, 6)}, {fmt(pi.c2, 6)}); the same set scaled by $s$ "
+        rf"($Z \to s Z$ with $(c_1, c_2) \to s (c_1, c_2)$) is proven at every strength on the ray: here "
+        f"$Z / c_2$ = {fmt(pi.Z / pi.c2, 6)}. The JSON has the floats exactly.")]
 
 
 def _energy_paragraph(b: ProvenBounds) -> list[Block]:
@@ -160,6 +179,8 @@ def _argument(study: BoundsStudy) -> list[Block]:
             "(see below): the energy bounds the network as a whole.")]
     elif b.method == COMMON:
         blocks.append(Paragraph(THEOREM_COMMON))
+    elif b.method == PARALLELOGRAM:
+        blocks.append(Paragraph(THEOREM_PARALLELOGRAM))
     elif b.proven:
         blocks.append(Paragraph(THEOREM_NODEWISE))
         blocks.append(Paragraph(
@@ -193,6 +214,12 @@ def _checks(study: BoundsStudy) -> list[Block]:
                    "arb; the strip's margins and the position bounds in arb.",
                    "Not part of the proof: the local search that proposed the level, the solver's status and margin, "
                    "and the simulation, which only measures the tightness.")
+    elif b.method == PARALLELOGRAM:
+        bullets = (r"Rigorous: $c_1 X > Z$, and the rate $\dot z$ on the face $z = Z$ over a cover of "
+                   r"$x_1 \in [-X, X]$ whose cells carry the face's $x_2$ range, every operation rounded outward "
+                   "(numpy with one `nextafter` step per operation), for every node and the forcing bound.",
+                   "Not part of the proof: the sampled search for $Z$, and the simulation, which only measures the "
+                   "tightness.")
     else:
         bullets = (
             "Rigorous: every boundary inequality, over the whole level curve (a cover of the angle by intervals; cos, "
@@ -292,7 +319,10 @@ def bounds_figures(study: BoundsStudy) -> dict[str, Callable[[Path], None]]:
                 c = nb.set.boundary(theta)
                 ax.plot(c[:, 0], c[:, 1], "-", color="k", lw=1.8, label="proven set")
             ns = study.bounds.network_set
-            if isinstance(ns, EnergySet):
+            if isinstance(ns, Parallelogram):
+                c = ns.vertices()[[0, 1, 2, 3, 0]]
+                ax.plot(c[:, 0], c[:, 1], "-", color="k", lw=1.8, label="proven set (parallelogram)")
+            elif isinstance(ns, EnergySet):
                 if nb.box is not None:
                     pm, vm = nb.box.pair
                     ax.plot([-pm, pm, pm, -pm, -pm], [-vm, -vm, vm, vm, -vm], "-", color="k", lw=1.4,

@@ -200,7 +200,7 @@ def bounds_case(seed: int) -> Case:
         return float(np.exp(rng.uniform(np.log(lo), np.log(hi))))
 
     coupling: Coupling = (FullState(c=strength(0.02, 1.0)) if kind == "fsc"
-                          else PartialState(c1=strength(0.02, 1.0), c2=strength(0.02, 1.0)) if kind == "psc"
+                          else PartialState(c1=strength(0.02, 20.0), c2=strength(0.02, 20.0)) if kind == "psc"
                           else HKBCoupling(a=-1.0, b=-float(rng.uniform(0.0, 2.0)), c=strength(0.02, 2.0)))
     forcing = (Entrainment(amplitude=float(rng.uniform(0.0, 0.5)), frequency=float(rng.uniform(0.1, 1.5)))
                if rng.random() < 0.3 else None)
