@@ -28,8 +28,9 @@ from typing import Any
 
 import numpy as np
 
+from hkbproof.bounds.boxes import choose_box
 from hkbproof.contraction.analysis import analyse_contraction, is_complete_unweighted
-from hkbproof.errors import InputError
+from hkbproof.errors import BoundsNotProven, InputError
 from hkbproof.ladder.cycles import Node, limit_cycle
 from hkbproof.ladder.msf import MasterStability, master_stability
 from hkbproof.ladder.observed import ETA_LEVEL, NOTIONS, Observed, observed_thresholds
@@ -102,6 +103,14 @@ class Ladder:
         return None if seen is None or not seen.scale or cert is None else cert / seen.scale
 
     @property
+    def proven_reach(self) -> float | None:
+        """The least scale with a proven certificate (QUAD on a proven box) over the observed
+        frequency-locking threshold: where proofs without an assumed box begin."""
+        seen = self.rung("observed: lock")
+        cert = self._least_certified(("QUAD, proven box",))
+        return None if seen is None or not seen.scale or cert is None else cert / seen.scale
+
+    @property
     def own_scale(self) -> float | None:
         """Where the network's own coupling sits on the ray (None when the ray is not its own)."""
         return self.direction.scale if self.network.coupling == self.direction else None
@@ -115,7 +124,7 @@ class Ladder:
         return {"network": self.network.name, "coupling": self.direction.kind, "ray": self.direction.ray(),
                 "own_scale": self.own_scale,
                 "rungs": [r.to_dict() for r in self.rungs], "conservativeness": self.conservativeness,
-                "reach": self.reach,
+                "reach": self.reach, "proven_reach": self.proven_reach,
                 "observed": {"members": self.observed.members, "T": self.observed.T, "dt": self.observed.dt,
                              "seed": self.observed.seed, "first": self.observed.first,
                              "relapses": self.observed.relapses, "diverged_from": self.observed.runs.diverged_from,
@@ -199,7 +208,7 @@ def _quad_rungs(network: Network, direction: Coupling, box: Box, source: str) ->
     detail = f"first certified scale on the box ({source}); certified ranges {th.text()}"
     detail += "" if eps is None else f"; lim η ≤ ε = {eps:.4g} at {probe:.4g}"
     rungs = [Rung(method="QUAD", status=at.status, scale=first, strengths=_strengths(direction, first), notion=ETA,
-                  box=box.to_dict(), detail=detail)]
+                  box=box.to_dict(), detail=detail), _proven_rung(network, direction, max(probe, 1e-3))]
     level = ETA_LEVEL * math.sqrt(network.N * (box.x1_max**2 + box.x2_max**2))
     scales = tuple(float(x) for x in np.geomspace(max(probe, 1e-3), 1e3, EPS_POINTS))
     eps_at = epsilon_at(network.replace(coupling=direction), box=box, split=default_split(network))
@@ -224,6 +233,34 @@ def _quad_rungs(network: Network, direction: Coupling, box: Box, source: str) ->
                              f"({ETA_LEVEL:.0%} of sqrt(N (p_M² + v_M²)))"
                              + ("" if eps is None else f"; ε = {eps:.4g}")))
     return rungs
+
+
+PROVEN_TRIES = 6  # scales tried for a proven box, from QUAD's first certified scale up in steps of PROVEN_STEP
+PROVEN_STEP = 1.25
+
+
+def _proven_rung(network: Network, direction: Coupling, first: float) -> Rung:
+    """QUAD on a proven box (`hkbproof bounds` at that scale, x0 inside): the least of the scales
+    first * PROVEN_STEP^k at which the certificate is proven, the box no longer assumed."""
+    name, why = "QUAD, proven box", []
+    for k in range(PROVEN_TRIES):
+        s = first * PROVEN_STEP**k
+        net = network.replace(coupling=direction.with_scale(s))
+        try:
+            choice = choose_box(net, "proven", None)
+        except (BoundsNotProven, InputError) as exc:
+            why.append(f"s = {s:.4g}: {exc}")
+            continue
+        res = certify_quad(net, box=choice)
+        if res.status == "proven" and res.certificate is not None and choice.proof is not None:
+            return Rung(method=name, status="proven", scale=s, strengths=_strengths(direction, s), notion=ETA,
+                        box=choice.box.to_dict(),
+                        detail=f"the box proven at s = {s:.4g} ({choice.proof.method}, x0 inside); "
+                               f"lim η ≤ ε = {res.certificate.epsilon:.4g}; tried from QUAD's first certified scale "
+                               f"{first:.4g} up in steps of {PROVEN_STEP:g}")
+        why.append(f"s = {s:.4g}: {res.reason or res.status}")
+    return Rung(method=name, status="none", scale=None, strengths=None, notion=ETA, box=None,
+                detail=f"no proven certificate at {PROVEN_TRIES} scales from {first:.4g} up; " + "; ".join(why[:2]))
 
 
 def _contraction_rung(network: Network, direction: Coupling, box: Box) -> Rung | None:

@@ -45,7 +45,9 @@ def ladder_blocks(ladder: Ladder, figs: Mapping[str, str]) -> list[Block]:
                  f"least certified scale with $\\varepsilon$ at most {ETA_LEVEL:.0%} of the box's largest state norm, "
                  f"over the observed $\\eta$ threshold: **{_ratio(ladder.conservativeness)}**",
                  "reach: the least certified scale of any bound over the observed frequency-locking threshold: "
-                 f"**{_ratio(ladder.reach)}** (how far above where the group locks the proofs begin)")),
+                 f"**{_ratio(ladder.reach)}** (how far above where the group locks the proofs begin)",
+                 "proven reach: the same for the least scale proven without an assumed box (QUAD on a box of "
+                 f"`hkbproof bounds`): **{_ratio(ladder.proven_reach)}**")),
     ]
     if (own := ladder.own_scale) is not None:
         below, above = ladder.reached_at(own)

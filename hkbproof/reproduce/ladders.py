@@ -76,7 +76,9 @@ def threshold_ladders(ctx: Context) -> Section:
         rows.append((f"{name}, {coupling.short}", fmt(at, 3), *(_observed(ladder, k) for k in CRITERIA),
                      _s(scale["linear (MSF)"]), _s(scale["phase reduction"]),
                      "none" if first is None else f"{_s(first.scale)} ({first.method}, {first.status})",
-                     _ratio(ladder.conservativeness), _ratio(ladder.reach)))
+                     _ratio(ladder.conservativeness), _ratio(ladder.reach),
+                     "none" if scale["QUAD, proven box"] is None else
+                     f"{_s(scale['QUAD, proven box'])} ({_ratio(ladder.proven_reach)})"))
         stem = f"thresholds_{name}_{coupling.kind}"
         files += ctx.publish(stem, _document(ladder, f"ladder_{name}_{coupling.kind}"), ladder.to_dict(),
                              {f"ladder_{name}_{coupling.kind}": ladder_figures(ladder)["ladder"]})
@@ -89,7 +91,7 @@ def threshold_ladders(ctx: Context) -> Section:
             item=f"thresholds along the {coupling.short} ray on {name} (the paper's s = {at:g}, {where})",
             paper="simulated at s = " + f"{at:g}" + ("; proven from c̄" if coupling.kind == "fsc" else "; not proven"),
             ours=f"observed lock {_s(lock)}, first certified {_s(None if first is None else first.scale)}"
-                 f"{locks}; reach {_ratio(ladder.reach)}",
+                 f"{locks}; reach {_ratio(ladder.reach)}; first proven {_s(scale['QUAD, proven box'])}",
             verdict="beyond the paper"))
     blocks = (
         Paragraph(f"For each of the paper's examples the ray through its coupling is walked with "
@@ -99,9 +101,11 @@ def threshold_ladders(ctx: Context) -> Section:
                   "the paper's). The observed, linear and phase rungs are estimates; the first certified scale is "
                   "QUAD's or contraction's on that box (conditional: the box is given). Conservativeness compares "
                   "the scale at which QUAD's ε falls to the observed η criterion's level with the observed η "
-                  "threshold; reach, the first certified scale with the observed locking threshold."),
+                  "threshold; reach, the first certified scale with the observed locking threshold; first proven, "
+                  "the least scale at which QUAD is proven on a box that `hkbproof bounds` proves there (x0 inside), "
+                  "with its reach."),
         Table(("case", "paper's s", "η (obs.)", "ρ_g ≥ 0.9 (obs.)", "lock (obs.)", "linear", "phase",
-               "first certified", "conservativeness", "reach"), tuple(rows)),
+               "first certified", "conservativeness", "reach", "first proven (reach)"), tuple(rows)),
         Paragraph("Linear 'every s > 0': the master stability function is negative for every positive strength "
                   "(a limit cycle's phase is neutral and the coupling damps the rest), so for identical nodes any "
                   "coupling would synchronize; the observed thresholds come from the nodes' heterogeneity, which "
