@@ -38,6 +38,7 @@ def test_the_strong_psc_examples_of_issue_30_get_a_proven_box_and_a_proven_quad(
     assert res.status == "proven" and res.box_source == "proven"
 
 
+@pytest.mark.slow  # six node-wise searches (15 s)
 def test_along_the_ray_from_1_to_4_every_strength_keeps_a_proof() -> None:
     """The node-wise sets hold at s = 1 and give out above; the parallelogram takes over, and it is
     the same set scaled (the face condition is homogeneous in (c1, c2, Z))."""

@@ -72,10 +72,16 @@ def test_paper5_m_bar_and_epsilon(paper5, paper5_result) -> None:
     assert r.m_bar_paper == pytest.approx(paper.QUAD_EXAMPLE["M_bar"], abs=0.02)
     d = 1.45 * r.lambda2 - 0.58
     # the paper's formula at P = I (eq. enormQuad), and ours with per-node M_i and the N_i weights
-    assert r.epsilon_paper == pytest.approx(math.sqrt(5) * expected / d, rel=1e-5)
+    # (the certificate's rate is within 0.3 % of d: the search over delta stops short of its largest value)
+    assert r.epsilon_paper == pytest.approx(math.sqrt(5) * expected / d, rel=5e-3)
     m = (1 + paper5.alpha * 2.6**2 + paper5.beta * 0.96**2) * 0.96 + paper5.omega**2 * 2.6
     n = paper5.neighbour_counts
-    assert r.epsilon == pytest.approx(math.sqrt(float(np.sum(n * m**2)) / n.min()) / d, rel=1e-4)
+    # P = I is optimal here; the bound in the P-norm takes |g_i1| <= v_M and |g_i2| <= M_i - v_M apart
+    # (sqrt(m1^2 + m2^2) in place of m1 + m2): 621.5 at the largest rate, 741 in the cond-P form
+    parts = np.c_[np.full(paper5.N, 0.96), m - 0.96]
+    assert np.allclose(r.certificate.P, np.eye(2))
+    assert r.epsilon == pytest.approx(math.sqrt(float(np.sum(n * (parts**2).sum(1))) / n.min()) / d, rel=5e-3)
+    assert r.epsilon < 0.9 * math.sqrt(float(np.sum(n * m**2)) / n.min()) / d
     # per-node M_i make ours smaller than the paper's here, so the paper's formula does bound eta
     assert r.epsilon < r.epsilon_paper and r.epsilon_paper_note.startswith("a bound here")
 
@@ -365,8 +371,8 @@ def test_a_run_that_contradicts_the_bound_turns_the_status_to_none(paper5, monke
     runs = ((traj.t, traj.x),)
     honest = certify_quad(net, box=PAPER_BOX, runs=runs)
     assert honest.status == "conditional" and honest.reason is None
-    monkeypatch.setattr(SplitClass, "g_bounds", lambda self, network, box: np.zeros(network.N))
-    monkeypatch.setattr(recheck, "g_bound_balls", lambda split, network, box: [arb(0)] * network.N)
+    monkeypatch.setattr(SplitClass, "g_parts", lambda self, network, box: np.zeros((network.N, 2)))
+    monkeypatch.setattr(recheck, "g_bound_balls", lambda split, network, box: [(arb(0), arb(0))] * network.N)
     broken = certify_quad(net, box=PAPER_BOX, runs=runs)
     assert broken.check.ok and broken.status == "none" and not broken.certified
     assert "contradicts the bound" in broken.reason and "integration" in broken.reason

@@ -192,7 +192,7 @@ def _phase_rung(direction: Coupling, lock: Locking | None, check: KuramotoCheck 
                 strengths=_strengths(direction, lock.scale), notion=LOCKING, box=None, detail=detail)
 
 
-def _quad_rungs(network: Network, direction: Coupling, box: Box, source: str) -> list[Rung]:
+def _quad_rungs(network: Network, direction: Coupling, box: Box, source: str, proven: bool = True) -> list[Rung]:
     """Two rungs: the first certified scale (bounded eta, any eps) and the first at which the
     certified eps is at most ETA_LEVEL of the box's largest state norm sqrt(N (p_M^2 + v_M^2)),
     the observed eta criterion's level (like with like)."""
@@ -208,7 +208,9 @@ def _quad_rungs(network: Network, direction: Coupling, box: Box, source: str) ->
     detail = f"first certified scale on the box ({source}); certified ranges {th.text()}"
     detail += "" if eps is None else f"; lim η ≤ ε = {eps:.4g} at {probe:.4g}"
     rungs = [Rung(method="QUAD", status=at.status, scale=first, strengths=_strengths(direction, first), notion=ETA,
-                  box=box.to_dict(), detail=detail), _proven_rung(network, direction, max(probe, 1e-3))]
+                  box=box.to_dict(), detail=detail)]
+    if proven:
+        rungs.append(_proven_rung(network, direction, max(probe, 1e-3)))
     level = ETA_LEVEL * math.sqrt(network.N * (box.x1_max**2 + box.x2_max**2))
     scales = tuple(float(x) for x in np.geomspace(max(probe, 1e-3), 1e3, EPS_POINTS))
     eps_at = epsilon_at(network.replace(coupling=direction), box=box, split=default_split(network))
@@ -277,9 +279,11 @@ def _contraction_rung(network: Network, direction: Coupling, box: Box) -> Rung |
 
 
 def threshold_ladder(network: Network, direction: Coupling | None = None, *, box: Box | None = None,
-                     members: int = 16, T: float = 600.0, seed: int = 0) -> Ladder:
+                     members: int = 16, T: float = 600.0, seed: int = 0, proven: bool = True) -> Ladder:
     """The ladder of the module docstring.  `direction` defaults to the network's coupling, or
-    fsc when it has none; `box` to `cycle_box`."""
+    fsc when it has none; `box` to `cycle_box`; `proven` False leaves out the rung of QUAD on a
+    proven box (a proof of the box per scale tried: seconds for fsc and psc, minutes for HKB's
+    sum-of-squares energy)."""
     direction = direction if direction is not None else network.coupling
     if direction.kind == "nc":
         direction = FullState(c=1.0)
@@ -304,7 +308,7 @@ def threshold_ladder(network: Network, direction: Coupling | None = None, *, box
         why = str(exc)
     step("proofs (QUAD, contraction)", 4, 4)
     rungs = [*_observed_rungs(direction, obs), _linear_rung(direction, msf), _phase_rung(direction, lock, check, why),
-             *_quad_rungs(network, direction, box, "the box the runs start in, given")]
+             *_quad_rungs(network, direction, box, "the box the runs start in, given", proven)]
     if (con := _contraction_rung(network, direction, box)) is not None:
         rungs.append(con)
     return Ladder(network=network, direction=direction, rungs=tuple(rungs), observed=obs, linear=msf, phase=lock,

@@ -12,8 +12,10 @@ delta as cvxpy parameters:
 
 * `margin(s)`: max t s.t. trace P = 2, P >= 0, the conditions with delta P replaced by t I.
   t > 0 iff a certificate exists at s (shift the PSD P slightly; delta = t / lambda_max(P)).
-* `conditioning(s, delta)`: min kappa s.t. I <= P <= kappa I and the conditions: the best
-  cond P at that rate, since eps = sqrt(cond P) K / delta (`quad.records.sound_epsilon`).
+* `conditioning(s, delta)`: min w11 p11 + 2 w12 |p12| + w22 p22 s.t. P >= I and the conditions:
+  the least eps at that rate, since eps^2 delta^2 lambda_min(P) min N_i is that form in P
+  (`quad.records.sound_epsilon`, the weights from the bounds of the g_i; P >= I makes
+  lambda_min(P) >= 1, and eps is then computed from the hardened P itself).
 
 A solver's answer is never used as it is.  `harden` keeps only P, rebuilds W and S from it
 so that the first two conditions hold up to a relative 1e-12, and recomputes the rate the
@@ -57,11 +59,14 @@ class Programs:
     solver status that was not optimal (reported, never silently used)."""
 
     def __init__(self, node_vertices: Sequence[np.ndarray], secant_vertices: Sequence[np.ndarray],
-                 lam_lo: float, lam_hi: float, *, diagonal: bool) -> None:
+                 lam_lo: float, lam_hi: float, *, diagonal: bool,
+                 weights: tuple[float, float, float] = (1.0, 0.0, 1.0)) -> None:
         self.node_vertices = tuple(np.asarray(a, dtype=float) for a in node_vertices)
         self.secant_vertices = tuple(np.asarray(g, dtype=float) for g in secant_vertices)
         self.lams = (float(lam_lo), float(lam_hi))
         self.diagonal = diagonal
+        total = weights[0] + weights[2]
+        self.weights = tuple(w / total for w in weights) if total > 0 else (0.5, 0.0, 0.5)  # unit size for the solver
         self.statuses: list[str] = []
         # the data enter scaled by kappa (a change of time scale: the conditions are homogeneous
         # in (A, G, delta) for fixed P), so that the solver sees unit-size numbers whatever the
@@ -89,9 +94,13 @@ class Programs:
             cons += [cp.trace(P) == 2, P >> 0, t <= 1]
             cons += [-(W - lam * S) - t * eye >> 0 for lam in self.lams]
             return cp.Problem(cp.Maximize(t), cons), (P, W, S, t)
-        cons += [P >> eye, t * eye - P >> 0]
+        w11, w12, w22 = self.weights
+        # t >= |p12|; the small trace term keeps a component the bound does not weigh (w11 = 0 for
+        # psc, whose g_i has no position part) from drifting, and P <= KAPPA_MAX I bounds it
+        cons += [P >> eye, KAPPA_MAX * eye - P >> 0, P[0, 1] <= t, -t <= P[0, 1]]
         cons += [-(W - lam * S + self.delta * P) >> 0 for lam in self.lams]
-        return cp.Problem(cp.Minimize(t), cons), (P, W, S, t)
+        objective = w11 * P[0, 0] + 2 * w12 * t + w22 * P[1, 1] + 1e-6 * cp.trace(P)
+        return cp.Problem(cp.Minimize(objective), cons), (P, W, S, t)
 
     def _solve(self, which: tuple[cp.Problem, tuple[cp.Expression, ...]]) -> tuple[np.ndarray, ...] | None:
         prob, exprs = which
@@ -124,7 +133,7 @@ class Programs:
         return harden(out[0], out[1] / kappa, out[2] / kappa, self, s)
 
     def conditioned(self, s: float, delta: float) -> Candidate | None:
-        """A hardened certificate at scale s with rate about delta and the least cond P."""
+        """A hardened certificate at scale s with rate about delta and the least eps (the weights)."""
         kappa = self._scale(s)
         self.delta.value = kappa * float(delta)
         out = self._solve(self._cond)
@@ -214,16 +223,14 @@ def _edge(inside: Callable[[float], bool], out: float, into: float) -> float:
     return into
 
 
-def best_epsilon(progs: Programs, s: float, delta_max: float, k: float) -> Candidate | None:
-    """The certificate at s minimising sqrt(cond P) / delta (times k, the g-term constant): a
-    golden-section search over log delta in (delta_max 1e-4, delta_max], cond P by the
+def best_epsilon(progs: Programs, s: float, delta_max: float,
+                 epsilon: Callable[[Candidate], float]) -> Candidate | None:
+    """The certificate at s with the least `epsilon` (`records.sound_epsilon` of the hardened
+    candidate): a golden-section search over log delta in (delta_max 1e-4, delta_max], P by the
     conditioning program at each trial delta."""
     def eps(logd: float) -> tuple[float, Candidate | None]:
         cand = progs.conditioned(s, math.exp(logd))
-        if cand is None:
-            return math.inf, None
-        ev = np.linalg.eigvalsh(cand.P)
-        return math.sqrt(ev[-1] / ev[0]) * k / cand.delta, cand
+        return (math.inf, None) if cand is None else (epsilon(cand), cand)
 
     lo, hi = math.log(delta_max) - 4 * math.log(10), math.log(delta_max)
     grid = np.linspace(lo, hi, 9)

@@ -107,13 +107,6 @@ def _sym(m: list[list[arb]]) -> list[list[arb]]:
     return [[(m[i][j] + m[j][i]) / 2 for j in range(2)] for i in range(2)]
 
 
-def _cond_sqrt(P: list[list[arb]]) -> arb:
-    """sqrt(lambda_max / lambda_min) of the symmetric positive definite 2 x 2 P."""
-    tr = P[0][0] + P[1][1]
-    disc = ((P[0][0] - P[1][1]) ** 2 + 4 * P[0][1] * P[1][0]).sqrt()
-    return ((tr + disc) / (tr - disc)).sqrt()
-
-
 def check_certificate(cert: QuadCertificate, network: Network, spectrum: Spectrum | None = None) -> Check:
     """Re-verify every condition of `quad` and every claimed number of `cert` for `network`."""
     items: list[tuple[str, bool, str]] = []
@@ -148,36 +141,55 @@ def check_certificate(cert: QuadCertificate, network: Network, spectrum: Spectru
                   f"δ = {cert.delta:.6g}, λ ∈ {{{cert.lam_lo:.6g}, {cert.lam_hi:.6g}}}"))
     m_true = g_bound_balls(cert.split, network, box)
     claimed = np.asarray(cert.M, dtype=float)
-    ok_m = claimed.shape == (network.N,) and all(bool(arb(float(c)) >= m) for c, m in zip(claimed, m_true, strict=True))
-    items.append(("M_i ≥ sup_box ‖g_i‖ (recomputed in arb)", ok_m,
-                  f"max M_i ≤ {max(upper(m) for m in m_true):.6g} (claimed max {float(np.max(claimed)):.6g})"))
+    parts = np.asarray(cert.M_parts, dtype=float)
+    ok_m = (claimed.shape == (network.N,) and parts.shape == (network.N, 2)
+            and all(bool(arb(float(c)) >= m1 + m2) and bool(arb(float(q[0])) >= m1) and bool(arb(float(q[1])) >= m2)
+                    for c, q, (m1, m2) in zip(claimed, parts, m_true, strict=True)))
+    items.append(("M_i ≥ sup_box |g_i1| + |g_i2| ≥ sup_box ‖g_i‖, each part too (recomputed in arb)", ok_m,
+                  f"max M_i ≤ {max(upper(a + b) for a, b in m_true):.6g} (claimed max {float(np.max(claimed)):.6g})"))
     counts = network.neighbour_counts.astype(float)
-    k = (weighted_square_sum(counts, np.asarray(cert.M, dtype=float)) / arb(float(counts.min()))).sqrt()
-    eps = _cond_sqrt(P) * k / arb(cert.delta) if _pd(P) else None
+    eps = epsilon_ball(P, arb(cert.delta), parts, counts) if _pd(P) and ok_m else None
     ok_eps = eps is not None and bool(eps <= arb(cert.epsilon))
     items.append(("ε recomputed (interval) ≤ claimed", ok_eps,
                   f"ε ≤ {upper(eps):.8g} (claimed {cert.epsilon:.8g})" if eps is not None else "P not ≻ 0"))
     return Check(ok=all(p for _, p, _ in items), items=tuple(items))
 
 
-def g_bound_balls(split: Split, network: Network, box: Box) -> list[arb]:
-    """Balls that contain an upper bound of sup_box ||g_i||_2 for each node, from the network's
-    own numbers in arb (never the float `Split.g_bounds` that proposed the claimed M_i):
-    ||g_i|| <= |g_i1| + |g_i2| and each term bounded by the triangle inequality on the box.
+def g_bound_balls(split: Split, network: Network, box: Box) -> list[tuple[arb, arb]]:
+    """Balls (m_i1, m_i2) that contain upper bounds of sup_box |g_i1| and sup_box |g_i2| for each
+    node, from the network's own numbers in arb (never the float `Split.g_parts` that proposed
+    the claimed ones), each term bounded by the triangle inequality on the box.
     linear split h = A x: g_i1 = (1 - a12) x2 - a11 x1, g_i2 = -(alpha_i x1^2 + beta_i x2^2) x2
-    + (gamma_i - a22) x2 - (omega_i^2 + a21) x1; averaged split: g_i = f_i - f~ term by term."""
+    + (gamma_i - a22) x2 - (omega_i^2 + a21) x1; averaged split: g_i1 = 0, g_i2 = f_i2 - f~2 term by term."""
     P1, V1 = arb(box.x1_max), arb(box.x2_max)
     params = [[arb(float(network.alpha[i])), arb(float(network.beta[i])), arb(float(network.gamma[i])),
                arb(float(network.omega[i]))] for i in range(network.N)]
     if split.kind == "averaged":
         avg = network.averaged()
         ref = [arb(float(avg[k])) for k in ("alpha", "beta", "gamma", "omega")]
-        return [abs(al - ref[0]) * P1 * P1 * V1 + abs(be - ref[1]) * V1 * V1 * V1 + abs(ga - ref[2]) * V1
-                + abs(om * om - ref[3] * ref[3]) * P1 for al, be, ga, om in params]
+        return [(arb(0), abs(al - ref[0]) * P1 * P1 * V1 + abs(be - ref[1]) * V1 * V1 * V1 + abs(ga - ref[2]) * V1
+                 + abs(om * om - ref[3] * ref[3]) * P1) for al, be, ga, om in params]
     (a11, a12), (a21, a22) = ((arb(float(x)) for x in row) for row in split.A)
     position = abs(a11) * P1 + abs(arb(1) - a12) * V1
-    return [position + (abs(al) * P1 * P1 + abs(be) * V1 * V1) * V1 + abs(ga - a22) * V1 + abs(om * om + a21) * P1
+    return [(position, (abs(al) * P1 * P1 + abs(be) * V1 * V1) * V1 + abs(ga - a22) * V1 + abs(om * om + a21) * P1)
             for al, be, ga, om in params]
+
+
+def epsilon_ball(P: list[list[arb]], delta: arb, parts: np.ndarray, counts: np.ndarray) -> arb | None:
+    """eps of `quad.theorem` in arb from the claimed parts m_ik (checked against `g_bound_balls`
+    separately): sqrt(sum_i N_i G_i^2 / min N_i) / (delta sqrt(lambda_min(P))), G_i^2 =
+    p11 m_i1^2 + 2 |p12| m_i1 m_i2 + p22 m_i2^2; None unless lambda_min(P) > 0 for certain."""
+    tr = P[0][0] + P[1][1]
+    lmin = (tr - ((P[0][0] - P[1][1]) ** 2 + 4 * P[0][1] * P[1][0]).sqrt()) / 2
+    if not lmin > 0:
+        return None
+    m1, m2 = (np.asarray(parts[:, k], dtype=float) for k in (0, 1))
+    s11, s22 = weighted_square_sum(counts, m1), weighted_square_sum(counts, m2)
+    # sum N_i m_i1 m_i2 from above: (sum N_i (m_i1 + m_i2)^2 - s11 - s22) / 2 with each float sum
+    # m_i1 + m_i2 rounded up one step (it then is >= the exact sum): a ball of numbers >= the true value
+    s12 = (weighted_square_sum(counts, np.nextafter(m1 + m2, np.inf)) - s11 - s22) / 2
+    g2 = P[0][0] * s11 + 2 * abs(P[0][1]) * s12 + P[1][1] * s22
+    return (g2 / arb(float(counts.min()))).sqrt() / (delta * lmin.sqrt())
 
 
 def _psd_equal(W: np.ndarray, P: np.ndarray, a: np.ndarray) -> bool:

@@ -67,6 +67,7 @@ class QuadCertificate:
     lam_lo: float
     lam_hi: float
     M: np.ndarray  # per-node bounds of ||g_i|| on the box
+    M_parts: np.ndarray  # (N, 2): per-node bounds of |g_i1|, |g_i2| on the box (what eps is computed from)
     epsilon: float
 
     def eta_bound(self, t: np.ndarray, x0: np.ndarray, counts: np.ndarray) -> np.ndarray:
@@ -79,14 +80,17 @@ class QuadCertificate:
 
     def to_dict(self) -> dict[str, Any]:
         return {"P": self.P.tolist(), "W": self.W.tolist(), "S": self.S.tolist(), "delta": self.delta,
-                "lambda_range": [self.lam_lo, self.lam_hi], "M": self.M.tolist(), "epsilon": self.epsilon,
+                "lambda_range": [self.lam_lo, self.lam_hi], "M": self.M.tolist(), "M_parts": self.M_parts.tolist(),
+                "epsilon": self.epsilon,
                 "coupling": self.coupling.to_dict(), "split": self.split.to_dict()}
 
 
-def sound_epsilon(P: np.ndarray, delta: float, M: np.ndarray, counts: np.ndarray) -> float:
-    """eps of the module docstring: sqrt(cond P) sqrt(sum N_i M_i^2 / min N_i) / delta."""
-    ev = np.linalg.eigvalsh(P)
-    return float(math.sqrt(ev[-1] / ev[0]) * math.sqrt(float(np.sum(counts * M**2)) / float(counts.min())) / delta)
+def sound_epsilon(P: np.ndarray, delta: float, parts: np.ndarray, counts: np.ndarray) -> float:
+    """eps of `quad.theorem`: sqrt(sum_i N_i G_i^2 / min_i N_i) / (delta sqrt(lambda_min(P))), with
+    G_i^2 = p11 m_i1^2 + 2 |p12| m_i1 m_i2 + p22 m_i2^2 >= sup ||g_i||_P^2 over |g_ik| <= m_ik."""
+    g2 = P[0, 0] * parts[:, 0] ** 2 + 2 * abs(P[0, 1]) * parts[:, 0] * parts[:, 1] + P[1, 1] * parts[:, 1] ** 2
+    lmin = float(np.linalg.eigvalsh(P)[0])
+    return float(math.sqrt(float(np.sum(counts * g2)) / float(counts.min())) / (delta * math.sqrt(lmin)))
 
 
 SCAN_POINTS = 25  # scales tried (log-spaced) where feasibility is not proven monotone

@@ -82,6 +82,7 @@ class Setting:
     spec: Spectrum
     progs: Programs
     M: np.ndarray
+    M_parts: np.ndarray
 
     def coupling_at(self, s: float) -> Coupling:
         """The coupling at scale s: the network's own at its own scale (s (c_k / s) may differ
@@ -93,7 +94,7 @@ class Setting:
         """The certificate record of `cand` at scale s with the claimed `epsilon`."""
         return QuadCertificate(P=cand.P, W=cand.W, S=cand.S, delta=cand.delta, coupling=self.coupling_at(s),
                                split=self.split, box=self.box, lam_lo=self.spec.lo, lam_hi=self.spec.hi, M=self.M,
-                               epsilon=epsilon)
+                               M_parts=self.M_parts, epsilon=epsilon)
 
     def check(self, cert: QuadCertificate) -> bool:
         """The independent re-check of `cert`, for the network under the certificate's coupling."""
@@ -103,9 +104,19 @@ class Setting:
 def setting(network: Network, split: Split, box: Box, spec: Spectrum) -> Setting:
     """The compiled programs and the bounds M_i for one network, split and box."""
     coupling = network.coupling
+    parts = split.g_parts(network, box)
     progs = Programs(split.vertices(network, box), coupling.with_scale(1.0).secant_vertices(2 * box.x1_max),
-                     spec.lo, spec.hi, diagonal=isinstance(coupling, FullState) and split.kind == "linear")
-    return Setting(network=network, split=split, box=box, spec=spec, progs=progs, M=split.g_bounds(network, box))
+                     spec.lo, spec.hi, diagonal=isinstance(coupling, FullState) and split.kind == "linear",
+                     weights=epsilon_weights(parts, network.neighbour_counts.astype(float)))
+    return Setting(network=network, split=split, box=box, spec=spec, progs=progs, M=split.g_bounds(network, box),
+                   M_parts=parts)
+
+
+def epsilon_weights(parts: np.ndarray, counts: np.ndarray) -> tuple[float, float, float]:
+    """(sum N_i m_i1^2, sum N_i m_i1 m_i2, sum N_i m_i2^2): eps^2 delta^2 lambda_min(P) min N_i is
+    w11 p11 + 2 w12 |p12| + w22 p22 (`records.sound_epsilon`), what the conditioning program minimises."""
+    m1, m2 = parts[:, 0], parts[:, 1]
+    return float(counts @ m1**2), float(counts @ (m1 * m2)), float(counts @ m2**2)
 
 
 def epsilon_at(network: Network, *, box: Box, split: Split) -> Callable[[float], float | None]:
@@ -146,7 +157,7 @@ def certified_region(network: Network, c1: np.ndarray, c2: np.ndarray, *, box: B
     from hkbproof.model.couplings import PartialState
 
     spec = recheck.verified_spectrum(network)
-    M = split.g_bounds(network, box)
+    M, parts = split.g_bounds(network, box), split.g_parts(network, box)
     ok = np.zeros((c1.size, c2.size), dtype=bool)
     for j, b in enumerate(c2):
         for i, a in enumerate(c1):
@@ -159,8 +170,8 @@ def certified_region(network: Network, c1: np.ndarray, c2: np.ndarray, *, box: B
             if cand is None:
                 continue
             cert = QuadCertificate(P=cand.P, W=cand.W, S=cand.S, delta=cand.delta, coupling=cp_, split=split, box=box,
-                                   lam_lo=spec.lo, lam_hi=spec.hi, M=M,
-                                   epsilon=sound_epsilon(cand.P, cand.delta, M, network.neighbour_counts) * 1.01)
+                                   lam_lo=spec.lo, lam_hi=spec.hi, M=M, M_parts=parts,
+                                   epsilon=sound_epsilon(cand.P, cand.delta, parts, network.neighbour_counts) * 1.01)
             ok[i, j] = check_certificate(cert, network.replace(coupling=cp_), spec).ok
 
     return Region(c1=np.asarray(c1, dtype=float), c2=np.asarray(c2, dtype=float), certified=ok)
@@ -171,10 +182,13 @@ def certificate_at(st: Setting, s: float) -> QuadCertificate | None:
     if cand is None:
         return None
     counts = st.network.neighbour_counts.astype(float)
-    k = math.sqrt(float(np.sum(counts * st.M**2)) / float(counts.min()))
     dmax = max_rate(st.progs, s, cand.delta)
-    best = (best_epsilon(st.progs, s, dmax, k) if dmax > 0 else None) or cand
-    return st.certificate(s, best, sound_epsilon(best.P, best.delta, st.M, counts) * (1 + 1e-9))
+
+    def eps(c: Candidate) -> float:
+        return sound_epsilon(c.P, c.delta, st.M_parts, counts)
+
+    best = (best_epsilon(st.progs, s, dmax, eps) if dmax > 0 else None) or cand
+    return st.certificate(s, best, eps(best) * (1 + 1e-9))
 
 
 def _verified(st: Setting, s: float) -> Candidate | None:
@@ -183,7 +197,7 @@ def _verified(st: Setting, s: float) -> Candidate | None:
     cand = st.progs.candidate(s)
     if cand is None:
         return None
-    cert = st.certificate(s, cand, sound_epsilon(cand.P, cand.delta, st.M, st.network.neighbour_counts) * 1.01)
+    cert = st.certificate(s, cand, sound_epsilon(cand.P, cand.delta, st.M_parts, st.network.neighbour_counts) * 1.01)
     return cand if st.check(cert) else None
 
 

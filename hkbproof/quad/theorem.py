@@ -20,16 +20,22 @@ delta > 0,
    [lam_lo, lam_hi] contains lambda_2(L_N), ..., lambda_N(L_N) (affine in lam, so both ends
    suffice).
 
-Then along any solution that stays in B, V' <= -delta R^2 + sqrt(lambda_max(P)) sqrt(sum_i N_i
-M_i^2) R with R = sqrt(2V), so
+Then along any solution that stays in B, V' <= -delta R^2 + G R with R = sqrt(2V) and
+G^2 = sum_i N_i G_i^2, G_i^2 = p11 m_i1^2 + 2 |p12| m_i1 m_i2 + p22 m_i2^2 >= sup ||g_i||_P^2 over
+|g_ik| <= m_ik (the bounds of each component of g_i on the box; the paper's psc-type splits
+have m_i1 = 0, so only p22 counts), so
 
-    lim sup eta <= eps = sqrt(cond P) sqrt(sum_i N_i M_i^2 / min_i N_i) / delta,
+    lim sup eta <= eps = sqrt(sum_i N_i G_i^2 / min_i N_i) / (delta sqrt(lambda_min(P))),
+
+(at most the cond-P form sqrt(cond P) sqrt(sum_i N_i M_i^2 / min_i N_i) / delta with M_i = m_i1 + m_i2,
+since G_i^2 <= lambda_max(P) (m_i1^2 + m_i2^2): the bound stays in the P-norm until eta is read off)
 
 and at every t, eta(t) <= (R_inf + max(R(0) - R_inf, 0) e^{-delta t}) / sqrt(lambda_min(P)
 min_i N_i) with R_inf = eps sqrt(lambda_min(P) min_i N_i).  Steps: sum_i N_i e_i = 0 removes the
 mean's own motion; L = D L_N is symmetric, so the coupling contributes -e^T (L (x) S) e
 (edge by edge, psi odd); in the D-orthonormal eigenbasis of (L, D) the disagreement has no
-component along lam = 0, hence condition 3 bounds the sum; Cauchy-Schwarz on the g_i term;
+component along lam = 0, hence condition 3 bounds the sum; Cauchy-Schwarz in the P inner product
+on the g_i term (e_i^T P g_i <= ||e_i||_P ||g_i||_P), then over the nodes;
 eta is measured from the plain mean, which minimises sum ||x_i - m||^2, and sum ||e_i||^2 <=
 sum N_i ||e_i||^2 / min N_i.
 

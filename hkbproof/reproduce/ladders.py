@@ -68,16 +68,17 @@ def threshold_ladders(ctx: Context) -> Section:
     verdicts: list[Verdict] = []
     files: list[str] = []
     for name, coupling, where in LADDER_CASES:
-        ladder = threshold_ladder(load_network(name).replace(coupling=coupling), members=members, T=600.0)
+        ladder = threshold_ladder(load_network(name).replace(coupling=coupling), members=members, T=600.0,
+                                  proven=not ctx.quick)
         at = coupling.scale
-        scale = {r.method: r.scale for r in ladder.rungs}
+        scale = {r.method: r.scale for r in ladder.rungs} | ({} if not ctx.quick else {"QUAD, proven box": None})
         cert = [r for r in ladder.rungs if r.method in ("QUAD", "contraction") and r.scale is not None]
         first = min(cert, key=lambda r: float(r.scale or 0)) if cert else None
         rows.append((f"{name}, {coupling.short}", fmt(at, 3), *(_observed(ladder, k) for k in CRITERIA),
                      _s(scale["linear (MSF)"]), _s(scale["phase reduction"]),
                      "none" if first is None else f"{_s(first.scale)} ({first.method}, {first.status})",
                      _ratio(ladder.conservativeness), _ratio(ladder.reach),
-                     "none" if scale["QUAD, proven box"] is None else
+                     ("not run (--quick)" if ctx.quick else "none") if scale["QUAD, proven box"] is None else
                      f"{_s(scale['QUAD, proven box'])} ({_ratio(ladder.proven_reach)})"))
         stem = f"thresholds_{name}_{coupling.kind}"
         files += ctx.publish(stem, _document(ladder, f"ladder_{name}_{coupling.kind}"), ladder.to_dict(),
@@ -91,7 +92,8 @@ def threshold_ladders(ctx: Context) -> Section:
             item=f"thresholds along the {coupling.short} ray on {name} (the paper's s = {at:g}, {where})",
             paper="simulated at s = " + f"{at:g}" + ("; proven from c̄" if coupling.kind == "fsc" else "; not proven"),
             ours=f"observed lock {_s(lock)}, first certified {_s(None if first is None else first.scale)}"
-                 f"{locks}; reach {_ratio(ladder.reach)}; first proven {_s(scale['QUAD, proven box'])}",
+                 f"{locks}; reach {_ratio(ladder.reach)}; first proven "
+                 + ("not run (--quick)" if ctx.quick else _s(scale["QUAD, proven box"])),
             verdict="beyond the paper"))
     blocks = (
         Paragraph(f"For each of the paper's examples the ray through its coupling is walked with "
