@@ -4,6 +4,7 @@ installed console script end to end where the script itself is the point (`run_i
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 from pathlib import Path
 
@@ -161,7 +162,18 @@ def test_ctrl_c_ends_with_one_line_and_exit_130(run_installed, tmp_path):
     out = tmp_path / "out"
     proc = subprocess.Popen([*cmd, "simulate", "paper-6", "--T", "20000", "--out", str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(4.0)  # well into the integration
+    # well into the integration: 2.5 s of the child's own CPU time (its imports take about 1 s), read
+    # from /proc, so that a loaded machine cannot make the signal arrive during the imports
+    stat = Path(f"/proc/{proc.pid}/stat")
+    waited = 0.0
+    while waited < 60 and proc.poll() is None:
+        fields = stat.read_text().rsplit(")", 1)[1].split() if stat.exists() else []
+        if not fields or (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK") >= 2.5:
+            break
+        time.sleep(0.1)
+        waited += 0.1
+    if not stat.exists():
+        time.sleep(4.0)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
