@@ -160,8 +160,11 @@ def test_ctrl_c_ends_with_one_line_and_exit_130(run_installed, tmp_path):
     beside = Path(sys.executable).parent / "hkbproof"
     cmd = [str(beside)] if beside.exists() else [sys.executable, "-m", "hkbproof.cli"]
     out = tmp_path / "out"
+    # SIGINT as at a terminal: a shell that starts the tests in the background hands them SIGINT ignored,
+    # and the child would inherit that
     proc = subprocess.Popen([*cmd, "simulate", "paper-6", "--T", "20000", "--out", str(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     # well into the integration: 2.5 s of the child's own CPU time (its imports take about 1 s), read
     # from /proc, so that a loaded machine cannot make the signal arrive during the imports
     stat = Path(f"/proc/{proc.pid}/stat")

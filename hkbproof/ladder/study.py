@@ -9,7 +9,9 @@ b kept); each rung gives the least scale at which its notion of synchrony holds:
 * phase (estimate, `ladder.phase`): the phase-reduced network's least locking scale, with
   Dörfler & Bullo's bounds for the sine model on a complete graph;
 * proven: QUAD (`quad.theorem.certify_quad`: the least certified scale along the ray on the
-  box, and eps there) and, for fsc on an unweighted complete graph, the contraction analysis's
+  box, and eps there; the least scale proven on a box that `bounds.prove` proves there; the
+  least scale with eps at the observed criterion's level, over the default split and the
+  averaged node) and, for fsc on an unweighted complete graph, the contraction analysis's
   least verified strength (`contraction.analysis.analyse_contraction`).  Their status is
   their certificates': conditional on a given box (the default: the box the initial states
   are drawn from), proven with a proven one.
@@ -24,6 +26,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -39,7 +42,7 @@ from hkbproof.model.couplings import Coupling, FullState
 from hkbproof.model.network import Box, Network
 from hkbproof.progress import step
 from hkbproof.quad.search import epsilon_at
-from hkbproof.quad.splits import default_split
+from hkbproof.quad.splits import averaged_node_split, default_split
 from hkbproof.quad.theorem import certify_quad
 from hkbproof.status import Status, is_certified
 
@@ -193,9 +196,10 @@ def _phase_rung(direction: Coupling, lock: Locking | None, check: KuramotoCheck 
 
 
 def _quad_rungs(network: Network, direction: Coupling, box: Box, source: str, proven: bool = True) -> list[Rung]:
-    """Two rungs: the first certified scale (bounded eta, any eps) and the first at which the
+    """The QUAD rungs: the first certified scale (bounded eta, any eps); with `proven`, the first
+    proven on a box `hkbproof bounds` proves (`_proven_rung`); and the first at which the
     certified eps is at most ETA_LEVEL of the box's largest state norm sqrt(N (p_M^2 + v_M^2)),
-    the observed eta criterion's level (like with like)."""
+    the observed eta criterion's level (like with like; `_eps_rung`)."""
     res = certify_quad(network.replace(coupling=direction), box=box)
     th = res.threshold
     if th is None or not th.ranges:
@@ -212,29 +216,48 @@ def _quad_rungs(network: Network, direction: Coupling, box: Box, source: str, pr
     if proven:
         rungs.append(_proven_rung(network, direction, max(probe, 1e-3)))
     level = ETA_LEVEL * math.sqrt(network.N * (box.x1_max**2 + box.x2_max**2))
+    rungs.append(_eps_rung(network, direction, box, probe, level))
+    return rungs
+
+
+def _least_scale_below(eps_at: Callable[[float], float | None], probe: float, level: float) -> float | None:
+    """The least scale on a log grid from `probe` to 1e3, bisected, at which eps <= level (None if none)."""
     scales = tuple(float(x) for x in np.geomspace(max(probe, 1e-3), 1e3, EPS_POINTS))
-    eps_at = epsilon_at(network.replace(coupling=direction), box=box, split=default_split(network))
     curve = [eps_at(x) for x in scales]
     good = [k for k, e in enumerate(curve) if e is not None and e <= level]
-    name = f"QUAD: ε ≤ {ETA_LEVEL:.0%} of the box"
     if not good:
-        rungs.append(Rung(method=name, status="none", scale=None, strengths=None, notion=ETA, box=box.to_dict(),
-                          detail=f"ε above {level:.3g} at every scale up to {scales[-1]:g}"))
-        return rungs
+        return None
     hi = scales[good[0]]
     lo = scales[good[0] - 1] if good[0] > 0 else hi
     while hi > lo * (1 + EPS_RTOL):
         mid = math.sqrt(lo * hi)
         e = eps_at(mid)
         lo, hi = (lo, mid) if e is not None and e <= level else (mid, hi)
-    at = certify_quad(network.replace(coupling=direction.with_scale(hi)), box=box)
+    return hi
+
+
+def _eps_rung(network: Network, direction: Coupling, box: Box, probe: float, level: float) -> Rung:
+    """The least certified scale with eps <= level, over the default split and the averaged node
+    (whose g_i is the heterogeneity alone: a higher first scale, a smaller eps at strong coupling)."""
+    name = f"QUAD: ε ≤ {ETA_LEVEL:.0%} of the box"
+    net = network.replace(coupling=direction)
+    found = []
+    for split in (default_split(network), averaged_node_split()):
+        hi = _least_scale_below(epsilon_at(net, box=box, split=split), probe, level)
+        if hi is not None:
+            found.append((hi, split))
+    if not found:
+        return Rung(method=name, status="none", scale=None, strengths=None, notion=ETA, box=box.to_dict(),
+                    detail=f"ε above {level:.3g} at every scale up to 1000 (default split and averaged node)")
+    hi, split = min(found, key=lambda f: f[0])
+    at = certify_quad(network.replace(coupling=direction.with_scale(hi)), box=box, split=split)
     eps = None if at.certificate is None else at.certificate.epsilon
-    rungs.append(Rung(method=name, status=at.status if eps is not None and eps <= level else "none", scale=hi,
-                      strengths=_strengths(direction, hi), notion=ETA, box=box.to_dict(),
-                      detail=f"least scale on a log grid, bisected, with certified ε ≤ {level:.3g} "
-                             f"({ETA_LEVEL:.0%} of sqrt(N (p_M² + v_M²)))"
-                             + ("" if eps is None else f"; ε = {eps:.4g}")))
-    return rungs
+    others = "; ".join(f"{sp.label}: {h:.4g}" for h, sp in found if sp is not split)
+    return Rung(method=name, status=at.status if eps is not None and eps <= level else "none", scale=hi,
+                strengths=_strengths(direction, hi), notion=ETA, box=box.to_dict(),
+                detail=f"least scale on a log grid, bisected, with certified ε ≤ {level:.3g} "
+                       f"({ETA_LEVEL:.0%} of sqrt(N (p_M² + v_M²))), split {split.label}"
+                       + ("" if eps is None else f"; ε = {eps:.4g}") + (f" (other split {others})" if others else ""))
 
 
 PROVEN_TRIES = 6  # scales tried for a proven box, from QUAD's first certified scale up in steps of PROVEN_STEP
