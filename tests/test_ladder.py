@@ -149,18 +149,23 @@ def test_rung_strengths_are_the_numbers_along_the_ray() -> None:
 
 @pytest.mark.slow
 def test_thresholds_command_end_to_end(run_cli, tmp_path) -> None:  # type: ignore[no-untyped-def]
-    res = run_cli("thresholds", "paper-6", "--coupling", "hkb", "--members", "2", "--T", "200", "--quiet",
+    res = run_cli("thresholds", "paper-6", "--coupling", "psc", "--members", "2", "--T", "200", "--quiet",
                   "--format", "json", "--out", str(tmp_path))
     assert res.returncode == 0, res.stderr
     data = res.json()
     methods = [r["method"] for r in data["rungs"]]
     assert methods[:5] == ["observed: eta", "observed: rho", "observed: lock", "linear (MSF)", "phase reduction"]
     assert "QUAD" in methods and "contraction" not in methods  # contraction: fsc on complete graphs only
+    rung = {r["method"]: r for r in data["rungs"]}
+    # the box proven at QUAD's first certified scale (node-wise sets there): proven, no box assumed
+    assert rung["QUAD, proven box"]["status"] == "proven"
+    assert rung["QUAD, proven box"]["scale"] == pytest.approx(rung["QUAD"]["scale"])
+    assert data["proven_reach"] == pytest.approx(data["reach"])
     for r in data["rungs"]:
         assert set(r) == {"method", "status", "scale", "strengths", "notion", "box", "detail"}
         assert r["status"] in ("proven", "conditional", "estimate", "none")
         assert r["method"].startswith(("QUAD", "contraction")) or r["status"] in ("estimate", "none")
-    assert json.loads((tmp_path / "thresholds.json").read_text())["coupling"] == "hkb"
+    assert json.loads((tmp_path / "thresholds.json").read_text())["coupling"] == "psc"
     assert (tmp_path / "ladder.png").stat().st_size > 10_000
     assert "## The ladder" in (tmp_path / "thresholds.md").read_text()
 

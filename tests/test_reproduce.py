@@ -89,6 +89,8 @@ def test_the_threshold_ladder_recipe_writes_each_case_and_its_ratio(tmp_path, mo
     assert case["reach"] == pytest.approx(quad / lock)
     (verdict,) = section.verdicts
     assert verdict.verdict == "beyond the paper" and f"reach {quad / lock:.3g}×" in verdict.ours
+    # --quick leaves out the proofs of the box per scale, and says so
+    assert "QUAD, proven box" not in rungs and "first proven not run (--quick)" in verdict.ours
     for name in ("thresholds_paper-5_psc.md", "thresholds_paper-5_psc.tex", "ladder_paper-5_psc.png"):
         assert name in section.files and (tmp_path / name).stat().st_size > 1000
     assert "ladder_paper-5_psc.png" in (tmp_path / "thresholds_paper-5_psc.md").read_text()

@@ -29,7 +29,8 @@ def run(args: argparse.Namespace) -> int:
                          "coupling is taken along fsc)")
     req = resolve_network(args)
     box = None if args.box is None else Box(x1_max=args.box[0], x2_max=args.box[1])
-    ladder = threshold_ladder(req.network, box=box, members=args.members, T=args.T or 600.0, seed=args.seed)
+    ladder = threshold_ladder(req.network, box=box, members=args.members, T=args.T or 600.0, seed=args.seed,
+                              proven=not args.no_proven_box)
     certified = [r for r in ladder.rungs if r.status in ("proven", "conditional")]
     notes = req.notes
     return emit(CommandOutput(stem="thresholds", data={**ladder.to_dict(), "notes": list(notes)},
@@ -48,5 +49,8 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument("--members", type=members_count, default=16, metavar="K", help="runs per scale (default 16)")
     p.add_argument("--T", type=positive_float, help="duration of each run in s (default 600)")
     p.add_argument("--seed", type=int, default=0, help="seed of the random initial states (default 0)")
+    p.add_argument("--no-proven-box", action="store_true",
+                   help="leave out the rung of QUAD on a box proven by `hkbproof bounds` (one proof per scale "
+                        "tried: seconds for fsc and psc, minutes for HKB's sum-of-squares energy)")
     add_output_options(p)
     p.set_defaults(run=run)
