@@ -371,8 +371,9 @@ def test_a_run_that_contradicts_the_bound_turns_the_status_to_none(paper5, monke
     runs = ((traj.t, traj.x),)
     honest = certify_quad(net, box=PAPER_BOX, runs=runs)
     assert honest.status == "conditional" and honest.reason is None
-    monkeypatch.setattr(SplitClass, "g_parts", lambda self, network, box: np.zeros((network.N, 2)))
-    monkeypatch.setattr(recheck, "g_bound_balls", lambda split, network, box: [(arb(0), arb(0))] * network.N)
+    monkeypatch.setattr(SplitClass, "g_parts", lambda self, network, box, corners=None: np.zeros((network.N, 2)))
+    monkeypatch.setattr(recheck, "g_bound_balls",
+                        lambda split, network, box, corners=None: [(arb(0), arb(0))] * network.N)
     broken = certify_quad(net, box=PAPER_BOX, runs=runs)
     assert broken.check.ok and broken.status == "none" and not broken.certified
     assert "contradicts the bound" in broken.reason and "integration" in broken.reason

@@ -139,7 +139,13 @@ def check_certificate(cert: QuadCertificate, network: Network, spectrum: Spectru
     ok3 = all(_pd(_lin((-1, W), (arb(lam), S), (-arb(cert.delta), P))) for lam in (cert.lam_lo, cert.lam_hi))
     items.append(("network: W − λ S + δ P ≺ 0 at both ends", ok3 and cert.delta > 0,
                   f"δ = {cert.delta:.6g}, λ ∈ {{{cert.lam_lo:.6g}, {cert.lam_hi:.6g}}}"))
-    m_true = g_bound_balls(cert.split, network, box)
+    corners = cert.node_boxes
+    inside = corners is None or (np.shape(corners) == (network.N, 2) and bool(np.all(corners <= box.corner))
+                                 and bool(np.all(corners > 0)))
+    if corners is not None:
+        items.append(("each node's own box inside the box", inside,
+                      f"{network.N} node boxes, the largest {np.max(corners, axis=0).tolist()}"))
+    m_true = g_bound_balls(cert.split, network, box, corners if inside else None)
     claimed = np.asarray(cert.M, dtype=float)
     parts = np.asarray(cert.M_parts, dtype=float)
     ok_m = (claimed.shape == (network.N,) and parts.shape == (network.N, 2)
@@ -155,24 +161,26 @@ def check_certificate(cert: QuadCertificate, network: Network, spectrum: Spectru
     return Check(ok=all(p for _, p, _ in items), items=tuple(items))
 
 
-def g_bound_balls(split: Split, network: Network, box: Box) -> list[tuple[arb, arb]]:
+def g_bound_balls(split: Split, network: Network, box: Box,
+                  corners: np.ndarray | None = None) -> list[tuple[arb, arb]]:
     """Balls (m_i1, m_i2) that contain upper bounds of sup_box |g_i1| and sup_box |g_i2| for each
     node, from the network's own numbers in arb (never the float `Split.g_parts` that proposed
     the claimed ones), each term bounded by the triangle inequality on the box.
     linear split h = A x: g_i1 = (1 - a12) x2 - a11 x1, g_i2 = -(alpha_i x1^2 + beta_i x2^2) x2
-    + (gamma_i - a22) x2 - (omega_i^2 + a21) x1; averaged split: g_i1 = 0, g_i2 = f_i2 - f~2 term by term."""
-    P1, V1 = arb(box.x1_max), arb(box.x2_max)
+    + (gamma_i - a22) x2 - (omega_i^2 + a21) x1; averaged split: g_i1 = 0, g_i2 = f_i2 - f~2 term by term.
+    `corners` (N, 2): node i's own box instead of `box` (the caller checks that each lies in `box`)."""
+    pv = np.tile(box.corner, (network.N, 1)) if corners is None else np.asarray(corners, dtype=float)
     params = [[arb(float(network.alpha[i])), arb(float(network.beta[i])), arb(float(network.gamma[i])),
-               arb(float(network.omega[i]))] for i in range(network.N)]
+               arb(float(network.omega[i])), arb(float(pv[i, 0])), arb(float(pv[i, 1]))] for i in range(network.N)]
     if split.kind == "averaged":
         avg = network.averaged()
         ref = [arb(float(avg[k])) for k in ("alpha", "beta", "gamma", "omega")]
         return [(arb(0), abs(al - ref[0]) * P1 * P1 * V1 + abs(be - ref[1]) * V1 * V1 * V1 + abs(ga - ref[2]) * V1
-                 + abs(om * om - ref[3] * ref[3]) * P1) for al, be, ga, om in params]
+                 + abs(om * om - ref[3] * ref[3]) * P1) for al, be, ga, om, P1, V1 in params]
     (a11, a12), (a21, a22) = ((arb(float(x)) for x in row) for row in split.A)
-    position = abs(a11) * P1 + abs(arb(1) - a12) * V1
-    return [(position, (abs(al) * P1 * P1 + abs(be) * V1 * V1) * V1 + abs(ga - a22) * V1 + abs(om * om + a21) * P1)
-            for al, be, ga, om in params]
+    return [(abs(a11) * P1 + abs(arb(1) - a12) * V1,
+             (abs(al) * P1 * P1 + abs(be) * V1 * V1) * V1 + abs(ga - a22) * V1 + abs(om * om + a21) * P1)
+            for al, be, ga, om, P1, V1 in params]
 
 
 def epsilon_ball(P: list[list[arb]], delta: arb, parts: np.ndarray, counts: np.ndarray) -> arb | None:

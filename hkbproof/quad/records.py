@@ -69,6 +69,7 @@ class QuadCertificate:
     M: np.ndarray  # per-node bounds of ||g_i|| on the box
     M_parts: np.ndarray  # (N, 2): per-node bounds of |g_i1|, |g_i2| on the box (what eps is computed from)
     epsilon: float
+    node_boxes: np.ndarray | None = None  # (N, 2): each node's own proven box, where M_i is taken (None: the box)
 
     def eta_bound(self, t: np.ndarray, x0: np.ndarray, counts: np.ndarray) -> np.ndarray:
         """The transient bound on eta(t) of the module docstring, from the initial state x0 (N, 2)."""
@@ -81,6 +82,7 @@ class QuadCertificate:
     def to_dict(self) -> dict[str, Any]:
         return {"P": self.P.tolist(), "W": self.W.tolist(), "S": self.S.tolist(), "delta": self.delta,
                 "lambda_range": [self.lam_lo, self.lam_hi], "M": self.M.tolist(), "M_parts": self.M_parts.tolist(),
+                "node_boxes": None if self.node_boxes is None else self.node_boxes.tolist(),
                 "epsilon": self.epsilon,
                 "coupling": self.coupling.to_dict(), "split": self.split.to_dict()}
 

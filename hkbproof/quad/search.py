@@ -83,6 +83,7 @@ class Setting:
     progs: Programs
     M: np.ndarray
     M_parts: np.ndarray
+    node_boxes: np.ndarray | None = None
 
     def coupling_at(self, s: float) -> Coupling:
         """The coupling at scale s: the network's own at its own scale (s (c_k / s) may differ
@@ -94,22 +95,24 @@ class Setting:
         """The certificate record of `cand` at scale s with the claimed `epsilon`."""
         return QuadCertificate(P=cand.P, W=cand.W, S=cand.S, delta=cand.delta, coupling=self.coupling_at(s),
                                split=self.split, box=self.box, lam_lo=self.spec.lo, lam_hi=self.spec.hi, M=self.M,
-                               M_parts=self.M_parts, epsilon=epsilon)
+                               M_parts=self.M_parts, epsilon=epsilon, node_boxes=self.node_boxes)
 
     def check(self, cert: QuadCertificate) -> bool:
         """The independent re-check of `cert`, for the network under the certificate's coupling."""
         return check_certificate(cert, self.network.replace(coupling=cert.coupling), self.spec).ok
 
 
-def setting(network: Network, split: Split, box: Box, spec: Spectrum) -> Setting:
-    """The compiled programs and the bounds M_i for one network, split and box."""
+def setting(network: Network, split: Split, box: Box, spec: Spectrum,
+            corners: np.ndarray | None = None) -> Setting:
+    """The compiled programs and the bounds M_i for one network, split and box (`corners`: each
+    node's own box inside it, where a proof bounds the nodes apart: M_i on node i's)."""
     coupling = network.coupling
-    parts = split.g_parts(network, box)
+    parts = split.g_parts(network, box, corners)
     progs = Programs(split.vertices(network, box), coupling.with_scale(1.0).secant_vertices(2 * box.x1_max),
                      spec.lo, spec.hi, diagonal=isinstance(coupling, FullState) and split.kind == "linear",
                      weights=epsilon_weights(parts, network.neighbour_counts.astype(float)))
-    return Setting(network=network, split=split, box=box, spec=spec, progs=progs, M=split.g_bounds(network, box),
-                   M_parts=parts)
+    return Setting(network=network, split=split, box=box, spec=spec, progs=progs,
+                   M=split.g_bounds(network, box, corners), M_parts=parts, node_boxes=corners)
 
 
 def epsilon_weights(parts: np.ndarray, counts: np.ndarray) -> tuple[float, float, float]:

@@ -69,24 +69,26 @@ class Split:
         p, v = box.x1_max, box.x2_max
         return tuple((f12, f11, f22) for f12 in (-p * v, p * v) for f11 in (0.0, p * p) for f22 in (0.0, v * v))
 
-    def g_bounds(self, network: Network, box: Box) -> np.ndarray:
+    def g_bounds(self, network: Network, box: Box, corners: np.ndarray | None = None) -> np.ndarray:
         """M_i >= sup over the box of ||g_i||_2, per node: |g_i1| + |g_i2| bounded term by term
         (`g_parts`, the paper's eq. boundM generalised)."""
-        return self.g_parts(network, box).sum(axis=1) * (1 + MARGIN)
+        return self.g_parts(network, box, corners).sum(axis=1) * (1 + MARGIN)
 
-    def g_parts(self, network: Network, box: Box) -> np.ndarray:
+    def g_parts(self, network: Network, box: Box, corners: np.ndarray | None = None) -> np.ndarray:
         """(N, 2): m_ik >= sup over the box of |g_ik|, per node and component, by the triangle
         inequality on each term, evaluated in arb from the network's numbers and rounded up, so
         that no cancellation (omega_i^2 + a21 for omega_i one ulp from the split's) can make a
         bound smaller than the supremum.  The re-check recomputes them on its own
         (`quad.recheck.g_bound_balls`, whose balls may end a rounding above these: the claimed
-        values carry a margin of MARGIN over the rigorous upper ends)."""
-        p, v = arb(box.x1_max), arb(box.x2_max)
+        values carry a margin of MARGIN over the rigorous upper ends).  `corners` (N, 2): node i's
+        own box (p_i, v_i), inside `box`, where a proof bounds each node apart (default: every node on `box`)."""
+        pv = np.tile(box.corner, (network.N, 1)) if corners is None else np.asarray(corners, dtype=float)
         al, be, ga, om = (np.abs(network.alpha), np.abs(network.beta), network.gamma, network.omega)
         out = np.zeros((network.N, 2))
         if self.kind == "averaged":  # g_i1 = 0: the position equation x1' = x2 is common
             av = {k: arb(float(x)) for k, x in network.averaged().items()}
             for i in range(network.N):
+                p, v = arb(float(pv[i, 0])), arb(float(pv[i, 1]))
                 m = (abs(arb(float(network.alpha[i])) - av["alpha"]) * p * p * v
                      + abs(arb(float(network.beta[i])) - av["beta"]) * v * v * v
                      + abs(arb(float(ga[i])) - av["gamma"]) * v
@@ -94,8 +96,9 @@ class Split:
                 out[i, 1] = upper(m)
             return out * (1 + MARGIN)
         a = [[arb(float(x)) for x in row] for row in self.A]
-        out[:, 0] = upper(abs(a[0][0]) * p + abs(1 - a[0][1]) * v)
         for i in range(network.N):
+            p, v = arb(float(pv[i, 0])), arb(float(pv[i, 1]))
+            out[i, 0] = upper(abs(a[0][0]) * p + abs(1 - a[0][1]) * v)
             out[i, 1] = upper((arb(float(al[i])) * p * p + arb(float(be[i])) * v * v) * v
                               + abs(arb(float(ga[i])) - a[1][1]) * v + abs(arb(float(om[i])) ** 2 + a[1][0]) * p)
         return out * (1 + MARGIN)

@@ -4,7 +4,8 @@ paper, its proof as hkbproof runs it, and the entry point `certify_quad`.
 Network (eq. qvflc, generalised): x_i' = f_i(x_i) - (1/N_i) sum_j a_ij psi(x_i - x_j) with the
 coupling's odd edge response psi (`model.couplings`).  The node field is split f_i = h + g_i with h
 common to all nodes and g_i bounded on a box B = {|x1| <= p_M, |x2| <= v_M} that contains
-every trajectory (hypothesis 4): ||g_i|| <= M_i on B.
+every trajectory (hypothesis 4): ||g_i|| <= M_i on B (on node i's own box B_i inside B where a
+proven invariant set bounds each node apart: x_i stays in B_i, so g_i is only needed there).
 
 **What we prove** (the N_i-weighted version of the theorem; the paper's own statement is
 loose, see below).  Let D = diag(N_i), xbar = sum N_i x_i / sum N_i, e_i = x_i - xbar and
@@ -141,7 +142,10 @@ def certify_quad(network: Network, *, box: Box | BoxChoice, split: Split | None 
     if not spec.lo > 0:
         return nothing(f"no certificate: the graph is numerically disconnected (λ2 = {spec.lam2:.3g} is not "
                        f"distinguishable from 0 relative to λN = {spec.lamN:.3g})")
-    st = setting(network, split, box, spec)
+    # a proven set bounds each node apart: M_i on node i's own box (the certificate is for this coupling only)
+    proof = choice.proof if choice.source == "proven" else None
+    corners = proof.node_corners() if proof is not None and proof.proven and proof.coupling == coupling else None
+    st = setting(network, split, box, spec, corners)
     threshold = find_threshold(st, scan)
     if not spec.verified:
         threshold = dataclasses.replace(threshold, estimated=True, method=threshold.method + "; on a spectrum of L_N "

@@ -179,7 +179,9 @@ def _result(study: QuadStudy) -> list[Block]:
             ("closed form $\\tilde\\gamma/(\\lambda_2\\Gamma_{22})$ (" + paper.eq("cbarQuad") + ")",
              fmt(t.closed_form if t else None, 8)),
             ("coupling analysed", r.coupling.describe()),
-            ("$M_i$ (per node, $\\ge \\sup_B \\lVert g_i\\rVert$)", "–" if cert is None else _per_node(cert.M)),
+            ("$M_i$ (per node, $\\ge \\sup \\lVert g_i\\rVert$ over " + ("its own proven box" if cert is not None
+                                                              and cert.node_boxes is not None else "$B$") + ")",
+             "–" if cert is None else _per_node(cert.M)),
             ("$\\bar M$ (" + paper.eq("boundM") + ")", fmt(r.m_bar_paper, 6))]
     if cert is not None:
         rows += [("$P$", f"${_matrix(cert.P, 6)}$"), ("$W$", f"${_matrix(cert.W, 6)}$"),
