@@ -86,7 +86,9 @@ def run(args: argparse.Namespace) -> int:
         from hkbproof.ladder.study import threshold_ladder
 
         try:
-            ladder = threshold_ladder(res.network, members=args.members, seed=args.seed)
+            # without the rung of QUAD on a proven box: the fit's own certificate above already tries the
+            # proven box at the fitted strength (`hkbproof thresholds DIR/fitted.json` walks the ray with it)
+            ladder = threshold_ladder(res.network, members=args.members, seed=args.seed, proven=False)
         except (InputError, SimulationDiverged, WorkBudgetExceeded) as exc:  # e.g. a person without a limit cycle
             no_ladder = f"the threshold ladder was not computed: {exc}"
     data = {**res.to_dict(), "certificate": None if certified is None else certificate_dict(certified),
