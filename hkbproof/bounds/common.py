@@ -47,7 +47,7 @@ def applies(network: Network) -> bool:
     return g is not None and g[0, 1] == 0 == g[1, 0] and g[0, 0] == g[1, 1] >= 0
 
 
-def _corners(network: Network) -> list[NodeData]:
+def parameter_corners(network: Network) -> list[NodeData]:
     """The uncoupled nodes at the 16 vertices of the parameter box (alpha, beta, gamma, omega^2 each
     enter the rate once and linearly, so the worst node at each point is a vertex; which one
     depends on the point), the worst-looking first (gamma largest, alpha and beta smallest)."""
@@ -97,7 +97,7 @@ def prove_common(network: Network, contain_x0: bool = True) -> tuple[Ellipse, No
     if not applies(network):
         return ("needs full-state coupling (Gamma = c I): a partial or HKB coupling can push a node out of a common "
                 "ellipse")
-    corners = _corners(network)
+    corners = parameter_corners(network)
     found = best_set(network, corners[0], None, None, start_shapes(corners[0]), (1.0, 1.0), 80)
     if found is None:
         return "no ellipse is invariant for the worst parameter corner of the nodes' own fields"

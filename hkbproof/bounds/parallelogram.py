@@ -33,6 +33,7 @@ from typing import Any
 
 import numpy as np
 
+from hkbproof.bounds.common import parameter_corners
 from hkbproof.bounds.node import acceleration
 from hkbproof.model.couplings import PartialState
 from hkbproof.model.network import Network
@@ -169,10 +170,22 @@ def check(network: Network, pi: Parallelogram) -> tuple[bool, str, int]:
     return True, f"z' < 0 on the whole face z = Z for {who}, c1 X > Z", cells_used
 
 
-def _holds(network: Network, c1: float, c2: float, amp: float, Z: float, X: float, x1: np.ndarray) -> bool:
-    """The sampled face condition with the search's margin, every node at once (floats)."""
+def _search_nodes(network: Network) -> tuple[np.ndarray, ...]:
+    """(alpha, beta, gamma, omega^2), each (K, 1), for the sampled search: the nodes themselves up to
+    PER_NODE_UP_TO, else the 16 corners of their parameter box (`common.parameter_corners`: the rate is
+    affine in each parameter, so its worst node at a point is a corner, as for the interval node checked)."""
+    if network.N <= PER_NODE_UP_TO:
+        cols = [network.alpha, network.beta, network.gamma, network.omega_squared]
+    else:
+        corners = parameter_corners(network)
+        cols = [np.array([getattr(nd, k) for nd in corners]) for k in ("alpha", "beta", "gamma", "omega")]
+        cols[3] = cols[3] ** 2
+    return tuple(np.asarray(c, dtype=float)[:, None] for c in cols)
+
+
+def _holds(nd: tuple[np.ndarray, ...], c1: float, c2: float, amp: float, Z: float, X: float, x1: np.ndarray) -> bool:
+    """The sampled face condition with the search's margin, every search node at once (floats)."""
     x2 = (Z - c1 * x1) / c2
-    nd = (network.alpha[:, None], network.beta[:, None], network.gamma[:, None], network.omega_squared[:, None])
     rate = c1 * x2 + c2 * (acceleration(nd, x1[None], x2[None], np.square) + amp)
     return bool(rate.max() < -STRICT * Z)
 
@@ -190,10 +203,11 @@ def prove_parallelogram(network: Network, contain_x0: bool = True) -> tuple[Para
     x0 = np.asarray(network.x0, dtype=float)
     z_floor = float(np.abs(c1 * x0[:, 0] + c2 * x0[:, 1]).max()) * 1.001 if contain_x0 else 0.0
     x_floor = float(np.abs(x0[:, 0]).max()) * 1.001 if contain_x0 else 0.0
+    nodes = _search_nodes(network)
     def closes(z: float) -> float | None:  # the X of the first slack at which Z = z holds when sampled
         for slack in SLACK:
             x = max((1 + slack) * z / c1, x_floor)
-            if _holds(network, c1, c2, amp, z, x, np.linspace(-x, x, SAMPLES)):
+            if _holds(nodes, c1, c2, amp, z, x, np.linspace(-x, x, SAMPLES)):
                 return x
         return None
 
