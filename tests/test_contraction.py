@@ -323,3 +323,22 @@ def test_fast_cell_check_against_arb_and_where_it_must_fail(norm, taylor):
             assert not fast_low[n]
             assert not cells.arb_cell(norm, th.weight, aj, cover.lo[n], cover.hi[n], low, 0.0, bool(use[n]))
     assert violated > 0
+
+
+@pytest.mark.parametrize("diagonal", [True, False])
+def test_constraint_generation_decides_as_the_whole_program(diagonal: bool) -> None:
+    """ActiveLMI (working set + closed-form check on all matrices) against LMI over all of them:
+    the same least strength, and the weight it returns holds at every matrix with its margin."""
+    rng = np.random.default_rng(7)
+    j0 = rng.normal(size=(900, 2, 2)) + np.array([[1.0, 3.0], [-3.0, 0.5]])
+    ac = -1.5 * np.eye(2)
+    whole = norms._bisect_c(norms.LMI(j0, ac, diagonal), j0, ac, 1e6, 1e-6, None)
+    norms_active = norms.ActiveLMI(j0, ac, diagonal)
+    c_act, p = norms._bisect_c(norms_active, j0, ac, 1e6, 1e-6, None)
+    assert whole[0] is not None and c_act is not None
+    assert c_act == pytest.approx(whole[0], rel=1e-5)
+    assert norms.lmi_margins(p, j0 + c_act * ac, 0.0).min() > norms.LMI_TOL
+    assert norms_active.active.sum() < len(j0) / 3  # it did not need every matrix
+    t, _ = norms_active.margin(0.9 * c_act, 0.0)  # below the least strength: infeasible, as over all
+    assert t is None or t <= norms.LMI_TOL
+    assert norms.make_lmi(j0[:10], ac, diagonal).__class__ is norms.LMI

@@ -211,7 +211,60 @@ class LMI:
         return t, np.array([[p11, p12], [p12, p22]])
 
 
-def lmi_rate(lmi: LMI, mats: np.ndarray, c: float, tol: float = 1e-5) -> tuple[float, np.ndarray | None]:
+ACTIVE_ABOVE = 600  # more matrices than this: the LMI by constraint generation (`ActiveLMI`)
+ACTIVE_START = 64  # ... its first working set (the worst at P = I / 2), and at most this many added per round
+
+
+def lmi_margins(p: np.ndarray, mats: np.ndarray, k: float) -> np.ndarray:
+    """lambda_min(-(P J + J^T P) - 2 k P) at each matrix J (..., 2, 2), in closed form."""
+    q = -(p @ mats + np.swapaxes(p @ mats, -1, -2)) - 2 * k * p
+    half_tr, half_gap = 0.5 * (q[..., 0, 0] + q[..., 1, 1]), 0.5 * (q[..., 0, 0] - q[..., 1, 1])
+    return half_tr - np.hypot(half_gap, q[..., 0, 1])
+
+
+class ActiveLMI:
+    """`LMI` over many matrices by constraint generation: the program is solved over a working
+    set, its P is checked on every matrix (closed-form eigenvalues), and the worst violators
+    join the working set until P holds on all of them or the working set is infeasible.  The
+    same decisions as `LMI` over all matrices: infeasible on a subset is infeasible on all, and
+    a P is returned only with its margin on all (at most the subset's optimum).  The working
+    set persists across calls (a bisection's solves share their binding matrices)."""
+
+    def __init__(self, j0: np.ndarray, ac: np.ndarray, diagonal: bool) -> None:
+        self.j0, self.ac, self.diagonal = j0, ac, diagonal
+        self.active = np.zeros(len(j0), dtype=bool)
+        self.rejected: list[str] = []
+        self._lmi: LMI | None = None
+
+    def _add(self, margins: np.ndarray) -> None:
+        order = np.argsort(np.where(self.active, np.inf, margins))[:ACTIVE_START]
+        self.active[order[margins[order] <= LMI_TOL] if self.active.any() else order] = True
+        self._lmi = None
+
+    def margin(self, c: float, k: float) -> tuple[float | None, np.ndarray | None]:
+        mats = self.j0 + c * self.ac
+        if not self.active.any():
+            self._add(lmi_margins(0.5 * np.eye(2), mats, k))
+        while True:
+            if self._lmi is None:
+                self._lmi = LMI(self.j0[self.active], self.ac, self.diagonal)
+                self._lmi.rejected = self.rejected
+            t, p = self._lmi.margin(c, k)
+            if t is None or p is None or t <= LMI_TOL:
+                return t, p
+            margins = lmi_margins(p, mats, k)
+            if margins.min() > LMI_TOL or self.active.all():
+                return min(t, float(margins.min())), p
+            self._add(margins)
+
+
+def make_lmi(j0: np.ndarray, ac: np.ndarray, diagonal: bool) -> LMI | ActiveLMI:
+    """The weight program over the matrices j0 + c ac: all at once, or by constraint generation
+    when there are many (the sampled threshold's thousands of points)."""
+    return (ActiveLMI if len(j0) > ACTIVE_ABOVE else LMI)(j0, ac, diagonal)
+
+
+def lmi_rate(lmi: LMI | ActiveLMI, mats: np.ndarray, c: float, tol: float = 1e-5) -> tuple[float, np.ndarray | None]:
     """Largest k (bisection, quasi-convex) with a feasible P; k <= -max spectral abscissa."""
     k_hi = -float(np.max(np.linalg.eigvals(mats).real))
     t0, p0 = lmi.margin(c, 0.0)
@@ -233,7 +286,7 @@ def best_weight(norm: Norm, j0: np.ndarray, ac: np.ndarray, c: float) -> tuple[f
     mats = j0 + c * ac
     if norm == "inf-diag":
         return inf_rate(mats)
-    return lmi_rate(LMI(j0, ac, norm == "2-diag"), mats, c)
+    return lmi_rate(make_lmi(j0, ac, norm == "2-diag"), mats, c)
 
 
 def least_c(norm: Norm, j0: np.ndarray, ac: np.ndarray, c_max: float = 1e6,
@@ -244,7 +297,7 @@ def least_c(norm: Norm, j0: np.ndarray, ac: np.ndarray, c_max: float = 1e6,
     `guess` (e.g. the last round's answer) brackets the bisection near it, which saves the
     solves from 0 up.  Solver statuses other than optimal (counted as infeasible) are
     appended to `rejected`."""
-    lmi = None if norm == "inf-diag" else LMI(j0, ac, norm == "2-diag")
+    lmi = None if norm == "inf-diag" else make_lmi(j0, ac, norm == "2-diag")
     try:
         return _bisect_c(lmi, j0, ac, c_max, rtol, guess)
     finally:
@@ -255,7 +308,7 @@ def least_c(norm: Norm, j0: np.ndarray, ac: np.ndarray, c_max: float = 1e6,
 BRACKET_STEPS = (0.98, 0.9, 0.5)  # from a guess that holds, the trial strengths below it (as fractions; else 0)
 
 
-def _bisect_c(lmi: LMI | None, j0: np.ndarray, ac: np.ndarray, c_max: float, rtol: float,
+def _bisect_c(lmi: LMI | ActiveLMI | None, j0: np.ndarray, ac: np.ndarray, c_max: float, rtol: float,
               guess: float | None) -> tuple[float | None, Any]:
     """`least_c` with its LMI built (None: the inf-norm, measured directly)."""
     def ok(c: float) -> tuple[bool, Any]:
