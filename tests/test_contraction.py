@@ -326,19 +326,24 @@ def test_fast_cell_check_against_arb_and_where_it_must_fail(norm, taylor):
 
 
 @pytest.mark.parametrize("diagonal", [True, False])
-def test_constraint_generation_decides_as_the_whole_program(diagonal: bool) -> None:
-    """ActiveLMI (working set + closed-form check on all matrices) against LMI over all of them:
-    the same least strength, and the weight it returns holds at every matrix with its margin."""
+def test_constraint_generation_decides_as_the_whole_program(diagonal: bool, monkeypatch: pytest.MonkeyPatch) -> None:
+    """ActiveLMI (working set + closed-form check on all matrices) against LMI over all of them,
+    on non-normal matrices whose worst cases at P = I are not the binding ones (working sets
+    from 4, so it must add violators): the same least strength, and the weight it returns
+    holds at every matrix."""
+    monkeypatch.setattr(norms, "ACTIVE_START", 4)
     rng = np.random.default_rng(7)
-    j0 = rng.normal(size=(900, 2, 2)) + np.array([[1.0, 3.0], [-3.0, 0.5]])
+    th = rng.uniform(-0.6, 0.6, 900)
+    rot = np.stack([np.stack([np.cos(th), -np.sin(th)], -1), np.stack([np.sin(th), np.cos(th)], -1)], -2)
+    j0 = rot @ np.array([[0.3, 6.0], [0.0, 0.2]]) @ np.swapaxes(rot, -1, -2) + 0.3 * rng.normal(size=(900, 2, 2))
     ac = -1.5 * np.eye(2)
     whole = norms._bisect_c(norms.LMI(j0, ac, diagonal), j0, ac, 1e6, 1e-6, None)
-    norms_active = norms.ActiveLMI(j0, ac, diagonal)
-    c_act, p = norms._bisect_c(norms_active, j0, ac, 1e6, 1e-6, None)
+    active = norms.ActiveLMI(j0, ac, diagonal)
+    c_act, p = norms._bisect_c(active, j0, ac, 1e6, 1e-6, None)
     assert whole[0] is not None and c_act is not None
     assert c_act == pytest.approx(whole[0], rel=1e-5)
     assert norms.lmi_margins(p, j0 + c_act * ac, 0.0).min() > norms.LMI_TOL
-    assert norms_active.active.sum() < len(j0) / 3  # it did not need every matrix
-    t, _ = norms_active.margin(0.9 * c_act, 0.0)  # below the least strength: infeasible, as over all
+    assert 4 < active.active.sum() < len(j0) / 3  # it added violators, and did not need every matrix
+    t, _ = active.margin(0.9 * c_act, 0.0)  # below the least strength: infeasible, as over all
     assert t is None or t <= norms.LMI_TOL
-    assert norms.make_lmi(j0[:10], ac, diagonal).__class__ is norms.LMI
+    assert isinstance(norms.make_lmi(j0[:10], ac, diagonal), norms.LMI)
