@@ -233,3 +233,34 @@ def test_the_lambda2_claim_is_decided_on_the_exact_weights():
     lam = sorted(eigh(graphs.laplacian(a), np.diag(d), eigvals_only=True))[1]
     assert check_lambda2(net, lam * (1 - 1e-9)) and not check_lambda2(net, lam * (1 + 1e-9))
     assert not check_lambda2(net, -0.1)
+
+
+def test_cut_lp_matches_a_fresh_linprog_as_cuts_are_added() -> None:
+    """The network search's incremental HiGHS model against scipy's linprog of the same cuts
+    rebuilt each round: the same optimum at every round (the epigraph LP of sum_i max_k)."""
+    from scipy.optimize import linprog
+
+    from hkbproof.bounds.cut_lp import CutLP
+
+    rng = np.random.default_rng(3)
+    n, limit = 4, 50.0
+    lp = CutLP(n, limit)
+    consts, coefs = [], []
+    for _ in range(5):
+        const, coef = rng.normal(size=(n, 7)), rng.normal(size=(n, 7, 3))
+        lp.add(const, coef)
+        consts.append(const)
+        coefs.append(coef)
+        got = lp.solve()
+        c_all, a_all = np.concatenate(consts, axis=1), np.concatenate(coefs, axis=1)
+        k = c_all.shape[1]
+        rows = np.zeros((n * k, 3 + n))
+        rows[:, :3] = a_all.reshape(-1, 3)
+        rows[np.arange(n * k), 3 + np.repeat(np.arange(n), k)] = -1.0
+        ref = linprog(np.r_[np.zeros(3), np.ones(n)], A_ub=rows, b_ub=-c_all.ravel(),
+                      bounds=[(-limit, limit)] * 3 + [(None, None)] * n, method="highs")
+        assert got is not None and ref.status == 0
+        assert got[0] == pytest.approx(ref.fun, rel=1e-9, abs=1e-9)
+        # the multiplier attains the optimum: sum_i max_k of the cuts at it
+        attained = (c_all + np.einsum("nkj,j->nk", a_all, got[1])).max(axis=1).sum()
+        assert attained == pytest.approx(got[0], rel=1e-7, abs=1e-7)

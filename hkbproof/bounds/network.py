@@ -33,6 +33,7 @@ import numpy as np
 
 from hkbproof import progress
 from hkbproof.bounds.budget import node_levels
+from hkbproof.bounds.cut_lp import CutLP
 from hkbproof.bounds.node import own_rate
 from hkbproof.bounds.sets import Ellipse, NetworkCertificate, NetworkQuadratic, NodeData, node_data
 from hkbproof.model import graphs
@@ -153,43 +154,34 @@ class _Problem:
         coef = np.stack([n * d[..., 0], n * d[..., 1], w - n * self.level / self.s], axis=-1)
         return const, coef
 
-    def best(self, mean: np.ndarray, start: np.ndarray) -> tuple[float, np.ndarray]:
-        """The multiplier minimising the bound at `mean`.  The bound is convex in the multiplier
-        (a sum over nodes of maxima of functions affine in it), so cutting planes (Kelley): an LP
-        over the sampled points, its answer's maximisers added as cuts, until the LP's lower
-        bound meets the bound within CUT_TOL R; `start` is kept if nothing beats it."""
-        from scipy.optimize import linprog
-
+    def best(self, mean: np.ndarray, start: np.ndarray, goal: float | None = None) -> tuple[float, np.ndarray]:
+        """The multiplier minimising the bound at `mean` (or, given a `goal`, one whose bound is
+        below it: the search stops once one is found or the LP's lower bound shows none exists).
+        The bound is convex in the multiplier (a sum over nodes of maxima of functions affine in
+        it), so cutting planes (Kelley): an LP over the sampled points, its answer's maximisers
+        added as cuts, until the LP's lower bound meets the bound within CUT_TOL R; `start` is
+        kept if nothing beats it.  One HiGHS model (`CutLP`) gains the cuts as rows."""
         n_nodes = len(self.counts)
-        consts, coefs = [], []
+        start = np.asarray(start, dtype=float)
+        lp = CutLP(n_nodes, MULTIPLIER_LIMIT * (1.0 + float(np.abs(start).max())))
 
         def cut(mult: np.ndarray, extra: np.ndarray) -> None:  # the grid's most active points at mult, and extra
             top = np.argsort(self._g(self.x, self.base, self.w, mean, mult), axis=1)[:, -CUT_POINTS:]
-            pts = np.concatenate([np.take_along_axis(self.x, top[..., None], axis=1), extra], axis=1)
-            const, coef = self._cuts(pts, mean)
-            consts.append(const)
-            coefs.append(coef)
+            lp.add(*self._cuts(np.concatenate([np.take_along_axis(self.x, top[..., None], axis=1), extra], axis=1),
+                               mean))
 
-        start = np.asarray(start, dtype=float)
         cut(start, np.broadcast_to(mean, (n_nodes, 1, 2)))
         cut(np.zeros(3), np.broadcast_to(mean, (n_nodes, 1, 2)))
         out = (self.bound(mean, start), start)
-        limit = MULTIPLIER_LIMIT * (1.0 + float(np.abs(start).max()))
         for _ in range(CUT_ROUNDS):
-            const, coef = np.concatenate(consts, axis=1), np.concatenate(coefs, axis=1)
-            k = const.shape[1]
-            rows = np.zeros((n_nodes * k, 3 + n_nodes))
-            rows[:, :3] = coef.reshape(-1, 3)
-            rows[np.arange(n_nodes * k), 3 + np.repeat(np.arange(n_nodes), k)] = -1.0
-            res = linprog(np.r_[np.zeros(3), np.ones(n_nodes)], A_ub=rows, b_ub=-const.ravel(),
-                          bounds=[(-limit, limit)] * 3 + [(None, None)] * n_nodes, method="highs")
-            if res.status != 0:
+            solved = lp.solve()
+            if solved is None:
                 break
-            mult = np.asarray(res.x[:3])
+            low, mult = solved
             vals, where = self.maxima(mean, mult)
             if vals.sum() < out[0]:
                 out = (float(vals.sum()), mult)
-            if out[0] - float(res.fun) <= CUT_TOL * self.level:
+            if out[0] - low <= CUT_TOL * self.level or (goal is not None and (out[0] < goal or low >= goal)):
                 break
             cut(mult, where[:, None, :])
         return out
@@ -223,7 +215,7 @@ def closes(prob: _Problem) -> bool:
     """The sampled bound is < -STRICT R at sampled means (the boundary densely, the inside coarsely)."""
     start = np.zeros(3)
     for mean in sample_means(prob):
-        val, start = prob.best(mean, start)
+        val, start = prob.best(mean, start, goal=-STRICT * prob.level)
         if val >= -STRICT * prob.level:
             return False
     return True
@@ -249,7 +241,12 @@ def multipliers(network: Network, prob: _Problem) -> tuple[list[tuple[float, flo
                                                           list[tuple[float, ...]]] | None:
     """Multipliers and proven node bounds such that every mean is covered (claim 4 of
     `bounds.network_check`): start at the sampled means, then add one at the centre of each
-    cluster of boxes the cover could not prove, a few rounds.  None if it does not close."""
+    cluster of boxes the cover could not prove, a few rounds.  None if it does not close.
+
+    The rounds run first on float targets (the sampled node maxima plus the tolerance the
+    interval maxima are computed to): a level whose float bound is not negative at some mean
+    cannot be proven, and finding that costs no interval maxima.  Once the float targets
+    cover the means, the interval maxima replace them and the rounds go on from there."""
     from hkbproof.bounds.network_check import mean_cover, metric_balls, node_maximum
 
     cset = NetworkQuadratic(node_set=prob.ell.with_level(prob.level), counts=tuple(int(c) for c in prob.counts))
@@ -259,36 +256,50 @@ def multipliers(network: Network, prob: _Problem) -> tuple[list[tuple[float, flo
         return None
     mults: list[tuple[float, float, float]] = []
     targets: list[tuple[float, ...]] = []
+    tols: list[float] = []
+    proven: list[bool] = []
 
-    def add(mean: np.ndarray, start: np.ndarray) -> tuple[float, np.ndarray]:
+    def rigorous(k: int) -> tuple[float, ...]:
+        ups = [node_maximum(network, i, cset, prob.lam2, p, m, mults[k], tols[k]).upper for i in range(network.N)]
+        return tuple(float(np.nextafter(u, np.inf)) for u in ups)
+
+    def add(mean: np.ndarray, start: np.ndarray, prove: bool) -> tuple[float, np.ndarray]:
         val, mu = prob.best(mean, start)
         eta = mu[:2] + 4 * prob.lam2 * prob.m @ mean  # the node maxima then no longer depend on the mean
-        mult = (float(eta[0]), float(eta[1]), float(mu[2]))
-        tol = max(-val, 1e-3 * prob.level) / (4 * network.N)
-        ups = [node_maximum(network, i, cset, prob.lam2, p, m, mult, tol).upper for i in range(network.N)]
-        mults.append(mult)
-        targets.append(tuple(float(np.nextafter(u, np.inf)) for u in ups))
+        mults.append((float(eta[0]), float(eta[1]), float(mu[2])))
+        tols.append(max(-val, 1e-3 * prob.level) / (4 * network.N))
+        # h_i(x; eta) = g_i(x, mean; mu) + N_i (2 lambda2 mean^T M mean + mu . mean + lam R / S)
+        shift = prob.counts * (2 * prob.lam2 * mean @ prob.m @ mean + mu[:2] @ mean + mu[2] * prob.level / prob.s)
+        targets.append(rigorous(len(mults) - 1) if prove else tuple(prob.node_maxima(mean, mu) + shift + tols[-1]))
+        proven.append(prove)
         return val, mu
 
     start = np.zeros(3)
     for mean in sample_means(prob):
-        start = add(mean, start)[1]
-    before = np.inf
-    for k in range(6):
-        progress.step("bounds: network function, multipliers for the means", k + 1, 6, detail=f"{len(mults)} so far")
+        start = add(mean, start, False)[1]
+    before, rounds = np.inf, 0
+    while rounds < 6:
+        rigour = all(proven)
+        progress.step("bounds: network function, multipliers for the means", rounds + 1, 6,
+                      detail=f"{len(mults)} so far" + ("" if rigour else " (float targets)"))
         cert = NetworkCertificate(set=cset, lambda2=prob.lam2, multipliers=tuple(mults), targets=tuple(targets),
                                   node_levels=())
         res, bad = mean_cover(network, cert, p, m, max_depth=6)
-        if res.ok:
+        if res.ok and rigour:
             return mults, targets
+        if res.ok:  # the float targets close: the interval maxima in their place, and on from there
+            targets = [targets[k] if proven[k] else rigorous(k) for k in range(len(mults))]
+            proven = [True] * len(mults)
+            before = np.inf
+            continue
         if len(bad) >= 0.7 * before:
             return None  # the added multipliers stopped helping: too little slack at this R
-        before = len(bad)
+        before, rounds = len(bad), rounds + 1
         centres = 0.5 * (bad.lo + bad.hi)
         width = 4 * float(np.max(bad.hi[0] - bad.lo[0]))
         _, first = np.unique(np.round(centres / width), axis=0, return_index=True)
         for k in first[:30]:
-            if add(_inside(prob, centres[k]), np.zeros(3))[0] >= 0:
+            if add(_inside(prob, centres[k]), np.zeros(3), rigour)[0] >= 0:
                 return None  # even the float bound is not negative there: R is too small, not the multipliers
     return None
 
