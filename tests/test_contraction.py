@@ -243,17 +243,23 @@ def test_invalid_input():
 
 
 def test_inaccurate_solver_answers_count_as_infeasible_and_are_reported(monkeypatch):
-    """`optimal_inaccurate` is not a proof: an LMI answered so is treated as infeasible, and the
-    threshold says how many answers were rejected (issue 9, finding 4)."""
-    import cvxpy as cp
+    """An almost-solved LMI (Clarabel's `optimal_inaccurate`) is not a proof: it is treated as
+    infeasible, and the threshold says how many answers were rejected (issue 9, finding 4)."""
+    import clarabel
 
-    def inaccurate(self, *args, **kwargs):
-        self._status = cp.OPTIMAL_INACCURATE
-        return None
+    class Inaccurate:
+        def __init__(self, *args, **kwargs):
+            pass
 
-    monkeypatch.setattr(cp.Problem, "solve", inaccurate)
+        def solve(self):
+            class Answer:
+                status = clarabel.SolverStatus.AlmostSolved
+                x = (0.5, 0.0, 0.5, 1.0)
+            return Answer()
+
+    monkeypatch.setattr(clarabel, "DefaultSolver", Inaccurate)
     th = thresholds.certify_threshold("2-diag", _aj(PAPER6), Box(x1_max=2.0, x2_max=1.5))
-    assert th.c_min is None and th.solver_statuses and th.solver_statuses[0].startswith("optimal_inaccurate ×")
+    assert th.c_min is None and th.solver_statuses and th.solver_statuses[0].startswith("AlmostSolved ×")
 
 
 def test_the_error_bounds_norm_constants_are_rounded_up_even_for_ill_conditioned_p():

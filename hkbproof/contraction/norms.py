@@ -169,45 +169,56 @@ def inf_rate(mats: np.ndarray) -> tuple[float, float]:
 
 class LMI:
     """max t s.t. tr P = 1, P >= 0, -(P J_v + J_v^T P) - 2 k P >= t I at every matrix J_v(c) =
-    J_v(0) + c Ac, with c and k as cvxpy parameters (compiled once).  t > 0 iff contracting
-    with rate > k.  2 x 2 PSD constraints are second-order cones."""
+    J_v(0) + c Ac.  t > 0 iff contracting with rate > k.  Each 2 x 2 PSD constraint is a
+    second-order cone, (q11 + q22, 2 q12, q11 - q22) in SOC(3), so the program is Clarabel's
+    standard form directly: the cone rows are linear in x = (p11, p12, p22, t), their
+    coefficients affine in (c, k) and assembled in numpy for each solve."""
 
     def __init__(self, j0: np.ndarray, ac: np.ndarray, diagonal: bool) -> None:
-        import cvxpy as cp  # heavy: only when an LMI is built, so the symbolic report stays fast
+        self.j0, self.ac, self.diagonal = np.asarray(j0, dtype=float), np.asarray(ac, dtype=float), diagonal
+        self.rejected: list[str] = []  # statuses other than solved, each counted as infeasible
 
-        self.c = cp.Parameter(nonneg=True)
-        self.k = cp.Parameter()
-        p11, p22 = cp.Variable(), cp.Variable()
-        p12 = cp.Constant(0.0) if diagonal else cp.Variable()
-        t = cp.Variable()
+    def _constraints(self, c: float, k: float) -> tuple[Any, np.ndarray]:
+        """(A, b) with s = b - A x in {0} x SOC(3)^(1 + V): tr P = 1, P >= 0, then each matrix
+        (x without p12 for a diagonal P)."""
+        from scipy import sparse
 
-        def e(i: int, j: int, p: Any) -> Any:  # p * J_ij at all matrices, c as a parameter
-            return p * j0[:, i, j] + self.c * (p * ac[i, j])
-
-        q11 = -2 * (e(0, 0, p11) + e(1, 0, p12)) - 2 * self.k * p11 - t
-        q22 = -2 * (e(0, 1, p12) + e(1, 1, p22)) - 2 * self.k * p22 - t
-        q12 = -(e(0, 1, p11) + e(1, 1, p12) + e(0, 0, p12) + e(1, 0, p22)) - 2 * self.k * p12
-        cons = [p11 + p22 == 1, cp.SOC(p11 + p22, cp.hstack([2 * p12, p11 - p22])),
-                cp.SOC(q11 + q22, cp.vstack([2 * q12, q11 - q22]), axis=0)]
-        self.problem = cp.Problem(cp.Maximize(t), cons)
-        self.vars = (p11, p12, p22, t)
-        self.rejected: list[str] = []  # statuses other than optimal, each counted as infeasible
+        j = self.j0 + c * self.ac
+        j00, j01, j10, j11 = j[:, 0, 0], j[:, 0, 1], j[:, 1, 0], j[:, 1, 1]
+        zero, two = np.zeros_like(j00), np.full_like(j00, -2.0)
+        # s rows per matrix (columns p11, p12, p22, t): q11 + q22, 2 q12, q11 - q22
+        rows = np.stack([
+            np.stack([-2 * j00 - 2 * k, -2 * (j10 + j01), -2 * j11 - 2 * k, two], -1),
+            np.stack([-2 * j01, -2 * (j11 + j00) - 4 * k, -2 * j10, zero], -1),
+            np.stack([-2 * j00 - 2 * k, 2 * (j01 - j10), 2 * j11 + 2 * k, zero], -1)], 1).reshape(-1, 4)
+        head = np.array([[1.0, 0.0, 1.0, 0.0],  # tr P = 1 (zero cone)
+                         [1.0, 0.0, 1.0, 0.0], [0.0, 2.0, 0.0, 0.0], [1.0, 0.0, -1.0, 0.0]])  # P >= 0
+        a = -np.concatenate([head, rows])
+        a[0] = -a[0]  # the zero cone: s = 1 - tr P
+        if self.diagonal:
+            a = a[:, [0, 2, 3]]  # p12 = 0: not a variable
+        b = np.zeros(len(a))
+        b[0] = 1.0
+        return sparse.csc_matrix(a), b
 
     def margin(self, c: float, k: float) -> tuple[float | None, np.ndarray | None]:
-        """(t*, P) or (None, None) when the solver fails or is not 'optimal'."""
-        import cvxpy as cp
+        """(t*, P) or (None, None) when the solver does not report 'solved'."""
+        import clarabel
+        from scipy import sparse
 
-        self.c.value, self.k.value = float(c), float(k)
-        with solver_warnings("cvxpy/Clarabel, the contraction weights"):  # the status below decides
-            try:
-                self.problem.solve(solver=cp.CLARABEL)
-            except cp.error.SolverError:
-                self.rejected.append("solver error")
-                return None, None
-        if self.problem.status != cp.OPTIMAL:
-            self.rejected.append(str(self.problem.status))
+        a, b = self._constraints(float(c), float(k))
+        n = a.shape[1]
+        cones = [clarabel.ZeroConeT(1)] + [clarabel.SecondOrderConeT(3)] * (1 + len(self.j0))
+        settings = clarabel.DefaultSettings()
+        settings.verbose = False
+        with solver_warnings("Clarabel, the contraction weights"):  # the status below decides
+            sol = clarabel.DefaultSolver(sparse.csc_matrix((n, n)), np.r_[np.zeros(n - 1), -1.0], a, b, cones,
+                                         settings).solve()
+        if sol.status != clarabel.SolverStatus.Solved:
+            self.rejected.append(str(sol.status))
             return None, None
-        p11, p12, p22, t = (float(np.asarray(v.value)) for v in self.vars)
+        x = [float(v) for v in sol.x]
+        p11, p12, p22, t = (x[0], 0.0, x[1], x[2]) if self.diagonal else x
         return t, np.array([[p11, p12], [p12, p22]])
 
 

@@ -144,7 +144,8 @@ def _numeric(res: ContractionResult, figs: Mapping[str, str]) -> list[Block]:
                       "$\\le 0$ at every such point of every cell makes the virtual system non-expanding on the whole "
                       "box. The least c over the points is found by bisection (inf-norm: the optimal $r$ of "
                       "$\\max(J_{11} + |J_{12}| r, J_{22} + |J_{21}|/r)$; 2-norms: LMIs $PJ + J^TP \\preceq 0$, "
-                      "cvxpy/Clarabel), the cells whose relaxation binds are split, and the result is checked in "
+                      "second-order cones in Clarabel, answers other than solved counted as infeasible), the cells "
+                      "whose relaxation binds are split, and the result is checked in "
                       "interval arithmetic (python-flint arb) at $c_{min}(1 + 1\\%)$ on every cell."),
             Paragraph("*Every larger c contracts too.* For fsc on the complete graph $J(z, c) = J(z, 0) - s c I$ with "
                       "$s = N/(N-1)$ (eq. (27) [jacVS]), and for any fixed weight $\\mu(J - scI) = \\mu(J) - sc$. A "
