@@ -195,7 +195,8 @@ def _phase_rung(direction: Coupling, lock: Locking | None, check: KuramotoCheck 
                 strengths=_strengths(direction, lock.scale), notion=LOCKING, box=None, detail=detail)
 
 
-def _quad_rungs(network: Network, direction: Coupling, box: Box, source: str, proven: bool = True) -> list[Rung]:
+def _quad_rungs(network: Network, direction: Coupling, box: Box, source: str, proven: bool = True,
+                eps_points: int = EPS_POINTS) -> list[Rung]:
     """The QUAD rungs: the first certified scale (bounded eta, any eps); with `proven`, the first
     proven on a box `hkbproof bounds` proves (`_proven_rung`); and the first at which the
     certified eps is at most ETA_LEVEL of the box's largest state norm sqrt(N (p_M^2 + v_M^2)),
@@ -216,19 +217,20 @@ def _quad_rungs(network: Network, direction: Coupling, box: Box, source: str, pr
     if proven:
         rungs.append(_proven_rung(network, direction, max(probe, 1e-3)))
     level = ETA_LEVEL * math.sqrt(network.N * (box.x1_max**2 + box.x2_max**2))
-    rungs.append(_eps_rung(network, direction, box, probe, level))
+    rungs.append(_eps_rung(network, direction, box, probe, level, eps_points))
     return rungs
 
 
-def _least_scale_below(eps_at: Callable[[float], float | None], probe: float, level: float) -> float | None:
-    """The least scale on a log grid from `probe` to 1e3, bisected, at which eps <= level (None if none)."""
-    scales = tuple(float(x) for x in np.geomspace(max(probe, 1e-3), 1e3, EPS_POINTS))
-    curve = [eps_at(x) for x in scales]
-    good = [k for k, e in enumerate(curve) if e is not None and e <= level]
-    if not good:
+def _least_scale_below(eps_at: Callable[[float], float | None], probe: float, level: float,
+                       points: int = EPS_POINTS) -> float | None:
+    """The least scale on a log grid of `points` from `probe` to 1e3, bisected, at which eps <= level
+    (None if none)."""
+    scales = tuple(float(x) for x in np.geomspace(max(probe, 1e-3), 1e3, points))
+    good = next((k for k, x in enumerate(scales) if (e := eps_at(x)) is not None and e <= level), None)
+    if good is None:
         return None
-    hi = scales[good[0]]
-    lo = scales[good[0] - 1] if good[0] > 0 else hi
+    hi = scales[good]
+    lo = scales[good - 1] if good > 0 else hi
     while hi > lo * (1 + EPS_RTOL):
         mid = math.sqrt(lo * hi)
         e = eps_at(mid)
@@ -236,14 +238,15 @@ def _least_scale_below(eps_at: Callable[[float], float | None], probe: float, le
     return hi
 
 
-def _eps_rung(network: Network, direction: Coupling, box: Box, probe: float, level: float) -> Rung:
+def _eps_rung(network: Network, direction: Coupling, box: Box, probe: float, level: float,
+              points: int = EPS_POINTS) -> Rung:
     """The least certified scale with eps <= level, over the default split and the averaged node
     (whose g_i is the heterogeneity alone: a higher first scale, a smaller eps at strong coupling)."""
     name = f"QUAD: ε ≤ {ETA_LEVEL:.0%} of the box"
     net = network.replace(coupling=direction)
     found = []
     for split in (default_split(network), averaged_node_split()):
-        hi = _least_scale_below(epsilon_at(net, box=box, split=split), probe, level)
+        hi = _least_scale_below(epsilon_at(net, box=box, split=split), probe, level, points)
         if hi is not None:
             found.append((hi, split))
     if not found:
@@ -255,7 +258,8 @@ def _eps_rung(network: Network, direction: Coupling, box: Box, probe: float, lev
     others = "; ".join(f"{sp.label}: {h:.4g}" for h, sp in found if sp is not split)
     return Rung(method=name, status=at.status if eps is not None and eps <= level else "none", scale=hi,
                 strengths=_strengths(direction, hi), notion=ETA, box=box.to_dict(),
-                detail=f"least scale on a log grid, bisected, with certified ε ≤ {level:.3g} "
+                detail=f"least scale on a log grid of {points} points from {probe:.4g} to 1000, bisected, with "
+                       f"certified ε ≤ {level:.3g} "
                        f"({ETA_LEVEL:.0%} of sqrt(N (p_M² + v_M²))), split {split.label}"
                        + ("" if eps is None else f"; ε = {eps:.4g}") + (f" (other split {others})" if others else ""))
 
@@ -302,11 +306,12 @@ def _contraction_rung(network: Network, direction: Coupling, box: Box) -> Rung |
 
 
 def threshold_ladder(network: Network, direction: Coupling | None = None, *, box: Box | None = None,
-                     members: int = 16, T: float = 600.0, seed: int = 0, proven: bool = True) -> Ladder:
+                     members: int = 16, T: float = 600.0, seed: int = 0, proven: bool = True,
+                     eps_points: int = EPS_POINTS) -> Ladder:
     """The ladder of the module docstring.  `direction` defaults to the network's coupling, or
     fsc when it has none; `box` to `cycle_box`; `proven` False leaves out the rung of QUAD on a
     proven box (a proof of the box per scale tried: seconds for fsc and psc, minutes for HKB's
-    sum-of-squares energy)."""
+    sum-of-squares energy); `eps_points` the grid of the eps rung."""
     direction = direction if direction is not None else network.coupling
     if direction.kind == "nc":
         direction = FullState(c=1.0)
@@ -331,7 +336,7 @@ def threshold_ladder(network: Network, direction: Coupling | None = None, *, box
         why = str(exc)
     step("proofs (QUAD, contraction)", 4, 4)
     rungs = [*_observed_rungs(direction, obs), _linear_rung(direction, msf), _phase_rung(direction, lock, check, why),
-             *_quad_rungs(network, direction, box, "the box the runs start in, given", proven)]
+             *_quad_rungs(network, direction, box, "the box the runs start in, given", proven, eps_points)]
     if (con := _contraction_rung(network, direction, box)) is not None:
         rungs.append(con)
     return Ladder(network=network, direction=direction, rungs=tuple(rungs), observed=obs, linear=msf, phase=lock,

@@ -29,6 +29,7 @@ LADDER_CASES: tuple[tuple[str, Coupling, str], ...] = (
     (paper.QUAD_NETWORK, HKBCoupling(a=-1.0, b=-1.0, c=0.1), "Fig. eta"),
 )
 MEMBERS = {True: 4, False: 16}  # runs per scale: --quick, full
+EPS_POINTS = {True: 9, False: 25}  # the eps rung's log grid to 1000 (bisected to 1 % after): --quick, full
 
 
 def _s(x: float | None) -> str:
@@ -69,7 +70,7 @@ def threshold_ladders(ctx: Context) -> Section:
     files: list[str] = []
     for name, coupling, where in LADDER_CASES:
         ladder = threshold_ladder(load_network(name).replace(coupling=coupling), members=members, T=600.0,
-                                  proven=not ctx.quick)
+                                  proven=not ctx.quick, eps_points=EPS_POINTS[ctx.quick])
         at = coupling.scale
         scale = {r.method: r.scale for r in ladder.rungs} | ({} if not ctx.quick else {"QUAD, proven box": None})
         cert = [r for r in ladder.rungs if r.method in ("QUAD", "contraction") and r.scale is not None]
