@@ -134,6 +134,22 @@ def test_tampered_network_certificate_is_rejected(strong3) -> None:
     assert not passed(check_network(net, dataclasses.replace(cert, node_levels=tighter)))
 
 
+def test_the_network_certificate_keeps_only_the_multipliers_its_cover_uses(strong3) -> None:
+    """The search drops the multipliers that prove no box of means (each costs the re-check a
+    cover per node); the re-check's own cover then uses every one that is left."""
+    from hkbproof.bounds.network_check import mean_cover, metric_balls
+    from hkbproof.verified.intervals import arb
+
+    net, proof = strong3
+    cert = proof.certificate
+    ns = cert.set.node_set
+    p = (arb(ns.q11), arb(ns.q12), arb(ns.q22))
+    m = metric_balls(net, p)
+    used: set[int] = set()
+    res, _ = mean_cover(net, cert, p, m, used=used)
+    assert res.ok and used == set(range(len(cert.multipliers)))
+
+
 def test_psc_proven_and_hkb_says_why_not() -> None:
     net = load_network("paper-6")
     psc_net = net.replace(coupling=PartialState(c1=0.15, c2=0.15))

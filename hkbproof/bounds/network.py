@@ -246,7 +246,9 @@ def multipliers(network: Network, prob: _Problem) -> tuple[list[tuple[float, flo
     The rounds run first on float targets (the sampled node maxima plus the tolerance the
     interval maxima are computed to): a level whose float bound is not negative at some mean
     cannot be proven, and finding that costs no interval maxima.  Once the float targets
-    cover the means, the interval maxima replace them and the rounds go on from there."""
+    cover the means, the multipliers that cover no box are dropped, the interval maxima of the
+    rest replace their targets, and the rounds go on from there.  The certificate keeps only
+    the multipliers its cover uses (each costs the re-check a cover per node)."""
     from hkbproof.bounds.network_check import mean_cover, metric_balls, node_maximum
 
     cset = NetworkQuadratic(node_set=prob.ell.with_level(prob.level), counts=tuple(int(c) for c in prob.counts))
@@ -284,11 +286,15 @@ def multipliers(network: Network, prob: _Problem) -> tuple[list[tuple[float, flo
                       detail=f"{len(mults)} so far" + ("" if rigour else " (float targets)"))
         cert = NetworkCertificate(set=cset, lambda2=prob.lam2, multipliers=tuple(mults), targets=tuple(targets),
                                   node_levels=())
-        res, bad = mean_cover(network, cert, p, m, max_depth=6)
-        if res.ok and rigour:
-            return mults, targets
-        if res.ok:  # the float targets close: the interval maxima in their place, and on from there
-            targets = [targets[k] if proven[k] else rigorous(k) for k in range(len(mults))]
+        used: set[int] = set()
+        res, bad = mean_cover(network, cert, p, m, max_depth=6, used=used)
+        if res.ok:
+            keep = sorted(used)
+            mults, tols = [mults[k] for k in keep], [tols[k] for k in keep]
+            if rigour:
+                return mults, [targets[k] for k in keep]
+            # the float targets close: the interval maxima in their place, and on from there
+            targets = [targets[k] if proven[k] else rigorous(i) for i, k in enumerate(keep)]
             proven = [True] * len(mults)
             before = np.inf
             continue

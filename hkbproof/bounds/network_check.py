@@ -213,8 +213,10 @@ def target_holds(network: Network, i: int, cset: NetworkQuadratic, lambda2: floa
 
 
 def mean_cover(network: Network, cert: NetworkCertificate, p: Q3, m: Q3, *,
-               max_depth: int = 7) -> tuple[CoverResult, Cells]:
-    """Claim 4; also returns the boxes of means left unproven (where the search adds a multiplier)."""
+               max_depth: int = 7, used: set[int] | None = None) -> tuple[CoverResult, Cells]:
+    """Claim 4; also returns the boxes of means left unproven (where the search adds a multiplier),
+    and adds to `used` the multipliers that proved some box (the others may be dropped: each box
+    then still has its multiplier among its four most promising)."""
     s = arb(int(network.neighbour_counts.sum()))
     level, lam2 = arb(cert.set.level), arb(cert.lambda2)
     share = level / s
@@ -245,6 +247,8 @@ def mean_cover(network: Network, cert: NetworkCertificate, p: Q3, m: Q3, *,
                 value = arb_sums[k] + common - sign * s * (e1 * m1 + e2 * m2) - lam * level
                 if any(value + tau * slack < 0 for tau in (taus if slack.contains(0) or slack < 0 else taus[:1])):
                     out[c] = True
+                    if used is not None:
+                        used.add(int(k))
                     break
         return out
 
