@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from hkbproof import paper
 from hkbproof.io import load_network
+from hkbproof.model.network import Box
 from hkbproof.report.document import Paragraph
 from hkbproof.reproduce import Context, Section, Verdict, recipe
 
@@ -78,7 +79,7 @@ def contraction_theorem(ctx: Context) -> Section:
     """Theorem ctheorythm on paper-6: at the paper's c = 0.15 (box read off that run), and the
     full report at c = 3, where every norm certifies contraction."""
     from hkbproof.contraction.analysis import analyse_contraction
-    from hkbproof.contraction.theorem1 import evaluate_theorem
+    from hkbproof.contraction.theorem1 import affine_jacobian, evaluate_theorem, spectral_abscissa
     from hkbproof.report.contraction import contraction_document, contraction_figures
 
     net = load_network("paper-6")
@@ -89,8 +90,9 @@ def contraction_theorem(ctx: Context) -> Section:
     th = own.theorem
     zero = evaluate_theorem(own.rdb09, own.params, (0.0, 0.0), net.N, 0.15)
     certs = {c.norm: c.c_min for c in high.thresholds if c.c_min is not None}
-    counter = analyse_contraction(N=6, params=CFS_COUNTER_EXAMPLE, zmax=(0.5, 2.0), c=0.5)
-    abscissa = counter.spectral_abscissa
+    # the counter-example needs the theorem's interval and the spectral abscissa, not the thresholds
+    counter_theorem = evaluate_theorem(own.rdb09, CFS_COUNTER_EXAMPLE, (0.5, 2.0), net.N, 0.5)
+    abscissa = spectral_abscissa(affine_jacobian(own.virtual, CFS_COUNTER_EXAMPLE), Box(x1_max=0.5, x2_max=2.0), 0.5)
     eb = high.error_bound
     sim = high.simulation
     # one box for every threshold below: the one at c = 3, proven or read off its run (the theorem's interval is
@@ -112,7 +114,7 @@ def contraction_theorem(ctx: Context) -> Section:
                 paper="yes (via the RdB09 CFS)",
                 ours=(f"counter-example {', '.join(f'{k}~ = {v:g}' for k, v in CFS_COUNTER_EXAMPLE.items())}, "
                       f"box (0.5, 2), c = 0.5 in the interval "
-                      f"{counter.theorem.c_lower_value:.3f} < c < {counter.theorem.c_upper_value:.3f}: the Jacobian "
+                      f"{counter_theorem.c_lower_value:.3f} < c < {counter_theorem.c_upper_value:.3f}: the Jacobian "
                       f"has an eigenvalue with real part {abscissa[0]:+.3f} "
                       f"at z = ({abscissa[1]:.2g}, {abscissa[2]:.2g})"
                       if abscissa else "not computed"),
