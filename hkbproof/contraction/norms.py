@@ -247,10 +247,15 @@ class ActiveLMI:
         self.rejected: list[str] = []
         self._lmi: LMI | None = None
 
-    def _add(self, margins: np.ndarray) -> None:
+    def _add(self, margins: np.ndarray) -> int:
+        """The worst matrices outside the working set join it (at the start any, later only
+        violators); how many joined."""
         order = np.argsort(np.where(self.active, np.inf, margins))[:ACTIVE_START]
-        self.active[order[margins[order] <= LMI_TOL] if self.active.any() else order] = True
-        self._lmi = None
+        new = order[~self.active[order]]
+        new = new[margins[new] <= LMI_TOL] if self.active.any() else new
+        self.active[new] = True
+        self._lmi = None if new.size else self._lmi
+        return int(new.size)
 
     def margin(self, c: float, k: float) -> tuple[float | None, np.ndarray | None]:
         mats = self.j0 + c * self.ac
@@ -264,9 +269,8 @@ class ActiveLMI:
             if t is None or p is None or t <= LMI_TOL:
                 return t, p
             margins = lmi_margins(p, mats, k)
-            if margins.min() > LMI_TOL or self.active.all():
+            if margins.min() > LMI_TOL or not self._add(margins):  # nothing left to add: the margin decides
                 return min(t, float(margins.min())), p
-            self._add(margins)
 
 
 def make_lmi(j0: np.ndarray, ac: np.ndarray, diagonal: bool) -> LMI | ActiveLMI:
