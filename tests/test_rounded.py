@@ -165,3 +165,33 @@ def test_a_target_below_an_attained_value_is_never_proven(node_bound: tuple[nc.N
     assert refused > 50
     # and a generous target is proven on every box, fast (no referee needed)
     assert nb.below(cells, float(np.max(nb.fast(cells))) + 1.0).all()
+
+
+def test_many_multipliers_at_once_give_each_one_s_own_maximum_and_cover() -> None:
+    """`node_maxima` and `targets_hold` run one branch and bound per multiplier in one pass
+    (`verified.branch`): each result must be the one the single-problem `maximise` and
+    `cover` return for that multiplier alone, bit for bit (bound, cells, depth, failed cell),
+    with targets that hold and targets just below the maximum that must not."""
+    from hkbproof.verified.intervals import cover, maximise
+
+    net = load_network("paper-5").replace(coupling=paper.default_coupling("fsc").with_scale(1.45))
+    ell = Ellipse(q11=0.3, q12=0.05, q22=1.0, level=20.0)
+    cset = NetworkQuadratic(node_set=ell, counts=tuple(int(c) for c in net.neighbour_counts))
+    p = (arb(ell.q11), arb(ell.q12), arb(ell.q22))
+    m = nc.metric_balls(net, p)
+    assert m is not None
+    rng = np.random.default_rng(2)
+    mults = [tuple(float(v) for v in rng.normal(size=3) * (3.0, 3.0, 0.5)) for _ in range(5)]
+    tols = [float(t) for t in rng.uniform(1e-3, 1e-1, 5)]
+    for i in (0, 3):
+        many = nc.node_maxima(net, i, cset, 0.5, p, m, mults, tols)
+        targets = [r.upper + (0.3 if k % 2 else -0.05 * abs(r.upper) - 1e-3) for k, r in enumerate(many)]
+        held = nc.targets_hold(net, i, cset, 0.5, p, m, mults, targets)
+        region = nc._region(cset, i)
+        for k, mu in enumerate(mults):
+            nb = nc.node_bound(net, i, cset, 0.5, p, m, mu)
+            alone = maximise(region, nb.upper_of, nb.centre, tol=tols[k], max_depth=9, max_cells=20_000)
+            assert many[k] == alone
+            assert held[k] == cover(region, lambda cells, nb=nb, goal=targets[k]: nb.below(cells, goal),
+                                    max_depth=9, max_cells=40_000)
+            assert held[k].ok == (k % 2 == 1)  # above the proven maximum: holds; below it: refused

@@ -249,7 +249,7 @@ def multipliers(network: Network, prob: _Problem) -> tuple[list[tuple[float, flo
     cover the means, the multipliers that cover no box are dropped, the interval maxima of the
     rest replace their targets, and the rounds go on from there.  The certificate keeps only
     the multipliers its cover uses (each costs the re-check a cover per node)."""
-    from hkbproof.bounds.network_check import mean_cover, metric_balls, node_maximum
+    from hkbproof.bounds.network_check import mean_cover, metric_balls, node_maxima
 
     cset = NetworkQuadratic(node_set=prob.ell.with_level(prob.level), counts=tuple(int(c) for c in prob.counts))
     p = (arb(prob.ell.q11), arb(prob.ell.q12), arb(prob.ell.q22))
@@ -261,9 +261,10 @@ def multipliers(network: Network, prob: _Problem) -> tuple[list[tuple[float, flo
     tols: list[float] = []
     proven: list[bool] = []
 
-    def rigorous(k: int) -> tuple[float, ...]:
-        ups = [node_maximum(network, i, cset, prob.lam2, p, m, mults[k], tols[k]).upper for i in range(network.N)]
-        return tuple(float(np.nextafter(u, np.inf)) for u in ups)
+    def rigorous(ks: Sequence[int]) -> list[tuple[float, ...]]:  # the interval maxima of multipliers ks, node by node
+        ups = [node_maxima(network, i, cset, prob.lam2, p, m, [mults[k] for k in ks], [tols[k] for k in ks])
+               for i in range(network.N)]
+        return [tuple(float(np.nextafter(ups[i][j].upper, np.inf)) for i in range(network.N)) for j in range(len(ks))]
 
     def add(mean: np.ndarray, start: np.ndarray, prove: bool) -> tuple[float, np.ndarray]:
         val, mu = prob.best(mean, start)
@@ -272,7 +273,7 @@ def multipliers(network: Network, prob: _Problem) -> tuple[list[tuple[float, flo
         tols.append(max(-val, 1e-3 * prob.level) / (4 * network.N))
         # h_i(x; eta) = g_i(x, mean; mu) + N_i (2 lambda2 mean^T M mean + mu . mean + lam R / S)
         shift = prob.counts * (2 * prob.lam2 * mean @ prob.m @ mean + mu[:2] @ mean + mu[2] * prob.level / prob.s)
-        targets.append(rigorous(len(mults) - 1) if prove else tuple(prob.node_maxima(mean, mu) + shift + tols[-1]))
+        targets.append(rigorous([len(mults) - 1])[0] if prove else tuple(prob.node_maxima(mean, mu) + shift + tols[-1]))
         proven.append(prove)
         return val, mu
 
@@ -294,7 +295,8 @@ def multipliers(network: Network, prob: _Problem) -> tuple[list[tuple[float, flo
             if rigour:
                 return mults, [targets[k] for k in keep]
             # the float targets close: the interval maxima in their place, and on from there
-            targets = [targets[k] if proven[k] else rigorous(i) for i, k in enumerate(keep)]
+            fresh = iter(rigorous([i for i, k in enumerate(keep) if not proven[k]]))
+            targets = [targets[k] if proven[k] else next(fresh) for k in keep]
             proven = [True] * len(mults)
             before = np.inf
             continue

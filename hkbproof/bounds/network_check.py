@@ -23,7 +23,7 @@ within K, so K is forward invariant (`bounds.prove.THEOREM_NETWORK`)."""
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -33,6 +33,7 @@ from hkbproof.bounds.node import field_rate_gradient, own_rate
 from hkbproof.bounds.sets import NetworkCertificate, NetworkQuadratic
 from hkbproof.model import graphs
 from hkbproof.model.network import Network
+from hkbproof.verified.branch import cover_many, maximise_many
 from hkbproof.verified.intervals import (
     Cells,
     CoverResult,
@@ -40,9 +41,7 @@ from hkbproof.verified.intervals import (
     arb,
     ball,
     cholesky_2x2,
-    cover,
     is_pos_definite,
-    maximise,
     pos_definite_2x2,
     sqr,
     uncovered,
@@ -114,49 +113,65 @@ def _h_terms(p: tuple[Any, ...], m: tuple[Any, ...], params: tuple[Any, ...], la
     return value, grad, entrain
 
 
+Owned = Callable[[Cells, np.ndarray | None], np.ndarray]  # (cells, each cell's multiplier or None: the first)
+
+
 @dataclasses.dataclass(frozen=True)
 class NodeBound:
     """Upper bounds of h_i over boxes of node i's region (boxes certainly outside it get -inf:
-    they hold no state), by the mean-value form h(c) + grad h(X) . (X - c): `fast` for a whole
-    cover at once (`verified.rounded`), `exact` cell by cell in arb (the referee), `centre` a
-    float estimate (only to prune)."""
+    they hold no state), by the mean-value form h(c) + grad h(X) . (X - c), for several
+    multipliers at once (`owner`: each cell's): `fast` for a whole cover at once
+    (`verified.rounded`, elementwise: a cell's bound does not depend on the others), `exact`
+    cell by cell in arb (the referee), `centre` a float estimate (only to prune)."""
 
-    fast: Callable[[Cells], np.ndarray]
-    exact: Callable[[Cells], np.ndarray]
-    centre: Callable[[Cells], np.ndarray]
+    fast: Owned
+    exact: Owned
+    centre: Owned
 
-    def upper_of(self, cells: Cells) -> np.ndarray:
+    def upper_of(self, cells: Cells, owner: np.ndarray | None = None) -> np.ndarray:
         """Rigorous upper bounds: the fast ones, arb's where the fast one is not finite."""
-        out = self.fast(cells)
+        out = self.fast(cells, owner)
         redo = ~np.isfinite(out) & (out != -np.inf)
         if redo.any():
-            out[redo] = self.exact(cells.select(redo))
+            out[redo] = self.exact(cells.select(redo), None if owner is None else owner[redo])
         return out
 
-    def below(self, cells: Cells, target: float) -> np.ndarray:
-        """Per cell: h_i < target proven on it (fast first; arb re-decides what the fast path does not)."""
-        ok = self.fast(cells) < target
+    def below(self, cells: Cells, target: float | np.ndarray, owner: np.ndarray | None = None) -> np.ndarray:
+        """Per cell: h_i < target (per cell or one) proven on it (fast first; arb re-decides what
+        the fast path does not)."""
+        target = np.broadcast_to(np.asarray(target, dtype=float), (len(cells),))
+        ok = self.fast(cells, owner) < target
         if not ok.all():
-            ok[~ok] = self.exact(cells.select(~ok)) < target
+            ok[~ok] = self.exact(cells.select(~ok), None if owner is None else owner[~ok]) < target[~ok]
         return ok
 
 
 def node_bound(network: Network, i: int, cset: NetworkQuadratic, lambda2: float, p: Q3, m: Q3,
-               mult: tuple[float, float, float]) -> NodeBound:
-    """h_i's bounds over boxes of node i's region (`NodeBound`)."""
+               mults: Sequence[float] | Sequence[Sequence[float]]) -> NodeBound:
+    """h_i's bounds over boxes of node i's region (`NodeBound`), for one multiplier (eta1, eta2,
+    lam) or a sequence of them."""
+    mu = np.atleast_2d(np.asarray(mults, dtype=float))
     nb = node_balls(network, i)
     params = (*nb.params[:4], arb(0), arb(0), arb(0), arb(0))  # the coupling is in the -2 lambda2 M term
     count = int(network.neighbour_counts[i])
     region = arb(cset.level) / count
-    value, grad, entrain = _h_terms(p, m, params, arb(lambda2), tuple(arb(v) for v in mult), nb.amplitude, count, sqr)
+    arb_terms: dict[int, tuple[Callable[..., Any], ...]] = {}
     rp, rm = tuple(Rounded.of(v) for v in p), tuple(Rounded.of(v) for v in m)
-    fast_terms = _h_terms(rp, rm, tuple(Rounded.of(v) for v in params), Rounded.of(lambda2),
-                          tuple(Rounded.of(v) for v in mult), Rounded.of(nb.amplitude), count, square)
+    rparams, rlam2, ramp = tuple(Rounded.of(v) for v in params), Rounded.of(lambda2), Rounded.of(nb.amplitude)
     region_hi = Rounded.of(region)
 
-    def exact(cells: Cells) -> np.ndarray:
+    def owners(cells: Cells, owner: np.ndarray | None) -> np.ndarray:
+        return np.zeros(len(cells), dtype=int) if owner is None else owner
+
+    def exact(cells: Cells, owner: np.ndarray | None = None) -> np.ndarray:
+        own = owners(cells, owner)
         out = np.empty(len(cells))
         for c in range(len(cells)):
+            k = int(own[c])
+            if k not in arb_terms:
+                arb_terms[k] = _h_terms(p, m, params, arb(lambda2), tuple(arb(float(v)) for v in mu[k]), nb.amplitude,
+                                        count, sqr)
+            value, grad, entrain = arb_terms[k]
             x1, x2 = ball(cells.lo[c, 0], cells.hi[c, 0]), ball(cells.lo[c, 1], cells.hi[c, 1])
             if _quad(p, x1, x2, sqr) > region:
                 out[c] = -np.inf
@@ -167,8 +182,8 @@ def node_bound(network: Network, i: int, cset: NetworkQuadratic, lambda2: float,
             out[c] = upper(mean_value + entrain(x1, x2))
         return out
 
-    def fast(cells: Cells) -> np.ndarray:
-        f_value, f_grad, f_entrain = fast_terms
+    def fast(cells: Cells, owner: np.ndarray | None = None) -> np.ndarray:
+        own = owners(cells, owner)
         out = np.full(len(cells), -np.inf)
         with quietly():
             x1, x2 = Rounded.between(cells.lo[:, 0], cells.hi[:, 0]), Rounded.between(cells.lo[:, 1], cells.hi[:, 1])
@@ -176,6 +191,9 @@ def node_bound(network: Network, i: int, cset: NetworkQuadratic, lambda2: float,
             if not inside.any():
                 return out
             x1, x2 = Rounded(x1.lo[inside], x1.hi[inside]), Rounded(x2.lo[inside], x2.hi[inside])
+            cell_mu = mu[own[inside]]  # each cell's multiplier, as points (exact)
+            f_value, f_grad, f_entrain = _h_terms(rp, rm, rparams, rlam2, tuple(Rounded.of(cell_mu[:, j])
+                                                                               for j in range(3)), ramp, count, square)
             c1, c2 = Rounded.of(x1.midpoint()), Rounded.of(x2.midpoint())
             g1, g2 = f_grad(x1, x2)
             out[inside] = (f_value(c1, c2) + g1 * (x1 - c1) + g2 * (x2 - c2) + f_entrain(x1, x2)).hi
@@ -186,30 +204,38 @@ def node_bound(network: Network, i: int, cset: NetworkQuadratic, lambda2: float,
     fparams = tuple(float(v.mid()) for v in params)
     amp, limit = float(nb.amplitude.mid()), float(region.mid())
 
-    def centre_value(cells: Cells) -> np.ndarray:  # floats: only to prune, never part of the bound
+    def centre_value(cells: Cells, owner: np.ndarray | None = None) -> np.ndarray:  # floats: only to prune
+        cell_mu = mu[owners(cells, owner)]
         x = 0.5 * (cells.lo + cells.hi)
         rate, _, g2 = own_rate((pf[0, 0], pf[0, 1], pf[1, 1]), fparams, x[:, 0], x[:, 1], np.square)
         qp, qm = np.einsum("ij,jk,ik->i", x, pf, x), np.einsum("ij,jk,ik->i", x, mf, x)
-        val = count * (rate - 2 * lambda2 * qm + x @ np.asarray(mult[:2]) + mult[2] * qp + amp * np.abs(g2))
+        val = count * (rate - 2 * lambda2 * qm + (x * cell_mu[:, :2]).sum(axis=1) + cell_mu[:, 2] * qp
+                       + amp * np.abs(g2))
         return np.where(qp <= limit, val, -np.inf)
 
     return NodeBound(fast=fast, exact=exact, centre=centre_value)
 
 
-def node_maximum(network: Network, i: int, cset: NetworkQuadratic, lambda2: float, p: Q3, m: Q3,
-                 mult: tuple[float, float, float], tol: float) -> MaxResult:
-    """A rigorous upper bound of max h_i (what the search proposes as target)."""
-    nb = node_bound(network, i, cset, lambda2, p, m, mult)
-    return maximise(_box(cset.node_set.shape, arb(cset.level) / int(cset.counts[i])), nb.upper_of, nb.centre, tol=tol,
-                    max_depth=9, max_cells=20_000)
+def _region(cset: NetworkQuadratic, i: int) -> Cells:
+    return _box(cset.node_set.shape, arb(cset.level) / int(cset.counts[i]))
 
 
-def target_holds(network: Network, i: int, cset: NetworkQuadratic, lambda2: float, p: Q3, m: Q3,
-                 mult: tuple[float, float, float], target: float) -> CoverResult:
-    """Claim 3 for one multiplier and node."""
-    nb = node_bound(network, i, cset, lambda2, p, m, mult)
-    region = _box(cset.node_set.shape, arb(cset.level) / int(cset.counts[i]))
-    return cover(region, lambda cells: nb.below(cells, target), max_depth=9, max_cells=40_000)
+def node_maxima(network: Network, i: int, cset: NetworkQuadratic, lambda2: float, p: Q3, m: Q3,
+                mults: Sequence[tuple[float, float, float]], tols: Sequence[float]) -> list[MaxResult]:
+    """Rigorous upper bounds of max h_i for each multiplier (what the search proposes as
+    targets), to within its tolerance: one branch and bound per multiplier, run together."""
+    nb = node_bound(network, i, cset, lambda2, p, m, mults)
+    return maximise_many(_region(cset, i), len(mults), nb.upper_of, nb.centre, tol=np.asarray(tols, dtype=float),
+                         max_depth=9, max_cells=20_000)
+
+
+def targets_hold(network: Network, i: int, cset: NetworkQuadratic, lambda2: float, p: Q3, m: Q3,
+                 mults: Sequence[tuple[float, float, float]], targets: Sequence[float]) -> list[CoverResult]:
+    """Claim 3 for node i and each multiplier with its target: one cover per multiplier, run together."""
+    nb = node_bound(network, i, cset, lambda2, p, m, mults)
+    goal = np.asarray(targets, dtype=float)
+    return cover_many(_region(cset, i), len(mults), lambda cells, owner: nb.below(cells, goal[owner], owner),
+                      max_depth=9, max_cells=40_000)
 
 
 def mean_cover(network: Network, cert: NetworkCertificate, p: Q3, m: Q3, *,
@@ -309,12 +335,13 @@ def check_network(network: Network, cert: NetworkCertificate) -> tuple[tuple[str
     if m is None or not lam_ok or not shapes_ok:
         return tuple(rows)
     bad: list[str] = []
+    held = [targets_hold(network, i, cert.set, cert.lambda2, p, m, cert.multipliers, [t[i] for t in cert.targets])
+            for i in range(network.N)]  # held[i][k]
     used = 0
-    for k, mult in enumerate(cert.multipliers):
+    for k in range(len(cert.multipliers)):  # reported as the pairs were checked one by one: up to the first failure
         for i in range(network.N):
-            res = target_holds(network, i, cert.set, cert.lambda2, p, m, mult, cert.targets[k][i])
-            used += res.cells
-            if not res.ok:
+            used += held[i][k].cells
+            if not held[i][k].ok:
                 bad.append(f"multiplier {k}, node {network.node_ids[i]!r}")
                 break
         if bad:
