@@ -5,6 +5,7 @@ fail (a target below a value the function attains) fails."""
 from __future__ import annotations
 
 from fractions import Fraction
+from typing import Any
 
 import numpy as np
 import pytest
@@ -113,15 +114,21 @@ def test_the_node_formula_encloses_arb_at_every_point_of_random_boxes() -> None:
             assert bool(arb(float(fast.lo[k])) <= exact) and bool(arb(float(fast.hi[k])) >= exact)
 
 
-@pytest.fixture(scope="module")
-def node_bound() -> tuple[nc.NodeBound, Cells]:
+def _paper5_claim3() -> tuple[Any, NetworkQuadratic, Any, Any]:
+    """paper-5 under fsc 1.45 with a network set, P and M as balls: claim 3's inputs."""
     net = load_network("paper-5").replace(coupling=paper.default_coupling("fsc").with_scale(1.45))
     ell = Ellipse(q11=0.3, q12=0.05, q22=1.0, level=20.0)
     cset = NetworkQuadratic(node_set=ell, counts=tuple(int(c) for c in net.neighbour_counts))
     p = (arb(ell.q11), arb(ell.q12), arb(ell.q22))
     m = nc.metric_balls(net, p)
     assert m is not None
-    return nc.node_bound(net, 0, cset, 0.5, p, m, (0.1, -0.2, 0.3)), nc._box(ell.shape, arb(20.0) / 2)
+    return net, cset, p, m
+
+
+@pytest.fixture(scope="module")
+def node_bound() -> tuple[nc.NodeBound, Cells]:
+    net, cset, p, m = _paper5_claim3()
+    return nc.node_bound(net, 0, cset, 0.5, p, m, (0.1, -0.2, 0.3)), nc._box(cset.node_set.shape, arb(20.0) / 2)
 
 
 def test_fast_node_bound_against_arb_on_random_boxes(node_bound: tuple[nc.NodeBound, Cells]) -> None:
@@ -174,12 +181,7 @@ def test_many_multipliers_at_once_give_each_one_s_own_maximum_and_cover() -> Non
     with targets that hold and targets just below the maximum that must not."""
     from hkbproof.verified.intervals import cover, maximise
 
-    net = load_network("paper-5").replace(coupling=paper.default_coupling("fsc").with_scale(1.45))
-    ell = Ellipse(q11=0.3, q12=0.05, q22=1.0, level=20.0)
-    cset = NetworkQuadratic(node_set=ell, counts=tuple(int(c) for c in net.neighbour_counts))
-    p = (arb(ell.q11), arb(ell.q12), arb(ell.q22))
-    m = nc.metric_balls(net, p)
-    assert m is not None
+    net, cset, p, m = _paper5_claim3()
     rng = np.random.default_rng(2)
     mults = [tuple(float(v) for v in rng.normal(size=3) * (3.0, 3.0, 0.5)) for _ in range(5)]
     tols = [float(t) for t in rng.uniform(1e-3, 1e-1, 5)]

@@ -23,9 +23,14 @@ def _tile(cells: Cells, k: int) -> tuple[Cells, np.ndarray]:
     return Cells(lo=np.tile(cells.lo, (k, 1)), hi=np.tile(cells.hi, (k, 1))), np.repeat(np.arange(k), n)
 
 
-def _split(cells: Cells, owner: np.ndarray) -> tuple[Cells, np.ndarray]:
-    """`Cells.split` (children corner by corner), the owners along."""
-    return cells.split(), np.tile(owner, 2 ** cells.lo.shape[1])
+def _next(cells: Cells, owner: np.ndarray, done: list[object | None]) -> tuple[Cells, np.ndarray] | None:
+    """The cells of the problems not done yet, split (`Cells.split`: children corner by corner,
+    the owners along); None when every problem is done."""
+    going = np.array([r is None for r in done])
+    if not going.any():
+        return None
+    mask = going[owner]
+    return cells.select(mask).split(), np.tile(owner[mask], 2 ** cells.lo.shape[1])
 
 
 def maximise_many(domain: Cells, k: int, upper_of: Bound, centre_value: Bound, *, tol: np.ndarray,
@@ -56,11 +61,9 @@ def maximise_many(domain: Cells, k: int, upper_of: Bound, centre_value: Bound, *
             elif stop[j]:
                 out[j] = MaxResult(upper=float(max(pruned[j], top[j])), lower=float(best[j]), cells=int(used[j]),
                                    converged=False)
-        going = np.array([out[j] is None for j in range(k)])
-        if not going.any():
+        if (step := _next(cells, owner, list(out))) is None:
             break
-        mask = going[owner]
-        cells, owner = _split(cells.select(mask), owner[mask])
+        cells, owner = step
     return [r for r in out if r is not None]
 
 
@@ -88,9 +91,7 @@ def cover_many(domain: Cells, k: int, check: Bound, *, max_depth: int = 10,
                 first = int(np.flatnonzero(owner == j)[0])
                 out[j] = CoverResult(ok=False, cells=int(used[j]), depth=depth,
                                      failed=(tuple(cells.lo[first].tolist()), tuple(cells.hi[first].tolist())))
-        going = np.array([out[j] is None for j in range(k)])
-        if not going.any():
+        if (step := _next(cells, owner, list(out))) is None:
             break
-        mask = going[owner]
-        cells, owner = _split(cells.select(mask), owner[mask])
+        cells, owner = step
     return [r for r in out if r is not None]
