@@ -5,7 +5,7 @@ networks of Haken-Kelso-Bunz (HKB) oscillators", and checks every bound it state
 
 The names in `__all__` are the public API; everything else may change.  They load on first use
 (PEP 562), so that `import hkbproof` and every command stay fast: the analyses pull in sympy,
-cvxpy or numba.  One package per capability holds the rest (`model`, `verified`, `simulation`,
+Clarabel, cvxpy or numba.  One package per capability holds the rest (`model`, `verified`, `simulation`,
 `data`, `bounds`, `quad`, `contraction`, `ladder`, `dyad`, `fit`, `sweep`, `report`, `reproduce`,
 `cli`).
 """

@@ -103,7 +103,7 @@ def test_imports_inside_functions_count_and_type_checking_blocks_do_not() -> Non
 def test_no_flat_module_names_a_capability() -> None:
     flat = [p.stem for p in ROOT.glob("*.py")]
     assert not [m for m in flat if m.startswith(("bounds_", "quad_", "contraction_", "fit_"))]
-    assert sorted(flat) == ["__init__", "errors", "io", "paper", "progress", "status"]
+    assert sorted(flat) == ["__init__", "conic", "errors", "io", "paper", "progress", "status"]
 
 
 def test_cli_modules_import_only_the_shared_options() -> None:

@@ -123,7 +123,7 @@ def test_large_node_link_graph_is_read_sparse_and_not_simulated(run_cli, tmp_pat
 
     n = SIMULATED_MAX_NODES + 500
     rng = np.random.default_rng(2)
-    adj = graphs.random_sparse_graph(n, 8, seed=1).tocoo()
+    adj = graphs.random_sparse_graph(n, 6, seed=1).tocoo()
     nodes = [{"id": f"p{i}", "alpha": 0.46, "beta": 1.16, "gamma": float(g), "omega": 0.5, "x0": [0.1, 0.0]}
              for i, g in enumerate(rng.uniform(0.4, 0.7, n))]
     edges = [{"source": f"p{i}", "target": f"p{j}"} for i, j in zip(adj.row, adj.col, strict=True) if i < j]
@@ -136,14 +136,15 @@ def test_large_node_link_graph_is_read_sparse_and_not_simulated(run_cli, tmp_pat
     res = run_cli("quad", str(path), "--scan-points", "0")
     assert_one_line_error(res, "not simulated")
     assert "--bounds P,V" in res.stderr
-    res = run_cli("quad", str(path), "--bounds", "2,1", "--scan-points", "0", "--format", "json")
+    res = run_cli("quad", str(path), "--bounds", "2,1", "--scan-points", "0", "--format", "json",
+                  "--out", str(tmp_path / "out"))
     assert res.returncode == 0, res.stderr
     d = res.json()
     # the spectrum is proven by verified inertia (a sparse LDLᵀ), so with a given box QUAD is conditional
     assert d["N"] == n and d["status"] == "conditional" and d["simulation"] is None and d["epsilon"] is not None
     assert d["spectrum"]["verified"] and "verified inertia" in d["spectrum"]["method"]
-    res = run_cli("quad", str(path), "--bounds", "2,1", "--scan-points", "0", "--format", "md")
-    assert "are not simulated by this command" in res.stdout and f"over the {n} nodes" in res.stdout
+    md = (tmp_path / "out" / "quad.md").read_text()  # the same run's report
+    assert "are not simulated by this command" in md and f"over the {n} nodes" in md
 
 
 def _uncoupled_graph(path) -> None:

@@ -278,7 +278,7 @@ def test_large_sparse_graphs_get_a_proven_spectrum_and_a_conditional_certificate
     λ2 is known in closed form and four-fold."""
     from hkbproof.quad.recheck import DENSE_LIMIT
 
-    net = _large_network(graphs.random_sparse_graph(DENSE_LIMIT + 1000, 10, seed=0), 5.0)
+    net = _large_network(graphs.random_sparse_graph(DENSE_LIMIT + 100, 6, seed=0), 5.0)  # degree 10 fills 5x longer
     r = certify_quad(net, box=Box(x1_max=2.0, x2_max=1.0))
     assert r.spectrum.verified and "verified inertia" in r.spectrum.method
     assert r.spectrum.lam2 * (1 - 2e-3) <= r.spectrum.lo <= r.spectrum.lam2 <= r.spectrum.lamN <= r.spectrum.hi

@@ -21,7 +21,7 @@ def node_count(text: str) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
-    # sympy and cvxpy load only when this command runs
+    # sympy loads only when this command runs
     from hkbproof.contraction.analysis import analyse_contraction
     from hkbproof.report.contraction import contraction_document, contraction_figures
 

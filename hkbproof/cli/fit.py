@@ -72,7 +72,7 @@ def run(args: argparse.Namespace) -> int:
         write_atomic(Path(args.out) / "fitted.json", to_json(res.network_dict()))
     certified, not_certified = None, None
     if not args.no_certify and res.fitted is not None:
-        from hkbproof.quad.study import quad_study  # cvxpy loads only when a certificate is asked for
+        from hkbproof.quad.study import quad_study  # the certificates load only when one is asked for
 
         try:
             coupled = res.network.coupling.kind != "nc"  # else the study asks how strong a coupling must be

@@ -31,7 +31,7 @@ def read_split(path: Path) -> Split:
 
 
 def run(args: argparse.Namespace) -> int:
-    # cvxpy loads only when this command runs, not for every `hkbproof` invocation
+    # the engine loads only when this command runs, not for every `hkbproof` invocation
     from hkbproof.quad.study import quad_study
     from hkbproof.report.quad import paper_couplings, quad_document, quad_figures
 

@@ -25,7 +25,7 @@ INTRO = (
 
 
 def run(args: argparse.Namespace) -> int:
-    from hkbproof import reproduce  # sympy, cvxpy and numba load only when this command runs
+    from hkbproof import reproduce  # sympy, cvxpy (the SOS programs) and numba load only when this command runs
 
     out: Path = args.out or Path("reports-quick" if args.quick else "reports")
     out.mkdir(parents=True, exist_ok=True)

@@ -26,8 +26,7 @@ from typing import Any, Literal
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
-from hkbproof import progress
-from hkbproof.errors import solver_warnings
+from hkbproof import conic, progress
 from hkbproof.model.network import Box
 from hkbproof.verified.intervals import Cells
 
@@ -169,57 +168,35 @@ def inf_rate(mats: np.ndarray) -> tuple[float, float]:
 
 class LMI:
     """max t s.t. tr P = 1, P >= 0, -(P J_v + J_v^T P) - 2 k P >= t I at every matrix J_v(c) =
-    J_v(0) + c Ac.  t > 0 iff contracting with rate > k.  Each 2 x 2 PSD constraint is a
-    second-order cone, (q11 + q22, 2 q12, q11 - q22) in SOC(3), so the program is Clarabel's
-    standard form directly: the cone rows are linear in x = (p11, p12, p22, t), their
-    coefficients affine in (c, k) and assembled in numpy for each solve."""
+    J_v(0) + c Ac.  t > 0 iff contracting with rate > k.  In Clarabel's standard form directly
+    (`conic`): the cone rows are linear in x = (p11, p12, p22, t), their coefficients affine in
+    (c, k) and assembled in numpy for each solve."""
 
     def __init__(self, j0: np.ndarray, ac: np.ndarray, diagonal: bool) -> None:
         self.j0, self.ac, self.diagonal = np.asarray(j0, dtype=float), np.asarray(ac, dtype=float), diagonal
         self.rejected: list[str] = []  # statuses other than solved, each counted as infeasible
 
-    def _constraints(self, c: float, k: float) -> tuple[Any, np.ndarray]:
-        """(A, b) with s = b - A x in {0} x SOC(3)^(1 + V): tr P = 1, P >= 0, then each matrix
-        (x without p12 for a diagonal P)."""
-        from scipy import sparse
-
+    def _program(self, c: float, k: float) -> conic.Program:
+        """x = (p11, p12, p22, t), without p12 for a diagonal P: tr P = 1, P >= 0, then the
+        constraint of each matrix."""
         j = self.j0 + c * self.ac
-        j00, j01, j10, j11 = j[:, 0, 0], j[:, 0, 1], j[:, 1, 0], j[:, 1, 1]
-        zero, two = np.zeros_like(j00), np.full_like(j00, -2.0)
-        # s rows per matrix (columns p11, p12, p22, t): q11 + q22, 2 q12, q11 - q22
-        rows = np.stack([
-            np.stack([-2 * j00 - 2 * k, -2 * (j10 + j01), -2 * j11 - 2 * k, two], -1),
-            np.stack([-2 * j01, -2 * (j11 + j00) - 4 * k, -2 * j10, zero], -1),
-            np.stack([-2 * j00 - 2 * k, 2 * (j01 - j10), 2 * j11 + 2 * k, zero], -1)], 1).reshape(-1, 4)
-        head = np.array([[1.0, 0.0, 1.0, 0.0],  # tr P = 1 (zero cone)
-                         [1.0, 0.0, 1.0, 0.0], [0.0, 2.0, 0.0, 0.0], [1.0, 0.0, -1.0, 0.0]])  # P >= 0
-        a = -np.concatenate([head, rows])
-        a[0] = -a[0]  # the zero cone: s = 1 - tr P
-        if self.diagonal:
-            a = a[:, [0, 2, 3]]  # p12 = 0: not a variable
-        b = np.zeros(len(a))
-        b[0] = 1.0
-        return sparse.csc_matrix(a), b
+        e = conic.basis(self.diagonal)
+        pj = e[None] @ j[:, None]  # (matrices, entries of P, 2, 2): E_i J
+        coef = -(pj + np.swapaxes(pj, -1, -2)) - 2 * k * e[None]
+        minus_t = np.broadcast_to(-np.eye(2), (len(j), 1, 2, 2))
+        head = np.concatenate([e, np.zeros((1, 2, 2))])[None]  # P >= 0
+        a, b = conic.psd_rows(np.zeros((len(j) + 1, 2, 2)), np.concatenate([head, np.concatenate([coef, minus_t], 1)]))
+        n = len(e) + 1
+        return conic.Program(c=np.r_[np.zeros(n - 1), -1.0], eq_a=np.r_[np.trace(e, axis1=1, axis2=2), 0.0],
+                             eq_b=np.ones(1), le_a=np.zeros((0, n)), le_b=np.zeros(0), psd_a=a, psd_b=b)
 
     def margin(self, c: float, k: float) -> tuple[float | None, np.ndarray | None]:
         """(t*, P) or (None, None) when the solver does not report 'solved'."""
-        import clarabel
-        from scipy import sparse
-
-        a, b = self._constraints(float(c), float(k))
-        n = a.shape[1]
-        cones = [clarabel.ZeroConeT(1)] + [clarabel.SecondOrderConeT(3)] * (1 + len(self.j0))
-        settings = clarabel.DefaultSettings()
-        settings.verbose = False
-        with solver_warnings("Clarabel, the contraction weights"):  # the status below decides
-            sol = clarabel.DefaultSolver(sparse.csc_matrix((n, n)), np.r_[np.zeros(n - 1), -1.0], a, b, cones,
-                                         settings).solve()
-        if sol.status != clarabel.SolverStatus.Solved:
-            self.rejected.append(str(sol.status))
+        x = self._program(float(c), float(k)).solve("the contraction weights")
+        if isinstance(x, str):
+            self.rejected.append(x)
             return None, None
-        x = [float(v) for v in sol.x]
-        p11, p12, p22, t = (x[0], 0.0, x[1], x[2]) if self.diagonal else x
-        return t, np.array([[p11, p12], [p12, p22]])
+        return float(x[-1]), np.einsum("i,ijk->jk", x[:-1], conic.basis(self.diagonal))
 
 
 ACTIVE_ABOVE = 600  # more matrices than this: the LMI by constraint generation (`ActiveLMI`)

@@ -1,4 +1,4 @@
-"""The convex programs behind `quad.theorem.certify_quad` (cvxpy, Clarabel named explicitly).
+"""The convex programs behind `quad.theorem.certify_quad` (Clarabel's standard form, `conic`).
 
 With the coupling at scale s along its ray (`Coupling.with_scale`) and a rate delta fixed, the
 three conditions of `quad` are linear matrix inequalities in (P, W, S):
@@ -7,8 +7,8 @@ three conditions of `quad` are linear matrix inequalities in (P, W, S):
     s sym(P G_k) - S >= 0            at the coupling's secant vertices G_k at s = 1 (lemma)
     -(W - lam S + delta P) >= 0      at lam = lam_lo and lam = lam_hi (network condition)
 
-Two programs are compiled once per (split vertices, secant vertices, lam range), with s and
-delta as cvxpy parameters:
+Two programs per (split vertices, secant vertices, lam range), assembled in numpy for each
+(s, delta):
 
 * `margin(s)`: max t s.t. trace P = 2, P >= 0, the conditions with delta P replaced by t I.
   t > 0 iff a certificate exists at s (shift the PSD P slightly; delta = t / lambda_max(P)).
@@ -20,7 +20,7 @@ delta as cvxpy parameters:
 A solver's answer is never used as it is.  `harden` keeps only P, rebuilds W and S from it
 so that the first two conditions hold up to a relative 1e-12, and recomputes the rate the
 rebuilt matrices give; `quad.recheck.check_certificate` then re-checks all of it in interval
-arithmetic.  Any solver status other than optimal counts as "no certificate" and is reported.
+arithmetic.  Any solver status other than `Solved` counts as "no certificate" and is reported.
 """
 
 from __future__ import annotations
@@ -29,10 +29,9 @@ import dataclasses
 import math
 from collections.abc import Callable, Sequence
 
-import cvxpy as cp
 import numpy as np
 
-from hkbproof.errors import solver_warnings
+from hkbproof import conic
 
 TINY = 1e-12  # relative slack by which hardened conditions hold (the interval check covers rounding)
 KAPPA_MAX = 1e8  # cond P beyond this is not searched (eps would be useless anyway)
@@ -56,7 +55,7 @@ class Candidate:
 
 class Programs:
     """The two programs for one setting (see the module docstring); `statuses` records every
-    solver status that was not optimal (reported, never silently used)."""
+    solver status that was not `Solved` (reported, never silently used)."""
 
     def __init__(self, node_vertices: Sequence[np.ndarray], secant_vertices: Sequence[np.ndarray],
                  lam_lo: float, lam_hi: float, *, diagonal: bool,
@@ -68,66 +67,72 @@ class Programs:
         total = weights[0] + weights[2]
         self.weights = tuple(w / total for w in weights) if total > 0 else (0.5, 0.0, 0.5)  # unit size for the solver
         self.statuses: list[str] = []
-        # the data enter scaled by kappa (a change of time scale: the conditions are homogeneous
-        # in (A, G, delta) for fixed P), so that the solver sees unit-size numbers whatever the
-        # size of gamma~ or lambda_2; only P is kept from a solution
-        self.kn = cp.Parameter(nonneg=True)  # kappa
-        self.kappa_s = cp.Parameter(nonneg=True)  # kappa times the scale s
-        self.delta = cp.Parameter(nonneg=True)  # kappa delta
-        self._margin = self._build(margin=True)
-        self._cond = self._build(margin=False)
+        # x = (P, W, S, t): P and W diagonal or full, S full (`conic.basis`); each matrix
+        # variable as its coefficients' matrices over the whole of x
+        e_p, e_s = conic.basis(diagonal), conic.basis(False)
+        q, n = len(e_p), 2 * len(e_p) + len(e_s) + 1
+        self._n = n
+        self._P, self._W, self._S = (np.zeros((n, 2, 2)) for _ in range(3))
+        self._P[:q], self._W[q:2 * q], self._S[2 * q:n - 1] = e_p, e_p, e_s
+        self._t = np.zeros((n, 2, 2))
+        self._t[-1] = np.eye(2)
+        # conditions 1 and 2 at unit kappa and scale: W - sym(P A_v), sym(P G_k) and -S apart
+        self._node = np.stack([-self._sym_p(a) for a in self.node_vertices])
+        self._gain = np.stack([self._sym_p(g) for g in self.secant_vertices])
 
-    def _matrices(self) -> tuple[cp.Expression, cp.Expression, cp.Expression]:
-        if self.diagonal:
-            p, w = cp.Variable(2), cp.Variable(2)
-            return cp.diag(p), cp.diag(w), cp.Variable((2, 2), symmetric=True)
-        return (cp.Variable((2, 2), symmetric=True), cp.Variable((2, 2), symmetric=True),
-                cp.Variable((2, 2), symmetric=True))
+    def _sym_p(self, a: np.ndarray) -> np.ndarray:
+        """sym(P a) as coefficients over x (n, 2, 2)."""
+        pa = self._P @ a
+        return 0.5 * (pa + np.swapaxes(pa, -1, -2))
 
-    def _build(self, *, margin: bool) -> tuple[cp.Problem, tuple[cp.Expression, ...]]:
-        P, W, S = self._matrices()
-        t = cp.Variable()
-        eye = np.eye(2)
-        cons = [W - self.kn * (P @ a + a.T @ P) / 2 >> 0 for a in self.node_vertices]
-        cons += [self.kappa_s * (P @ g + g.T @ P) / 2 - S >> 0 for g in self.secant_vertices]
-        if margin:
-            cons += [cp.trace(P) == 2, P >> 0, t <= 1]
-            cons += [-(W - lam * S) - t * eye >> 0 for lam in self.lams]
-            return cp.Problem(cp.Maximize(t), cons), (P, W, S, t)
-        w11, w12, w22 = self.weights
-        # t >= |p12|; the small trace term keeps a component the bound does not weigh (w11 = 0 for
-        # psc, whose g_i has no position part) from drifting, and P <= KAPPA_MAX I bounds it
-        cons += [P >> eye, KAPPA_MAX * eye - P >> 0, P[0, 1] <= t, -t <= P[0, 1]]
-        cons += [-(W - lam * S + self.delta * P) >> 0 for lam in self.lams]
-        objective = w11 * P[0, 0] + 2 * w12 * t + w22 * P[1, 1] + 1e-6 * cp.trace(P)
-        return cp.Problem(cp.Minimize(objective), cons), (P, W, S, t)
+    def _program(self, kappa: float, kappa_s: float, delta: float | None) -> conic.Program:
+        """The margin program (delta None) or the conditioning program at kappa delta = delta
+        (the data scaled by kappa, see `_scale`)."""
+        n, eye = self._n, np.eye(2)
+        coef = [self._W[None] + kappa * self._node, kappa_s * self._gain - self._S[None]]
+        const = [np.zeros((len(self._node), 2, 2)), np.zeros((len(self._gain), 2, 2))]
+        t = np.zeros(n)
+        t[-1] = 1.0
+        p11, p12, p22 = (self._P[:, 0, 0], self._P[:, 0, 1], self._P[:, 1, 1])
+        if delta is None:  # max t: tr P = 2, P >= 0, t <= 1, -(W - lam S) - t I >= 0
+            coef += [self._P[None]] + [(-self._W + lam * self._S - self._t)[None] for lam in self.lams]
+            const += [np.zeros((1 + len(self.lams), 2, 2))]
+            eq_a, eq_b, le_a, le_b, c = p11 + p22, np.array([2.0]), t[None], np.ones(1), -t
+        else:
+            # P >= I, P <= KAPPA_MAX I, |p12| <= t, -(W - lam S + delta P) >= 0; the small trace
+            # term keeps a component the bound does not weigh (w11 = 0 for psc, whose g_i has no
+            # position part) from drifting, and P <= KAPPA_MAX I bounds it
+            coef += [self._P[None], -self._P[None]] + [(-self._W + lam * self._S - delta * self._P)[None]
+                                                       for lam in self.lams]
+            const += [-eye[None], KAPPA_MAX * eye[None], np.zeros((len(self.lams), 2, 2))]
+            eq_a, eq_b, le_a, le_b = np.zeros((0, n)), np.zeros(0), np.stack([p12 - t, -p12 - t]), np.zeros(2)
+            w11, w12, w22 = self.weights
+            c = w11 * p11 + 2 * w12 * t + w22 * p22 + 1e-6 * (p11 + p22)
+        a, b = conic.psd_rows(np.concatenate(const), np.concatenate(coef))
+        return conic.Program(c=c, eq_a=eq_a, eq_b=eq_b, le_a=le_a, le_b=le_b, psd_a=a, psd_b=b)
 
-    def _solve(self, which: tuple[cp.Problem, tuple[cp.Expression, ...]]) -> tuple[np.ndarray, ...] | None:
-        prob, exprs = which
-        with solver_warnings("cvxpy/Clarabel, the QUAD program"):  # the status and the re-check decide
-            try:
-                prob.solve(solver=cp.CLARABEL)
-            except (cp.error.SolverError, ArithmeticError, ValueError) as exc:
-                self.statuses.append(f"solver_error: {str(exc)[:80]}")
-                return None
-        if prob.status != cp.OPTIMAL:
-            self.statuses.append(str(prob.status))
+    def _solve(self, program: conic.Program) -> tuple[np.ndarray, ...] | None:
+        """(P, W, S, t) at the solver's solution, or None (its status recorded)."""
+        x = program.solve("the QUAD program")
+        if isinstance(x, str):
+            self.statuses.append(x)
             return None
-        vals = tuple(np.asarray(e.value, dtype=float) for e in exprs)
-        return vals if all(np.all(np.isfinite(v)) for v in vals) else None
+        p, w, s = (np.einsum("i,ijk->jk", x, m) for m in (self._P, self._W, self._S))
+        return p, w, s, np.asarray(x[-1])
 
     def _scale(self, s: float) -> float:
-        """kappa: one over the largest entry of the data at scale s."""
+        """kappa: one over the largest entry of the data at scale s.  The data enter scaled by
+        kappa (a change of time scale: the conditions are homogeneous in (A, G, delta) for
+        fixed P), so that the solver sees unit-size numbers whatever the size of gamma~ or
+        lambda_2; only P is kept from a solution."""
         size = max(max(float(np.abs(a).max()) for a in self.node_vertices),
                    s * self.lams[1] * max(float(np.abs(g).max()) for g in self.secant_vertices))
-        kappa = 1.0 / size if size > 0 else 1.0
-        self.kn.value, self.kappa_s.value = kappa, kappa * float(s)
-        return kappa
+        return 1.0 / size if size > 0 else 1.0
 
     def candidate(self, s: float) -> Candidate | None:
         """A hardened certificate at scale s from the margin program (largest shift)."""
         kappa = self._scale(s)
-        out = self._solve(self._margin)
+        out = self._solve(self._program(kappa, kappa * float(s), None))
         if out is None or out[3] <= 0:
             return None
         return harden(out[0], out[1] / kappa, out[2] / kappa, self, s)
@@ -135,8 +140,7 @@ class Programs:
     def conditioned(self, s: float, delta: float) -> Candidate | None:
         """A hardened certificate at scale s with rate about delta and the least eps (the weights)."""
         kappa = self._scale(s)
-        self.delta.value = kappa * float(delta)
-        out = self._solve(self._cond)
+        out = self._solve(self._program(kappa, kappa * float(s), kappa * float(delta)))
         return None if out is None else harden(out[0], out[1] / kappa, out[2] / kappa, self, s)
 
 

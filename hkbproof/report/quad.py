@@ -113,14 +113,16 @@ def _program(study: QuadStudy) -> list[Block]:
                   + f". Coupling {r.coupling.describe()} ({r.coupling.label}), scale $s$ along its ray; "
                   + ("$P, W$ diagonal (the paper's corollary form)." if r.certificate is not None
                      and r.certificate.P[0, 1] == 0 and r.certificate.W[0, 1] == 0 else "$P, W, S$ full symmetric.")),
-        Paragraph("With $s$ and $\\delta$ fixed the three conditions are linear matrix inequalities. Clarabel (via "
-                  "cvxpy) solves (a) max $t$ s.t. tr $P = 2$ and $W - \\lambda S \\preceq -tI$ (a certificate exists "
-                  "iff $t > 0$), and (b) min $\\kappa$ s.t. $I \\preceq P \\preceq \\kappa I$ at a trial $\\delta$; "
+        Paragraph("With $s$ and $\\delta$ fixed the three conditions are linear matrix inequalities. Clarabel "
+                  "solves them in its standard form (each $2 \\times 2$ LMI a second-order cone): (a) max $t$ s.t. "
+                  "tr $P = 2$ and $W - \\lambda S \\preceq -tI$ (a certificate exists iff $t > 0$), and (b) min "
+                  "$w_{11} p_{11} + 2 w_{12} |p_{12}| + w_{22} p_{22}$ (the least $\\varepsilon$ at that rate) s.t. "
+                  "$P \\succeq I$ at a trial $\\delta$; "
                   "$\\varepsilon$ is minimised over $\\delta$ by golden-section search. A solver's answer is never "
                   "used "
                   "as is: only $P$ is kept, $W$ and $S$ are rebuilt from it with a relative slack $10^{-12}$, the rate "
                   "$\\delta$ is recomputed from the rebuilt matrices, and everything is re-checked in interval "
-                  "arithmetic (python-flint arb) before it is claimed. Solver statuses other than optimal count as "
+                  "arithmetic (python-flint arb) before it is claimed. Solver statuses other than Solved count as "
                   "failure" + (f" (seen: {', '.join(r.solver_statuses)})" if r.solver_statuses else "") + "."),
         Paragraph("Certified scales: " + (t.method if t is not None else "not searched") + "."),
     ]

@@ -55,7 +55,7 @@ def quad_corollary(ctx: Context) -> Section:
     )
     f = study.findings
     blocks = (
-        Paragraph(f"Full report: [quad.md](quad.md). The theorem is solved as convex programs (cvxpy, Clarabel) and "
+        Paragraph(f"Full report: [quad.md](quad.md). The theorem is solved as convex programs (Clarabel) and "
                   f"every certificate is re-checked in interval arithmetic; status **{r.status}** (the box "
                   f"$p_M$ = 2.6, $v_M$ = 0.96 is the paper's, given, not proven). Taken literally, "
                   f"$\\lambda_2(L_N \\otimes P\\Gamma)$ is {f.get('lambda2_literal', 0.0):.3g} for n = 2. $L_N$ of the "
