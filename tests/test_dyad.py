@@ -49,6 +49,9 @@ def test_the_full_model_loses_anti_phase_where_averaging_says_within_one_percent
     assert below.closure < 1e-8 and np.min(np.abs(below.in_plane - 1)) < 1e-6  # the orbit's own multiplier
     w = critical_frequency(pair, 0.8, 1.25)
     assert w is not None and w == pytest.approx(1.0, rel=0.01)  # measured 1.00182 against the averaged 1
+    # at the transition the transverse multiplier is 1: Newton kept in the anti-phase plane still closes the orbit
+    at = antiphase(pair.at(w))
+    assert at.closure <= 1e-9 and abs(np.max(np.abs(at.transverse)) - 1) < 1e-5
 
 
 @pytest.mark.slow  # 16 starts of Newton shooting

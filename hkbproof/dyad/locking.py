@@ -17,16 +17,13 @@ import math
 import numpy as np
 
 from hkbproof import progress
-from hkbproof.dyad.orbits import crossings, flow, settle
+from hkbproof.dyad.orbits import crossings, settle, shoot
 from hkbproof.dyad.transition import averaged_amplitude
 from hkbproof.errors import InputError, SimulationDiverged, WorkBudgetExceeded
-from hkbproof.model.network import Network, vector_field
+from hkbproof.model.network import Network
 
 STARTS = 8
 SETTLE_PERIODS = 100
-NEWTON_STEPS = 8
-CLOSE = 1e-9  # |y(T) - y(0)| relative at which the orbit is taken as closed
-LOCKED = 1e-4  # a settled start whose return mismatch exceeds this after Newton is drifting
 MERGE_DEG = 1.0
 
 
@@ -77,33 +74,6 @@ def _on_section(net: Network, y: np.ndarray, guess: float) -> tuple[np.ndarray, 
     return None if t.size < 3 else (ys[1], float(t[2] - t[1]))
 
 
-def _newton(net: Network, y: np.ndarray, T: float) -> tuple[np.ndarray, float, np.ndarray] | None:
-    """The periodic orbit through the section near (y, T): (state, period, monodromy) or None."""
-    field = vector_field(net)
-    t_first = T
-    for _ in range(NEWTON_STEPS):
-        yT, m = flow(net, y, T)
-        if not (np.all(np.isfinite(yT)) and np.all(np.isfinite(m))):
-            return None  # the orbit ran away within a period: no locked state from here
-        r = yT - y
-        if float(np.linalg.norm(r)) <= CLOSE * max(float(np.linalg.norm(y)), 1e-300):
-            return y, T, m
-        jac = np.zeros((5, 5))
-        jac[:4, :4] = m - np.eye(4)
-        jac[:4, 4] = field(0.0, yT)
-        jac[4, 0] = 1.0  # stay on the section x_{1,1} = 0
-        step = np.linalg.lstsq(jac, -np.concatenate([r, [y[0]]]), rcond=None)[0]
-        y, T = y + step[:4], T + float(step[4])
-        if not (np.all(np.isfinite(y)) and 0.5 * t_first < T < 2 * t_first):
-            return None  # Newton left the orbit it started near
-    yT, m = flow(net, y, T)
-    if not (np.all(np.isfinite(yT)) and np.all(np.isfinite(m))):
-        return None
-    if float(np.linalg.norm(yT - y)) > LOCKED * max(float(np.linalg.norm(y)), 1e-300):
-        return None
-    return y, T, m
-
-
 def _relative_phase(net: Network, y: np.ndarray, T: float) -> float:
     t2, _ = crossings(net, y, 1.999 * T, node=1)
     lag = float(t2[0]) if t2.size else 0.0  # node 1 crosses at t = 0 (on the section)
@@ -126,14 +96,14 @@ def dyad_states(network: Network) -> DyadStates:
         try:
             y = settle(network, _start(network, float(phase)), SETTLE_PERIODS * guess)
             first = _on_section(network, y, guess)
-            orbit = None if first is None else _newton(network, *first)
+            orbit = None if first is None else shoot(network, *first)
         except (SimulationDiverged, WorkBudgetExceeded):
             diverged += 1
             continue
         if orbit is None:
             drifting += 1
             continue
-        y, T, m = orbit
+        y, T, m, _ = orbit
         mult = np.linalg.eigvals(m)
         trivial = int(np.argmin(np.abs(mult - 1)))
         mult = np.concatenate([[mult[trivial]], np.delete(mult, trivial)])

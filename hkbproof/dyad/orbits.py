@@ -1,6 +1,7 @@
 """Periodic orbits of a small network (a dyad) and their Floquet multipliers.
 
-`settle` runs a state onto its attractor; `period` measures the return time to the section
+`settle` runs a state onto its attractor, `shoot` refines a periodic orbit by Newton's method
+on the return to the section; `period` measures the return time to the section
 x_{1,1} = 0 crossed downwards (node 1 at the top of its swing has x2 = 0; the section is the
 same for every orbit of one dyad); `flow` integrates the variational equation
 xi' = J(y(t)) xi over one period, J by central differences of the network's own vector field
@@ -22,6 +23,9 @@ from hkbproof.simulation.integrate import simulate
 
 RTOL, ATOL = 1e-10, 1e-12
 FD_STEP = 1e-6  # relative step of the central differences of the Jacobian
+NEWTON_STEPS = 8
+CLOSE = 1e-9  # |y(T) - y(0)| relative at which the orbit is taken as closed
+LOCKED = 1e-4  # a settled start whose return mismatch exceeds this after Newton is drifting
 
 
 def jacobian(field: Callable[[float, np.ndarray], np.ndarray], y: np.ndarray) -> np.ndarray:
@@ -86,3 +90,40 @@ def flow(network: Network, y0: np.ndarray, T: float) -> tuple[np.ndarray, np.nda
     sol = solve_ivp(rhs, (0.0, T), np.concatenate([y0, np.eye(n).reshape(-1)]), method="DOP853", rtol=RTOL,
                     atol=ATOL)
     return np.asarray(sol.y[:n, -1]), np.asarray(sol.y[n:, -1]).reshape(n, n)
+
+
+def shoot(network: Network, y: np.ndarray, T: float, basis: np.ndarray | None = None
+          ) -> tuple[np.ndarray, float, np.ndarray, float] | None:
+    """The periodic orbit through the section x_{1,1} = 0 near (y, T), by Newton's method on
+    the return (unknowns: the state on the section and the period; equations: one period later
+    the state is back, and it lies on the section): (state, period, monodromy), or None when
+    Newton leaves the orbit it started near or the orbit does not close within LOCKED; and the
+    closure |y(T) - y| / |y| of the orbit returned.
+    `basis` (n, k), orthonormal columns: the state moves only in y + span(basis), an invariant
+    subspace such as a dyad's anti-phase plane, so that a multiplier near 1 transverse to it
+    (where the orbit loses its stability) leaves Newton's equations regular."""
+    field = vector_field(network)
+    e = np.eye(y.size) if basis is None else np.asarray(basis, dtype=float)
+    k = e.shape[1]
+    t_first = T
+    for _ in range(NEWTON_STEPS):
+        yT, m = flow(network, y, T)
+        if not (np.all(np.isfinite(yT)) and np.all(np.isfinite(m))):
+            return None  # the orbit ran away within a period: no periodic orbit from here
+        r = yT - y
+        closure = float(np.linalg.norm(r)) / max(float(np.linalg.norm(y)), 1e-300)
+        if closure <= CLOSE:
+            return y, T, m, closure
+        jac = np.zeros((k + 1, k + 1))
+        jac[:k, :k] = e.T @ (m - np.eye(y.size)) @ e
+        jac[:k, k] = e.T @ field(0.0, yT)
+        jac[k, :k] = e[0]  # stay on the section x_{1,1} = 0
+        step = np.linalg.lstsq(jac, -np.concatenate([e.T @ r, [y[0]]]), rcond=None)[0]
+        y, T = y + e @ step[:k], T + float(step[k])
+        if not (np.all(np.isfinite(y)) and 0.5 * t_first < T < 2 * t_first):
+            return None
+    yT, m = flow(network, y, T)
+    if not (np.all(np.isfinite(yT)) and np.all(np.isfinite(m))):
+        return None
+    closure = float(np.linalg.norm(yT - y)) / max(float(np.linalg.norm(y)), 1e-300)
+    return None if closure > LOCKED else (y, T, m, closure)

@@ -35,14 +35,15 @@ import math
 import numpy as np
 from scipy.optimize import brentq
 
-from hkbproof.dyad.orbits import flow, period, settle
+from hkbproof.dyad.orbits import flow, period, settle, shoot
 from hkbproof.errors import InputError
 from hkbproof.model.couplings import Coupling
 from hkbproof.model.network import Network
 
 PHASES = 64  # grid of fast and relative phases: exact for trigonometric polynomials of degree < 32
 SCAN = 8  # frequencies on the bracketing grid
-SETTLE_PERIODS = 60
+SETTLE_PERIODS = 10  # from the averaged orbit, before Newton
+SETTLE_LONG = 60  # ... and without Newton, should it fail
 
 
 def averaged_amplitude(alpha: float, beta: float, gamma: float, omega: float) -> float:
@@ -160,12 +161,23 @@ _ANTI = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]]) / math.sqrt
 
 
 def antiphase(pair: Pair) -> AntiPhase:
+    """The anti-phase orbit at the pair's frequency: SETTLE_PERIODS from the averaged orbit (it
+    attracts within the plane), then Newton's method on the return to the section with the
+    state kept in the plane (`orbits.shoot`: regular even where the transverse multiplier is 1);
+    should Newton fail, the orbit settled over SETTLE_LONG periods as it is."""
     net = pair.network()
     guess = 2 * math.pi / pair.omega
-    y = settle(net, net.x0.reshape(-1), SETTLE_PERIODS * guess)  # attracting within the plane
+    y = settle(net, net.x0.reshape(-1), SETTLE_PERIODS * guess)
     y = np.concatenate([y[:2], -y[:2]])  # back onto the plane exactly
-    T, y_sec, closure = period(net, y, guess)
-    _, m = flow(net, y_sec, T)
+    T, y_sec, _ = period(net, y, guess)
+    orbit = shoot(net, y_sec, T, basis=_ANTI)
+    if orbit is None:
+        y = settle(net, y, SETTLE_LONG * guess)
+        y = np.concatenate([y[:2], -y[:2]])
+        T, y_sec, closure = period(net, y, guess)
+        _, m = flow(net, y_sec, T)
+    else:
+        y_sec, T, m, closure = orbit
     return AntiPhase(omega=pair.omega, period=T, closure=closure, in_plane=np.linalg.eigvals(_ANTI.T @ m @ _ANTI),
                      transverse=np.linalg.eigvals(_SYM.T @ m @ _SYM))
 
