@@ -31,6 +31,7 @@ from hkbproof.soundness.campaign import (
     quad_case,
     spectrum_case,
 )
+from hkbproof.soundness.quad_proven import quad_proven_case
 
 SEED = 1_000_000
 
@@ -66,6 +67,7 @@ def main() -> None:
     ap.add_argument("--contraction", type=int, default=100)
     ap.add_argument("--bounds", type=int, default=200)
     ap.add_argument("--bounds-large", type=int, default=10)
+    ap.add_argument("--quad-proven", type=int, default=100)
     ap.add_argument("--spectrum", type=int, default=200)
     ap.add_argument("--spectrum-large", type=int, default=10)
     ap.add_argument("--out", type=Path, default=Path(__file__).resolve().parents[1] / "reports" / "SOUNDNESS.md")
@@ -76,6 +78,8 @@ def main() -> None:
     with ProcessPoolExecutor(os.cpu_count() or 1) as pool:
         cases = [exact_case(g) for g in (0.0, -0.3)]  # the exact constructions (soundness.exact)
         cases += _run(pool, quad_case, range(SEED, SEED + args.quad), "quad", chunksize=4)
+        cases += _run(pool, quad_proven_case, range(SEED + 6 * 10**6, SEED + 6 * 10**6 + args.quad_proven),
+                      "quad on proven sets")
         cases += _run(pool, contraction_case, range(SEED + 10**6, SEED + 10**6 + args.contraction), "contraction")
         cases += _run(pool, bounds_case, range(SEED + 2 * 10**6, SEED + 2 * 10**6 + args.bounds), "bounds")
         cases += _run(pool, spectrum_case, range(SEED + 3 * 10**6, SEED + 3 * 10**6 + args.spectrum), "spectrum")
@@ -95,7 +99,8 @@ def main() -> None:
         "# Soundness campaign",
         "",
         f"`python benchmarks/soundness_campaign.py --quad {args.quad} --contraction {args.contraction} "
-        f"--bounds {args.bounds} --bounds-large {args.bounds_large} --spectrum {args.spectrum} "
+        f"--bounds {args.bounds} --bounds-large {args.bounds_large} --quad-proven {args.quad_proven} "
+        f"--spectrum {args.spectrum} "
         f"--spectrum-large {args.spectrum_large}` "
         f"({seconds:.0f} s on {os.cpu_count()} cores, {platform.processor() or platform.machine()}, seeds from "
         f"{SEED}, code of commit {commit}). What a case does: `hkbproof/campaign.py`.",
@@ -110,6 +115,11 @@ def main() -> None:
         f"{counts['runs_checked']} |",
         f"| runs that left the box (hypothesis 4 fails: not a test of the bound) | {counts['runs_left_box']} |",
         f"| worst max_t eta(t) / bound(t) | {counts['worst_eta_over_bound']:.4g} |",
+        f"| QUAD on proven sets (3-8 nodes, fsc or psc from max γ_i / λ2 to 8 times it; box and node sets from "
+        f"`prove_bounds`, M_i over the node ellipses) | {counts['quad_proven_cases']} |",
+        f"| ... certified / with M_i over the node ellipses | {counts['quad_proven_certified']} / "
+        f"{counts['quad_proven_on_ellipses']} |",
+        f"| ... worst max_t eta(t) / bound(t), runs from the proven set | {counts['worst_proven_eta_over_bound']} |",
         f"| contraction cases (complete graphs, random boxes) | {counts['contraction_cases']} |",
         f"| ... with a verified threshold | {counts['contraction_certified']} |",
         f"| worst max_z mu(J(z, c)) + rate on 20,000 random points | {counts['worst_measure_plus_rate']} |",

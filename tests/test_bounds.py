@@ -19,7 +19,7 @@ from hkbproof.model.couplings import FullState, HKBCoupling, PartialState
 from hkbproof.model.graphs import complete_graph
 from hkbproof.model.network import Network
 from hkbproof.simulation.integrate import simulate, trajectory_bounds
-from hkbproof.soundness.campaign import random_inside
+from hkbproof.soundness.draws import random_inside
 from hkbproof.verified.intervals import (
     Cells,
     Interval,

@@ -15,7 +15,7 @@ from hkbproof.bounds.prove import prove_bounds
 from hkbproof.model import graphs
 from hkbproof.model.couplings import FullState, PartialState
 from hkbproof.model.network import Entrainment, Network
-from hkbproof.soundness.campaign import random_inside
+from hkbproof.soundness.draws import random_inside
 from hkbproof.sweep.kernels_large import integrate_large
 
 

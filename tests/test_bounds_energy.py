@@ -17,7 +17,7 @@ from hkbproof.model.couplings import FullState, HKBCoupling, PartialState
 from hkbproof.model.graphs import complete_graph
 from hkbproof.model.network import Entrainment, Network, vector_field
 from hkbproof.simulation.integrate import simulate, trajectory_bounds
-from hkbproof.soundness.campaign import random_inside
+from hkbproof.soundness.draws import random_inside
 from hkbproof.verified import sos
 
 HKB = HKBCoupling(a=-1.0, b=-1.0, c=0.15)

@@ -27,9 +27,11 @@ def test_quad_paper5_with_proven_bounds_is_proven_and_compared_with_the_papers_b
     assert d["simulation"]["inside_box"] is True
     pub = d["published_box"]
     assert (pub["p_M"], pub["v_M"]) == (2.6, 0.96) and pub["status"] == "conditional"
-    # the proven box contains the paper's, so its M_i and eps are larger
-    assert box["p_M"] > 2.6 and box["v_M"] > 0.96 and d["epsilon"] > pub["epsilon"]
+    # the proven box contains the paper's, but the M_i are taken over each node's proven ellipse inside it,
+    # which misses the corner where every term of g_i peaks: eps is below the paper box's (measured 422 < 621)
+    assert box["p_M"] > 2.6 and box["v_M"] > 0.96 and d["epsilon"] < pub["epsilon"]
     md = (tmp_path / "quad.md").read_text()
+    assert "proven ellipse inside it" in md and "its proven ellipse within its own proven box" in md
     assert "The box of states" in md and "every initial condition in the proven forward-invariant set" in md
     assert "On the paper's box" in md and f"{pub['epsilon']:.5g}" in md
 

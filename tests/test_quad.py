@@ -371,9 +371,10 @@ def test_a_run_that_contradicts_the_bound_turns_the_status_to_none(paper5, monke
     runs = ((traj.t, traj.x),)
     honest = certify_quad(net, box=PAPER_BOX, runs=runs)
     assert honest.status == "conditional" and honest.reason is None
-    monkeypatch.setattr(SplitClass, "g_parts", lambda self, network, box, corners=None: np.zeros((network.N, 2)))
+    monkeypatch.setattr(SplitClass, "g_parts",
+                        lambda self, network, box, corners=None, sets=None: np.zeros((network.N, 2)))
     monkeypatch.setattr(recheck, "g_bound_balls",
-                        lambda split, network, box, corners=None: [(arb(0), arb(0))] * network.N)
+                        lambda split, network, box, corners=None, sets=None: [(arb(0), arb(0))] * network.N)
     broken = certify_quad(net, box=PAPER_BOX, runs=runs)
     assert broken.check.ok and broken.status == "none" and not broken.certified
     assert "contradicts the bound" in broken.reason and "integration" in broken.reason
@@ -435,3 +436,24 @@ def test_the_adjacency_is_exactly_symmetric() -> None:
     assert np.array_equal(dense, dense.T) and dense[0, 1] == (1.0 + (1.0 + 1e-13)) / 2
     sparse = Network(adjacency=sp_.csr_array(a), **kw).adjacency
     assert abs(sparse - sparse.T).max() == 0
+
+
+def test_m_over_the_proven_ellipses_is_smaller_and_the_recheck_holds_the_claim_to_them(paper5) -> None:
+    """With a proven box, M_i is taken over each node's proven ellipse inside its box (the box's
+    corner, where every term of g_i peaks at once, is not in it): paper-5 fsc c = 1.45, eps 860
+    on the node boxes, 422 on the ellipses.  The re-check recomputes the bound over the sets the
+    certificate names: without them (the boxes alone) the same claim fails, as does a claim 1 %
+    under it."""
+    from hkbproof.bounds.boxes import choose_box
+
+    net = paper5.replace(coupling=FullState(c=1.45))
+    choice = choose_box(net, "proven", None)
+    assert choice.source == "proven" and choice.proof is not None and choice.proof.node_ellipses() is not None
+    r = certify_quad(net, box=choice)
+    cert = r.certificate
+    assert r.status == "proven" and cert is not None and cert.node_sets is not None and r.check.ok
+    boxes_only = paper_split(net).g_parts(net, choice.box, choice.proof.node_corners())
+    assert np.all(cert.M_parts <= boxes_only) and cert.M_parts[:, 1].sum() < 0.6 * boxes_only[:, 1].sum()
+    assert not check_certificate(dataclasses.replace(cert, node_sets=None), net).ok
+    lowered = dataclasses.replace(cert, M_parts=cert.M_parts * 0.99, M=cert.M * 0.99)
+    assert not check_certificate(lowered, net).ok

@@ -17,7 +17,7 @@ def summary():
     # 118 s here beside other jobs (15 QUAD: 9 fsc, 5 psc, 1 hkb; 2 contraction; 3 bounds: node-wise fsc
     # twice, the hkb strip alone); the network-function sets are broken-tested in test_bounds, the large
     # run is the benchmark
-    return run_campaign(15, 2, 3, seed=20261212, n_spectrum=8, n_spectrum_large=1, n_bounds_large=1)
+    return run_campaign(15, 2, 3, seed=20261212, n_spectrum=8, n_spectrum_large=1, n_bounds_large=1, n_quad_proven=4)
 
 
 def test_no_certificate_is_broken(summary) -> None:
@@ -44,3 +44,6 @@ def test_the_campaign_certifies_enough_to_mean_something(summary) -> None:
     # the spectrum's estimates are off by up to 3x on purpose: those below the truth are proven
     assert counts["spectrum_cases"] == 9 and counts["spectrum_lambda2_proven"] >= 3
     assert counts["exact_cases"] == 2 and counts["worst_exact_eta_over_bound"] <= 1.0  # the ulp constructions
+    # QUAD on proven sets, M_i over the node ellipses: runs from the sets themselves
+    assert counts["quad_proven_cases"] == 4 and counts["quad_proven_on_ellipses"] >= 2
+    assert counts["worst_proven_eta_over_bound"] <= 1.0

@@ -142,6 +142,14 @@ class ProvenBounds:
             raise ValueError("ProvenBounds.node_corners: nothing is proven")
         return np.array([b.corner for b in boxes if b is not None])
 
+    def node_ellipses(self) -> np.ndarray | None:
+        """(N, 4): each node's proven ellipse (q11, q12, q22, level), or None unless every node
+        has one (a proven result only; each lies in its node box, `node_corners`)."""
+        sets = [nb.set for nb in self.nodes]
+        if not self.proven or any(s is None for s in sets):
+            return None
+        return np.array([[s.q11, s.q12, s.q22, s.level] for s in sets if s is not None])
+
     def contains(self, x: np.ndarray) -> bool:
         """Is the network state x (N, 2) in the proven invariant set?  False when nothing is proven."""
         x = np.asarray(x, dtype=float)

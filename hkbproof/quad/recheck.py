@@ -24,6 +24,7 @@ from hkbproof.quad.splits import Split
 from hkbproof.verified import spectrum as spectrum_proof
 from hkbproof.verified.intervals import arb, prove_positive_definite, upper, weighted_square_sum
 from hkbproof.verified.intervals import pos_definite_2x2 as _pd2
+from hkbproof.verified.regions import sup_on_ellipse
 
 DENSE_LIMIT = 3000  # spectra of larger graphs: Lanczos, then a sparse verified-inertia proof (`_sparse_spectrum`)
 SPECTRUM_SLACK = 1e-9  # relative: the enclosure [lam2 (1 - .), lamN (1 + .)] that is proven
@@ -145,13 +146,17 @@ def check_certificate(cert: QuadCertificate, network: Network, spectrum: Spectru
     if corners is not None:
         items.append(("each node's own box inside the box", inside,
                       f"{network.N} node boxes, the largest {np.max(corners, axis=0).tolist()}"))
-    m_true = g_bound_balls(cert.split, network, box, corners if inside else None)
+    sets = cert.node_sets if inside and corners is not None else None
+    if sets is not None and np.shape(sets) != (network.N, 4):
+        sets = None  # malformed: the boxes alone (a claim below them then fails)
+    m_true = g_bound_balls(cert.split, network, box, corners if inside else None, sets)
     claimed = np.asarray(cert.M, dtype=float)
     parts = np.asarray(cert.M_parts, dtype=float)
     ok_m = (claimed.shape == (network.N,) and parts.shape == (network.N, 2)
             and all(bool(arb(float(c)) >= m1 + m2) and bool(arb(float(q[0])) >= m1) and bool(arb(float(q[1])) >= m2)
                     for c, q, (m1, m2) in zip(claimed, parts, m_true, strict=True)))
-    items.append(("M_i ≥ sup_box |g_i1| + |g_i2| ≥ sup_box ‖g_i‖, each part too (recomputed in arb)", ok_m,
+    where = "node i's proven ellipse (or box)" if sets is not None else "box"
+    items.append((f"M_i ≥ sup |g_i1| + |g_i2| ≥ sup ‖g_i‖ over {where}, each part too (recomputed in arb)", ok_m,
                   f"max M_i ≤ {max(upper(a + b) for a, b in m_true):.6g} (claimed max {float(np.max(claimed)):.6g})"))
     counts = network.neighbour_counts.astype(float)
     eps = epsilon_ball(P, arb(cert.delta), parts, counts) if _pd(P) and ok_m else None
@@ -161,26 +166,47 @@ def check_certificate(cert: QuadCertificate, network: Network, spectrum: Spectru
     return Check(ok=all(p for _, p, _ in items), items=tuple(items))
 
 
-def g_bound_balls(split: Split, network: Network, box: Box,
-                  corners: np.ndarray | None = None) -> list[tuple[arb, arb]]:
+def g_bound_balls(split: Split, network: Network, box: Box, corners: np.ndarray | None = None,
+                  sets: np.ndarray | None = None) -> list[tuple[arb, arb]]:
     """Balls (m_i1, m_i2) that contain upper bounds of sup_box |g_i1| and sup_box |g_i2| for each
     node, from the network's own numbers in arb (never the float `Split.g_parts` that proposed
     the claimed ones), each term bounded by the triangle inequality on the box.
     linear split h = A x: g_i1 = (1 - a12) x2 - a11 x1, g_i2 = -(alpha_i x1^2 + beta_i x2^2) x2
     + (gamma_i - a22) x2 - (omega_i^2 + a21) x1; averaged split: g_i1 = 0, g_i2 = f_i2 - f~2 term by term.
-    `corners` (N, 2): node i's own box instead of `box` (the caller checks that each lies in `box`)."""
+    `corners` (N, 2): node i's own box instead of `box` (the caller checks that each lies in `box`);
+    `sets` (N, 4): node i's ellipse (q11, q12, q22, level), over whose part inside node i's box the
+    same terms are bounded (`verified.regions.sup_on_ellipse`, a cover in outward-rounded interval
+    arithmetic) where that is smaller."""
     pv = np.tile(box.corner, (network.N, 1)) if corners is None else np.asarray(corners, dtype=float)
     params = [[arb(float(network.alpha[i])), arb(float(network.beta[i])), arb(float(network.gamma[i])),
                arb(float(network.omega[i])), arb(float(pv[i, 0])), arb(float(pv[i, 1]))] for i in range(network.N)]
+    zero = arb(0)
     if split.kind == "averaged":
         avg = network.averaged()
         ref = [arb(float(avg[k])) for k in ("alpha", "beta", "gamma", "omega")]
-        return [(arb(0), abs(al - ref[0]) * P1 * P1 * V1 + abs(be - ref[1]) * V1 * V1 * V1 + abs(ga - ref[2]) * V1
-                 + abs(om * om - ref[3] * ref[3]) * P1) for al, be, ga, om, P1, V1 in params]
-    (a11, a12), (a21, a22) = ((arb(float(x)) for x in row) for row in split.A)
-    return [(abs(a11) * P1 + abs(arb(1) - a12) * V1,
-             (abs(al) * P1 * P1 + abs(be) * V1 * V1) * V1 + abs(ga - a22) * V1 + abs(om * om + a21) * P1)
-            for al, be, ga, om, P1, V1 in params]
+        balls = [(arb(0), abs(al - ref[0]) * P1 * P1 * V1 + abs(be - ref[1]) * V1 * V1 * V1 + abs(ga - ref[2]) * V1
+                  + abs(om * om - ref[3] * ref[3]) * P1) for al, be, ga, om, P1, V1 in params]
+        # (k1, k2, k3, k4) of |g_ik| <= k1 |x1| + k2 |x2| + k3 x1^2 |x2| + k4 |x2|^3
+        terms = [((zero,) * 4, (abs(om * om - ref[3] * ref[3]), abs(ga - ref[2]), abs(al - ref[0]), abs(be - ref[1])))
+                 for al, be, ga, om, _, _ in params]
+    else:
+        (a11, a12), (a21, a22) = ((arb(float(x)) for x in row) for row in split.A)
+        balls = [(abs(a11) * P1 + abs(arb(1) - a12) * V1,
+                  (abs(al) * P1 * P1 + abs(be) * V1 * V1) * V1 + abs(ga - a22) * V1 + abs(om * om + a21) * P1)
+                 for al, be, ga, om, P1, V1 in params]
+        terms = [((abs(a11), abs(arb(1) - a12), zero, zero), (abs(om * om + a21), abs(ga - a22), abs(al), abs(be)))
+                 for al, be, ga, om, _, _ in params]
+    if sets is None:
+        return balls
+    out = []
+    for i, pair in enumerate(balls):
+        tight = []
+        for k in (0, 1):
+            q = (float(sets[i, 0]), float(sets[i, 1]), float(sets[i, 2]))
+            found = sup_on_ellipse(terms[i][k], q, float(sets[i, 3]), float(pv[i, 0]), float(pv[i, 1]))
+            tight.append(pair[k] if found is None or not bool(arb(found) < pair[k].upper()) else arb(found))
+        out.append((tight[0], tight[1]))
+    return out
 
 
 def epsilon_ball(P: list[list[arb]], delta: arb, parts: np.ndarray, counts: np.ndarray) -> arb | None:

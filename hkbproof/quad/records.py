@@ -70,6 +70,7 @@ class QuadCertificate:
     M_parts: np.ndarray  # (N, 2): per-node bounds of |g_i1|, |g_i2| on the box (what eps is computed from)
     epsilon: float
     node_boxes: np.ndarray | None = None  # (N, 2): each node's own proven box, where M_i is taken (None: the box)
+    node_sets: np.ndarray | None = None  # (N, 4): each node's proven ellipse (q11, q12, q22, level) in its box
 
     def eta_bound(self, t: np.ndarray, x0: np.ndarray, counts: np.ndarray) -> np.ndarray:
         """The transient bound on eta(t) of the module docstring, from the initial state x0 (N, 2)."""
@@ -83,6 +84,7 @@ class QuadCertificate:
         return {"P": self.P.tolist(), "W": self.W.tolist(), "S": self.S.tolist(), "delta": self.delta,
                 "lambda_range": [self.lam_lo, self.lam_hi], "M": self.M.tolist(), "M_parts": self.M_parts.tolist(),
                 "node_boxes": None if self.node_boxes is None else self.node_boxes.tolist(),
+                "node_sets": None if self.node_sets is None else self.node_sets.tolist(),
                 "epsilon": self.epsilon,
                 "coupling": self.coupling.to_dict(), "split": self.split.to_dict()}
 

@@ -30,7 +30,7 @@ from hkbproof.quad.records import (
     Threshold,
     sound_epsilon,
 )
-from hkbproof.quad.splits import Split
+from hkbproof.quad.splits import MARGIN, Split
 from hkbproof.verified.intervals import arb, pos_definite_2x2
 
 SCALE_FLOOR = 1e-6  # fsc bisection: the least strength tried, relative to a certified one
@@ -84,6 +84,7 @@ class Setting:
     M: np.ndarray
     M_parts: np.ndarray
     node_boxes: np.ndarray | None = None
+    node_sets: np.ndarray | None = None
 
     def coupling_at(self, s: float) -> Coupling:
         """The coupling at scale s: the network's own at its own scale (s (c_k / s) may differ
@@ -95,7 +96,8 @@ class Setting:
         """The certificate record of `cand` at scale s with the claimed `epsilon`."""
         return QuadCertificate(P=cand.P, W=cand.W, S=cand.S, delta=cand.delta, coupling=self.coupling_at(s),
                                split=self.split, box=self.box, lam_lo=self.spec.lo, lam_hi=self.spec.hi, M=self.M,
-                               M_parts=self.M_parts, epsilon=epsilon, node_boxes=self.node_boxes)
+                               M_parts=self.M_parts, epsilon=epsilon, node_boxes=self.node_boxes,
+                               node_sets=self.node_sets)
 
     def check(self, cert: QuadCertificate) -> bool:
         """The independent re-check of `cert`, for the network under the certificate's coupling."""
@@ -103,16 +105,18 @@ class Setting:
 
 
 def setting(network: Network, split: Split, box: Box, spec: Spectrum,
-            corners: np.ndarray | None = None) -> Setting:
+            corners: np.ndarray | None = None, sets: np.ndarray | None = None) -> Setting:
     """The compiled programs and the bounds M_i for one network, split and box (`corners`: each
-    node's own box inside it, where a proof bounds the nodes apart: M_i on node i's)."""
+    node's own box inside it, where a proof bounds the nodes apart: M_i on node i's; `sets`:
+    node i's proven ellipse (q11, q12, q22, level) inside its box, where M_i is taken when smaller)."""
     coupling = network.coupling
-    parts = split.g_parts(network, box, corners)
+    parts = split.g_parts(network, box, corners, sets)
     progs = Programs(split.vertices(network, box), coupling.with_scale(1.0).secant_vertices(2 * box.x1_max),
                      spec.lo, spec.hi, diagonal=isinstance(coupling, FullState) and split.kind == "linear",
                      weights=epsilon_weights(parts, network.neighbour_counts.astype(float)))
     return Setting(network=network, split=split, box=box, spec=spec, progs=progs,
-                   M=split.g_bounds(network, box, corners), M_parts=parts, node_boxes=corners)
+                   M=parts.sum(axis=1) * (1 + MARGIN), M_parts=parts, node_boxes=corners,
+                   node_sets=sets)
 
 
 def epsilon_weights(parts: np.ndarray, counts: np.ndarray) -> tuple[float, float, float]:

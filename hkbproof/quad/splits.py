@@ -17,8 +17,10 @@ from hkbproof.errors import InputError, finite_number
 from hkbproof.model.couplings import FullState
 from hkbproof.model.network import PARAMETER_NAMES, Box, Network
 from hkbproof.verified.intervals import arb, upper
+from hkbproof.verified.regions import sup_on_ellipse
 
 MARGIN = 1e-12  # relative, on top of rigorous upper ends: the re-check's own balls may end a rounding higher
+ELLIPSE_MAX_NODES = 64  # M_i over the nodes' proven ellipses up to this many nodes (12-20 ms a node), else boxes
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -69,19 +71,23 @@ class Split:
         p, v = box.x1_max, box.x2_max
         return tuple((f12, f11, f22) for f12 in (-p * v, p * v) for f11 in (0.0, p * p) for f22 in (0.0, v * v))
 
-    def g_bounds(self, network: Network, box: Box, corners: np.ndarray | None = None) -> np.ndarray:
+    def g_bounds(self, network: Network, box: Box, corners: np.ndarray | None = None,
+                 sets: np.ndarray | None = None) -> np.ndarray:
         """M_i >= sup over the box of ||g_i||_2, per node: |g_i1| + |g_i2| bounded term by term
         (`g_parts`, the paper's eq. boundM generalised)."""
-        return self.g_parts(network, box, corners).sum(axis=1) * (1 + MARGIN)
+        return self.g_parts(network, box, corners, sets).sum(axis=1) * (1 + MARGIN)
 
-    def g_parts(self, network: Network, box: Box, corners: np.ndarray | None = None) -> np.ndarray:
+    def g_parts(self, network: Network, box: Box, corners: np.ndarray | None = None,
+                sets: np.ndarray | None = None) -> np.ndarray:
         """(N, 2): m_ik >= sup over the box of |g_ik|, per node and component, by the triangle
         inequality on each term, evaluated in arb from the network's numbers and rounded up, so
         that no cancellation (omega_i^2 + a21 for omega_i one ulp from the split's) can make a
         bound smaller than the supremum.  The re-check recomputes them on its own
         (`quad.recheck.g_bound_balls`, whose balls may end a rounding above these: the claimed
         values carry a margin of MARGIN over the rigorous upper ends).  `corners` (N, 2): node i's
-        own box (p_i, v_i), inside `box`, where a proof bounds each node apart (default: every node on `box`)."""
+        own box (p_i, v_i), inside `box`, where a proof bounds each node apart (default: every node on `box`);
+        `sets` (N, 4): node i's proven ellipse (q11, q12, q22, level), where the term-by-term bound is
+        taken over the ellipse's part inside node i's box when that is smaller (`verified.regions`)."""
         pv = np.tile(box.corner, (network.N, 1)) if corners is None else np.asarray(corners, dtype=float)
         al, be, ga, om = (np.abs(network.alpha), np.abs(network.beta), network.gamma, network.omega)
         out = np.zeros((network.N, 2))
@@ -94,14 +100,34 @@ class Split:
                      + abs(arb(float(ga[i])) - av["gamma"]) * v
                      + abs(arb(float(om[i])) ** 2 - av["omega"] ** 2) * p)
                 out[i, 1] = upper(m)
-            return out * (1 + MARGIN)
-        a = [[arb(float(x)) for x in row] for row in self.A]
-        for i in range(network.N):
-            p, v = arb(float(pv[i, 0])), arb(float(pv[i, 1]))
-            out[i, 0] = upper(abs(a[0][0]) * p + abs(1 - a[0][1]) * v)
-            out[i, 1] = upper((arb(float(al[i])) * p * p + arb(float(be[i])) * v * v) * v
-                              + abs(arb(float(ga[i])) - a[1][1]) * v + abs(arb(float(om[i])) ** 2 + a[1][0]) * p)
+        else:
+            a = [[arb(float(x)) for x in row] for row in self.A]
+            for i in range(network.N):
+                p, v = arb(float(pv[i, 0])), arb(float(pv[i, 1]))
+                out[i, 0] = upper(abs(a[0][0]) * p + abs(1 - a[0][1]) * v)
+                out[i, 1] = upper((arb(float(al[i])) * p * p + arb(float(be[i])) * v * v) * v
+                                  + abs(arb(float(ga[i])) - a[1][1]) * v + abs(arb(float(om[i])) ** 2 + a[1][0]) * p)
+        if sets is not None:
+            for i in range(network.N):
+                for k, coef in enumerate(self.term_coefficients(network, i)):
+                    q = (float(sets[i, 0]), float(sets[i, 1]), float(sets[i, 2]))
+                    found = sup_on_ellipse(coef, q, float(sets[i, 3]), float(pv[i, 0]), float(pv[i, 1]))
+                    if found is not None:
+                        out[i, k] = min(out[i, k], found)
         return out * (1 + MARGIN)
+
+    def term_coefficients(self, network: Network, i: int) -> tuple[tuple[arb, arb, arb, arb], ...]:
+        """For g_i1 and g_i2, the arb coefficients (k1, k2, k3, k4) >= 0 of |g_ik| <= k1 |x1| +
+        k2 |x2| + k3 x1^2 |x2| + k4 |x2|^3 (the triangle inequality on each term, as `g_parts`)."""
+        zero = arb(0)
+        al, be, ga, om = (arb(float(getattr(network, k)[i])) for k in ("alpha", "beta", "gamma", "omega"))
+        if self.kind == "averaged":
+            av = {k: arb(float(x)) for k, x in network.averaged().items()}
+            return ((zero, zero, zero, zero),
+                    (abs(om * om - av["omega"] ** 2), abs(ga - av["gamma"]), abs(al - av["alpha"]),
+                     abs(be - av["beta"])))
+        (a11, a12), (a21, a22) = ((arb(float(x)) for x in row) for row in self.A)
+        return ((abs(a11), abs(1 - a12), zero, zero), (abs(om * om + a21), abs(ga - a22), abs(al), abs(be)))
 
     def to_dict(self) -> dict[str, Any]:
         a = [list(r) for r in self.A] if self.kind == "linear" else None

@@ -5,7 +5,8 @@ Network (eq. qvflc, generalised): x_i' = f_i(x_i) - (1/N_i) sum_j a_ij psi(x_i -
 coupling's odd edge response psi (`model.couplings`).  The node field is split f_i = h + g_i with h
 common to all nodes and g_i bounded on a box B = {|x1| <= p_M, |x2| <= v_M} that contains
 every trajectory (hypothesis 4): ||g_i|| <= M_i on B (on node i's own box B_i inside B where a
-proven invariant set bounds each node apart: x_i stays in B_i, so g_i is only needed there).
+proven invariant set bounds each node apart: x_i stays in B_i, so g_i is only needed there; and
+over node i's proven ellipse E_i inside B_i where the proof gives one, `verified.regions`).
 
 **What we prove** (the N_i-weighted version of the theorem; the paper's own statement is
 loose, see below).  Let D = diag(N_i), xbar = sum N_i x_i / sum N_i, e_i = x_i - xbar and
@@ -64,7 +65,7 @@ from hkbproof.quad import recheck as rc
 from hkbproof.quad.paper_formulas import paper_epsilon, paper_m_bar, paper_note
 from hkbproof.quad.records import DEFAULT_SCAN, QuadCertificate, QuadResult, Threshold
 from hkbproof.quad.search import certificate_at, find_threshold, obstructed, setting
-from hkbproof.quad.splits import Split, default_split
+from hkbproof.quad.splits import ELLIPSE_MAX_NODES, Split, default_split
 from hkbproof.simulation.integrate import eta_of
 from hkbproof.status import Hypothesis, Source, status_of
 
@@ -142,10 +143,13 @@ def certify_quad(network: Network, *, box: Box | BoxChoice, split: Split | None 
     if not spec.lo > 0:
         return nothing(f"no certificate: the graph is numerically disconnected (λ2 = {spec.lam2:.3g} is not "
                        f"distinguishable from 0 relative to λN = {spec.lamN:.3g})")
-    # a proven set bounds each node apart: M_i on node i's own box (the certificate is for this coupling only)
+    # a proven set bounds each node apart: M_i on node i's own box, or its proven ellipse where it has one
+    # (the certificate is for this coupling only)
     proof = choice.proof if choice.source == "proven" else None
-    corners = proof.node_corners() if proof is not None and proof.proven and proof.coupling == coupling else None
-    st = setting(network, split, box, spec, corners)
+    if proof is None or not proof.proven or proof.coupling != coupling:
+        proof = None
+    st = setting(network, split, box, spec, None if proof is None else proof.node_corners(),
+                 None if proof is None or network.N > ELLIPSE_MAX_NODES else proof.node_ellipses())
     threshold = find_threshold(st, scan)
     if not spec.verified:
         threshold = dataclasses.replace(threshold, estimated=True, method=threshold.method + "; on a spectrum of L_N "

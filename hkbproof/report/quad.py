@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from hkbproof import paper
+from hkbproof.quad.records import QuadCertificate
 from hkbproof.quad.study import SIMULATED_MAX_NODES, QuadStudy
 from hkbproof.report.boxes import box_blocks
 from hkbproof.report.document import (
@@ -140,8 +141,7 @@ def _result(study: QuadStudy) -> list[Block]:
             ("closed form $\\tilde\\gamma/(\\lambda_2\\Gamma_{22})$ (" + paper.eq("cbarQuad") + ")",
              fmt(t.closed_form if t else None, 8)),
             ("coupling analysed", r.coupling.describe()),
-            ("$M_i$ (per node, $\\ge \\sup \\lVert g_i\\rVert$ over " + ("its own proven box" if cert is not None
-                                                              and cert.node_boxes is not None else "$B$") + ")",
+            ("$M_i$ (per node, $\\ge \\sup \\lVert g_i\\rVert$ over " + _m_region(cert) + ")",
              "–" if cert is None else _per_node(cert.M)),
             ("$\\bar M$ (" + paper.eq("boundM") + ")", fmt(r.m_bar_paper, 6))]
     if cert is not None:
@@ -167,17 +167,32 @@ def _result(study: QuadStudy) -> list[Block]:
     return blocks
 
 
+def _m_region(cert: QuadCertificate | None) -> str:
+    """Where the M_i of a certificate are taken."""
+    if cert is None or cert.node_boxes is None:
+        return "$B$"
+    return "its proven ellipse within its own proven box" if cert.node_sets is not None else "its own proven box"
+
+
 def _published_box(study: QuadStudy) -> list[Block]:
     pub, r = study.published_box, study.result
     if pub is None:
         return []
     larger = r.box.x1_max >= pub.box.x1_max and r.box.x2_max >= pub.box.x2_max
+    on_sets = r.certificate is not None and r.certificate.node_sets is not None
+    smaller = r.epsilon is not None and pub.epsilon is not None and r.epsilon < pub.epsilon
+    why = ""
+    if larger and on_sets:
+        why = (" The proven box contains the paper's, but each $M_i$ is taken over node $i$'s proven ellipse "
+               "inside it, which misses the box's corner where every term of $g_i$ peaks at once"
+               + (": the proven bound is the smaller one." if smaller else "."))
+    elif larger:
+        why = (" The proven box contains the paper's, so its $M_i$ are larger: the price of a bound that no "
+               "longer rests on one simulation.")
     return [Paragraph(f"On the paper's box ($p_M$ = {pub.box.x1_max:g}, $v_M$ = {pub.box.x2_max:g}, read off a "
                       f"simulation in the paper) the same program gives $\\varepsilon$ = {fmt(pub.epsilon, 5)} "
                       f"(status {pub.status}); on the proven box $\\varepsilon$ = {fmt(r.epsilon, 5)} (status "
-                      f"{r.status})."
-                      + (" The proven box contains the paper's, so its $M_i$ are larger: the price of a bound that "
-                         "no longer rests on one simulation." if larger else ""))]
+                      f"{r.status})." + why)]
 
 
 def _hypotheses(study: QuadStudy) -> list[Block]:

@@ -14,7 +14,9 @@ def theorem_blocks() -> list[Block]:
         Heading("The theorem proven here"),
         Paragraph("Network " + paper.eq("qvflc") + " with any coupling of the paper written edge by edge, "
                   "$u_i = -\\frac{1}{N_i}\\sum_j a_{ij}\\psi(x_i - x_j)$, and the split $f_i = h + g_i$ with "
-                  "$|g_{ik}| \\le m_{ik}$ on the box $B$ (hypothesis 4; $M_i = m_{i1} + m_{i2}$). "
+                  "$|g_{ik}| \\le m_{ik}$ on the box $B$ (hypothesis 4; $M_i = m_{i1} + m_{i2}$; where a proof "
+                  "bounds each node apart, over node $i$'s proven set: its box $B_i \\subseteq B$, or its ellipse "
+                  "within $B_i$, bounded on a cover in outward-rounded interval arithmetic). "
                   "Let $D = \\mathrm{diag}(N_i)$, "
                   "$\\bar x = \\sum_i N_i x_i/\\sum_i N_i$, $e_i = x_i - \\bar x$, $V = \\frac12\\sum_i N_i e_i^T P "
                   "e_i$. "

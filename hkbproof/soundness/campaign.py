@@ -6,6 +6,8 @@ decades (irregular, so L_N is far from normal), heterogeneous node parameters, a
 for fsc), takes the box from a run from x0 (enlarged by 30 %, given), certifies, and then
 simulates from several random initial states inside the box: every run that stays in the box
 must have eta(t) below the certificate's transient bound at every t, hence its tail below eps.
+Each proven-QUAD case (`quad_proven`) takes the box and the node sets from `prove_bounds`
+instead, M_i over each node's proven ellipse, and runs from random states of the proven set.
 Each contraction case draws a complete graph, certifies the virtual system on a box, and
 checks the weighted measure at random points of the box against the verified rate.
 Each bounds case draws such a graph and nodes, a coupling (fsc, psc, or hkb with random b <= 0,
@@ -29,13 +31,12 @@ writes reports/SOUNDNESS.md.
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, TypedDict
+from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.csgraph as csgraph
 
-from hkbproof.bounds.prove import ProvenBounds, prove_bounds
+from hkbproof.bounds.prove import prove_bounds
 from hkbproof.contraction import norms
 from hkbproof.errors import SimulationDiverged, WorkBudgetExceeded
 from hkbproof.model import graphs
@@ -44,57 +45,18 @@ from hkbproof.model.network import Box, Entrainment, Network
 from hkbproof.quad.splits import Split
 from hkbproof.quad.theorem import certify_quad
 from hkbproof.simulation.integrate import eta_of, simulate, trajectory_bounds
-
-T_RUN = 40.0  # the transient bound is checked at every t, so a short run tests it fully
-MAX_SCALE = 30.0  # stronger couplings make stiff runs; such cases count as skipped
-MAX_STIFFNESS = 2000.0  # scale x lambda_N beyond which a case is skipped (the run would be stiff)
-STARTS = 3
-
-
-@dataclasses.dataclass(frozen=True, kw_only=True)
-class Case:
-    """One campaign case: what was certified and what the runs inside the box showed."""
-
-    seed: int
-    kind: str
-    N: int
-    detail: str
-    status: str
-    runs_checked: int = 0
-    runs_left_box: int = 0
-    worst_ratio: float = 0.0  # max over runs and t of eta(t) / bound(t) (or measure / -rate)
-    violation: bool = False
-
-    def to_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
-
-
-def random_graph(rng: np.random.Generator, n: int) -> np.ndarray:
-    """A connected weighted graph, weights log-uniform over three decades, edge probability
-    random, then scaled so that lambda_2(L_N) is log-uniform in [0.05, 0.5] (the ratios of the
-    weights, and so the non-normality of L_N, are kept; the thresholds stay simulable)."""
-    while True:
-        upper = np.triu(rng.random((n, n)) < rng.uniform(0.25, 0.9), 1)
-        w = np.exp(rng.uniform(np.log(1e-3), 0.0, (n, n))) * upper
-        a = w + w.T
-        if (a > 0).sum(1).min() > 0 and csgraph.connected_components(a > 0)[0] == 1:
-            target = float(np.exp(rng.uniform(np.log(0.05), np.log(0.5))))
-            return a * target / graphs.lambda2(a)
-
-
-class NodeArrays(TypedDict):
-    """The node parameters and initial state of a `Network`, as keyword arguments."""
-
-    alpha: np.ndarray
-    beta: np.ndarray
-    gamma: np.ndarray
-    omega: np.ndarray
-    x0: np.ndarray
-
-
-def random_nodes(rng: np.random.Generator, n: int) -> NodeArrays:
-    return {"alpha": rng.uniform(0.05, 1.5, n), "beta": rng.uniform(0.05, 1.5, n), "gamma": rng.uniform(0.1, 1.5, n),
-            "omega": rng.uniform(0.2, 1.5, n), "x0": rng.uniform(-1.0, 1.0, (n, 2))}
+from hkbproof.soundness.draws import (
+    MAX_SCALE,
+    MAX_STIFFNESS,
+    STARTS,
+    T_RUN,
+    Case,
+    NodeArrays,
+    random_graph,
+    random_inside,
+    random_nodes,
+)
+from hkbproof.soundness.quad_proven import quad_proven_case
 
 
 def _runs_inside(net: Network, box: Box, rng: np.random.Generator) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
@@ -158,37 +120,6 @@ def quad_case(seed: int) -> Case:
         worst = max(worst, float(np.max(e / bound)))
     return Case(seed=seed, kind=kind, N=n, detail=detail, status=r.status, runs_checked=checked, runs_left_box=left,
                 worst_ratio=worst, violation=worst > 1.0 + 1e-9)
-
-
-def random_inside(proof: ProvenBounds, network: Network, rng: np.random.Generator, shrink: float = 0.999,
-                  spread: float = 6.0) -> np.ndarray:
-    """A random state in the proven set, biased to its boundary: each node uniform in its
-    ellipse or, with probability 1/2, on it (radius `shrink`), then scaled into the network set
-    and the strip when the proof has them.  With the strip alone: positions uniform in
-    [-spread, spread], velocities in the strip, and one node at the strip theorem's worst point
-    (p, v) = (-omega^2 / (2 alpha B), B), scaled by `shrink`."""
-    if proof.strip is not None and not proof.proven:
-        b = proof.strip.bound * shrink
-        x = np.c_[rng.uniform(-spread, spread, network.N), rng.uniform(-b, b, network.N)]
-        k = int(rng.integers(network.N))
-        x[k] = (-network.omega[k] ** 2 / (2 * network.alpha[k] * proof.strip.bound), b)
-        return x
-    if all(nb.set is None for nb in proof.nodes):  # a network set alone: a random ray, to its level curve or inside
-        box = proof.node_corners()
-        x = rng.uniform(-1, 1, (network.N, 2)) * box
-        x = x * min(1.0, shrink * proof.strip.bound / float(np.abs(x[:, 1]).max())) if proof.strip else x
-        assert proof.network_set is not None
-        return proof.network_set.scale_into(x, shrink * (1.0 if rng.random() < 0.5 else rng.uniform()))
-    radius = np.where(rng.random(network.N) < 0.5, 1.0, np.sqrt(rng.uniform(size=network.N))) * shrink
-    theta = rng.uniform(0, 2 * np.pi, network.N)
-    shapes = [nb.set if nb.set is not None else proof.network_set.node_set  # type: ignore[union-attr]
-              for nb in proof.nodes]
-    x = np.array([e.boundary(np.asarray(t)) * r for e, t, r in zip(shapes, theta, radius, strict=True)])
-    if proof.network_set is not None:
-        x = proof.network_set.scale_into(x, shrink)
-    if proof.strip is not None:
-        x *= min(1.0, shrink * proof.strip.bound / float(np.abs(x[:, 1]).max()))
-    return x
 
 
 def bounds_case(seed: int) -> Case:
@@ -340,6 +271,7 @@ class Summary:
         quad = [c for c in self.cases if c.kind in ("fsc", "psc", "hkb")]
         con = [c for c in self.cases if c.kind == "contraction"]
         bounds = [c for c in self.cases if c.kind == "bounds"]
+        proven = [c for c in self.cases if c.kind == "quad-proven"]
         certified = [c for c in quad if c.runs_checked or c.runs_left_box]
         return {"quad_cases": len(quad), "quad_certified": len(certified),
                 "quad_by_coupling": {k: sum(c.kind == k for c in certified) for k in ("fsc", "psc", "hkb")},
@@ -354,6 +286,9 @@ class Summary:
                 "spectrum_cases": sum(c.kind == "spectrum" for c in self.cases),
                 "spectrum_lambda2_proven": sum(c.kind == "spectrum" and c.status == "proven" for c in self.cases),
                 "worst_spectrum_ratio": max((c.worst_ratio for c in self.cases if c.kind == "spectrum"), default=None),
+                "quad_proven_cases": len(proven), "quad_proven_certified": sum(c.runs_checked > 0 for c in proven),
+                "quad_proven_on_ellipses": sum(c.runs_checked > 0 and "ellipses" in c.detail for c in proven),
+                "worst_proven_eta_over_bound": max((c.worst_ratio for c in proven), default=None),
                 "exact_cases": sum(c.kind == "exact" for c in self.cases),
                 "worst_exact_eta_over_bound": max((c.worst_ratio for c in self.cases if c.kind == "exact"),
                                                   default=None),
@@ -381,10 +316,12 @@ def exact_case(gamma: float) -> Case:
 
 
 def run_campaign(n_quad: int, n_contraction: int, n_bounds: int = 0, seed: int = 0, n_spectrum: int = 0,
-                 n_spectrum_large: int = 0, n_bounds_large: int = 0) -> Summary:
-    """Random QUAD, contraction, bounds and spectrum cases from `seed`, and the exact constructions."""
+                 n_spectrum_large: int = 0, n_bounds_large: int = 0, n_quad_proven: int = 0) -> Summary:
+    """Random QUAD (on run boxes and on proven sets), contraction, bounds and spectrum cases from
+    `seed`, and the exact constructions."""
     cases = [exact_case(g) for g in (0.0, -0.3)]
     cases += [quad_case(seed + k) for k in range(n_quad)]
+    cases += [quad_proven_case(seed + 50_000 + k) for k in range(n_quad_proven)]
     cases += [contraction_case(seed + 100_000 + k) for k in range(n_contraction)]
     cases += [bounds_case(seed + 200_000 + k) for k in range(n_bounds)]
     cases += [large_bounds_case(seed + 250_000 + k) for k in range(n_bounds_large)]
