@@ -184,7 +184,10 @@ def certified_region(network: Network, c1: np.ndarray, c2: np.ndarray, *, box: B
     return Region(c1=np.asarray(c1, dtype=float), c2=np.asarray(c2, dtype=float), certified=ok)
 
 def certificate_at(st: Setting, s: float) -> QuadCertificate | None:
-    """The best certificate at scale s (least eps), or None when no certificate exists there."""
+    """The best certificate at scale s (least eps), or None when no certificate exists there.
+    Near the threshold the least-eps candidate has a rate so small that it may fail the
+    interval re-check where the margin program's candidate (the largest shift) passes: then
+    that one, with its larger eps (the caller re-checks what it gets)."""
     cand = st.progs.candidate(s)
     if cand is None:
         return None
@@ -195,7 +198,10 @@ def certificate_at(st: Setting, s: float) -> QuadCertificate | None:
         return sound_epsilon(c.P, c.delta, st.M_parts, counts)
 
     best = (best_epsilon(st.progs, s, dmax, eps) if dmax > 0 else None) or cand
-    return st.certificate(s, best, eps(best) * (1 + 1e-9))
+    cert = st.certificate(s, best, eps(best) * (1 + 1e-9))
+    if best is not cand and not st.check(cert):
+        return st.certificate(s, cand, eps(cand) * (1 + 1e-9))
+    return cert
 
 
 def _verified(st: Setting, s: float) -> Candidate | None:

@@ -83,8 +83,8 @@ def proven_bounds(ctx: Context) -> Section:
         if name == paper.QUAD_NETWORK and proof.box is not None:
             q = paper.QUAD_EXAMPLE
             runs = ((run.trajectory.t, run.trajectory.x),)
-            on_proof = certify_quad(net, box=BoxChoice(box=proof.box, source="proven", detail=proof.method),
-                                    runs=runs)
+            on_proof = certify_quad(net, box=BoxChoice(box=proof.box, source="proven", detail=proof.method,
+                                                       proof=proof), runs=runs)  # M_i on the proven node sets
             on_paper = certify_quad(net, box=Box(x1_max=q["p_M"], x2_max=q["v_M"]), runs=runs)
             quad_rows.append(Verdict(
                 item=f"{paper.thm('corollary')} on {name} at c = {q['c_sync']}: the box $p_M$ = {q['p_M']}, "
