@@ -144,7 +144,8 @@ class ProvenBounds:
 
     def node_ellipses(self) -> np.ndarray | None:
         """(N, 4): each node's proven ellipse (q11, q12, q22, level), or None unless every node
-        has one (a proven result only; each lies in its node box, `node_corners`)."""
+        has one (a proven result only).  The node's state lies in its ellipse and in its box
+        (`node_corners`), which may cut the ellipse (a velocity strip)."""
         sets = [nb.set for nb in self.nodes]
         if not self.proven or any(s is None for s in sets):
             return None

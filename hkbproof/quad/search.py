@@ -108,7 +108,8 @@ def setting(network: Network, split: Split, box: Box, spec: Spectrum,
             corners: np.ndarray | None = None, sets: np.ndarray | None = None) -> Setting:
     """The compiled programs and the bounds M_i for one network, split and box (`corners`: each
     node's own box inside it, where a proof bounds the nodes apart: M_i on node i's; `sets`:
-    node i's proven ellipse (q11, q12, q22, level) inside its box, where M_i is taken when smaller)."""
+    node i's proven ellipse (q11, q12, q22, level), over whose part inside node i's box M_i is taken
+    when smaller)."""
     coupling = network.coupling
     parts = split.g_parts(network, box, corners, sets)
     progs = Programs(split.vertices(network, box), coupling.with_scale(1.0).secant_vertices(2 * box.x1_max),

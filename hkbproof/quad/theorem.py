@@ -6,7 +6,7 @@ coupling's odd edge response psi (`model.couplings`).  The node field is split f
 common to all nodes and g_i bounded on a box B = {|x1| <= p_M, |x2| <= v_M} that contains
 every trajectory (hypothesis 4): ||g_i|| <= M_i on B (on node i's own box B_i inside B where a
 proven invariant set bounds each node apart: x_i stays in B_i, so g_i is only needed there; and
-over node i's proven ellipse E_i inside B_i where the proof gives one, `verified.regions`).
+over the part of node i's proven ellipse E_i inside B_i where the proof gives one, `verified.regions`).
 
 **What we prove** (the N_i-weighted version of the theorem; the paper's own statement is
 loose, see below).  Let D = diag(N_i), xbar = sum N_i x_i / sum N_i, e_i = x_i - xbar and
