@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 from flint import arb
 
-from hkbproof.verified.rounded import Rounded, certainly_above, quietly, square
+from hkbproof.verified.rounded import Rounded, certainly_above, certainly_below, quietly, square
 
 GRID = (64, 32)  # the first cells across x1 in [-p, p] and x2 in [0, v]
 SPLIT = 4  # each surviving cell is cut into SPLIT x SPLIT at every refinement
@@ -55,10 +55,10 @@ def sup_on_ellipse(coef: tuple[arb, arb, arb, arb], q: tuple[float, float, float
     + k3 x1^2 |x2| + k4 |x2|^3 (coef = (k1, k2, k3, k4), each >= 0; module docstring), or None
     when no cell is left or the arithmetic overflows (the caller keeps the box's bound).
 
-    Refined where the maximum can be: after each pass the cells whose upper end lies below the
-    value at some point of the ellipse are dropped, and the rest cut finer.  Whatever that
-    point's value, the answer stays a bound: it is the largest upper end over cells that cover
-    every point of the region whose value could exceed it."""
+    Refined where the maximum can be: after each pass the cells whose upper end lies below a
+    lower end of f at a point of the region (a cell's midpoint, inside the ellipse for certain)
+    are dropped, and the rest cut finer.  The cell that holds a maximiser is never dropped, so
+    the answer, the largest upper end over the last cells, stays a bound."""
     if not (p > 0 and v > 0 and level > 0):
         return None
     if not all(bool(k >= 0) for k in coef):
@@ -79,12 +79,14 @@ def sup_on_ellipse(coef: tuple[arb, arb, arb, arb], q: tuple[float, float, float
         cells = tuple(c[keep] for c in cells)
         if rnd == ROUNDS:
             break
-        # a value at points of the ellipse (floats: only a threshold, see above)
-        m1, m2 = 0.5 * (cells[0] + cells[1]), 0.5 * (cells[2] + cells[3])
-        inside = q[0] * m1 * m1 + 2 * q[1] * m1 * m2 + q[2] * m2 * m2 <= level
-        k = [float(c.midpoint()) for c in (k1, k2, k3, k4)]
-        vals = k[0] * np.abs(m1) + k[1] * m2 + k[2] * m1 * m1 * m2 + k[3] * m2**3
-        floor = min(float(vals[inside].max()), best) if inside.any() else -np.inf
+        # a lower end of f at the cells' midpoints that lie in the ellipse for certain: a value f takes
+        # on the region, so a cell whose upper end is below it cannot hold the supremum
+        mid = Rounded.of(x1.midpoint()[keep]), Rounded.of(x2.midpoint()[keep])  # points of the cells, so of B
+        with quietly():
+            inside = certainly_below(q11 * square(mid[0]) + q12x2 * mid[0] * mid[1] + q22 * square(mid[1]),
+                                     float(level))
+            at = (k1 * abs(mid[0]) + k2 * mid[1] + k3 * square(mid[0]) * mid[1] + k4 * square(mid[1]) * mid[1]).lo
+        floor = float(at[inside].max()) if inside.any() else -np.inf
         alive = hi >= floor
         if int(alive.sum()) * SPLIT**2 > MAX_CELLS:
             break
