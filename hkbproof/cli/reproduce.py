@@ -66,7 +66,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser("reproduce", help="regenerate the paper's tables and figures", description=__doc__)
     p.add_argument("--quick", action="store_true",
                    help="coarser grids, fewer runs, no SOS energy proof of the HKB boxes (about 3 minutes on 2 cores; "
-                        "the full run about 9)")
+                        "the full run about 13)")
     p.add_argument("--only", nargs="+", metavar="NAME", help="run only these recipes")
     p.add_argument("--out", type=Path, default=None, metavar="DIR",
                    help="output folder (default: reports/, or reports-quick/ with --quick)")
