@@ -108,8 +108,11 @@ def _sym(m: list[list[arb]]) -> list[list[arb]]:
     return [[(m[i][j] + m[j][i]) / 2 for j in range(2)] for i in range(2)]
 
 
-def check_certificate(cert: QuadCertificate, network: Network, spectrum: Spectrum | None = None) -> Check:
-    """Re-verify every condition of `quad` and every claimed number of `cert` for `network`."""
+def check_certificate(cert: QuadCertificate, network: Network, spectrum: Spectrum | None = None,
+                      g_bounds: list[tuple[arb, arb]] | None = None) -> Check:
+    """Re-verify every condition of `quad` and every claimed number of `cert` for `network`.
+    `g_bounds`: `certificate_g_bounds(cert, network)` computed before, for a certificate of the
+    same split, box and node regions (a search re-checks many candidates against the same bounds)."""
     items: list[tuple[str, bool, str]] = []
     items.append(("the certificate's coupling is the network's", cert.coupling == network.coupling,
                   f"{cert.coupling.describe()} (network: {network.coupling.describe()})"))
@@ -140,16 +143,11 @@ def check_certificate(cert: QuadCertificate, network: Network, spectrum: Spectru
     ok3 = all(_pd(_lin((-1, W), (arb(lam), S), (-arb(cert.delta), P))) for lam in (cert.lam_lo, cert.lam_hi))
     items.append(("network: W − λ S + δ P ≺ 0 at both ends", ok3 and cert.delta > 0,
                   f"δ = {cert.delta:.6g}, λ ∈ {{{cert.lam_lo:.6g}, {cert.lam_hi:.6g}}}"))
-    corners = cert.node_boxes
-    inside = corners is None or (np.shape(corners) == (network.N, 2) and bool(np.all(corners <= box.corner))
-                                 and bool(np.all(corners > 0)))
+    corners, inside, sets = _regions(cert, network)
     if corners is not None:
         items.append(("each node's own box inside the box", inside,
                       f"{network.N} node boxes, the largest {np.max(corners, axis=0).tolist()}"))
-    sets = cert.node_sets if inside and corners is not None else None
-    if sets is not None and np.shape(sets) != (network.N, 4):
-        sets = None  # malformed: the boxes alone (a claim below them then fails)
-    m_true = g_bound_balls(cert.split, network, box, corners if inside else None, sets)
+    m_true = certificate_g_bounds(cert, network) if g_bounds is None else g_bounds
     claimed = np.asarray(cert.M, dtype=float)
     parts = np.asarray(cert.M_parts, dtype=float)
     ok_m = (claimed.shape == (network.N,) and parts.shape == (network.N, 2)
@@ -164,6 +162,25 @@ def check_certificate(cert: QuadCertificate, network: Network, spectrum: Spectru
     items.append(("ε recomputed (interval) ≤ claimed", ok_eps,
                   f"ε ≤ {upper(eps):.8g} (claimed {cert.epsilon:.8g})" if eps is not None else "P not ≻ 0"))
     return Check(ok=all(p for _, p, _ in items), items=tuple(items))
+
+
+def _regions(cert: QuadCertificate, network: Network) -> tuple[np.ndarray | None, bool, np.ndarray | None]:
+    """(node boxes, whether they lie in the box, node sets) of `cert` as the re-check uses them: the
+    sets only with boxes inside the box, and only when well formed (else the boxes alone, and a
+    claim below them fails)."""
+    corners = cert.node_boxes
+    inside = corners is None or (np.shape(corners) == (network.N, 2) and bool(np.all(corners <= cert.box.corner))
+                                 and bool(np.all(corners > 0)))
+    sets = cert.node_sets if inside and corners is not None else None
+    if sets is not None and np.shape(sets) != (network.N, 4):
+        sets = None
+    return corners, inside, sets
+
+
+def certificate_g_bounds(cert: QuadCertificate, network: Network) -> list[tuple[arb, arb]]:
+    """The re-check's own bounds of |g_i1|, |g_i2| on the regions `cert` names (`g_bound_balls`)."""
+    corners, inside, sets = _regions(cert, network)
+    return g_bound_balls(cert.split, network, cert.box, corners if inside else None, sets)
 
 
 def g_bound_balls(split: Split, network: Network, box: Box, corners: np.ndarray | None = None,

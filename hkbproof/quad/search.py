@@ -85,6 +85,9 @@ class Setting:
     M_parts: np.ndarray
     node_boxes: np.ndarray | None = None
     node_sets: np.ndarray | None = None
+    # the re-check's bounds of the g_i on this setting's regions, computed at the first re-check (they
+    # do not depend on the candidate: the ellipses' covers cost about 10 ms a node)
+    _g_bounds: list[Any] = dataclasses.field(default_factory=list, repr=False)
 
     def coupling_at(self, s: float) -> Coupling:
         """The coupling at scale s: the network's own at its own scale (s (c_k / s) may differ
@@ -99,9 +102,18 @@ class Setting:
                                M_parts=self.M_parts, epsilon=epsilon, node_boxes=self.node_boxes,
                                node_sets=self.node_sets)
 
+    def recheck(self, cert: QuadCertificate) -> recheck.Check:
+        """The independent re-check of `cert` (one of this setting's), for the network under the
+        certificate's coupling."""
+        network = self.network.replace(coupling=cert.coupling)
+        ours = (cert.split == self.split and cert.box == self.box and cert.node_boxes is self.node_boxes
+                and cert.node_sets is self.node_sets)
+        if ours and not self._g_bounds:
+            self._g_bounds.extend(recheck.certificate_g_bounds(cert, network))
+        return check_certificate(cert, network, self.spec, g_bounds=self._g_bounds if ours else None)
+
     def check(self, cert: QuadCertificate) -> bool:
-        """The independent re-check of `cert`, for the network under the certificate's coupling."""
-        return check_certificate(cert, self.network.replace(coupling=cert.coupling), self.spec).ok
+        return self.recheck(cert).ok
 
 
 def setting(network: Network, split: Split, box: Box, spec: Spectrum,

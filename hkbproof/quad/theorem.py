@@ -164,7 +164,7 @@ def certify_quad(network: Network, *, box: Box | BoxChoice, split: Split | None 
                 statuses))
         where = "" if threshold.scale_bar is None else f"; certified scales: {threshold.text()}"
         return nothing(f"no certificate at {coupling.describe()} on this box{where}", threshold, statuses)
-    check = rc.check_certificate(cert, network, spec)
+    check = st.recheck(cert)
     hyps = (
         Hypothesis(name="hypothesis 1: h is QUAD(P, W) on the box", source="proven",
                    detail="LMI at every node vertex, interval-checked"),
