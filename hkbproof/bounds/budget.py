@@ -15,7 +15,6 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-from scipy.optimize import minimize
 
 from hkbproof.bounds.node import THETA, own_rate
 from hkbproof.bounds.sets import Ellipse, NetworkQuadratic, NodeData, node_data
@@ -34,14 +33,35 @@ def budget_dual(mu: float, weights: Sequence[float], caps: Sequence[float], coun
 
 
 def budget_mu(weights: Sequence[float], caps: Sequence[float], counts: Sequence[float], budget: float) -> float:
-    """The mu minimising the dual bound (0 when the budget does not bind)."""
-    if sum(n * r for n, r in zip(counts, caps, strict=True)) <= budget:
+    """The mu minimising the dual bound (0 when the budget does not bind), in closed form.
+
+    The dual is convex in mu, with a continuous increasing derivative
+        budget - sum_{mu < mu_j} N_j r_j - sum_{mu >= mu_j} a_j^2 / (4 N_j mu^2),   mu_j = a_j / (2 N_j sqrt(r_j)),
+    negative near 0 when the budget binds; between consecutive break points mu_j it vanishes at
+    sqrt(T / (budget - S)) (S, T the two sums' constants there)."""
+    w, r, n = (np.asarray(v, dtype=float) for v in (weights, caps, counts))
+    if float(n @ r) <= budget or budget <= 0:
         return 0.0
-    res = minimize(lambda v: budget_dual(float(np.exp(v[0])), weights, caps, counts, budget), [0.0],
-                   method="Nelder-Mead", options={"xatol": 1e-8, "fatol": 1e-12})
-    mu = float(np.exp(res.x[0]))
-    return mu if budget_dual(mu, weights, caps, counts, budget) < budget_dual(0.0, weights, caps, counts, budget) \
-        else 0.0
+    keep = (w > 0) & (r > 0)
+    w, r, n = w[keep], r[keep], n[keep]
+    order = np.argsort(w / (2 * n * np.sqrt(r)))
+    w, r, n = w[order], r[order], n[order]
+    breaks = w / (2 * n * np.sqrt(r))
+    # after the first k break points: S = sum over the rest of N_j r_j, T = sum over the first k of a_j^2 / (4 N_j)
+    s_after = np.concatenate([np.cumsum((n * r)[::-1])[::-1], [0.0]])
+    t_after = np.concatenate([[0.0], np.cumsum(w * w / (4 * n))])
+    for k in range(len(breaks) + 1):
+        right = breaks[k] if k < len(breaks) else np.inf
+        slope_right = budget - s_after[k + 1] - t_after[k + 1] / right**2 if k < len(breaks) else budget
+        if slope_right >= 0:  # the root lies in (breaks[k - 1], right]
+            gap = budget - s_after[k]
+            mu = float(np.sqrt(t_after[k] / gap)) if gap > 0 and t_after[k] > 0 else float(right)
+            mu = min(max(mu, float(breaks[k - 1]) if k > 0 else 0.0), float(right))
+            break
+    else:  # pragma: no cover - the slope at infinity is the budget, > 0
+        return 0.0
+    return mu if mu > 0 and budget_dual(mu, weights, caps, counts, budget) < budget_dual(
+        0.0, weights, caps, counts, budget) else 0.0
 
 
 def budget_rate(network: Network, nd: NodeData, ell: Ellipse, level: float, g_bound: float) -> float:

@@ -51,6 +51,7 @@ from hkbproof.verified.rounded import Rounded, certainly_above, quietly, square
 
 Q3 = tuple[arb, arb, arb]
 GRID = 16  # first boxes per axis of a node's region and of the means
+NEAR = 1e-9  # relative miss of a fast bound within which arb re-decides the cell (rounding is ~1e-15)
 
 
 def check_lambda2(network: Network, low: float) -> bool:
@@ -140,9 +141,13 @@ class NodeBound:
         """Per cell: h_i < target (per cell or one) proven on it (fast first; arb re-decides what
         the fast path does not)."""
         target = np.broadcast_to(np.asarray(target, dtype=float), (len(cells),))
-        ok = self.fast(cells, owner) < target
-        if not ok.all():
-            ok[~ok] = self.exact(cells.select(~ok), None if owner is None else owner[~ok]) < target[~ok]
+        fast = self.fast(cells, owner)
+        ok = fast < target
+        # arb evaluates the same mean-value form, so it decides differently only within rounding of the
+        # fast bound (or where that overflowed): the cells that miss by more are split, not re-decided
+        near = ~ok & (~np.isfinite(fast) | (fast - target <= NEAR * (np.abs(fast) + np.abs(target))))
+        if near.any():
+            ok[near] = self.exact(cells.select(near), None if owner is None else owner[near]) < target[near]
         return ok
 
 

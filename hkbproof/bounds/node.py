@@ -36,7 +36,7 @@ from scipy.optimize import minimize
 from hkbproof import progress
 from hkbproof.bounds.sets import Ellipse, NodeData, is_hkb, node_data
 from hkbproof.model.network import Network
-from hkbproof.verified.rounded import Rounded
+from hkbproof.verified.rounded import Rounded, Unrounded
 
 THETA = np.linspace(0.0, 2 * np.pi, 256, endpoint=False)  # the coarse scan of levels
 THETA_FINE = np.linspace(0.0, 2 * np.pi, 2048, endpoint=False)  # bisection and consistency
@@ -92,7 +92,7 @@ def field_rate_gradient(q: Sequence[Any], nd: Sequence[Any], x1: Any, x2: Any,
 def split_at_zero(d: Rounded) -> list[Rounded]:
     """[lo, hi] as [lo, min(hi, 0)] and [max(lo, 0), hi]: on each half a product d * d and
     b * d * d are exact ranges (both pieces are kept even when empty; they then coincide)."""
-    return [Rounded.between(d.lo, np.minimum(d.hi, 0.0)), Rounded.between(np.maximum(d.lo, 0.0), d.hi)]
+    return [type(d).between(d.lo, np.minimum(d.hi, 0.0)), type(d).between(np.maximum(d.lo, 0.0), d.hi)]
 
 
 def input_sup(network: Network, nd: NodeData, x1: np.ndarray, x2: np.ndarray, g1: np.ndarray, g2: np.ndarray,
@@ -110,12 +110,13 @@ def input_sup(network: Network, nd: NodeData, x1: np.ndarray, x2: np.ndarray, g1
             z2 = (y2 - l21 * z1) / l22
             out = out + w * np.sqrt(sets[j].level * (z1 * z1 + z2 * z2))
         return out
-    u2 = Rounded.of(0.0)
+    u2: Rounded = Unrounded.of(0.0)  # a search: ranges in floats to nearest (the check re-proves the sets)
     for j, w in zip(nd.neighbours, nd.weights, strict=True):
         p, v = sets[j].box()
-        d2 = Rounded.between(x2 - v, x2 + v)
-        pieces = [network.coupling.edge_response(d1, d2)[1] for d1 in split_at_zero(Rounded.between(x1 - p, x1 + p))]
-        psi = Rounded.between(np.minimum(pieces[0].lo, pieces[1].lo), np.maximum(pieces[0].hi, pieces[1].hi))
+        d2 = Unrounded.between(x2 - v, x2 + v)
+        pieces = [network.coupling.edge_response(d1, d2)[1]
+                  for d1 in split_at_zero(Unrounded.between(x1 - p, x1 + p))]
+        psi = Unrounded.between(np.minimum(pieces[0].lo, pieces[1].lo), np.maximum(pieces[0].hi, pieces[1].hi))
         u2 = u2 - w * psi
     return out + np.maximum(g2 * u2.lo, g2 * u2.hi)
 

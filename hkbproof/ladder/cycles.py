@@ -151,31 +151,61 @@ def limit_cycle(node: Node) -> LimitCycle:
 
 def floquet_exponents(cycle: LimitCycle, gain: np.ndarray) -> np.ndarray:
     """The two Floquet exponents (real parts, descending) of xi' = (J(x(t)) - gain) xi along the
-    cycle: log |mu| / T for the multipliers mu of the monodromy over one period.
+    cycle: log |mu| / T for the multipliers mu of the monodromy over one period; for a stack of
+    gains (M, 2, 2), an (M, 2) array, all integrated together along one copy of the orbit.
 
     The monodromy is the product of SEGMENTS propagators (more for large gains: at most about
     e^-DECAY_PER_SEGMENT of decay in each), each integrated from the identity and
     the running product kept normalised (its log-norm summed apart), so that strong damping
     (large gains: |mu| ~ e^(-K T)) neither underflows nor drowns in the absolute tolerance.  The
     larger exponent comes from the normalised product; the smaller from Liouville's formula
-    log |mu1 mu2| = the integral of tr(J - gain) over the period, which needs no product at all."""
-    gain = np.asarray(gain, dtype=float)
-    rhs = _variational(cycle.node, gain)
-    pieces = max(SEGMENTS, int(np.ceil(np.abs(gain).sum() * cycle.period / DECAY_PER_SEGMENT)))
+    log |mu1 mu2| = the integral of tr(J - gain) over the period, which needs no product at all.
+    The tolerances are divided by the square root of the number of components, since the
+    integrator's error norm is their root mean square."""
+    gains = np.asarray(gain, dtype=float)
+    single = gains.ndim == 2
+    gains = gains.reshape(-1, 2, 2)
+    m = len(gains)
+    rhs = _variational_many(cycle.node, gains)
+    pieces = max(SEGMENTS, int(np.ceil(np.abs(gains).sum(axis=(1, 2)).max() * cycle.period / DECAY_PER_SEGMENT)))
     edges = np.linspace(0.0, cycle.period, pieces + 1)
+    shrink = np.sqrt(2 + 5 * m)
+    start = np.concatenate([np.tile([1.0, 0.0, 0.0, 1.0], m), np.zeros(m)])
     x = cycle.orbit[0]
-    product, log_scale, trace = np.eye(2), 0.0, 0.0
+    product, log_scale, trace = np.tile(np.eye(2), (m, 1, 1)), np.zeros(m), np.zeros(m)
     for t0, t1 in itertools.pairwise(edges):
-        run = solve_ivp(lambda t, y: [*rhs(t, y[:6]), _trace(cycle.node, gain, y[0], y[1])], (t0, t1),
-                        [*x, 1.0, 0.0, 0.0, 1.0, 0.0], method="DOP853", rtol=RTOL, atol=ATOL)
+        run = solve_ivp(rhs, (t0, t1), np.concatenate([x, start]), method="DOP853", rtol=RTOL / shrink,
+                        atol=ATOL / shrink)
         end = run.y[:, -1]
-        x, trace = end[:2], trace + float(end[6])
-        product = end[2:6].reshape(2, 2) @ product
-        norm = float(np.abs(product).max())
-        product, log_scale = product / norm, log_scale + np.log(norm)
-    top = log_scale + float(np.log(np.abs(np.linalg.eigvals(product)).max()))
-    return np.sort([top, trace - top])[::-1] / cycle.period
+        x, trace = end[:2], trace + end[2 + 4 * m:]
+        product = end[2:2 + 4 * m].reshape(m, 2, 2) @ product
+        norm = np.abs(product).max(axis=(1, 2))
+        product, log_scale = product / norm[:, None, None], log_scale + np.log(norm)
+    top = log_scale + np.log(np.abs(np.linalg.eigvals(product)).max(axis=1))
+    out = np.sort(np.stack([top, trace - top], axis=1), axis=1)[:, ::-1] / cycle.period
+    return out[0] if single else out
 
 
-def _trace(node: Node, gain: np.ndarray, p: float, v: float) -> float:
-    return node.gamma - node.alpha * p * p - 3 * node.beta * v * v - float(gain[0, 0] + gain[1, 1])
+def _variational_many(node: Node, gains: np.ndarray):
+    """The state, the fundamental matrices Phi_k' = (J(x) - gain_k) Phi_k of M gains (M, 2, 2) and
+    the integrals of their traces, on the flat vector (x, Phi_1, ..., Phi_M, tr_1, ..., tr_M)."""
+    a, b, g, w2 = node.alpha, node.beta, node.gamma, node.omega**2
+    m = len(gains)
+    m11, m12 = -gains[:, 0, 0], 1.0 - gains[:, 0, 1]
+    g21, g22, gtr = gains[:, 1, 0], gains[:, 1, 1], gains[:, 0, 0] + gains[:, 1, 1]
+
+    def rhs(t: float, y: np.ndarray) -> np.ndarray:
+        p, v = y[0], y[1]
+        f = y[2:2 + 4 * m].reshape(m, 4)
+        j21, j22 = -2 * a * p * v - w2, g - a * p * p - 3 * b * v * v
+        m21, m22 = j21 - g21, j22 - g22
+        out = np.empty_like(y)
+        out[0], out[1] = v, -(a * p * p + b * v * v - g) * v - w2 * p
+        d = out[2:2 + 4 * m].reshape(m, 4)
+        d[:, 0] = m11 * f[:, 0] + m12 * f[:, 2]
+        d[:, 1] = m11 * f[:, 1] + m12 * f[:, 3]
+        d[:, 2] = m21 * f[:, 0] + m22 * f[:, 2]
+        d[:, 3] = m21 * f[:, 1] + m22 * f[:, 3]
+        out[2 + 4 * m:] = j22 - gtr
+        return out
+    return rhs

@@ -51,9 +51,10 @@ class MasterStability:
         return self.scale == 0.0
 
 
-def msf(cycle: LimitCycle, gain: np.ndarray, K: float) -> float:
-    """Lambda(K) = the largest Floquet exponent of xi' = (J(s(t)) - K gain) xi."""
-    return float(floquet_exponents(cycle, K * gain)[0])
+def msf(cycle: LimitCycle, gain: np.ndarray, K: np.ndarray) -> np.ndarray:
+    """Lambda(K) = the largest Floquet exponent of xi' = (J(s(t)) - K gain) xi, for an array of K
+    (integrated together)."""
+    return np.asarray(floquet_exponents(cycle, np.asarray(K, dtype=float)[:, None, None] * gain))[:, 0]
 
 
 def master_stability(network: Network, coupling: Coupling) -> MasterStability:
@@ -65,10 +66,10 @@ def master_stability(network: Network, coupling: Coupling) -> MasterStability:
     lam = graphs.spectrum_normalised(network.adjacency)
     lam = np.unique(np.round(lam[lam > 1e-9 * max(lam[-1], 1.0)], 12))
     k_grid = np.geomspace(SCALES[0] * lam[0], SCALES[-1] * lam[-1], K_POINTS)
-    lam_grid = np.array([msf(cycle, gain, k) for k in k_grid])
+    lam_grid = msf(cycle, gain, k_grid)
 
     def worst(s: float) -> float:  # every mode integrated at s (the boundary's refinement)
-        return max(msf(cycle, gain, s * lk) for lk in lam)
+        return float(msf(cycle, gain, s * lam).max())
 
     read = np.array([np.interp(np.log(s * lam), np.log(k_grid), lam_grid).max() for s in SCALES])
     ok = read < STABLE_BELOW

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Mapping, Sequence
+from functools import cached_property
 from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
@@ -118,13 +119,19 @@ class _Coupling:
         assert g is not None
         return (g,)
 
+    @cached_property
+    def _gamma_t(self) -> np.ndarray | None:
+        """Gamma^T, or None for no linear coupling (computed once: `add_to` is called per step)."""
+        g = self.gamma()
+        return None if g is None or not g.any() else np.ascontiguousarray(g.T)
+
     def add_to(self, network: Network, x: np.ndarray, out: np.ndarray) -> None:
         """out += u(x) for the network state x (N, 2), in place: the integrator's hot path."""
-        g = self.gamma()
-        if g is None or not g.any():
+        gt = self._gamma_t
+        if gt is None:
             return
         lx = network.coupling_matrix @ x  # L_N x: row i is (1/N_i) sum_j a_ij (x_i - x_j)
-        out -= lx @ g.T
+        out -= lx @ gt
 
     def kernel_coefficients(self, **swept: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(coef1, coef2) that the batched kernels take, for strengths given as arrays
@@ -321,9 +328,10 @@ class HKBCoupling(_Coupling):
         #   a (deg_i v_i - (A v)_i) + b sum_j a_ij (p_i^2 - 2 p_i p_j + p_j^2)(v_i - v_j)
         a_mat = network.adjacency
         p, v = x[:, 0], x[:, 1]
+        p2 = p * p
         lin = network.weighted_degrees * v - a_mat @ v
-        quad = (p**2 * lin - 2 * p * (v * (a_mat @ p) - a_mat @ (p * v))
-                + v * (a_mat @ p**2) - a_mat @ (p**2 * v))
+        quad = (p2 * lin - 2 * p * (v * (a_mat @ p) - a_mat @ (p * v))
+                + v * (a_mat @ p2) - a_mat @ (p2 * v))
         out[:, 1] += self.c / network.neighbour_counts * (self.a * lin + self.b * quad)
 
     def kernel_coefficients(self, **swept: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -208,7 +208,16 @@ def node_field(network: Network, t: float, x: np.ndarray) -> np.ndarray:
     p, v = x[:, 0], x[:, 1]
     out = np.empty_like(x)
     out[:, 0] = v
-    out[:, 1] = -(network.alpha * p * p + network.beta * v * v - network.gamma) * v - network.omega_squared * p
+    # -(alpha p^2 + beta v^2 - gamma) v - omega^2 p, with as few array operations as it takes (the hot path)
+    damp = network.alpha * p
+    damp *= p
+    vv = network.beta * v
+    vv *= v
+    damp += vv
+    damp -= network.gamma
+    damp *= v
+    damp += network.omega_squared * p
+    np.negative(damp, out=out[:, 1])
     if network.entrainment is not None:
         out[:, 1] += network.entrainment.signal(t)
     return out

@@ -43,6 +43,8 @@ def save(fig: plt.Figure, stem: Path) -> None:
         buf = io.BytesIO()
         fig.savefig(buf, format=ext, **kw)
         write_atomic(stem.with_suffix(f".{ext}"), buf.getvalue())
+        # the layout (in figure fractions) is the same for both formats: solved once, for the PNG
+        fig.set_layout_engine("none")
     plt.close(fig)
 
 

@@ -75,16 +75,20 @@ class Rounded:
         """The intervals [lo, hi] of float arrays (exact end points)."""
         return cls(np.asarray(lo, dtype=float), np.asarray(hi, dtype=float))
 
+    def _out(self, lo: np.ndarray, hi: np.ndarray) -> Rounded:
+        """[lo, hi] computed to nearest, widened by one step outward."""
+        return Rounded(_down(lo), _up(hi))
+
     def __add__(self, other: Any) -> Rounded:
         if isinstance(other, (int, float)):
-            return Rounded(_down(self.lo + other), _up(self.hi + other))
+            return self._out(self.lo + other, self.hi + other)
         o = Rounded.of(other)
-        return Rounded(_down(self.lo + o.lo), _up(self.hi + o.hi))
+        return self._out(self.lo + o.lo, self.hi + o.hi)
 
     __radd__ = __add__
 
     def __neg__(self) -> Rounded:
-        return Rounded(-self.hi, -self.lo)
+        return type(self)(-self.hi, -self.lo)
 
     def __sub__(self, other: Any) -> Rounded:
         return self + (-Rounded.of(other))
@@ -97,22 +101,22 @@ class Rounded:
             return square(self)
         if isinstance(other, (int, float)):  # an exact constant: two products (a NaN from 0 * inf stays NaN)
             a, b = self.lo * other, self.hi * other
-            return Rounded(_down(np.minimum(a, b)), _up(np.maximum(a, b)))
+            return self._out(np.minimum(a, b), np.maximum(a, b))
         o = Rounded.of(other)
         if o.lo is o.hi or self.lo is self.hi:  # a point: two products
             point, x = (o, self) if o.lo is o.hi else (self, o)
             a, b = x.lo * point.lo, x.hi * point.lo
-            return Rounded(_down(np.minimum(a, b)), _up(np.maximum(a, b)))
+            return self._out(np.minimum(a, b), np.maximum(a, b))
         a, b, c, d = self.lo * o.lo, self.lo * o.hi, self.hi * o.lo, self.hi * o.hi
         lo = np.minimum(np.minimum(a, b), np.minimum(c, d))
         hi = np.maximum(np.maximum(a, b), np.maximum(c, d))
-        return Rounded(_down(lo), _up(hi))
+        return self._out(lo, hi)
 
     __rmul__ = __mul__
 
     def __abs__(self) -> Rounded:
         lo = np.where((self.lo <= 0) & (self.hi >= 0), 0.0, np.minimum(np.abs(self.lo), np.abs(self.hi)))
-        return Rounded(lo, np.maximum(np.abs(self.lo), np.abs(self.hi)))
+        return type(self)(lo, np.maximum(np.abs(self.lo), np.abs(self.hi)))
 
     def midpoint(self) -> np.ndarray:
         """A float inside each interval (the rounded midpoint lies between the end points)."""
@@ -124,7 +128,19 @@ def square(x: Rounded) -> Rounded:
     """{t^2 : t in x}: never below 0 (x * x of the end points would reach below when x holds 0)."""
     a, b = np.abs(x.lo), np.abs(x.hi)
     lo = np.where((x.lo <= 0) & (x.hi >= 0), 0.0, np.minimum(a, b) ** 2)
-    return Rounded(np.maximum(_down(lo), 0.0), _up(np.maximum(a, b) ** 2))
+    out = x._out(lo, np.maximum(a, b) ** 2)
+    return type(x)(np.maximum(out.lo, 0.0), out.hi)
+
+
+class Unrounded(Rounded):
+    """The same interval formulas with every operation rounded to nearest and not widened: ranges
+    for a search (e.g. the worst neighbour input of the node-wise sets) at half the cost.  Never a
+    proof; what a search finds with it is re-proven in `Rounded` or arb."""
+
+    __slots__ = ()
+
+    def _out(self, lo: np.ndarray, hi: np.ndarray) -> Rounded:
+        return Unrounded(lo, hi)
 
 
 def of_arb(x: arb) -> Rounded:
