@@ -137,7 +137,8 @@ def test_tampered_network_certificate_is_rejected(strong3) -> None:
 def test_the_network_certificate_keeps_only_the_multipliers_its_cover_uses(strong3) -> None:
     """The search drops the multipliers that prove no box of means (each costs the re-check a
     cover per node); the re-check's own cover then uses every one that is left."""
-    from hkbproof.bounds.network_check import mean_cover, metric_balls
+    from hkbproof.bounds.network_check import metric_balls
+    from hkbproof.bounds.network_cover import mean_cover
     from hkbproof.verified.intervals import arb
 
     net, proof = strong3
@@ -280,3 +281,52 @@ def test_cut_lp_matches_a_fresh_linprog_as_cuts_are_added() -> None:
         # the multiplier attains the optimum: sum_i max_k of the cuts at it
         attained = (c_all + np.einsum("nkj,j->nk", a_all, got[1])).max(axis=1).sum()
         assert attained == pytest.approx(got[0], rel=1e-7, abs=1e-7)
+
+
+def test_the_fast_mean_cover_never_proves_what_arb_does_not(strong3) -> None:
+    """Claim 4's boxes decided in outward-rounded numpy against the arb referee, on random boxes of
+    the means (inside, straddling and outside the set) of a genuine certificate and of one whose
+    targets are raised until the claim fails: every box the fast path proves, arb proves, and the
+    two disagree only on a few boxes; the raised certificate's cover fails."""
+    from hkbproof.bounds.network_check import metric_balls
+    from hkbproof.bounds.network_cover import bounding_cells, mean_cover, mean_deciders
+    from hkbproof.verified.intervals import Cells, arb
+
+    net, proof = strong3
+    cert = proof.certificate
+    ns = cert.set.node_set
+    p = (arb(ns.q11), arb(ns.q12), arb(ns.q22))
+    m = metric_balls(net, p)
+    share = arb(cert.set.level) / arb(int(net.neighbour_counts.sum()))
+    grid = bounding_cells(ns.shape, share)
+    half = float(grid.hi.max())
+    rng = np.random.default_rng(5)
+    raise_by = 0.3 * cert.set.level / net.N
+    raised = dataclasses.replace(cert, targets=tuple(tuple(t + raise_by for t in row) for row in cert.targets))
+    for c in (cert, raised):
+        fast, exact = mean_deciders(net, c, p, m)
+        centres = rng.uniform(-1.3 * half, 1.3 * half, (400, 2))
+        widths = half * 10.0 ** rng.uniform(-4, -0.5, (400, 2))
+        cells = Cells(lo=centres - widths, hi=centres + widths)
+        f_ok, _, _ = fast(cells)
+        e_ok, _, _ = exact(cells)
+        assert not (f_ok & ~e_ok).any()
+        assert (e_ok & ~f_ok).sum() <= 4
+        assert f_ok.any() and (~e_ok).any()
+    assert mean_cover(net, cert, p, m)[0].ok
+    assert not mean_cover(net, raised, p, m)[0].ok
+
+
+def test_the_budget_dual_is_minimised_exactly() -> None:
+    """budget_mu's closed form against a fine grid of mu: never above the grid's minimum."""
+    from hkbproof.bounds.budget import budget_dual, budget_mu
+
+    rng = np.random.default_rng(3)
+    grid = np.exp(np.linspace(-12.0, 8.0, 2001))
+    for _ in range(300):
+        k = int(rng.integers(1, 7))
+        w = rng.uniform(0, 2, k) * (rng.random(k) > 0.1)
+        r, n = rng.uniform(0.01, 5, k), rng.integers(1, 6, k).astype(float)
+        budget = float(n @ r) * rng.uniform(0.05, 1.2)
+        best = min(min(budget_dual(float(mu), w, r, n, budget) for mu in grid), budget_dual(0.0, w, r, n, budget))
+        assert budget_dual(budget_mu(w, r, n, budget), w, r, n, budget) <= best * (1 + 1e-12) + 1e-12

@@ -178,3 +178,14 @@ def test_thresholds_command_end_to_end(run_cli, tmp_path) -> None:  # type: igno
 def test_thresholds_bad_input_is_one_line(run_cli, args, fragment) -> None:  # type: ignore[no-untyped-def]
     res = run_cli("thresholds", "paper-6", *args)
     assert_one_line_error(res, fragment)
+
+
+def test_floquet_exponents_of_many_gains_at_once_match_one_at_a_time() -> None:
+    """The stacked integration (one copy of the orbit, every gain's fundamental matrix beside it)
+    gives each gain's exponents as its own integration does."""
+    c = limit_cycle(PAPER_NODE)
+    gains = np.array([k * g for k in (0.0, 0.3, 4.0) for g in (np.eye(2), np.array([[0.0, 0.0], [1.0, 0.5]]))])
+    together = floquet_exponents(c, gains)
+    assert together.shape == (len(gains), 2)
+    for g, row in zip(gains, together, strict=True):
+        assert floquet_exponents(c, g) == pytest.approx(row, abs=1e-8)

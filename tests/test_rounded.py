@@ -197,3 +197,21 @@ def test_many_multipliers_at_once_give_each_one_s_own_maximum_and_cover() -> Non
             assert held[k] == cover(region, lambda cells, nb=nb, goal=targets[k]: nb.below(cells, goal),
                                     max_depth=9, max_cells=40_000)
             assert held[k].ok == (k % 2 == 1)  # above the proven maximum: holds; below it: refused
+
+
+def test_unrounded_keeps_the_formulas_but_not_the_widening() -> None:
+    """The search's float intervals: the same formula as Rounded's within rounding, never wider
+    than it, and the kind survives every operation (so a search never mixes the two)."""
+    from hkbproof.verified.rounded import Unrounded
+
+    rng = np.random.default_rng(8)
+    lo = rng.uniform(-2, 1, 500)
+    hi = lo + rng.uniform(0, 2, 500)
+
+    def formula(x: Rounded) -> Rounded:
+        return -0.7 * (0.3 + 1.9 * square(x)) * x - x * x + abs(x) - 2
+
+    out, ref = formula(Unrounded.between(lo, hi)), formula(Rounded.between(lo, hi))
+    assert type(out) is Unrounded and type(ref) is Rounded
+    assert np.all(out.lo >= ref.lo) and np.all(out.hi <= ref.hi)
+    assert (out.hi < ref.hi).all() and np.all(ref.hi - out.hi <= 1e-14 * (1 + np.abs(ref.hi)))

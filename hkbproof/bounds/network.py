@@ -249,7 +249,8 @@ def multipliers(network: Network, prob: _Problem) -> tuple[list[tuple[float, flo
     cover the means, the multipliers that cover no box are dropped, the interval maxima of the
     rest replace their targets, and the rounds go on from there.  The certificate keeps only
     the multipliers its cover uses (each costs the re-check a cover per node)."""
-    from hkbproof.bounds.network_check import mean_cover, metric_balls, node_maxima
+    from hkbproof.bounds.network_check import metric_balls, node_maxima
+    from hkbproof.bounds.network_cover import mean_cover
 
     cset = NetworkQuadratic(node_set=prob.ell.with_level(prob.level), counts=tuple(int(c) for c in prob.counts))
     p = (arb(prob.ell.q11), arb(prob.ell.q12), arb(prob.ell.q22))

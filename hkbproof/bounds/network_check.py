@@ -7,13 +7,8 @@ the search: every claim is proven again from the certificate's floats.
 3. For every multiplier k and node i, h_i < targets[k][i] on the whole region
    {N_i x^T P x <= R}: a cover of its bounding box by boxes (those certainly outside the
    region dropped), h bounded by the mean-value form h(c) + grad h(X) . (X - c).
-4. Every mean m of the set (S m^T P m <= R) has a multiplier, with eta or -eta, for which
-   sum_i targets[k][i] + 2 lambda2 S m^T M m -/+ S eta . m - lam R < 0: a cover of the means'
-   bounding box (boxes certainly outside S m^T P m <= R dropped).  On a box that straddles the
-   boundary we prove the larger tau (R - S m^T P m) + (the bound) < 0 for some tau >= 0 of a
-   fixed list: it is >= the bound on the means and small outside them.  The sign: phi_i is even
-   (f_i is odd, |.| is even), so h_i(-x; -eta) = h_i(x; eta) on the symmetric region and a
-   target for eta is one for -eta.
+4. Every mean m of the set (S m^T P m <= R) has a multiplier whose bound is negative there
+   (`bounds.network_cover`, which also holds the covers' shared helpers).
 5. Every node set x_i^T P x_i <= r_i below the trivial R / N_i satisfies its boundary
    condition with the budget input bound (a cover of its level curve).
 
@@ -29,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from hkbproof.bounds.check import NodeBalls, NodeCheck, cover_level_curve, exact_ball, node_balls
+from hkbproof.bounds.network_cover import NEAR, Q3, bounding_cells, mean_cover, quad
 from hkbproof.bounds.node import field_rate_gradient, own_rate
 from hkbproof.bounds.sets import NetworkCertificate, NetworkQuadratic
 from hkbproof.model import graphs
@@ -44,14 +40,9 @@ from hkbproof.verified.intervals import (
     is_pos_definite,
     pos_definite_2x2,
     sqr,
-    uncovered,
     upper,
 )
 from hkbproof.verified.rounded import Rounded, certainly_above, quietly, square
-
-Q3 = tuple[arb, arb, arb]
-GRID = 16  # first boxes per axis of a node's region and of the means
-NEAR = 1e-9  # relative miss of a fast bound within which arb re-decides the cell (rounding is ~1e-15)
 
 
 def check_lambda2(network: Network, low: float) -> bool:
@@ -80,20 +71,6 @@ def metric_balls(network: Network, p: Q3) -> Q3 | None:
     return m if pos_definite_2x2(*m) else None
 
 
-def _quad(q: tuple[Any, ...], x1: Any, x2: Any, sq: Callable[[Any], Any] = sqr) -> Any:
-    return q[0] * sq(x1) + 2 * q[1] * x1 * x2 + q[2] * sq(x2)
-
-
-def _box(q: tuple[float, float, float], level: arb) -> Cells:
-    """The bounding box of {x^T Q x <= level} (half-widths rounded up, from arb; the level a ball
-    that contains the exact quotient, R / N_i), in GRID^2 boxes."""
-    q11, q12, q22 = (arb(v) for v in q)
-    r = level
-    det = q11 * q22 - q12 * q12
-    p, v = upper((r * q22 / det).sqrt()), upper((r * q11 / det).sqrt())
-    return Cells.grid([-p, -v], [p, v], GRID)
-
-
 def _h_terms(p: tuple[Any, ...], m: tuple[Any, ...], params: tuple[Any, ...], lam2: Any, mult: tuple[Any, ...],
              amplitude: Any, count: int, sq: Callable[[Any], Any]) -> tuple[Callable[..., Any], ...]:
     """(value, grad, entrain) of h_i for constants as arb balls or `Rounded` (one formula, two arithmetics)."""
@@ -101,7 +78,7 @@ def _h_terms(p: tuple[Any, ...], m: tuple[Any, ...], params: tuple[Any, ...], la
 
     def value(x1: Any, x2: Any) -> Any:  # h_i without the entrainment term
         rate = own_rate(p, params, x1, x2, sq)[0]
-        return count * (rate - 2 * lam2 * _quad(m, x1, x2, sq) + eta1 * x1 + eta2 * x2 + lam * _quad(p, x1, x2, sq))
+        return count * (rate - 2 * lam2 * quad(m, x1, x2, sq) + eta1 * x1 + eta2 * x2 + lam * quad(p, x1, x2, sq))
 
     def grad(x1: Any, x2: Any) -> tuple[Any, Any]:
         d1, d2 = field_rate_gradient(p, params, x1, x2, sq)
@@ -178,7 +155,7 @@ def node_bound(network: Network, i: int, cset: NetworkQuadratic, lambda2: float,
                                         count, sqr)
             value, grad, entrain = arb_terms[k]
             x1, x2 = ball(cells.lo[c, 0], cells.hi[c, 0]), ball(cells.lo[c, 1], cells.hi[c, 1])
-            if _quad(p, x1, x2, sqr) > region:
+            if quad(p, x1, x2, sqr) > region:
                 out[c] = -np.inf
                 continue
             c1, c2 = arb(float(x1.mid())), arb(float(x2.mid()))
@@ -192,7 +169,7 @@ def node_bound(network: Network, i: int, cset: NetworkQuadratic, lambda2: float,
         out = np.full(len(cells), -np.inf)
         with quietly():
             x1, x2 = Rounded.between(cells.lo[:, 0], cells.hi[:, 0]), Rounded.between(cells.lo[:, 1], cells.hi[:, 1])
-            inside = ~certainly_above(_quad(rp, x1, x2, square), region_hi)
+            inside = ~certainly_above(quad(rp, x1, x2, square), region_hi)
             if not inside.any():
                 return out
             x1, x2 = Rounded(x1.lo[inside], x1.hi[inside]), Rounded(x2.lo[inside], x2.hi[inside])
@@ -222,7 +199,7 @@ def node_bound(network: Network, i: int, cset: NetworkQuadratic, lambda2: float,
 
 
 def _region(cset: NetworkQuadratic, i: int) -> Cells:
-    return _box(cset.node_set.shape, arb(cset.level) / int(cset.counts[i]))
+    return bounding_cells(cset.node_set.shape, arb(cset.level) / int(cset.counts[i]))
 
 
 def node_maxima(network: Network, i: int, cset: NetworkQuadratic, lambda2: float, p: Q3, m: Q3,
@@ -241,50 +218,6 @@ def targets_hold(network: Network, i: int, cset: NetworkQuadratic, lambda2: floa
     goal = np.asarray(targets, dtype=float)
     return cover_many(_region(cset, i), len(mults), lambda cells, owner: nb.below(cells, goal[owner], owner),
                       max_depth=9, max_cells=40_000)
-
-
-def mean_cover(network: Network, cert: NetworkCertificate, p: Q3, m: Q3, *,
-               max_depth: int = 7, used: set[int] | None = None) -> tuple[CoverResult, Cells]:
-    """Claim 4; also returns the boxes of means left unproven (where the search adds a multiplier),
-    and adds to `used` the multipliers that proved some box (the others may be dropped: each box
-    then still has its multiplier among its four most promising)."""
-    s = arb(int(network.neighbour_counts.sum()))
-    level, lam2 = arb(cert.set.level), arb(cert.lambda2)
-    share = level / s
-    sums = np.array([float(sum(row)) for row in cert.targets])
-    mults = np.array(cert.multipliers)
-    arb_sums = [sum((arb(t) for t in row), arb(0)) for row in cert.targets]
-    arb_mults = [tuple(arb(v) for v in mu) for mu in cert.multipliers]
-    mf = np.array([[float(m[0].mid()), float(m[1].mid())], [float(m[1].mid()), float(m[2].mid())]])
-    sf, lf = float(s.mid()), cert.lambda2
-    tau0 = 2 * lf * float(np.linalg.eigvals(np.linalg.solve(cert.set.node_set.Q, mf)).real.max())
-    taus = [arb(0)] + [arb(f * tau0) for f in (1.0, 3.0, 10.0)]
-
-    def check(cells: Cells) -> np.ndarray:
-        out = np.zeros(len(cells), dtype=bool)
-        for c in range(len(cells)):
-            m1, m2 = ball(cells.lo[c, 0], cells.hi[c, 0]), ball(cells.lo[c, 1], cells.hi[c, 1])
-            if _quad(p, m1, m2) > share:
-                out[c] = True  # no mean here
-                continue
-            centre = 0.5 * (cells.lo[c] + cells.hi[c])
-            lin = sf * (mults[:, :2] @ centre)
-            est = sums + 2 * lf * sf * centre @ mf @ centre - np.abs(lin) - mults[:, 2] * cert.set.level
-            common = 2 * lam2 * s * _quad(m, m1, m2)
-            slack = level - s * _quad(p, m1, m2)  # >= 0 on the means
-            for k in np.argsort(est)[:4]:  # the most promising multipliers first
-                e1, e2, lam = arb_mults[k]
-                sign = 1 if lin[k] > 0 else -1
-                value = arb_sums[k] + common - sign * s * (e1 * m1 + e2 * m2) - lam * level
-                if any(value + tau * slack < 0 for tau in (taus if slack.contains(0) or slack < 0 else taus[:1])):
-                    out[c] = True
-                    if used is not None:
-                        used.add(int(k))
-                    break
-        return out
-
-    return uncovered(_box(cert.set.node_set.shape, level / s), check, max_depth=max_depth,
-                     max_cells=400_000)
 
 
 def budget_bound(mu: float, weights: list[arb], caps: list[arb], counts: list[arb], budget: arb) -> arb:
