@@ -12,6 +12,7 @@ import pytest
 
 from hkbproof import paper
 from hkbproof.bounds import network_check as nc
+from hkbproof.bounds.network_cover import bounding_cells
 from hkbproof.bounds.node import own_rate
 from hkbproof.bounds.sets import Ellipse, NetworkQuadratic
 from hkbproof.io import load_network
@@ -128,7 +129,7 @@ def _paper5_claim3() -> tuple[Any, NetworkQuadratic, Any, Any]:
 @pytest.fixture(scope="module")
 def node_bound() -> tuple[nc.NodeBound, Cells]:
     net, cset, p, m = _paper5_claim3()
-    return nc.node_bound(net, 0, cset, 0.5, p, m, (0.1, -0.2, 0.3)), nc._box(cset.node_set.shape, arb(20.0) / 2)
+    return nc.node_bound(net, 0, cset, 0.5, p, m, (0.1, -0.2, 0.3)), bounding_cells(cset.node_set.shape, arb(20.0) / 2)
 
 
 def test_fast_node_bound_against_arb_on_random_boxes(node_bound: tuple[nc.NodeBound, Cells]) -> None:

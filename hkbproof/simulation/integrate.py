@@ -72,7 +72,7 @@ class _Watch:
         self.calls += 1
         if self.calls > self.budget:
             raise _Budget(t)
-        self.window_peak = max(self.window_peak, float(np.max(np.abs(y))))
+        self.window_peak = max(self.window_peak, float(np.abs(y).max()))
         self.last = (t, y)
         if self.calls % WATCH:
             return
