@@ -330,3 +330,20 @@ def test_the_budget_dual_is_minimised_exactly() -> None:
         budget = float(n @ r) * rng.uniform(0.05, 1.2)
         best = min(min(budget_dual(float(mu), w, r, n, budget) for mu in grid), budget_dual(0.0, w, r, n, budget))
         assert budget_dual(budget_mu(w, r, n, budget), w, r, n, budget) <= best * (1 + 1e-12) + 1e-12
+
+
+def test_least_passing_finds_what_trying_in_turn_finds() -> None:
+    """For every place a monotone attempt starts to pass (or none), the same item as trying them
+    in turn, with at most half (rounded up) plus one attempts."""
+    from hkbproof.bounds.network import least_passing
+
+    for n in range(1, 8):
+        for first in range(n + 1):  # passes from `first` on; first == n: never
+            tried: list[int] = []
+
+            def attempt(k: int) -> int | None:
+                tried.append(k)
+                return k if k >= first else None
+
+            assert least_passing(list(range(n)), attempt) == (first if first < n else None)
+            assert len(tried) <= (n + 1) // 2 + 1

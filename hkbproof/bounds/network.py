@@ -27,43 +27,34 @@ tight."""
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Sequence
+import functools
+from collections.abc import Callable, Sequence
+from typing import Any, TypeVar
 
 import numpy as np
 
 from hkbproof import progress
 from hkbproof.bounds.budget import node_levels
 from hkbproof.bounds.cut_lp import CutLP
-from hkbproof.bounds.node import own_rate
-from hkbproof.bounds.sets import Ellipse, NetworkCertificate, NetworkQuadratic, NodeData, node_data
-from hkbproof.model import graphs
+from hkbproof.bounds.network_check import lambda2_lower, metric_balls, node_maxima
+from hkbproof.bounds.network_cover import mean_cover
+from hkbproof.bounds.node import averaged_node, best_set, own_rate, start_shapes
+from hkbproof.bounds.node import smallest_level as node_level
+from hkbproof.bounds.sets import Ellipse, NetworkCertificate, NetworkQuadratic
 from hkbproof.model.network import Network
-from hkbproof.verified.intervals import arb, is_pos_definite
+from hkbproof.verified.intervals import arb
 
 STRICT = 1e-2  # the search asks for dV/dt < -STRICT * R at the sampled means (slack for the proof)
 # levels tried for the proof, as multiples of the smallest level at which the sampled function
 # closes: a higher level leaves more slack at the cost of a larger set (paper-6 under FSC c = 1
 # closes at 2x, not at 1.15x or 1.4x; under c = 3 at 4x, not below)
-RAISES = (1.15, 1.4, 2.0, 3.0, 4.0, 6.0)
+RAISES = (1.15, 1.4, 2.0, 3.0, 4.0, 6.0)  # tried by `least_passing`
+S = TypeVar("S")
+T = TypeVar("T")
 CUT_ROUNDS = 20  # cutting-plane rounds of the multiplier search at one mean
 CUT_POINTS = 16  # ... each adds the grid's most active points per node at the LP's answer, and its maximisers
 CUT_TOL = 1e-4  # ... stopped when the LP's lower bound is within this fraction of R (1 % of the STRICT margin)
 MULTIPLIER_LIMIT = 1e4  # the LP's box on the multipliers (the sampled LP can be unbounded without it)
-
-
-def lambda2_lower(network: Network) -> float:
-    """A lower bound of lambda_2(L_N), proven: L - l (D - d d^T / S) with its last row and
-    column removed is positive definite (arb LDL^T), hence x^T L x >= l sum_i N_i (x_i - xbar)^2
-    for all x (both sides are invariant under x -> x + t 1).  0 when none is proven."""
-    lam = graphs.lambda2(network.adjacency)
-    d = network.neighbour_counts.astype(float)
-    lap = graphs.laplacian(network.adjacency)
-    for shrink in (1e-6, 1e-4, 1e-2, 1e-1):
-        low = lam * (1 - shrink)
-        m = lap - low * (np.diag(d) - np.outer(d, d) / d.sum())
-        if low > 0 and is_pos_definite(m[:-1, :-1]):
-            return float(low)
-    return 0.0
 
 
 def coupling_metric(network: Network, p: np.ndarray) -> np.ndarray | None:
@@ -225,8 +216,6 @@ def smallest_level(network: Network, ell: Ellipse, lam2: float, floor: float) ->
     """The smallest R >= floor, in steps of 1.25 from S times the averaged node's own smallest
     invariant level in this shape (the worst case of V is the synchronised state), at which
     the sampled bound closes."""
-    from hkbproof.bounds.node import smallest_level as node_level
-
     guess = node_level(network, averaged_node(network), ell.shape, None, 1e-9)
     level = max(floor, float(network.neighbour_counts.sum()) * (guess or 1.0))
     for k in range(8):
@@ -249,9 +238,6 @@ def multipliers(network: Network, prob: _Problem) -> tuple[list[tuple[float, flo
     cover the means, the multipliers that cover no box are dropped, the interval maxima of the
     rest replace their targets, and the rounds go on from there.  The certificate keeps only
     the multipliers its cover uses (each costs the re-check a cover per node)."""
-    from hkbproof.bounds.network_check import metric_balls, node_maxima
-    from hkbproof.bounds.network_cover import mean_cover
-
     cset = NetworkQuadratic(node_set=prob.ell.with_level(prob.level), counts=tuple(int(c) for c in prob.counts))
     p = (arb(prob.ell.q11), arb(prob.ell.q12), arb(prob.ell.q22))
     m = metric_balls(network, p)
@@ -313,6 +299,21 @@ def multipliers(network: Network, prob: _Problem) -> tuple[list[tuple[float, flo
     return None
 
 
+def _closed(network: Network, prob: _Problem) -> tuple[float, Any] | None:
+    got = multipliers(network, prob)
+    return None if got is None else (prob.level, got)
+
+
+def least_passing(items: Sequence[S], attempt: Callable[[S], T | None]) -> T | None:
+    """attempt's result at the first item where it is not None, for an attempt that keeps passing
+    after it passes (more slack at higher levels): every other item first, then the one skipped
+    before the first pass (the answer of trying them in turn, with about half the failures)."""
+    for k in range(0, len(items), 2):
+        if (res := attempt(items[k])) is not None:
+            return (below if k and (below := attempt(items[k - 1])) is not None else res)
+    return attempt(items[-1]) if len(items) % 2 == 0 else None
+
+
 def sample_means(prob: _Problem) -> list[np.ndarray]:
     """The means the level search samples: the boundary of S m^T P m <= R densely, the inside coarsely
     (upper half: the lower half is the same problem with eta -> -eta)."""
@@ -329,20 +330,9 @@ def _inside(prob: _Problem, mean: np.ndarray) -> np.ndarray:
     return mean / np.sqrt(ratio) if ratio > 1 else mean
 
 
-def averaged_node(network: Network) -> NodeData:
-    """The N_i-weighted averaged node (the mean's own dynamics when the nodes agree), uncoupled."""
-    w = network.neighbour_counts / network.neighbour_counts.sum()
-    nd = node_data(network)[0]
-    return dataclasses.replace(nd, alpha=float(w @ network.alpha), beta=float(w @ network.beta),
-                               gamma=float(w @ network.gamma), omega=float(np.sqrt(w @ network.omega_squared)),
-                               own=np.zeros((2, 2)), neighbours=(), weights=())
-
-
 def shapes(network: Network) -> list[Ellipse]:
     """Candidate P: the averaged node's own best invariant ellipse (the worst case of V is the
     synchronised state), then an energy-like ellipse."""
-    from hkbproof.bounds.node import best_set, start_shapes
-
     nd = averaged_node(network)
     out = []
     found = best_set(network, nd, None, None, start_shapes(nd), (1.0, 1.0), 80)
@@ -386,14 +376,12 @@ def search_network(network: Network, *, contain_x0: bool = True) -> NetworkSearc
             "no network function sum_i N_i x_i^T P x_i closes: for every P tried (sym(P Gamma) positive definite), "
             "dV/dt is not negative on any level set up to the largest tried"))
     for _, ell, level in sorted(found, key=lambda f: f[0])[:2]:
-        for raise_ in RAISES:
-            prob = problem(network, ell, lam2, level * raise_)
-            found_mults = multipliers(network, prob)
-            if found_mults is not None:
-                cand = NetworkQuadratic(node_set=ell.with_level(prob.level), counts=tuple(int(c) for c in counts))
-                return NetworkSearch(certificate=NetworkCertificate(
-                    set=cand, lambda2=lam2, multipliers=tuple(found_mults[0]), targets=tuple(found_mults[1]),
-                    node_levels=node_levels(network, cand, strict=STRICT, contain_x0=contain_x0)), reason=None)
+        probs = [problem(network, ell, lam2, level * r) for r in RAISES]
+        if (closed := least_passing(probs, functools.partial(_closed, network))) is not None:
+            cand = NetworkQuadratic(node_set=ell.with_level(closed[0]), counts=tuple(int(c) for c in counts))
+            return NetworkSearch(certificate=NetworkCertificate(
+                set=cand, lambda2=lam2, multipliers=tuple(closed[1][0]), targets=tuple(closed[1][1]),
+                node_levels=node_levels(network, cand, strict=STRICT, contain_x0=contain_x0)), reason=None)
     return NetworkSearch(certificate=None, reason=(
         "the sampled network function closed, but its proof did not: some means kept a positive bound "
         f"after six rounds of added multipliers, at every level tried ({', '.join(f'{r:g}' for r in RAISES)} "

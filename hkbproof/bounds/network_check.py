@@ -45,6 +45,22 @@ from hkbproof.verified.intervals import (
 from hkbproof.verified.rounded import Rounded, certainly_above, quietly, square
 
 
+def lambda2_lower(network: Network) -> float:
+    """The search's lower bound of lambda_2(L_N) (claim 1 re-proves it from the exact weights):
+    L - l (D - d d^T / S) with its last row and column removed is positive definite (arb
+    LDL^T), hence x^T L x >= l sum_i N_i (x_i - xbar)^2 for all x (both sides are invariant
+    under x -> x + t 1).  0 when none is proven."""
+    lam = graphs.lambda2(network.adjacency)
+    d = network.neighbour_counts.astype(float)
+    lap = graphs.laplacian(network.adjacency)
+    for shrink in (1e-6, 1e-4, 1e-2, 1e-1):
+        low = lam * (1 - shrink)
+        m = lap - low * (np.diag(d) - np.outer(d, d) / d.sum())
+        if low > 0 and is_pos_definite(m[:-1, :-1]):
+            return float(low)
+    return 0.0
+
+
 def check_lambda2(network: Network, low: float) -> bool:
     """Claim 1: x^T L x >= low sum_i N_i (x_i - xbar)^2 for all x."""
     if low < 0:

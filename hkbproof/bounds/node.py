@@ -344,3 +344,12 @@ def _consistent(network: Network, nodes: Sequence[NodeData], sets: Sequence[Elli
 def applies(network: Network) -> bool:
     """The node-wise argument covers every coupling (HKB through interval bounds)."""
     return network.coupling.gamma() is not None or is_hkb(network)
+
+
+def averaged_node(network: Network) -> NodeData:
+    """The N_i-weighted averaged node (the mean's own dynamics when the nodes agree), uncoupled."""
+    w = network.neighbour_counts / network.neighbour_counts.sum()
+    nd = node_data(network)[0]
+    return dataclasses.replace(nd, alpha=float(w @ network.alpha), beta=float(w @ network.beta),
+                               gamma=float(w @ network.gamma), omega=float(np.sqrt(w @ network.omega_squared)),
+                               own=np.zeros((2, 2)), neighbours=(), weights=())

@@ -46,6 +46,9 @@ GRID = np.geomspace(1e-3, 10.0, 25)
 REFINE_POINTS = 7
 RTOL = 0.01
 SAMPLE_EVERY = 5
+# samples per chunk of `_phase_arc`: at most 64 MiB of complex temporaries (measured: 100 runs of 6 nodes
+# at once cost 1.7 s when their 115 MB were freshly mapped pages, 0.3 s in two chunks)
+ARC_CHUNK = 1 << 22
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True, eq=False)
@@ -108,7 +111,12 @@ def initial_states(network: Network, box: Box, members: int, seed: int) -> np.nd
 
 def _phase_arc(records: np.ndarray) -> np.ndarray:
     """(B,) the widest arc of a pairwise (or node-to-group) unwrapped phase difference over the
-    tail, from positions `records` (B, N, M)."""
+    tail, from positions `records` (B, N, M), a chunk of members at a time (ARC_CHUNK)."""
+    step = max(1, ARC_CHUNK // max(1, records.shape[1] * records.shape[2]))
+    return np.concatenate([_arcs(records[k:k + step]) for k in range(0, len(records), step)])
+
+
+def _arcs(records: np.ndarray) -> np.ndarray:
     m = records.shape[-1]
     spectrum = scipy.fft.fft(records - records.mean(axis=-1, keepdims=True), axis=-1, workers=-1)
     spectrum[..., 1:(m + 1) // 2] *= 2  # the analytic signal (scipy.signal.hilbert's, with threads)
