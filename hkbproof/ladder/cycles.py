@@ -89,6 +89,16 @@ def _crossing(t: float, y: np.ndarray) -> float:  # x2 = 0 downwards: x1 at its 
 _crossing.direction = -1  # type: ignore[attr-defined]
 
 
+def _field(node: Node):
+    """The node's field alone, in scalar arithmetic (the transient needs no fundamental matrix)."""
+    a, b, g, w2 = node.alpha, node.beta, node.gamma, node.omega**2
+
+    def rhs(t: float, y: np.ndarray) -> list[float]:
+        p, v = y
+        return [v, -(a * p * p + b * v * v - g) * v - w2 * p]
+    return rhs
+
+
 def _variational(node: Node, gain: np.ndarray):
     """The state and its fundamental matrix Phi' = (J(x) - gain) Phi, in scalar arithmetic (the
     integrator calls it tens of thousands of times)."""
@@ -122,8 +132,8 @@ def limit_cycle(node: Node) -> LimitCycle:
                          "has no attracting limit cycle (needs gamma > 0, alpha, beta >= 0, omega > 0)")
     r0 = 2 * np.sqrt(node.gamma / (node.alpha + 3 * node.beta * node.omega**2))  # averaging's amplitude
     settle = TRANSIENT_PERIODS * 2 * np.pi / node.omega
-    run = solve_ivp(_variational(node, np.zeros((2, 2))), (0.0, settle), [r0, 0.0, 1.0, 0.0, 0.0, 1.0],
-                    method="DOP853", rtol=SETTLE_RTOL, atol=SETTLE_RTOL, events=_crossing)
+    run = solve_ivp(_field(node), (0.0, settle), [r0, 0.0], method="DOP853", rtol=SETTLE_RTOL, atol=SETTLE_RTOL,
+                    events=_crossing)
     hits = run.t_events[0]
     if hits.size < 3:
         raise InputError("the node's orbit does not cross x2 = 0 repeatedly: no limit cycle found")

@@ -147,7 +147,7 @@ def group_synchronization(ctx: Context) -> Section:
 def node5_scan(ctx: Context) -> Section:
     """rho_5 against c near 0.15, for position and velocity phases: why our node-5 values
     differ from the paper's by more than 0.05."""
-    cs = np.round(np.arange(0.10, 0.2001, 0.025 if ctx.quick else 0.005), 4)  # 5 (--quick) or 21, through 0.15
+    cs = np.round(np.arange(0.10, 0.2001, 0.01 if ctx.quick else 0.005), 4)
     pos, vel, dy_pos = [], [], []
     for c in cs:
         traj = ctx.simulate("paper-6", FullState(c=float(c))).trajectory
