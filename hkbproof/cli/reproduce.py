@@ -65,8 +65,8 @@ def write_atomic_report(path: Path, doc: Document, data: dict[str, object]) -> P
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser("reproduce", help="regenerate the paper's tables and figures", description=__doc__)
     p.add_argument("--quick", action="store_true",
-                   help="coarser grids, fewer runs, no SOS energy proof of the HKB boxes (about 3 minutes on 2 cores; "
-                        "the full run about 13)")
+                   help="coarser grids, fewer runs, no SOS energy proof of the HKB boxes (about 2 minutes on 2 cores, "
+                        "3 on the first run, which compiles the sweep kernels; the full run about 13)")
     p.add_argument("--only", nargs="+", metavar="NAME", help="run only these recipes")
     p.add_argument("--out", type=Path, default=None, metavar="DIR",
                    help="output folder (default: reports/, or reports-quick/ with --quick)")
