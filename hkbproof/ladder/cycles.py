@@ -99,21 +99,6 @@ def _field(node: Node):
     return rhs
 
 
-def _variational(node: Node, gain: np.ndarray):
-    """The state and its fundamental matrix Phi' = (J(x) - gain) Phi, in scalar arithmetic (the
-    integrator calls it tens of thousands of times)."""
-    a, b, g, w2 = node.alpha, node.beta, node.gamma, node.omega**2
-    (g11, g12), (g21, g22) = np.asarray(gain, dtype=float).tolist()
-
-    def rhs(t: float, y: np.ndarray) -> list[float]:
-        p, v, f11, f12, f21, f22 = y
-        j21, j22 = -2 * a * p * v - w2, g - a * p * p - 3 * b * v * v
-        m11, m12, m21, m22 = -g11, 1.0 - g12, j21 - g21, j22 - g22
-        return [v, -(a * p * p + b * v * v - g) * v - w2 * p,
-                m11 * f11 + m12 * f21, m11 * f12 + m12 * f22, m21 * f11 + m22 * f21, m21 * f12 + m22 * f22]
-    return rhs
-
-
 def _adjoint(node: Node, orbit):
     a, b, g, w2 = node.alpha, node.beta, node.gamma, node.omega**2
 
@@ -140,14 +125,13 @@ def limit_cycle(node: Node) -> LimitCycle:
     start = run.y_events[0][-1][:2]
     start[1] = 0.0
     span = 2.5 * float(hits[-1] - hits[-2])
-    one = solve_ivp(_variational(node, np.zeros((2, 2))), (0.0, span), np.concatenate([start, np.eye(2).ravel()]),
-                    method="DOP853", rtol=RTOL, atol=ATOL, dense_output=True,
-                    events=_crossing)
+    one = solve_ivp(_variational_many(node, np.zeros((1, 2, 2))), (0.0, span), [*start, 1.0, 0.0, 0.0, 1.0, 0.0],
+                    method="DOP853", rtol=RTOL, atol=ATOL, dense_output=True, events=_crossing)
     period = float(next(t for t in one.t_events[0] if t > 0.5 * (hits[-1] - hits[-2])))
     theta_t = np.arange(GRID) * period / GRID
     states = one.sol(theta_t).T
     orbit = states[:, :2]
-    monodromy = one.sol(period)[2:].reshape(2, 2)
+    monodromy = one.sol(period)[2:6].reshape(2, 2)
     # the adjoint's periodic solution: Z(0) a left eigenvector of the monodromy for multiplier 1
     vals, vecs = np.linalg.eig(monodromy.T)
     z0 = np.real(vecs[:, int(np.argmin(np.abs(vals - 1.0)))])
