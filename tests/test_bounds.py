@@ -341,7 +341,7 @@ def test_least_passing_finds_what_trying_in_turn_finds() -> None:
         for first in range(n + 1):  # passes from `first` on; first == n: never
             tried: list[int] = []
 
-            def attempt(k: int) -> int | None:
+            def attempt(k: int, tried: list[int] = tried, first: int = first) -> int | None:
                 tried.append(k)
                 return k if k >= first else None
 
