@@ -337,9 +337,13 @@ def bounds_figures(study: BoundsStudy) -> dict[str, Callable[[Path], None]]:
             if study.trajectory is not None:
                 x = study.trajectory.x[2 * study.trajectory.x.shape[0] // 3:, k]
                 ax.plot(x[:, 0], x[:, 1], "-", color="C3", lw=1.4, label="run from $x_0$ (last third)")
+            # `boundary_states` scales each start into the network set and the strip, which can pull it inside
+            scaled = [w for w, present in (("network set", ns is not None), ("strip", study.bounds.strip is not None))
+                      if present]
+            start_label = "runs from the boundary" + (f",\nscaled into the {' and '.join(scaled)}" if scaled else "")
             for j, run in enumerate(runs()):
                 ax.plot(run.x[:, k, 0], run.x[:, k, 1], "-", color="C0", lw=0.8, alpha=0.7,
-                        label="runs from the boundary" if j == 0 else None)
+                        label=start_label if j == 0 else None)
             ax.set_xlabel("position $x_{i,1}$")
             ax.set_ylabel("velocity $x_{i,2}$")
             ax.set_title(f"node {nb.id}", fontsize=11)
