@@ -14,9 +14,10 @@ from hkbproof.io import load_network
 from hkbproof.model import graphs
 from hkbproof.model.couplings import FullState, HKBCoupling, PartialState
 from hkbproof.model.network import Box, Network
+from hkbproof.quad.obstruction import position_obstruction
 from hkbproof.quad.paper_formulas import closed_form_c_bar
 from hkbproof.quad.recheck import check_obstruction, verified_spectrum
-from hkbproof.quad.search import position_obstruction, setting
+from hkbproof.quad.search import setting
 from hkbproof.quad.splits import averaged_linear_split, averaged_node_split
 from hkbproof.quad.theorem import certify_quad
 from hkbproof.simulation.integrate import simulate, trajectory_bounds

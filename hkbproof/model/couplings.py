@@ -40,7 +40,6 @@ import scipy.sparse as sp
 from hkbproof.errors import InputError, finite_number, unknown_key
 
 PAIRWISE_MAX = 64  # nodes up to which a dense graph's HKB coupling is summed edge by edge (the hot path)
-
 if TYPE_CHECKING:
     from flint import arb
 
@@ -123,8 +122,7 @@ class _Coupling:
         return (g,)
 
     @cached_property
-    def _gamma_t(self) -> np.ndarray | None:
-        """Gamma^T, or None for no linear coupling (computed once: `add_to` is called per step)."""
+    def _gamma_t(self) -> np.ndarray | None:  # Gamma^T once (None: no linear coupling): add_to runs per step
         g = self.gamma()
         return None if g is None or not g.any() else np.ascontiguousarray(g.T)
 
@@ -326,18 +324,14 @@ class HKBCoupling(_Coupling):
         return tuple(np.diag([zero, -self.c * (self.a + self.b * g)]) for g in (zero, d1_max**2))
 
     def add_to(self, network: Network, x: np.ndarray, out: np.ndarray) -> None:
-        # sum_j a_ij (a + b d1_ij^2) d2_ij with d_ij = x_i - x_j: on a small dense graph edge by
-        # edge (N^2 entries), otherwise expanded into a few matrix-vector products (sparse A too):
-        #   a (deg_i v_i - (A v)_i) + b sum_j a_ij (p_i^2 - 2 p_i p_j + p_j^2)(v_i - v_j)
+        # sum_j a_ij (a + b d1_ij^2) d2_ij, d_ij = x_i - x_j: edge by edge on a small dense graph, else as
+        # matrix-vector products: a (deg_i v_i - (A v)_i) + b sum_j a_ij (p_i^2 - 2 p_i p_j + p_j^2)(v_i - v_j)
         a_mat = network.adjacency
         p, v = x[:, 0], x[:, 1]
         if not sp.issparse(a_mat) and len(p) <= PAIRWISE_MAX:
             d1 = p[:, None] - p[None, :]
-            gain = self.b * (d1 * d1)
-            gain += self.a
-            gain *= a_mat
-            gain *= v[:, None] - v[None, :]
-            out[:, 1] += self.c / network.neighbour_counts * gain.sum(axis=1)
+            terms = (self.b * (d1 * d1) + self.a) * a_mat * (v[:, None] - v[None, :])
+            out[:, 1] += self.c / network.neighbour_counts * terms.sum(axis=1)
             return
         p2 = p * p
         lin = network.weighted_degrees * v - a_mat @ v

@@ -265,7 +265,7 @@ def dissipative(P: np.ndarray, split: Split, network: Network, box: Box) -> bool
 
 
 def check_obstruction(ob: Any, node_vertices: tuple[np.ndarray, ...], secant_vertices: tuple[np.ndarray, ...]) -> Check:
-    """Re-verify a position obstruction (`quad.search.position_obstruction`) on vertices the
+    """Re-verify a position obstruction (`quad.obstruction.position_obstruction`) on vertices the
     caller recomputed as arb balls (`Split.vertices(balls=True)`, `secant_vertices(arb)`): the
     signs and zeros it rests on must hold for the exact vertices, decided in arb."""
     A = [_arb_matrix(node_vertices[i]) for i in ob.vertices]

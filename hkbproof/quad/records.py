@@ -192,7 +192,7 @@ class QuadResult:
     status: Status
     reason: str | None
     solver_statuses: tuple[str, ...]
-    obstruction: Check | None = None  # the re-check of a proven infeasibility (`search.Obstruction`)
+    obstruction: Check | None = None  # the re-check of a proven infeasibility (`obstruction.Obstruction`)
     obstruction_where: str | None = None
     relief: str | None = None  # what was tried to remove the obstruction, and how far it got
 

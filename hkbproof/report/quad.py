@@ -94,8 +94,9 @@ def _strengths(study: QuadStudy) -> list[Block]:
     if r.obstruction is not None:
         blocks += [Heading("Infeasibility" + (" proven" if r.obstruction.ok else " not proven")),
                    Paragraph(f"{r.reason}. Where: {r.obstruction_where}. The Farkas multipliers are supported on the "
-                             "position coordinate (proof in `quad.search.position_obstruction`): the coupling does not "
-                             "act on the position difference, and the node part cannot contract it on this box."),
+                             "position coordinate (proof in `quad.obstruction.position_obstruction`): the coupling "
+                             "does not act on the position difference, and the node part cannot contract it on this "
+                             "box."),
                    Table(("re-check (arb)", "passed", "detail"),
                          tuple((n, "yes" if p else "**NO**", d) for n, p, d in r.obstruction.items))]
         if r.relief:
