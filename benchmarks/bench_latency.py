@@ -8,6 +8,7 @@ the ratios do not depend on the machine's speed that day.
     python benchmarks/bench_latency.py            # a table
     python benchmarks/bench_latency.py --json     # last line: one JSON object
     python benchmarks/bench_latency.py --only quad-paper5-given
+    python benchmarks/bench_latency.py --repeat 5  # each row the median of 5 runs (default 3)
 
 The targets are issue 29's; a row says whether it is met.
 """
@@ -80,41 +81,55 @@ def cases(graph: Path) -> list[dict[str, object]]:
     ]
 
 
+def measure(case: dict[str, object], repeat: int) -> dict[str, object]:
+    """The case's CPU time and its ratio to the yardstick, each the median of `repeat` runs made
+    in turns with the yardstick (the machine's speed drifts by 10-40 % within minutes; a ratio of
+    two runs made one after the other drifts much less)."""
+    cpus, ratios, bases, walls, codes = [], [], [], [], []
+    for _ in range(repeat):
+        cpu, wall, code = cpu_of([*case["args"], "--format", "json"])  # type: ignore[list-item]
+        cpus.append(cpu)
+        walls.append(wall)
+        codes.append(code)
+        if case.get("base") is not None:
+            bases.append(cpu_of(["simulate", *case["base"], "--T", "200", "--format", "json"])[0])  # type: ignore[list-item]
+            ratios.append(cpu / bases[-1])
+    row: dict[str, object] = {"name": case["name"], "cpu_s": float(np.median(cpus)), "wall_s": float(np.median(walls)),
+                              "exit": max(codes), "runs": repeat}
+    if ratios:
+        row |= {"simulate_cpu_s": float(np.median(bases)), "ratio": float(np.median(ratios)),
+                "ratios": ratios, "target": case["target_ratio"]}
+        row["met"] = row["ratio"] <= case["target_ratio"]  # type: ignore[operator]
+    else:
+        row |= {"target": case["target_seconds"]}
+        row["met"] = row["cpu_s"] <= case["target_seconds"]  # type: ignore[operator]
+    return row
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--only", nargs="*", default=None)
+    ap.add_argument("--repeat", type=int, default=3, help="runs per case, in turns with its yardstick (median)")
     args = ap.parse_args()
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         graph = Path(tmp) / "G.json"
         seven_node_graph(graph)
-        base_cache: dict[tuple[str, ...], float] = {}
         for case in cases(graph):
             if args.only and case["name"] not in args.only:
                 continue
-            cpu, wall, code = cpu_of([*case["args"], "--format", "json"])  # type: ignore[list-item]
-            row = {"name": case["name"], "cpu_s": cpu, "wall_s": wall, "exit": code}
-            base = case.get("base")
-            if base is not None:
-                key = tuple(base)  # type: ignore[arg-type]
-                if key not in base_cache:
-                    base_cache[key] = cpu_of(["simulate", *key, "--T", "200", "--format", "json"])[0]
-                row["simulate_cpu_s"] = base_cache[key]
-                row["ratio"] = cpu / base_cache[key]
-                row["target"] = case["target_ratio"]
-                row["met"] = row["ratio"] <= case["target_ratio"]  # type: ignore[operator]
-            else:
-                row["target"] = case["target_seconds"]
-                row["met"] = cpu <= case["target_seconds"]  # type: ignore[operator]
+            row = measure(case, args.repeat)
             rows.append(row)
             if not args.json:
-                what = (f"{row['ratio']:.2f}x simulate ({row['simulate_cpu_s']:.2f} s)" if "ratio" in row
-                        else f"{cpu:.2f} s")
-                print(f"{case['name']:22s} {cpu:7.2f} s CPU  {what:28s} target {row['target']}  "
-                      f"{'met' if row['met'] else 'NOT met'}  (exit {code})", flush=True)
+                spread = (f" [{min(row['ratios']):.2f}-{max(row['ratios']):.2f}]"  # type: ignore[arg-type]
+                          if "ratio" in row and args.repeat > 1 else "")
+                what = (f"{row['ratio']:.2f}x{spread} simulate ({row['simulate_cpu_s']:.2f} s)" if "ratio" in row
+                        else f"{row['cpu_s']:.2f} s")
+                print(f"{case['name']:22s} {row['cpu_s']:7.2f} s CPU  {what:40s} target {row['target']}  "
+                      f"{'met' if row['met'] else 'NOT met'}  (exit {row['exit']})", flush=True)
     summary = {"cores": os.cpu_count(), "rows": rows}
-    print(json.dumps(summary) if args.json else f"{sum(r['met'] for r in rows)} of {len(rows)} targets met")
+    print(json.dumps(summary) if args.json else f"{sum(bool(r['met']) for r in rows)} of {len(rows)} targets met")
 
 
 if __name__ == "__main__":

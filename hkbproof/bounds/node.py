@@ -40,6 +40,9 @@ from hkbproof.verified.rounded import Rounded, Unrounded
 
 THETA = np.linspace(0.0, 2 * np.pi, 256, endpoint=False)  # the coarse scan of levels
 THETA_FINE = np.linspace(0.0, 2 * np.pi, 2048, endpoint=False)  # bisection and consistency
+FINE_CIRCLE = (np.cos(THETA_FINE), np.sin(THETA_FINE))
+COARSE = THETA_FINE.size // THETA.size  # THETA is every COARSE-th angle of THETA_FINE, bit for bit
+SCREEN = 8  # the coarse scan first screens the levels on every SCREEN-th of its angles
 LEVEL_STEP = 1.25  # ratio of consecutive trial levels before bisection
 STRICT = 1e-3  # the search asks dW/dt < -STRICT * level: a margin for the rigorous check
 RAISE = (0.0, 0.01, 0.03, 0.1)  # level raises tried at every iteration (boxes grow by at most 5 %)
@@ -131,7 +134,7 @@ def rate_max(network: Network, nd: NodeData, q: Sequence[float], x: np.ndarray,
 
 def boundary_holds(network: Network, nd: NodeData, ell: Ellipse, sets: Sequence[Ellipse] | None) -> bool:
     """(B_i) on the finely sampled level curve, with the search's margin."""
-    return bool(rate_max(network, nd, ell.shape, ell.boundary(THETA_FINE), sets).max() < -STRICT * ell.level)
+    return bool(rate_max(network, nd, ell.shape, ell.circle_image(*FINE_CIRCLE), sets).max() < -STRICT * ell.level)
 
 
 def _homogeneous(network: Network, nd: NodeData, sets: Sequence[Ellipse] | None) -> bool:
@@ -141,57 +144,72 @@ def _homogeneous(network: Network, nd: NodeData, sets: Sequence[Ellipse] | None)
     return sets is None or not nd.neighbours or network.coupling.gamma() is not None
 
 
-def ray_rates(network: Network, nd: NodeData, q: Sequence[float], unit: np.ndarray,
-              sets: Sequence[Ellipse] | None) -> Callable[[np.ndarray], np.ndarray]:
-    """`rate_max` at the points s * unit, as a function of s (..., ) -> (..., n points).  Along a
-    ray the field's energy rate is a s^4 + b s^2 (grad W is linear, the field linear plus cubic)
-    and the worst input c s (|grad W| is linear and the support functions homogeneous), so three
-    coefficients per point replace a field evaluation per trial level (floats: a search)."""
+def ray_coefficients(network: Network, nd: NodeData, q: Sequence[float], unit: np.ndarray,
+                     sets: Sequence[Ellipse] | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """`rate_max` at the points s * unit as a polynomial a s^4 + b s^2 + c s in s: (a, b, c) per
+    point.  Along a ray the field's energy rate is a s^4 + b s^2 (grad W is linear, the field
+    linear plus cubic) and the worst input c s (|grad W| is linear and the support functions
+    homogeneous), so three coefficients per point replace a field evaluation per trial level
+    (floats: a search).  Every operation is elementwise: the coefficients of a subset of the
+    points are those of the subset, bit for bit."""
     own1 = own_rate(q, nd, unit[..., 0], unit[..., 1], np.square)
     own2 = own_rate(q, nd, 2 * unit[..., 0], 2 * unit[..., 1], np.square)[0]
     a = (own2 - 4 * own1[0]) / 12
-    b = own1[0] - a
-    c = input_sup(network, nd, unit[..., 0], unit[..., 1], own1[1], own1[2], sets)
+    return a, own1[0] - a, input_sup(network, nd, unit[..., 0], unit[..., 1], own1[1], own1[2], sets)
 
-    def rates(radius: np.ndarray) -> np.ndarray:
-        r = np.asarray(radius, dtype=float)[..., None]
-        r2 = r * r
-        return (a * r2 + b) * r2 + c * r
 
-    return rates
+def ray_rates(coef: tuple[np.ndarray, np.ndarray, np.ndarray], radius: np.ndarray) -> np.ndarray:
+    """The rates of `ray_coefficients` at the radii (...,): (..., points)."""
+    a, b, c = coef
+    r = np.asarray(radius, dtype=float)[..., None]
+    r2 = r * r
+    return (a * r2 + b) * r2 + c * r
+
+
+def _first_passing(rates: Callable[[np.ndarray, slice], np.ndarray], levels: np.ndarray) -> int | None:
+    """The first of `levels` at which every sampled point's rate is below -STRICT * level, or None;
+    rates(k, points) gives the rates (len(k), n) at levels[k] on the points (a slice).  A level
+    that fails on every SCREEN-th point fails on all, so the levels are screened on those first
+    and only the survivors evaluated on every point (the same answer as evaluating all)."""
+    bound = -STRICT * levels
+    survivors = np.flatnonzero(rates(np.arange(levels.size), slice(None, None, SCREEN)).max(axis=1) < bound)
+    for chunk in (survivors[:4], survivors[4:]):  # usually the first survivor passes
+        if chunk.size and (ok := rates(chunk, slice(None)).max(axis=1) < bound[chunk]).any():
+            return int(chunk[np.argmax(ok)])
+    return None
 
 
 def smallest_level(network: Network, nd: NodeData, shape: tuple[float, float, float],
                    sets: Sequence[Ellipse] | None, at_least: float) -> float | None:
     """The smallest level >= at_least (to a factor 1.25^(1/256)) at which (B_i) holds on
-    the sampled curve, or None when none does for boxes up to 1e4."""
+    the sampled curve, or None when none does for boxes up to 1e4: the first level of a
+    geometric scan that holds on THETA, then a bisection on THETA_FINE below it."""
     probe = Ellipse(q11=shape[0], q12=shape[1], q22=shape[2], level=1.0)
     p1 = probe.box()[0]  # position half-width at level 1; the box scales with sqrt(level)
     lo = max(at_least, (1e-3 / p1) ** 2)
     levels = lo * LEVEL_STEP ** np.arange(int(np.log((1e4 / p1) ** 2 / lo) / np.log(LEVEL_STEP)) + 1)
     if levels.size == 0:
         return None
+    radius = np.sqrt(levels)
     if _homogeneous(network, nd, sets):
-        rates = ray_rates(network, nd, shape, probe.boundary(THETA), sets)(np.sqrt(levels)).max(axis=1)
-        fine: list[Callable[[np.ndarray], np.ndarray]] = []  # made when the bisection first needs it
+        fine = ray_coefficients(network, nd, shape, probe.circle_image(*FINE_CIRCLE), sets)
+        coarse = tuple(c[::COARSE] for c in fine)
+        first = _first_passing(lambda k, at: ray_rates(tuple(c[at] for c in coarse), radius[k]), levels)
 
         def holds(level: float) -> bool:
-            if not fine:
-                fine.append(ray_rates(network, nd, shape, probe.boundary(THETA_FINE), sets))
-            return bool(fine[0](np.sqrt(level)).max() < -STRICT * level)
+            return bool(ray_rates(fine, np.sqrt(level)).max() < -STRICT * level)
     else:
-        pts = np.sqrt(levels)[:, None, None] * probe.boundary(THETA)[None]
-        rates = rate_max(network, nd, shape, pts, sets).max(axis=1)
+        unit = probe.boundary(THETA)
+        first = _first_passing(lambda k, at: rate_max(network, nd, shape, radius[k][:, None, None] * unit[at][None],
+                                                      sets), levels)
 
         def holds(level: float) -> bool:
             return boundary_holds(network, nd, probe.with_level(level), sets)
-    ok = np.flatnonzero(rates < -STRICT * levels)
-    if ok.size == 0:
+    if first is None:
         return None
-    k = int(ok[0])
-    if k == 0:
+    if first == 0:
         return float(levels[0])
-    bad, good = levels[k - 1], levels[k]
+    bad, good = levels[first - 1], levels[first]
     for _ in range(8):
         mid = np.sqrt(bad * good)
         if holds(mid):

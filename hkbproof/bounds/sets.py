@@ -71,10 +71,14 @@ class Ellipse:
 
     def boundary(self, theta: np.ndarray, level: float | None = None) -> np.ndarray:
         """Points of {W = level} (default: this set's level) at the angles theta, shape (..., 2)."""
+        return self.circle_image(np.cos(theta), np.sin(theta), level)
+
+    def circle_image(self, cos: np.ndarray, sin: np.ndarray, level: float | None = None) -> np.ndarray:
+        """`boundary` at the angles whose cosines and sines are given (a search reuses them)."""
         l11, l21, l22 = self.cholesky()
         s = np.sqrt(self.level if level is None else level)
-        x2 = s * np.sin(theta) / l22
-        return np.stack([(s * np.cos(theta) - l21 * x2) / l11, x2], axis=-1)
+        x2 = s * sin / l22
+        return np.stack([(s * cos - l21 * x2) / l11, x2], axis=-1)
 
     def formula(self, x1: str = "x1", x2: str = "x2") -> str:
         """W as a sympy-parsable string (the floats printed exactly, by repr)."""

@@ -66,7 +66,8 @@ class BoundsStudy:
         """Did the run from x0 stay in the proven set (a consistency check, not part of the proof)?"""
         if self.trajectory is None or not self.bounds.proven or not self.bounds.contains_x0:
             return None
-        return all(self.bounds.contains(x) for x in self.trajectory.x[:: max(1, self.trajectory.x.shape[0] // 2000)])
+        x = self.trajectory.x
+        return bool(self.bounds.level_ratio(x[:: max(1, x.shape[0] // 2000)]) <= 1.0)  # every sample at once
 
     def product_obstruction(self) -> list[dict[str, Any]] | None:
         """Why no product of node sets can be forward invariant under the HKB coupling (eq.
