@@ -193,8 +193,8 @@ def smallest_level(network: Network, nd: NodeData, shape: tuple[float, float, fl
     radius = np.sqrt(levels)
     if _homogeneous(network, nd, sets):
         fine = ray_coefficients(network, nd, shape, probe.circle_image(*FINE_CIRCLE), sets)
-        coarse = tuple(c[::COARSE] for c in fine)
-        first = _first_passing(lambda k, at: ray_rates(tuple(c[at] for c in coarse), radius[k]), levels)
+        a, b, c = (x[::COARSE] for x in fine)
+        first = _first_passing(lambda k, at: ray_rates((a[at], b[at], c[at]), radius[k]), levels)
 
         def holds(level: float) -> bool:
             return bool(ray_rates(fine, np.sqrt(level)).max() < -STRICT * level)
