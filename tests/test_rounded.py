@@ -42,18 +42,47 @@ def _exact_range(op: str, x: tuple[float, float], y: tuple[float, float]) -> tup
     return (Fraction(0) if fx[0] <= 0 <= fx[1] else min(sq)), max(sq)
 
 
+@pytest.mark.parametrize("n", [400, 3000])  # below and above the size where the widening replaces np.nextafter
 @pytest.mark.parametrize("op", ["+", "-", "*", "sq"])
-def test_every_operation_encloses_the_exact_range(op: str) -> None:
-    rng = np.random.default_rng({"+": 1, "-": 2, "*": 3, "sq": 4}[op])
-    xl, xh = _random_intervals(rng, 400)
-    yl, yh = _random_intervals(rng, 400)
+def test_every_operation_encloses_the_exact_range(op: str, n: int) -> None:
+    rng = np.random.default_rng({"+": 1, "-": 2, "*": 3, "sq": 4}[op] + n)
+    xl, xh = _random_intervals(rng, n)
+    yl, yh = _random_intervals(rng, n)
     x, y = Rounded.between(xl, xh), Rounded.between(yl, yh)
     with quietly():
         r = {"+": lambda: x + y, "-": lambda: x - y, "*": lambda: x * y, "sq": lambda: square(x)}[op]()
-    for k in range(400):
+    for k in range(n):
         lo, hi = _exact_range(op, (xl[k], xh[k]), (yl[k], yh[k]))
         assert (r.lo[k] == -np.inf or Fraction(r.lo[k]) <= lo) and (r.hi[k] == np.inf or Fraction(r.hi[k]) >= hi), k
         assert r.lo[k] <= r.hi[k]
+
+
+def test_the_widening_of_large_arrays_steps_at_least_one_float_and_at_most_two() -> None:
+    """On large arrays the ends move by |x| 2^-52 + 2^-1074 instead of np.nextafter: never less
+    than one float outward (or the proof would not be one), never more than two (or it would be
+    needlessly loose), at every scale, at zero, subnormals, powers of two and the extremes."""
+    from hkbproof.verified.rounded import _WIDEN_FROM, _down, _up
+
+    rng = np.random.default_rng(52)
+    big = np.finfo(float).max
+    special = np.array([0.0, -0.0, 5e-324, -5e-324, 1e-310, 2.0**-1022, 1.0, -1.0, 2.0**600, -(2.0**-900), big, -big,
+                        np.inf, -np.inf])
+    x = np.concatenate([special, rng.standard_normal(4000) * 10.0 ** rng.uniform(-320, 308, 4000)])
+    assert x.size >= _WIDEN_FROM
+    with quietly():
+        lo, hi = _down(x), _up(x)
+    finite = np.isfinite(x)
+    for moved, toward in ((lo, -np.inf), (hi, np.inf)):
+        with quietly():  # the float beyond the largest is inf
+            one = np.nextafter(x, toward)
+            two = np.nextafter(one, toward)
+        outward = np.greater_equal if toward < 0 else np.less_equal  # outward(a, b): b is at a or beyond it
+        assert outward(one[finite], moved[finite]).all()  # at least one float outward
+        assert outward(moved[finite], two[finite]).all()  # at most two
+        assert np.array_equal(moved[~finite], one[~finite])  # an infinite end as np.nextafter treats it
+    with quietly():
+        nan = _down(np.full(_WIDEN_FROM, np.nan))
+    assert np.isnan(nan).all()
 
 
 def test_scalar_and_point_paths_round_outward() -> None:

@@ -7,7 +7,12 @@ a square and abs, as `bounds.node.own_rate`) on every cell at once.  It is rigor
 * numpy's +, - and * on float64 are IEEE operations rounded to nearest, so the float result
   lies within half an ulp of the exact one (also for subnormal results, whose spacing is
   2^-1074); `np.nextafter` one step towards -inf (lower ends) or +inf (upper ends) therefore
-  encloses the exact end point.  Negation and taking a minimum or maximum are exact;
+  encloses the exact end point.  On large arrays, where `np.nextafter` is slow, the end x
+  moves by d = |x| 2^-52 + 2^-1074 instead (computed to nearest: d is at least the spacing
+  of the floats at x, since |x| 2^-52 is, and rounding to nearest is monotone, so x - d
+  rounds to at most the float below x, and x + d to at least the one above); an infinite
+  end is treated as `np.nextafter` treats it.  Negation and taking a minimum or maximum are
+  exact;
 * the range of a product of intervals is spanned by the four end-point products, and a
   square's by the squares of its ends (and 0 when it contains 0);
 * a NaN (inf - inf, 0 * inf) stays NaN through every later operation (numpy's minimum and
@@ -33,12 +38,34 @@ from flint import arb
 _NEG, _POS = -np.inf, np.inf
 
 
+_EPS, _TINY, _MAX = 2.0**-52, 2.0**-1074, float(np.finfo(float).max)
+_WIDEN_FROM = 1024  # elements: from here on the widening below is faster than np.nextafter (5x at 16k)
+
+
+def _widening(x: np.ndarray) -> np.ndarray:
+    """|x| 2^-52 + 2^-1074: at least the spacing of the floats at every finite x."""
+    d = np.abs(x)
+    d *= _EPS
+    d += _TINY
+    return d
+
+
 def _down(x: np.ndarray) -> np.ndarray:
-    return np.nextafter(x, _NEG)
+    """A float at most the float below x (x itself for -inf and NaN)."""
+    if np.size(x) < _WIDEN_FROM:
+        return np.nextafter(x, _NEG)
+    out = x - _widening(x)
+    out[x == _POS] = _MAX  # inf - inf: the float below +inf
+    return out
 
 
 def _up(x: np.ndarray) -> np.ndarray:
-    return np.nextafter(x, _POS)
+    """A float at least the float above x (x itself for +inf and NaN)."""
+    if np.size(x) < _WIDEN_FROM:
+        return np.nextafter(x, _POS)
+    out = x + _widening(x)
+    out[x == _NEG] = -_MAX
+    return out
 
 
 def quietly() -> np.errstate:
