@@ -34,6 +34,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from hkbproof import progress
+from hkbproof.bounds.level_scan import smallest_holding
 from hkbproof.bounds.sets import Ellipse, NodeData, is_hkb, node_data
 from hkbproof.model.network import Network
 from hkbproof.verified.rounded import Rounded, Unrounded
@@ -43,6 +44,7 @@ THETA_FINE = np.linspace(0.0, 2 * np.pi, 2048, endpoint=False)  # bisection and 
 FINE_CIRCLE = (np.cos(THETA_FINE), np.sin(THETA_FINE))
 COARSE = THETA_FINE.size // THETA.size  # THETA is every COARSE-th angle of THETA_FINE, bit for bit
 SCREEN = 8  # the coarse scan first screens the levels on every SCREEN-th of its angles
+HALVINGS = 8  # bisection steps below the first level that holds: to a factor LEVEL_STEP^(1/256)
 LEVEL_STEP = 1.25  # ratio of consecutive trial levels before bisection
 STRICT = 1e-3  # the search asks dW/dt < -STRICT * level: a margin for the rigorous check
 RAISE = (0.0, 0.01, 0.03, 0.1)  # level raises tried at every iteration (boxes grow by at most 5 %)
@@ -152,10 +154,10 @@ def ray_coefficients(network: Network, nd: NodeData, q: Sequence[float], unit: n
     homogeneous), so three coefficients per point replace a field evaluation per trial level
     (floats: a search).  Every operation is elementwise: the coefficients of a subset of the
     points are those of the subset, bit for bit."""
-    own1 = own_rate(q, nd, unit[..., 0], unit[..., 1], np.square)
-    own2 = own_rate(q, nd, 2 * unit[..., 0], 2 * unit[..., 1], np.square)[0]
-    a = (own2 - 4 * own1[0]) / 12
-    return a, own1[0] - a, input_sup(network, nd, unit[..., 0], unit[..., 1], own1[1], own1[2], sets)
+    x1, x2 = unit[..., 0], unit[..., 1]
+    rate, g1, g2 = own_rate(q, nd, np.stack([x1, 2 * x1]), np.stack([x2, 2 * x2]), np.square)  # at s = 1 and 2
+    a = (rate[1] - 4 * rate[0]) / 12
+    return a, rate[0] - a, input_sup(network, nd, x1, x2, g1[0], g2[0], sets)
 
 
 def ray_rates(coef: tuple[np.ndarray, np.ndarray, np.ndarray], radius: np.ndarray) -> np.ndarray:
@@ -190,29 +192,23 @@ def smallest_level(network: Network, nd: NodeData, shape: tuple[float, float, fl
     levels = lo * LEVEL_STEP ** np.arange(int(np.log((1e4 / p1) ** 2 / lo) / np.log(LEVEL_STEP)) + 1)
     if levels.size == 0:
         return None
+    if _homogeneous(network, nd, sets):  # the scan and bisection compiled (the same floats)
+        a, b, c = (np.ascontiguousarray(x, dtype=float)
+                   for x in ray_coefficients(network, nd, shape, probe.circle_image(*FINE_CIRCLE), sets))
+        level = smallest_holding(a, b, c, levels, COARSE, SCREEN, STRICT, HALVINGS)
+        return None if np.isnan(level) else float(level)
+    unit = probe.boundary(THETA)
     radius = np.sqrt(levels)
-    if _homogeneous(network, nd, sets):
-        fine = ray_coefficients(network, nd, shape, probe.circle_image(*FINE_CIRCLE), sets)
-        a, b, c = (x[::COARSE] for x in fine)
-        first = _first_passing(lambda k, at: ray_rates((a[at], b[at], c[at]), radius[k]), levels)
-
-        def holds(level: float) -> bool:
-            return bool(ray_rates(fine, np.sqrt(level)).max() < -STRICT * level)
-    else:
-        unit = probe.boundary(THETA)
-        first = _first_passing(lambda k, at: rate_max(network, nd, shape, radius[k][:, None, None] * unit[at][None],
-                                                      sets), levels)
-
-        def holds(level: float) -> bool:
-            return boundary_holds(network, nd, probe.with_level(level), sets)
+    first = _first_passing(lambda k, at: rate_max(network, nd, shape, radius[k][:, None, None] * unit[at][None], sets),
+                           levels)
     if first is None:
         return None
     if first == 0:
         return float(levels[0])
     bad, good = levels[first - 1], levels[first]
-    for _ in range(8):
+    for _ in range(HALVINGS):
         mid = np.sqrt(bad * good)
-        if holds(mid):
+        if boundary_holds(network, nd, probe.with_level(mid), sets):
             good = mid
         else:
             bad = mid
