@@ -42,6 +42,16 @@ def psd_rows(const: np.ndarray, coef: np.ndarray) -> tuple[np.ndarray, np.ndarra
     return a.reshape(-1, a.shape[-1]), b
 
 
+def _csc(a: np.ndarray) -> object:
+    """The CSC matrix of the dense a: its nonzeros column by column, rows ascending (what
+    scipy's conversion from a dense array gives, without its cost on thousands of tiny programs)."""
+    from scipy import sparse
+
+    cols, rows = np.nonzero(a.T)  # column-major: by column, then row
+    indptr = np.concatenate([[0], np.cumsum(np.bincount(cols, minlength=a.shape[1]))])
+    return sparse.csc_matrix((a[rows, cols], rows, indptr), shape=a.shape)
+
+
 @dataclasses.dataclass(frozen=True)
 class Program:
     """min c.x s.t. eq_a x = eq_b, le_a x <= le_b, and the PSD rows (`psd_rows`)."""
@@ -74,8 +84,7 @@ class Program:
         settings.verbose = False
         n = self.c.size
         with solver_warnings(f"Clarabel, {what}"):  # the status below decides
-            sol = clarabel.DefaultSolver(sparse.csc_matrix((n, n)), self.c, sparse.csc_matrix(a), b, cones,
-                                         settings).solve()
+            sol = clarabel.DefaultSolver(sparse.csc_matrix((n, n)), self.c, _csc(a), b, cones, settings).solve()
         if sol.status != clarabel.SolverStatus.Solved:
             return str(sol.status)
         x = np.array(sol.x, dtype=float)
