@@ -16,6 +16,7 @@ re-checks what it keeps in closed form or interval arithmetic.
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import numpy as np
 
@@ -40,6 +41,14 @@ def psd_rows(const: np.ndarray, coef: np.ndarray) -> tuple[np.ndarray, np.ndarra
     b = cone(np.asarray(const, dtype=float)).reshape(-1)
     a = -cone(np.asarray(coef, dtype=float))  # (m, 3, n)
     return a.reshape(-1, a.shape[-1]), b
+
+
+@functools.lru_cache(maxsize=64)
+def _no_quadratic(n: int) -> object:
+    """The zero n x n objective matrix (the programs are linear; Clarabel only reads it)."""
+    from scipy import sparse
+
+    return sparse.csc_matrix((n, n))
 
 
 def _csc(a: np.ndarray) -> object:
@@ -69,7 +78,6 @@ class Program:
         non-finite data (never passed to the solver).  `what` names the program in the
         notes its warnings become (`solver_warnings`)."""
         import clarabel
-        from scipy import sparse
 
         a = np.concatenate([self.eq_a.reshape(-1, self.c.size), self.le_a.reshape(-1, self.c.size), self.psd_a])
         b = np.concatenate([self.eq_b, self.le_b, self.psd_b])
@@ -84,7 +92,7 @@ class Program:
         settings.verbose = False
         n = self.c.size
         with solver_warnings(f"Clarabel, {what}"):  # the status below decides
-            sol = clarabel.DefaultSolver(sparse.csc_matrix((n, n)), self.c, _csc(a), b, cones, settings).solve()
+            sol = clarabel.DefaultSolver(_no_quadratic(n), self.c, _csc(a), b, cones, settings).solve()
         if sol.status != clarabel.SolverStatus.Solved:
             return str(sol.status)
         x = np.array(sol.x, dtype=float)
