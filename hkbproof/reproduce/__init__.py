@@ -9,6 +9,7 @@ order and `reproduction_document` assembles them with a summary table of every v
 from __future__ import annotations
 
 import dataclasses
+import time
 from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from typing import Any, Literal
@@ -48,10 +49,11 @@ class Section:
     figures: tuple[str, ...] = ()  # file names written into figures/ (PNG; PDF beside)
     files: tuple[str, ...] = ()  # other files written, relative to the output folder
     data: dict[str, Any] = dataclasses.field(default_factory=dict)
+    cpu_s: float | None = None  # the recipe's CPU time (simulations it shares with earlier recipes: theirs)
 
     def to_dict(self) -> dict[str, Any]:
         return {"name": self.name, "title": self.title, "figures": list(self.figures), "files": list(self.files),
-                "verdicts": [v.to_dict() for v in self.verdicts], "data": self.data}
+                "verdicts": [v.to_dict() for v in self.verdicts], "data": self.data, "cpu_s": self.cpu_s}
 
 
 @dataclasses.dataclass(kw_only=True)
@@ -136,7 +138,9 @@ def run(ctx: Context, only: Iterable[str] | None = None) -> list[Section]:
     sections = []
     for k, name in enumerate(n for n in names if n in chosen):
         progress.step(f"recipe {name}", k + 1, len(chosen))
-        sections.append(RECIPES[name](ctx))
+        start = time.process_time()
+        section = RECIPES[name](ctx)
+        sections.append(dataclasses.replace(section, cpu_s=time.process_time() - start))
     return sections
 
 
