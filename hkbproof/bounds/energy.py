@@ -77,15 +77,21 @@ def applies(network: Network) -> str | None:
     return None
 
 
-def _exact_edge_response(coupling: Any, d1: sp.Symbol) -> sp.Expr:
-    """kappa(d1), the velocity part of the coupling's edge response at D2 = 1, with its
-    strengths as the exact rationals of their floats before any product (c a and c b of HKB
-    are exact, not the floats' products rounded)."""
+def exact_edge_response(coupling: Any, d1: sp.Expr, d2: sp.Expr) -> tuple[sp.Expr, sp.Expr]:
+    """The coupling's edge response psi(d1, d2) as exact sympy expressions: its strengths the
+    exact rationals of their floats before any product (c a and c b of HKB are exact, not the
+    floats' products rounded)."""
     def exact(v: Any) -> Any:
         return _q(v) if isinstance(v, float) else tuple(exact(w) for w in v) if isinstance(v, tuple) else v
 
     fields = types.SimpleNamespace(**{f.name: exact(getattr(coupling, f.name)) for f in dataclasses.fields(coupling)})
-    return type(coupling).edge_response(fields, d1, sp.Integer(1))[1]
+    first, second = type(coupling).edge_response(fields, d1, d2)
+    return sp.sympify(first), sp.sympify(second)
+
+
+def _exact_edge_response(coupling: Any, d1: sp.Symbol) -> sp.Expr:
+    """kappa(d1), the velocity part of the coupling's edge response at D2 = 1 (exact)."""
+    return exact_edge_response(coupling, d1, sp.Integer(1))[1]
 
 
 def energy(network: Network, lam: Fraction = LAMBDA) -> tuple[sp.Expr, sp.Expr]:

@@ -1,6 +1,7 @@
 """`hkbproof thresholds NETWORK`: every threshold along the coupling's ray side by side:
 observed (batched simulations), linear (master stability function), phase (phase reduction),
-proven (QUAD, contraction), and how far the proofs sit above what the group needs."""
+proven (QUAD, contraction; with --sos a sum-of-squares bound beyond QUAD), and how far the proofs
+sit above what the group needs."""
 
 from __future__ import annotations
 
@@ -30,7 +31,7 @@ def run(args: argparse.Namespace) -> int:
     req = resolve_network(args)
     box = None if args.box is None else Box(x1_max=args.box[0], x2_max=args.box[1])
     ladder = threshold_ladder(req.network, box=box, members=args.members, T=args.T or 600.0, seed=args.seed,
-                              proven=not args.no_proven_box)
+                              proven=not args.no_proven_box, sos=args.sos)
     certified = [r for r in ladder.rungs if r.status in ("proven", "conditional")]
     notes = req.notes
     return emit(CommandOutput(stem="thresholds", data={**ladder.to_dict(), "notes": list(notes)},
@@ -52,5 +53,9 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument("--no-proven-box", action="store_true",
                    help="leave out the rung of QUAD on a box proven by `hkbproof bounds` (one proof per scale "
                         "tried: seconds for fsc and psc, minutes for HKB's sum-of-squares energy)")
+    p.add_argument("--sos", action="store_true",
+                   help="add the rung of the sum-of-squares bound of the disagreement (beyond QUAD: dV/dt <= -lam V "
+                        "+ mu proven exactly on the box), walked down from QUAD's scale with eps at 5%% of the box "
+                        "(up to 6 nodes; about a minute on paper-5, three on paper-6)")
     add_output_options(p)
     p.set_defaults(run=run)

@@ -16,10 +16,15 @@ b kept); each rung gives the least scale at which its notion of synchrony holds:
   their certificates': conditional on a given box (the default: the box the initial states
   are drawn from), proven with a proven one.
 
+Beyond QUAD, on request (`sos`): the least scale at which the sum-of-squares bound of the
+disagreement (`quad.sos_bound`: dV/dt <= -lam V + mu proven on the box, exactly) has eps at
+the observed criterion's level, walked down from QUAD's scale for that level.
+
 `conservativeness`, the headline number, compares like with like: the least certified scale at
-which QUAD's eps is at most the observed criterion's level (5 % of the box's largest state
-norm), over the observed eta threshold.  `reach`: the least certified scale of any bound over
-the observed frequency-locking threshold (how far above where the group locks proofs begin).
+which a certified eps (QUAD's, or the sum-of-squares bound's when run) is at most the observed
+criterion's level (5 % of the box's largest state norm), over the observed eta threshold.
+`reach`: the least certified scale of any bound over the observed frequency-locking threshold
+(how far above where the group locks proofs begin).
 """
 
 from __future__ import annotations
@@ -50,6 +55,8 @@ ETA = NOTIONS["eta"]
 LOCKING = NOTIONS["lock"]
 EPS_POINTS = 25  # the log grid on which QUAD's eps is compared with the eta criterion's level
 EPS_RTOL = 0.01  # the bisection stops when the bracket's ends are within 1 %
+EPS_RUNG = f"QUAD: ε ≤ {ETA_LEVEL:.0%} of the box"
+SOS_RUNG = f"sum of squares: ε ≤ {ETA_LEVEL:.0%} of the box"
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -91,10 +98,16 @@ class Ladder:
     @property
     def conservativeness(self) -> float | None:
         """Like with like: the least certified (proven or conditional) scale at which lim eta is
-        at most the observed criterion's level, over the observed eta threshold (None if either
-        is missing)."""
+        at most the observed criterion's level (QUAD's eps, or the sum-of-squares bound's), over
+        the observed eta threshold (None if either is missing)."""
         seen = self.rung("observed: eta")
-        cert = self._least_certified((f"QUAD: ε ≤ {ETA_LEVEL:.0%} of the box",))
+        cert = self._least_certified((EPS_RUNG, SOS_RUNG))
+        return None if seen is None or not seen.scale or cert is None else cert / seen.scale
+
+    @property
+    def quad_conservativeness(self) -> float | None:
+        """`conservativeness` with QUAD's eps alone (what the sum-of-squares bound is compared with)."""
+        seen, cert = self.rung("observed: eta"), self._least_certified((EPS_RUNG,))
         return None if seen is None or not seen.scale or cert is None else cert / seen.scale
 
     @property
@@ -127,6 +140,7 @@ class Ladder:
         return {"network": self.network.name, "coupling": self.direction.kind, "ray": self.direction.ray(),
                 "own_scale": self.own_scale,
                 "rungs": [r.to_dict() for r in self.rungs], "conservativeness": self.conservativeness,
+                "quad_conservativeness": self.quad_conservativeness,
                 "reach": self.reach, "proven_reach": self.proven_reach,
                 "observed": {"members": self.observed.members, "T": self.observed.T, "dt": self.observed.dt,
                              "seed": self.observed.seed, "first": self.observed.first,
@@ -242,7 +256,7 @@ def _eps_rung(network: Network, direction: Coupling, box: Box, probe: float, lev
               points: int = EPS_POINTS) -> Rung:
     """The least certified scale with eps <= level, over the default split and the averaged node
     (whose g_i is the heterogeneity alone: a higher first scale, a smaller eps at strong coupling)."""
-    name = f"QUAD: ε ≤ {ETA_LEVEL:.0%} of the box"
+    name = EPS_RUNG
     net = network.replace(coupling=direction)
     found = []
     for split in (default_split(network), averaged_node_split()):
@@ -292,6 +306,28 @@ def _proven_rung(network: Network, direction: Coupling, first: float) -> Rung:
                 detail=f"no proven certificate at {PROVEN_TRIES} scales from {first:.4g} up; " + "; ".join(why[:2]))
 
 
+def _sos_rung(network: Network, direction: Coupling, box: Box, quad: Rung | None) -> Rung:
+    """The least scale with the sum-of-squares bound's eps at the level of QUAD's eps rung, walked
+    down from QUAD's scale there (`quad.sos_bound.least_sos_scale`)."""
+    from hkbproof.quad.sos_bound import applies, least_sos_scale
+
+    level = ETA_LEVEL * math.sqrt(network.N * (box.x1_max**2 + box.x2_max**2))
+    why = applies(network.replace(coupling=direction))
+    if why is None and (quad is None or quad.scale is None):
+        why = f"not tried: it walks down from QUAD's scale with ε ≤ {level:.3g}, and QUAD reaches none"
+    if why is not None:
+        return Rung(method=SOS_RUNG, status="none", scale=None, strengths=None, notion=ETA, box=box.to_dict(),
+                    detail=why)
+    assert quad is not None and quad.scale is not None
+    s, bound, how = least_sos_scale(network, direction, box, level, quad.scale)
+    if s is None or bound is None or bound.epsilon is None:
+        return Rung(method=SOS_RUNG, status="none", scale=None, strengths=None, notion=ETA, box=box.to_dict(),
+                    detail=f"not lower than QUAD's: {how}")
+    return Rung(method=SOS_RUNG, status="conditional", scale=s, strengths=_strengths(direction, s), notion=ETA,
+                box=box.to_dict(), detail=f"ε = {bound.epsilon:.4g} ≤ {level:.3g} ({ETA_LEVEL:.0%} of sqrt(N (p_M² + "
+                f"v_M²))): {bound.detail}; {how} (QUAD's scale {quad.scale:.4g}, {quad.scale / s:.3g}× higher)")
+
+
 def _contraction_rung(network: Network, direction: Coupling, box: Box) -> Rung | None:
     if not isinstance(direction, FullState) or not is_complete_unweighted(network):
         return None
@@ -307,11 +343,12 @@ def _contraction_rung(network: Network, direction: Coupling, box: Box) -> Rung |
 
 def threshold_ladder(network: Network, direction: Coupling | None = None, *, box: Box | None = None,
                      members: int = 16, T: float = 600.0, seed: int = 0, proven: bool = True,
-                     eps_points: int = EPS_POINTS) -> Ladder:
+                     eps_points: int = EPS_POINTS, sos: bool = False) -> Ladder:
     """The ladder of the module docstring.  `direction` defaults to the network's coupling, or
     fsc when it has none; `box` to `cycle_box`; `proven` False leaves out the rung of QUAD on a
     proven box (a proof of the box per scale tried: seconds for fsc and psc, minutes for HKB's
-    sum-of-squares energy); `eps_points` the grid of the eps rung."""
+    sum-of-squares energy); `eps_points` the grid of the eps rung; `sos` adds the sum-of-squares
+    bound's rung (about a minute per case on paper-5, three on paper-6)."""
     direction = direction if direction is not None else network.coupling
     if direction.kind == "nc":
         direction = FullState(c=1.0)
@@ -337,6 +374,9 @@ def threshold_ladder(network: Network, direction: Coupling | None = None, *, box
     step("proofs (QUAD, contraction)", 4, 4)
     rungs = [*_observed_rungs(direction, obs), _linear_rung(direction, msf), _phase_rung(direction, lock, check, why),
              *_quad_rungs(network, direction, box, "the box the runs start in, given", proven, eps_points)]
+    if sos:
+        step("sum-of-squares bound of the disagreement")
+        rungs.append(_sos_rung(network, direction, box, next((r for r in rungs if r.method == EPS_RUNG), None)))
     if (con := _contraction_rung(network, direction, box)) is not None:
         rungs.append(con)
     return Ladder(network=network, direction=direction, rungs=tuple(rungs), observed=obs, linear=msf, phase=lock,

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from hkbproof.ladder.observed import ETA_LEVEL, RHO_LEVEL
-from hkbproof.ladder.study import Ladder, Rung
+from hkbproof.ladder.study import SOS_RUNG, Ladder, Rung
 from hkbproof.report.document import Block, Bullets, Document, Figure, Heading, Paragraph, Table, fmt
 
 STATUS_WORD = {"proven": "proven", "conditional": "conditional", "estimate": "estimate", "none": "none"}
@@ -43,7 +43,10 @@ def ladder_blocks(ladder: Ladder, figs: Mapping[str, str]) -> list[Block]:
         Table(("rung", "status", "scale s", "strengths", "measures", "box ($p_M$, $v_M$)", "how"), _rows(ladder)),
         Bullets((f"conservativeness, like with like (bounded disagreement at the observed criterion's level): the "
                  f"least certified scale with $\\varepsilon$ at most {ETA_LEVEL:.0%} of the box's largest state norm, "
-                 f"over the observed $\\eta$ threshold: **{_ratio(ladder.conservativeness)}**",
+                 f"over the observed $\\eta$ threshold: **{_ratio(ladder.conservativeness)}**"
+                 + ("" if ladder.rung(SOS_RUNG) is None else
+                    f" (QUAD's ε alone: {_ratio(ladder.quad_conservativeness)}; with the sum-of-squares bound: "
+                    f"{'not lower' if ladder.conservativeness == ladder.quad_conservativeness else 'lower'})"),
                  "reach: the least certified scale of any bound over the observed frequency-locking threshold: "
                  f"**{_ratio(ladder.reach)}** (how far above where the group locks the proofs begin)",
                  "proven reach: the same for the least scale proven without an assumed box (QUAD on a box of "
@@ -85,7 +88,14 @@ def ladder_document(ladder: Ladder, figs: Mapping[str, str], notes: tuple[str, .
                  "from those assumptions",
                  "QUAD (eq. QUADthMinc) and contraction (Theorem ctheorythm's virtual system, verified on a cover of "
                  "the box): certificates of bounded disagreement, on the box of the table; a given box makes them "
-                 "conditional (the states are assumed to stay in it)")),
+                 "conditional (the states are assumed to stay in it)",
+                 "sum of squares (beyond QUAD, where run): $\\dot V \\le -\\lambda V + \\mu$ on the box for "
+                 "$V = \\sum_i N_i (x_i - m)^T Q (x_i - m)$ ($m$ the degree-weighted mean, $Q$ in the rung), an "
+                 "exact polynomial identity with sums of squares (the S-procedure for the box), checked in exact "
+                 "arithmetic; then $\\limsup \\eta \\le \\sqrt{\\mu / (\\lambda N_{min} \\lambda_{min}(Q))}$. "
+                 "It uses the network's polynomial field itself where QUAD bounds the node field and the "
+                 "heterogeneity over the box; conditional on the box like QUAD's. Tried where QUAD's ε reaches the "
+                 "level, walking down from QUAD's scale")),
     ]
     if ladder.kuramoto is not None:
         k = ladder.kuramoto

@@ -70,7 +70,7 @@ def threshold_ladders(ctx: Context) -> Section:
     files: list[str] = []
     for name, coupling, where in LADDER_CASES:
         ladder = threshold_ladder(load_network(name).replace(coupling=coupling), members=members, T=600.0,
-                                  proven=not ctx.quick, eps_points=EPS_POINTS[ctx.quick])
+                                  proven=not ctx.quick, eps_points=EPS_POINTS[ctx.quick], sos=not ctx.quick)
         at = coupling.scale
         scale = {r.method: r.scale for r in ladder.rungs} | ({} if not ctx.quick else {"QUAD, proven box": None})
         cert = [r for r in ladder.rungs if r.method in ("QUAD", "contraction") and r.scale is not None]
@@ -78,7 +78,9 @@ def threshold_ladders(ctx: Context) -> Section:
         rows.append((f"{name}, {coupling.short}", fmt(at, 3), *(_observed(ladder, k) for k in CRITERIA),
                      _s(scale["linear (MSF)"]), _s(scale["phase reduction"]),
                      "none" if first is None else f"{_s(first.scale)} ({first.method}, {first.status})",
-                     _ratio(ladder.conservativeness), _ratio(ladder.reach),
+                     _ratio(ladder.conservativeness) + ("" if ladder.conservativeness == ladder.quad_conservativeness
+                                                        else f" (QUAD {_ratio(ladder.quad_conservativeness)})"),
+                     _ratio(ladder.reach),
                      ("not run (--quick)" if ctx.quick else "none") if scale["QUAD, proven box"] is None else
                      f"{_s(scale['QUAD, proven box'])} ({_ratio(ladder.proven_reach)})"))
         stem = f"thresholds_{name}_{coupling.kind}"
@@ -103,8 +105,10 @@ def threshold_ladders(ctx: Context) -> Section:
                   "the coupling's strengths scaled by s (fsc: c = s; psc: c1 = c2 = s; hkb: c = s with a = b = −1, "
                   "the paper's). The observed, linear and phase rungs are estimates; the first certified scale is "
                   "QUAD's or contraction's on that box (conditional: the box is given). Conservativeness compares "
-                  "the scale at which QUAD's ε falls to the observed η criterion's level with the observed η "
-                  "threshold; reach, the first certified scale with the observed locking threshold; first proven, "
+                  "the scale at which a certified ε falls to the observed η criterion's level with the observed η "
+                  "threshold: QUAD's ε, or (in the full run) the sum-of-squares bound's, beyond QUAD, where it is "
+                  "lower (QUAD's alone in brackets); reach, the first certified scale with the observed locking "
+                  "threshold; first proven, "
                   "the least scale at which QUAD is proven on a box that `hkbproof bounds` proves there (x0 inside), "
                   "with its reach."),
         Table(("case", "paper's s", "η (obs.)", "ρ_g ≥ 0.9 (obs.)", "lock (obs.)", "linear", "phase",
