@@ -39,8 +39,10 @@ def test_the_derivative_is_the_network_field(coupling, graph) -> None:  # type: 
         g = np.asarray(grad(*x[:, 0], *x[:, 1]))
         assert rate(*x[:, 0], *x[:, 1]) == pytest.approx(float(g[:net.N] @ f[:, 0] + g[net.N:] @ f[:, 1]), rel=1e-10)
         counts = net.neighbour_counts
-        m = counts @ x / counts.sum()  # V is the degree-weighted spread about the weighted mean
-        assert value(*x[:, 0], *x[:, 1]) == pytest.approx(float(counts @ ((x - m) ** 2).sum(axis=1)), rel=1e-10)
+        e = x - counts @ x / counts.sum()  # V is the degree-weighted spread about the weighted mean, in Q
+        q = np.array(sos_bound.metric(net), dtype=float)
+        spread = q[0] * e[:, 0] ** 2 + 2 * q[1] * e[:, 0] * e[:, 1] + q[2] * e[:, 1] ** 2
+        assert value(*x[:, 0], *x[:, 1]) == pytest.approx(float(counts @ spread), rel=1e-10)
 
 
 def _trio(c: float):  # type: ignore[no-untyped-def]
@@ -95,3 +97,13 @@ def test_paper5_reaches_the_five_percent_level_far_below_quad() -> None:
     s, bound, how = sos_bound.least_sos_scale(net, FullState(c=1.0), box, level, quad_scale)
     assert s is not None and bound is not None and bound.epsilon is not None and bound.epsilon <= level, how
     assert s < quad_scale / 3  # more than halves the conservativeness (QUAD 30.5x over the observed 1.58)
+
+
+@pytest.mark.parametrize("c1,c2", [(0.1, 0.1), (0.0, 0.3), (2.0, 0.5), (0.3, 4.0)])
+def test_the_psc_metric_is_one_the_coupling_damps_in(c1: float, c2: float) -> None:
+    net = load_network("paper-5").replace(coupling=PartialState(c1=c1, c2=c2))
+    q11, q12, q22 = (float(x) for x in sos_bound.metric(net))
+    Q = np.array([[q11, q12], [q12, q22]])
+    gamma = np.array([[0.0, 0.0], [c1, c2]])
+    assert np.linalg.eigvalsh(Q).min() > 0 and np.linalg.eigvalsh(Q @ gamma + gamma.T @ Q).min() > -1e-12
+    assert float(sos_bound._lambda_min(sos_bound.metric(net)).upper()) >= np.linalg.eigvalsh(Q).min() - 1e-12
