@@ -106,4 +106,5 @@ def test_the_psc_metric_is_one_the_coupling_damps_in(c1: float, c2: float) -> No
     Q = np.array([[q11, q12], [q12, q22]])
     gamma = np.array([[0.0, 0.0], [c1, c2]])
     assert np.linalg.eigvalsh(Q).min() > 0 and np.linalg.eigvalsh(Q @ gamma + gamma.T @ Q).min() > -1e-12
-    assert float(sos_bound._lambda_min(sos_bound.metric(net)).upper()) >= np.linalg.eigvalsh(Q).min() - 1e-12
+    ball = sos_bound._lambda_min(sos_bound.metric(net))
+    assert float(ball.mid()) == pytest.approx(np.linalg.eigvalsh(Q).min(), rel=1e-12)  # the eps divides by it
