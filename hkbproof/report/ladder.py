@@ -32,6 +32,18 @@ def _rows(ladder: Ladder) -> tuple[tuple[str, ...], ...]:
                  for r in ladder.rungs)
 
 
+def _sos_note(ladder: Ladder) -> str:
+    """What the sum-of-squares rung, where run, did to the conservativeness."""
+    sos = ladder.rung(SOS_RUNG)
+    if sos is None:
+        return ""
+    if sos.scale is None:
+        return " (the sum-of-squares bound reaches no scale here: see its rung)"
+    if ladder.conservativeness != ladder.quad_conservativeness:
+        return f" (the sum-of-squares bound's; QUAD's ε alone: {_ratio(ladder.quad_conservativeness)})"
+    return " (the sum-of-squares bound is not lower than QUAD's)"
+
+
 def ladder_blocks(ladder: Ladder, figs: Mapping[str, str]) -> list[Block]:
     """The ladder's table, its conservativeness and the figure: what another report embeds."""
     d = ladder.direction
@@ -44,9 +56,7 @@ def ladder_blocks(ladder: Ladder, figs: Mapping[str, str]) -> list[Block]:
         Bullets((f"conservativeness, like with like (bounded disagreement at the observed criterion's level): the "
                  f"least certified scale with $\\varepsilon$ at most {ETA_LEVEL:.0%} of the box's largest state norm, "
                  f"over the observed $\\eta$ threshold: **{_ratio(ladder.conservativeness)}**"
-                 + ("" if ladder.rung(SOS_RUNG) is None else
-                    f" (QUAD's ε alone: {_ratio(ladder.quad_conservativeness)}; with the sum-of-squares bound: "
-                    f"{'not lower' if ladder.conservativeness == ladder.quad_conservativeness else 'lower'})"),
+                 + _sos_note(ladder),
                  "reach: the least certified scale of any bound over the observed frequency-locking threshold: "
                  f"**{_ratio(ladder.reach)}** (how far above where the group locks the proofs begin)",
                  "proven reach: the same for the least scale proven without an assumed box (QUAD on a box of "
