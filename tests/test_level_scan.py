@@ -8,9 +8,17 @@ import numpy as np
 import pytest
 
 from hkbproof.bounds.level_scan import smallest_holding
-from hkbproof.bounds.node import COARSE, HALVINGS, LEVEL_STEP, SCREEN, STRICT, ray_rates
+from hkbproof.bounds.node import COARSE, HALVINGS, LEVEL_STEP, SCREEN, STRICT
 
 CASES = 60
+
+
+def ray_rates(coef: tuple[np.ndarray, np.ndarray, np.ndarray], radius: np.ndarray) -> np.ndarray:
+    """The rates (a r^2 + b) r^2 + c r at the radii (...,): (..., points), as numpy evaluated them."""
+    a, b, c = coef
+    r = np.asarray(radius, dtype=float)[..., None]
+    r2 = r * r
+    return (a * r2 + b) * r2 + c * r
 
 
 def _reference(a: np.ndarray, b: np.ndarray, c: np.ndarray, levels: np.ndarray) -> float | None:

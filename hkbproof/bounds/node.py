@@ -141,7 +141,7 @@ def boundary_holds(network: Network, nd: NodeData, ell: Ellipse, sets: Sequence[
 
 def _homogeneous(network: Network, nd: NodeData, sets: Sequence[Ellipse] | None) -> bool:
     """Whether the worst-case rate along rays is a polynomial a s^4 + b s^2 + c s in the radius s
-    (`ray_rates`): always, except for the HKB coupling with neighbour input (an interval bound
+    (`ray_coefficients`): always, except for the HKB coupling with neighbour input (an interval bound
     over the neighbours' boxes)."""
     return sets is None or not nd.neighbours or network.coupling.gamma() is not None
 
@@ -158,14 +158,6 @@ def ray_coefficients(network: Network, nd: NodeData, q: Sequence[float], unit: n
     rate, g1, g2 = own_rate(q, nd, np.stack([x1, 2 * x1]), np.stack([x2, 2 * x2]), np.square)  # at s = 1 and 2
     a = (rate[1] - 4 * rate[0]) / 12
     return a, rate[0] - a, input_sup(network, nd, x1, x2, g1[0], g2[0], sets)
-
-
-def ray_rates(coef: tuple[np.ndarray, np.ndarray, np.ndarray], radius: np.ndarray) -> np.ndarray:
-    """The rates of `ray_coefficients` at the radii (...,): (..., points)."""
-    a, b, c = coef
-    r = np.asarray(radius, dtype=float)[..., None]
-    r2 = r * r
-    return (a * r2 + b) * r2 + c * r
 
 
 def _first_passing(rates: Callable[[np.ndarray, slice], np.ndarray], levels: np.ndarray) -> int | None:
