@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pytest
 import sympy as sp
@@ -90,9 +88,7 @@ def test_psc_and_hkb_have_zero_J11_and_hkb_depends_on_node_states():
 
 
 def test_large_N_builds_no_N_term_expression():
-    t0 = time.perf_counter()
-    vs = derive_virtual_system(1000, "hkb")
-    assert time.perf_counter() - t0 < 2.0
+    vs = derive_virtual_system(1000, "hkb")  # the size of the expression, not a timing (speed: benchmarks/)
     assert sum(sp.count_ops(e) for e in vs.rhs) < 100
 
 

@@ -70,14 +70,14 @@ def critical_level(num: _Numeric, strip: float, floor: float, seed: int = 0,
                    deadline: float = math.inf) -> float:
     """An estimate of the smallest R beyond which dV/dt < 0 on {V = R} in the strip: doubling
     from `floor` until the local search finds no increase, then bisection (8 steps); nan when
-    the clock passes `deadline` (time.perf_counter) first."""
+    this process's CPU clock passes `deadline` (time.process_time) first."""
     rng = np.random.default_rng(seed)
     lo, hi = 0.0, max(floor, 1e-3)
     while _worst_rate(num, hi, strip, rng) >= 0:
         lo, hi = hi, 2 * hi
         if hi > 1e8:
             return math.inf
-        if time.perf_counter() > deadline:
+        if time.process_time() > deadline:
             return math.nan
     for _ in range(8):
         mid = 0.5 * (lo + hi)
@@ -85,12 +85,14 @@ def critical_level(num: _Numeric, strip: float, floor: float, seed: int = 0,
     return hi
 
 
-ENERGY_BUDGET = 120.0  # seconds for the float search and the SOS programs (about a minute on the paper's examples)
+# CPU seconds for the float search and the SOS programs (about a minute on the paper's examples): CPU time, so
+# that a loaded machine does not change the answer (a wall-clock budget did: paper-6 hkb at c = 0.964 beside CI)
+ENERGY_BUDGET = 120.0
 
 
 def prove_energy(network: Network, strip: float, *, contain_x0: bool = True) -> EnergyCertificate | str:
     """The certificate at the lowest level tried for which it is proven, or why there is none."""
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), time.process_time()
     why = applies(network)
     if why is not None:
         return why
@@ -98,17 +100,17 @@ def prove_energy(network: Network, strip: float, *, contain_x0: bool = True) -> 
     num = _Numeric(V, dV, network.N)
     flat0 = np.concatenate([network.x0[:, 0], network.x0[:, 1]])
     v0 = float(num.V(flat0))
-    deadline = t0 + ENERGY_BUDGET
+    deadline = cpu0 + ENERGY_BUDGET
     estimate = critical_level(num, strip, floor=max(v0, 1.0), deadline=deadline)
     if math.isnan(estimate):
-        return (f"the energy search exceeded its work budget of {ENERGY_BUDGET:g} s (extreme parameters make the "
-                "level sets hard to search)")
+        return (f"the energy search exceeded its work budget of {ENERGY_BUDGET:g} s of CPU (extreme parameters make "
+                "the level sets hard to search)")
     if not math.isfinite(estimate):
         return "the local search finds dV/dt >= 0 on every level set tried (up to 1e8)"
     tried = []
     for raise_ in RAISES:
-        if time.perf_counter() > deadline:
-            tried.append(f"stopped: the work budget of {ENERGY_BUDGET:g} s")
+        if time.process_time() > deadline:
+            tried.append(f"stopped: the work budget of {ENERGY_BUDGET:g} s of CPU")
             break
         level = raise_ * estimate
         if contain_x0:
