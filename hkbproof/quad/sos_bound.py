@@ -39,6 +39,7 @@ from hkbproof.bounds.energy import _exact, _scaled, exact_edge_response, pow2_sc
 from hkbproof.bounds.energy_set import _q, symbols
 from hkbproof.model.couplings import PartialState
 from hkbproof.model.network import Box, Network
+from hkbproof.progress import step
 from hkbproof.verified import sos
 from hkbproof.verified.intervals import arb, upper
 
@@ -195,7 +196,12 @@ def least_sos_scale(network: Network, direction: Any, box: Box, level: float, st
     """The least scale, walking down from `start` by factors `down` and then bisecting `refine`
     times in log scale, at which the certified eps is at most `level`: (scale, its bound, how
     the walk went).  None when even `start` is not certified below the level."""
+    tried = 0
+
     def at(s: float) -> SosBound:
+        nonlocal tried
+        tried += 1
+        step("sum-of-squares bound", tried, steps + refine + 1, detail=f"s = {s:.4g}")
         return sos_epsilon(network.replace(coupling=direction.with_scale(s)), box)
 
     good = at(start)
