@@ -230,9 +230,15 @@ def _quad_rungs(network: Network, direction: Coupling, box: Box, source: str, pr
                   box=box.to_dict(), detail=detail)]
     if proven:
         rungs.append(_proven_rung(network, direction, max(probe, 1e-3)))
-    level = ETA_LEVEL * math.sqrt(network.N * (box.x1_max**2 + box.x2_max**2))
+    level = eps_level(network, box)
     rungs.append(_eps_rung(network, direction, box, probe, level, eps_points))
     return rungs
+
+
+def eps_level(network: Network, box: Box) -> float:
+    """The observed eta criterion's level in a certificate's terms: ETA_LEVEL of the box's largest
+    state norm sqrt(N (p_M^2 + v_M^2))."""
+    return ETA_LEVEL * math.sqrt(network.N * (box.x1_max**2 + box.x2_max**2))
 
 
 def _least_scale_below(eps_at: Callable[[float], float | None], probe: float, level: float,
@@ -311,7 +317,7 @@ def _sos_rung(network: Network, direction: Coupling, box: Box, quad: Rung | None
     down from QUAD's scale there (`quad.sos_bound.least_sos_scale`)."""
     from hkbproof.quad.sos_bound import applies, least_sos_scale
 
-    level = ETA_LEVEL * math.sqrt(network.N * (box.x1_max**2 + box.x2_max**2))
+    level = eps_level(network, box)
     why = applies(network.replace(coupling=direction))
     if why is None and (quad is None or quad.scale is None):
         why = f"not tried: it walks down from QUAD's scale with ε ≤ {level:.3g}, and QUAD reaches none"

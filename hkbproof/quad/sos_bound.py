@@ -37,6 +37,7 @@ import sympy as sp
 
 from hkbproof.bounds.energy import _exact, _scaled, exact_edge_response, pow2_scale
 from hkbproof.bounds.energy_set import _q, symbols
+from hkbproof.bounds.node import acceleration
 from hkbproof.model.couplings import PartialState
 from hkbproof.model.network import Box, Network
 from hkbproof.progress import step
@@ -105,7 +106,7 @@ def polynomials(network: Network) -> tuple[sp.Expr, sp.Expr]:
         al, be, ga, om = (_q(getattr(network, k)[i]) for k in ("alpha", "beta", "gamma", "omega"))
         u = [-sum((_q(adj[i, j]) * e.subs({d1: p[i] - p[j], d2: v[i] - v[j]}, simultaneous=True)
                    for j in range(n) if adj[i, j]), sp.Integer(0)) / counts[i] for e in psi]
-        field.append((v[i] + u[0], -(al * p[i] ** 2 + be * v[i] ** 2 - ga) * v[i] - om**2 * p[i] + u[1]))
+        field.append((v[i] + u[0], acceleration((al, be, ga, om**2), p[i], v[i], lambda x: x**2) + u[1]))
     total = sum(counts)
     mp = sum(c * x for c, x in zip(counts, p, strict=True)) / total
     mv = sum(c * x for c, x in zip(counts, v, strict=True)) / total
@@ -173,7 +174,7 @@ def sos_epsilon(network: Network, box: Box) -> SosBound:
         return SosBound(epsilon=None, lam=None, mu=None, detail=f"no sum-of-squares proposal at lam = "
                         f"{', '.join(f'{f:g}' for f in LAM_FRACTIONS)} x the sampled decay rate {decay:.3g}")
     _, lam, mu0, prob = best
-    m = 2 * network.N
+    m, q = 2 * network.N, metric(network)
     reason = ""
     for slack in SLACK:
         mu = (mu0 * slack).limit_denominator(10**9) + Fraction(1, 10**9)
@@ -183,11 +184,11 @@ def sos_epsilon(network: Network, box: Box) -> SosBound:
         if ok:
             n_min = arb(float(network.neighbour_counts.min()))
             eps = upper((arb(mu.numerator) / arb(mu.denominator) * arb(lam.denominator)
-                         / (arb(lam.numerator) * n_min * _lambda_min(metric(network)))).sqrt())
-            q = ", ".join(f"{float(x):.4g}" for x in metric(network))
+                         / (arb(lam.numerator) * n_min * _lambda_min(q))).sqrt())
             return SosBound(epsilon=eps, lam=float(lam), mu=float(mu), detail=(
                 f"dV/dt <= -{float(lam):.4g} V + {float(mu):.4g} on the box, V = sum_i N_i (x_i - m)^T Q (x_i - m), "
-                f"(q11, q12, q22) = ({q}) (sum of squares, checked exactly: {reason})"))
+                f"(q11, q12, q22) = ({', '.join(f'{float(x):.4g}' for x in q)}) (sum of squares, checked exactly: "
+                f"{reason})"))
     return SosBound(epsilon=None, lam=float(lam), mu=None, detail=f"the exact check failed: {reason}")
 
 
