@@ -15,7 +15,8 @@ from hkbproof.io import load_network
 from hkbproof.ladder import observed, phase
 from hkbproof.ladder.cycles import Node, floquet_exponents, limit_cycle
 from hkbproof.ladder.msf import master_stability
-from hkbproof.ladder.study import Ladder, Rung, cycle_box
+from hkbproof.ladder.rung import Rung
+from hkbproof.ladder.study import Ladder, cycle_box
 from hkbproof.model.couplings import FullState, HKBCoupling, PartialState
 
 WEAK = Node(alpha=0.02, beta=0.02, gamma=0.01, omega=1.0)  # nearly harmonic: closed forms hold to O(gamma)
@@ -141,7 +142,7 @@ def test_conservativeness_compares_like_with_like() -> None:
 
 
 def test_rung_strengths_are_the_numbers_along_the_ray() -> None:
-    from hkbproof.ladder.study import _strengths
+    from hkbproof.ladder.rung import strengths_at as _strengths
     assert _strengths(FullState(c=1.0), 2.0) == {"c": 2.0}  # fsc's Gamma (a list) is not a strength
     assert _strengths(PartialState(c1=1.0, c2=0.5), 2.0) == {"c1": 2.0, "c2": 1.0}
     assert _strengths(FullState(c=1.0), None) is None

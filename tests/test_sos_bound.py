@@ -13,6 +13,8 @@ import pytest
 import sympy as sp
 
 from hkbproof.bounds.energy_set import symbols
+from hkbproof.bounds.parallelogram import Parallelogram
+from hkbproof.bounds.prove import prove_bounds
 from hkbproof.io import load_network, network_from_dict
 from hkbproof.model.couplings import FullState, HKBCoupling, PartialState
 from hkbproof.model.network import Box, vector_field
@@ -26,7 +28,8 @@ from hkbproof.verified import sos
 @pytest.mark.parametrize("graph", ["paper-5", "weighted path"])
 def test_the_derivative_is_the_network_field(coupling, graph) -> None:  # type: ignore[no-untyped-def]
     net = (load_network("paper-5") if graph == "paper-5" else _trio(1.0)).replace(coupling=coupling)
-    V, dV = sos_bound.polynomials(net)
+    metric = (Fraction(3, 2), Fraction(-1, 3), Fraction(5, 4))
+    V, dV = sos_bound.polynomials(net, metric)
     p, v = symbols(net.N)
     grad = sp.lambdify([*p, *v], [sp.diff(V, g) for g in (*p, *v)], "numpy")
     rate = sp.lambdify([*p, *v], dV, "numpy")
@@ -40,7 +43,7 @@ def test_the_derivative_is_the_network_field(coupling, graph) -> None:  # type: 
         assert rate(*x[:, 0], *x[:, 1]) == pytest.approx(float(g[:net.N] @ f[:, 0] + g[net.N:] @ f[:, 1]), rel=1e-10)
         counts = net.neighbour_counts
         e = x - counts @ x / counts.sum()  # V is the degree-weighted spread about the weighted mean, in Q
-        q = np.array(sos_bound.metric(net), dtype=float)
+        q = np.array(metric, dtype=float)
         spread = q[0] * e[:, 0] ** 2 + 2 * q[1] * e[:, 0] * e[:, 1] + q[2] * e[:, 1] ** 2
         assert value(*x[:, 0], *x[:, 1]) == pytest.approx(float(counts @ spread), rel=1e-10)
 
@@ -68,9 +71,9 @@ def test_the_bound_is_checked_exactly_and_holds_in_runs() -> None:
         tail = eta_of(traj.x[traj.t >= 60.0]).max()
         assert tail <= bound.epsilon
     # a mu below the one found leaves an identity that no positive definite Gram matrices satisfy
-    V, dV = sos_bound.polynomials(net)
-    assert bound.lam is not None and bound.mu is not None
-    prob = sos_bound.problem(net, V, dV, Fraction(bound.lam).limit_denominator(1000), box)
+    assert bound.lam is not None and bound.mu is not None and bound.q is not None
+    V, dV = sos_bound.polynomials(net, tuple(Fraction(x).limit_denominator(10**6) for x in bound.q))
+    prob = sos_bound.problem(net, V, dV, Fraction(bound.lam).limit_denominator(1000), sos_bound.box_region(3, box))
     m = 2 * net.N
     low = sos.SosProblem(target=sos.plus(prob.target, sos.constant(m, Fraction(bound.mu) / 4)), free_basis=(),
                          free_weight={sos.monomial(m): Fraction(1)}, blocks=prob.blocks)
@@ -84,8 +87,16 @@ def test_refusals_say_why() -> None:
     assert "up to 6 nodes" in str(sos_bound.applies(seven))
     uncoupled = network_from_dict({"adjacency": [[0, 1], [1, 0]], "nodes": [node, node]})
     assert "needs a coupling" in str(sos_bound.applies(uncoupled))
-    weak = sos_bound.sos_epsilon(_trio(0.01), Box(x1_max=2.5, x2_max=2.5))
-    assert weak.epsilon is None and "does not make V decay" in weak.detail  # the nodes' own expansion wins
+
+
+def test_a_weak_coupling_bounds_little() -> None:
+    """At c = 0.01 the nodes' own expansion wins: the bound is still valid on the box, and far
+    above the strong coupling's, and a bound at the region's own size is called vacuous."""
+    box = Box(x1_max=2.5, x2_max=2.5)
+    weak, strong = (sos_bound.sos_epsilon(_trio(c), box) for c in (0.01, 4.0))
+    assert weak.epsilon is not None and strong.epsilon is not None and weak.epsilon > 5 * strong.epsilon
+    region = sos_bound.box_region(3, box)
+    assert ("vacuous" in weak.detail) == (weak.epsilon >= region.largest_norm)
 
 
 @pytest.mark.slow  # two to four sum-of-squares programs of 10 variables: about a minute
@@ -99,12 +110,50 @@ def test_paper5_reaches_the_five_percent_level_far_below_quad() -> None:
     assert s < quad_scale / 3  # more than halves the conservativeness (QUAD 30.5x over the observed 1.58)
 
 
-@pytest.mark.parametrize("c1,c2", [(0.1, 0.1), (0.0, 0.3), (2.0, 0.5), (0.3, 4.0)])
-def test_the_psc_metric_is_one_the_coupling_damps_in(c1: float, c2: float) -> None:
-    net = load_network("paper-5").replace(coupling=PartialState(c1=c1, c2=c2))
-    q11, q12, q22 = (float(x) for x in sos_bound.metric(net))
-    Q = np.array([[q11, q12], [q12, q22]])
-    gamma = np.array([[0.0, 0.0], [c1, c2]])
-    assert np.linalg.eigvalsh(Q).min() > 0 and np.linalg.eigvalsh(Q @ gamma + gamma.T @ Q).min() > -1e-12
-    ball = sos_bound._lambda_min(sos_bound.metric(net))
-    assert float(ball.mid()) == pytest.approx(np.linalg.eigvalsh(Q).min(), rel=1e-12)  # the eps divides by it
+def test_the_region_constraints_are_the_sets() -> None:
+    """Each multiplier's weight is 1 - form(x_i) / r in the scaled variables: for the box and for
+    the proven parallelogram, at random points."""
+    net = _trio(1.0).replace(coupling=PartialState(c1=6.0, c2=6.0))
+    proof = prove_bounds(net)
+    assert proof.proven and isinstance(proof.network_set, Parallelogram)
+    region = sos_bound.proven_region(3, proof)
+    pi, sc = proof.network_set, np.array(sos_bound._scale(region), dtype=float)
+    weights = [b.weight for b in sos_bound._blocks(region) if not b.plain and len(b.basis) == 1]
+    assert len(weights) == 3 * 3  # p, v and the slanted face of every node
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        x = rng.normal(size=(3, 2)) * 2.0
+        y = np.r_[x[:, 0], x[:, 1]] / sc
+        values = [sum(float(c) * np.prod(y ** np.array(m)) for m, c in w.items()) for w in weights]
+        z = pi.c1 * x[:, 0] + pi.c2 * x[:, 1]
+        want = [1 - x[i, 0] ** 2 / proof.box.x1_max**2 for i in range(3)] + \
+            [1 - x[i, 1] ** 2 / proof.box.x2_max**2 for i in range(3)] + [1 - z[i] ** 2 / pi.Z**2 for i in range(3)]
+        assert sorted(values) == pytest.approx(sorted(want), rel=1e-9, abs=1e-9)
+
+
+def test_on_the_proven_parallelogram_the_bound_is_proven_tighter_and_holds() -> None:
+    """psc at s = 6 on the weighted path: on the proven set (nothing assumed) eps is below the one
+    on its box, and runs from the set's boundary end within it."""
+    net = _trio(1.0).replace(coupling=PartialState(c1=6.0, c2=6.0))
+    proof = prove_bounds(net)
+    region = sos_bound.proven_region(3, proof)
+    on_set, on_box = sos_bound.sos_epsilon(net, region), sos_bound.sos_epsilon(net, proof.box)
+    assert on_set.epsilon is not None and on_box.epsilon is not None and on_set.epsilon < on_box.epsilon
+    assert "parallelogram" in on_set.detail and "checked exactly" in on_set.detail
+    rng = np.random.default_rng(5)
+    for k in range(3):
+        start = net.x0 if k == 0 else proof.network_set.scale_into(rng.normal(size=(3, 2)), 1.0)
+        traj = simulate(net.replace(x0=start), T=60.0)
+        assert eta_of(traj.x[traj.t >= 40.0]).max() <= on_set.epsilon
+
+
+@pytest.mark.slow  # about eight programs of 10 variables: 20 s
+def test_psc_reaches_the_level_that_no_fixed_metric_reached() -> None:
+    """paper-5 psc at s = 100 on the ladder's box: eps below 5 % of the box (the rank-one metric
+    in which the coupling damps gave 4-6 at every scale, QUAD never reaches it), with q11 >> q22."""
+    net = load_network("paper-5").replace(coupling=PartialState(c1=100.0, c2=100.0))
+    box = Box(x1_max=2.966, x2_max=1.104)
+    level = 0.05 * math.sqrt(net.N * (box.x1_max**2 + box.x2_max**2))
+    bound = sos_bound.sos_epsilon(net, box)
+    assert bound.epsilon is not None and bound.epsilon <= level and bound.q is not None, bound.detail
+    assert bound.q[0] > 5 * bound.q[2]

@@ -18,11 +18,13 @@ b kept); each rung gives the least scale at which its notion of synchrony holds:
 
 Beyond QUAD, on request (`sos`): the least scale at which the sum-of-squares bound of the
 disagreement (`quad.sos_bound`: dV/dt <= -lam V + mu proven on the box, exactly) has eps at
-the observed criterion's level, walked down from QUAD's scale for that level.
+the observed criterion's level, walked from QUAD's scale for that level (else from the observed
+eta threshold); then the same bound on the set `hkbproof bounds` proves invariant (proven).
 
 `conservativeness`, the headline number, compares like with like: the least certified scale at
 which a certified eps (QUAD's, or the sum-of-squares bound's when run) is at most the observed
-criterion's level (5 % of the box's largest state norm), over the observed eta threshold.
+criterion's level (5 % of the box's largest state norm), over the observed eta threshold;
+`proven_conservativeness` the same with proven bounds alone.
 `reach`: the least certified scale of any bound over the observed frequency-locking threshold
 (how far above where the group locks proofs begin).
 """
@@ -43,6 +45,17 @@ from hkbproof.ladder.cycles import Node, limit_cycle
 from hkbproof.ladder.msf import MasterStability, master_stability
 from hkbproof.ladder.observed import ETA_LEVEL, NOTIONS, Observed, observed_thresholds
 from hkbproof.ladder.phase import KuramotoCheck, Locking, kuramoto_bounds, locking_threshold, phase_model
+from hkbproof.ladder.rung import (
+    EPS_RUNG,
+    ETA,
+    LOCKING,
+    PROVEN_STEP,
+    SOS_PROVEN_RUNG,
+    SOS_RUNG,
+    Rung,
+    eps_level,
+    strengths_at,
+)
 from hkbproof.model.couplings import Coupling, FullState
 from hkbproof.model.network import Box, Network
 from hkbproof.progress import step
@@ -51,29 +64,8 @@ from hkbproof.quad.splits import averaged_node_split, default_split
 from hkbproof.quad.theorem import certify_quad
 from hkbproof.status import Status, is_certified
 
-ETA = NOTIONS["eta"]
-LOCKING = NOTIONS["lock"]
 EPS_POINTS = 25  # the log grid on which QUAD's eps is compared with the eta criterion's level
 EPS_RTOL = 0.01  # the bisection stops when the bracket's ends are within 1 %
-EPS_RUNG = f"QUAD: ε ≤ {ETA_LEVEL:.0%} of the box"
-SOS_RUNG = f"sum of squares: ε ≤ {ETA_LEVEL:.0%} of the box"
-
-
-@dataclasses.dataclass(frozen=True, kw_only=True)
-class Rung:
-    """One threshold: `scale` along the ray (None: not reached; 0.0: every scale tried), the
-    strengths there, its status, the notion of synchrony it measures, the box it used."""
-
-    method: str
-    status: Status
-    scale: float | None
-    strengths: dict[str, float] | None
-    notion: str
-    box: dict[str, float] | None
-    detail: str
-
-    def to_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True, eq=False)
@@ -101,8 +93,17 @@ class Ladder:
         at most the observed criterion's level (QUAD's eps, or the sum-of-squares bound's), over
         the observed eta threshold (None if either is missing)."""
         seen = self.rung("observed: eta")
-        cert = self._least_certified((EPS_RUNG, SOS_RUNG))
+        cert = self._least_certified((EPS_RUNG, SOS_RUNG, SOS_PROVEN_RUNG))
         return None if seen is None or not seen.scale or cert is None else cert / seen.scale
+
+    @property
+    def proven_conservativeness(self) -> float | None:
+        """`conservativeness` with proven bounds alone (nothing assumed of the states: the
+        sum-of-squares bound on the proven set)."""
+        seen = self.rung("observed: eta")
+        found = [r.scale for r in self.rungs if r.method in (EPS_RUNG, SOS_PROVEN_RUNG) and r.status == "proven"
+                 and r.scale is not None]
+        return None if seen is None or not seen.scale or not found else min(found) / seen.scale
 
     @property
     def quad_conservativeness(self) -> float | None:
@@ -158,12 +159,6 @@ def cycle_box(network: Network) -> Box:
     return Box(x1_max=float(max(amp[0], x0[0])), x2_max=float(max(amp[1], x0[1])))
 
 
-def _strengths(direction: Coupling, s: float | None) -> dict[str, float] | None:
-    if s is None or s == 0:
-        return None
-    return {k: float(v) for k, v in direction.with_scale(s).strengths().items() if isinstance(v, (int, float))}
-
-
 def _observed_rungs(direction: Coupling, obs: Observed) -> list[Rung]:
     out = []
     for criterion, notion in NOTIONS.items():
@@ -177,8 +172,9 @@ def _observed_rungs(direction: Coupling, obs: Observed) -> list[Rung]:
             bits.append(f"runs diverge from scale {obs.runs.diverged_from:.3g} (fixed-step RK4): not judged there")
         if s is None:
             bits.append("not reached on the grid")
-        out.append(Rung(method=f"observed: {criterion}", status="estimate", scale=s, strengths=_strengths(direction, s),
-                        notion=notion, box=obs.box.to_dict(), detail="; ".join(bits)))
+        out.append(Rung(method=f"observed: {criterion}", status="estimate", scale=s,
+                        strengths=strengths_at(direction, s), notion=notion, box=obs.box.to_dict(),
+                        detail="; ".join(bits)))
     return out
 
 
@@ -191,7 +187,7 @@ def _linear_rung(direction: Coupling, msf: MasterStability) -> Rung:
     else:
         detail = (f"Λ(s λ_k) < 0 for every nonzero λ_k of L_N from this scale on (unstable at "
                   f"{len(msf.unstable)} scales below)")
-    return Rung(method="linear (MSF)", status="estimate", scale=msf.scale, strengths=_strengths(direction, msf.scale),
+    return Rung(method="linear (MSF)", status="estimate", scale=msf.scale, strengths=strengths_at(direction, msf.scale),
                 notion="local stability of synchrony", box=None,
                 detail=detail + "; the mean node's limit cycle (averaged parameters)")
 
@@ -206,7 +202,7 @@ def _phase_rung(direction: Coupling, lock: Locking | None, check: KuramotoCheck 
         detail += (f"; sine model (h1 = {check.h1:.4g}): locks from {check.scale or 0:.4g}, Dörfler-Bullo bounds "
                    f"[{check.necessary:.4g}, {check.sufficient:.4g}] ({verdict})")
     return Rung(method="phase reduction", status="estimate", scale=lock.scale,
-                strengths=_strengths(direction, lock.scale), notion=LOCKING, box=None, detail=detail)
+                strengths=strengths_at(direction, lock.scale), notion=LOCKING, box=None, detail=detail)
 
 
 def _quad_rungs(network: Network, direction: Coupling, box: Box, source: str, proven: bool = True,
@@ -226,19 +222,13 @@ def _quad_rungs(network: Network, direction: Coupling, box: Box, source: str, pr
     eps = None if at.certificate is None else at.certificate.epsilon
     detail = f"first certified scale on the box ({source}); certified ranges {th.text()}"
     detail += "" if eps is None else f"; lim η ≤ ε = {eps:.4g} at {probe:.4g}"
-    rungs = [Rung(method="QUAD", status=at.status, scale=first, strengths=_strengths(direction, first), notion=ETA,
+    rungs = [Rung(method="QUAD", status=at.status, scale=first, strengths=strengths_at(direction, first), notion=ETA,
                   box=box.to_dict(), detail=detail)]
     if proven:
         rungs.append(_proven_rung(network, direction, max(probe, 1e-3)))
     level = eps_level(network, box)
     rungs.append(_eps_rung(network, direction, box, probe, level, eps_points))
     return rungs
-
-
-def eps_level(network: Network, box: Box) -> float:
-    """The observed eta criterion's level in a certificate's terms: ETA_LEVEL of the box's largest
-    state norm sqrt(N (p_M^2 + v_M^2))."""
-    return ETA_LEVEL * math.sqrt(network.N * (box.x1_max**2 + box.x2_max**2))
 
 
 def _least_scale_below(eps_at: Callable[[float], float | None], probe: float, level: float,
@@ -277,7 +267,7 @@ def _eps_rung(network: Network, direction: Coupling, box: Box, probe: float, lev
     eps = None if at.certificate is None else at.certificate.epsilon
     others = "; ".join(f"{sp.label}: {h:.4g}" for h, sp in found if sp is not split)
     return Rung(method=name, status=at.status if eps is not None and eps <= level else "none", scale=hi,
-                strengths=_strengths(direction, hi), notion=ETA, box=box.to_dict(),
+                strengths=strengths_at(direction, hi), notion=ETA, box=box.to_dict(),
                 detail=f"least scale on a log grid of {points} points from {probe:.4g} to 1000, bisected, with "
                        f"certified ε ≤ {level:.3g} "
                        f"({ETA_LEVEL:.0%} of sqrt(N (p_M² + v_M²))), split {split.label}"
@@ -285,7 +275,6 @@ def _eps_rung(network: Network, direction: Coupling, box: Box, probe: float, lev
 
 
 PROVEN_TRIES = 6  # scales tried for a proven box, from QUAD's first certified scale up in steps of PROVEN_STEP
-PROVEN_STEP = 1.25
 
 
 def _proven_rung(network: Network, direction: Coupling, first: float) -> Rung:
@@ -302,7 +291,7 @@ def _proven_rung(network: Network, direction: Coupling, first: float) -> Rung:
             continue
         res = certify_quad(net, box=choice)
         if res.status == "proven" and res.certificate is not None and choice.proof is not None:
-            return Rung(method=name, status="proven", scale=s, strengths=_strengths(direction, s), notion=ETA,
+            return Rung(method=name, status="proven", scale=s, strengths=strengths_at(direction, s), notion=ETA,
                         box=choice.box.to_dict(),
                         detail=f"the box proven at s = {s:.4g} ({choice.proof.method}, x0 inside); "
                                f"lim η ≤ ε = {res.certificate.epsilon:.4g}; tried from QUAD's first certified scale "
@@ -310,28 +299,6 @@ def _proven_rung(network: Network, direction: Coupling, first: float) -> Rung:
         why.append(f"s = {s:.4g}: {res.reason or res.status}")
     return Rung(method=name, status="none", scale=None, strengths=None, notion=ETA, box=None,
                 detail=f"no proven certificate at {PROVEN_TRIES} scales from {first:.4g} up; " + "; ".join(why[:2]))
-
-
-def _sos_rung(network: Network, direction: Coupling, box: Box, quad: Rung | None) -> Rung:
-    """The least scale with the sum-of-squares bound's eps at the level of QUAD's eps rung, walked
-    down from QUAD's scale there (`quad.sos_bound.least_sos_scale`)."""
-    from hkbproof.quad.sos_bound import applies, least_sos_scale
-
-    level = eps_level(network, box)
-    why = applies(network.replace(coupling=direction))
-    if why is None and (quad is None or quad.scale is None):
-        why = f"not tried: it walks down from QUAD's scale with ε ≤ {level:.3g}, and QUAD reaches none"
-    if why is not None:
-        return Rung(method=SOS_RUNG, status="none", scale=None, strengths=None, notion=ETA, box=box.to_dict(),
-                    detail=why)
-    assert quad is not None and quad.scale is not None
-    s, bound, how = least_sos_scale(network, direction, box, level, quad.scale)
-    if s is None or bound is None or bound.epsilon is None:
-        return Rung(method=SOS_RUNG, status="none", scale=None, strengths=None, notion=ETA, box=box.to_dict(),
-                    detail=f"not lower than QUAD's: {how}")
-    return Rung(method=SOS_RUNG, status="conditional", scale=s, strengths=_strengths(direction, s), notion=ETA,
-                box=box.to_dict(), detail=f"ε = {bound.epsilon:.4g} ≤ {level:.3g} ({ETA_LEVEL:.0%} of sqrt(N (p_M² + "
-                f"v_M²))): {bound.detail}; {how} (QUAD's scale {quad.scale:.4g}, {quad.scale / s:.3g}× higher)")
 
 
 def _contraction_rung(network: Network, direction: Coupling, box: Box) -> Rung | None:
@@ -342,7 +309,7 @@ def _contraction_rung(network: Network, direction: Coupling, box: Box) -> Rung |
     verified = [t.c_min for t in res.thresholds if t.c_min is not None]
     s = min(verified) if verified else None
     status: Status = "conditional" if s is not None else "none"
-    return Rung(method="contraction", status=status, scale=s, strengths=_strengths(direction, s), notion=ETA,
+    return Rung(method="contraction", status=status, scale=s, strengths=strengths_at(direction, s), notion=ETA,
                 box=box.to_dict(), detail="least verified strength of the virtual system's contraction on the box "
                 "(given: states assumed to stay in it)" if s is not None else "no norm verified on the box")
 
@@ -382,7 +349,9 @@ def threshold_ladder(network: Network, direction: Coupling | None = None, *, box
              *_quad_rungs(network, direction, box, "the box the runs start in, given", proven, eps_points)]
     if sos:
         step("sum-of-squares bound of the disagreement")
-        rungs.append(_sos_rung(network, direction, box, next((r for r in rungs if r.method == EPS_RUNG), None)))
+        from hkbproof.ladder.sos_rungs import sos_rungs
+
+        rungs += sos_rungs(network, direction, box, rungs)
     if (con := _contraction_rung(network, direction, box)) is not None:
         rungs.append(con)
     return Ladder(network=network, direction=direction, rungs=tuple(rungs), observed=obs, linear=msf, phase=lock,

@@ -9,7 +9,8 @@ from pathlib import Path
 import numpy as np
 
 from hkbproof.ladder.observed import ETA_LEVEL, RHO_LEVEL
-from hkbproof.ladder.study import SOS_RUNG, Ladder, Rung
+from hkbproof.ladder.rung import SOS_PROVEN_RUNG, SOS_RUNG, Rung
+from hkbproof.ladder.study import Ladder
 from hkbproof.report.document import Block, Bullets, Document, Figure, Heading, Paragraph, Table, fmt
 
 STATUS_WORD = {"proven": "proven", "conditional": "conditional", "estimate": "estimate", "none": "none"}
@@ -44,6 +45,14 @@ def _sos_note(ladder: Ladder) -> str:
     return " (the sum-of-squares bound is not lower than QUAD's)"
 
 
+def _proven_note(ladder: Ladder) -> tuple[str, ...]:
+    """The conservativeness with proven bounds alone, where the sum-of-squares rungs ran."""
+    if ladder.rung(SOS_PROVEN_RUNG) is None:
+        return ()
+    return ("proven conservativeness: the same with nothing assumed of the states (the sum-of-squares bound on "
+            f"the set `hkbproof bounds` proves invariant): **{_ratio(ladder.proven_conservativeness)}**",)
+
+
 def ladder_blocks(ladder: Ladder, figs: Mapping[str, str]) -> list[Block]:
     """The ladder's table, its conservativeness and the figure: what another report embeds."""
     d = ladder.direction
@@ -59,6 +68,7 @@ def ladder_blocks(ladder: Ladder, figs: Mapping[str, str]) -> list[Block]:
                  + _sos_note(ladder),
                  "reach: the least certified scale of any bound over the observed frequency-locking threshold: "
                  f"**{_ratio(ladder.reach)}** (how far above where the group locks the proofs begin)",
+                 *_proven_note(ladder),
                  "proven reach: the same for the least scale proven without an assumed box (QUAD on a box of "
                  f"`hkbproof bounds`): **{_ratio(ladder.proven_reach)}**")),
     ]
@@ -99,13 +109,15 @@ def ladder_document(ladder: Ladder, figs: Mapping[str, str], notes: tuple[str, .
                  "QUAD (eq. QUADthMinc) and contraction (Theorem ctheorythm's virtual system, verified on a cover of "
                  "the box): certificates of bounded disagreement, on the box of the table; a given box makes them "
                  "conditional (the states are assumed to stay in it)",
-                 "sum of squares (beyond QUAD, where run): $\\dot V \\le -\\lambda V + \\mu$ on the box for "
-                 "$V = \\sum_i N_i (x_i - m)^T Q (x_i - m)$ ($m$ the degree-weighted mean, $Q$ in the rung), an "
-                 "exact polynomial identity with sums of squares (the S-procedure for the box), checked in exact "
-                 "arithmetic; then $\\limsup \\eta \\le \\sqrt{\\mu / (\\lambda N_{min} \\lambda_{min}(Q))}$. "
-                 "It uses the network's polynomial field itself where QUAD bounds the node field and the "
-                 "heterogeneity over the box; conditional on the box like QUAD's. Tried where QUAD's ε reaches the "
-                 "level, walking down from QUAD's scale")),
+                 "sum of squares (beyond QUAD, where run): $\\dot V \\le -\\lambda V + \\mu$ on a region for "
+                 "$V = \\sum_i N_i (x_i - m)^T Q (x_i - m)$ ($m$ the degree-weighted mean), an exact polynomial "
+                 "identity with sums of squares (the S-procedure for the region), checked in exact arithmetic; then "
+                 "$\\limsup \\eta \\le \\sqrt{\\mu / (\\lambda N_{min} \\lambda_{min}(Q))}$. $Q \\succeq I$ and "
+                 "$\\lambda$ are chosen by the program for the least bound ($Q$ in the rung). It uses the network's "
+                 "polynomial field itself where QUAD bounds the node field and the heterogeneity over the box. On "
+                 "the box it is conditional like QUAD's (walked from QUAD's scale for the level, else from the "
+                 "observed η threshold); on the set `hkbproof bounds` proves invariant (its box, and the "
+                 "partial-state parallelogram or the nodes' ellipses in it) it is proven")),
     ]
     if ladder.kuramoto is not None:
         k = ladder.kuramoto

@@ -58,6 +58,18 @@ def _document(ladder: Ladder, figure: str) -> Callable[[Mapping[str, str]], Docu
     return lambda figs: ladder_document(ladder, {"ladder": figs[figure]})
 
 
+def _conservativeness(ladder: Ladder) -> str:
+    """The conservativeness, QUAD's alone in brackets where the sum-of-squares bound lowered it, and
+    the proven one where the sum-of-squares rungs ran."""
+    from hkbproof.ladder.rung import SOS_PROVEN_RUNG
+
+    extra = [] if ladder.conservativeness == ladder.quad_conservativeness else \
+        [f"QUAD {_ratio(ladder.quad_conservativeness)}"]
+    if ladder.rung(SOS_PROVEN_RUNG) is not None:
+        extra.append(f"proven {_ratio(ladder.proven_conservativeness)}")
+    return _ratio(ladder.conservativeness) + (f" ({'; '.join(extra)})" if extra else "")
+
+
 @recipe("thresholdLadder")
 def threshold_ladders(ctx: Context) -> Section:
     from hkbproof.ladder.study import threshold_ladder
@@ -78,8 +90,7 @@ def threshold_ladders(ctx: Context) -> Section:
         rows.append((f"{name}, {coupling.short}", fmt(at, 3), *(_observed(ladder, k) for k in CRITERIA),
                      _s(scale["linear (MSF)"]), _s(scale["phase reduction"]),
                      "none" if first is None else f"{_s(first.scale)} ({first.method}, {first.status})",
-                     _ratio(ladder.conservativeness) + ("" if ladder.conservativeness == ladder.quad_conservativeness
-                                                        else f" (QUAD {_ratio(ladder.quad_conservativeness)})"),
+                     _conservativeness(ladder),
                      _ratio(ladder.reach),
                      ("not run (--quick)" if ctx.quick else "none") if scale["QUAD, proven box"] is None else
                      f"{_s(scale['QUAD, proven box'])} ({_ratio(ladder.proven_reach)})"))
@@ -107,7 +118,8 @@ def threshold_ladders(ctx: Context) -> Section:
                   "QUAD's or contraction's on that box (conditional: the box is given). Conservativeness compares "
                   "the scale at which a certified ε falls to the observed η criterion's level with the observed η "
                   "threshold: QUAD's ε, or (in the full run) the sum-of-squares bound's, beyond QUAD, where it is "
-                  "lower (QUAD's alone in brackets); reach, the first certified scale with the observed locking "
+                  "lower (QUAD's alone in brackets, and the proven one: the sum-of-squares bound on the set "
+                  "`hkbproof bounds` proves invariant); reach, the first certified scale with the observed locking "
                   "threshold; first proven, "
                   "the least scale at which QUAD is proven on a box that `hkbproof bounds` proves there (x0 inside), "
                   "with its reach."),

@@ -2,10 +2,11 @@
 
 A certificate is a polynomial identity
 
-    target(x) = sum_k y_k b_k(x) g_free(x) + sum_m z_m(x)^T G_m z_m(x) g_m(x),
+    target(x) = sum_k y_k b_k(x) g_free(x) + sum_j w_j e_j(x) + sum_m z_m(x)^T G_m z_m(x) g_m(x),
 
-with free coefficients y_k, Gram matrices G_m and fixed polynomials g_m (1 for a plain sum of
-squares, B^2 - v_j^2 for a constraint that holds on the set).  If every G_m is positive
+with free coefficients y_k and w_j, Gram matrices G_m and fixed polynomials g_m (1 for a plain sum
+of squares, B^2 - v_j^2 for a constraint that holds on the set) and e_j (a family the target may
+draw on, e.g. the parts of a Lyapunov function whose weights are to be chosen).  If every G_m is positive
 definite then, wherever g_free = 0 and every g_m >= 0, target(x) >= sum over the blocks with
 g_m = 1 of lambda_min(G_m) |z_m(x)|^2 > 0 (each such basis contains the monomial 1).
 
@@ -24,7 +25,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from fractions import Fraction
 from typing import Any
 
@@ -93,17 +94,23 @@ class Block:
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class SosProblem:
-    """target = sum_k y_k free_basis[k] * free_weight + sum_m blocks[m] (y free, every G_m PD)."""
+    """target = sum_k y_k free_basis[k] * free_weight + sum_j w_j extra[j] + sum_m blocks[m]
+    (y and w free, every G_m PD)."""
 
     target: Poly
     free_basis: tuple[Monomial, ...]
     free_weight: Poly
     blocks: tuple[Block, ...]
+    extra: tuple[Poly, ...] = ()
+
+    def free_polynomials(self) -> list[Poly]:
+        """The polynomial each free coefficient multiplies, y first, then w."""
+        return [times({b: Fraction(1)}, self.free_weight) for b in self.free_basis] + list(self.extra)
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class SosSolution:
-    """The solver's proposal (floats): free coefficients, Gram matrices, the smallest
+    """The solver's proposal (floats): free coefficients (y, then w), Gram matrices, the smallest
     eigenvalue margin t it reached (every G_m >= t I) and its status."""
 
     free: np.ndarray
@@ -128,23 +135,25 @@ def _gram_map(basis: Sequence[Monomial], weight: Poly, row: dict[Monomial, int])
     return rows, cols, vals
 
 
-def solve(problem: SosProblem, cost: Sequence[float] | None = None, floor: float = 1e-4) -> SosSolution:
+def solve(problem: SosProblem, cost: Sequence[float] | None = None, floor: float = 1e-4,
+          restrict: Callable[[cp.Variable], list[Any]] | None = None) -> SosSolution:
     """Maximise the margin t (every G_m >= t I, t <= 1) subject to the identity, by Clarabel;
-    with `cost`, minimise cost . y with every G_m >= floor I instead.  The result is a
-    proposal only: `check` decides."""
+    with `cost`, minimise cost . (y, w) with every G_m >= floor I instead; `restrict` adds
+    constraints on (y, w).  The result is a proposal only: `check` decides."""
     row: dict[Monomial, int] = {}
     parts: list[tuple[tuple[list[int], list[int], list[float]], Any]] = []
-    y = cp.Variable(len(problem.free_basis))
+    frees = problem.free_polynomials()
+    y = cp.Variable(len(frees))
     fr, fc, fv = [], [], []
-    for k, b in enumerate(problem.free_basis):
-        for m, c in problem.free_weight.items():
-            fr.append(row.setdefault(_add(b, m), len(row)))
+    for k, poly in enumerate(frees):
+        for m, c in poly.items():
+            fr.append(row.setdefault(m, len(row)))
             fc.append(k)
             fv.append(float(c))
     parts.append(((fr, fc, fv), y))
     t = cp.Variable()
     grams = []
-    cons = [t <= 1]
+    cons = [t <= 1, *(restrict(y) if restrict is not None else [])]
     for blk in problem.blocks:
         g = cp.Variable((len(blk.basis),) * 2, symmetric=True)
         grams.append(g)
@@ -173,13 +182,10 @@ def solve(problem: SosProblem, cost: Sequence[float] | None = None, floor: float
 
 
 def _right_hand_side(problem: SosProblem, sol: SosSolution) -> Poly:
-    """sum_k y_k b_k g_free + sum_m z_m^T G_m z_m g_m, exactly (the floats as rationals)."""
+    """sum_k y_k b_k g_free + sum_j w_j e_j + sum_m z_m^T G_m z_m g_m, exactly (the floats as rationals)."""
     out: Poly = {}
-    for k, b in enumerate(problem.free_basis):
-        yk = Fraction(float(sol.free[k]))
-        for m, c in problem.free_weight.items():
-            mm = _add(b, m)
-            out[mm] = out.get(mm, Fraction(0)) + yk * c
+    for poly, yk in zip(problem.free_polynomials(), sol.free, strict=True):
+        out = plus(out, poly, scale=(1, Fraction(float(yk))))
     for blk, g in zip(problem.blocks, sol.grams, strict=True):
         quad: Poly = {}
         n = len(blk.basis)
@@ -200,7 +206,7 @@ def check(problem: SosProblem, sol: SosSolution) -> tuple[bool, str]:
     """Is the identity, with every Gram matrix positive definite, proven?  Exact rational
     residual, placed on the plain blocks' entries as an entry error, then the arb-verified
     Cholesky of `verified.intervals.prove_positive_definite` on every block."""
-    if len(sol.grams) != len(problem.blocks) or len(sol.free) != len(problem.free_basis):
+    if len(sol.grams) != len(problem.blocks) or len(sol.free) != len(problem.free_basis) + len(problem.extra):
         return False, "the certificate's shapes do not match the problem"
     if not all(np.all(np.isfinite(g)) for g in sol.grams) or not np.all(np.isfinite(sol.free)):
         return False, "the certificate has non-finite entries"
