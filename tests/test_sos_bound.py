@@ -80,6 +80,24 @@ def test_the_bound_is_checked_exactly_and_holds_in_runs() -> None:
     assert not sos.check(low, sos.solve(low))[0]
 
 
+@pytest.mark.parametrize("coupling", [PartialState(c1=0.5, c2=3.0), PartialState(c1=4.0, c2=0.8),
+                                      HKBCoupling(a=-0.5, b=-2.0, c=2.0)], ids=["psc c1<c2", "psc c1>c2", "hkb"])
+def test_every_coupling_bound_is_checked_and_holds_in_runs(coupling) -> None:  # type: ignore[no-untyped-def]
+    """Unequal psc strengths and HKB coupling on the irregular weighted path: Q and lam are the
+    program's, the identity is checked exactly, and runs that stay in the box end within eps."""
+    net = _trio(1.0).replace(coupling=coupling)
+    box = Box(x1_max=2.5, x2_max=2.5)
+    bound = sos_bound.sos_epsilon(net, box)
+    assert bound.epsilon is not None and "checked exactly" in bound.detail, bound.detail
+    assert bound.q is not None and np.linalg.eigvalsh([[bound.q[0], bound.q[1]], [bound.q[1], bound.q[2]]]).min() > 0.99
+    rng = np.random.default_rng(11)
+    for k in range(3):
+        start = net.x0 if k == 0 else rng.uniform(-1.0, 1.0, (net.N, 2)) * 1.25
+        traj = simulate(net.replace(x0=start), T=80.0)
+        assert np.abs(traj.x[..., 0]).max() <= box.x1_max and np.abs(traj.x[..., 1]).max() <= box.x2_max
+        assert eta_of(traj.x[traj.t >= 60.0]).max() <= bound.epsilon
+
+
 def test_refusals_say_why() -> None:
     node = {"alpha": 1, "beta": 1, "gamma": 0.5, "omega": 1, "x0": [1, 0]}
     ring = [[1.0 if abs(i - j) in (1, 6) else 0.0 for j in range(7)] for i in range(7)]

@@ -52,7 +52,8 @@ from hkbproof.verified import sos
 from hkbproof.verified.intervals import arb, upper
 
 MAX_NODES = 6  # the degree-4 block has 1 + 2N (2N + 1) / 2 monomials: 79 at N = 6 (10-20 s a solve)
-LAM_START = Fraction(1, 2)  # the first decay rate tried (1/s), when no neighbouring scale suggests one
+LAM_START = Fraction(1, 2)  # the first decay rate tried (1/s) when neither a neighbouring scale nor sampling does
+SAMPLES = 20000  # box states sampled for that suggestion (`sampled_rate`)
 LAM_STEP = Fraction(2)  # the decay rates tried are LAM_START times powers of LAM_STEP ...
 LAM_TRIES = 6  # ... at most this many, each a program with Q free
 LAM_REFINE = 2  # then bisections towards the next rate up
@@ -260,6 +261,19 @@ def _choose(network: Network, parts: list[tuple[sp.Expr, sp.Expr]], region: Regi
     return best
 
 
+def sampled_rate(network: Network, parts: list[tuple[sp.Expr, sp.Expr]], box: Box, seed: int = 0) -> float:
+    """A float estimate, only where the decay rates are first tried: 3/4 of the least -dV/dt / V with
+    Q = I over SAMPLES states of the box where V is at least a quarter of its sampled maximum (the
+    rate grows with full-state coupling, so a fixed start would waste the walk)."""
+    p, v = symbols(network.N)
+    f = sp.lambdify([(*p, *v)], (parts[0][0] + parts[2][0], parts[0][1] + parts[2][1]), "numpy")
+    ends = np.array([box.x1_max] * network.N + [box.x2_max] * network.N)
+    x = np.random.default_rng(seed).uniform(-1.0, 1.0, (SAMPLES, ends.size)) * ends
+    val, rate = (np.asarray(a, dtype=float) for a in f(x.T))
+    big = val >= 0.25 * val.max()
+    return 0.75 * float(np.min(-rate[big] / val[big]))
+
+
 def sos_epsilon(network: Network, region: Region | Box, lam_hint: float | None = None) -> SosBound:
     """The certified eps of the module docstring at the network's coupling, on the region (a box
     is the region of its sides), Q and lam chosen for the least eps."""
@@ -269,7 +283,8 @@ def sos_epsilon(network: Network, region: Region | Box, lam_hint: float | None =
     if isinstance(region, Box):
         region = box_region(network.N, region)
     parts = [polynomials(network, u) for u in UNITS]
-    hint = LAM_START if lam_hint is None else Fraction(lam_hint).limit_denominator(1000)
+    rate = sampled_rate(network, parts, region.box) if lam_hint is None else lam_hint
+    hint = LAM_START if not rate > 0 else Fraction(rate).limit_denominator(1000)
     fit = _choose(network, parts, region, hint)
     if fit is None:
         return SosBound(epsilon=None, lam=None, mu=None, detail=f"no sum-of-squares proposal on {region.label}")
