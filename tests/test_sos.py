@@ -66,3 +66,19 @@ def test_positivity_without_the_constant_monomial_is_not_strict() -> None:
     sol = sos.solve(prob)
     ok, detail = sos.check(prob, sol)
     assert not ok and "monomial 1" in detail
+
+
+def test_free_families_enter_the_identity_and_their_constraints_hold() -> None:
+    """target = w1 e1 + w2 e2 + sigma with e the family (x^2, 1): the program picks w within
+    `restrict`, the check uses them exactly, and a tampered w is rejected."""
+    one, x, x2 = sos.monomial(1), sos.monomial(1, 0), sos.monomial(1, 0, 0)
+    prob = sos.SosProblem(target={one: Fraction(2), x2: Fraction(1)}, free_basis=(), free_weight={},
+                          blocks=(sos.Block(basis=(one, x), weight=sos.constant(1, 1)),),
+                          extra=({x2: Fraction(1)}, {one: Fraction(1)}))
+    # the most of x^2 + 2 that the family can take while 1 - w1 and 2 - w2 stay >= 1/4 in the Gram
+    sol = sos.solve(prob, cost=[-1.0, -1.0], floor=0.25, restrict=lambda w: [w[0] <= 0.5])
+    assert sol.status == "optimal" and sol.free[0] <= 0.5 + 1e-7
+    assert sol.free[1] > 1.5  # the constant is taken as far as the floor allows
+    ok, detail = sos.check(prob, sol)
+    assert ok, detail
+    assert not sos.check(prob, dataclasses.replace(sol, free=np.array([1.5, sol.free[1]])))[0]  # x^2 (1 - 1.5) < 0
