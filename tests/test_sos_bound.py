@@ -117,15 +117,16 @@ def test_a_weak_coupling_bounds_little() -> None:
     assert ("vacuous" in weak.detail) == (weak.epsilon >= region.largest_norm)
 
 
-@pytest.mark.slow  # two to four sum-of-squares programs of 10 variables: about a minute
+@pytest.mark.slow  # one bound: about eight programs of 10 variables, 30 s
 def test_paper5_reaches_the_five_percent_level_far_below_quad() -> None:
+    """At a third of QUAD's least scale for the level the bound is already there: more than halves
+    the conservativeness (QUAD 30.5x over the observed 1.58; the ladder's walk finds 9.5)."""
     net = load_network("paper-5")
     box = Box(x1_max=2.966, x2_max=1.104)  # the limit cycles' box of the threshold ladder
     level = 0.05 * math.sqrt(net.N * (box.x1_max**2 + box.x2_max**2))
     quad_scale = 48.12  # QUAD's least scale with eps at the level (reports/thresholds_paper-5_fsc.md)
-    s, bound, how = sos_bound.least_sos_scale(net, FullState(c=1.0), box, level, quad_scale)
-    assert s is not None and bound is not None and bound.epsilon is not None and bound.epsilon <= level, how
-    assert s < quad_scale / 3  # more than halves the conservativeness (QUAD 30.5x over the observed 1.58)
+    bound = sos_bound.sos_epsilon(net.replace(coupling=FullState(c=quad_scale / 3.2)), box)
+    assert bound.epsilon is not None and bound.epsilon <= level, bound.detail
 
 
 def test_the_region_constraints_are_the_sets() -> None:
@@ -175,3 +176,15 @@ def test_psc_reaches_the_level_that_no_fixed_metric_reached() -> None:
     bound = sos_bound.sos_epsilon(net, box)
     assert bound.epsilon is not None and bound.epsilon <= level and bound.q is not None, bound.detail
     assert bound.q[0] > 5 * bound.q[2]
+
+
+def test_the_walk_brackets_the_least_scale_from_either_side() -> None:
+    """`least_sos_scale` from above (walking down) and from below (walking up) ends at a scale that
+    holds, and the two ends agree within the walk's coarser factor."""
+    net, box, level = _trio(1.0), Box(x1_max=2.5, x2_max=2.5), 1.0
+    down = sos_bound.least_sos_scale(net, FullState(c=1.0), box, level, start=8.0, refine=1)
+    up = sos_bound.least_sos_scale(net, FullState(c=1.0), box, level, start=0.3, refine=1)
+    for s, bound, how in (down, up):
+        assert s is not None and bound is not None and bound.epsilon is not None and bound.epsilon <= level, how
+        assert "fails at" in how
+    assert 1 / 3 <= down[0] / up[0] <= 3, (down[2], up[2])
