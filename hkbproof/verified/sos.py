@@ -6,9 +6,10 @@ A certificate is a polynomial identity
 
 with free coefficients y_k and w_j, Gram matrices G_m and fixed polynomials g_m (1 for a plain sum
 of squares, B^2 - v_j^2 for a constraint that holds on the set) and e_j (a family the target may
-draw on, e.g. the parts of a Lyapunov function whose weights are to be chosen).  If every G_m is positive
-definite then, wherever g_free = 0 and every g_m >= 0, target(x) >= sum over the blocks with
-g_m = 1 of lambda_min(G_m) |z_m(x)|^2 > 0 (each such basis contains the monomial 1).
+draw on, e.g. the parts of a Lyapunov function whose weights are to be chosen).  If every G_m is
+positive definite then, wherever g_free = 0 and every g_m >= 0, target(x) - sum_j w_j e_j(x) >=
+sum over the blocks with g_m = 1 of lambda_min(G_m) |z_m(x)|^2 > 0 (each such basis contains the
+monomial 1).
 
 The solver's numbers are never trusted.  `check` takes the float y and G as the exact
 rationals they are, computes the residual polynomial target - (right-hand side) exactly
