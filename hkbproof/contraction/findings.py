@@ -86,7 +86,7 @@ def findings_for(*, theorem: TheoremCheck, thresholds: tuple[NormThreshold, ...]
                    f"{sim.bounds[0]:.4g}, max |x2| = {sim.bounds[1]:.4g}): the box hypothesis FAILED, so no bound is "
                    "claimed.")
     elif sim is not None and error is not None and box is not None:
-        trivial = 2 * float(np.sqrt(N * (box.x1_max**2 + box.x2_max**2)))
+        trivial = 2 * box.largest_norm(N)
         ratio = "" if not sim.eta_tail_max > 0 else f" (tightness {error.eta_bound / sim.eta_tail_max:.3g}×)"
         out.append(f"Error bound at c = {sim.c:g}: lim sup η ≤ {error.eta_bound:.4g}; measured {sim.eta_tail_max:.4g}"
                    + ratio

@@ -4,7 +4,6 @@ that other modules ask for, and the observed criterion's level in a certificate'
 from __future__ import annotations
 
 import dataclasses
-import math
 from typing import Any
 
 from hkbproof.ladder.observed import ETA_LEVEL, NOTIONS
@@ -47,4 +46,4 @@ def strengths_at(direction: Coupling, s: float | None) -> dict[str, float] | Non
 def eps_level(network: Network, box: Box) -> float:
     """The observed eta criterion's level in a certificate's terms: ETA_LEVEL of the box's largest
     state norm sqrt(N (p_M^2 + v_M^2))."""
-    return ETA_LEVEL * math.sqrt(network.N * (box.x1_max**2 + box.x2_max**2))
+    return ETA_LEVEL * box.largest_norm(network.N)

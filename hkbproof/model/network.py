@@ -16,6 +16,7 @@ the paper does): every report, error message and sweep spec names a node by its 
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Callable
 from functools import cached_property
 from typing import Any
@@ -78,6 +79,10 @@ class Box:
     def pair(self) -> tuple[float, float]:
         """(x1_max, x2_max): (p_M, v_M) as the reports print them."""
         return self.x1_max, self.x2_max
+
+    def largest_norm(self, n: int) -> float:
+        """sqrt(n (x1_max^2 + x2_max^2)): the largest norm of n node states in the box."""
+        return math.sqrt(n * (self.x1_max**2 + self.x2_max**2))
 
     def first_exit(self, t: np.ndarray, x: np.ndarray) -> tuple[float, int, int] | None:
         """(time, node row, coordinate 0/1) of the first sample of x (M, N, 2) outside the box, or None."""

@@ -77,7 +77,7 @@ class Region:
     def largest_norm(self) -> float:
         """sqrt(N (p_M^2 + v_M^2)), the largest state norm in the box: an eps at or above it says
         nothing the region does not."""
-        return math.sqrt(len(self.constraints) * (self.box.x1_max**2 + self.box.x2_max**2))
+        return self.box.largest_norm(len(self.constraints))
 
 
 def box_region(n: int, box: Box) -> Region:

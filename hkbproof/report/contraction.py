@@ -217,7 +217,7 @@ def _bound_and_simulation(res: ContractionResult, figs: Mapping[str, str]) -> li
                  f"trajectory bounds max $|x_{{i1}}|$ = {sim.bounds[0]:.4g}, max $|x_{{i2}}|$ = {sim.bounds[1]:.4g}; "
                  f"box {box.x1_max:.4g}, {box.x2_max:.4g}"]
         if eb is not None:
-            trivial = 2 * np.sqrt(res.N * (box.x1_max**2 + box.x2_max**2))
+            trivial = 2 * box.largest_norm(res.N)
             items.append(f"for scale: any states in the box have $\\eta \\le 2\\sqrt{{N(z_{{1_{{max}}}}^2 + "
                          f"z_{{2_{{max}}}}^2)}}$ = {trivial:.4g}")
         items.append("trajectories stayed inside the box" + (" (by construction: the box was read off this run)"
@@ -291,7 +291,7 @@ def contraction_figures(res: ContractionResult) -> dict[str, Callable[[Path], No
             b = res.box
             assert b is not None
             lines = {} if res.error_bound is None else {"asymptotic bound (contraction)": res.error_bound.eta_bound}
-            lines["any states in the box"] = 2 * float(np.sqrt(res.N * (b.x1_max**2 + b.x2_max**2)))
+            lines["any states in the box"] = 2 * b.largest_norm(res.N)
             figures.plot_series(sim.t, {"$\\eta(t)$ (simulation)": np.maximum(sim.eta, 1e-16)}, stem,
                                 ylabel="$\\eta(t)$", logy=True, hlines=lines,
                                 title=f"Synchronization error at c = {sim.c:g}")
