@@ -7,6 +7,7 @@ import pytest
 
 from hkbproof import FullState, HKBCoupling, InputError, Network, NoCoupling, PartialState
 from hkbproof.model.couplings import coupling_from_dict
+from hkbproof.model.field import compiled_field
 from hkbproof.model.graphs import random_weighted_graph
 from hkbproof.model.network import Entrainment, vector_field
 
@@ -46,28 +47,56 @@ def _literal_rhs(net, t, x):
     return out
 
 
-@pytest.mark.parametrize("coupling", [
-    NoCoupling(), FullState(c=0.7), FullState(c=0.3, Gamma=(0.5, 2.0)),
-    PartialState(c1=0.2, c2=0.9), HKBCoupling(a=-1.0, b=-1.0, c=0.4), HKBCoupling(a=0.3, b=-2.0, c=1.1),
-])
-def test_vector_field_matches_the_paper_equations(coupling):
+COUPLINGS = [NoCoupling(), FullState(c=0.7), FullState(c=0.3, Gamma=(0.5, 2.0)), PartialState(c1=0.2, c2=0.9),
+             HKBCoupling(a=-1.0, b=-1.0, c=0.4), HKBCoupling(a=0.3, b=-2.0, c=1.1)]
+
+
+@pytest.mark.parametrize("make", [vector_field, compiled_field], ids=["numpy", "compiled"])
+@pytest.mark.parametrize("coupling", COUPLINGS)
+def test_the_field_matches_the_paper_equations(coupling, make):
+    """The model's field (numpy) and the integrator's (compiled, `model.field`), on a weighted
+    irregular graph with a drive, against the equations written out."""
     net = _network(coupling, entrainment=Entrainment(amplitude=0.3, frequency=0.5))
     rng = np.random.default_rng(7)
     for t in (0.0, 1.3, 17.0):
         x = rng.normal(size=(net.N, 2)) * 2
-        got = vector_field(net)(t, x.reshape(-1)).reshape(net.N, 2)
+        got = make(net)(t, x.reshape(-1)).reshape(net.N, 2)
         np.testing.assert_allclose(got, _literal_rhs(net, t, x), rtol=1e-12, atol=1e-12)
 
 
-def test_sparse_adjacency_gives_the_same_field():
+@pytest.mark.parametrize("make", [vector_field, compiled_field], ids=["numpy", "compiled"])
+def test_sparse_adjacency_gives_the_same_field(make):
     import scipy.sparse as sp
 
     net = _network(HKBCoupling(a=-1.0, b=-1.0, c=0.4))
-    sparse = net.replace(adjacency=sp.csr_array(net.adjacency))
+    sparse = sp.csr_array(net.adjacency)
+    i, j = np.argwhere(net.adjacency == 0)[1]  # a pair of distinct nodes that are not neighbours
+    assert i != j
+    coo = sparse.tocoo()  # the same graph with an explicit zero stored for that pair: not an edge
+    entries = (np.append(coo.data, [0.0, 0.0]), (np.append(coo.row, [i, j]), np.append(coo.col, [j, i])))
+    explicit_zero = sp.csr_array(entries, shape=sparse.shape)
+    assert explicit_zero.nnz == sparse.nnz + 2
     x = np.random.default_rng(3).normal(size=(net.N, 2))
     for cp in (FullState(c=0.5), PartialState(c1=0.1, c2=0.3), HKBCoupling(a=-1.0, b=0.5, c=0.4)):
-        np.testing.assert_allclose(vector_field(sparse.replace(coupling=cp))(0.0, x.reshape(-1)),
-                                   vector_field(net.replace(coupling=cp))(0.0, x.reshape(-1)), atol=1e-12)
+        want = vector_field(net.replace(coupling=cp))(0.0, x.reshape(-1))
+        for adjacency in (sparse, explicit_zero):
+            np.testing.assert_allclose(make(net.replace(adjacency=adjacency, coupling=cp))(0.0, x.reshape(-1)),
+                                       want, atol=1e-12)
+
+
+def test_the_compiled_field_reports_the_largest_state_for_the_watch():
+    """`into` writes the field and returns max |y|, NaN ignored (the integrator's blow-up event
+    sees a NaN; its growth watch looks at the finite entries), inf kept."""
+    net = _network(FullState(c=0.5))
+    field = compiled_field(net)
+    y = np.random.default_rng(5).normal(size=2 * net.N)
+    out = np.empty_like(y)
+    assert field.into(0.0, y, out) == np.abs(y).max()
+    np.testing.assert_array_equal(out, field(0.0, y))
+    y[3] = np.nan
+    assert field.into(0.0, y, out) == np.nanmax(np.abs(y))
+    y[4] = -np.inf
+    assert field.into(0.0, y, out) == np.inf
 
 
 @pytest.mark.parametrize(("change", "fragment"), [

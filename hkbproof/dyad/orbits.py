@@ -5,8 +5,9 @@ on the return to the section; `period` measures the return time to the section
 x_{1,1} = 0 crossed downwards (node 1 at the top of its swing has x2 = 0; the section is the
 same for every orbit of one dyad); `flow` integrates the variational equation
 xi' = J(y(t)) xi over one period, J by central differences of the network's own vector field
-(`model.network.vector_field`, so every coupling is covered as defined); the multipliers are
-the monodromy's eigenvalues, one of them 1 (the orbit's own direction).  Everything here is an
+(`model.field.compiled_field`, the model's field compiled, so every coupling is covered as
+defined); the multipliers are the monodromy's eigenvalues, one of them 1 (the orbit's own
+direction).  Everything here is an
 estimate: floating-point integration at tight tolerances.
 """
 
@@ -18,7 +19,8 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from hkbproof.errors import DIVERGENCE_BOUND, InputError, SimulationDiverged
-from hkbproof.model.network import Network, vector_field
+from hkbproof.model.field import compiled_field
+from hkbproof.model.network import Network
 from hkbproof.simulation.integrate import simulate
 
 RTOL, ATOL = 1e-10, 1e-12
@@ -61,7 +63,7 @@ def crossings(network: Network, y0: np.ndarray, duration: float, node: int = 0) 
         return float(y[2 * node])
 
     down.direction = -1  # type: ignore[attr-defined]
-    sol = solve_ivp(vector_field(network), (0.0, duration), y0, method="DOP853", rtol=RTOL, atol=ATOL,
+    sol = solve_ivp(compiled_field(network), (0.0, duration), y0, method="DOP853", rtol=RTOL, atol=ATOL,
                     events=[down, _bounded])
     if sol.status == 1 and sol.t_events[1].size:
         raise SimulationDiverged(float(sol.t_events[1][0]), DIVERGENCE_BOUND)
@@ -80,7 +82,7 @@ def period(network: Network, y0: np.ndarray, guess: float) -> tuple[float, np.nd
 
 def flow(network: Network, y0: np.ndarray, T: float) -> tuple[np.ndarray, np.ndarray]:
     """(y(T), dy(T)/dy0) from y0: over one period of an orbit through y0, its monodromy."""
-    field = vector_field(network)
+    field = compiled_field(network)
     n = y0.size
 
     def rhs(t: float, z: np.ndarray) -> np.ndarray:
@@ -102,7 +104,7 @@ def shoot(network: Network, y: np.ndarray, T: float, basis: np.ndarray | None = 
     `basis` (n, k), orthonormal columns: the state moves only in y + span(basis), an invariant
     subspace such as a dyad's anti-phase plane, so that a multiplier near 1 transverse to it
     (where the orbit loses its stability) leaves Newton's equations regular."""
-    field = vector_field(network)
+    field = compiled_field(network)
     e = np.eye(y.size) if basis is None else np.asarray(basis, dtype=float)
     k = e.shape[1]
     t_first = T

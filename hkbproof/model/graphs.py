@@ -74,6 +74,16 @@ def neighbour_counts(adjacency: Adjacency) -> np.ndarray:
     return (np.asarray(adjacency) > 0).sum(axis=1)
 
 
+def csr_parts(adjacency: Adjacency) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The graph as the compiled loops take it: CSR indptr, indices (int64, sorted in each row),
+    weights a_ij, the weighted degree sum_j a_ij and 1/N_i (N_i: the neighbour count)."""
+    a = sp.csr_array(adjacency, dtype=float)
+    a.eliminate_zeros()
+    a.sort_indices()
+    return (a.indptr.astype(np.int64), a.indices.astype(np.int64), a.data.astype(float),
+            np.asarray(a.sum(axis=1)).ravel(), 1.0 / np.diff(a.indptr))
+
+
 def laplacian(adjacency: Adjacency) -> np.ndarray:
     """L = diag(sum_k a_ik) - A (dense)."""
     a = np.asarray(adjacency.todense() if is_sparse(adjacency) else adjacency, dtype=float)

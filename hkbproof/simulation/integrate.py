@@ -12,7 +12,8 @@ from scipy.integrate import solve_ivp
 
 from hkbproof import progress
 from hkbproof.errors import DIVERGENCE_BOUND, InputError, SimulationDiverged, WorkBudgetExceeded
-from hkbproof.model.network import Network, vector_field
+from hkbproof.model.field import compiled_field
+from hkbproof.model.network import Network
 
 # right-hand-side evaluations allowed per run: the paper's networks need about 100 per second of
 # simulated time, strongly coupled ones a few thousand; stiff extreme inputs stop within seconds
@@ -68,11 +69,12 @@ class _Watch:
         self.peaks: list[float] = []  # the largest |x| over each look
         self.last: tuple[float, np.ndarray] | None = None
 
-    def __call__(self, t: float, y: np.ndarray) -> None:
+    def __call__(self, t: float, y: np.ndarray, peak: float) -> None:
+        """One evaluation at (t, y), peak = max |y| (NaN ignored), as the compiled field returns it."""
         self.calls += 1
         if self.calls > self.budget:
             raise _Budget(t)
-        self.window_peak = max(self.window_peak, float(np.abs(y).max()))
+        self.window_peak = max(self.window_peak, peak)
         self.last = (t, y)
         if self.calls % WATCH:
             return
@@ -153,12 +155,13 @@ def simulate(
     t_eval = record_times(T, dt)
     progress.step("simulating", detail=f"{network.N} nodes, T = {T:g} s, {network.coupling.kind}")
     budget = BUDGET_BASE + BUDGET_PER_SECOND * T
-    field = vector_field(network)
+    field = compiled_field(network)
     watch = _Watch(budget)
 
     def rhs(t: float, y: np.ndarray) -> np.ndarray:
-        watch(t, y)
-        return field(t, y)
+        out = np.empty(y.size)
+        watch(t, y, field.into(t, y, out))
+        return out
 
     def blowup(t: float, y: np.ndarray) -> float:
         return bound - float(np.max(np.abs(y))) if np.all(np.isfinite(y)) else -1.0

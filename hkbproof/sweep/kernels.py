@@ -133,15 +133,6 @@ def batch_from_networks(networks: list[Network]) -> Batch:
     )
 
 
-def _csr_parts(adjacency: sp.csr_array) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """indptr, indices, weights, weighted degree sum_j a_ij, and 1/N_i (N_i = neighbour count)."""
-    a = sp.csr_array(adjacency, dtype=float)
-    a.sort_indices()
-    counts = np.diff(a.indptr)
-    return (a.indptr.astype(np.int64), a.indices.astype(np.int64), a.data.astype(float),
-            np.asarray(a.sum(axis=1)).ravel(), 1.0 / counts)
-
-
 def _coupling_csr(adjacency: sp.csr_array, kind: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The CSR matrix the stage loops run over: the Laplacian L = diag(sum_j a_ij) - A with its
     diagonal for the linear couplings (so (L x)_i is one sum), A itself for HKB."""

@@ -9,14 +9,13 @@ from __future__ import annotations
 
 import numba
 import numpy as np
-import scipy.sparse as sp
 
 from hkbproof.errors import DIVERGENCE_BOUND
+from hkbproof.model import graphs
 from hkbproof.model.network import Network
 from hkbproof.sweep.kernels import (
     KIND_CODES,
     BatchTrajectory,
-    _csr_parts,
     coefficients,
     drive,
     sample_buffer,
@@ -134,7 +133,7 @@ def integrate_large(network: Network, *, T: float, dt: float = 0.01, sample_ever
     diverged network are NaN from the first sample where that is seen."""
     n_steps, n_samples = steps(T, dt, sample_every)
     kind, c1, c2 = coefficients(network)
-    indptr, indices, wts, deg, invn = _csr_parts(sp.csr_array(network.adjacency))
+    indptr, indices, wts, deg, invn = graphs.csr_parts(network.adjacency)
     # int32 neighbour indices, and no weight loads on an unweighted graph: at N = 10^5 every
     # stage streams these arrays once (16 MB, now 4 MB), and the working set then fits in L3
     unit = bool(np.all(wts == 1.0))
