@@ -30,6 +30,7 @@ import scipy.sparse as sp
 from bench_latency import _command  # the installed console script, as bench_latency runs it
 
 from hkbproof.model import graphs
+from hkbproof.simulation.integrate import MAX_OUTPUT_BYTES
 
 NODE_PARAMS = {"alpha": 0.46, "beta": 1.16, "omega": 0.5}
 
@@ -71,6 +72,16 @@ def write_graph(path: Path, adjacency: sp.csr_array) -> None:
     path.write_text(json.dumps({"directed": False, "multigraph": False, "nodes": nodes, "edges": links}))
 
 
+def output_step(n: int, T: float = 20.0) -> float:
+    """The simulation's output step: 0.01 s, or the least multiple of it whose samples of n nodes fit
+    in `simulate`'s output guard (MAX_OUTPUT_BYTES: at 10^5 nodes 0.02 s; DOP853 chooses its steps by
+    its tolerances, the output step only sets where the dense output is read)."""
+    k = 1
+    while round(T / (0.01 * k)) * n * 2 * 8 > MAX_OUTPUT_BYTES:
+        k += 1
+    return 0.01 * k
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", action="store_true")
@@ -85,7 +96,8 @@ def main() -> None:
                 path = Path(tmp) / "graph.json"
                 write_graph(path, adjacency)
                 coupling = ["--coupling", "fsc", "--c", "4"]
-                for name, cmd in (("simulate T=20", ["simulate", str(path), *coupling, "--T", "20"]),
+                dt = output_step(adjacency.shape[0])
+                for name, cmd in (("simulate T=20", ["simulate", str(path), *coupling, "--T", "20", "--dt", str(dt)]),
                                   ("quad, given box", ["quad", str(path), *coupling, "--bounds", "3,2",
                                                        "--scan-points", "0"]),
                                   ("quad --bounds proven", ["quad", str(path), *coupling, "--bounds", "proven",

@@ -1,6 +1,6 @@
-"""Accurate integration of a network (scipy solve_ivp, DOP853) and what is read off a run:
-the error norm eta(t) of eq. gbseqdef, the average trajectory and the trajectory bounds
-p_M, v_M used by the QUAD corollary (eq. boundM)."""
+"""Accurate integration of a network (scipy solve_ivp, DOP853, on the field compiled in
+`model.field`) and what is read off a run: the error norm eta(t) of eq. gbseqdef, the average
+trajectory and the trajectory bounds p_M, v_M used by the QUAD corollary (eq. boundM)."""
 
 from __future__ import annotations
 
