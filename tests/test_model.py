@@ -8,7 +8,7 @@ import pytest
 from hkbproof import FullState, HKBCoupling, InputError, Network, NoCoupling, PartialState
 from hkbproof.model.couplings import coupling_from_dict
 from hkbproof.model.field import compiled_field
-from hkbproof.model.graphs import random_weighted_graph
+from hkbproof.model.graphs import csr_parts, random_weighted_graph
 from hkbproof.model.network import Entrainment, vector_field
 
 
@@ -76,6 +76,8 @@ def test_sparse_adjacency_gives_the_same_field(make):
     entries = (np.append(coo.data, [0.0, 0.0]), (np.append(coo.row, [i, j]), np.append(coo.col, [j, i])))
     explicit_zero = sp.csr_array(entries, shape=sparse.shape)
     assert explicit_zero.nnz == sparse.nnz + 2
+    for got, want in zip(csr_parts(explicit_zero), csr_parts(sparse), strict=True):  # the stored zero is no edge
+        np.testing.assert_array_equal(got, want)
     x = np.random.default_rng(3).normal(size=(net.N, 2))
     for cp in (FullState(c=0.5), PartialState(c1=0.1, c2=0.3), HKBCoupling(a=-1.0, b=0.5, c=0.4)):
         want = vector_field(net.replace(coupling=cp))(0.0, x.reshape(-1))

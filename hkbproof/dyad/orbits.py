@@ -7,8 +7,7 @@ same for every orbit of one dyad); `flow` integrates the variational equation
 xi' = J(y(t)) xi over one period, J by central differences of the network's own vector field
 (`model.field.compiled_field`, the model's field compiled, so every coupling is covered as
 defined); the multipliers are the monodromy's eigenvalues, one of them 1 (the orbit's own
-direction).  Everything here is an
-estimate: floating-point integration at tight tolerances.
+direction).  Everything here is an estimate: floating-point integration at tight tolerances.
 """
 
 from __future__ import annotations

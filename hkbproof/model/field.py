@@ -5,8 +5,8 @@
 form, reading the coupling through the contract the sweep kernels read it by (`kernel_code`,
 `kernel_coefficients`), so a new coupling class is covered here once it has those.  It is
 compiled without fast-math: every operation is an IEEE one, only their order differs from
-numpy's (tests/test_field.py: equal to `vector_field` within a few ulps, on every coupling,
-on weighted graphs and with a drive).
+numpy's (tests/test_model.py checks both fields against the paper's equations written out, on
+every coupling, on a weighted irregular graph and with a drive).
 
 Why: DOP853 calls the field 12 times a step, a million times in a `reproduce --quick`, on
 networks of 2 to 7 nodes, where numpy's per-call overhead was the cost (7 us a call for the
