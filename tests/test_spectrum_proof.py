@@ -11,7 +11,7 @@ import scipy.sparse as sp
 
 from hkbproof.model import graphs
 from hkbproof.verified import spectrum
-from hkbproof.verified.inertia import gamma, ldl_inertia
+from hkbproof.verified.inertia import gamma, ldl_inertia, product_terms
 
 
 def _dense_spectrum(adjacency: sp.csr_array) -> np.ndarray:
@@ -47,6 +47,24 @@ def test_the_residual_bound_covers_the_diagonal_error_and_the_rounding() -> None
     actual = np.linalg.norm(m.toarray()[np.ix_(p, p)] - x @ np.diag(d) @ x.T, 2)
     assert actual <= ldl_inertia(m).residual
     assert gamma(10) > 10 * 2.0**-53 and gamma(2**52) == float("inf")
+
+
+def test_a_hub_eliminated_last_counts_its_full_row() -> None:
+    """A star's hub is eliminated last: its row of X is full while every column holds two entries,
+    so the hub's entry of X D X^T sums n terms, and the rounding allowance must be gamma_{n+1}
+    times that row of |X||D||X|^T (counting columns gave gamma_3: not a bound)."""
+    import qdldl
+
+    n = 50
+    a = np.zeros((n, n))
+    a[-1, :-1] = a[:-1, -1] = 1.0
+    m = sp.csc_array(a + np.diag(np.r_[np.full(n - 1, 3.0), 100.0]))
+    lower, d, perm = qdldl.Solver(m).factors()
+    x = sp.csc_array(lower) + sp.identity(n, format="csc")
+    assert list(perm).index(n - 1) == n - 1 and np.diff(x.indptr).max() == 2
+    assert product_terms(x) == n
+    hub = float((abs(x) @ (np.abs(d) * abs(x).T.toarray()[:, -1]))[-1])  # (|X||D||X|^T)_{hub, hub}: n terms
+    assert ldl_inertia(m).residual >= gamma(n + 1) * hub  # at most its row's sum; the old count failed this
 
 
 def test_a_zero_pivot_is_refused() -> None:

@@ -12,7 +12,8 @@ degree ordering, no pivoting) proves:
 
 r is bounded above rigorously (Rump's verified-inertia argument, here for the sparse case): with
 G = fl(X D X^T) and H = fl(|X| |D| |X|^T) computed by sparse products whose entries are sums of
-at most c terms (c the largest column count of X), the classical dot-product bound (Higham,
+at most c terms (c the largest row count of X: entry (i, j) sums x_ik d_k x_jk over the k where
+rows i and j both have an entry; `product_terms`), the classical dot-product bound (Higham,
 Accuracy and Stability, section 3.1) gives |G - X D X^T| <= gamma_{c+1} |X||D||X|^T <= gamma_{c+1}
 H / (1 - gamma_{c+1}); the residual R = A_p - F is then bounded entrywise by the diagonal error,
 |fl(A_p - G)| / (1 - u) and that term, plus an absolute allowance for underflow.  For symmetric
@@ -53,6 +54,12 @@ def upper_row_sums(m: sp.csr_array) -> np.ndarray:
     return np.nextafter(sums * (1.0 + 2.0 * gamma(terms)), np.inf)
 
 
+def product_terms(x: sp.csc_array | sp.csr_array) -> int:
+    """The most terms an entry of X D X^T sums: the largest row count of X.  Not its column count:
+    a hub that the ordering eliminates last has a full row of X and columns of two entries."""
+    return int(np.diff(sp.csr_array(x).indptr).max(initial=0))
+
+
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class Inertia:
     """The signs of D in A[p][:, p] ~ X D X^T and the proven bound `residual` on ||A - F||_2.
@@ -87,7 +94,7 @@ def ldl_inertia(matrix: sp.csc_array, diag_error: np.ndarray | float = 0.0) -> I
     x = sp.csc_array(lower) + sp.identity(n, format="csc")
     if not np.all(np.isfinite(x.data)):
         raise ArithmeticError("the LDLᵀ factor has a non-finite entry")
-    terms = int(np.diff(x.indptr).max(initial=0))  # a product entry sums at most this many terms
+    terms = product_terms(x)
     g = gamma(terms + 1)
     perm = np.asarray(perm)
     ap = sp.csr_array(a[perm][:, perm])
