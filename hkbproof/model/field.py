@@ -22,7 +22,7 @@ import numba
 import numpy as np
 
 from hkbproof.model.graphs import csr_parts
-from hkbproof.model.network import Network
+from hkbproof.model.network import Entrainment, Network
 
 # the columns of the per-node table: alpha, beta, gamma, omega^2, sum_j a_ij, 1 / N_i
 _AL, _BE, _GA, _OM2, _DEG, _INVN = range(6)
@@ -74,7 +74,7 @@ class CompiledField:
     """The field of one network: `field(t, y)` as solve_ivp calls it, `field.into(t, y, out)`
     writing into out and returning max |y| (for the integrator's watch)."""
 
-    network: Network
+    drive: Entrainment | None
     kind: int
     c1: float
     c2: float
@@ -84,8 +84,7 @@ class CompiledField:
     wts: np.ndarray
 
     def into(self, t: float, y: np.ndarray, out: np.ndarray) -> float:
-        drive = self.network.entrainment
-        z = 0.0 if drive is None else float(drive.signal(t))
+        z = 0.0 if self.drive is None else float(self.drive.signal(t))
         return float(_field(self.kind, y, z, self.nodes, self.indptr, self.indices, self.wts, self.c1, self.c2, out))
 
     def __call__(self, t: float, y: np.ndarray) -> np.ndarray:
@@ -99,5 +98,5 @@ def compiled_field(network: Network) -> CompiledField:
     indptr, indices, wts, deg, invn = csr_parts(network.adjacency)
     c1, c2 = network.coupling.kernel_coefficients()
     nodes = np.column_stack([network.alpha, network.beta, network.gamma, network.omega_squared, deg, invn])
-    return CompiledField(network=network, kind=network.coupling.kernel_code, c1=float(c1[0]), c2=float(c2[0]),
+    return CompiledField(drive=network.entrainment, kind=network.coupling.kernel_code, c1=float(c1[0]), c2=float(c2[0]),
                          nodes=np.ascontiguousarray(nodes, dtype=float), indptr=indptr, indices=indices, wts=wts)

@@ -31,6 +31,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from hkbproof.errors import InputError
+from hkbproof.model import graphs
 from hkbproof.model.couplings import COUPLINGS
 from hkbproof.model.network import PARAMETER_NAMES, Entrainment, Network
 from hkbproof.simulation.integrate import record_length
@@ -197,7 +198,7 @@ def compiled_kernel(adjacency: sp.csr_array, kind: str, kernel: str = "lanes") -
     if kernel not in ("lanes", "unrolled"):
         raise ValueError(f"kernel: expected 'lanes' or 'unrolled', got {kernel!r}")
     indptr, indices, wts = _coupling_csr(adjacency, kind)
-    invn = 1.0 / np.diff(sp.csr_array(adjacency).indptr)
+    invn = 1.0 / graphs.neighbour_counts(adjacency)
     if kernel == "lanes":
         return Threaded(_integrate_lanes, (KIND_CODES[kind], indptr, indices, wts, invn))
     if not unrolled.applies(invn.size, indices.size):
